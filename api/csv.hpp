@@ -1,0 +1,17 @@
+// The samples CSV of the contract: t,x1,x2,y1,y2,u,u_applied,ref1,ref2,residual,cusum,alarm,
+// slack, then tubeguard's own columns (injected signals, solver status and iterations).
+// Numbers are written in the shortest form that reads back to the same double, so the
+// file is exact and the same run always gives the same bytes.
+#pragma once
+
+#include <string>
+
+#include "engine/session.hpp"
+
+namespace tubeguard::api {
+
+std::string csv_header(int nx, int nu);
+// Appends one row (with its newline) to `out`.
+void csv_row(const engine::Sample& s, std::string& out);
+
+}  // namespace tubeguard::api

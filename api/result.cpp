@@ -1,0 +1,179 @@
+#include "api/result.hpp"
+
+#include <algorithm>
+#include <cmath>
+#include <limits>
+#include <sstream>
+
+namespace tubeguard::api {
+
+using nlohmann::json;
+using engine::kTimeTolerance;
+
+namespace {
+
+// A slack above this is the tube giving way, not solver tolerance.
+constexpr double kSlackActive = 1e-6;
+
+std::string num(double v) {
+  std::ostringstream s;
+  s.precision(6);
+  s << v;
+  return s.str();
+}
+
+double percentile(std::vector<double> v, double q) {
+  if (v.empty()) return 0.0;
+  std::sort(v.begin(), v.end());
+  const double pos = q * static_cast<double>(v.size() - 1);
+  const auto lo = static_cast<std::size_t>(std::floor(pos));
+  const auto hi = std::min(lo + 1, v.size() - 1);
+  return v[lo] + (pos - static_cast<double>(lo)) * (v[hi] - v[lo]);
+}
+
+}  // namespace
+
+ResultBuilder::ResultBuilder(const Scenario& scenario, const engine::Plant& plant)
+    : scenario_(scenario), max_level_(plant.nx(), -std::numeric_limits<double>::infinity()) {
+  for (int i = 0; i < plant.nx(); ++i) limit_.push_back(plant.safety_limit(i));
+  for (const auto& a : scenario.run.attacks)
+    first_attack_ = first_attack_ ? std::min(*first_attack_, a.start) : a.start;
+  if (scenario.steps > 0) solve_ms_.reserve(scenario.steps);
+}
+
+void ResultBuilder::add(const engine::Sample& s) {
+  ++steps_;
+  if (s.alarm) alarms_.push_back({s.t, s.k, s.cusum});
+  for (int i = 0; i < static_cast<int>(max_level_.size()); ++i) {
+    max_level_[i] = std::max(max_level_[i], s.x[i]);
+    if (!overflow_ && s.x[i] > limit_[i]) overflow_ = Overflow{s.t, s.k, i, s.x[i]};
+  }
+  solve_ms_.push_back(s.solve_ms);
+  iterations_ += s.iterations;
+  failures_ += s.solver_ok ? 0 : 1;
+  slack_active_ += s.slack > kSlackActive ? 1 : 0;
+  if (const auto& m = scenario_.expect.max_tracking_error;
+      m && s.t >= m->after - kTimeTolerance) {
+    tracking_error_ = std::max(tracking_error_, std::abs(s.x[m->component] - s.setpoint[m->component]));
+    tracking_seen_ = true;
+  }
+  if (const auto& m = scenario_.expect.max_residual;
+      m && s.t >= m->first - kTimeTolerance && s.residual >= max_residual_) {
+    max_residual_ = s.residual;
+    max_residual_t_ = s.t;
+  }
+}
+
+json ResultBuilder::expectations() const {
+  json out = json::array();
+  const Expect& e = scenario_.expect;
+  auto check = [&](const char* name, bool ok, std::string detail) {
+    out.push_back({{"check", name}, {"ok", ok}, {"detail", std::move(detail)}});
+  };
+  const std::string first =
+      alarms_.empty() ? "no alarm" : "first alarm at " + num(alarms_.front().t) + " s";
+  if (e.no_alarm_before) {
+    const double t = *e.no_alarm_before;
+    const bool ok = alarms_.empty() || alarms_.front().t >= t - kTimeTolerance;
+    check("no_alarm_before", ok, first + ", expected none before " + num(t) + " s");
+  }
+  if (e.alarm_between) {
+    const auto [t0, t1] = *e.alarm_between;
+    auto in = std::find_if(alarms_.begin(), alarms_.end(), [&](const Alarm& a) {
+      return a.t >= t0 - kTimeTolerance && a.t <= t1 + kTimeTolerance;
+    });
+    const bool ok = in != alarms_.end();
+    check("alarm_between", ok,
+          (ok ? "alarm at " + num(in->t) + " s" : "no alarm") + " in [" + num(t0) + ", " +
+              num(t1) + "] s");
+  }
+  if (e.no_alarm) {
+    const bool ok = alarms_.empty() == *e.no_alarm;
+    check("no_alarm", ok,
+          std::to_string(alarms_.size()) + " alarm(s); " + first +
+              (*e.no_alarm ? ", expected none" : ", expected at least one"));
+  }
+  if (e.max_true_level) {
+    const double m = max_level_.empty() ? 0.0 : *std::max_element(max_level_.begin(), max_level_.end());
+    check("max_true_level", m <= *e.max_true_level,
+          "highest true level " + num(m) + ", limit " + num(*e.max_true_level));
+  }
+  if (e.overflow) {
+    const bool happened = overflow_.has_value();
+    std::string d = happened ? "tank " + std::to_string(overflow_->component + 1) +
+                                   " overflowed at " + num(overflow_->t) + " s"
+                             : "no overflow";
+    check("overflow", happened == *e.overflow,
+          d + (*e.overflow ? ", expected an overflow" : ", expected none"));
+  }
+  if (const auto& m = e.max_tracking_error) {
+    const bool ok = tracking_error_ <= m->value;
+    check("max_tracking_error", ok,
+          tracking_seen_ ? "largest |h" + std::to_string(m->component + 1) + " - setpoint| after " +
+                               num(m->after) + " s is " + num(tracking_error_) + ", limit " +
+                               num(m->value)
+                         : "no step after " + num(m->after) + " s");
+  }
+  if (const auto& m = e.max_residual) {
+    check("max_residual", max_residual_ <= m->second,
+          "largest residual after " + num(m->first) + " s is " + num(max_residual_) +
+              (max_residual_t_ ? " (at " + num(*max_residual_t_) + " s)" : "") + ", limit " +
+              num(m->second));
+  }
+  return out;
+}
+
+bool ResultBuilder::ok() const {
+  for (const auto& c : expectations())
+    if (!c["ok"].get<bool>()) return false;
+  return true;
+}
+
+json ResultBuilder::to_json() const {
+  const double dt = scenario_.run.plant.dt;
+  json r;
+  r["name"] = scenario_.name;
+  if (!scenario_.description.empty()) r["description"] = scenario_.description;
+  r["steps"] = steps_;
+  r["dt"] = dt;
+  json alarms = json::array();
+  for (const auto& a : alarms_) alarms.push_back({{"t", a.t}, {"k", a.k}, {"statistic", a.statistic}});
+  r["alarms"] = alarms;
+  r["first_alarm"] = alarms_.empty() ? json(nullptr) : json(alarms_.front().t);
+  json delay = nullptr;
+  long false_alarms = 0;
+  for (const auto& a : alarms_) {
+    if (first_attack_ && a.t >= *first_attack_ - kTimeTolerance) {
+      if (delay.is_null()) delay = a.t - *first_attack_;
+    } else {
+      ++false_alarms;
+    }
+  }
+  r["detection_delay"] = delay;
+  r["false_alarms"] = false_alarms;
+  json levels = json::array();
+  for (double m : max_level_) levels.push_back(steps_ ? m : 0.0);
+  r["max_true_level"] = levels;
+  r["overflow"] = overflow_ ? json{{"t", overflow_->t},
+                                   {"k", overflow_->k},
+                                   {"component", overflow_->component},
+                                   {"level", overflow_->level}}
+                            : json(nullptr);
+  r["solver"] = {
+      {"median_ms", percentile(solve_ms_, 0.5)},
+      {"p90_ms", percentile(solve_ms_, 0.9)},
+      {"max_ms", solve_ms_.empty() ? 0.0 : *std::max_element(solve_ms_.begin(), solve_ms_.end())},
+      {"mean_iterations", steps_ ? static_cast<double>(iterations_) / static_cast<double>(steps_) : 0.0},
+      {"failures", failures_},
+      {"slack_active_steps", slack_active_},
+  };
+  json expect = expectations();
+  bool ok = true;
+  for (const auto& c : expect) ok = ok && c["ok"].get<bool>();
+  r["expect"] = expect;
+  r["ok"] = ok;
+  r["warnings"] = scenario_.warnings;
+  return r;
+}
+
+}  // namespace tubeguard::api

@@ -1,0 +1,19 @@
+#include "api/run.hpp"
+
+#include "api/result.hpp"
+
+namespace tubeguard::api {
+
+nlohmann::json run_scenario(const Scenario& scenario, const RunHooks& hooks) {
+  engine::Session session(scenario.run, hooks.clock);
+  ResultBuilder result(scenario, session.plant());
+  for (long k = 0; k < scenario.steps; ++k) {
+    const engine::Sample& s = session.step();
+    result.add(s);
+    if (hooks.sample) hooks.sample(s);
+    if (hooks.progress) hooks.progress(k + 1, scenario.steps);
+  }
+  return result.to_json();
+}
+
+}  // namespace tubeguard::api

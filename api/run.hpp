@@ -1,0 +1,22 @@
+// Running a scenario to completion, transport-free: the CLI's `run` and the API's runs both
+// come through here, so the two give the same numbers.
+#pragma once
+
+#include <functional>
+#include <nlohmann/json.hpp>
+
+#include "api/scenario.hpp"
+#include "engine/session.hpp"
+
+namespace tubeguard::api {
+
+struct RunHooks {
+  engine::Session::Clock clock;                       // times solves, if given
+  std::function<void(const engine::Sample&)> sample;  // every sample, in order
+  std::function<void(long done, long total)> progress;
+};
+
+// Returns the contract's result document.
+nlohmann::json run_scenario(const Scenario& scenario, const RunHooks& hooks = {});
+
+}  // namespace tubeguard::api

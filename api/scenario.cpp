@@ -1,0 +1,512 @@
+#include "api/scenario.hpp"
+
+#include <cmath>
+#include <limits>
+#include <nlohmann/json.hpp>
+#include <set>
+#include <sstream>
+
+namespace tubeguard::api {
+
+using nlohmann::json;
+namespace eng = tubeguard::engine;
+
+namespace {
+
+[[noreturn]] void fail(const std::string& path, const std::string& message) {
+  throw ScenarioError(path, message);
+}
+
+std::string join(const std::string& path, const std::string& key) {
+  return path.empty() ? key : path + "." + key;
+}
+std::string at(const std::string& path, std::size_t i) {
+  return path + "[" + std::to_string(i) + "]";
+}
+
+std::string fmt(double v) {
+  std::ostringstream s;
+  s << v;
+  return s.str();
+}
+
+const char* type_name(const json& v) {
+  switch (v.type()) {
+    case json::value_t::null: return "null";
+    case json::value_t::boolean: return "a boolean";
+    case json::value_t::string: return "a string";
+    case json::value_t::array: return "an array";
+    case json::value_t::object: return "an object";
+    default: return "a number";
+  }
+}
+
+// An object whose keys are all known; `path` names it.
+const json& object(const json& v, const std::string& path, std::initializer_list<const char*> keys) {
+  if (!v.is_object()) fail(path, std::string("must be an object, not ") + type_name(v));
+  for (const auto& [key, _] : v.items()) {
+    bool known = false;
+    for (const char* k : keys) known = known || key == k;
+    if (!known) fail(join(path, key), "unknown key");
+  }
+  return v;
+}
+
+const json* field(const json& obj, const char* key) {
+  auto it = obj.find(key);
+  return it == obj.end() ? nullptr : &*it;
+}
+
+double number(const json& v, const std::string& path) {
+  if (!v.is_number()) fail(path, std::string("must be a number, not ") + type_name(v));
+  const double d = v.get<double>();
+  if (!std::isfinite(d)) fail(path, "must be finite");
+  return d;
+}
+
+double positive(const json& v, const std::string& path) {
+  const double d = number(v, path);
+  if (!(d > 0.0)) fail(path, "must be > 0");
+  return d;
+}
+
+double nonnegative(const json& v, const std::string& path) {
+  const double d = number(v, path);
+  if (!(d >= 0.0)) fail(path, "must be >= 0");
+  return d;
+}
+
+long integer(const json& v, const std::string& path, long lo, long hi) {
+  const double d = number(v, path);
+  if (d != std::floor(d)) fail(path, "must be an integer");
+  if (d < static_cast<double>(lo) || d > static_cast<double>(hi))
+    fail(path, "must be between " + std::to_string(lo) + " and " + std::to_string(hi));
+  return static_cast<long>(d);
+}
+
+bool boolean(const json& v, const std::string& path) {
+  if (!v.is_boolean()) fail(path, std::string("must be true or false, not ") + type_name(v));
+  return v.get<bool>();
+}
+
+std::string string(const json& v, const std::string& path) {
+  if (!v.is_string()) fail(path, std::string("must be a string, not ") + type_name(v));
+  return v.get<std::string>();
+}
+
+// A per-component vector: an array of n numbers, or one number for every component.
+template <typename Check>
+eng::Vec vec(const json& v, const std::string& path, int n, Check check) {
+  eng::Vec out(n);
+  if (v.is_number()) {
+    out.setConstant(check(v, path));
+  } else if (v.is_array()) {
+    if (static_cast<int>(v.size()) != n)
+      fail(path, "must have " + std::to_string(n) + " components, not " + std::to_string(v.size()));
+    for (int i = 0; i < n; ++i) out[i] = check(v[i], at(path, i));
+  } else {
+    fail(path, std::string("must be a number or an array of numbers, not ") + type_name(v));
+  }
+  return out;
+}
+
+eng::Interval interval(const json& v, const std::string& path) {
+  if (!v.is_array() || v.size() != 2) fail(path, "must be a pair [lo, hi]");
+  const eng::Interval r{number(v[0], at(path, 0)), number(v[1], at(path, 1))};
+  if (!(r.lo < r.hi)) fail(path, "lower bound must be < upper bound");
+  return r;
+}
+
+// Bounds per component: [[lo, hi], ...], or one [lo, hi] for every component.
+std::vector<eng::Interval> intervals(const json& v, const std::string& path, int n) {
+  if (v.is_array() && v.size() == 2 && v[0].is_number()) {
+    return std::vector<eng::Interval>(n, interval(v, path));
+  }
+  if (!v.is_array() || static_cast<int>(v.size()) != n)
+    fail(path, "must be " + std::to_string(n) + " pairs [lo, hi]");
+  std::vector<eng::Interval> out;
+  for (int i = 0; i < n; ++i) out.push_back(interval(v[i], at(path, i)));
+  return out;
+}
+
+// null, or a positive number.
+std::optional<double> penalty(const json& v, const std::string& path) {
+  if (v.is_null()) return std::nullopt;
+  return positive(v, path);
+}
+
+double time_point(const json& v, const std::string& path) { return nonnegative(v, path); }
+
+void parse_plant(const json* v, Scenario& s, const eng::PlantDescriptor*& desc) {
+  eng::PlantConfig& p = s.run.plant;
+  static const json empty = json::object();
+  const json& o = object(v ? *v : empty, "plant", {"model", "params", "dt", "x0"});
+  if (const json* m = field(o, "model")) p.model = string(*m, "plant.model");
+  desc = eng::find_plant(p.model);
+  if (!desc) {
+    std::string known;
+    for (const auto* d : eng::all_plants()) known += (known.empty() ? "" : ", ") + d->name;
+    fail("plant.model", "unknown model \"" + p.model + "\" (known: " + known + ")");
+  }
+  p.params.clear();
+  for (const auto& spec : desc->params) p.params.push_back(spec.default_value);
+  if (const json* params = field(o, "params")) {
+    if (!params->is_object())
+      fail("plant.params", std::string("must be an object, not ") + type_name(*params));
+    for (const auto& [key, value] : params->items()) {
+      std::size_t i = 0;
+      while (i < desc->params.size() && desc->params[i].name != key) ++i;
+      if (i == desc->params.size()) fail("plant.params." + key, "unknown key");
+      const std::string path = "plant.params." + key;
+      p.params[i] = desc->params[i].positive ? positive(value, path) : number(value, path);
+    }
+  }
+  if (const json* dt = field(o, "dt")) p.dt = positive(*dt, "plant.dt");
+  if (p.dt < 1e-6 || p.dt > 3600.0) fail("plant.dt", "must be between 1e-6 and 3600");
+  p.x0 = eng::Vec::Map(desc->x0.data(), desc->nx);
+  if (const json* x0 = field(o, "x0")) p.x0 = vec(*x0, "plant.x0", desc->nx, number);
+}
+
+void parse_tube(const json& v, eng::TubeConfig& t) {
+  const json& o = object(v, "controller.tube", {"enabled", "radius", "norm", "soft_penalty"});
+  if (const json* e = field(o, "enabled")) t.enabled = boolean(*e, "controller.tube.enabled");
+  if (const json* r = field(o, "radius")) t.radius = positive(*r, "controller.tube.radius");
+  if (const json* n = field(o, "norm")) {
+    const std::string norm = string(*n, "controller.tube.norm");
+    if (norm == "l2") {
+      t.norm = eng::TubeNorm::l2;
+    } else if (norm == "linf") {
+      t.norm = eng::TubeNorm::linf;
+    } else {
+      fail("controller.tube.norm", "must be \"l2\" or \"linf\", not \"" + norm + "\"");
+    }
+  }
+  if (const json* p = field(o, "soft_penalty"))
+    t.soft_penalty = penalty(*p, "controller.tube.soft_penalty");
+}
+
+void parse_solver(const json& v, eng::SolverConfig& c) {
+  const json& o =
+      object(v, "controller.solver", {"max_iter", "tol", "max_cpu_time", "mu_init", "warm_start"});
+  if (const json* x = field(o, "max_iter"))
+    c.max_iter = static_cast<int>(integer(*x, "controller.solver.max_iter", 1, 10000));
+  if (const json* x = field(o, "tol")) c.tol = positive(*x, "controller.solver.tol");
+  if (const json* x = field(o, "max_cpu_time")) {
+    c.max_cpu_time = positive(*x, "controller.solver.max_cpu_time");
+    if (c.max_cpu_time > 3600.0) fail("controller.solver.max_cpu_time", "must be <= 3600");
+  }
+  if (const json* x = field(o, "mu_init")) c.mu_init = positive(*x, "controller.solver.mu_init");
+  if (const json* x = field(o, "warm_start"))
+    c.warm_start = boolean(*x, "controller.solver.warm_start");
+}
+
+void parse_controller(const json* v, Scenario& s, const eng::PlantDescriptor& d) {
+  eng::ControllerConfig& c = s.run.controller;
+  c.setpoint = eng::Vec::Map(d.setpoint.data(), d.nx);
+  c.Q = eng::Vec::Constant(d.nx, 1.0);
+  c.R = eng::Vec::Constant(d.nu, 0.1);
+  c.u_bounds = d.u_bounds;
+  c.y_bounds = d.y_bounds;
+  if (!v) return;
+  const json& o = object(*v, "controller",
+                         {"horizon", "setpoint", "Q", "R", "terminal_weight", "u_bounds",
+                          "y_bounds", "y_bounds_penalty", "tube", "solver"});
+  if (const json* x = field(o, "horizon"))
+    c.horizon = static_cast<int>(integer(*x, "controller.horizon", 2, 500));
+  if (const json* x = field(o, "setpoint")) c.setpoint = vec(*x, "controller.setpoint", d.nx, number);
+  if (const json* x = field(o, "Q")) c.Q = vec(*x, "controller.Q", d.nx, nonnegative);
+  if (const json* x = field(o, "R")) c.R = vec(*x, "controller.R", d.nu, nonnegative);
+  if (const json* x = field(o, "terminal_weight"))
+    c.terminal_weight = nonnegative(*x, "controller.terminal_weight");
+  if (const json* x = field(o, "u_bounds")) c.u_bounds = intervals(*x, "controller.u_bounds", d.nu);
+  if (const json* x = field(o, "y_bounds")) c.y_bounds = intervals(*x, "controller.y_bounds", d.nx);
+  if (const json* x = field(o, "y_bounds_penalty"))
+    c.y_bounds_penalty = penalty(*x, "controller.y_bounds_penalty");
+  if (const json* x = field(o, "tube")) parse_tube(*x, c.tube);
+  if (const json* x = field(o, "solver")) parse_solver(*x, c.solver);
+}
+
+void parse_detector(const json* v, Scenario& s) {
+  if (!v) return;
+  const json& o = object(*v, "detector", {"type", "delta", "threshold"});
+  if (const json* t = field(o, "type")) {
+    const std::string type = string(*t, "detector.type");
+    if (type != "cusum") fail("detector.type", "must be \"cusum\", not \"" + type + "\"");
+  }
+  if (const json* x = field(o, "delta")) s.run.detector.delta = nonnegative(*x, "detector.delta");
+  if (const json* x = field(o, "threshold"))
+    s.run.detector.threshold = positive(*x, "detector.threshold");
+}
+
+void parse_noise(const json* v, Scenario& s, int nx) {
+  s.run.noise.sensor_std = eng::Vec::Zero(nx);
+  if (!v) return;
+  const json& o = object(*v, "noise", {"sensor_std", "seed"});
+  if (const json* x = field(o, "sensor_std"))
+    s.run.noise.sensor_std = vec(*x, "noise.sensor_std", nx, nonnegative);
+  if (const json* x = field(o, "seed")) {
+    if (x->is_number_unsigned()) {
+      s.run.noise.seed = x->get<std::uint64_t>();
+    } else {
+      s.run.noise.seed = static_cast<std::uint64_t>(integer(*x, "noise.seed", 0, 1L << 53));
+    }
+  }
+}
+
+eng::Profile parse_profile(const json& v, const std::string& path, double start) {
+  if (!v.is_object()) fail(path, std::string("must be an object, not ") + type_name(v));
+  const json* t = field(v, "type");
+  if (!t) fail(join(path, "type"), "is required");
+  const std::string type = string(*t, join(path, "type"));
+  auto need = [&](const char* key) -> const json& {
+    const json* x = field(v, key);
+    if (!x) fail(join(path, key), "is required");
+    return *x;
+  };
+  if (type == "bias") {
+    object(v, path, {"type", "value"});
+    return eng::Bias{number(need("value"), join(path, "value"))};
+  }
+  if (type == "ramp") {
+    object(v, path, {"type", "slope", "limit"});
+    eng::Ramp r{number(need("slope"), join(path, "slope")), std::nullopt};
+    if (const json* l = field(v, "limit"); l && !l->is_null()) {
+      r.limit = number(*l, join(path, "limit"));
+      if (!(*r.limit * r.slope > 0.0))
+        fail(join(path, "limit"), "must have the sign of the slope");
+    }
+    return r;
+  }
+  if (type == "sine") {
+    object(v, path, {"type", "amplitude", "period", "phase"});
+    eng::Sine s{number(need("amplitude"), join(path, "amplitude")),
+                positive(need("period"), join(path, "period")), 0.0};
+    if (const json* p = field(v, "phase")) s.phase = number(*p, join(path, "phase"));
+    return s;
+  }
+  if (type == "scale") {
+    object(v, path, {"type", "factor"});
+    return eng::Scale{number(need("factor"), join(path, "factor"))};
+  }
+  if (type == "replay") {
+    object(v, path, {"type", "record_start", "record_end"});
+    eng::Replay r{time_point(need("record_start"), join(path, "record_start")),
+                  time_point(need("record_end"), join(path, "record_end"))};
+    if (!(r.record_end > r.record_start))
+      fail(join(path, "record_end"), "must be > record_start");
+    if (r.record_end > start + engine::kTimeTolerance)
+      fail(join(path, "record_end"), "must be <= the attack's start (" + fmt(start) +
+                                         "): only the past can be replayed");
+    return r;
+  }
+  if (type == "series") {
+    object(v, path, {"type", "values", "hold"});
+    const json& values = need("values");
+    const std::string vp = join(path, "values");
+    if (!values.is_array() || values.empty()) fail(vp, "must be a non-empty array of numbers");
+    eng::Series s;
+    s.values.reserve(values.size());
+    for (std::size_t i = 0; i < values.size(); ++i) s.values.push_back(number(values[i], at(vp, i)));
+    if (const json* h = field(v, "hold")) s.hold = boolean(*h, join(path, "hold"));
+    return s;
+  }
+  fail(join(path, "type"),
+       "must be one of bias, ramp, sine, scale, replay, series, not \"" + type + "\"");
+}
+
+void parse_attacks(const json* v, Scenario& s, const eng::PlantDescriptor& d) {
+  if (!v) return;
+  if (!v->is_array()) fail("attacks", std::string("must be an array, not ") + type_name(*v));
+  for (std::size_t i = 0; i < v->size(); ++i) {
+    const std::string path = at("attacks", i);
+    const json& o = object((*v)[i], path, {"channel", "index", "start", "end", "profile"});
+    eng::AttackConfig a;
+    const json* ch = field(o, "channel");
+    if (!ch) fail(join(path, "channel"), "is required");
+    const std::string channel = string(*ch, join(path, "channel"));
+    if (channel == "sensor") {
+      a.channel = eng::Channel::sensor;
+    } else if (channel == "actuator") {
+      a.channel = eng::Channel::actuator;
+    } else {
+      fail(join(path, "channel"), "must be \"sensor\" or \"actuator\", not \"" + channel + "\"");
+    }
+    const int size = a.channel == eng::Channel::sensor ? d.nx : d.nu;
+    if (const json* x = field(o, "index"))
+      a.index = static_cast<int>(integer(*x, join(path, "index"), 0, size - 1));
+    const json* start = field(o, "start");
+    if (!start) fail(join(path, "start"), "is required");
+    a.start = time_point(*start, join(path, "start"));
+    if (const json* e = field(o, "end"); e && !e->is_null()) {
+      a.end = number(*e, join(path, "end"));
+      if (!(*a.end > a.start)) fail(join(path, "end"), "must be > start");
+    }
+    const json* p = field(o, "profile");
+    if (!p) fail(join(path, "profile"), "is required");
+    a.profile = parse_profile(*p, join(path, "profile"), a.start);
+    s.run.attacks.push_back(std::move(a));
+  }
+}
+
+void parse_events(const json* v, Scenario& s, int nx) {
+  if (!v) return;
+  if (!v->is_array()) fail("events", std::string("must be an array, not ") + type_name(*v));
+  for (std::size_t i = 0; i < v->size(); ++i) {
+    const std::string path = at("events", i);
+    const json& o = object((*v)[i], path, {"at", "set"});
+    eng::EventConfig e;
+    const json* t = field(o, "at");
+    if (!t) fail(join(path, "at"), "is required");
+    e.at = time_point(*t, join(path, "at"));
+    const json* set = field(o, "set");
+    if (!set) fail(join(path, "set"), "is required");
+    if (!set->is_object() || set->empty())
+      fail(join(path, "set"), "must be a non-empty object of parameter: value");
+    for (const auto& [key, value] : set->items())
+      e.set.push_back(parse_setting(key, value, join(join(path, "set"), key), nx));
+    s.run.events.push_back(std::move(e));
+  }
+}
+
+void parse_expect(const json* v, Scenario& s, const eng::PlantDescriptor& d) {
+  if (!v) return;
+  const json& o = object(*v, "expect",
+                         {"no_alarm_before", "alarm_between", "no_alarm", "max_true_level",
+                          "overflow", "max_tracking_error", "max_residual"});
+  Expect& e = s.expect;
+  if (const json* x = field(o, "no_alarm_before"))
+    e.no_alarm_before = time_point(*x, "expect.no_alarm_before");
+  if (const json* x = field(o, "alarm_between")) {
+    if (!x->is_array() || x->size() != 2) fail("expect.alarm_between", "must be a pair [t0, t1]");
+    const double t0 = time_point((*x)[0], "expect.alarm_between[0]");
+    const double t1 = time_point((*x)[1], "expect.alarm_between[1]");
+    if (!(t0 <= t1)) fail("expect.alarm_between", "t0 must be <= t1");
+    e.alarm_between = {t0, t1};
+  }
+  if (const json* x = field(o, "no_alarm")) e.no_alarm = boolean(*x, "expect.no_alarm");
+  if (const json* x = field(o, "max_true_level"))
+    e.max_true_level = number(*x, "expect.max_true_level");
+  if (const json* x = field(o, "overflow")) e.overflow = boolean(*x, "expect.overflow");
+  if (const json* x = field(o, "max_tracking_error")) {
+    const std::string path = "expect.max_tracking_error";
+    const json& m = object(*x, path, {"after", "value", "component"});
+    TrackingExpect t;
+    t.component = d.tracked_output;
+    const json* after = field(m, "after");
+    const json* value = field(m, "value");
+    if (!after) fail(path + ".after", "is required");
+    if (!value) fail(path + ".value", "is required");
+    t.after = time_point(*after, path + ".after");
+    t.value = nonnegative(*value, path + ".value");
+    if (const json* c = field(m, "component"))
+      t.component = static_cast<int>(integer(*c, path + ".component", 0, d.nx - 1));
+    e.max_tracking_error = t;
+  }
+  if (const json* x = field(o, "max_residual")) {
+    const std::string path = "expect.max_residual";
+    const json& m = object(*x, path, {"after", "value"});
+    const json* value = field(m, "value");
+    if (!value) fail(path + ".value", "is required");
+    const json* after = field(m, "after");
+    e.max_residual = {after ? time_point(*after, path + ".after") : 0.0,
+                      nonnegative(*value, path + ".value")};
+  }
+}
+
+void add_warnings(Scenario& s, int nx) {
+  const auto& tube = s.run.controller.tube;
+  const double delta = s.run.detector.delta;
+  if (!tube.enabled) return;
+  // While the tube binds, r_k sits at the tube's edge: a smaller delta lets S grow without end.
+  const double edge = tube.norm == eng::TubeNorm::l2 ? tube.radius : std::sqrt(nx) * tube.radius;
+  if (delta < edge - 1e-15)
+    s.warnings.push_back("detector.delta (" + fmt(delta) + ") is below the tube's edge (" +
+                         fmt(edge) + "): false alarms are certain whenever the tube binds");
+}
+
+}  // namespace
+
+std::vector<std::string> settable_parameters() {
+  return {"controller.tube.radius",  "controller.tube.enabled",      "controller.setpoint",
+          "controller.terminal_weight", "controller.tube.soft_penalty", "detector.delta",
+          "detector.threshold",     "noise.sensor_std"};
+}
+
+eng::Setting parse_setting(const std::string& name, const json& value, const std::string& path,
+                           int nx) {
+  using P = eng::Param;
+  if (name == "controller.tube.radius") return {P::tube_radius, positive(value, path)};
+  if (name == "controller.tube.enabled") return {P::tube_enabled, boolean(value, path)};
+  if (name == "controller.setpoint") return {P::setpoint, vec(value, path, nx, number)};
+  if (name == "controller.terminal_weight")
+    return {P::terminal_weight, nonnegative(value, path)};
+  if (name == "controller.tube.soft_penalty") return {P::tube_soft_penalty, positive(value, path)};
+  if (name == "detector.delta") return {P::detector_delta, nonnegative(value, path)};
+  if (name == "detector.threshold") return {P::detector_threshold, positive(value, path)};
+  if (name == "noise.sensor_std") return {P::noise_sensor_std, vec(value, path, nx, nonnegative)};
+  std::string known;
+  for (const auto& p : settable_parameters()) known += (known.empty() ? "" : ", ") + p;
+  fail(path, "unknown parameter (settable: " + known + ")");
+}
+
+Scenario parse_scenario(const json& doc, const ParseOptions& options) {
+  const json& o = object(doc, "", {"name", "description", "plant", "controller", "detector",
+                                   "noise", "attacks", "events", "duration", "expect"});
+  Scenario s;
+  const json* name = field(o, "name");
+  if (!name) fail("name", "is required");
+  s.name = string(*name, "name");
+  if (s.name.empty()) fail("name", "must not be empty");
+  if (s.name.size() > 200) fail("name", "must be at most 200 characters");
+  if (const json* d = field(o, "description")) s.description = string(*d, "description");
+
+  const eng::PlantDescriptor* desc = nullptr;
+  parse_plant(field(o, "plant"), s, desc);
+  parse_controller(field(o, "controller"), s, *desc);
+  parse_detector(field(o, "detector"), s);
+  parse_noise(field(o, "noise"), s, desc->nx);
+  parse_attacks(field(o, "attacks"), s, *desc);
+  parse_events(field(o, "events"), s, desc->nx);
+  parse_expect(field(o, "expect"), s, *desc);
+
+  const json* duration = field(o, "duration");
+  if (!duration && options.require_duration) fail("duration", "is required");
+  if (duration && !(duration->is_null() && !options.require_duration)) {
+    s.duration = positive(*duration, "duration");
+    const double steps = std::round(*s.duration / s.run.plant.dt);
+    if (steps < 1.0) fail("duration", "must be at least one step (plant.dt)");
+    if (steps > static_cast<double>(options.max_steps))
+      fail("duration", "asks for " + fmt(steps) + " steps; at most " +
+                           std::to_string(options.max_steps) + " are allowed");
+    s.steps = static_cast<long>(steps);
+  }
+  add_warnings(s, desc->nx);
+  return s;
+}
+
+Scenario parse_scenario_text(const std::string& text, const ParseOptions& options) {
+  json doc;
+  try {
+    doc = json::parse(text);
+  } catch (const json::parse_error& e) {
+    // Report the position as line:column, which is what an editor shows.
+    std::size_t line = 1, col = 1;
+    for (std::size_t i = 0; i + 1 < e.byte && i < text.size(); ++i) {
+      if (text[i] == '\n') {
+        ++line;
+        col = 1;
+      } else {
+        ++col;
+      }
+    }
+    std::string what = e.what();
+    if (auto p = what.find("syntax error"); p != std::string::npos) what = what.substr(p);
+    throw ScenarioError("", "invalid JSON at line " + std::to_string(line) + ", column " +
+                                std::to_string(col) + ": " + what);
+  } catch (const json::exception& e) {
+    throw ScenarioError("", std::string("invalid JSON: ") + e.what());
+  }
+  return parse_scenario(doc, options);
+}
+
+}  // namespace tubeguard::api

@@ -1,0 +1,18 @@
+# The mathematics: pure and deterministic (no I/O, no threads, no clocks).
+file(GLOB TUBEGUARD_PLANT_SOURCES CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/plants/*.cpp)
+add_library(engine STATIC
+  attack.cpp
+  controller.cpp
+  detector.cpp
+  noise.cpp
+  plant.cpp
+  session.cpp
+  ${TUBEGUARD_PLANT_SOURCES})
+target_include_directories(engine PUBLIC ${PROJECT_SOURCE_DIR})
+target_link_libraries(engine PUBLIC Eigen3::Eigen PRIVATE PkgConfig::IPOPT)
+
+# Plants register themselves from their own file; the whole archive is linked so that
+# no registration is dropped by the linker.
+add_library(engine_all INTERFACE)
+target_link_libraries(engine_all INTERFACE "$<LINK_LIBRARY:WHOLE_ARCHIVE,engine>" Eigen3::Eigen PkgConfig::IPOPT)
+add_library(tubeguard::engine ALIAS engine_all)

@@ -1,0 +1,63 @@
+#include "engine/attack.hpp"
+
+#include <algorithm>
+#include <cmath>
+#include <numbers>
+
+namespace tubeguard::engine {
+
+long first_step_at(double t, double dt) {
+  if (t <= 0.0) return 0;
+  return static_cast<long>(std::ceil((t - kTimeTolerance) / dt));
+}
+
+Attack::Attack(AttackConfig config, double dt)
+    : config_(std::move(config)), dt_(dt), first_step_(first_step_at(config_.start, dt)) {
+  if (const auto* r = std::get_if<Replay>(&config_.profile)) {
+    record_first_ = first_step_at(r->record_start, dt);
+    record_end_ = std::max(record_first_, first_step_at(r->record_end, dt));
+  }
+}
+
+bool Attack::active(long k) const {
+  const double t = step_time(k, dt_);
+  if (t < config_.start - kTimeTolerance) return false;
+  return !config_.end || t < *config_.end - kTimeTolerance;
+}
+
+double Attack::value(long k, double clean, std::span<const double> history) const {
+  const double tau = step_time(k, dt_) - config_.start;
+  const long m = k - first_step_;  // steps since the first active step
+  struct Visitor {
+    double tau, clean;
+    long m, rec_first, rec_end;
+    std::span<const double> history;
+    double operator()(const Bias& p) const { return p.value; }
+    double operator()(const Ramp& p) const {
+      const double v = p.slope * tau;
+      if (!p.limit) return v;
+      return *p.limit < 0 ? std::max(v, *p.limit) : std::min(v, *p.limit);
+    }
+    double operator()(const Sine& p) const {
+      return p.amplitude * std::sin(2.0 * std::numbers::pi * tau / p.period + p.phase);
+    }
+    double operator()(const Scale& p) const { return clean * (p.factor - 1.0); }
+    double operator()(const Replay&) const {
+      const long len = rec_end - rec_first;
+      if (len <= 0) return 0.0;
+      const long at = rec_first + m % len;
+      if (at < 0 || at >= static_cast<long>(history.size())) return 0.0;
+      return history[static_cast<std::size_t>(at)] - clean;
+    }
+    double operator()(const Series& p) const {
+      const auto n = static_cast<long>(p.values.size());
+      if (n == 0) return 0.0;
+      if (m < n) return p.values[static_cast<std::size_t>(m)];
+      return p.hold ? p.values.back() : 0.0;
+    }
+  };
+  return std::visit(Visitor{tau, clean, std::max(m, 0L), record_first_, record_end_, history},
+                    config_.profile);
+}
+
+}  // namespace tubeguard::engine

@@ -1,0 +1,61 @@
+// The nonlinear MPC with the tube (proximity) constraint, solved by Ipopt at every sample.
+//
+// One Nmpc owns one IpoptApplication and one NLP object and reuses both step after step; each
+// solve is warm-started from the shifted previous solution. The Ipopt types stay in the .cpp.
+#pragma once
+
+#include <memory>
+#include <vector>
+
+#include "engine/config.hpp"
+#include "engine/plant.hpp"
+
+namespace tubeguard::engine {
+
+struct SolveStats {
+  int status = 0;       // Ipopt's ApplicationReturnStatus
+  bool ok = false;      // solved (to tolerance or acceptable level) with a finite plan
+  int iterations = 0;
+};
+
+class Nmpc {
+ public:
+  Nmpc(const Plant& plant, ControllerConfig config);
+  ~Nmpc();
+  Nmpc(const Nmpc&) = delete;
+  Nmpc& operator=(const Nmpc&) = delete;
+
+  // Solves from the initial state x0 (nx values). `refs` holds ref[k+1..k+N-1] (N-1 rows of
+  // ny values) for the tube, or is null for the plain MPC. On failure the shifted previous
+  // plan becomes the plan, so plan() is always finite and within the input bounds.
+  SolveStats solve(const double* x0, const double* refs);
+
+  // The plan of the last solve: u_{j|k} for j = 0..N-1 and x_{j|k} for j = 0..N.
+  const double* u(int j) const { return plan_u_.data() + j * nu_; }
+  const double* x(int j) const { return plan_x_.data() + j * nx_; }
+
+  int horizon() const { return config_.horizon; }
+  const ControllerConfig& config() const { return config_; }
+  // Live changes of the tube, the setpoint and the weights.
+  ControllerConfig& mutable_config() { return config_; }
+  void config_changed();
+
+  // Lowest-level name of an Ipopt return status, for logs and results.
+  static const char* status_name(int status);
+
+ private:
+  class Nlp;
+  void fallback_plan(const double* x0);
+  void rollout(const double* x0, const double* u, double* x) const;
+
+  const Plant& plant_;
+  ControllerConfig config_;
+  int nx_, nu_;
+  std::vector<double> u_ss_;
+  std::vector<double> plan_u_, plan_x_;
+  bool has_plan_ = false;
+  struct Impl;
+  std::unique_ptr<Impl> impl_;
+};
+
+}  // namespace tubeguard::engine

@@ -1,0 +1,29 @@
+// The reference trajectory ref[k]: committed N steps ahead (ref[k+N] := y*_{N|k}) and read
+// back by the tube constraint and by the residual. A ring of N+1 slots holds ref[k..k+N].
+#pragma once
+
+#include <vector>
+
+#include "engine/types.hpp"
+
+namespace tubeguard::engine {
+
+class ReferenceBuffer {
+ public:
+  ReferenceBuffer(int horizon, int ny) : slots_(horizon + 1), ny_(ny), data_((horizon + 1) * ny) {}
+
+  void set(long k, const double* y) {
+    double* dst = slot(k);
+    for (int i = 0; i < ny_; ++i) dst[i] = y[i];
+  }
+  const double* get(long k) const { return const_cast<ReferenceBuffer*>(this)->slot(k); }
+
+ private:
+  double* slot(long k) { return data_.data() + (k % slots_) * ny_; }
+
+  long slots_;
+  int ny_;
+  std::vector<double> data_;
+};
+
+}  // namespace tubeguard::engine

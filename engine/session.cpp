@@ -1,0 +1,163 @@
+#include "engine/session.hpp"
+
+#include <algorithm>
+#include <cmath>
+#include <stdexcept>
+
+namespace tubeguard::engine {
+
+std::unique_ptr<Plant> make_plant(const PlantConfig& config) {
+  const PlantDescriptor* d = find_plant(config.model);
+  if (!d) throw std::invalid_argument("unknown plant model: " + config.model);
+  return d->make(config.params, config.dt);
+}
+
+namespace {
+
+double tube_distance(const double* a, const double* b, int n, TubeNorm norm) {
+  double acc = 0.0;
+  for (int i = 0; i < n; ++i) {
+    const double d = a[i] - b[i];
+    acc = norm == TubeNorm::l2 ? acc + d * d : std::max(acc, std::abs(d));
+  }
+  return norm == TubeNorm::l2 ? std::sqrt(acc) : acc;
+}
+
+RunConfig sorted_events(RunConfig c) {
+  std::stable_sort(c.events.begin(), c.events.end(),
+                   [](const EventConfig& a, const EventConfig& b) { return a.at < b.at; });
+  return c;
+}
+
+}  // namespace
+
+Session::Session(RunConfig config, Clock clock)
+    : config_(sorted_events(std::move(config))),
+      clock_(std::move(clock)),
+      plant_(make_plant(config_.plant)),
+      nmpc_(*plant_, config_.controller),
+      refs_(config_.controller.horizon, plant_->nx()),
+      cusum_(config_.detector),
+      noise_(config_.noise.seed),
+      x_(config_.plant.x0),
+      clean_y_(plant_->nx()),
+      clean_u_(plant_->nu()),
+      tube_refs_((config_.controller.horizon - 1) * plant_->nx()) {
+  for (const auto& a : config_.attacks) attacks_.emplace_back(a, config_.plant.dt);
+  if (config_.noise.sensor_std.size() != plant_->nx())
+    config_.noise.sensor_std = Vec::Zero(plant_->nx());
+}
+
+void Session::apply(const Setting& s) {
+  ControllerConfig& c = nmpc_.mutable_config();
+  switch (s.param) {
+    case Param::tube_radius: c.tube.radius = std::get<double>(s.value); break;
+    case Param::tube_enabled: c.tube.enabled = std::get<bool>(s.value); break;
+    case Param::setpoint: c.setpoint = std::get<Vec>(s.value); break;
+    case Param::terminal_weight: c.terminal_weight = std::get<double>(s.value); break;
+    case Param::tube_soft_penalty: c.tube.soft_penalty = std::get<double>(s.value); break;
+    case Param::detector_delta: cusum_.config().delta = std::get<double>(s.value); break;
+    case Param::detector_threshold: cusum_.config().threshold = std::get<double>(s.value); break;
+    case Param::noise_sensor_std: config_.noise.sensor_std = std::get<Vec>(s.value); break;
+  }
+  nmpc_.config_changed();
+  config_.controller = c;
+  config_.detector = cusum_.config();
+}
+
+std::size_t Session::add_attack(AttackConfig attack) {
+  config_.attacks.push_back(attack);
+  attacks_.emplace_back(std::move(attack), config_.plant.dt);
+  return attacks_.size() - 1;
+}
+
+const Sample& Session::step() {
+  const double dt = config_.plant.dt;
+  const int nx = plant_->nx(), nu = plant_->nu(), N = nmpc_.horizon();
+  const double t = step_time(k_, dt);
+  Sample& s = sample_;
+
+  while (next_event_ < config_.events.size() &&
+         t >= config_.events[next_event_].at - kTimeTolerance) {
+    for (const Setting& setting : config_.events[next_event_].set) apply(setting);
+    ++next_event_;
+  }
+
+  // Measure: y = x + noise + y^a. Noise is drawn every step, whatever its size, so that
+  // changing the standard deviation mid-run does not shift the sequence.
+  s.k = k_;
+  s.t = t;
+  s.x = x_;
+  s.y.resize(nx);
+  for (int i = 0; i < nx; ++i) s.y[i] = x_[i] + config_.noise.sensor_std[i] * noise_.next();
+  for (int i = 0; i < nx; ++i) clean_y_[i].push_back(s.y[i]);
+  s.sensor_attack = Vec::Zero(nx);
+  for (const Attack& a : attacks_) {
+    const auto& c = a.config();
+    if (c.channel == Channel::sensor && a.active(k_))
+      s.sensor_attack[c.index] += a.value(k_, clean_y_[c.index].back(), clean_y_[c.index]);
+  }
+  s.y += s.sensor_attack;
+
+  // Detect: r_k = |y_k - ref[k]|, CUSUM.
+  if (k_ == 0) {
+    s.ref = s.y;
+    s.residual = 0.0;
+  } else {
+    s.ref = Eigen::Map<const Eigen::VectorXd>(refs_.get(k_), nx);
+    s.residual = (s.y - s.ref).norm();
+  }
+  const Cusum::Update detection = cusum_.update(s.residual);
+  s.cusum = detection.statistic;
+  s.alarm = detection.alarm;
+
+  // Solve: the tube holds from k = 1 on, against references fixed by earlier solves.
+  const ControllerConfig& cc = nmpc_.config();
+  double x0[kMaxDim];
+  for (int i = 0; i < nx; ++i) x0[i] = s.y[i];
+  plant_->project(x0);
+  s.tube_active = cc.tube.enabled && k_ > 0;
+  if (s.tube_active) {
+    for (int j = 1; j < N; ++j) std::copy_n(refs_.get(k_ + j), nx, &tube_refs_[(j - 1) * nx]);
+  }
+  const double t0 = clock_ ? clock_() : 0.0;
+  const SolveStats stats = nmpc_.solve(x0, s.tube_active ? tube_refs_.data() : nullptr);
+  s.solve_ms = clock_ ? clock_() - t0 : 0.0;
+  s.solver_ok = stats.ok;
+  s.solver_status = stats.status;
+  s.iterations = stats.iterations;
+
+  // Commit: ref[k+N] := y*_{N|k}; the first solve lays down ref[1..N].
+  for (int j = (k_ == 0 ? 1 : N); j <= N; ++j) refs_.set(k_ + j, nmpc_.x(j));
+
+  s.slack = 0.0;
+  if (s.tube_active) {
+    for (int j = 1; j < N; ++j)
+      s.slack += std::max(0.0, tube_distance(nmpc_.x(j), &tube_refs_[(j - 1) * nx], nx,
+                                             cc.tube.norm) -
+                                   cc.tube.radius);
+  }
+
+  // Apply: u_k + u^a_k, saturated by the actuator.
+  s.u = Eigen::Map<const Eigen::VectorXd>(nmpc_.u(0), nu);
+  for (int c = 0; c < nu; ++c) clean_u_[c].push_back(s.u[c]);
+  s.actuator_attack = Vec::Zero(nu);
+  for (const Attack& a : attacks_) {
+    const auto& c = a.config();
+    if (c.channel == Channel::actuator && a.active(k_))
+      s.actuator_attack[c.index] += a.value(k_, s.u[c.index], clean_u_[c.index]);
+  }
+  s.u_applied.resize(nu);
+  for (int c = 0; c < nu; ++c)
+    s.u_applied[c] =
+        std::clamp(s.u[c] + s.actuator_attack[c], cc.u_bounds[c].lo, cc.u_bounds[c].hi);
+  s.setpoint = cc.setpoint;
+
+  double xn[kMaxDim];
+  plant_->true_step(x_.data(), s.u_applied.data(), xn);
+  for (int i = 0; i < nx; ++i) x_[i] = xn[i];
+  ++k_;
+  return s;
+}
+
+}  // namespace tubeguard::engine

@@ -1,0 +1,84 @@
+// One closed-loop run: the plant, the tube MPC, the reference buffer, the CUSUM detector,
+// the attacks and the noise. A Session owns its whole state, so a server can hold many, and
+// stepping it from the same RunConfig always gives the same samples, bit for bit.
+#pragma once
+
+#include <functional>
+#include <memory>
+#include <vector>
+
+#include "engine/attack.hpp"
+#include "engine/config.hpp"
+#include "engine/controller.hpp"
+#include "engine/detector.hpp"
+#include "engine/noise.hpp"
+#include "engine/plant.hpp"
+#include "engine/reference.hpp"
+
+namespace tubeguard::engine {
+
+// Everything one step k records (the samples CSV is a projection of this).
+struct Sample {
+  long k = 0;
+  double t = 0.0;
+  Vec x;          // true state x_k
+  Vec y;          // measurement y_k = x_k + noise_k + y^a_k
+  Vec u;          // controller's input u*_{0|k}
+  Vec u_applied;  // saturated u_k + u^a_k
+  Vec ref;        // ref[k] (y_0 at k = 0, where no reference exists yet)
+  Vec setpoint;   // setpoint in force at k
+  Vec sensor_attack;    // y^a_k
+  Vec actuator_attack;  // u^a_k
+  double residual = 0.0;  // |y_k - ref[k]|_2, 0 at k = 0
+  double cusum = 0.0;     // S_{k+1} before any reset
+  bool alarm = false;
+  double slack = 0.0;  // sum_j max(0, |y*_{j|k} - ref[k+j]| - radius) of the applied plan
+  bool tube_active = false;
+  bool solver_ok = false;
+  int solver_status = 0;
+  int iterations = 0;
+  double solve_ms = 0.0;  // 0 unless the session was given a clock
+};
+
+class Session {
+ public:
+  // A monotonic clock in milliseconds, used only to time solves. The engine reads no clock of
+  // its own, so that without one every sample is a pure function of the configuration.
+  using Clock = std::function<double()>;
+
+  explicit Session(RunConfig config, Clock clock = {});
+
+  // Runs step k and returns its sample (valid until the next call).
+  const Sample& step();
+
+  // Changes a parameter from the next step on.
+  void apply(const Setting& setting);
+  // Adds an attack; returns its index in attacks().
+  std::size_t add_attack(AttackConfig attack);
+
+  long k() const { return k_; }
+  double t() const { return step_time(k_, config_.plant.dt); }
+  const RunConfig& config() const { return config_; }
+  const Plant& plant() const { return *plant_; }
+  const std::vector<Attack>& attacks() const { return attacks_; }
+
+ private:
+  RunConfig config_;
+  Clock clock_;
+  std::unique_ptr<Plant> plant_;
+  Nmpc nmpc_;
+  ReferenceBuffer refs_;
+  Cusum cusum_;
+  Gaussian noise_;
+  std::vector<Attack> attacks_;
+  std::size_t next_event_ = 0;
+  long k_ = 0;
+  Vec x_;
+  std::vector<std::vector<double>> clean_y_, clean_u_;  // per component, per step (replay)
+  std::vector<double> tube_refs_;                        // ref[k+1..k+N-1], contiguous
+  Sample sample_;
+};
+
+std::unique_ptr<Plant> make_plant(const PlantConfig& config);
+
+}  // namespace tubeguard::engine

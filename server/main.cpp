@@ -1,0 +1,44 @@
+// The single tubeguard binary.
+#include <cstdio>
+#include <cstring>
+#include <string_view>
+
+#include "server/cli.hpp"
+#include "server/version.hpp"
+
+namespace {
+
+constexpr const char* kHelp =
+    "tubeguard " TUBEGUARD_VERSION
+    " - physics-based detection of false-data-injection attacks\n"
+    "by a co-designed tube MPC and CUSUM detector.\n"
+    "\n"
+    "Usage:\n"
+    "  tubeguard run FILE [--samples OUT.csv] [--result OUT.json] [--quiet]\n"
+    "      Run the scenario FILE (JSON; '-' reads standard input) to completion and print\n"
+    "      its result JSON on standard output. --samples writes the per-step samples as\n"
+    "      CSV, --result also writes the result to a file, --quiet hides the progress bar.\n"
+    "      Exit status: 0 all expectations met, 1 an expectation failed, 2 bad document.\n"
+    "  tubeguard --version\n"
+    "  tubeguard --help\n";
+
+}  // namespace
+
+int main(int argc, char** argv) {
+  if (argc < 2) {
+    std::fputs(kHelp, stderr);
+    return 2;
+  }
+  const std::string_view cmd = argv[1];
+  if (cmd == "--help" || cmd == "-h" || cmd == "help") {
+    std::fputs(kHelp, stdout);
+    return 0;
+  }
+  if (cmd == "--version") {
+    std::puts("tubeguard " TUBEGUARD_VERSION);
+    return 0;
+  }
+  if (cmd == "run") return tubeguard::server::cli_run(argc - 1, argv + 1);
+  std::fprintf(stderr, "tubeguard: unknown command '%s' (see tubeguard --help)\n", argv[1]);
+  return 2;
+}

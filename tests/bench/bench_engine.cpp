@@ -1,0 +1,130 @@
+// Speed of the closed loop on the paper's sensor-attack scenario: coupled tanks, N = 20, l2
+// tube of radius 0.01 (soft, penalty 1e4), ramp attack on sensor 1 from t = 50 s, 1000 steps
+// of dt = 0.1 s. Depends on engine/ only.
+//
+//   bench_engine [--steps N] [--no-tube] [--noise STD] [--trace FILE]
+//
+// --trace writes one line per step (k, t, x, y, u, residual, cusum, alarm, iterations, status), to
+// check that a solver change leaves the closed loop as it was.
+#include <algorithm>
+#include <chrono>
+#include <cstdio>
+#include <cstdlib>
+#include <cstring>
+#include <vector>
+
+#include "engine/session.hpp"
+#include "tests/bench/process_tuning.hpp"
+
+using namespace tubeguard::engine;
+
+namespace {
+
+double now_ms() {
+  using namespace std::chrono;
+  return duration<double, std::milli>(steady_clock::now().time_since_epoch()).count();
+}
+
+RunConfig paper_scenario(bool tube, double noise_std) {
+  RunConfig c;
+  c.plant.params = {1.75, 0.1544};
+  c.plant.x0 = Vec::Zero(2);
+  c.controller.horizon = 20;
+  c.controller.setpoint = Vec::Constant(2, 0.8);
+  c.controller.Q = Vec::Constant(2, 1.0);
+  c.controller.R = Vec::Constant(1, 0.1);
+  c.controller.u_bounds = {{0.0, 1.0}};
+  c.controller.y_bounds = {{0.0, 1.0}, {0.0, 1.0}};
+  c.controller.tube.enabled = tube;
+  c.noise.sensor_std = Vec::Constant(2, noise_std);
+  c.noise.seed = 7;
+  AttackConfig a;
+  a.channel = Channel::sensor;
+  a.index = 0;
+  a.start = 50.0;
+  a.profile = Ramp{-0.02, -0.3};
+  c.attacks.push_back(a);
+  return c;
+}
+
+double quantile(std::vector<double> v, double q) {
+  if (v.empty()) return 0.0;
+  const auto i = static_cast<std::size_t>(q * static_cast<double>(v.size() - 1) + 0.5);
+  std::nth_element(v.begin(), v.begin() + i, v.end());
+  return v[i];
+}
+
+int usage(const char* argv0) {
+  std::fprintf(stderr, "usage: %s [--steps N] [--no-tube] [--noise STD] [--trace FILE]\n",
+               argv0);
+  return 2;
+}
+
+}  // namespace
+
+int main(int argc, char** argv) {
+  tubeguard::bench::tune_process();
+  long steps = 1000;
+  bool tube = true;
+  double noise_std = 0.0;
+  const char* trace_path = nullptr;
+  for (int i = 1; i < argc; ++i) {
+    const bool has_value = i + 1 < argc;
+    if (!std::strcmp(argv[i], "--steps") && has_value) {
+      steps = std::atol(argv[++i]);
+    } else if (!std::strcmp(argv[i], "--no-tube")) {
+      tube = false;
+    } else if (!std::strcmp(argv[i], "--noise") && has_value) {
+      noise_std = std::atof(argv[++i]);
+    } else if (!std::strcmp(argv[i], "--trace") && has_value) {
+      trace_path = argv[++i];
+    } else {
+      return usage(argv[0]);
+    }
+  }
+  FILE* trace = trace_path ? std::fopen(trace_path, "w") : nullptr;
+  if (trace_path && !trace) {
+    std::perror(trace_path);
+    return 1;
+  }
+
+  const double wall0 = now_ms();
+  Session session(paper_scenario(tube, noise_std), now_ms);
+  std::vector<double> ms;
+  ms.reserve(static_cast<std::size_t>(std::max(steps, 0L)));
+  long iterations = 0, failures = 0;
+  double first_alarm = -1.0, overflow = -1.0;
+  for (long k = 0; k < steps; ++k) {
+    const Sample& s = session.step();
+    ms.push_back(s.solve_ms);
+    iterations += s.iterations;
+    failures += !s.solver_ok;
+    if (s.alarm && first_alarm < 0.0) first_alarm = s.t;
+    for (int i = 0; i < s.x.size() && overflow < 0.0; ++i)
+      if (s.x[i] > session.plant().safety_limit(i)) overflow = s.t;
+    if (trace)
+      std::fprintf(trace, "%ld %.1f %.9f %.9f %.9f %.9f %.9f %.9f %.9f %d %d %d\n", s.k, s.t,
+                   s.x[0], s.x[1], s.y[0], s.y[1], s.u[0], s.residual, s.cusum, s.alarm,
+                   s.iterations, s.solver_status);
+  }
+  const double wall = now_ms() - wall0;
+  if (trace) std::fclose(trace);
+  if (steps <= 0) return 0;
+
+  const double n = static_cast<double>(steps);
+  const double dt_ms = session.config().plant.dt * 1e3;
+  double solve_total = 0.0;
+  for (double v : ms) solve_total += v;
+  std::printf("scenario        paper sensor attack, N=20, %s, %ld steps\n",
+              tube ? "tube" : "no tube", steps);
+  std::printf("solve ms        median %.3f  p90 %.3f  max %.3f  mean %.3f\n", quantile(ms, 0.5),
+              quantile(ms, 0.9), *std::max_element(ms.begin(), ms.end()), solve_total / n);
+  std::printf("iterations      mean %.2f\n", static_cast<double>(iterations) / n);
+  std::printf("solver failures %ld\n", failures);
+  std::printf("steps/s         %.0f  (%.0fx faster than real time)\n", n / (wall * 1e-3),
+              n * dt_ms / wall);
+  std::printf("wall            %.1f ms\n", wall);
+  std::printf("first alarm     %s%.1f s\n", first_alarm < 0 ? "none " : "", first_alarm);
+  std::printf("overflow        %s%.1f s\n", overflow < 0 ? "none " : "", overflow);
+  return 0;
+}

@@ -1,0 +1,4 @@
+#include "tests/bench/process_tuning.hpp"
+namespace tubeguard::bench {
+void tune_process() {}
+}

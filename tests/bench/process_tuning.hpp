@@ -1,0 +1,4 @@
+#pragma once
+namespace tubeguard::bench {
+void tune_process();
+}
