@@ -144,7 +144,7 @@ json ResultBuilder::to_json() const {
   long false_alarms = 0;
   for (const auto& a : alarms_) {
     if (first_attack_ && a.t >= *first_attack_ - kTimeTolerance) {
-      if (delay.is_null()) delay = a.t - *first_attack_;
+      if (delay.is_null()) delay = std::round((a.t - *first_attack_) * 1e9) / 1e9;
     } else {
       ++false_alarms;
     }

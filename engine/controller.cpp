@@ -3,6 +3,9 @@
 #include <IpIpoptApplication.hpp>
 #include <IpSolveStatistics.hpp>
 #include <IpTNLP.hpp>
+#include <IpIpoptCalculatedQuantities.hpp>
+#include <IpDenseVector.hpp>
+#include <cstdio>
 
 #include <algorithm>
 #include <cmath>
@@ -383,6 +386,23 @@ class Nmpc::Nlp final : public Ipopt::TNLP {
     std::copy_n(lam, m, lambda.data());
   }
 
+  bool intermediate_callback(Ipopt::AlgorithmMode, Index iter, Number, Number, Number, Number,
+                             Number, Number, Number, Number, Index,
+                             const Ipopt::IpoptData*, Ipopt::IpoptCalculatedQuantities* cq) override {
+    static const bool dbg = std::getenv("TG_DBG") != nullptr;
+    if (!dbg || iter > 1) return true;
+    auto g = cq->curr_grad_lag_x();
+    const Ipopt::DenseVector* d = static_cast<const Ipopt::DenseVector*>(Ipopt::GetRawPtr(g));
+    const Number* v = d->Values();
+    std::vector<std::pair<double,int>> t;
+    for (int i = 0; i < layout.n; ++i) t.push_back({std::abs(v[i]), i});
+    std::sort(t.rbegin(), t.rend());
+    std::fprintf(stderr, "iter %d:", iter);
+    for (int q = 0; q < 6; ++q) std::fprintf(stderr, " [%d]=%.3g", t[q].second, v[t[q].second]);
+    std::fprintf(stderr, "  (base_x %d sy %d st %d)\n", layout.base_x, layout.base_sy, layout.base_st);
+    return true;
+  }
+
  private:
   const Plant& plant_;
   const ControllerConfig& config_;
@@ -470,34 +490,17 @@ SolveStats Nmpc::solve(const double* x0, const double* refs) {
   nlp.x0 = x0;
   nlp.refs = refs;
 
-  // Primal start: the shifted previous plan (or u_ss), rolled out from x0 so that the
-  // dynamics hold at the start; slacks at their smallest feasible value.
-  if (has_plan_) {
-    for (int j = 0; j < N; ++j)
-      for (int c = 0; c < nu_; ++c)
-        z[L.u(j, c)] = plan_u_[std::min(j + 1, N - 1) * nu_ + c];
-  } else {
-    for (int j = 0; j < N; ++j)
-      for (int c = 0; c < nu_; ++c)
-        z[L.u(j, c)] = std::clamp(u_ss_[c], config_.u_bounds[c].lo, config_.u_bounds[c].hi);
-  }
-  {
-    double xs[(kMaxDim)], xn[kMaxDim];
-    std::copy_n(x0, nx_, xs);
-    for (int j = 0; j < N; ++j) {
-      plant_.f(xs, &z[L.u(j, 0)], xn);
-      for (int i = 0; i < nx_; ++i) z[L.x(j + 1, i)] = xs[i] = xn[i];
-    }
-  }
-  for (int j = 1; j <= N && L.y_soft; ++j)
-    for (int i = 0; i < nx_; ++i) {
-      const double v = z[L.x(j, i)];
-      z[L.sy(j, i, 0)] = std::max(0.0, config_.y_bounds[i].lo - v);
-      z[L.sy(j, i, 1)] = std::max(0.0, v - config_.y_bounds[i].hi);
-    }
-  if (L.tube && L.tube_soft) {
+  // Smallest feasible slacks of stages [j0, j1] (output bounds) and [j0, min(j1, N-1)] (tube).
+  auto fit_slacks = [&](int j0, int j1) {
+    for (int j = j0; j <= j1 && L.y_soft; ++j)
+      for (int i = 0; i < nx_; ++i) {
+        const double v = z[L.x(j, i)];
+        z[L.sy(j, i, 0)] = std::max(0.0, config_.y_bounds[i].lo - v);
+        z[L.sy(j, i, 1)] = std::max(0.0, v - config_.y_bounds[i].hi);
+      }
+    if (!(L.tube && L.tube_soft)) return;
     const double eps = config_.tube.radius;
-    for (int j = 1; j < N; ++j) {
+    for (int j = j0; j <= std::min(j1, N - 1); ++j) {
       const double* r = refs + (j - 1) * nx_;
       if (L.tube_l2) {
         double d2 = 0.0;
@@ -511,22 +514,59 @@ SolveStats Nmpc::solve(const double* x0, const double* refs) {
         }
       }
     }
+  };
+  // Moves stage j+1 of every block to stage j; the last stage keeps its value.
+  auto shift = [&](std::vector<double>& w, int base, int stages, int width) {
+    for (int j = 0; j + 1 < stages; ++j)
+      std::copy_n(&w[base + (j + 1) * width], width, &w[base + j * width]);
+  };
+  auto shift_vars = [&](std::vector<double>& w) {
+    shift(w, 0, N, nu_);
+    shift(w, L.base_x, N, nx_);
+    if (L.y_soft) shift(w, L.base_sy, N, 2 * nx_);
+    if (L.tube && L.tube_soft) shift(w, L.base_st, N - 1, L.tube_l2 ? 1 : 2 * nx_);
+  };
+  static const bool shift_primal = std::getenv("TG_SHIFT") != nullptr;  // TEMP experiment
+  if (warm && shift_primal) {
+    // Primal start: the previous solution shifted by one stage, with x_N rolled one step on
+    // and fresh slacks for it. Only dyn_0 is violated (by the prediction error of x0), and the
+    // primal-dual pairs of the shifted stages stay as centred as the previous solve left them.
+    shift_vars(z);
+    plant_.f(N > 1 ? &z[L.x(N - 1, 0)] : x0, &z[L.u(N - 1, 0)], &z[L.x(N, 0)]);
+    fit_slacks(N - 1, N);
+  } else {
+    // Primal start: the shifted previous plan (or u_ss), rolled out from x0 so that the
+    // dynamics hold at the start; slacks at their smallest feasible value.
+    for (int j = 0; j < N; ++j)
+      for (int c = 0; c < nu_; ++c)
+        z[L.u(j, c)] = has_plan_ ? plan_u_[std::min(j + 1, N - 1) * nu_ + c]
+                                 : std::clamp(u_ss_[c], config_.u_bounds[c].lo,
+                                              config_.u_bounds[c].hi);
+    double xs[kMaxDim], xn[kMaxDim];
+    std::copy_n(x0, nx_, xs);
+    for (int j = 0; j < N; ++j) {
+      plant_.f(xs, &z[L.u(j, 0)], xn);
+      for (int i = 0; i < nx_; ++i) z[L.x(j + 1, i)] = xs[i] = xn[i];
+    }
+    fit_slacks(1, N);
   }
   if (warm) {
     // Dual start: multipliers shifted by one stage, like the primal plan.
-    auto shift = [&](std::vector<double>& w, int base, int stages, int width) {
-      for (int j = 0; j + 1 < stages; ++j)
-        std::copy_n(&w[base + (j + 1) * width], width, &w[base + j * width]);
-    };
-    for (auto* w : {&nlp.z_l, &nlp.z_u}) {
-      shift(*w, 0, N, nu_);
-      shift(*w, L.base_x, N, nx_);
-      if (L.y_soft) shift(*w, L.base_sy, N, 2 * nx_);
-      if (L.tube && L.tube_soft) shift(*w, L.base_st, N - 1, L.tube_l2 ? 1 : 2 * nx_);
-    }
+    shift_vars(nlp.z_l);
+    shift_vars(nlp.z_u);
     shift(nlp.lambda, 0, N, nx_);
     if (L.y_soft) shift(nlp.lambda, L.row_y, N, nx_);
-    if (L.tube) shift(nlp.lambda, L.row_tube, N - 1, L.tube_l2 ? 1 : nx_);
+    if (L.tube) {
+      shift(nlp.lambda, L.row_tube, N - 1, L.tube_l2 ? 1 : nx_);
+      // The last tube row is new: its reference is the previous x_N, which the start meets,
+      // so it starts inactive (a copied multiplier would leave dual infeasibility of the order
+      // of the penalty there, and the solve would spend iterations undoing it).
+      const int width = L.tube_l2 ? 1 : nx_;
+      std::fill_n(&nlp.lambda[L.row_tube + (N - 2) * width], width, 0.0);
+      if (L.tube_soft)
+        std::fill_n(&nlp.z_l[L.base_st + (N - 2) * (L.tube_l2 ? 1 : 2 * nx_)],
+                    L.tube_l2 ? 1 : 2 * nx_, *config_.tube.soft_penalty);
+    }
   }
 
   auto opts = impl_->app->Options();

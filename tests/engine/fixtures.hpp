@@ -1,0 +1,70 @@
+// Shared builders for the engine tests: the paper's coupled-tanks run, built in code.
+#pragma once
+
+#include <initializer_list>
+#include <string>
+#include <vector>
+
+#include "engine/config.hpp"
+#include "engine/types.hpp"
+
+namespace tubeguard::engine::testing {
+
+inline Vec vec(std::initializer_list<double> values) {
+  Vec v(static_cast<Eigen::Index>(values.size()));
+  Eigen::Index i = 0;
+  for (double x : values) v[i++] = x;
+  return v;
+}
+
+inline std::string str(const Vec& v) {
+  std::string s = "[";
+  for (Eigen::Index i = 0; i < v.size(); ++i) {
+    if (i) s += ", ";
+    s += std::to_string(v[i]);
+  }
+  return s + "]";
+}
+
+// The paper's scenario: coupled tanks from empty, setpoint 0.8 in both, tube radius 0.01
+// (l2, soft 1e4), CUSUM delta 0.01 threshold 0.1, no noise, no attack, no event.
+inline RunConfig tanks_config(double sensor_std = 0.0, std::uint64_t seed = 7) {
+  RunConfig c;
+  c.plant.model = "coupled_tanks";
+  c.plant.params = {1.75, 0.1544};
+  c.plant.dt = 0.1;
+  c.plant.x0 = Vec::Zero(2);
+
+  c.controller.horizon = 20;
+  c.controller.setpoint = vec({0.8, 0.8});
+  c.controller.Q = vec({1.0, 1.0});
+  c.controller.R = vec({0.1});
+  c.controller.terminal_weight = 10.0;
+  c.controller.u_bounds = {{0.0, 1.0}};
+  c.controller.y_bounds = {{0.0, 1.0}, {0.0, 1.0}};
+  c.controller.y_bounds_penalty = 1e4;
+  c.controller.tube.enabled = true;
+  c.controller.tube.radius = 0.01;
+  c.controller.tube.norm = TubeNorm::l2;
+  c.controller.tube.soft_penalty = 1e4;
+
+  c.detector.delta = 0.01;
+  c.detector.threshold = 0.1;
+
+  c.noise.sensor_std = Vec::Constant(2, sensor_std);
+  c.noise.seed = seed;
+  return c;
+}
+
+inline AttackConfig attack(Channel channel, int index, double start, Profile profile,
+                           std::optional<double> end = std::nullopt) {
+  AttackConfig a;
+  a.channel = channel;
+  a.index = index;
+  a.start = start;
+  a.end = end;
+  a.profile = std::move(profile);
+  return a;
+}
+
+}  // namespace tubeguard::engine::testing
