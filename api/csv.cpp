@@ -1,7 +1,6 @@
 #include "api/csv.hpp"
 
 #include <charconv>
-#include <cstdio>
 
 #include "engine/controller.hpp"
 
@@ -53,10 +52,8 @@ std::string csv_header(int nx, int nu) {
 }
 
 void csv_row(const engine::Sample& s, std::string& out) {
-  // t = k dt is printed to 12 significant digits so that 0.30000000000000004 reads 0.3.
-  char t[32];
-  const int n = std::snprintf(t, sizeof t, "%.12g", s.t);
-  out.append(t, static_cast<std::size_t>(n));
+  // t is already on the nanosecond grid (engine::step_time), so its shortest form is 59.3.
+  append(out, s.t);
   values(out, s.x);
   values(out, s.y);
   values(out, s.u);

@@ -94,7 +94,8 @@ json ResultBuilder::expectations() const {
               (*e.no_alarm ? ", expected none" : ", expected at least one"));
   }
   if (e.max_true_level) {
-    const double m = max_level_.empty() ? 0.0 : *std::max_element(max_level_.begin(), max_level_.end());
+    const double m =
+        steps_ == 0 ? 0.0 : *std::max_element(max_level_.begin(), max_level_.end());
     check("max_true_level", m <= *e.max_true_level,
           "highest true level " + num(m) + ", limit " + num(*e.max_true_level));
   }

@@ -33,7 +33,8 @@ std::uint64_t Rng::next() {
   return result;
 }
 
-double Rng::uniform() { return (static_cast<double>(next() >> 11) + 0.5) * 0x1.0p-53; }
+// 52 bits plus a half step: exact in a double, so the result lies in [2^-53, 1 - 2^-53].
+double Rng::uniform() { return (static_cast<double>(next() >> 12) + 0.5) * 0x1.0p-52; }
 
 double Gaussian::next() {
   if (has_spare_) {

@@ -34,7 +34,8 @@ class Plant {
 
   // The physical plant, which the controller only knows through f.
   virtual void true_step(const double* x, const double* u, double* x_next) const = 0;
-  // The input that holds the model at y = setpoint (may lie outside the input bounds).
+  // The steady-state input that holds the true plant at y = setpoint (the contract's u_ss;
+  // may lie outside the input bounds).
   virtual void steady_input(const double* setpoint, double* u) const = 0;
   // The controller's initial state from a measurement, clipped to what is physically possible.
   virtual void project(double* x) const { (void)x; }

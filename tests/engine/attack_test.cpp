@@ -3,6 +3,7 @@
 
 #include <cmath>
 #include <numbers>
+#include <random>
 #include <span>
 #include <vector>
 
@@ -180,6 +181,23 @@ TEST(AttackWindow, FirstStepAtAgreesWithActive) {
     EXPECT_TRUE(a.active(k)) << "start " << start << ": expected active at first step " << k;
     if (k > 0) {
       EXPECT_FALSE(a.active(k - 1)) << "start " << start << ": expected inactive at " << k - 1;
+    }
+  }
+}
+
+TEST(AttackWindow, FirstStepAtIsTheFirstActiveStepForRandomStarts) {
+  std::mt19937_64 gen(31);
+  std::uniform_int_distribution<long> grid(0, 2000);
+  std::uniform_real_distribution<double> frac(0.0, 1.0);
+  const double offsets[] = {0.0, 5e-10, -5e-10, 2e-9, -2e-9};
+  for (int trial = 0; trial < 2000; ++trial) {
+    const double start = trial % 2 ? (grid(gen) + frac(gen)) * kDt
+                                   : grid(gen) * kDt + offsets[trial / 2 % 5];
+    const Attack a = sensor(start, Bias{1.0});
+    const long k = first_step_at(start, kDt);
+    ASSERT_TRUE(a.active(k)) << "start " << start << ": expected active at first_step_at = " << k;
+    if (k > 0) {
+      ASSERT_FALSE(a.active(k - 1)) << "start " << start << ": expected inactive at " << k - 1;
     }
   }
 }

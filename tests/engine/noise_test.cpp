@@ -112,7 +112,7 @@ TEST(Rng, ConstructedSeedReachesTheLargestDraw) {
 // uniform() returns exactly 1.0 (probability 2^-53 per draw, and every odd value >= 2^52 is
 // shifted up by half a step). Fix: use 52 bits, ((next() >> 12) + 0.5) * 0x1.0p-52, which is
 // exact and lies in [2^-53, 1 - 2^-53].
-TEST(Rng, DISABLED_UniformNeverReturnsOne) {
+TEST(Rng, UniformNeverReturnsOne) {
   Rng r(kSeedFirstDrawAllOnes);
   const double u = r.uniform();
   EXPECT_LT(u, 1.0) << "expected uniform() < 1, got " << u << " (== 1: " << (u == 1.0) << ")";

@@ -1,0 +1,980 @@
+// Tests of the scenario contract (shared/contract/scenario.md) as implemented by api/scenario:
+// the contract's own example, the defaults, and one table row per validation rule.
+#include "api/scenario.hpp"
+
+#include <gtest/gtest.h>
+
+#include <algorithm>
+#include <cmath>
+#include <filesystem>
+#include <fstream>
+#include <functional>
+#include <limits>
+#include <nlohmann/json.hpp>
+#include <sstream>
+#include <string>
+#include <variant>
+#include <vector>
+
+namespace tubeguard::api {
+namespace {
+
+using nlohmann::json;
+namespace eng = tubeguard::engine;
+
+// The document of the contract, verbatim.
+constexpr const char* kContractExample = R"json({
+  "name": "sensor-ramp-on-tank-1",
+  "description": "The paper's sensor attack: detected within seconds, yet tank 1 still overflows.",
+  "plant": {
+    "model": "coupled_tanks",
+    "params": {"alpha1": 1.75, "alpha2": 0.1544},
+    "dt": 0.1,
+    "x0": [0.0, 0.0]
+  },
+  "controller": {
+    "horizon": 20,
+    "setpoint": [0.8, 0.8],
+    "Q": [1.0, 1.0],
+    "R": [0.1],
+    "terminal_weight": 10.0,
+    "u_bounds": [[0.0, 1.0]],
+    "y_bounds": [[0.0, 1.0], [0.0, 1.0]],
+    "y_bounds_penalty": 1e4,
+    "tube": {"enabled": true, "radius": 0.01, "norm": "l2", "soft_penalty": 1e4}
+  },
+  "detector": {"type": "cusum", "delta": 0.01, "threshold": 0.1},
+  "noise": {"sensor_std": [0.002, 0.002], "seed": 7},
+  "attacks": [
+    {"channel": "sensor", "index": 0, "start": 50.0, "end": null,
+     "profile": {"type": "ramp", "slope": -0.02, "limit": -0.3}}
+  ],
+  "events": [
+    {"at": 80.0, "set": {"detector.threshold": 0.2}}
+  ],
+  "duration": 100.0,
+  "expect": {
+    "no_alarm_before": 50.0,
+    "alarm_between": [50.0, 60.0],
+    "overflow": true
+  }
+})json";
+
+json Example() { return json::parse(kContractExample); }
+
+json Minimal() { return json{{"name", "minimal"}, {"duration", 10.0}}; }
+
+// Parses `doc`, failing the test (with the error) if it is rejected.
+Scenario ParseOk(const json& doc, const ParseOptions& options = {}) {
+  try {
+    return parse_scenario(doc, options);
+  } catch (const ScenarioError& e) {
+    ADD_FAILURE() << "expected the document to parse, got ScenarioError \"" << e.what() << "\" for "
+                  << doc.dump();
+    return {};
+  }
+}
+
+// Applies `edit` to the contract example and parses the result.
+Scenario ParseEdited(const std::function<void(json&)>& edit) {
+  json doc = Example();
+  edit(doc);
+  return ParseOk(doc);
+}
+
+std::vector<double> ToStd(const eng::Vec& v) { return {v.data(), v.data() + v.size()}; }
+
+// ---------------------------------------------------------------------------------------------
+// Invalid documents: {mutation of the contract example, expected path, substring of message}.
+
+using Mutation = std::function<void(json&)>;
+
+// Sets the value at a JSON pointer to the JSON text `value` (creating the key if needed).
+Mutation Set(const std::string& pointer, const std::string& value) {
+  return [pointer, value](json& doc) { doc[json::json_pointer(pointer)] = json::parse(value); };
+}
+
+// Sets the value at a JSON pointer to a value that JSON text cannot spell (inf, NaN).
+Mutation SetValue(const std::string& pointer, double value) {
+  return [pointer, value](json& doc) { doc[json::json_pointer(pointer)] = value; };
+}
+
+// Removes the key at a JSON pointer.
+Mutation Erase(const std::string& pointer) {
+  return [pointer](json& doc) {
+    const json::json_pointer p(pointer);
+    doc[p.parent_pointer()].erase(p.back());
+  };
+}
+
+Mutation Both(Mutation a, Mutation b) {
+  return [a, b](json& doc) {
+    a(doc);
+    b(doc);
+  };
+}
+
+struct InvalidCase {
+  std::string name;  // a sentence in CamelCase: the test's name
+  Mutation mutate;
+  std::string path;
+  std::string message;  // a substring of ScenarioError::message()
+};
+
+std::ostream& operator<<(std::ostream& os, const InvalidCase& c) { return os << c.name; }
+
+class InvalidDocument : public testing::TestWithParam<InvalidCase> {};
+
+TEST_P(InvalidDocument, IsRejectedNamingTheFieldByPath) {
+  const InvalidCase& c = GetParam();
+  json doc = Example();
+  c.mutate(doc);
+  try {
+    parse_scenario(doc);
+    ADD_FAILURE() << "expected ScenarioError at \"" << c.path << "\" (\"" << c.message
+                  << "\"), but the document parsed: " << doc.dump();
+  } catch (const ScenarioError& e) {
+    EXPECT_EQ(e.path(), c.path) << "expected the error to name \"" << c.path << "\"; got \""
+                                << e.what() << "\" for " << doc.dump();
+    EXPECT_NE(e.message().find(c.message), std::string::npos)
+        << "expected the message at \"" << c.path << "\" to contain \"" << c.message << "\"; got \""
+        << e.message() << "\"";
+    const std::string what = c.path.empty() ? e.message() : c.path + ": " + e.message();
+    EXPECT_EQ(std::string(e.what()), what) << "expected what() to be \"path: message\"";
+  }
+}
+
+std::string CaseName(const testing::TestParamInfo<InvalidCase>& info) { return info.param.name; }
+
+std::vector<InvalidCase> TopLevelCases() {
+  return {
+      {"MissingNameIsRequired", Erase("/name"), "name", "is required"},
+      {"EmptyNameIsRejected", Set("/name", R"("")"), "name", "must not be empty"},
+      {"NumericNameMustBeAString", Set("/name", "5"), "name", "must be a string, not a number"},
+      {"OverlongNameIsRejected", Set("/name", "\"" + std::string(201, 'n') + "\""), "name",
+       "at most 200 characters"},
+      {"NumericDescriptionMustBeAString", Set("/description", "1"), "description",
+       "must be a string"},
+      {"MissingDurationIsRequired", Erase("/duration"), "duration", "is required"},
+      {"NullDurationMustBeANumber", Set("/duration", "null"), "duration",
+       "must be a number, not null"},
+      {"StringDurationMustBeANumber", Set("/duration", R"("100")"), "duration",
+       "must be a number, not a string"},
+      {"ZeroDurationMustBePositive", Set("/duration", "0"), "duration", "must be > 0"},
+      {"NegativeDurationMustBePositive", Set("/duration", "-5"), "duration", "must be > 0"},
+      {"InfiniteDurationMustBeFinite",
+       SetValue("/duration", std::numeric_limits<double>::infinity()), "duration",
+       "must be finite"},
+      {"NaNDurationMustBeFinite", SetValue("/duration", std::nan("")), "duration",
+       "must be finite"},
+      {"DurationBelowHalfAStepIsTooShort", Set("/duration", "0.04"), "duration",
+       "at least one step"},
+      {"DurationOfTooManyStepsIsRejected", Set("/duration", "2e6"), "duration",
+       "at most 10000000 are allowed"},
+      {"UnknownTopLevelKeyIsNamed", Set("/durration", "100"), "durration", "unknown key"},
+      {"PlantThatIsANumberMustBeAnObject", Set("/plant", "5"), "plant",
+       "must be an object, not a number"},
+      {"ControllerThatIsAnArrayMustBeAnObject", Set("/controller", "[]"), "controller",
+       "must be an object, not an array"},
+      {"NullDetectorMustBeAnObject", Set("/detector", "null"), "detector",
+       "must be an object, not null"},
+      {"NoiseThatIsAStringMustBeAnObject", Set("/noise", R"("none")"), "noise",
+       "must be an object, not a string"},
+      {"AttacksThatIsAnObjectMustBeAnArray", Set("/attacks", "{}"), "attacks",
+       "must be an array, not an object"},
+      {"EventsThatIsANumberMustBeAnArray", Set("/events", "1"), "events",
+       "must be an array, not a number"},
+      {"ExpectThatIsABooleanMustBeAnObject", Set("/expect", "true"), "expect",
+       "must be an object, not a boolean"},
+  };
+}
+
+std::vector<InvalidCase> PlantCases() {
+  return {
+      {"UnknownPlantKeyIsNamedByPath", Set("/plant/modle", R"("coupled_tanks")"), "plant.modle",
+       "unknown key"},
+      {"UnknownPlantParamIsNamedByPath", Set("/plant/params/alpha3", "1"), "plant.params.alpha3",
+       "unknown key"},
+      {"ParamsThatIsAnArrayMustBeAnObject", Set("/plant/params", "[1.75, 0.1544]"), "plant.params",
+       "must be an object, not an array"},
+      {"ZeroAlphaMustBePositive", Set("/plant/params/alpha1", "0"), "plant.params.alpha1",
+       "must be > 0"},
+      {"StringAlphaMustBeANumber", Set("/plant/params/alpha2", R"("0.15")"), "plant.params.alpha2",
+       "must be a number, not a string"},
+      {"UnknownModelIsRejected", Set("/plant/model", R"("three_tanks")"), "plant.model",
+       "unknown model \"three_tanks\""},
+      {"NumericModelMustBeAString", Set("/plant/model", "2"), "plant.model", "must be a string"},
+      {"ZeroDtMustBePositive", Set("/plant/dt", "0"), "plant.dt", "must be > 0"},
+      {"NegativeDtMustBePositive", Set("/plant/dt", "-0.1"), "plant.dt", "must be > 0"},
+      {"StringDtMustBeANumber", Set("/plant/dt", R"("0.1")"), "plant.dt",
+       "must be a number, not a string"},
+      {"ObjectDtMustBeANumber", Set("/plant/dt", "{}"), "plant.dt",
+       "must be a number, not an object"},
+      {"DtBelowAMicrosecondIsRejected", Set("/plant/dt", "1e-7"), "plant.dt",
+       "between 1e-6 and 3600"},
+      {"DtAboveAnHourIsRejected", Set("/plant/dt", "3601"), "plant.dt", "between 1e-6 and 3600"},
+      {"X0WithThreeComponentsIsRejected", Set("/plant/x0", "[0, 0, 0]"), "plant.x0",
+       "must have 2 components, not 3"},
+      {"X0WithOneComponentIsRejected", Set("/plant/x0", "[0]"), "plant.x0",
+       "must have 2 components, not 1"},
+      {"X0ComponentThatIsAStringIsNamedByIndex", Set("/plant/x0", R"([0, "a"])"), "plant.x0[1]",
+       "must be a number, not a string"},
+      {"X0ThatIsAnObjectIsRejected", Set("/plant/x0", "{}"), "plant.x0",
+       "must be a number or an array of numbers, not an object"},
+  };
+}
+
+std::vector<InvalidCase> ControllerCases() {
+  return {
+      {"UnknownControllerKeyIsNamedByPath", Set("/controller/horizn", "20"), "controller.horizn",
+       "unknown key"},
+      {"UnknownTubeKeyIsNamedByPath", Set("/controller/tube/radious", "0.01"),
+       "controller.tube.radious", "unknown key"},
+      {"UnknownSolverKeyIsNamedByPath", Set("/controller/solver", R"({"maxiter": 10})"),
+       "controller.solver.maxiter", "unknown key"},
+      {"NonIntegerHorizonIsRejected", Set("/controller/horizon", "20.5"), "controller.horizon",
+       "must be an integer"},
+      {"HorizonOfOneIsTooShort", Set("/controller/horizon", "1"), "controller.horizon",
+       "must be between 2 and 500"},
+      {"HorizonAbove500IsTooLong", Set("/controller/horizon", "501"), "controller.horizon",
+       "must be between 2 and 500"},
+      {"StringHorizonMustBeANumber", Set("/controller/horizon", R"("20")"), "controller.horizon",
+       "must be a number, not a string"},
+      {"SetpointWithOneComponentIsRejected", Set("/controller/setpoint", "[0.8]"),
+       "controller.setpoint", "must have 2 components, not 1"},
+      {"SetpointThatIsAStringIsRejected", Set("/controller/setpoint", R"("high")"),
+       "controller.setpoint", "must be a number or an array of numbers, not a string"},
+      {"QWithThreeComponentsIsRejected", Set("/controller/Q", "[1, 1, 1]"), "controller.Q",
+       "must have 2 components, not 3"},
+      {"NegativeQComponentIsNamedByIndex", Set("/controller/Q", "[1, -1]"), "controller.Q[1]",
+       "must be >= 0"},
+      {"RWithTwoComponentsIsRejected", Set("/controller/R", "[0.1, 0.1]"), "controller.R",
+       "must have 1 components, not 2"},
+      {"NegativeTerminalWeightIsRejected", Set("/controller/terminal_weight", "-1"),
+       "controller.terminal_weight", "must be >= 0"},
+      {"InputBoundsWithLoAboveHiAreRejected", Set("/controller/u_bounds", "[[1.0, 0.0]]"),
+       "controller.u_bounds[0]", "lower bound must be < upper bound"},
+      {"InputBoundsWithLoEqualToHiAreRejected", Set("/controller/u_bounds", "[[0.5, 0.5]]"),
+       "controller.u_bounds[0]", "lower bound must be < upper bound"},
+      {"SinglePairOutputBoundsWithLoAboveHiAreRejected", Set("/controller/y_bounds", "[0.9, 0.1]"),
+       "controller.y_bounds", "lower bound must be < upper bound"},
+      {"OutputBoundsWithTooFewPairsAreRejected", Set("/controller/y_bounds", "[[0, 1]]"),
+       "controller.y_bounds", "must be 2 pairs [lo, hi]"},
+      {"OutputBoundWithOneNumberIsNotAPair", Set("/controller/y_bounds", "[[0, 1], [0]]"),
+       "controller.y_bounds[1]", "must be a pair [lo, hi]"},
+      {"OutputBoundWithStringHiIsNamedByIndex",
+       Set("/controller/y_bounds", R"([[0, 1], [0, "1"]])"), "controller.y_bounds[1][1]",
+       "must be a number, not a string"},
+      {"InputBoundsThatAreAStringAreRejected", Set("/controller/u_bounds", R"("0..1")"),
+       "controller.u_bounds", "must be 1 pairs [lo, hi]"},
+      {"ZeroOutputBoundsPenaltyIsRejected", Set("/controller/y_bounds_penalty", "0"),
+       "controller.y_bounds_penalty", "must be > 0"},
+      {"NegativeOutputBoundsPenaltyIsRejected", Set("/controller/y_bounds_penalty", "-1e4"),
+       "controller.y_bounds_penalty", "must be > 0"},
+      {"TubeThatIsANumberMustBeAnObject", Set("/controller/tube", "0.01"), "controller.tube",
+       "must be an object, not a number"},
+      {"ZeroTubeRadiusIsRejected", Set("/controller/tube/radius", "0"), "controller.tube.radius",
+       "must be > 0"},
+      {"TubeNormOtherThanL2OrLinfIsRejected", Set("/controller/tube/norm", R"("l1")"),
+       "controller.tube.norm", "must be \"l2\" or \"linf\", not \"l1\""},
+      {"NumericTubeEnabledMustBeABoolean", Set("/controller/tube/enabled", "1"),
+       "controller.tube.enabled", "must be true or false, not a number"},
+      {"ZeroTubeSoftPenaltyIsRejected", Set("/controller/tube/soft_penalty", "0"),
+       "controller.tube.soft_penalty", "must be > 0"},
+      {"NegativeTubeSoftPenaltyIsRejected", Set("/controller/tube/soft_penalty", "-1"),
+       "controller.tube.soft_penalty", "must be > 0"},
+      {"ZeroSolverMaxIterIsRejected", Set("/controller/solver", R"({"max_iter": 0})"),
+       "controller.solver.max_iter", "must be between 1 and 10000"},
+      {"ZeroSolverTolIsRejected", Set("/controller/solver", R"({"tol": 0})"),
+       "controller.solver.tol", "must be > 0"},
+      {"SolverCpuTimeAboveAnHourIsRejected", Set("/controller/solver", R"({"max_cpu_time": 4000})"),
+       "controller.solver.max_cpu_time", "must be <= 3600"},
+      {"StringSolverWarmStartMustBeABoolean", Set("/controller/solver", R"({"warm_start": "yes"})"),
+       "controller.solver.warm_start", "must be true or false, not a string"},
+  };
+}
+
+std::vector<InvalidCase> DetectorAndNoiseCases() {
+  return {
+      {"UnknownDetectorKeyIsNamedByPath", Set("/detector/thresold", "0.1"), "detector.thresold",
+       "unknown key"},
+      {"DetectorTypeOtherThanCusumIsRejected", Set("/detector/type", R"("ewma")"), "detector.type",
+       "must be \"cusum\", not \"ewma\""},
+      {"NegativeDeltaIsRejected", Set("/detector/delta", "-0.01"), "detector.delta",
+       "must be >= 0"},
+      {"ZeroThresholdIsRejected", Set("/detector/threshold", "0"), "detector.threshold",
+       "must be > 0"},
+      {"UnknownNoiseKeyIsNamedByPath", Set("/noise/sed", "7"), "noise.sed", "unknown key"},
+      {"SensorStdWithOneComponentIsRejected", Set("/noise/sensor_std", "[0.002]"),
+       "noise.sensor_std", "must have 2 components, not 1"},
+      {"NegativeSensorStdIsNamedByIndex", Set("/noise/sensor_std", "[-0.1, 0.002]"),
+       "noise.sensor_std[0]", "must be >= 0"},
+      {"NegativeSeedIsRejected", Set("/noise/seed", "-1"), "noise.seed", "must be between 0 and"},
+      {"FractionalSeedIsRejected", Set("/noise/seed", "1.5"), "noise.seed", "must be an integer"},
+  };
+}
+
+std::vector<InvalidCase> AttackCases() {
+  const std::string p = "/attacks/0/profile";
+  return {
+      {"UnknownAttackKeyIsNamedByPath", Set("/attacks/0/chanel", R"("sensor")"),
+       "attacks[0].chanel", "unknown key"},
+      {"UnknownProfileKeyIsNamedByPath", Set(p + "/slop", "1"), "attacks[0].profile.slop",
+       "unknown key"},
+      {"KeyOfAnotherProfileIsUnknown", Set(p, R"({"type": "bias", "value": 0.1, "slope": 1})"),
+       "attacks[0].profile.slope", "unknown key"},
+      {"AttackThatIsANumberMustBeAnObject", Set("/attacks/0", "1"), "attacks[0]",
+       "must be an object, not a number"},
+      {"SecondAttackIsNamedByItsIndex",
+       Set("/attacks/1", R"({"channel": "sensor", "start": 1, "profile": {"type": "bias"}})"),
+       "attacks[1].profile.value", "is required"},
+      {"MissingChannelIsRequired", Erase("/attacks/0/channel"), "attacks[0].channel",
+       "is required"},
+      {"UnknownChannelIsRejected", Set("/attacks/0/channel", R"("network")"), "attacks[0].channel",
+       "must be \"sensor\" or \"actuator\", not \"network\""},
+      {"SensorIndexBeyondOutputsIsRejected", Set("/attacks/0/index", "2"), "attacks[0].index",
+       "must be between 0 and 1"},
+      {"ActuatorIndexBeyondInputsIsRejected",
+       Both(Set("/attacks/0/channel", R"("actuator")"), Set("/attacks/0/index", "1")),
+       "attacks[0].index", "must be between 0 and 0"},
+      {"NegativeIndexIsRejected", Set("/attacks/0/index", "-1"), "attacks[0].index",
+       "must be between 0 and 1"},
+      {"FractionalIndexIsRejected", Set("/attacks/0/index", "0.5"), "attacks[0].index",
+       "must be an integer"},
+      {"MissingStartIsRequired", Erase("/attacks/0/start"), "attacks[0].start", "is required"},
+      {"NegativeStartIsRejected", Set("/attacks/0/start", "-1"), "attacks[0].start",
+       "must be >= 0"},
+      {"StringStartMustBeANumber", Set("/attacks/0/start", R"("50")"), "attacks[0].start",
+       "must be a number, not a string"},
+      {"EndAtStartIsRejected", Set("/attacks/0/end", "50"), "attacks[0].end", "must be > start"},
+      {"EndBeforeStartIsRejected", Set("/attacks/0/end", "40"), "attacks[0].end",
+       "must be > start"},
+      {"MissingProfileIsRequired", Erase(p), "attacks[0].profile", "is required"},
+      {"ProfileThatIsAStringMustBeAnObject", Set(p, R"("ramp")"), "attacks[0].profile",
+       "must be an object, not a string"},
+      {"MissingProfileTypeIsRequired", Erase(p + "/type"), "attacks[0].profile.type",
+       "is required"},
+      {"UnknownProfileTypeIsRejected", Set(p + "/type", R"("step")"), "attacks[0].profile.type",
+       "must be one of bias, ramp, sine, scale, replay, series, not \"step\""},
+      {"RampWithoutSlopeIsRejected", Erase(p + "/slope"), "attacks[0].profile.slope",
+       "is required"},
+      {"RampLimitWithTheOppositeSignIsRejected", Set(p + "/limit", "0.3"),
+       "attacks[0].profile.limit", "must have the sign of the slope"},
+      {"RampLimitOfZeroIsRejected", Set(p + "/limit", "0"), "attacks[0].profile.limit",
+       "must have the sign of the slope"},
+      {"BiasWithoutValueIsRejected", Set(p, R"({"type": "bias"})"), "attacks[0].profile.value",
+       "is required"},
+      {"SineWithZeroPeriodIsRejected", Set(p, R"({"type": "sine", "amplitude": 0.1, "period": 0})"),
+       "attacks[0].profile.period", "must be > 0"},
+      {"SineWithNegativePeriodIsRejected",
+       Set(p, R"({"type": "sine", "amplitude": 0.1, "period": -2})"), "attacks[0].profile.period",
+       "must be > 0"},
+      {"SineWithoutAmplitudeIsRejected", Set(p, R"({"type": "sine", "period": 2})"),
+       "attacks[0].profile.amplitude", "is required"},
+      {"ScaleWithStringFactorIsRejected", Set(p, R"({"type": "scale", "factor": "2"})"),
+       "attacks[0].profile.factor", "must be a number, not a string"},
+      {"ReplayEndingAfterTheAttackStartIsRejected",
+       Set(p, R"({"type": "replay", "record_start": 10, "record_end": 60})"),
+       "attacks[0].profile.record_end", "must be <= the attack's start (50)"},
+      {"ReplayOfAnEmptyWindowIsRejected",
+       Set(p, R"({"type": "replay", "record_start": 10, "record_end": 10})"),
+       "attacks[0].profile.record_end", "must be > record_start"},
+      {"ReplayEndingBeforeItsStartIsRejected",
+       Set(p, R"({"type": "replay", "record_start": 20, "record_end": 10})"),
+       "attacks[0].profile.record_end", "must be > record_start"},
+      {"ReplayWithoutRecordStartIsRejected", Set(p, R"({"type": "replay", "record_end": 10})"),
+       "attacks[0].profile.record_start", "is required"},
+      {"EmptySeriesIsRejected", Set(p, R"({"type": "series", "values": []})"),
+       "attacks[0].profile.values", "must be a non-empty array of numbers"},
+      {"SeriesThatIsANumberIsRejected", Set(p, R"({"type": "series", "values": 0.1})"),
+       "attacks[0].profile.values", "must be a non-empty array of numbers"},
+      {"SeriesValueThatIsAStringIsNamedByIndex",
+       Set(p, R"({"type": "series", "values": [0.1, "x"]})"), "attacks[0].profile.values[1]",
+       "must be a number, not a string"},
+      {"SeriesHoldThatIsAStringIsRejected",
+       Set(p, R"({"type": "series", "values": [0.1], "hold": "yes"})"), "attacks[0].profile.hold",
+       "must be true or false"},
+  };
+}
+
+std::vector<InvalidCase> EventCases() {
+  return {
+      {"UnknownEventKeyIsNamedByPath", Set("/events/0/when", "80"), "events[0].when",
+       "unknown key"},
+      {"EventThatIsAnArrayMustBeAnObject", Set("/events/0", "[80]"), "events[0]",
+       "must be an object, not an array"},
+      {"MissingEventTimeIsRequired", Erase("/events/0/at"), "events[0].at", "is required"},
+      {"NegativeEventTimeIsRejected", Set("/events/0/at", "-1"), "events[0].at", "must be >= 0"},
+      {"MissingEventSetIsRequired", Erase("/events/0/set"), "events[0].set", "is required"},
+      {"EmptyEventSetIsRejected", Set("/events/0/set", "{}"), "events[0].set",
+       "must be a non-empty object of parameter: value"},
+      {"EventSetThatIsAnArrayIsRejected", Set("/events/0/set", R"(["detector.threshold"])"),
+       "events[0].set", "must be a non-empty object"},
+      {"UnknownEventParameterIsNamedByPath", Set("/events/0/set", R"({"detector.thresh": 0.2})"),
+       "events[0].set.detector.thresh", "unknown parameter (settable: "},
+      {"EventThresholdThatIsAStringIsRejected",
+       Set("/events/0/set", R"({"detector.threshold": "high"})"),
+       "events[0].set.detector.threshold", "must be a number, not a string"},
+      {"EventThresholdOfZeroIsRejected", Set("/events/0/set", R"({"detector.threshold": 0})"),
+       "events[0].set.detector.threshold", "must be > 0"},
+      {"EventTubeEnabledThatIsANumberIsRejected",
+       Set("/events/0/set", R"({"controller.tube.enabled": 1})"),
+       "events[0].set.controller.tube.enabled", "must be true or false, not a number"},
+      {"EventTubeRadiusOfZeroIsRejected", Set("/events/0/set", R"({"controller.tube.radius": 0})"),
+       "events[0].set.controller.tube.radius", "must be > 0"},
+      {"EventSetpointWithOneComponentIsRejected",
+       Set("/events/0/set", R"({"controller.setpoint": [0.5]})"),
+       "events[0].set.controller.setpoint", "must have 2 components, not 1"},
+      {"EventNegativeDeltaIsRejected", Set("/events/0/set", R"({"detector.delta": -1})"),
+       "events[0].set.detector.delta", "must be >= 0"},
+      {"EventNegativeSensorStdIsNamedByIndex",
+       Set("/events/0/set", R"({"noise.sensor_std": [0, -1]})"),
+       "events[0].set.noise.sensor_std[1]", "must be >= 0"},
+  };
+}
+
+std::vector<InvalidCase> ExpectCases() {
+  const std::string m = "/expect/max_tracking_error";
+  return {
+      {"UnknownExpectKeyIsNamedByPath", Set("/expect/no_alarms", "true"), "expect.no_alarms",
+       "unknown key"},
+      {"UnknownTrackingErrorKeyIsNamedByPath", Set(m, R"({"after": 10, "value": 0.1, "aftr": 10})"),
+       "expect.max_tracking_error.aftr", "unknown key"},
+      {"UnknownMaxResidualKeyIsNamedByPath", Set("/expect/max_residual", R"({"valu": 0.1})"),
+       "expect.max_residual.valu", "unknown key"},
+      {"AlarmWindowWithT0AfterT1IsRejected", Set("/expect/alarm_between", "[60, 50]"),
+       "expect.alarm_between", "t0 must be <= t1"},
+      {"AlarmWindowOfOneNumberIsNotAPair", Set("/expect/alarm_between", "[50]"),
+       "expect.alarm_between", "must be a pair [t0, t1]"},
+      {"AlarmWindowWithStringEndIsNamedByIndex", Set("/expect/alarm_between", R"([50, "60"])"),
+       "expect.alarm_between[1]", "must be a number, not a string"},
+      {"StringNoAlarmBeforeIsRejected", Set("/expect/no_alarm_before", R"("50")"),
+       "expect.no_alarm_before", "must be a number, not a string"},
+      {"NumericNoAlarmMustBeABoolean", Set("/expect/no_alarm", "1"), "expect.no_alarm",
+       "must be true or false, not a number"},
+      {"StringOverflowMustBeABoolean", Set("/expect/overflow", R"("yes")"), "expect.overflow",
+       "must be true or false, not a string"},
+      {"StringMaxTrueLevelMustBeANumber", Set("/expect/max_true_level", R"("1")"),
+       "expect.max_true_level", "must be a number, not a string"},
+      {"TrackingErrorThatIsANumberMustBeAnObject", Set(m, "0.1"), "expect.max_tracking_error",
+       "must be an object, not a number"},
+      {"TrackingErrorWithoutValueIsRejected", Set(m, R"({"after": 10})"),
+       "expect.max_tracking_error.value", "is required"},
+      {"TrackingErrorWithoutAfterIsRejected", Set(m, R"({"value": 0.1})"),
+       "expect.max_tracking_error.after", "is required"},
+      {"NegativeTrackingErrorIsRejected", Set(m, R"({"after": 10, "value": -0.1})"),
+       "expect.max_tracking_error.value", "must be >= 0"},
+      {"TrackingErrorComponentBeyondOutputsIsRejected",
+       Set(m, R"({"after": 10, "value": 0.1, "component": 2})"),
+       "expect.max_tracking_error.component", "must be between 0 and 1"},
+      {"MaxResidualWithoutValueIsRejected", Set("/expect/max_residual", R"({"after": 10})"),
+       "expect.max_residual.value", "is required"},
+  };
+}
+
+INSTANTIATE_TEST_SUITE_P(TopLevel, InvalidDocument, testing::ValuesIn(TopLevelCases()), CaseName);
+INSTANTIATE_TEST_SUITE_P(Plant, InvalidDocument, testing::ValuesIn(PlantCases()), CaseName);
+INSTANTIATE_TEST_SUITE_P(Controller, InvalidDocument, testing::ValuesIn(ControllerCases()),
+                         CaseName);
+INSTANTIATE_TEST_SUITE_P(DetectorAndNoise, InvalidDocument,
+                         testing::ValuesIn(DetectorAndNoiseCases()), CaseName);
+INSTANTIATE_TEST_SUITE_P(Attacks, InvalidDocument, testing::ValuesIn(AttackCases()), CaseName);
+INSTANTIATE_TEST_SUITE_P(Events, InvalidDocument, testing::ValuesIn(EventCases()), CaseName);
+INSTANTIATE_TEST_SUITE_P(Expect, InvalidDocument, testing::ValuesIn(ExpectCases()), CaseName);
+
+// ---------------------------------------------------------------------------------------------
+// Rejections that need more than a mutation of the example.
+
+ScenarioError ErrorOf(const std::function<void()>& parse) {
+  try {
+    parse();
+  } catch (const ScenarioError& e) {
+    return e;
+  }
+  ADD_FAILURE() << "expected a ScenarioError, but the document parsed";
+  return ScenarioError("<none>", "<none>");
+}
+
+TEST(ScenarioParse, DocumentThatIsNotAnObjectIsRejectedAtTheRoot) {
+  const ScenarioError e = ErrorOf([] { parse_scenario(json::array({1, 2})); });
+  EXPECT_EQ(e.path(), "") << "expected the root (empty path) to be named";
+  EXPECT_NE(e.message().find("must be an object, not an array"), std::string::npos)
+      << "got \"" << e.message() << "\"";
+}
+
+TEST(ScenarioParse, DurationAskingForMoreThanMaxStepsIsRejected) {
+  ParseOptions options;
+  options.max_steps = 999;  // the example asks for 1000
+  const ScenarioError e = ErrorOf([&] { parse_scenario(Example(), options); });
+  EXPECT_EQ(e.path(), "duration");
+  EXPECT_NE(e.message().find("asks for 1000 steps; at most 999 are allowed"), std::string::npos)
+      << "got \"" << e.message() << "\"";
+}
+
+TEST(ScenarioParse, DurationOfExactlyMaxStepsIsAccepted) {
+  ParseOptions options;
+  options.max_steps = 1000;
+  EXPECT_EQ(ParseOk(Example(), options).steps, 1000) << "expected max_steps to be inclusive";
+}
+
+TEST(ScenarioParseText, InvalidJsonReportsLineAndColumn) {
+  const ScenarioError e = ErrorOf([] { parse_scenario_text("{\n  \"name\": x\n}"); });
+  EXPECT_EQ(e.path(), "") << "expected a syntax error to have no path";
+  EXPECT_NE(e.message().find("invalid JSON at line 2, column 11"), std::string::npos)
+      << "expected the position of the 'x' (line 2, column 11); got \"" << e.message() << "\"";
+  EXPECT_NE(e.message().find("syntax error"), std::string::npos) << "got \"" << e.message() << "\"";
+}
+
+TEST(ScenarioParseText, InvalidJsonOnALaterLineReportsThatLine) {
+  const ScenarioError e =
+      ErrorOf([] { parse_scenario_text("{\n  \"name\": \"a\",\n  \"duration\": 1,,\n}"); });
+  EXPECT_EQ(e.path(), "");
+  EXPECT_NE(e.message().find("line 3, column 17"), std::string::npos)
+      << "expected the position of the second ','; got \"" << e.message() << "\"";
+}
+
+TEST(ScenarioParseText, TruncatedJsonIsASyntaxError) {
+  const std::string text(kContractExample);
+  const ScenarioError e = ErrorOf([&] { parse_scenario_text(text.substr(0, text.size() / 2)); });
+  EXPECT_EQ(e.path(), "");
+  EXPECT_NE(e.message().find("invalid JSON"), std::string::npos) << "got \"" << e.message() << "\"";
+}
+
+TEST(ScenarioParseText, NumberTooLargeForADoubleIsAParseError) {
+  // 1e308 * 10 overflows a double: JSON cannot carry inf, so the text itself is invalid.
+  std::string text(kContractExample);
+  const std::string duration = "\"duration\": 100.0";
+  text.replace(text.find(duration), duration.size(), "\"duration\": 1e309");
+  const ScenarioError e = ErrorOf([&] { parse_scenario_text(text); });
+  EXPECT_EQ(e.path(), "") << "expected the overflow to be reported while reading the text";
+  EXPECT_NE(e.message().find("invalid JSON"), std::string::npos) << "got \"" << e.message() << "\"";
+  EXPECT_NE(e.message().find("1e309"), std::string::npos)
+      << "expected the offending number in the message; got \"" << e.message() << "\"";
+}
+
+TEST(ScenarioParseText, ValidTextParsesLikeTheDocument) {
+  const Scenario s = parse_scenario_text(kContractExample);
+  EXPECT_EQ(s.name, "sensor-ramp-on-tank-1");
+  EXPECT_EQ(s.steps, 1000);
+}
+
+TEST(ScenarioParseText, TextErrorsBeyondSyntaxKeepTheirPath) {
+  const ScenarioError e = ErrorOf([] { parse_scenario_text(R"({"name": "a"})"); });
+  EXPECT_EQ(e.path(), "duration") << "expected validation to run after reading the text";
+}
+
+// ---------------------------------------------------------------------------------------------
+// Valid documents.
+
+TEST(ScenarioParse, ContractExampleParsesWithTheStatedValues) {
+  const Scenario s = ParseOk(Example());
+  EXPECT_EQ(s.name, "sensor-ramp-on-tank-1");
+  EXPECT_NE(s.description.find("detected within seconds"), std::string::npos);
+
+  const eng::PlantConfig& p = s.run.plant;
+  EXPECT_EQ(p.model, "coupled_tanks");
+  EXPECT_EQ(p.params, (std::vector<double>{1.75, 0.1544})) << "expected alpha1, alpha2 in order";
+  EXPECT_DOUBLE_EQ(p.dt, 0.1);
+  EXPECT_EQ(ToStd(p.x0), (std::vector<double>{0.0, 0.0}));
+
+  const eng::ControllerConfig& c = s.run.controller;
+  EXPECT_EQ(c.horizon, 20);
+  EXPECT_EQ(ToStd(c.setpoint), (std::vector<double>{0.8, 0.8}));
+  EXPECT_EQ(ToStd(c.Q), (std::vector<double>{1.0, 1.0}));
+  EXPECT_EQ(ToStd(c.R), (std::vector<double>{0.1}));
+  EXPECT_DOUBLE_EQ(c.terminal_weight, 10.0);
+  ASSERT_EQ(c.u_bounds.size(), 1u);
+  EXPECT_EQ(c.u_bounds[0].lo, 0.0);
+  EXPECT_EQ(c.u_bounds[0].hi, 1.0);
+  ASSERT_EQ(c.y_bounds.size(), 2u);
+  EXPECT_EQ(c.y_bounds[1].lo, 0.0);
+  EXPECT_EQ(c.y_bounds[1].hi, 1.0);
+  EXPECT_EQ(c.y_bounds_penalty, std::optional<double>(1e4));
+  EXPECT_TRUE(c.tube.enabled);
+  EXPECT_DOUBLE_EQ(c.tube.radius, 0.01);
+  EXPECT_EQ(c.tube.norm, eng::TubeNorm::l2);
+  EXPECT_EQ(c.tube.soft_penalty, std::optional<double>(1e4));
+
+  EXPECT_DOUBLE_EQ(s.run.detector.delta, 0.01);
+  EXPECT_DOUBLE_EQ(s.run.detector.threshold, 0.1);
+  EXPECT_EQ(ToStd(s.run.noise.sensor_std), (std::vector<double>{0.002, 0.002}));
+  EXPECT_EQ(s.run.noise.seed, 7u);
+
+  ASSERT_EQ(s.run.attacks.size(), 1u) << "expected one attack";
+  const eng::AttackConfig& a = s.run.attacks[0];
+  EXPECT_EQ(a.channel, eng::Channel::sensor);
+  EXPECT_EQ(a.index, 0);
+  EXPECT_DOUBLE_EQ(a.start, 50.0);
+  EXPECT_FALSE(a.end.has_value()) << "expected end: null to mean to the end of the run";
+  const auto* ramp = std::get_if<eng::Ramp>(&a.profile);
+  ASSERT_NE(ramp, nullptr) << "expected a ramp profile";
+  EXPECT_DOUBLE_EQ(ramp->slope, -0.02);
+  EXPECT_EQ(ramp->limit, std::optional<double>(-0.3));
+
+  ASSERT_EQ(s.run.events.size(), 1u) << "expected one event";
+  EXPECT_DOUBLE_EQ(s.run.events[0].at, 80.0);
+  ASSERT_EQ(s.run.events[0].set.size(), 1u);
+  EXPECT_EQ(s.run.events[0].set[0].param, eng::Param::detector_threshold);
+  ASSERT_TRUE(std::holds_alternative<double>(s.run.events[0].set[0].value));
+  EXPECT_DOUBLE_EQ(std::get<double>(s.run.events[0].set[0].value), 0.2);
+
+  EXPECT_EQ(s.duration, std::optional<double>(100.0));
+  EXPECT_EQ(s.steps, 1000) << "expected duration / dt = 100 / 0.1 steps";
+  EXPECT_EQ(s.expect.no_alarm_before, std::optional<double>(50.0));
+  ASSERT_TRUE(s.expect.alarm_between.has_value());
+  EXPECT_EQ(s.expect.alarm_between->first, 50.0);
+  EXPECT_EQ(s.expect.alarm_between->second, 60.0);
+  EXPECT_EQ(s.expect.overflow, std::optional<bool>(true));
+  EXPECT_FALSE(s.expect.no_alarm || s.expect.max_true_level || s.expect.max_tracking_error ||
+               s.expect.max_residual)
+      << "expected only the three checks the example names";
+  EXPECT_TRUE(s.warnings.empty()) << "expected no warning for delta == radius (l2), got: "
+                                  << (s.warnings.empty() ? "" : s.warnings[0]);
+}
+
+TEST(ScenarioParse, ShippedContractExampleFileMatchesTheContract) {
+  std::ifstream in(std::string(TUBEGUARD_SCENARIO_DIR) + "/contract-example.json");
+  ASSERT_TRUE(in) << "expected tests/scenarios/contract-example.json to exist";
+  std::stringstream text;
+  text << in.rdbuf();
+  EXPECT_EQ(json::parse(text.str()), Example())
+      << "expected the shipped example to be the contract's document";
+}
+
+TEST(ScenarioParse, EveryShippedScenarioParses) {
+  int count = 0;
+  for (const auto& entry : std::filesystem::directory_iterator(TUBEGUARD_SCENARIO_DIR)) {
+    if (entry.path().extension() != ".json") continue;
+    ++count;
+    std::ifstream in(entry.path());
+    std::stringstream text;
+    text << in.rdbuf();
+    try {
+      const Scenario s = parse_scenario_text(text.str());
+      EXPECT_GT(s.steps, 0) << entry.path();
+    } catch (const ScenarioError& e) {
+      ADD_FAILURE() << "expected " << entry.path() << " to parse, got \"" << e.what() << "\"";
+    }
+  }
+  EXPECT_GT(count, 0) << "expected at least one scenario in " << TUBEGUARD_SCENARIO_DIR;
+}
+
+TEST(ScenarioParse, DefaultsApplyWhenSectionsAreOmitted) {
+  const Scenario s = ParseOk(Minimal());
+  EXPECT_EQ(s.name, "minimal");
+  EXPECT_EQ(s.description, "");
+  EXPECT_EQ(s.run.plant.model, "coupled_tanks");
+  EXPECT_EQ(s.run.plant.params, (std::vector<double>{1.75, 0.1544}));
+  EXPECT_DOUBLE_EQ(s.run.plant.dt, 0.1);
+  EXPECT_EQ(ToStd(s.run.plant.x0), (std::vector<double>{0.0, 0.0}));
+
+  const eng::ControllerConfig& c = s.run.controller;
+  EXPECT_EQ(c.horizon, 20);
+  EXPECT_EQ(ToStd(c.setpoint), (std::vector<double>{0.8, 0.8}));
+  EXPECT_EQ(ToStd(c.Q), (std::vector<double>{1.0, 1.0}));
+  EXPECT_EQ(ToStd(c.R), (std::vector<double>{0.1}));
+  EXPECT_DOUBLE_EQ(c.terminal_weight, 10.0);
+  ASSERT_EQ(c.u_bounds.size(), 1u);
+  EXPECT_EQ(c.u_bounds[0].lo, 0.0);
+  EXPECT_EQ(c.u_bounds[0].hi, 1.0);
+  ASSERT_EQ(c.y_bounds.size(), 2u);
+  EXPECT_EQ(c.y_bounds[0].hi, 1.0);
+  EXPECT_EQ(c.y_bounds_penalty, std::optional<double>(1e4));
+  EXPECT_TRUE(c.tube.enabled);
+  EXPECT_DOUBLE_EQ(c.tube.radius, 0.01);
+  EXPECT_EQ(c.tube.norm, eng::TubeNorm::l2);
+  EXPECT_EQ(c.tube.soft_penalty, std::optional<double>(1e4));
+
+  EXPECT_DOUBLE_EQ(s.run.detector.delta, 0.01);
+  EXPECT_DOUBLE_EQ(s.run.detector.threshold, 0.1);
+  EXPECT_TRUE(s.run.noise.sensor_std.isZero()) << "expected noise absent to mean no noise";
+  EXPECT_TRUE(s.run.attacks.empty()) << "expected attacks absent to mean none";
+  EXPECT_TRUE(s.run.events.empty()) << "expected events absent to mean none";
+  EXPECT_EQ(s.steps, 100) << "expected round(10 / 0.1) steps";
+  EXPECT_FALSE(s.expect.no_alarm_before || s.expect.alarm_between || s.expect.no_alarm ||
+               s.expect.max_true_level || s.expect.overflow || s.expect.max_tracking_error ||
+               s.expect.max_residual)
+      << "expected expect absent to mean nothing checked";
+  EXPECT_TRUE(s.warnings.empty());
+}
+
+TEST(ScenarioParse, EmptySectionsMeanTheirDefaults) {
+  json doc = Minimal();
+  for (const char* key : {"plant", "controller", "detector", "noise", "expect"})
+    doc[key] = json::object();
+  doc["attacks"] = json::array();
+  doc["events"] = json::array();
+  const Scenario s = ParseOk(doc);
+  EXPECT_EQ(s.run.controller.horizon, 20);
+  EXPECT_EQ(ToStd(s.run.controller.setpoint), (std::vector<double>{0.8, 0.8}));
+  EXPECT_TRUE(s.run.noise.sensor_std.isZero());
+  EXPECT_EQ(s.steps, 100);
+}
+
+TEST(ScenarioParse, StepsAreDurationOverDtRoundedToNearest) {
+  const auto steps = [](double duration, double dt) {
+    json doc = Minimal();
+    doc["duration"] = duration;
+    doc["plant"] = {{"dt", dt}};
+    return ParseOk(doc).steps;
+  };
+  EXPECT_EQ(steps(0.3, 0.1), 3) << "expected 0.3 / 0.1 = 2.9999999999999996 to round to 3";
+  EXPECT_EQ(steps(10.04, 0.1), 100);
+  EXPECT_EQ(steps(10.06, 0.1), 101);
+  EXPECT_EQ(steps(0.05, 0.1), 1) << "expected half a step to round up to one";
+  EXPECT_EQ(steps(1.0, 0.01), 100);
+}
+
+TEST(ScenarioParse, ScalarWhereAVectorIsExpectedFillsEveryComponent) {
+  json doc = Minimal();
+  doc["plant"] = {{"x0", 0.25}};
+  doc["controller"] = {{"setpoint", 0.5}, {"Q", 2.0}, {"R", 0.3}};
+  doc["noise"] = {{"sensor_std", 0.01}};
+  doc["events"] = json::parse(R"([{"at": 1, "set": {"controller.setpoint": 0.6}}])");
+  const Scenario s = ParseOk(doc);
+  EXPECT_EQ(ToStd(s.run.plant.x0), (std::vector<double>{0.25, 0.25}));
+  EXPECT_EQ(ToStd(s.run.controller.setpoint), (std::vector<double>{0.5, 0.5}));
+  EXPECT_EQ(ToStd(s.run.controller.Q), (std::vector<double>{2.0, 2.0}));
+  EXPECT_EQ(ToStd(s.run.controller.R), (std::vector<double>{0.3}));
+  EXPECT_EQ(ToStd(s.run.noise.sensor_std), (std::vector<double>{0.01, 0.01}));
+  ASSERT_EQ(s.run.events.size(), 1u);
+  const auto* v = std::get_if<eng::Vec>(&s.run.events[0].set[0].value);
+  ASSERT_NE(v, nullptr) << "expected an event setpoint to be a vector";
+  EXPECT_EQ(ToStd(*v), (std::vector<double>{0.6, 0.6}));
+}
+
+TEST(ScenarioParse, SinglePairOfBoundsAppliesToEveryComponent) {
+  json doc = Minimal();
+  doc["controller"] = {{"y_bounds", {0.1, 0.9}}, {"u_bounds", {0.0, 0.5}}};
+  const Scenario s = ParseOk(doc);
+  ASSERT_EQ(s.run.controller.y_bounds.size(), 2u) << "expected one pair per output";
+  for (const auto& b : s.run.controller.y_bounds) {
+    EXPECT_EQ(b.lo, 0.1);
+    EXPECT_EQ(b.hi, 0.9);
+  }
+  ASSERT_EQ(s.run.controller.u_bounds.size(), 1u);
+  EXPECT_EQ(s.run.controller.u_bounds[0].hi, 0.5);
+}
+
+TEST(ScenarioParse, NullPenaltiesMeanHardConstraints) {
+  const Scenario s = ParseEdited([](json& d) {
+    d["controller"]["y_bounds_penalty"] = nullptr;
+    d["controller"]["tube"]["soft_penalty"] = nullptr;
+  });
+  EXPECT_FALSE(s.run.controller.y_bounds_penalty.has_value()) << "expected null = hard bounds";
+  EXPECT_FALSE(s.run.controller.tube.soft_penalty.has_value()) << "expected null = hard tube";
+}
+
+TEST(ScenarioParse, LinfNormAndDisabledTubeAreAccepted) {
+  const Scenario s = ParseEdited([](json& d) {
+    d["controller"]["tube"]["norm"] = "linf";
+    d["controller"]["tube"]["enabled"] = false;
+  });
+  EXPECT_EQ(s.run.controller.tube.norm, eng::TubeNorm::linf);
+  EXPECT_FALSE(s.run.controller.tube.enabled);
+}
+
+TEST(ScenarioParse, AttackIndexDefaultsToZeroAndEndIsKept) {
+  const Scenario s = ParseEdited([](json& d) {
+    d["attacks"][0].erase("index");
+    d["attacks"][0]["end"] = 70.0;
+  });
+  ASSERT_EQ(s.run.attacks.size(), 1u);
+  EXPECT_EQ(s.run.attacks[0].index, 0);
+  EXPECT_EQ(s.run.attacks[0].end, std::optional<double>(70.0));
+}
+
+TEST(ScenarioParse, ActuatorAttackOnItsOnlyInputIsAccepted) {
+  const Scenario s = ParseEdited([](json& d) {
+    d["attacks"][0] = json::parse(R"({"channel": "actuator", "index": 0, "start": 5,
+                                      "profile": {"type": "bias", "value": 0.2}})");
+  });
+  ASSERT_EQ(s.run.attacks.size(), 1u);
+  EXPECT_EQ(s.run.attacks[0].channel, eng::Channel::actuator);
+  const auto* bias = std::get_if<eng::Bias>(&s.run.attacks[0].profile);
+  ASSERT_NE(bias, nullptr) << "expected a bias profile";
+  EXPECT_EQ(bias->value, 0.2);
+}
+
+TEST(ScenarioParse, EveryProfileTypeParsesWithItsFields) {
+  json doc = Minimal();
+  doc["attacks"] = json::parse(R"([
+    {"channel": "sensor", "start": 1, "profile": {"type": "ramp", "slope": 0.1}},
+    {"channel": "sensor", "start": 1, "profile": {"type": "ramp", "slope": 0.1, "limit": null}},
+    {"channel": "sensor", "start": 1, "profile": {"type": "sine", "amplitude": 0.1, "period": 4}},
+    {"channel": "sensor", "start": 1,
+     "profile": {"type": "sine", "amplitude": 0.1, "period": 4, "phase": 1.5}},
+    {"channel": "sensor", "start": 1, "profile": {"type": "scale", "factor": 0.5}},
+    {"channel": "sensor", "start": 5,
+     "profile": {"type": "replay", "record_start": 1, "record_end": 5}},
+    {"channel": "sensor", "start": 1, "profile": {"type": "series", "values": [0.1, 0.2]}},
+    {"channel": "sensor", "start": 1,
+     "profile": {"type": "series", "values": [0.3], "hold": false}}
+  ])");
+  const Scenario s = ParseOk(doc);
+  ASSERT_EQ(s.run.attacks.size(), 8u);
+  const auto& a = s.run.attacks;
+  ASSERT_TRUE(std::holds_alternative<eng::Ramp>(a[0].profile));
+  EXPECT_FALSE(std::get<eng::Ramp>(a[0].profile).limit) << "expected no limit when absent";
+  EXPECT_FALSE(std::get<eng::Ramp>(a[1].profile).limit) << "expected no limit when null";
+  ASSERT_TRUE(std::holds_alternative<eng::Sine>(a[2].profile));
+  EXPECT_EQ(std::get<eng::Sine>(a[2].profile).period, 4.0);
+  EXPECT_EQ(std::get<eng::Sine>(a[2].profile).phase, 0.0) << "expected phase to default to 0";
+  EXPECT_EQ(std::get<eng::Sine>(a[3].profile).phase, 1.5);
+  ASSERT_TRUE(std::holds_alternative<eng::Scale>(a[4].profile));
+  EXPECT_EQ(std::get<eng::Scale>(a[4].profile).factor, 0.5);
+  ASSERT_TRUE(std::holds_alternative<eng::Replay>(a[5].profile))
+      << "expected a replay ending at the attack's start to be accepted";
+  EXPECT_EQ(std::get<eng::Replay>(a[5].profile).record_start, 1.0);
+  EXPECT_EQ(std::get<eng::Replay>(a[5].profile).record_end, 5.0);
+  ASSERT_TRUE(std::holds_alternative<eng::Series>(a[6].profile));
+  EXPECT_EQ(std::get<eng::Series>(a[6].profile).values, (std::vector<double>{0.1, 0.2}));
+  EXPECT_TRUE(std::get<eng::Series>(a[6].profile).hold) << "expected hold to default to true";
+  EXPECT_FALSE(std::get<eng::Series>(a[7].profile).hold);
+}
+
+TEST(ScenarioParse, EveryContractParameterCanBeSetByAnEvent) {
+  json doc = Minimal();
+  doc["events"] = json::parse(R"([{"at": 2, "set": {
+    "controller.tube.radius": 0.02, "controller.tube.enabled": false,
+    "controller.setpoint": [0.5, 0.6], "detector.delta": 0.03,
+    "detector.threshold": 0.4, "noise.sensor_std": [0.001, 0.002]}}])");
+  const Scenario s = ParseOk(doc);
+  ASSERT_EQ(s.run.events.size(), 1u);
+  ASSERT_EQ(s.run.events[0].set.size(), 6u) << "expected one setting per key";
+  std::vector<eng::Param> params;
+  for (const auto& setting : s.run.events[0].set) params.push_back(setting.param);
+  for (eng::Param p :
+       {eng::Param::tube_radius, eng::Param::tube_enabled, eng::Param::setpoint,
+        eng::Param::detector_delta, eng::Param::detector_threshold, eng::Param::noise_sensor_std}) {
+    EXPECT_NE(std::find(params.begin(), params.end(), p), params.end())
+        << "expected parameter " << static_cast<int>(p) << " among the settings";
+  }
+}
+
+TEST(ScenarioParse, ExtensionExpectationsParse) {
+  json doc = Minimal();
+  doc["expect"] = json::parse(R"({
+    "no_alarm": false, "max_true_level": 0.95, "overflow": false,
+    "max_tracking_error": {"after": 30, "value": 0.05},
+    "max_residual": {"value": 0.011}})");
+  const Scenario s = ParseOk(doc);
+  EXPECT_EQ(s.expect.no_alarm, std::optional<bool>(false));
+  EXPECT_EQ(s.expect.max_true_level, std::optional<double>(0.95));
+  EXPECT_EQ(s.expect.overflow, std::optional<bool>(false));
+  ASSERT_TRUE(s.expect.max_tracking_error.has_value());
+  EXPECT_EQ(s.expect.max_tracking_error->after, 30.0);
+  EXPECT_EQ(s.expect.max_tracking_error->value, 0.05);
+  EXPECT_EQ(s.expect.max_tracking_error->component, 1) << "expected tank 2 by default";
+  ASSERT_TRUE(s.expect.max_residual.has_value());
+  EXPECT_EQ(s.expect.max_residual->first, 0.0) << "expected max_residual.after to default to 0";
+  EXPECT_EQ(s.expect.max_residual->second, 0.011);
+}
+
+TEST(ScenarioParse, AlarmWindowOfOneInstantIsAccepted) {
+  const Scenario s = ParseEdited([](json& d) { d["expect"]["alarm_between"] = {55.0, 55.0}; });
+  ASSERT_TRUE(s.expect.alarm_between.has_value());
+  EXPECT_EQ(s.expect.alarm_between->first, s.expect.alarm_between->second);
+}
+
+TEST(ScenarioParse, LargeUnsignedSeedIsKeptExactly) {
+  const Scenario s = ParseEdited([](json& d) { d["noise"]["seed"] = 18446744073709551615ull; });
+  EXPECT_EQ(s.run.noise.seed, 18446744073709551615ull);
+}
+
+TEST(ScenarioParse, DurationIsOptionalWhenNotRequired) {
+  ParseOptions options;
+  options.require_duration = false;
+  json doc = Minimal();
+  doc.erase("duration");
+  Scenario s = ParseOk(doc, options);
+  EXPECT_FALSE(s.duration.has_value());
+  EXPECT_EQ(s.steps, 0) << "expected an open-ended run to have 0 steps";
+  doc["duration"] = nullptr;
+  s = ParseOk(doc, options);
+  EXPECT_FALSE(s.duration.has_value()) << "expected duration: null to mean open-ended";
+}
+
+// ---------------------------------------------------------------------------------------------
+// Warnings: delta below the tube's edge makes false alarms certain, but the document is valid.
+
+std::vector<std::string> WarningsFor(const char* norm, double radius, double delta, bool enabled) {
+  json doc = Example();
+  doc["controller"]["tube"]["norm"] = norm;
+  doc["controller"]["tube"]["radius"] = radius;
+  doc["controller"]["tube"]["enabled"] = enabled;
+  doc["detector"]["delta"] = delta;
+  return ParseOk(doc).warnings;
+}
+
+TEST(ScenarioWarnings, DeltaBelowRadiusWarnsForL2) {
+  const auto w = WarningsFor("l2", 0.01, 0.005, true);
+  ASSERT_EQ(w.size(), 1u) << "expected one warning for delta 0.005 < radius 0.01";
+  EXPECT_NE(w[0].find("detector.delta"), std::string::npos) << "got \"" << w[0] << "\"";
+}
+
+TEST(ScenarioWarnings, DeltaAtRadiusDoesNotWarnForL2) {
+  EXPECT_TRUE(WarningsFor("l2", 0.01, 0.01, true).empty());
+  EXPECT_TRUE(WarningsFor("l2", 0.01, 0.012, true).empty());
+}
+
+TEST(ScenarioWarnings, DeltaBelowSqrt2RadiusWarnsForLinf) {
+  EXPECT_EQ(WarningsFor("linf", 0.01, 0.01, true).size(), 1u)
+      << "expected a warning for delta 0.01 < sqrt(2) * 0.01";
+  EXPECT_EQ(WarningsFor("linf", 0.01, 0.014, true).size(), 1u)
+      << "expected a warning for delta 0.014 < 0.01414";
+}
+
+TEST(ScenarioWarnings, DeltaAtSqrt2RadiusDoesNotWarnForLinf) {
+  EXPECT_TRUE(WarningsFor("linf", 0.01, std::sqrt(2.0) * 0.01, true).empty());
+  EXPECT_TRUE(WarningsFor("linf", 0.01, 0.015, true).empty());
+}
+
+TEST(ScenarioWarnings, DisabledTubeDoesNotWarn) {
+  EXPECT_TRUE(WarningsFor("l2", 0.01, 0.0, false).empty())
+      << "expected no tube edge to compare delta with when the tube is off";
+}
+
+// ---------------------------------------------------------------------------------------------
+// Parameters settable by events and the live API.
+
+TEST(SettableParameters, IncludeTheSixOfTheContract) {
+  const std::vector<std::string> names = settable_parameters();
+  for (const char* name :
+       {"controller.tube.radius", "controller.tube.enabled", "controller.setpoint",
+        "detector.delta", "detector.threshold", "noise.sensor_std"}) {
+    EXPECT_NE(std::find(names.begin(), names.end(), name), names.end())
+        << "expected \"" << name << "\" to be settable";
+  }
+}
+
+TEST(SettableParameters, EveryListedNameIsAcceptedByParseSetting) {
+  for (const std::string& name : settable_parameters()) {
+    const json value =
+        name == "controller.tube.enabled" ? json(true) : json(0.5);  // scalars fill vectors
+    EXPECT_NO_THROW(parse_setting(name, value, name, 2)) << "expected \"" << name << "\" to parse";
+  }
+}
+
+TEST(ParseSetting, ValueIsTypedByParameter) {
+  const eng::Setting r = parse_setting("controller.tube.radius", json(0.02), "p", 2);
+  EXPECT_EQ(r.param, eng::Param::tube_radius);
+  ASSERT_TRUE(std::holds_alternative<double>(r.value));
+  EXPECT_EQ(std::get<double>(r.value), 0.02);
+  const eng::Setting e = parse_setting("controller.tube.enabled", json(false), "p", 2);
+  ASSERT_TRUE(std::holds_alternative<bool>(e.value));
+  EXPECT_FALSE(std::get<bool>(e.value));
+  const eng::Setting n = parse_setting("noise.sensor_std", json({0.1, 0.2}), "p", 2);
+  ASSERT_TRUE(std::holds_alternative<eng::Vec>(n.value));
+  EXPECT_EQ(ToStd(std::get<eng::Vec>(n.value)), (std::vector<double>{0.1, 0.2}));
+}
+
+TEST(ParseSetting, UnknownNameIsReportedAtTheGivenPath) {
+  const ScenarioError e = ErrorOf([] { parse_setting("detector.gain", json(1.0), "body.x", 2); });
+  EXPECT_EQ(e.path(), "body.x") << "expected the caller's path to be used";
+  EXPECT_NE(e.message().find("controller.tube.radius"), std::string::npos)
+      << "expected the settable names to be listed; got \"" << e.message() << "\"";
+}
+
+}  // namespace
+}  // namespace tubeguard::api

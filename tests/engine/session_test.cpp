@@ -1,0 +1,392 @@
+// The closed loop: determinism, the tube and the reference commit, solver failures, events and
+// live settings, and detection of sensor and actuator attacks. Runs are kept short (closed-loop
+// steps cost milliseconds each).
+#include <gtest/gtest.h>
+
+#include <array>
+#include <cmath>
+#include <cstring>
+#include <sstream>
+#include <vector>
+
+#include "engine/controller.hpp"
+#include "engine/noise.hpp"
+#include "engine/session.hpp"
+#include "tests/engine/fixtures.hpp"
+
+namespace tubeguard::engine {
+namespace {
+
+using testing::attack;
+using testing::str;
+using testing::tanks_config;
+using testing::vec;
+
+std::vector<Sample> run(Session& s, int steps) {
+  std::vector<Sample> out;
+  out.reserve(static_cast<std::size_t>(steps));
+  for (int i = 0; i < steps; ++i) out.push_back(s.step());
+  return out;
+}
+
+std::vector<Sample> run(const RunConfig& c, int steps) {
+  Session s(c);
+  return run(s, steps);
+}
+
+bool same_bits(double a, double b) { return std::memcmp(&a, &b, sizeof a) == 0; }
+bool same_bits(const Vec& a, const Vec& b) {
+  return a.size() == b.size() &&
+         std::memcmp(a.data(), b.data(), sizeof(double) * static_cast<std::size_t>(a.size())) == 0;
+}
+
+// Every field of two samples, bit for bit; the message names the first field that differs.
+::testing::AssertionResult identical(const Sample& a, const Sample& b) {
+  std::ostringstream why;
+  auto vec_field = [&](const char* name, const Vec& x, const Vec& y) {
+    if (!same_bits(x, y)) why << name << ": expected " << str(x) << ", got " << str(y) << "; ";
+  };
+  auto num_field = [&](const char* name, double x, double y) {
+    if (!same_bits(x, y)) why << name << ": expected " << x << ", got " << y << "; ";
+  };
+  if (a.k != b.k) why << "k: expected " << a.k << ", got " << b.k << "; ";
+  num_field("t", a.t, b.t);
+  vec_field("x", a.x, b.x);
+  vec_field("y", a.y, b.y);
+  vec_field("u", a.u, b.u);
+  vec_field("u_applied", a.u_applied, b.u_applied);
+  vec_field("ref", a.ref, b.ref);
+  vec_field("setpoint", a.setpoint, b.setpoint);
+  vec_field("sensor_attack", a.sensor_attack, b.sensor_attack);
+  vec_field("actuator_attack", a.actuator_attack, b.actuator_attack);
+  num_field("residual", a.residual, b.residual);
+  num_field("cusum", a.cusum, b.cusum);
+  if (a.alarm != b.alarm) why << "alarm differs; ";
+  num_field("slack", a.slack, b.slack);
+  if (a.tube_active != b.tube_active) why << "tube_active differs; ";
+  if (a.solver_ok != b.solver_ok) why << "solver_ok differs; ";
+  if (a.solver_status != b.solver_status)
+    why << "solver_status: expected " << a.solver_status << ", got " << b.solver_status << "; ";
+  if (a.iterations != b.iterations)
+    why << "iterations: expected " << a.iterations << ", got " << b.iterations << "; ";
+  num_field("solve_ms", a.solve_ms, b.solve_ms);
+  if (why.str().empty()) return ::testing::AssertionSuccess();
+  return ::testing::AssertionFailure() << why.str();
+}
+
+std::vector<long> alarm_steps(const std::vector<Sample>& samples) {
+  std::vector<long> out;
+  for (const Sample& s : samples)
+    if (s.alarm) out.push_back(s.k);
+  return out;
+}
+
+TEST(Session, SameConfigGivesBitIdenticalSamples) {
+  RunConfig c = tanks_config(/*sensor_std=*/0.002, /*seed=*/7);
+  c.attacks.push_back(attack(Channel::sensor, 0, 5.0, Ramp{-0.02, -0.3}));
+  c.attacks.push_back(attack(Channel::actuator, 0, 10.0, Sine{0.05, 2.0, 0.3}));
+  const std::vector<Sample> a = run(c, 150), b = run(c, 150);
+  ASSERT_EQ(a.size(), b.size());
+  for (std::size_t k = 0; k < a.size(); ++k) ASSERT_TRUE(identical(a[k], b[k])) << "step " << k;
+  // The run did exercise noise and both attacks.
+  EXPECT_NE(a[30].y[1], a[30].x[1]) << "expected sensor noise on y";
+  EXPECT_LT(a[120].sensor_attack[0], 0.0) << "expected the ramp active at k=120";
+  EXPECT_NE(a[120].actuator_attack[0], 0.0) << "expected the sine active at k=120";
+}
+
+TEST(Session, DifferentNoiseSeedsGiveDifferentRuns) {
+  const std::vector<Sample> a = run(tanks_config(0.002, 1), 5), b = run(tanks_config(0.002, 2), 5);
+  EXPECT_NE(a[0].y[0], b[0].y[0]) << "expected different measurement noise at k=0";
+}
+
+TEST(Session, FirstStepHasNoResidualAndReadsItsOwnMeasurement) {
+  RunConfig c = tanks_config(0.002, 3);
+  c.plant.x0 = vec({0.3, 0.2});
+  Session s(c);
+  const Sample& first = s.step();
+  EXPECT_EQ(first.k, 0);
+  EXPECT_EQ(first.t, 0.0);
+  EXPECT_EQ(first.residual, 0.0) << "expected residual 0 at k=0, got " << first.residual;
+  EXPECT_TRUE(same_bits(first.ref, first.y))
+      << "expected ref == y = " << str(first.y) << " at k=0, got " << str(first.ref);
+  EXPECT_EQ(first.cusum, 0.0);
+  EXPECT_FALSE(first.alarm);
+  EXPECT_FALSE(first.tube_active) << "expected a plain solve (no tube) at k=0";
+  EXPECT_EQ(first.slack, 0.0);
+  EXPECT_TRUE(same_bits(first.x, vec({0.3, 0.2}))) << "expected x0, got " << str(first.x);
+  EXPECT_EQ(s.k(), 1);
+  const Sample& second = s.step();
+  EXPECT_TRUE(second.tube_active) << "expected the tube active from k=1";
+  EXPECT_NEAR(second.t, 0.1, 1e-15);
+}
+
+TEST(Session, TimesSolvesOnlyWithTheGivenClock) {
+  double now = 0.0;
+  Session timed(tanks_config(), [&now] { return now += 2.5; });
+  EXPECT_EQ(timed.step().solve_ms, 2.5) << "expected the clock difference around the solve";
+  Session untimed(tanks_config());
+  EXPECT_EQ(untimed.step().solve_ms, 0.0) << "expected 0 without a clock";
+}
+
+TEST(Session, NominalRunStaysInsideTheTubeWithoutAlarms) {
+  const RunConfig c = tanks_config();
+  const std::vector<Sample> samples = run(c, 300);
+  int failures = 0;
+  double worst = 0.0;
+  for (const Sample& s : samples) {
+    if (s.k >= 1) {
+      EXPECT_TRUE(s.tube_active) << "k=" << s.k;
+      EXPECT_LE(s.residual, c.controller.tube.radius + 1e-6)
+          << "k=" << s.k << ": expected residual <= radius " << c.controller.tube.radius
+          << ", got " << s.residual;
+      worst = std::max(worst, s.residual);
+    }
+    EXPECT_FALSE(s.alarm) << "k=" << s.k << ": expected no alarm, got one (S=" << s.cusum << ")";
+    failures += !s.solver_ok;
+  }
+  EXPECT_EQ(failures, 0) << "expected every solve to succeed";
+  // The run does what it is for: it fills the tanks towards the setpoint.
+  EXPECT_GT(samples.back().x[1], 0.5) << "expected tank 2 filling, got " << samples.back().x[1];
+  RecordProperty("worst_residual", std::to_string(worst));
+}
+
+// ref[k+N] := y*_{N|k}. The plan is not part of the sample, so a shadow controller is fed the
+// same initial states and references as the session's; Ipopt being deterministic, it solves
+// the same problems, and its plan x(N) at k must be the ref that sample k+N shows.
+TEST(Session, ReferenceIsThePlanCommittedHorizonStepsEarlier) {
+  RunConfig c = tanks_config(0.002, 11);
+  c.plant.x0 = vec({0.5, 0.3});
+  const int N = c.controller.horizon, K = 60;
+  const std::vector<Sample> samples = run(c, K);
+
+  std::unique_ptr<Plant> plant = make_plant(c.plant);
+  Nmpc shadow(*plant, c.controller);
+  std::vector<double> refs(static_cast<std::size_t>((N - 1) * 2));
+  for (int k = 0; k + N - 1 < K; ++k) {
+    double x0[2] = {samples[k].y[0], samples[k].y[1]};
+    plant->project(x0);
+    const bool tube = k > 0;
+    if (tube)
+      for (int j = 1; j < N; ++j)
+        for (int i = 0; i < 2; ++i) refs[(j - 1) * 2 + i] = samples[k + j].ref[i];
+    shadow.solve(x0, tube ? refs.data() : nullptr);
+    ASSERT_TRUE(same_bits(shadow.u(0)[0], samples[k].u[0]))
+        << "k=" << k << ": the shadow controller diverged from the session (u expected "
+        << samples[k].u[0] << ", got " << shadow.u(0)[0] << ")";
+    if (k == 0) {
+      for (int j = 1; j <= N; ++j)
+        for (int i = 0; i < 2; ++i)
+          EXPECT_TRUE(same_bits(samples[j].ref[i], shadow.x(j)[i]))
+              << "ref[" << j << "][" << i << "]: expected y*_{" << j << "|0} = " << shadow.x(j)[i]
+              << ", got " << samples[j].ref[i];
+    } else if (k + N < K) {
+      for (int i = 0; i < 2; ++i)
+        EXPECT_TRUE(same_bits(samples[k + N].ref[i], shadow.x(N)[i]))
+            << "ref[" << k + N << "][" << i << "]: expected y*_{N|" << k << "} = " << shadow.x(N)[i]
+            << ", got " << samples[k + N].ref[i];
+    }
+    if (tube) {
+      double slack = 0.0;
+      for (int j = 1; j < N; ++j) {
+        const double d = std::hypot(shadow.x(j)[0] - refs[(j - 1) * 2],
+                                    shadow.x(j)[1] - refs[(j - 1) * 2 + 1]);
+        slack += std::max(0.0, d - c.controller.tube.radius);
+      }
+      EXPECT_NEAR(samples[k].slack, slack, 1e-12) << "k=" << k << ": slack of the applied plan";
+    }
+  }
+  // The residual is the distance of the measurement to that reference.
+  for (int k = 1; k < K; ++k)
+    EXPECT_DOUBLE_EQ(samples[k].residual, (samples[k].y - samples[k].ref).norm()) << "k=" << k;
+}
+
+TEST(Session, SolverFailuresFallBackToAFiniteBoundedPlan) {
+  RunConfig c = tanks_config(0.002, 5);
+  c.controller.solver.max_iter = 1;
+  Session s(c);
+  std::vector<Sample> samples;
+  ASSERT_NO_THROW(samples = run(s, 100));
+  int failures = 0;
+  for (const Sample& x : samples) {
+    failures += !x.solver_ok;
+    ASSERT_TRUE(std::isfinite(x.u[0])) << "k=" << x.k << ": expected a finite u, got " << x.u[0];
+    EXPECT_GE(x.u[0], 0.0) << "k=" << x.k;
+    EXPECT_LE(x.u[0], 1.0) << "k=" << x.k;
+    EXPECT_GE(x.u_applied[0], 0.0) << "k=" << x.k;
+    EXPECT_LE(x.u_applied[0], 1.0) << "k=" << x.k;
+    for (int i = 0; i < 2; ++i) {
+      EXPECT_TRUE(std::isfinite(x.x[i])) << "k=" << x.k;
+      EXPECT_TRUE(std::isfinite(x.ref[i])) << "k=" << x.k;
+    }
+    EXPECT_TRUE(std::isfinite(x.residual)) << "k=" << x.k;
+    EXPECT_TRUE(std::isfinite(x.slack)) << "k=" << x.k;
+  }
+  EXPECT_GT(failures, 50) << "expected most solves to fail with max_iter=1, got " << failures
+                          << " failures in 100";
+}
+
+TEST(Session, EventsApplyAtTheFirstStepAtOrAfterTheirTime) {
+  RunConfig c = tanks_config();
+  // Given out of order: the session sorts them by time.
+  c.events.push_back({1.5, {{Param::detector_threshold, -1.0}}});
+  c.events.push_back({1.0, {{Param::tube_radius, 0.05}, {Param::setpoint, vec({0.5, 0.5})}}});
+  c.events.push_back({0.25, {{Param::detector_delta, 0.02}}});
+  c.events.push_back({2.0 + 5e-10, {{Param::terminal_weight, 3.0}}});  // within tolerance of k=20
+  Session s(c);
+  for (long k = 0; k < 22; ++k) {
+    const Sample& x = s.step();
+    const RunConfig& now = s.config();
+    const double radius = k >= 10 ? 0.05 : 0.01;
+    EXPECT_EQ(now.controller.tube.radius, radius)
+        << "k=" << k << ": expected radius " << radius << ", got " << now.controller.tube.radius;
+    const double sp = k >= 10 ? 0.5 : 0.8;
+    EXPECT_EQ(x.setpoint[0], sp) << "k=" << k << ": expected setpoint " << sp << ", got "
+                                 << x.setpoint[0];
+    const double delta = k >= 3 ? 0.02 : 0.01;
+    EXPECT_EQ(now.detector.delta, delta) << "k=" << k;
+    const double threshold = k >= 15 ? -1.0 : 0.1;
+    EXPECT_EQ(now.detector.threshold, threshold) << "k=" << k;
+    EXPECT_EQ(x.alarm, k >= 15) << "k=" << k << ": expected alarms exactly from k=15 (t=1.5)";
+    const double w = k >= 20 ? 3.0 : 10.0;
+    EXPECT_EQ(now.controller.terminal_weight, w) << "k=" << k;
+  }
+}
+
+TEST(Session, LiveSettingsApplyFromTheNextStep) {
+  RunConfig c = tanks_config(0.0, 21);
+  c.plant.x0 = vec({0.8, 0.8});
+  Session s(c);
+  Gaussian draws(21);  // noise is drawn every step, whatever its size
+  auto next_noise = [&] { return std::array<double, 2>{draws.next(), draws.next()}; };
+  for (int k = 0; k < 5; ++k) {
+    const Sample& x = s.step();
+    next_noise();
+    EXPECT_FALSE(x.alarm);
+    EXPECT_TRUE(same_bits(x.y, x.x)) << "k=" << k << ": expected y == x without noise";
+  }
+  s.apply({Param::detector_threshold, -1.0});
+  EXPECT_TRUE(s.step().alarm) << "expected an alarm right after threshold := -1";
+  next_noise();
+  s.apply({Param::detector_threshold, 0.1});
+  s.apply({Param::tube_enabled, false});
+  {
+    const Sample& x = s.step();
+    next_noise();
+    EXPECT_FALSE(x.alarm);
+    EXPECT_FALSE(x.tube_active) << "expected the tube off after tube_enabled := false";
+    EXPECT_EQ(x.slack, 0.0);
+  }
+  s.apply({Param::tube_enabled, true});
+  s.apply({Param::setpoint, vec({0.6, 0.6})});
+  s.apply({Param::noise_sensor_std, vec({0.01, 0.02})});
+  for (int k = 0; k < 5; ++k) {
+    const Sample& x = s.step();
+    const auto g = next_noise();
+    EXPECT_TRUE(x.tube_active) << "k=" << x.k;
+    EXPECT_EQ(x.setpoint[0], 0.6) << "k=" << x.k;
+    EXPECT_NEAR(x.y[0] - x.x[0], 0.01 * g[0], 1e-15)
+        << "k=" << x.k << ": expected the draw of step k, unshifted by the earlier zero std";
+    EXPECT_NEAR(x.y[1] - x.x[1], 0.02 * g[1], 1e-15) << "k=" << x.k;
+  }
+  EXPECT_EQ(s.config().controller.setpoint[1], 0.6);
+  EXPECT_EQ(s.config().noise.sensor_std[1], 0.02);
+}
+
+TEST(Session, AttacksOnOneChannelAddUpAndTheActuatorSaturates) {
+  RunConfig c = tanks_config();
+  c.plant.x0 = vec({0.8, 0.8});
+  c.attacks.push_back(attack(Channel::sensor, 1, 0.0, Bias{0.05}));
+  c.attacks.push_back(attack(Channel::sensor, 1, 0.2, Bias{-0.02}));
+  c.attacks.push_back(attack(Channel::actuator, 0, 0.0, Bias{5.0}, 0.2));
+  Session s(c);
+  for (long k = 0; k < 4; ++k) {
+    const Sample& x = s.step();
+    const double sensor = k >= 2 ? 0.05 - 0.02 : 0.05;
+    EXPECT_DOUBLE_EQ(x.sensor_attack[1], sensor) << "k=" << k;
+    EXPECT_EQ(x.sensor_attack[0], 0.0) << "k=" << k;
+    EXPECT_DOUBLE_EQ(x.y[1], x.x[1] + sensor) << "k=" << k;
+    if (k < 2) {
+      EXPECT_EQ(x.actuator_attack[0], 5.0) << "k=" << k;
+      EXPECT_EQ(x.u_applied[0], 1.0) << "k=" << k << ": expected u saturated at 1, got "
+                                     << x.u_applied[0];
+    } else {
+      EXPECT_EQ(x.actuator_attack[0], 0.0) << "k=" << k;
+      EXPECT_EQ(x.u_applied[0], x.u[0]) << "k=" << k;
+    }
+  }
+  const std::size_t idx = s.add_attack(attack(Channel::actuator, 0, 0.0, Scale{0.0}));
+  EXPECT_EQ(idx, 3u);
+  EXPECT_EQ(s.attacks().size(), 4u);
+  const Sample& x = s.step();
+  EXPECT_DOUBLE_EQ(x.actuator_attack[0], -x.u[0]) << "expected scale 0 to cancel u";
+  EXPECT_EQ(x.u_applied[0], 0.0);
+}
+
+TEST(Session, SensorReplayReadsTheRecordedCleanValuesInALoop) {
+  RunConfig c = tanks_config();
+  c.plant.x0 = vec({0.2, 0.1});
+  // Record t in [0, 0.3) (steps 0, 1, 2), play back from t = 0.5 (step 5).
+  c.attacks.push_back(attack(Channel::sensor, 0, 0.5, Replay{0.0, 0.3}));
+  const std::vector<Sample> samples = run(c, 12);
+  for (long k = 0; k < 5; ++k) {
+    EXPECT_EQ(samples[k].sensor_attack[0], 0.0) << "k=" << k;
+    EXPECT_EQ(samples[k].y[0], samples[k].x[0]) << "k=" << k;
+  }
+  for (long k = 5; k < 12; ++k) {
+    const long played = (k - 5) % 3;
+    EXPECT_DOUBLE_EQ(samples[k].y[0], samples[played].x[0])
+        << "k=" << k << ": expected the clean reading of step " << played;
+    EXPECT_EQ(samples[k].y[1], samples[k].x[1]) << "k=" << k << ": the other sensor is clean";
+  }
+}
+
+TEST(Session, SensorScaleReadsFactorTimesTheNoisyCleanValue) {
+  RunConfig c = tanks_config(0.002, 13);
+  c.plant.x0 = vec({0.4, 0.3});
+  c.attacks.push_back(attack(Channel::sensor, 1, 0.0, Scale{2.0}));
+  Gaussian draws(13);
+  Session s(c);
+  for (long k = 0; k < 3; ++k) {
+    const Sample& x = s.step();
+    const double n0 = draws.next(), n1 = draws.next();
+    EXPECT_NEAR(x.y[0], x.x[0] + 0.002 * n0, 1e-15) << "k=" << k;
+    EXPECT_NEAR(x.y[1], 2.0 * (x.x[1] + 0.002 * n1), 1e-15) << "k=" << k;
+  }
+}
+
+TEST(Session, SensorBiasAttackIsDetectedWithinSecondsAndNotBefore) {
+  RunConfig c = tanks_config(0.002, 7);
+  c.attacks.push_back(attack(Channel::sensor, 1, 5.0, Bias{0.05}));
+  const std::vector<Sample> samples = run(c, 80);
+  const std::vector<long> alarms = alarm_steps(samples);
+  ASSERT_FALSE(alarms.empty()) << "expected an alarm after the attack at t=5 s, got none";
+  EXPECT_GE(alarms.front(), 50) << "expected no alarm before t=5 s, got one at k=" << alarms.front();
+  EXPECT_LT(alarms.front(), 80) << "expected an alarm within 3 s of the attack";
+  RecordProperty("first_alarm_k", std::to_string(alarms.front()));
+}
+
+TEST(Session, ActuatorBiasAttackIsDetected) {
+  RunConfig c = tanks_config(0.002, 8);
+  c.attacks.push_back(attack(Channel::actuator, 0, 5.0, Bias{0.3}));
+  const std::vector<Sample> samples = run(c, 90);
+  const std::vector<long> alarms = alarm_steps(samples);
+  ASSERT_FALSE(alarms.empty()) << "expected an alarm after the actuator attack at t=5 s, got none";
+  EXPECT_GE(alarms.front(), 50) << "expected no alarm before t=5 s, got one at k=" << alarms.front();
+  EXPECT_LT(alarms.front(), 90) << "expected an alarm within 4 s of the attack";
+  RecordProperty("first_alarm_k", std::to_string(alarms.front()));
+}
+
+TEST(Session, PlainMpcReportsNoTubeSlack) {
+  RunConfig c = tanks_config(0.002, 9);
+  c.controller.tube.enabled = false;
+  const std::vector<Sample> samples = run(c, 40);
+  for (const Sample& s : samples) {
+    EXPECT_FALSE(s.tube_active) << "k=" << s.k;
+    EXPECT_EQ(s.slack, 0.0) << "k=" << s.k << ": expected no slack with the tube off, got "
+                            << s.slack;
+    EXPECT_TRUE(std::isfinite(s.residual)) << "k=" << s.k;
+  }
+}
+
+}  // namespace
+}  // namespace tubeguard::engine
