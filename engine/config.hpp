@@ -33,9 +33,12 @@ struct TubeConfig {
 // scenarios (see tests/bench).
 struct SolverConfig {
   int max_iter = 100;
-  double tol = 1e-8;
+  // Ipopt's scaled NLP error. Levels are of order 1 and the objective is scaled by ~1e-2 (the
+  // penalties' gradients), so 1e-6 is ~1e-4 in the unscaled duals; 1e-8 cost ~1.2 more
+  // iterations per step for no visible change in the closed loop.
+  double tol = 1e-6;
   double max_cpu_time = 10.0;  // a safety net only: a solve that hits it is a failure
-  double mu_init = 1e-5;       // used on warm starts
+  double mu_init = 1e-5;       // first barrier parameter of a warm start (then adaptive)
   bool warm_start = true;
 };
 

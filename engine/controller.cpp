@@ -3,15 +3,10 @@
 #include <IpIpoptApplication.hpp>
 #include <IpSolveStatistics.hpp>
 #include <IpTNLP.hpp>
-#include <IpIpoptCalculatedQuantities.hpp>
-#include <IpDenseVector.hpp>
-#include <cstdio>
 
 #include <algorithm>
 #include <cmath>
 #include <cstring>
-#include <cstdlib>
-#include <string>
 
 namespace tubeguard::engine {
 
@@ -80,29 +75,6 @@ struct Layout {
   }
 };
 
-void env_options(Ipopt::SmartPtr<Ipopt::OptionsList> opts) {
-  if (const char* e = std::getenv("TG_IPOPT")) {
-    // experiment hook: "name=value;name=value"
-    std::string all(e);
-    size_t pos = 0;
-    while (pos < all.size()) {
-      size_t semi = all.find(';', pos);
-      if (semi == std::string::npos) semi = all.size();
-      std::string kv = all.substr(pos, semi - pos);
-      size_t eq = kv.find('=');
-      std::string name = kv.substr(0, eq), value = kv.substr(eq + 1);
-      char* end = nullptr;
-      long iv = std::strtol(value.c_str(), &end, 10);
-      if (*end == 0 && opts->SetIntegerValue(name, iv)) {
-      } else if (double dv = std::strtod(value.c_str(), &end); *end == 0) {
-        opts->SetNumericValue(name, dv);
-      } else {
-        opts->SetStringValue(name, value);
-      }
-      pos = semi + 1;
-    }
-  }
-}
 }  // namespace
 
 // The NLP in the order Ipopt calls it (as Ipopt's hs071 example).
@@ -386,23 +358,6 @@ class Nmpc::Nlp final : public Ipopt::TNLP {
     std::copy_n(lam, m, lambda.data());
   }
 
-  bool intermediate_callback(Ipopt::AlgorithmMode, Index iter, Number, Number, Number, Number,
-                             Number, Number, Number, Number, Index,
-                             const Ipopt::IpoptData*, Ipopt::IpoptCalculatedQuantities* cq) override {
-    static const bool dbg = std::getenv("TG_DBG") != nullptr;
-    if (!dbg || iter > 1) return true;
-    auto g = cq->curr_grad_lag_x();
-    const Ipopt::DenseVector* d = static_cast<const Ipopt::DenseVector*>(Ipopt::GetRawPtr(g));
-    const Number* v = d->Values();
-    std::vector<std::pair<double,int>> t;
-    for (int i = 0; i < layout.n; ++i) t.push_back({std::abs(v[i]), i});
-    std::sort(t.rbegin(), t.rend());
-    std::fprintf(stderr, "iter %d:", iter);
-    for (int q = 0; q < 6; ++q) std::fprintf(stderr, " [%d]=%.3g", t[q].second, v[t[q].second]);
-    std::fprintf(stderr, "  (base_x %d sy %d st %d)\n", layout.base_x, layout.base_sy, layout.base_st);
-    return true;
-  }
-
  private:
   const Plant& plant_;
   const ControllerConfig& config_;
@@ -437,8 +392,21 @@ Nmpc::Nmpc(const Plant& plant, ControllerConfig config)
   opts->SetIntegerValue("max_iter", config_.solver.max_iter);
   opts->SetNumericValue("tol", config_.solver.tol);
   opts->SetNumericValue("max_cpu_time", config_.solver.max_cpu_time);
+  // With tol as loose as 1e-6, still hold the tube and the dynamics to 1e-6 in the output's
+  // units (the default, 1e-4, is 1% of the radius).
+  opts->SetNumericValue("constr_viol_tol", 1e-6);
+  // A warm start at a fixed small mu (monotone) takes 1 iteration at steady state but jams
+  // when soft bounds change activity under attack (max_iter failures); the adaptive update
+  // converged at every step of the paper's scenarios.
+  opts->SetStringValue("mu_strategy", "adaptive");
+  // One MUMPS solve per iteration instead of two; refinement still runs whenever the residual
+  // test asks for it (-27% instructions per iteration).
+  opts->SetIntegerValue("min_refinement_steps", 0);
+  // The KKT matrix is small and well scaled by Ipopt's gradient scaling: MUMPS' own
+  // permutation and scaling only cost time (-11% instructions per iteration).
+  opts->SetIntegerValue("mumps_permuting_scaling", 0);
+  opts->SetIntegerValue("mumps_scaling", 0);
   // Initialize("") skips reading ./ipopt.opt, which would silently override these options.
-  env_options(opts);
   impl_->app->Initialize("");
   impl_->nlp = new Nlp(plant_, config_, u_ss_);
 }
@@ -490,17 +458,34 @@ SolveStats Nmpc::solve(const double* x0, const double* refs) {
   nlp.x0 = x0;
   nlp.refs = refs;
 
-  // Smallest feasible slacks of stages [j0, j1] (output bounds) and [j0, min(j1, N-1)] (tube).
-  auto fit_slacks = [&](int j0, int j1) {
-    for (int j = j0; j <= j1 && L.y_soft; ++j)
-      for (int i = 0; i < nx_; ++i) {
-        const double v = z[L.x(j, i)];
-        z[L.sy(j, i, 0)] = std::max(0.0, config_.y_bounds[i].lo - v);
-        z[L.sy(j, i, 1)] = std::max(0.0, v - config_.y_bounds[i].hi);
-      }
-    if (!(L.tube && L.tube_soft)) return;
+  // Primal start: the shifted previous plan (or u_ss), rolled out from x0 so that the
+  // dynamics hold at the start; slacks at their smallest feasible value.
+  if (has_plan_) {
+    for (int j = 0; j < N; ++j)
+      for (int c = 0; c < nu_; ++c)
+        z[L.u(j, c)] = plan_u_[std::min(j + 1, N - 1) * nu_ + c];
+  } else {
+    for (int j = 0; j < N; ++j)
+      for (int c = 0; c < nu_; ++c)
+        z[L.u(j, c)] = std::clamp(u_ss_[c], config_.u_bounds[c].lo, config_.u_bounds[c].hi);
+  }
+  {
+    double xs[(kMaxDim)], xn[kMaxDim];
+    std::copy_n(x0, nx_, xs);
+    for (int j = 0; j < N; ++j) {
+      plant_.f(xs, &z[L.u(j, 0)], xn);
+      for (int i = 0; i < nx_; ++i) z[L.x(j + 1, i)] = xs[i] = xn[i];
+    }
+  }
+  for (int j = 1; j <= N && L.y_soft; ++j)
+    for (int i = 0; i < nx_; ++i) {
+      const double v = z[L.x(j, i)];
+      z[L.sy(j, i, 0)] = std::max(0.0, config_.y_bounds[i].lo - v);
+      z[L.sy(j, i, 1)] = std::max(0.0, v - config_.y_bounds[i].hi);
+    }
+  if (L.tube && L.tube_soft) {
     const double eps = config_.tube.radius;
-    for (int j = j0; j <= std::min(j1, N - 1); ++j) {
+    for (int j = 1; j < N; ++j) {
       const double* r = refs + (j - 1) * nx_;
       if (L.tube_l2) {
         double d2 = 0.0;
@@ -514,59 +499,25 @@ SolveStats Nmpc::solve(const double* x0, const double* refs) {
         }
       }
     }
-  };
-  // Moves stage j+1 of every block to stage j; the last stage keeps its value.
-  auto shift = [&](std::vector<double>& w, int base, int stages, int width) {
-    for (int j = 0; j + 1 < stages; ++j)
-      std::copy_n(&w[base + (j + 1) * width], width, &w[base + j * width]);
-  };
-  auto shift_vars = [&](std::vector<double>& w) {
-    shift(w, 0, N, nu_);
-    shift(w, L.base_x, N, nx_);
-    if (L.y_soft) shift(w, L.base_sy, N, 2 * nx_);
-    if (L.tube && L.tube_soft) shift(w, L.base_st, N - 1, L.tube_l2 ? 1 : 2 * nx_);
-  };
-  static const bool shift_primal = std::getenv("TG_SHIFT") != nullptr;  // TEMP experiment
-  if (warm && shift_primal) {
-    // Primal start: the previous solution shifted by one stage, with x_N rolled one step on
-    // and fresh slacks for it. Only dyn_0 is violated (by the prediction error of x0), and the
-    // primal-dual pairs of the shifted stages stay as centred as the previous solve left them.
-    shift_vars(z);
-    plant_.f(N > 1 ? &z[L.x(N - 1, 0)] : x0, &z[L.u(N - 1, 0)], &z[L.x(N, 0)]);
-    fit_slacks(N - 1, N);
-  } else {
-    // Primal start: the shifted previous plan (or u_ss), rolled out from x0 so that the
-    // dynamics hold at the start; slacks at their smallest feasible value.
-    for (int j = 0; j < N; ++j)
-      for (int c = 0; c < nu_; ++c)
-        z[L.u(j, c)] = has_plan_ ? plan_u_[std::min(j + 1, N - 1) * nu_ + c]
-                                 : std::clamp(u_ss_[c], config_.u_bounds[c].lo,
-                                              config_.u_bounds[c].hi);
-    double xs[kMaxDim], xn[kMaxDim];
-    std::copy_n(x0, nx_, xs);
-    for (int j = 0; j < N; ++j) {
-      plant_.f(xs, &z[L.u(j, 0)], xn);
-      for (int i = 0; i < nx_; ++i) z[L.x(j + 1, i)] = xs[i] = xn[i];
-    }
-    fit_slacks(1, N);
   }
   if (warm) {
-    // Dual start: multipliers shifted by one stage, like the primal plan.
+    // Dual start: multipliers shifted by one stage, like the primal plan (stage j+1 of a
+    // block moves to stage j; the last stage keeps its value).
+    auto shift = [&](std::vector<double>& w, int base, int stages, int width) {
+      for (int j = 0; j + 1 < stages; ++j)
+        std::copy_n(&w[base + (j + 1) * width], width, &w[base + j * width]);
+    };
+    auto shift_vars = [&](std::vector<double>& w) {
+      shift(w, 0, N, nu_);
+      shift(w, L.base_x, N, nx_);
+      if (L.y_soft) shift(w, L.base_sy, N, 2 * nx_);
+      if (L.tube && L.tube_soft) shift(w, L.base_st, N - 1, L.tube_l2 ? 1 : 2 * nx_);
+    };
     shift_vars(nlp.z_l);
     shift_vars(nlp.z_u);
     shift(nlp.lambda, 0, N, nx_);
     if (L.y_soft) shift(nlp.lambda, L.row_y, N, nx_);
-    if (L.tube) {
-      shift(nlp.lambda, L.row_tube, N - 1, L.tube_l2 ? 1 : nx_);
-      // The last tube row is new: its reference is the previous x_N, which the start meets,
-      // so it starts inactive (a copied multiplier would leave dual infeasibility of the order
-      // of the penalty there, and the solve would spend iterations undoing it).
-      const int width = L.tube_l2 ? 1 : nx_;
-      std::fill_n(&nlp.lambda[L.row_tube + (N - 2) * width], width, 0.0);
-      if (L.tube_soft)
-        std::fill_n(&nlp.z_l[L.base_st + (N - 2) * (L.tube_l2 ? 1 : 2 * nx_)],
-                    L.tube_l2 ? 1 : 2 * nx_, *config_.tube.soft_penalty);
-    }
+    if (L.tube) shift(nlp.lambda, L.row_tube, N - 1, L.tube_l2 ? 1 : nx_);
   }
 
   auto opts = impl_->app->Options();
@@ -581,7 +532,6 @@ SolveStats Nmpc::solve(const double* x0, const double* refs) {
   opts->SetNumericValue("tol", config_.solver.tol);
   opts->SetNumericValue("max_cpu_time", config_.solver.max_cpu_time);
 
-  env_options(opts);
   nlp.finite = false;
   const Ipopt::ApplicationReturnStatus status =
       impl_->app->OptimizeTNLP(Ipopt::SmartPtr<Ipopt::TNLP>(&nlp));

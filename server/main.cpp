@@ -4,6 +4,7 @@
 #include <string_view>
 
 #include "server/cli.hpp"
+#include "server/process_tuning.hpp"
 #include "server/version.hpp"
 
 namespace {
@@ -38,6 +39,7 @@ int main(int argc, char** argv) {
     std::puts("tubeguard " TUBEGUARD_VERSION);
     return 0;
   }
+  tubeguard::server::tune_process();
   if (cmd == "run") return tubeguard::server::cli_run(argc - 1, argv + 1);
   std::fprintf(stderr, "tubeguard: unknown command '%s' (see tubeguard --help)\n", argv[1]);
   return 2;

@@ -14,7 +14,7 @@
 #include <vector>
 
 #include "engine/session.hpp"
-#include "tests/bench/process_tuning.hpp"
+#include "server/process_tuning.hpp"
 
 using namespace tubeguard::engine;
 
@@ -55,15 +55,14 @@ double quantile(std::vector<double> v, double q) {
 }
 
 int usage(const char* argv0) {
-  std::fprintf(stderr, "usage: %s [--steps N] [--no-tube] [--noise STD] [--trace FILE]\n",
-               argv0);
+  std::fprintf(stderr, "usage: %s [--steps N] [--no-tube] [--noise STD] [--trace FILE]\n", argv0);
   return 2;
 }
 
 }  // namespace
 
 int main(int argc, char** argv) {
-  tubeguard::bench::tune_process();
+  tubeguard::server::tune_process();
   long steps = 1000;
   bool tube = true;
   double noise_std = 0.0;

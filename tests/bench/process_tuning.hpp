@@ -1,4 +1,0 @@
-#pragma once
-namespace tubeguard::bench {
-void tune_process();
-}
