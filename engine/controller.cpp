@@ -406,6 +406,9 @@ Nmpc::Nmpc(const Plant& plant, ControllerConfig config)
   // permutation and scaling only cost time (-11% instructions per iteration).
   opts->SetIntegerValue("mumps_permuting_scaling", 0);
   opts->SetIntegerValue("mumps_scaling", 0);
+  // MUMPS reserves 10x its workspace estimate by default; 5% extra suffices here (Ipopt grows it
+  // on demand) and halves a step under ASan, where every large block is fresh mmap'ed pages.
+  opts->SetIntegerValue("mumps_mem_percent", 5);
   // Initialize("") skips reading ./ipopt.opt, which would silently override these options.
   impl_->app->Initialize("");
   impl_->nlp = new Nlp(plant_, config_, u_ss_);
