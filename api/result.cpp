@@ -7,8 +7,8 @@
 
 namespace tubeguard::api {
 
-using nlohmann::json;
 using engine::kTimeTolerance;
+using nlohmann::json;
 
 namespace {
 
@@ -52,9 +52,9 @@ void ResultBuilder::add(const engine::Sample& s) {
   iterations_ += s.iterations;
   failures_ += s.solver_ok ? 0 : 1;
   slack_active_ += s.slack > kSlackActive ? 1 : 0;
-  if (const auto& m = scenario_.expect.max_tracking_error;
-      m && s.t >= m->after - kTimeTolerance) {
-    tracking_error_ = std::max(tracking_error_, std::abs(s.x[m->component] - s.setpoint[m->component]));
+  if (const auto& m = scenario_.expect.max_tracking_error; m && s.t >= m->after - kTimeTolerance) {
+    tracking_error_ =
+        std::max(tracking_error_, std::abs(s.x[m->component] - s.setpoint[m->component]));
     tracking_seen_ = true;
   }
   if (const auto& m = scenario_.expect.max_residual;
@@ -84,8 +84,8 @@ json ResultBuilder::expectations() const {
     });
     const bool ok = in != alarms_.end();
     check("alarm_between", ok,
-          (ok ? "alarm at " + num(in->t) + " s" : "no alarm") + " in [" + num(t0) + ", " +
-              num(t1) + "] s");
+          (ok ? "alarm at " + num(in->t) + " s" : "no alarm") + " in [" + num(t0) + ", " + num(t1) +
+              "] s");
   }
   if (e.no_alarm) {
     const bool ok = alarms_.empty() == *e.no_alarm;
@@ -94,8 +94,7 @@ json ResultBuilder::expectations() const {
               (*e.no_alarm ? ", expected none" : ", expected at least one"));
   }
   if (e.max_true_level) {
-    const double m =
-        steps_ == 0 ? 0.0 : *std::max_element(max_level_.begin(), max_level_.end());
+    const double m = steps_ == 0 ? 0.0 : *std::max_element(max_level_.begin(), max_level_.end());
     check("max_true_level", m <= *e.max_true_level,
           "highest true level " + num(m) + ", limit " + num(*e.max_true_level));
   }
@@ -110,10 +109,10 @@ json ResultBuilder::expectations() const {
   if (const auto& m = e.max_tracking_error) {
     const bool ok = tracking_error_ <= m->value;
     check("max_tracking_error", ok,
-          tracking_seen_ ? "largest |h" + std::to_string(m->component + 1) + " - setpoint| after " +
-                               num(m->after) + " s is " + num(tracking_error_) + ", limit " +
-                               num(m->value)
-                         : "no step after " + num(m->after) + " s");
+          tracking_seen_
+              ? "largest |h" + std::to_string(m->component + 1) + " - setpoint| after " +
+                    num(m->after) + " s is " + num(tracking_error_) + ", limit " + num(m->value)
+              : "no step after " + num(m->after) + " s");
   }
   if (const auto& m = e.max_residual) {
     check("max_residual", max_residual_ <= m->second,
@@ -138,7 +137,8 @@ json ResultBuilder::to_json() const {
   r["steps"] = steps_;
   r["dt"] = dt;
   json alarms = json::array();
-  for (const auto& a : alarms_) alarms.push_back({{"t", a.t}, {"k", a.k}, {"statistic", a.statistic}});
+  for (const auto& a : alarms_)
+    alarms.push_back({{"t", a.t}, {"k", a.k}, {"statistic", a.statistic}});
   r["alarms"] = alarms;
   r["first_alarm"] = alarms_.empty() ? json(nullptr) : json(alarms_.front().t);
   json delay = nullptr;
@@ -164,7 +164,8 @@ json ResultBuilder::to_json() const {
       {"median_ms", percentile(solve_ms_, 0.5)},
       {"p90_ms", percentile(solve_ms_, 0.9)},
       {"max_ms", solve_ms_.empty() ? 0.0 : *std::max_element(solve_ms_.begin(), solve_ms_.end())},
-      {"mean_iterations", steps_ ? static_cast<double>(iterations_) / static_cast<double>(steps_) : 0.0},
+      {"mean_iterations",
+       steps_ ? static_cast<double>(iterations_) / static_cast<double>(steps_) : 0.0},
       {"failures", failures_},
       {"slack_active_steps", slack_active_},
   };

@@ -32,17 +32,24 @@ std::string fmt(double v) {
 
 const char* type_name(const json& v) {
   switch (v.type()) {
-    case json::value_t::null: return "null";
-    case json::value_t::boolean: return "a boolean";
-    case json::value_t::string: return "a string";
-    case json::value_t::array: return "an array";
-    case json::value_t::object: return "an object";
-    default: return "a number";
+    case json::value_t::null:
+      return "null";
+    case json::value_t::boolean:
+      return "a boolean";
+    case json::value_t::string:
+      return "a string";
+    case json::value_t::array:
+      return "an array";
+    case json::value_t::object:
+      return "an object";
+    default:
+      return "a number";
   }
 }
 
 // An object whose keys are all known; `path` names it.
-const json& object(const json& v, const std::string& path, std::initializer_list<const char*> keys) {
+const json& object(const json& v, const std::string& path,
+                   std::initializer_list<const char*> keys) {
   if (!v.is_object()) fail(path, std::string("must be an object, not ") + type_name(v));
   for (const auto& [key, _] : v.items()) {
     bool known = false;
@@ -213,7 +220,8 @@ void parse_controller(const json* v, Scenario& s, const eng::PlantDescriptor& d)
                           "y_bounds", "y_bounds_penalty", "tube", "solver"});
   if (const json* x = field(o, "horizon"))
     c.horizon = static_cast<int>(integer(*x, "controller.horizon", 2, 500));
-  if (const json* x = field(o, "setpoint")) c.setpoint = vec(*x, "controller.setpoint", d.nx, number);
+  if (const json* x = field(o, "setpoint"))
+    c.setpoint = vec(*x, "controller.setpoint", d.nx, number);
   if (const json* x = field(o, "Q")) c.Q = vec(*x, "controller.Q", d.nx, nonnegative);
   if (const json* x = field(o, "R")) c.R = vec(*x, "controller.R", d.nu, nonnegative);
   if (const json* x = field(o, "terminal_weight"))
@@ -272,8 +280,7 @@ eng::Profile parse_profile(const json& v, const std::string& path, double start)
     eng::Ramp r{number(need("slope"), join(path, "slope")), std::nullopt};
     if (const json* l = field(v, "limit"); l && !l->is_null()) {
       r.limit = number(*l, join(path, "limit"));
-      if (!(*r.limit * r.slope > 0.0))
-        fail(join(path, "limit"), "must have the sign of the slope");
+      if (!(*r.limit * r.slope > 0.0)) fail(join(path, "limit"), "must have the sign of the slope");
     }
     return r;
   }
@@ -292,11 +299,10 @@ eng::Profile parse_profile(const json& v, const std::string& path, double start)
     object(v, path, {"type", "record_start", "record_end"});
     eng::Replay r{time_point(need("record_start"), join(path, "record_start")),
                   time_point(need("record_end"), join(path, "record_end"))};
-    if (!(r.record_end > r.record_start))
-      fail(join(path, "record_end"), "must be > record_start");
+    if (!(r.record_end > r.record_start)) fail(join(path, "record_end"), "must be > record_start");
     if (r.record_end > start + engine::kTimeTolerance)
-      fail(join(path, "record_end"), "must be <= the attack's start (" + fmt(start) +
-                                         "): only the past can be replayed");
+      fail(join(path, "record_end"),
+           "must be <= the attack's start (" + fmt(start) + "): only the past can be replayed");
     return r;
   }
   if (type == "series") {
@@ -306,7 +312,8 @@ eng::Profile parse_profile(const json& v, const std::string& path, double start)
     if (!values.is_array() || values.empty()) fail(vp, "must be a non-empty array of numbers");
     eng::Series s;
     s.values.reserve(values.size());
-    for (std::size_t i = 0; i < values.size(); ++i) s.values.push_back(number(values[i], at(vp, i)));
+    for (std::size_t i = 0; i < values.size(); ++i)
+      s.values.push_back(number(values[i], at(vp, i)));
     if (const json* h = field(v, "hold")) s.hold = boolean(*h, join(path, "hold"));
     return s;
   }
@@ -427,9 +434,10 @@ void add_warnings(Scenario& s, int nx) {
 }  // namespace
 
 std::vector<std::string> settable_parameters() {
-  return {"controller.tube.radius",  "controller.tube.enabled",      "controller.setpoint",
-          "controller.terminal_weight", "controller.tube.soft_penalty", "detector.delta",
-          "detector.threshold",     "noise.sensor_std"};
+  return {"controller.tube.radius",       "controller.tube.enabled",
+          "controller.setpoint",          "controller.terminal_weight",
+          "controller.tube.soft_penalty", "detector.delta",
+          "detector.threshold",           "noise.sensor_std"};
 }
 
 eng::Setting parse_setting(const std::string& name, const json& value, const std::string& path,
@@ -438,8 +446,7 @@ eng::Setting parse_setting(const std::string& name, const json& value, const std
   if (name == "controller.tube.radius") return {P::tube_radius, positive(value, path)};
   if (name == "controller.tube.enabled") return {P::tube_enabled, boolean(value, path)};
   if (name == "controller.setpoint") return {P::setpoint, vec(value, path, nx, number)};
-  if (name == "controller.terminal_weight")
-    return {P::terminal_weight, nonnegative(value, path)};
+  if (name == "controller.terminal_weight") return {P::terminal_weight, nonnegative(value, path)};
   if (name == "controller.tube.soft_penalty") return {P::tube_soft_penalty, positive(value, path)};
   if (name == "detector.delta") return {P::detector_delta, nonnegative(value, path)};
   if (name == "detector.threshold") return {P::detector_threshold, positive(value, path)};
@@ -450,8 +457,9 @@ eng::Setting parse_setting(const std::string& name, const json& value, const std
 }
 
 Scenario parse_scenario(const json& doc, const ParseOptions& options) {
-  const json& o = object(doc, "", {"name", "description", "plant", "controller", "detector",
-                                   "noise", "attacks", "events", "duration", "expect"});
+  const json& o = object(doc, "",
+                         {"name", "description", "plant", "controller", "detector", "noise",
+                          "attacks", "events", "duration", "expect"});
   Scenario s;
   const json* name = field(o, "name");
   if (!name) fail("name", "is required");

@@ -23,7 +23,7 @@ class Attack {
  private:
   AttackConfig config_;
   double dt_;
-  long first_step_;                        // first step with t >= start
+  long first_step_;                         // first step with t >= start
   long record_first_ = 0, record_end_ = 0;  // replay: recorded steps [first, end)
 };
 

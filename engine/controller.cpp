@@ -368,7 +368,7 @@ class Nmpc::Nlp final : public Ipopt::TNLP {
 struct Nmpc::Impl {
   Ipopt::SmartPtr<Ipopt::IpoptApplication> app;
   Ipopt::SmartPtr<Nlp> nlp;
-  Layout last;          // shape of the previous successful solve
+  Layout last;  // shape of the previous successful solve
   bool have_last = false;
 };
 
@@ -434,8 +434,7 @@ void Nmpc::fallback_plan(const double* x0) {
   } else {
     for (int j = 0; j < N; ++j)
       for (int c = 0; c < nu_; ++c)
-        plan_u_[j * nu_ + c] =
-            std::clamp(u_ss_[c], config_.u_bounds[c].lo, config_.u_bounds[c].hi);
+        plan_u_[j * nu_ + c] = std::clamp(u_ss_[c], config_.u_bounds[c].lo, config_.u_bounds[c].hi);
   }
   rollout(x0, plan_u_.data(), plan_x_.data());
   has_plan_ = true;
@@ -465,8 +464,7 @@ SolveStats Nmpc::solve(const double* x0, const double* refs) {
   // dynamics hold at the start; slacks at their smallest feasible value.
   if (has_plan_) {
     for (int j = 0; j < N; ++j)
-      for (int c = 0; c < nu_; ++c)
-        z[L.u(j, c)] = plan_u_[std::min(j + 1, N - 1) * nu_ + c];
+      for (int c = 0; c < nu_; ++c) z[L.u(j, c)] = plan_u_[std::min(j + 1, N - 1) * nu_ + c];
   } else {
     for (int j = 0; j < N; ++j)
       for (int c = 0; c < nu_; ++c)
@@ -542,8 +540,8 @@ SolveStats Nmpc::solve(const double* x0, const double* refs) {
   stats.status = static_cast<int>(status);
   auto s = impl_->app->Statistics();
   stats.iterations = Ipopt::IsValid(s) ? s->IterationCount() : 0;
-  stats.ok = nlp.finite && (status == Ipopt::Solve_Succeeded ||
-                            status == Ipopt::Solved_To_Acceptable_Level);
+  stats.ok = nlp.finite &&
+             (status == Ipopt::Solve_Succeeded || status == Ipopt::Solved_To_Acceptable_Level);
   if (!stats.ok) {
     impl_->have_last = false;
     fallback_plan(x0);
@@ -564,25 +562,44 @@ SolveStats Nmpc::solve(const double* x0, const double* refs) {
 
 const char* Nmpc::status_name(int status) {
   switch (static_cast<Ipopt::ApplicationReturnStatus>(status)) {
-    case Ipopt::Solve_Succeeded: return "solved";
-    case Ipopt::Solved_To_Acceptable_Level: return "acceptable";
-    case Ipopt::Infeasible_Problem_Detected: return "infeasible";
-    case Ipopt::Search_Direction_Becomes_Too_Small: return "direction_too_small";
-    case Ipopt::Diverging_Iterates: return "diverging";
-    case Ipopt::User_Requested_Stop: return "user_stop";
-    case Ipopt::Feasible_Point_Found: return "feasible_point";
-    case Ipopt::Maximum_Iterations_Exceeded: return "max_iter";
-    case Ipopt::Restoration_Failed: return "restoration_failed";
-    case Ipopt::Error_In_Step_Computation: return "step_error";
-    case Ipopt::Maximum_CpuTime_Exceeded: return "max_cpu_time";
-    case Ipopt::Not_Enough_Degrees_Of_Freedom: return "too_few_dof";
-    case Ipopt::Invalid_Problem_Definition: return "invalid_problem";
-    case Ipopt::Invalid_Option: return "invalid_option";
-    case Ipopt::Invalid_Number_Detected: return "invalid_number";
-    case Ipopt::Unrecoverable_Exception: return "unrecoverable";
-    case Ipopt::NonIpopt_Exception_Thrown: return "non_ipopt_exception";
-    case Ipopt::Insufficient_Memory: return "insufficient_memory";
-    case Ipopt::Internal_Error: return "internal_error";
+    case Ipopt::Solve_Succeeded:
+      return "solved";
+    case Ipopt::Solved_To_Acceptable_Level:
+      return "acceptable";
+    case Ipopt::Infeasible_Problem_Detected:
+      return "infeasible";
+    case Ipopt::Search_Direction_Becomes_Too_Small:
+      return "direction_too_small";
+    case Ipopt::Diverging_Iterates:
+      return "diverging";
+    case Ipopt::User_Requested_Stop:
+      return "user_stop";
+    case Ipopt::Feasible_Point_Found:
+      return "feasible_point";
+    case Ipopt::Maximum_Iterations_Exceeded:
+      return "max_iter";
+    case Ipopt::Restoration_Failed:
+      return "restoration_failed";
+    case Ipopt::Error_In_Step_Computation:
+      return "step_error";
+    case Ipopt::Maximum_CpuTime_Exceeded:
+      return "max_cpu_time";
+    case Ipopt::Not_Enough_Degrees_Of_Freedom:
+      return "too_few_dof";
+    case Ipopt::Invalid_Problem_Definition:
+      return "invalid_problem";
+    case Ipopt::Invalid_Option:
+      return "invalid_option";
+    case Ipopt::Invalid_Number_Detected:
+      return "invalid_number";
+    case Ipopt::Unrecoverable_Exception:
+      return "unrecoverable";
+    case Ipopt::NonIpopt_Exception_Thrown:
+      return "non_ipopt_exception";
+    case Ipopt::Insufficient_Memory:
+      return "insufficient_memory";
+    case Ipopt::Internal_Error:
+      return "internal_error";
   }
   return "unknown";
 }

@@ -13,8 +13,8 @@
 namespace tubeguard::engine {
 
 struct SolveStats {
-  int status = 0;       // Ipopt's ApplicationReturnStatus
-  bool ok = false;      // solved (to tolerance or acceptable level) with a finite plan
+  int status = 0;   // Ipopt's ApplicationReturnStatus
+  bool ok = false;  // solved (to tolerance or acceptable level) with a finite plan
   int iterations = 0;
 };
 

@@ -29,8 +29,7 @@ class Plant {
   virtual void jacobian(const double* x, const double* u, double* fx, double* fu) const = 0;
   // h = sum_i lambda_i * d2 f_i / dz2 over z = (x, u): a dense symmetric (nx+nu)^2 matrix,
   // column-major.
-  virtual void hessian(const double* x, const double* u, const double* lambda,
-                       double* h) const = 0;
+  virtual void hessian(const double* x, const double* u, const double* lambda, double* h) const = 0;
 
   // The physical plant, which the controller only knows through f.
   virtual void true_step(const double* x, const double* u, double* x_next) const = 0;

@@ -51,14 +51,30 @@ Session::Session(RunConfig config, Clock clock)
 void Session::apply(const Setting& s) {
   ControllerConfig& c = nmpc_.mutable_config();
   switch (s.param) {
-    case Param::tube_radius: c.tube.radius = std::get<double>(s.value); break;
-    case Param::tube_enabled: c.tube.enabled = std::get<bool>(s.value); break;
-    case Param::setpoint: c.setpoint = std::get<Vec>(s.value); break;
-    case Param::terminal_weight: c.terminal_weight = std::get<double>(s.value); break;
-    case Param::tube_soft_penalty: c.tube.soft_penalty = std::get<double>(s.value); break;
-    case Param::detector_delta: cusum_.config().delta = std::get<double>(s.value); break;
-    case Param::detector_threshold: cusum_.config().threshold = std::get<double>(s.value); break;
-    case Param::noise_sensor_std: config_.noise.sensor_std = std::get<Vec>(s.value); break;
+    case Param::tube_radius:
+      c.tube.radius = std::get<double>(s.value);
+      break;
+    case Param::tube_enabled:
+      c.tube.enabled = std::get<bool>(s.value);
+      break;
+    case Param::setpoint:
+      c.setpoint = std::get<Vec>(s.value);
+      break;
+    case Param::terminal_weight:
+      c.terminal_weight = std::get<double>(s.value);
+      break;
+    case Param::tube_soft_penalty:
+      c.tube.soft_penalty = std::get<double>(s.value);
+      break;
+    case Param::detector_delta:
+      cusum_.config().delta = std::get<double>(s.value);
+      break;
+    case Param::detector_threshold:
+      cusum_.config().threshold = std::get<double>(s.value);
+      break;
+    case Param::noise_sensor_std:
+      config_.noise.sensor_std = std::get<Vec>(s.value);
+      break;
   }
   nmpc_.config_changed();
   config_.controller = c;
@@ -133,9 +149,9 @@ const Sample& Session::step() {
   s.slack = 0.0;
   if (s.tube_active) {
     for (int j = 1; j < N; ++j)
-      s.slack += std::max(0.0, tube_distance(nmpc_.x(j), &tube_refs_[(j - 1) * nx], nx,
-                                             cc.tube.norm) -
-                                   cc.tube.radius);
+      s.slack +=
+          std::max(0.0, tube_distance(nmpc_.x(j), &tube_refs_[(j - 1) * nx], nx, cc.tube.norm) -
+                            cc.tube.radius);
   }
 
   // Apply: u_k + u^a_k, saturated by the actuator.

@@ -21,14 +21,14 @@ namespace tubeguard::engine {
 struct Sample {
   long k = 0;
   double t = 0.0;
-  Vec x;          // true state x_k
-  Vec y;          // measurement y_k = x_k + noise_k + y^a_k
-  Vec u;          // controller's input u*_{0|k}
-  Vec u_applied;  // saturated u_k + u^a_k
-  Vec ref;        // ref[k] (y_0 at k = 0, where no reference exists yet)
-  Vec setpoint;   // setpoint in force at k
-  Vec sensor_attack;    // y^a_k
-  Vec actuator_attack;  // u^a_k
+  Vec x;                  // true state x_k
+  Vec y;                  // measurement y_k = x_k + noise_k + y^a_k
+  Vec u;                  // controller's input u*_{0|k}
+  Vec u_applied;          // saturated u_k + u^a_k
+  Vec ref;                // ref[k] (y_0 at k = 0, where no reference exists yet)
+  Vec setpoint;           // setpoint in force at k
+  Vec sensor_attack;      // y^a_k
+  Vec actuator_attack;    // u^a_k
   double residual = 0.0;  // |y_k - ref[k]|_2, 0 at k = 0
   double cusum = 0.0;     // S_{k+1} before any reset
   bool alarm = false;
@@ -75,7 +75,7 @@ class Session {
   long k_ = 0;
   Vec x_;
   std::vector<std::vector<double>> clean_y_, clean_u_;  // per component, per step (replay)
-  std::vector<double> tube_refs_;                        // ref[k+1..k+N-1], contiguous
+  std::vector<double> tube_refs_;                       // ref[k+1..k+N-1], contiguous
   Sample sample_;
 };
 

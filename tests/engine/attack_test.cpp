@@ -24,8 +24,7 @@ const std::vector<double> kNoHistory;
 
 TEST(AttackProfile, BiasIsConstant) {
   const Attack a = sensor(2.0, Bias{-0.25});
-  for (long k : {20L, 21L, 57L, 1000L})
-    EXPECT_EQ(a.value(k, 0.7, kNoHistory), -0.25) << "k=" << k;
+  for (long k : {20L, 21L, 57L, 1000L}) EXPECT_EQ(a.value(k, 0.7, kNoHistory), -0.25) << "k=" << k;
 }
 
 TEST(AttackProfile, RampWithoutLimitGrowsWithTimeSinceStart) {
@@ -55,10 +54,10 @@ TEST(AttackProfile, RampSaturatesAtItsLimitForEitherSign) {
 TEST(AttackProfile, SineUsesTimeSinceStartAndPhase) {
   const Attack plain = sensor(1.0, Sine{0.1, 4.0, 0.0});
   const Attack shifted = sensor(1.0, Sine{0.1, 4.0, std::numbers::pi / 2});
-  EXPECT_NEAR(plain.value(10, 0.5, kNoHistory), 0.0, 1e-15);   // tau = 0
-  EXPECT_NEAR(plain.value(20, 0.5, kNoHistory), 0.1, 1e-12);   // tau = 1: quarter period
-  EXPECT_NEAR(plain.value(30, 0.5, kNoHistory), 0.0, 1e-12);   // tau = 2
-  EXPECT_NEAR(plain.value(40, 0.5, kNoHistory), -0.1, 1e-12);  // tau = 3
+  EXPECT_NEAR(plain.value(10, 0.5, kNoHistory), 0.0, 1e-15);    // tau = 0
+  EXPECT_NEAR(plain.value(20, 0.5, kNoHistory), 0.1, 1e-12);    // tau = 1: quarter period
+  EXPECT_NEAR(plain.value(30, 0.5, kNoHistory), 0.0, 1e-12);    // tau = 2
+  EXPECT_NEAR(plain.value(40, 0.5, kNoHistory), -0.1, 1e-12);   // tau = 3
   EXPECT_NEAR(shifted.value(10, 0.5, kNoHistory), 0.1, 1e-12);  // cos at tau = 0
   EXPECT_NEAR(shifted.value(30, 0.5, kNoHistory), -0.1, 1e-12);
   for (long k = 10; k < 60; ++k) {
@@ -191,8 +190,8 @@ TEST(AttackWindow, FirstStepAtIsTheFirstActiveStepForRandomStarts) {
   std::uniform_real_distribution<double> frac(0.0, 1.0);
   const double offsets[] = {0.0, 5e-10, -5e-10, 2e-9, -2e-9};
   for (int trial = 0; trial < 2000; ++trial) {
-    const double start = trial % 2 ? (grid(gen) + frac(gen)) * kDt
-                                   : grid(gen) * kDt + offsets[trial / 2 % 5];
+    const double start =
+        trial % 2 ? (grid(gen) + frac(gen)) * kDt : grid(gen) * kDt + offsets[trial / 2 % 5];
     const Attack a = sensor(start, Bias{1.0});
     const long k = first_step_at(start, kDt);
     ASSERT_TRUE(a.active(k)) << "start " << start << ": expected active at first_step_at = " << k;

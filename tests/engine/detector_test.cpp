@@ -20,7 +20,8 @@ TEST(Cusum, AccumulatesResidualMinusDelta) {
   const double s[] = {0.75, 1.0, 1.0, 2.75};
   for (int i = 0; i < 4; ++i) {
     const Cusum::Update u = c.update(r[i]);
-    EXPECT_EQ(u.statistic, s[i]) << "step " << i << ": expected S=" << s[i] << ", got " << u.statistic;
+    EXPECT_EQ(u.statistic, s[i]) << "step " << i << ": expected S=" << s[i] << ", got "
+                                 << u.statistic;
     EXPECT_FALSE(u.alarm);
     EXPECT_EQ(c.statistic(), s[i]);
   }
@@ -28,7 +29,7 @@ TEST(Cusum, AccumulatesResidualMinusDelta) {
 
 TEST(Cusum, NeverGoesNegative) {
   Cusum c = cusum(0.5, 10.0);
-  c.update(0.75);  // S = 0.25
+  c.update(0.75);                         // S = 0.25
   const Cusum::Update u = c.update(0.0);  // 0.25 - 0.5 < 0
   EXPECT_EQ(u.statistic, 0.0) << "expected max(0, -0.25) = 0, got " << u.statistic;
   EXPECT_EQ(c.update(0.0).statistic, 0.0);
@@ -63,8 +64,8 @@ TEST(Cusum, AlarmsOnlyWhenStrictlyAboveThreshold) {
 
 TEST(Cusum, ReportsTheStatisticBeforeResettingAfterAnAlarm) {
   Cusum c = cusum(0.5, 1.0);
-  c.update(1.25);                          // S = 0.75
-  const Cusum::Update u = c.update(1.0);   // S = 1.25 > 1
+  c.update(1.25);                         // S = 0.75
+  const Cusum::Update u = c.update(1.0);  // S = 1.25 > 1
   EXPECT_TRUE(u.alarm);
   EXPECT_EQ(u.statistic, 1.25) << "expected the pre-reset statistic 1.25, got " << u.statistic;
   EXPECT_EQ(c.statistic(), 0.0) << "expected S reset to 0 after the alarm, got " << c.statistic();

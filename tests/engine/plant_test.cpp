@@ -26,13 +26,12 @@ std::unique_ptr<Plant> tanks(double dt = kDt) {
 }
 
 // |a - b| within a relative tolerance (with a tiny absolute floor for entries that are 0).
-::testing::AssertionResult near_rel(double expected, double got, double rel,
-                                    const char* what) {
+::testing::AssertionResult near_rel(double expected, double got, double rel, const char* what) {
   const double tol = rel * std::max(std::abs(expected), std::abs(got)) + 1e-10;
   if (std::abs(expected - got) <= tol) return ::testing::AssertionSuccess();
   return ::testing::AssertionFailure()
-         << what << ": expected " << expected << " (finite differences), got " << got
-         << " (|diff| " << std::abs(expected - got) << " > tol " << tol << ")";
+         << what << ": expected " << expected << " (finite differences), got " << got << " (|diff| "
+         << std::abs(expected - got) << " > tol " << tol << ")";
 }
 
 TEST(CoupledTanksPlant, IsRegisteredWithTheContractDefaults) {
@@ -71,8 +70,9 @@ TEST(CoupledTanksPlant, IsRegisteredWithTheContractDefaults) {
 
 TEST(CoupledTanksPlant, AppearsInAllPlants) {
   const auto plants = all_plants();
-  const bool found = std::any_of(plants.begin(), plants.end(),
-                                 [](const PlantDescriptor* d) { return d->name == "coupled_tanks"; });
+  const bool found = std::any_of(plants.begin(), plants.end(), [](const PlantDescriptor* d) {
+    return d->name == "coupled_tanks";
+  });
   EXPECT_TRUE(found) << "expected coupled_tanks among " << plants.size() << " plants";
   EXPECT_TRUE(std::is_sorted(plants.begin(), plants.end(),
                              [](auto* a, auto* b) { return a->name < b->name; }));
@@ -148,14 +148,14 @@ TEST(CoupledTanksPlant, HessianMatchesFiniteDifferencesOfTheJacobian) {
         }
         const double fd = (gp - gm) / (2.0 * step);
         EXPECT_TRUE(near_rel(fd, h[c * 3 + r], 1e-6, "H(r, c)"))
-            << "r=" << r << " c=" << c << " at h=(" << z[0] << ", " << z[1]
-            << "), u=" << z[2] << ", lambda=(" << lambda[0] << ", " << lambda[1] << ")";
+            << "r=" << r << " c=" << c << " at h=(" << z[0] << ", " << z[1] << "), u=" << z[2]
+            << ", lambda=(" << lambda[0] << ", " << lambda[1] << ")";
       }
     }
     for (int r = 0; r < 3; ++r)
       for (int c = 0; c < r; ++c)
-        EXPECT_EQ(h[c * 3 + r], h[r * 3 + c]) << "expected a symmetric Hessian at (" << r << ", "
-                                              << c << ")";
+        EXPECT_EQ(h[c * 3 + r], h[r * 3 + c])
+            << "expected a symmetric Hessian at (" << r << ", " << c << ")";
   }
 }
 
@@ -247,8 +247,10 @@ TEST(CoupledTanksPlant, SteadyInputHoldsTheTruePlantAtTheSetpoint) {
     double u[1], xn[2];
     p->steady_input(sp, u);
     p->true_step(sp, u, xn);
-    EXPECT_NEAR(xn[0], s, 1e-12) << "setpoint " << s << ": expected h1+ = " << s << ", got " << xn[0];
-    EXPECT_NEAR(xn[1], s, 1e-12) << "setpoint " << s << ": expected h2+ = " << s << ", got " << xn[1];
+    EXPECT_NEAR(xn[0], s, 1e-12) << "setpoint " << s << ": expected h1+ = " << s << ", got "
+                                 << xn[0];
+    EXPECT_NEAR(xn[1], s, 1e-12) << "setpoint " << s << ": expected h2+ = " << s << ", got "
+                                 << xn[1];
   }
 }
 
@@ -265,13 +267,15 @@ TEST(CoupledTanksPlant, SteadyInputHoldsTheModelAtTheSetpoint) {
     const double smoothing_gap = kDt * kAlpha2 * 1e-9 / (2.0 * std::sqrt(s));
     EXPECT_NEAR(xn[0], s, 1.01 * smoothing_gap + 1e-15)
         << "setpoint " << s << ": expected h1+ = " << s << ", got " << xn[0];
-    EXPECT_NEAR(xn[1], s, 1e-12) << "setpoint " << s << ": expected h2+ = " << s << ", got " << xn[1];
+    EXPECT_NEAR(xn[1], s, 1e-12) << "setpoint " << s << ": expected h2+ = " << s << ", got "
+                                 << xn[1];
   }
 }
 
 TEST(CoupledTanksPlant, ProjectClampsNegativeLevelsToZeroOnly) {
   auto p = tanks();
-  const std::array<std::array<double, 2>, 4> in{{{-0.3, 0.4}, {0.2, -1e-9}, {-1.0, -2.0}, {1.3, 0.7}}};
+  const std::array<std::array<double, 2>, 4> in{
+      {{-0.3, 0.4}, {0.2, -1e-9}, {-1.0, -2.0}, {1.3, 0.7}}};
   const std::array<std::array<double, 2>, 4> out{{{0.0, 0.4}, {0.2, 0.0}, {0.0, 0.0}, {1.3, 0.7}}};
   for (std::size_t t = 0; t < in.size(); ++t) {
     double x[2] = {in[t][0], in[t][1]};

@@ -137,8 +137,8 @@ TEST(Session, NominalRunStaysInsideTheTubeWithoutAlarms) {
     if (s.k >= 1) {
       EXPECT_TRUE(s.tube_active) << "k=" << s.k;
       EXPECT_LE(s.residual, c.controller.tube.radius + 1e-6)
-          << "k=" << s.k << ": expected residual <= radius " << c.controller.tube.radius
-          << ", got " << s.residual;
+          << "k=" << s.k << ": expected residual <= radius " << c.controller.tube.radius << ", got "
+          << s.residual;
       worst = std::max(worst, s.residual);
     }
     EXPECT_FALSE(s.alarm) << "k=" << s.k << ": expected no alarm, got one (S=" << s.cusum << ")";
@@ -188,8 +188,8 @@ TEST(Session, ReferenceIsThePlanCommittedHorizonStepsEarlier) {
     if (tube) {
       double slack = 0.0;
       for (int j = 1; j < N; ++j) {
-        const double d = std::hypot(shadow.x(j)[0] - refs[(j - 1) * 2],
-                                    shadow.x(j)[1] - refs[(j - 1) * 2 + 1]);
+        const double d =
+            std::hypot(shadow.x(j)[0] - refs[(j - 1) * 2], shadow.x(j)[1] - refs[(j - 1) * 2 + 1]);
         slack += std::max(0.0, d - c.controller.tube.radius);
       }
       EXPECT_NEAR(samples[k].slack, slack, 1e-12) << "k=" << k << ": slack of the applied plan";
@@ -307,8 +307,8 @@ TEST(Session, AttacksOnOneChannelAddUpAndTheActuatorSaturates) {
     EXPECT_DOUBLE_EQ(x.y[1], x.x[1] + sensor) << "k=" << k;
     if (k < 2) {
       EXPECT_EQ(x.actuator_attack[0], 5.0) << "k=" << k;
-      EXPECT_EQ(x.u_applied[0], 1.0) << "k=" << k << ": expected u saturated at 1, got "
-                                     << x.u_applied[0];
+      EXPECT_EQ(x.u_applied[0], 1.0)
+          << "k=" << k << ": expected u saturated at 1, got " << x.u_applied[0];
     } else {
       EXPECT_EQ(x.actuator_attack[0], 0.0) << "k=" << k;
       EXPECT_EQ(x.u_applied[0], x.u[0]) << "k=" << k;
@@ -360,7 +360,8 @@ TEST(Session, SensorBiasAttackIsDetectedWithinSecondsAndNotBefore) {
   const std::vector<Sample> samples = run(c, 80);
   const std::vector<long> alarms = alarm_steps(samples);
   ASSERT_FALSE(alarms.empty()) << "expected an alarm after the attack at t=5 s, got none";
-  EXPECT_GE(alarms.front(), 50) << "expected no alarm before t=5 s, got one at k=" << alarms.front();
+  EXPECT_GE(alarms.front(), 50) << "expected no alarm before t=5 s, got one at k="
+                                << alarms.front();
   EXPECT_LT(alarms.front(), 80) << "expected an alarm within 3 s of the attack";
   RecordProperty("first_alarm_k", std::to_string(alarms.front()));
 }
@@ -371,7 +372,8 @@ TEST(Session, ActuatorBiasAttackIsDetected) {
   const std::vector<Sample> samples = run(c, 90);
   const std::vector<long> alarms = alarm_steps(samples);
   ASSERT_FALSE(alarms.empty()) << "expected an alarm after the actuator attack at t=5 s, got none";
-  EXPECT_GE(alarms.front(), 50) << "expected no alarm before t=5 s, got one at k=" << alarms.front();
+  EXPECT_GE(alarms.front(), 50) << "expected no alarm before t=5 s, got one at k="
+                                << alarms.front();
   EXPECT_LT(alarms.front(), 90) << "expected an alarm within 4 s of the attack";
   RecordProperty("first_alarm_k", std::to_string(alarms.front()));
 }
