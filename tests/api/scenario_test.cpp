@@ -125,6 +125,28 @@ std::ostream& operator<<(std::ostream& os, const InvalidCase& c) { return os << 
 
 class InvalidDocument : public testing::TestWithParam<InvalidCase> {};
 
+// The contract's example controller, which is also the default one.
+void ExpectPaperController(const eng::ControllerConfig& c) {
+  EXPECT_EQ(c.horizon, 20);
+  EXPECT_EQ(ToStd(c.setpoint), (std::vector<double>{0.8, 0.8}));
+  EXPECT_EQ(ToStd(c.Q), (std::vector<double>{1.0, 1.0}));
+  EXPECT_EQ(ToStd(c.R), (std::vector<double>{0.1}));
+  EXPECT_DOUBLE_EQ(c.terminal_weight, 10.0);
+  ASSERT_EQ(c.u_bounds.size(), 1u);
+  EXPECT_EQ(c.u_bounds[0].lo, 0.0);
+  EXPECT_EQ(c.u_bounds[0].hi, 1.0);
+  ASSERT_EQ(c.y_bounds.size(), 2u);
+  for (const auto& b : c.y_bounds) {
+    EXPECT_EQ(b.lo, 0.0);
+    EXPECT_EQ(b.hi, 1.0);
+  }
+  EXPECT_EQ(c.y_bounds_penalty, std::optional<double>(1e4));
+  EXPECT_TRUE(c.tube.enabled);
+  EXPECT_DOUBLE_EQ(c.tube.radius, 0.01);
+  EXPECT_EQ(c.tube.norm, eng::TubeNorm::l2);
+  EXPECT_EQ(c.tube.soft_penalty, std::optional<double>(1e4));
+}
+
 TEST_P(InvalidDocument, IsRejectedNamingTheFieldByPath) {
   const InvalidCase& c = GetParam();
   json doc = Example();
@@ -577,23 +599,7 @@ TEST(ScenarioParse, ContractExampleParsesWithTheStatedValues) {
   EXPECT_DOUBLE_EQ(p.dt, 0.1);
   EXPECT_EQ(ToStd(p.x0), (std::vector<double>{0.0, 0.0}));
 
-  const eng::ControllerConfig& c = s.run.controller;
-  EXPECT_EQ(c.horizon, 20);
-  EXPECT_EQ(ToStd(c.setpoint), (std::vector<double>{0.8, 0.8}));
-  EXPECT_EQ(ToStd(c.Q), (std::vector<double>{1.0, 1.0}));
-  EXPECT_EQ(ToStd(c.R), (std::vector<double>{0.1}));
-  EXPECT_DOUBLE_EQ(c.terminal_weight, 10.0);
-  ASSERT_EQ(c.u_bounds.size(), 1u);
-  EXPECT_EQ(c.u_bounds[0].lo, 0.0);
-  EXPECT_EQ(c.u_bounds[0].hi, 1.0);
-  ASSERT_EQ(c.y_bounds.size(), 2u);
-  EXPECT_EQ(c.y_bounds[1].lo, 0.0);
-  EXPECT_EQ(c.y_bounds[1].hi, 1.0);
-  EXPECT_EQ(c.y_bounds_penalty, std::optional<double>(1e4));
-  EXPECT_TRUE(c.tube.enabled);
-  EXPECT_DOUBLE_EQ(c.tube.radius, 0.01);
-  EXPECT_EQ(c.tube.norm, eng::TubeNorm::l2);
-  EXPECT_EQ(c.tube.soft_penalty, std::optional<double>(1e4));
+  ExpectPaperController(s.run.controller);
 
   EXPECT_DOUBLE_EQ(s.run.detector.delta, 0.01);
   EXPECT_DOUBLE_EQ(s.run.detector.threshold, 0.1);
@@ -668,22 +674,7 @@ TEST(ScenarioParse, DefaultsApplyWhenSectionsAreOmitted) {
   EXPECT_DOUBLE_EQ(s.run.plant.dt, 0.1);
   EXPECT_EQ(ToStd(s.run.plant.x0), (std::vector<double>{0.0, 0.0}));
 
-  const eng::ControllerConfig& c = s.run.controller;
-  EXPECT_EQ(c.horizon, 20);
-  EXPECT_EQ(ToStd(c.setpoint), (std::vector<double>{0.8, 0.8}));
-  EXPECT_EQ(ToStd(c.Q), (std::vector<double>{1.0, 1.0}));
-  EXPECT_EQ(ToStd(c.R), (std::vector<double>{0.1}));
-  EXPECT_DOUBLE_EQ(c.terminal_weight, 10.0);
-  ASSERT_EQ(c.u_bounds.size(), 1u);
-  EXPECT_EQ(c.u_bounds[0].lo, 0.0);
-  EXPECT_EQ(c.u_bounds[0].hi, 1.0);
-  ASSERT_EQ(c.y_bounds.size(), 2u);
-  EXPECT_EQ(c.y_bounds[0].hi, 1.0);
-  EXPECT_EQ(c.y_bounds_penalty, std::optional<double>(1e4));
-  EXPECT_TRUE(c.tube.enabled);
-  EXPECT_DOUBLE_EQ(c.tube.radius, 0.01);
-  EXPECT_EQ(c.tube.norm, eng::TubeNorm::l2);
-  EXPECT_EQ(c.tube.soft_penalty, std::optional<double>(1e4));
+  ExpectPaperController(s.run.controller);
 
   EXPECT_DOUBLE_EQ(s.run.detector.delta, 0.01);
   EXPECT_DOUBLE_EQ(s.run.detector.threshold, 0.1);
