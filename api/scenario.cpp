@@ -321,38 +321,44 @@ eng::Profile parse_profile(const json& v, const std::string& path, double start)
        "must be one of bias, ramp, sine, scale, replay, series, not \"" + type + "\"");
 }
 
+}  // namespace
+
+eng::AttackConfig parse_attack(const json& v, const std::string& path, int nx, int nu) {
+  const json& o = object(v, path, {"channel", "index", "start", "end", "profile"});
+  eng::AttackConfig a;
+  const json* ch = field(o, "channel");
+  if (!ch) fail(join(path, "channel"), "is required");
+  const std::string channel = string(*ch, join(path, "channel"));
+  if (channel == "sensor") {
+    a.channel = eng::Channel::sensor;
+  } else if (channel == "actuator") {
+    a.channel = eng::Channel::actuator;
+  } else {
+    fail(join(path, "channel"), "must be \"sensor\" or \"actuator\", not \"" + channel + "\"");
+  }
+  const int size = a.channel == eng::Channel::sensor ? nx : nu;
+  if (const json* x = field(o, "index"))
+    a.index = static_cast<int>(integer(*x, join(path, "index"), 0, size - 1));
+  const json* start = field(o, "start");
+  if (!start) fail(join(path, "start"), "is required");
+  a.start = time_point(*start, join(path, "start"));
+  if (const json* e = field(o, "end"); e && !e->is_null()) {
+    a.end = number(*e, join(path, "end"));
+    if (!(*a.end > a.start)) fail(join(path, "end"), "must be > start");
+  }
+  const json* p = field(o, "profile");
+  if (!p) fail(join(path, "profile"), "is required");
+  a.profile = parse_profile(*p, join(path, "profile"), a.start);
+  return a;
+}
+
+namespace {
+
 void parse_attacks(const json* v, Scenario& s, const eng::PlantDescriptor& d) {
   if (!v) return;
   if (!v->is_array()) fail("attacks", std::string("must be an array, not ") + type_name(*v));
-  for (std::size_t i = 0; i < v->size(); ++i) {
-    const std::string path = at("attacks", i);
-    const json& o = object((*v)[i], path, {"channel", "index", "start", "end", "profile"});
-    eng::AttackConfig a;
-    const json* ch = field(o, "channel");
-    if (!ch) fail(join(path, "channel"), "is required");
-    const std::string channel = string(*ch, join(path, "channel"));
-    if (channel == "sensor") {
-      a.channel = eng::Channel::sensor;
-    } else if (channel == "actuator") {
-      a.channel = eng::Channel::actuator;
-    } else {
-      fail(join(path, "channel"), "must be \"sensor\" or \"actuator\", not \"" + channel + "\"");
-    }
-    const int size = a.channel == eng::Channel::sensor ? d.nx : d.nu;
-    if (const json* x = field(o, "index"))
-      a.index = static_cast<int>(integer(*x, join(path, "index"), 0, size - 1));
-    const json* start = field(o, "start");
-    if (!start) fail(join(path, "start"), "is required");
-    a.start = time_point(*start, join(path, "start"));
-    if (const json* e = field(o, "end"); e && !e->is_null()) {
-      a.end = number(*e, join(path, "end"));
-      if (!(*a.end > a.start)) fail(join(path, "end"), "must be > start");
-    }
-    const json* p = field(o, "profile");
-    if (!p) fail(join(path, "profile"), "is required");
-    a.profile = parse_profile(*p, join(path, "profile"), a.start);
-    s.run.attacks.push_back(std::move(a));
-  }
+  for (std::size_t i = 0; i < v->size(); ++i)
+    s.run.attacks.push_back(parse_attack((*v)[i], at("attacks", i), d.nx, d.nu));
 }
 
 void parse_events(const json* v, Scenario& s, int nx) {
@@ -459,7 +465,8 @@ eng::Setting parse_setting(const std::string& name, const json& value, const std
 Scenario parse_scenario(const json& doc, const ParseOptions& options) {
   const json& o = object(doc, "",
                          {"name", "description", "plant", "controller", "detector", "noise",
-                          "attacks", "events", "duration", "expect"});
+                          "attacks", "events", "duration", "expect", "pace"});
+  if (o.contains("pace") && !options.allow_pace) fail("pace", "unknown key");
   Scenario s;
   const json* name = field(o, "name");
   if (!name) fail("name", "is required");
@@ -488,8 +495,33 @@ Scenario parse_scenario(const json& doc, const ParseOptions& options) {
                            std::to_string(options.max_steps) + " are allowed");
     s.steps = static_cast<long>(steps);
   }
+  if (const json* pace = field(o, "pace")) s.pace = parse_pace(*pace, "pace");
   add_warnings(s, desc->nx);
   return s;
+}
+
+Pace parse_pace(const json& v, const std::string& path) {
+  if (v.is_string()) {
+    const std::string p = v.get<std::string>();
+    if (p == "max") return {Pace::max, 0.0};
+    if (p == "manual") return {Pace::manual, 0.0};
+    fail(path, "must be a real-time factor (> 0), \"max\" or \"manual\", not \"" + p + "\"");
+  }
+  const double f = positive(v, path);
+  if (f > 1e6) fail(path, "must be <= 1e6 (use \"max\" for as fast as possible)");
+  return {Pace::realtime, f};
+}
+
+nlohmann::json pace_json(const Pace& p) {
+  switch (p.kind) {
+    case Pace::max:
+      return "max";
+    case Pace::manual:
+      return "manual";
+    case Pace::realtime:
+      break;
+  }
+  return p.factor;
 }
 
 Scenario parse_scenario_text(const std::string& text, const ParseOptions& options) {

@@ -4,7 +4,7 @@
 // names the offending field in JSON terms ("controller.horizon", "attacks[0].profile.slope").
 #pragma once
 
-#include <nlohmann/json_fwd.hpp>
+#include <nlohmann/json.hpp>
 #include <optional>
 #include <stdexcept>
 #include <string>
@@ -47,6 +47,13 @@ struct Expect {
   std::optional<std::pair<double, double>> max_residual;  // (after, value)
 };
 
+// How fast a live session steps: a real-time factor (1 = one step per dt of wall time),
+// as fast as possible, or only on explicit step commands.
+struct Pace {
+  enum Kind { realtime, max, manual } kind = realtime;
+  double factor = 1.0;
+};
+
 struct Scenario {
   std::string name;
   std::string description;
@@ -55,10 +62,12 @@ struct Scenario {
   long steps = 0;                  // duration / dt, rounded to nearest (0 if open-ended)
   Expect expect;
   std::vector<std::string> warnings;  // valid but suspicious settings
+  Pace pace;                          // live sessions only
 };
 
 struct ParseOptions {
   bool require_duration = true;
+  bool allow_pace = false;  // live sessions take a top-level "pace"
   // Upper bound on steps, so that a hostile document cannot ask for a run without end.
   long max_steps = 10'000'000;
 };
@@ -67,6 +76,11 @@ struct ParseOptions {
 Scenario parse_scenario(const nlohmann::json& doc, const ParseOptions& options = {});
 // Parses JSON text first (syntax errors are ScenarioErrors with an empty path).
 Scenario parse_scenario_text(const std::string& text, const ParseOptions& options = {});
+
+// One attack object ({channel, index, start, end, profile}); `path` prefixes error paths.
+engine::AttackConfig parse_attack(const nlohmann::json& v, const std::string& path, int nx, int nu);
+Pace parse_pace(const nlohmann::json& v, const std::string& path);
+nlohmann::json pace_json(const Pace& pace);
 
 // The names of the parameters that events (and the live API) may set.
 std::vector<std::string> settable_parameters();

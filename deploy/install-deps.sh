@@ -4,7 +4,7 @@ set -euo pipefail
 
 packages=(
   build-essential cmake pkg-config
-  coinor-libipopt-dev libeigen3-dev nlohmann-json3-dev
+  coinor-libipopt-dev libeigen3-dev nlohmann-json3-dev libboost-dev
   libgtest-dev valgrind
 )
 

@@ -19,6 +19,8 @@ class Attack {
   double value(long k, double clean, std::span<const double> history) const;
 
   const AttackConfig& config() const { return config_; }
+  // Ends the attack at time `end` (live stop).
+  void set_end(double end) { config_.end = end; }
 
  private:
   AttackConfig config_;

@@ -87,6 +87,16 @@ std::size_t Session::add_attack(AttackConfig attack) {
   return attacks_.size() - 1;
 }
 
+void Session::stop_attack(std::size_t index) {
+  const double now = t();
+  Attack& a = attacks_.at(index);
+  const double end = std::max(now, a.config().start);
+  if (!a.config().end || *a.config().end > end) {
+    a.set_end(end);
+    config_.attacks[index].end = end;
+  }
+}
+
 const Sample& Session::step() {
   const double dt = config_.plant.dt;
   const int nx = plant_->nx(), nu = plant_->nu(), N = nmpc_.horizon();

@@ -55,6 +55,8 @@ class Session {
   void apply(const Setting& setting);
   // Adds an attack; returns its index in attacks().
   std::size_t add_attack(AttackConfig attack);
+  // Ends attack `index` before the next step (an attack that has not started never will).
+  void stop_attack(std::size_t index);
 
   long k() const { return k_; }
   double t() const { return step_time(k_, config_.plant.dt); }

@@ -1,5 +1,10 @@
 # Transport and time, and the main of the single tubeguard binary.
+find_package(Threads REQUIRED)
 configure_file(version.hpp.in ${CMAKE_CURRENT_BINARY_DIR}/generated/server/version.hpp @ONLY)
+# The OpenAPI document is compiled in, so the binary reads nothing from the tree at run time.
+set_property(DIRECTORY APPEND PROPERTY CMAKE_CONFIGURE_DEPENDS ${PROJECT_SOURCE_DIR}/api/openapi.yaml)
+file(READ ${PROJECT_SOURCE_DIR}/api/openapi.yaml TUBEGUARD_OPENAPI)
+configure_file(openapi.cpp.in ${CMAKE_CURRENT_BINARY_DIR}/generated/openapi.cpp @ONLY)
 
 # Process-wide tuning of the solver stack; linked into each executable that steps sessions,
 # since its Ipopt timer definitions only take effect from the executable itself.
@@ -7,6 +12,7 @@ add_library(process_tuning OBJECT process_tuning.cpp)
 target_include_directories(process_tuning PUBLIC ${PROJECT_SOURCE_DIR})
 target_link_libraries(process_tuning PUBLIC PkgConfig::IPOPT)
 
-add_executable(tubeguard main.cpp cli_run.cpp)
+add_executable(tubeguard main.cpp cli_run.cpp serve.cpp http.cpp service.cpp
+  ${CMAKE_CURRENT_BINARY_DIR}/generated/openapi.cpp)
 target_include_directories(tubeguard PRIVATE ${CMAKE_CURRENT_BINARY_DIR}/generated)
-target_link_libraries(tubeguard PRIVATE api process_tuning)
+target_link_libraries(tubeguard PRIVATE api process_tuning Threads::Threads)

@@ -4,6 +4,7 @@
 
 namespace tubeguard::server {
 
-int cli_run(int argc, char** argv);  // argv[0] is "run"
+int cli_run(int argc, char** argv);    // argv[0] is "run"
+int cli_serve(int argc, char** argv);  // argv[0] is "serve"
 
 }  // namespace tubeguard::server

@@ -20,6 +20,11 @@ constexpr const char* kHelp =
     "      its result JSON on standard output. --samples writes the per-step samples as\n"
     "      CSV, --result also writes the result to a file, --quiet hides the progress bar.\n"
     "      Exit status: 0 all expectations met, 1 an expectation failed, 2 bad document.\n"
+    "  tubeguard serve [--listen HOST:PORT] [--max-sessions N] [--token-file F] [--demo]\n"
+    "      Serve the JSON API (see GET /v1/openapi.yaml) on HOST:PORT (default\n"
+    "      127.0.0.1:8080). --demo starts the paper's sensor-attack session in real time;\n"
+    "      --token-file requires 'Authorization: Bearer TOKEN' on every request but\n"
+    "      /v1/health, and is needed to listen beyond loopback.\n"
     "  tubeguard --version\n"
     "  tubeguard --help\n";
 
@@ -41,6 +46,7 @@ int main(int argc, char** argv) {
   }
   tubeguard::server::tune_process();
   if (cmd == "run") return tubeguard::server::cli_run(argc - 1, argv + 1);
+  if (cmd == "serve") return tubeguard::server::cli_serve(argc - 1, argv + 1);
   std::fprintf(stderr, "tubeguard: unknown command '%s' (see tubeguard --help)\n", argv[1]);
   return 2;
 }

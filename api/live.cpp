@@ -1,0 +1,342 @@
+#include "api/live.hpp"
+
+#include <algorithm>
+#include <cmath>
+
+#include "api/csv.hpp"
+#include "engine/controller.hpp"
+
+namespace tubeguard::api {
+
+using nlohmann::json;
+
+// ---- SampleStore ----------------------------------------------------------------------------
+// Row layout: k, t, x[nx], y[nx], ref[nx], ya[nx], u[nu], u_applied[nu], ua[nu], residual,
+// cusum, alarm, slack, tube_active, solver_ok, solver_status, iterations, solve_ms.
+
+SampleStore::SampleStore(int nx, int nu, std::size_t capacity)
+    : nx_(nx),
+      nu_(nu),
+      width_(11 + 4 * nx + 3 * nu),
+      capacity_(std::max<std::size_t>(capacity, 1)) {}
+
+void SampleStore::push(const engine::Sample& s) {
+  if (data_.size() < capacity_ * width_) data_.resize(std::min(capacity_, size_ + 1) * width_);
+  const std::size_t slot = (head_ + size_) % capacity_;
+  if (size_ == capacity_) {
+    head_ = (head_ + 1) % capacity_;
+    ++dropped_;
+  } else {
+    ++size_;
+  }
+  double* r = data_.data() + slot * width_;
+  *r++ = static_cast<double>(s.k);
+  *r++ = s.t;
+  for (const engine::Vec* v :
+       {&s.x, &s.y, &s.ref, &s.sensor_attack, &s.u, &s.u_applied, &s.actuator_attack})
+    for (int i = 0; i < v->size(); ++i) *r++ = (*v)[i];
+  for (double d : {s.residual, s.cusum, double(s.alarm), s.slack, double(s.tube_active),
+                   double(s.solver_ok), double(s.solver_status), double(s.iterations), s.solve_ms})
+    *r++ = d;
+}
+
+engine::Sample SampleStore::at(std::size_t i) const {
+  const double* r = data_.data() + ((head_ + i) % capacity_) * width_;
+  engine::Sample s;
+  s.k = static_cast<long>(*r++);
+  s.t = *r++;
+  auto take = [&](engine::Vec& v, int n) {
+    v.resize(n);
+    for (int j = 0; j < n; ++j) v[j] = *r++;
+  };
+  take(s.x, nx_);
+  take(s.y, nx_);
+  take(s.ref, nx_);
+  take(s.sensor_attack, nx_);
+  take(s.u, nu_);
+  take(s.u_applied, nu_);
+  take(s.actuator_attack, nu_);
+  s.residual = *r++;
+  s.cusum = *r++;
+  s.alarm = *r++ != 0.0;
+  s.slack = *r++;
+  s.tube_active = *r++ != 0.0;
+  s.solver_ok = *r++ != 0.0;
+  s.solver_status = static_cast<int>(*r++);
+  s.iterations = static_cast<int>(*r++);
+  s.solve_ms = *r++;
+  return s;
+}
+
+std::size_t SampleStore::lower_bound(long k0) const {
+  if (size_ == 0) return 0;
+  const long first = static_cast<long>(data_[head_ * width_]);
+  if (k0 <= first) return 0;
+  return std::min(size_, static_cast<std::size_t>(k0 - first));  // rows are consecutive steps
+}
+
+// ---- LiveSession ----------------------------------------------------------------------------
+
+const char* state_name(State s) {
+  switch (s) {
+    case State::running:
+      return "running";
+    case State::paused:
+      return "paused";
+    case State::finished:
+      return "finished";
+    case State::failed:
+      return "failed";
+  }
+  return "unknown";
+}
+
+LiveSession::LiveSession(std::string id, Scenario scenario, engine::Session::Clock clock,
+                         LiveOptions options)
+    : id_(std::move(id)),
+      scenario_(std::move(scenario)),
+      session_(scenario_.run, std::move(clock)),
+      result_(scenario_, session_.plant()),
+      samples_(session_.plant().nx(), session_.plant().nu(), options.max_samples),
+      pace_(scenario_.pace) {}
+
+void LiveSession::set_state(State s) {
+  if (s == state_) return;
+  state_ = s;
+  if (on_event) on_event("state", {{"state", state_name(s)}, {"k", k()}, {"t", t()}});
+}
+
+void LiveSession::fail(const std::string& why) {
+  failure_ = why;
+  set_state(State::failed);
+}
+
+const engine::Sample& LiveSession::step() {
+  if (state_ == State::finished || state_ == State::failed)
+    throw StateError(std::string("session is ") + state_name(state_));
+  const engine::Sample& s = session_.step();
+  result_.add(s);
+  samples_.push(s);
+  if (s.alarm) ++unacknowledged_;
+  if (on_event) {
+    on_event("sample", sample_json(s));
+    if (s.alarm) on_event("alarm", {{"t", s.t}, {"k", s.k}, {"statistic", s.cusum}});
+  }
+  if (scenario_.steps > 0 && session_.k() >= scenario_.steps) set_state(State::finished);
+  return s;
+}
+
+namespace {
+
+const json& need(const json& cmd, const char* key) {
+  auto it = cmd.find(key);
+  if (it == cmd.end()) throw ScenarioError(key, "is required");
+  return *it;
+}
+
+void only(const json& cmd, std::initializer_list<const char*> keys) {
+  for (const auto& [key, _] : cmd.items()) {
+    bool known = key == "cmd";
+    for (const char* k : keys) known = known || key == k;
+    if (!known) throw ScenarioError(key, "unknown key");
+  }
+}
+
+double finite_number(const json& v, const char* path) {
+  if (!v.is_number()) throw ScenarioError(path, "must be a number");
+  const double d = v.get<double>();
+  if (!std::isfinite(d)) throw ScenarioError(path, "must be finite");
+  return d;
+}
+
+}  // namespace
+
+json LiveSession::command(const json& cmd) {
+  if (!cmd.is_object()) throw ScenarioError("", "a command must be a JSON object");
+  const json& name_v = need(cmd, "cmd");
+  if (!name_v.is_string()) throw ScenarioError("cmd", "must be a string");
+  const std::string name = name_v.get<std::string>();
+  if (state_ == State::finished || state_ == State::failed)
+    throw StateError(std::string("session is ") + state_name(state_) + "; it takes no commands");
+  const int nx = session_.plant().nx(), nu = session_.plant().nu();
+  json answer = {{"cmd", name}, {"k", k()}, {"t", t()}};
+
+  if (name == "attack") {
+    only(cmd, {"channel", "index", "profile", "start", "duration"});
+    json a = {{"channel", cmd.value("channel", json())}, {"profile", cmd.value("profile", json())}};
+    if (!cmd.contains("channel")) a.erase("channel");
+    if (!cmd.contains("profile")) a.erase("profile");
+    if (cmd.contains("index")) a["index"] = cmd["index"];
+    double start = t();
+    if (cmd.contains("start")) {
+      start = finite_number(cmd["start"], "start");
+      if (start < t() - engine::kTimeTolerance)
+        throw ScenarioError("start",
+                            "must not be in the past (now is t = " + json(t()).dump() + ")");
+    }
+    a["start"] = start;
+    if (cmd.contains("duration")) {
+      const double d = finite_number(cmd["duration"], "duration");
+      if (!(d > 0.0)) throw ScenarioError("duration", "must be > 0");
+      a["end"] = start + d;
+    }
+    engine::AttackConfig config = parse_attack(a, "", nx, nu);
+    const std::size_t id = session_.add_attack(std::move(config));
+    answer["id"] = id;
+    answer["k"] = engine::first_step_at(start, dt());
+    answer["t"] = engine::step_time(answer["k"].get<long>(), dt());
+    answer["start"] = start;
+    answer["end"] = a.contains("end") ? a["end"] : json(nullptr);
+  } else if (name == "stop_attack") {
+    only(cmd, {"id"});
+    const json& id = need(cmd, "id");
+    if (!id.is_number_integer() || id.get<long>() < 0 ||
+        id.get<std::size_t>() >= session_.attacks().size())
+      throw ScenarioError("id", "no such attack");
+    session_.stop_attack(id.get<std::size_t>());
+    answer["id"] = id;
+  } else if (name == "set") {
+    only(cmd, {"params"});
+    const json& params = need(cmd, "params");
+    if (!params.is_object() || params.empty())
+      throw ScenarioError("params", "must be a non-empty object of parameter: value");
+    std::vector<engine::Setting> settings;
+    for (const auto& [key, value] : params.items())
+      settings.push_back(parse_setting(key, value, "params." + key, nx));
+    for (const auto& s : settings) session_.apply(s);  // all or nothing
+    answer["params"] = params;
+  } else if (name == "pause") {
+    only(cmd, {});
+    if (state_ != State::running) throw StateError("session is not running");
+    set_state(State::paused);
+  } else if (name == "resume") {
+    only(cmd, {});
+    if (state_ != State::paused) throw StateError("session is not paused");
+    set_state(State::running);
+  } else if (name == "step") {
+    only(cmd, {"n"});
+    long n = 1;
+    if (cmd.contains("n")) {
+      const json& v = cmd["n"];
+      if (!v.is_number_integer() || v.get<long>() < 1 || v.get<long>() > 100000)
+        throw ScenarioError("n", "must be an integer from 1 to 100000");
+      n = v.get<long>();
+    }
+    if (state_ != State::paused && pace_.kind != Pace::manual)
+      throw StateError("steps are explicit only when paused or at pace \"manual\"");
+    long done = 0;
+    while (done < n && state_ != State::finished) {
+      step();
+      ++done;
+    }
+    answer["steps"] = done;
+    answer["k_end"] = k();
+  } else if (name == "pace") {
+    only(cmd, {"pace"});
+    pace_ = parse_pace(need(cmd, "pace"), "pace");
+    answer["pace"] = pace_json(pace_);
+  } else if (name == "ack_alarm") {
+    only(cmd, {});
+    answer["acknowledged"] = unacknowledged_;
+    unacknowledged_ = 0;
+  } else {
+    throw ScenarioError("cmd", "unknown command \"" + name +
+                                   "\" (attack, stop_attack, set, pause, resume, step, pace, "
+                                   "ack_alarm)");
+  }
+  answer["seq"] = log_.size();
+  log_.push_back({{"seq", log_.size()},
+                  {"k", answer["k"]},
+                  {"t", answer["t"]},
+                  {"command", cmd},
+                  {"answer", answer}});
+  if (on_event) on_event("command", log_.back());
+  return answer;
+}
+
+json LiveSession::describe() const {
+  const auto& c = session_.config();
+  const std::string self = "/v1/sessions/" + id_;
+  json params = {
+      {"controller.tube.radius", c.controller.tube.radius},
+      {"controller.tube.enabled", c.controller.tube.enabled},
+      {"controller.setpoint",
+       std::vector<double>(c.controller.setpoint.begin(), c.controller.setpoint.end())},
+      {"controller.terminal_weight", c.controller.terminal_weight},
+      {"detector.delta", c.detector.delta},
+      {"detector.threshold", c.detector.threshold},
+      {"noise.sensor_std",
+       std::vector<double>(c.noise.sensor_std.begin(), c.noise.sensor_std.end())},
+  };
+  json d = {{"id", id_},
+            {"name", scenario_.name},
+            {"state", state_name(state_)},
+            {"pace", pace_json(pace_)},
+            {"t", t()},
+            {"k", k()},
+            {"dt", dt()},
+            {"steps", scenario_.steps > 0 ? json(scenario_.steps) : json(nullptr)},
+            {"alarms", result_.alarms().size()},
+            {"unacknowledged_alarms", unacknowledged_},
+            {"attacks", session_.attacks().size()},
+            {"parameters", params},
+            {"samples", {{"retained", samples_.size()}, {"dropped", samples_.dropped()}}},
+            {"links",
+             {{"self", self},
+              {"commands", self + "/commands"},
+              {"samples", self + "/samples"},
+              {"result", self + "/result"},
+              {"alarms", self + "/alarms"},
+              {"stream", self + "/stream"}}}};
+  if (!failure_.empty()) d["failure"] = failure_;
+  return d;
+}
+
+json LiveSession::alarms() const {
+  json out = json::array();
+  for (const auto& a : result_.alarms())
+    out.push_back({{"t", a.t}, {"k", a.k}, {"statistic", a.statistic}});
+  return out;
+}
+
+json LiveSession::sample_json(const engine::Sample& s) const {
+  auto v = [](const engine::Vec& x) { return std::vector<double>(x.begin(), x.end()); };
+  return {{"k", s.k},
+          {"t", s.t},
+          {"x", v(s.x)},
+          {"y", v(s.y)},
+          {"u", v(s.u)},
+          {"u_applied", v(s.u_applied)},
+          {"ref", v(s.ref)},
+          {"residual", s.residual},
+          {"cusum", s.cusum},
+          {"alarm", s.alarm},
+          {"slack", s.slack},
+          {"ya", v(s.sensor_attack)},
+          {"ua", v(s.actuator_attack)},
+          {"solver_status", engine::Nmpc::status_name(s.solver_status)},
+          {"iterations", s.iterations}};
+}
+
+template <typename F>
+void LiveSession::for_samples(long from, long to, long every, F&& f) const {
+  for (std::size_t i = samples_.lower_bound(from); i < samples_.size(); ++i) {
+    const engine::Sample s = samples_.at(i);
+    if (s.k >= to) break;
+    if ((s.k - from) % every == 0) f(s);
+  }
+}
+
+json LiveSession::samples_json(long from, long to, long every) const {
+  json rows = json::array();
+  for_samples(from, to, every, [&](const engine::Sample& s) { rows.push_back(sample_json(s)); });
+  return {{"from", from}, {"every", every}, {"dropped", samples_.dropped()}, {"samples", rows}};
+}
+
+std::string LiveSession::samples_csv(long from, long to, long every) const {
+  std::string out = csv_header(session_.plant().nx(), session_.plant().nu());
+  for_samples(from, to, every, [&](const engine::Sample& s) { csv_row(s, out); });
+  return out;
+}
+
+}  // namespace tubeguard::api

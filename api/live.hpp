@@ -1,0 +1,106 @@
+// A live session: one closed-loop run that a server steps over time and that takes commands
+// (attacks, parameter changes, pause, step, pace) at definite steps, so that a run with live
+// commands can be replayed exactly. Transport-free and single-threaded: the server decides
+// who steps it and when, and guards it with a lock.
+#pragma once
+
+#include <cstdint>
+#include <functional>
+#include <memory>
+#include <nlohmann/json.hpp>
+#include <stdexcept>
+#include <string>
+#include <vector>
+
+#include "api/result.hpp"
+#include "api/scenario.hpp"
+#include "engine/session.hpp"
+
+namespace tubeguard::api {
+
+// A command that the session's state does not allow (HTTP 409).
+class StateError : public std::runtime_error {
+ public:
+  using std::runtime_error::runtime_error;
+};
+
+// The last `capacity` samples, packed as doubles (about 170 bytes a step for the tanks), so that
+// an hour at 10 Hz of hundreds of sessions fits in memory.
+class SampleStore {
+ public:
+  SampleStore(int nx, int nu, std::size_t capacity);
+  void push(const engine::Sample& s);
+  std::size_t size() const { return size_; }
+  long dropped() const { return dropped_; }
+  // The i-th retained sample, oldest first.
+  engine::Sample at(std::size_t i) const;
+  // Index of the first retained sample with k >= k0.
+  std::size_t lower_bound(long k0) const;
+
+ private:
+  int nx_, nu_, width_;
+  std::size_t capacity_, head_ = 0, size_ = 0;
+  long dropped_ = 0;
+  std::vector<double> data_;
+};
+
+enum class State { running, paused, finished, failed };
+const char* state_name(State s);
+
+struct LiveOptions {
+  std::size_t max_samples = 36'000;  // one hour at 10 Hz
+};
+
+class LiveSession {
+ public:
+  LiveSession(std::string id, Scenario scenario, engine::Session::Clock clock,
+              LiveOptions options = {});
+
+  const std::string& id() const { return id_; }
+  const Scenario& scenario() const { return scenario_; }
+  State state() const { return state_; }
+  const Pace& pace() const { return pace_; }
+  long k() const { return session_.k(); }
+  double t() const { return session_.t(); }
+  double dt() const { return scenario_.run.plant.dt; }
+  // Whether the server's pacer should step it.
+  bool paced() const { return state_ == State::running && pace_.kind != Pace::manual; }
+
+  // Runs one step (the pacer, or a step command). Finishes the session at its duration.
+  const engine::Sample& step();
+
+  // Applies one command and answers with its effect; throws ScenarioError (invalid field,
+  // HTTP 422) or StateError (HTTP 409).
+  nlohmann::json command(const nlohmann::json& cmd);
+  void fail(const std::string& why);
+
+  nlohmann::json describe() const;
+  nlohmann::json result() const { return result_.to_json(); }
+  nlohmann::json alarms() const;
+  nlohmann::json commands() const { return log_; }
+  // Samples with from <= k < to, every `every`-th one.
+  nlohmann::json samples_json(long from, long to, long every) const;
+  std::string samples_csv(long from, long to, long every) const;
+
+  // Notified of everything a live dashboard shows: "sample", "alarm", "command", "state".
+  std::function<void(const char* event, const nlohmann::json& data)> on_event;
+
+ private:
+  nlohmann::json sample_json(const engine::Sample& s) const;
+  void set_state(State s);
+  template <typename F>
+  void for_samples(long from, long to, long every, F&& f) const;
+
+  std::string id_;
+  Scenario scenario_;
+  engine::Session session_;
+  ResultBuilder result_;
+  SampleStore samples_;
+  State state_ = State::running;
+  Pace pace_;
+  std::string failure_;
+  nlohmann::json log_ = nlohmann::json::array();
+  long unacknowledged_ = 0;
+};
+
+}  // namespace tubeguard::api

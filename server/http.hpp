@@ -1,0 +1,84 @@
+// A small asynchronous HTTP/1.1 server on Boost.Beast, after Beast's advanced server example:
+// a listener accepts, each connection owns its socket and keeps itself alive with
+// shared_from_this. The connection only translates bytes to Request and Response to bytes;
+// what a request means is the Handler's business.
+#pragma once
+
+#include <utility>  // before Asio: Boost 1.74's awaitable.hpp misses std::exchange under C++20
+
+#include <boost/asio/io_context.hpp>
+#include <boost/asio/ip/tcp.hpp>
+#include <deque>
+#include <functional>
+#include <memory>
+#include <mutex>
+#include <string>
+#include <vector>
+
+namespace tubeguard::server {
+
+struct Request {
+  std::string method;
+  std::string path;   // without the query
+  std::string query;  // after '?', undecoded
+  std::string authorization;
+  std::string content_type;
+  std::string body;
+};
+
+// Server-Sent Events for one client: the producer never waits; when the client reads too
+// slowly, the oldest events are dropped (and counted) so that it cannot slow anyone down.
+class EventStream {
+ public:
+  explicit EventStream(std::size_t capacity = 4096) : capacity_(capacity) {}
+  void push(std::string event);  // any thread
+  void close();                  // any thread
+  // Connection side.
+  bool pop_all(std::string& out);  // false once closed and drained
+  void set_wake(std::function<void()> wake);
+  bool closed() const;
+  long dropped() const;
+
+ private:
+  mutable std::mutex m_;
+  std::deque<std::string> q_;
+  std::size_t capacity_;
+  long dropped_ = 0;
+  bool closed_ = false;
+  std::function<void()> wake_;
+};
+
+struct Response {
+  int status = 200;
+  std::string content_type = "application/json";
+  std::string body;
+  std::vector<std::pair<std::string, std::string>> headers;
+  std::shared_ptr<EventStream> stream;  // set: an SSE response that stays open
+};
+
+// Called once per request on an I/O thread; `reply` may be called later, from any thread.
+using Reply = std::function<void(Response)>;
+using Handler = std::function<void(Request, Reply)>;
+
+struct HttpLimits {
+  std::size_t max_body = 1 << 20;
+  int header_timeout_s = 10;
+  int idle_timeout_s = 60;
+};
+
+class HttpServer {
+ public:
+  HttpServer(boost::asio::io_context& ioc, const boost::asio::ip::tcp::endpoint& endpoint,
+             Handler handler, HttpLimits limits = {});
+  ~HttpServer();
+  unsigned short port() const;
+  void start();
+  // Stops accepting and closes every open stream.
+  void stop();
+
+ private:
+  struct Impl;
+  std::shared_ptr<Impl> impl_;
+};
+
+}  // namespace tubeguard::server

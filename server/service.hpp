@@ -1,0 +1,62 @@
+// The detection service: a registry of live sessions, one stepper thread that runs every
+// engine solve, and the /v1 routes. Ipopt 3.11 with MUMPS is not thread-safe, so all engine
+// work happens on the stepper; the I/O threads only parse, look up and serialize.
+#pragma once
+
+#include <atomic>
+#include <condition_variable>
+#include <map>
+#include <memory>
+#include <mutex>
+#include <shared_mutex>
+#include <string>
+#include <thread>
+
+#include "api/live.hpp"
+#include "server/http.hpp"
+
+namespace tubeguard::server {
+
+struct ServiceOptions {
+  std::size_t max_sessions = 256;
+  std::size_t max_samples = 36'000;
+  std::string token;  // empty: no authentication
+};
+
+class Service {
+ public:
+  explicit Service(ServiceOptions options);
+  ~Service();
+
+  void handle(Request req, Reply reply);
+  // Creates a session from a scenario document (as POST /v1/sessions); returns its id.
+  std::string create(const nlohmann::json& doc);
+  // Finishes the current steps, closes every stream and stops the stepper.
+  void shutdown();
+
+ private:
+  struct Entry;
+  struct Metrics;
+  using Task = std::function<void()>;
+
+  void post(Task task);  // runs on the stepper thread
+  void stepper();
+  void step_entry(Entry& e);
+  std::shared_ptr<Entry> find(const std::string& id);
+  void route(Request& req, Reply& reply, std::string& label);
+  void reply_json(Reply& reply, int status, const nlohmann::json& body, const std::string& route);
+  void reply_error(Reply& reply, int status, const char* code, const std::string& message,
+                   const std::string& path, const std::string& route);
+
+  ServiceOptions options_;
+  std::unique_ptr<Metrics> metrics_;
+  std::shared_mutex registry_m_;
+  std::map<std::string, std::shared_ptr<Entry>> sessions_;
+  std::mutex tasks_m_;
+  std::condition_variable tasks_cv_;
+  std::deque<Task> tasks_;
+  bool stopping_ = false;
+  std::thread thread_;
+};
+
+}  // namespace tubeguard::server
