@@ -247,8 +247,8 @@ void Service::stepper() {
                            {"samples", "/v1/sessions/" + live.id() + "/samples?format=csv"}};
           r.body = body.dump();
           r.status = live.state() == api::State::finished ? 200 : 500;
-          (*e.run_reply)(std::move(r));
           metrics_->request("/v1/runs", r.status);
+          (*e.run_reply)(std::move(r));
           e.run_reply.reset();
         }
       }
@@ -263,24 +263,45 @@ void Service::stepper() {
   }
 }
 
-std::string Service::create(const json& doc) {
+std::string Service::create(const json& doc, std::optional<Reply> run_reply) {
+  const bool run = run_reply.has_value();
   api::ParseOptions po;
-  po.require_duration = false;
-  po.allow_pace = true;
+  po.require_duration = run;
+  po.allow_pace = !run;
   api::Scenario scenario = api::parse_scenario(doc, po);
+  if (run) scenario.pace = {api::Pace::max, 0.0};
   const std::string id = new_id();
   auto e = std::make_shared<Entry>();
   api::LiveOptions lo;
-  lo.max_samples = options_.max_samples;
+  // A run keeps all its samples (up to a bound), so that they can be fetched afterwards.
+  lo.max_samples = run ? std::clamp<std::size_t>(scenario.steps, 1, 2'000'000) : options_.max_samples;
   e->live = std::make_unique<api::LiveSession>(id, std::move(scenario), now_ms, lo);
   Entry* raw = e.get();
   e->live->on_event = [raw](const char* event, const json& data) { raw->publish(event, data); };
   e->refresh();
+  e->run_reply = std::move(run_reply);
   std::unique_lock lock(registry_m_);
+  // Finished runs make room for new sessions, oldest first.
+  for (auto it = runs_.begin(); sessions_.size() >= options_.max_sessions && it != runs_.end();) {
+    auto s = sessions_.find(*it);
+    bool done = s == sessions_.end();
+    if (!done) {
+      std::lock_guard l(s->second->snap_m);
+      done = s->second->snapshot.find("\"state\":\"finished\"") != std::string::npos;
+    }
+    if (done) {
+      if (s != sessions_.end()) sessions_.erase(s);
+      it = runs_.erase(it);
+    } else {
+      ++it;
+    }
+  }
   if (sessions_.size() >= options_.max_sessions)
     throw HttpError{429, "too_many_sessions",
                     "at most " + std::to_string(options_.max_sessions) + " sessions", ""};
   sessions_[id] = e;
+  if (run) runs_.push_back(id);
+  lock.unlock();
   post([] {});  // wake the stepper
   return id;
 }
@@ -423,19 +444,8 @@ void Service::route(Request& req, Reply& reply, std::string& label) {
   if (parts.size() == 2 && parts[1] == "runs") {
     label = "/v1/runs";
     allow(req, {"POST"});
-    json doc = parse_body(req);
-    if (doc.is_object() && doc.contains("pace"))
-      throw HttpError{422, "invalid", "unknown key", "pace"};
-    api::Scenario scenario = api::parse_scenario(doc);  // a run needs its duration
-    (void)scenario;
-    if (doc.is_object()) doc["pace"] = "max";
-    const std::string id = create(doc);
-    auto e = find(id);
-    // The run's reply is sent by the stepper when the last step is done.
-    post([e, reply]() mutable {
-      std::lock_guard lock(e->m);
-      e->run_reply = std::move(reply);
-    });
+    // The stepper replies when the last step is done.
+    create(parse_body(req), reply);
     return;
   }
   if (parts[1] != "sessions") throw HttpError{404, "not_found", "no route " + req.path, ""};
@@ -573,6 +583,14 @@ void Service::route(Request& req, Reply& reply, std::string& label) {
   // stream
   const long every = query_long(query, "every", 1, 1, 1000000);
   auto stream = std::make_shared<EventStream>();
+  {
+    std::lock_guard lock(e->subs_m);
+    std::erase_if(e->subs, [](auto& s) { return s.first->closed(); });
+    if (e->subs.size() >= options_.max_streams)
+      throw HttpError{429, "too_many_streams",
+                      "at most " + std::to_string(options_.max_streams) + " streams per session",
+                      ""};
+  }
   {
     std::lock_guard l(e->snap_m);
     stream->push("event: state\ndata: " + e->snapshot + "\n\n");

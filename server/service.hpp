@@ -8,6 +8,7 @@
 #include <map>
 #include <memory>
 #include <mutex>
+#include <optional>
 #include <shared_mutex>
 #include <string>
 #include <thread>
@@ -19,7 +20,8 @@ namespace tubeguard::server {
 
 struct ServiceOptions {
   std::size_t max_sessions = 256;
-  std::size_t max_samples = 36'000;
+  std::size_t max_samples = 36'000;  // per session: one hour at 10 Hz
+  std::size_t max_streams = 64;       // open SSE streams per session
   std::string token;  // empty: no authentication
 };
 
@@ -29,8 +31,9 @@ class Service {
   ~Service();
 
   void handle(Request req, Reply reply);
-  // Creates a session from a scenario document (as POST /v1/sessions); returns its id.
-  std::string create(const nlohmann::json& doc);
+  // Creates a session from a scenario document (as POST /v1/sessions) and returns its id; with
+  // `run_reply`, a run to completion at full speed (POST /v1/runs) answered through it.
+  std::string create(const nlohmann::json& doc, std::optional<Reply> run_reply = std::nullopt);
   // Finishes the current steps, closes every stream and stops the stepper.
   void shutdown();
 
@@ -52,6 +55,7 @@ class Service {
   std::unique_ptr<Metrics> metrics_;
   std::shared_mutex registry_m_;
   std::map<std::string, std::shared_ptr<Entry>> sessions_;
+  std::deque<std::string> runs_;  // ids made by POST /v1/runs, oldest first: evicted when full
   std::mutex tasks_m_;
   std::condition_variable tasks_cv_;
   std::deque<Task> tasks_;
