@@ -1,7 +1,8 @@
 #!/usr/bin/env bash
-# The main job: builds tubeguard and runs the paper's demo (the sensor attack on tank 1,
-# tube MPC + CUSUM), printing its result. Extra arguments go to `tubeguard run`.
+# The main job: builds tubeguard and serves the JSON API on 127.0.0.1:8080 with the paper's
+# demo session running (the sensor attack on tank 1, tube MPC + CUSUM, in real time).
+# Extra arguments go to `tubeguard serve` (e.g. --listen 127.0.0.1:9000).
 set -euo pipefail
 root=$(cd "$(dirname "$0")/.." && pwd)
 "$root/deploy/build.sh" "$root/build" >&2
-exec "$root/build/server/tubeguard" run "$root/tests/scenarios/paper-fig4-tube-sensor-attack-noise.json" "$@"
+exec "$root/build/server/tubeguard" serve --demo "$@"

@@ -20,11 +20,14 @@ constexpr const char* kHelp =
     "      its result JSON on standard output. --samples writes the per-step samples as\n"
     "      CSV, --result also writes the result to a file, --quiet hides the progress bar.\n"
     "      Exit status: 0 all expectations met, 1 an expectation failed, 2 bad document.\n"
-    "  tubeguard serve [--listen HOST:PORT] [--max-sessions N] [--token-file F] [--demo]\n"
+    "  tubeguard serve [--listen HOST:PORT] [--max-sessions N] [--max-samples N]\n"
+    "                  [--token-file F] [--demo]\n"
     "      Serve the JSON API (see GET /v1/openapi.yaml) on HOST:PORT (default\n"
     "      127.0.0.1:8080). --demo starts the paper's sensor-attack session in real time;\n"
     "      --token-file requires 'Authorization: Bearer TOKEN' on every request but\n"
-    "      /v1/health, and is needed to listen beyond loopback.\n"
+    "      /v1/health, and is needed to listen beyond loopback. --max-samples bounds the\n"
+    "      samples kept per session (default 36000: an hour at 10 Hz; older ones are\n"
+    "      dropped and counted).\n"
     "  tubeguard --version\n"
     "  tubeguard --help\n";
 

@@ -18,7 +18,7 @@ int usage(const std::string& message) {
   std::fprintf(stderr,
                "tubeguard serve: %s\n"
                "usage: tubeguard serve [--listen HOST:PORT] [--max-sessions N] [--token-file F] "
-               "[--demo] [--threads N]\n",
+               "[--max-samples N] [--demo] [--threads N]\n",
                message.c_str());
   return 2;
 }
@@ -45,7 +45,7 @@ const char* kDemo = R"({
 
 int cli_serve(int argc, char** argv) {
   std::string listen = "127.0.0.1:8080", token_file;
-  long max_sessions = 256, threads = 2;
+  long max_sessions = 256, threads = 2, max_samples = 36'000;
   bool demo = false;
   for (int i = 1; i < argc; ++i) {
     const std::string a = argv[i];
@@ -58,6 +58,10 @@ int cli_serve(int argc, char** argv) {
       const char* v = value();
       if (!v || !parse_count(v, 1, 100000, max_sessions))
         return usage("--max-sessions needs a number from 1 to 100000");
+    } else if (a == "--max-samples") {
+      const char* v = value();
+      if (!v || !parse_count(v, 1, 10'000'000, max_samples))
+        return usage("--max-samples needs a number from 1 to 10000000");
     } else if (a == "--threads") {
       const char* v = value();
       if (!v || !parse_count(v, 1, 64, threads)) return usage("--threads needs 1..64");
@@ -84,6 +88,7 @@ int cli_serve(int argc, char** argv) {
 
   ServiceOptions options;
   options.max_sessions = static_cast<std::size_t>(max_sessions);
+  options.max_samples = static_cast<std::size_t>(max_samples);
   if (!token_file.empty()) {
     std::ifstream in(token_file);
     if (!in) return usage("cannot read " + token_file);
