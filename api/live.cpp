@@ -218,8 +218,10 @@ json LiveSession::command(const json& cmd) {
     long n = 1;
     if (cmd.contains("n")) {
       const json& v = cmd["n"];
-      if (!v.is_number_integer() || v.get<long>() < 1 || v.get<long>() > 100000)
-        throw ScenarioError("n", "must be an integer from 1 to 100000");
+      // Steps of a command run back to back on the shared stepper: bounded, so that one
+      // request cannot stall every other session for long.
+      if (!v.is_number_integer() || v.get<long>() < 1 || v.get<long>() > 1000)
+        throw ScenarioError("n", "must be an integer from 1 to 1000");
       n = v.get<long>();
     }
     if (state_ != State::paused && pace_.kind != Pace::manual)
