@@ -2,4 +2,1846 @@ openapi: 3.0.3
 info:
   title: tubeguard
   version: 0.1.0
-paths: {}
+  description: |
+    Closed-loop runs of a plant (the seed paper's coupled tanks) under a tube-based nonlinear
+    MPC and a CUSUM detector, with sensor and actuator attacks. A **session** is one live
+    closed-loop run that the server steps in real time (or as fast as possible, or only on
+    explicit `step` commands) and that takes commands (attacks, parameter changes, pause,
+    resume, step, pace) at definite steps, so that a live run can be replayed exactly.
+    `POST /v1/runs` runs a scenario to completion and answers with its result.
+
+    Documents are scenario files as specified in the project's scenario contract
+    (`shared/contract/scenario.md`); the server accepts two extensions of the contract:
+    a top-level `pace` (sessions only) and `controller.solver`, and the result check
+    `expect.max_residual`.
+
+    **Stepping.** All engine work (every NMPC solve, every command) runs on one stepper
+    thread, in turn over all sessions; HTTP requests are served by `--threads` I/O threads
+    and read snapshots, so reads never wait on a solve. A real-time step that starts more
+    than one period late is counted in `tubeguard_missed_steps_total` (see `/metrics`);
+    a session more than 1 s behind restarts its schedule from now instead of catching up.
+
+    **Authentication.** When the server is started with `--token-file F`, every route but
+    `GET /v1/health` needs `Authorization: Bearer TOKEN` (compared in constant time) and
+    answers 401 otherwise, before any routing (so an unknown path also gives 401). Without a
+    token file there is no authentication, and the server refuses to listen on anything but
+    a loopback address.
+
+    **Errors.** Every error body is an `Error` (`{"error": {"code", "message", "path"}}`),
+    with `path` naming the offending field in JSON terms (`controller.horizon`,
+    `attacks[0].profile.slope`, a query parameter such as `every`) or null. Any route can
+    answer 400 `bad_request` to a malformed HTTP request, 413 `payload_too_large` to a body
+    over 1 MiB, 404 `not_found` to an unknown path, 405 `method_not_allowed` to a method
+    the path does not list, and 500 `internal` to an unexpected failure.
+
+    **Limits.** At most `--max-sessions` sessions (default 256) exist at once (429 beyond;
+    finished sessions of `POST /v1/runs` are evicted first, oldest first, to make room);
+    a live session keeps its last `--max-samples` samples (default 36000, one hour at
+    10 Hz; older ones are dropped and counted), a run all of its samples (up to 2000000);
+    a document may ask for at most 10000000 steps; a session has at most 64 open event
+    streams. Connections time out after 10 s without a complete first request and after
+    60 s idle.
+servers:
+  - url: http://127.0.0.1:8080
+    description: the default `tubeguard serve --listen 127.0.0.1:8080`
+security:
+  - bearerAuth: []
+  - {}
+tags:
+  - name: service
+    description: health, metrics and this document
+  - name: sessions
+    description: live closed-loop sessions
+  - name: runs
+    description: scenarios run to completion
+paths:
+  /v1/health:
+    get:
+      tags: [service]
+      operationId: getHealth
+      summary: Liveness, version and number of sessions (never needs a token)
+      security: []
+      responses:
+        '200':
+          description: The service is up.
+          content:
+            application/json:
+              schema:
+                $ref: '#/components/schemas/Health'
+        '405':
+          $ref: '#/components/responses/MethodNotAllowed'
+        '500':
+          $ref: '#/components/responses/Internal'
+  /metrics:
+    get:
+      tags: [service]
+      operationId: getMetrics
+      summary: Prometheus metrics
+      description: |
+        Text exposition format 0.0.4 with these families:
+        `tubeguard_sessions{state}` (gauge; state running, paused, finished, failed),
+        `tubeguard_steps_total` (counter, closed-loop steps run),
+        `tubeguard_alarms_total` (counter, CUSUM alarms raised),
+        `tubeguard_missed_steps_total` (counter, real-time steps that started more than one
+        period late),
+        `tubeguard_solve_seconds` (histogram of NMPC solve times, buckets le 0.0005, 0.001,
+        0.002, 0.005, 0.01, 0.02, 0.05, 0.1, 0.5, +Inf; with `_sum` and `_count`),
+        `tubeguard_http_requests_total{route,status}` (counter; route is the path template
+        such as `/v1/sessions/{id}`, or `unknown`, or `unauthorized`).
+      responses:
+        '200':
+          description: The metrics.
+          content:
+            text/plain; version=0.0.4:
+              schema:
+                type: string
+              example: |
+                # HELP tubeguard_steps_total Closed-loop steps run.
+                # TYPE tubeguard_steps_total counter
+                tubeguard_steps_total 1234
+                # HELP tubeguard_missed_steps_total Steps that started more than a period late.
+                # TYPE tubeguard_missed_steps_total counter
+                tubeguard_missed_steps_total 0
+        '401':
+          $ref: '#/components/responses/Unauthorized'
+        '405':
+          $ref: '#/components/responses/MethodNotAllowed'
+        '500':
+          $ref: '#/components/responses/Internal'
+  /v1/openapi.yaml:
+    get:
+      tags: [service]
+      operationId: getOpenApi
+      summary: This document
+      responses:
+        '200':
+          description: The OpenAPI 3.0.3 description of the API, as compiled into the binary.
+          content:
+            application/yaml:
+              schema:
+                type: string
+        '401':
+          $ref: '#/components/responses/Unauthorized'
+        '405':
+          $ref: '#/components/responses/MethodNotAllowed'
+        '500':
+          $ref: '#/components/responses/Internal'
+  /v1/sessions:
+    get:
+      tags: [sessions]
+      operationId: listSessions
+      summary: All sessions, ordered by id
+      description: Sessions of `POST /v1/runs` are listed too, until deleted or evicted.
+      responses:
+        '200':
+          description: Every session's current snapshot.
+          content:
+            application/json:
+              schema:
+                type: object
+                required: [sessions]
+                additionalProperties: false
+                properties:
+                  sessions:
+                    type: array
+                    items:
+                      $ref: '#/components/schemas/Session'
+        '401':
+          $ref: '#/components/responses/Unauthorized'
+        '405':
+          $ref: '#/components/responses/MethodNotAllowed'
+        '500':
+          $ref: '#/components/responses/Internal'
+    post:
+      tags: [sessions]
+      operationId: createSession
+      summary: Start a live session from a scenario document
+      description: |
+        The document is a scenario; for a session `duration` is optional (absent or null:
+        open-ended, the session runs until deleted) and a top-level `pace` sets how it is
+        stepped (default 1, real time). The session starts running at once, at step 0.
+        A session whose `duration` is reached becomes `finished` and keeps its samples and
+        result until deleted.
+      requestBody:
+        required: true
+        content:
+          application/json:
+            schema:
+              $ref: '#/components/schemas/SessionScenario'
+            example:
+              name: paper-sensor-attack
+              noise: {sensor_std: [0.002, 0.002], seed: 7}
+              attacks:
+                - channel: sensor
+                  index: 0
+                  start: 50.0
+                  end: null
+                  profile: {type: ramp, slope: -0.02, limit: -0.3}
+              pace: 1
+      responses:
+        '201':
+          description: Created; the body is the new session.
+          headers:
+            Location:
+              description: The session's path, `/v1/sessions/{id}`.
+              schema:
+                type: string
+          content:
+            application/json:
+              schema:
+                $ref: '#/components/schemas/Session'
+        '400':
+          $ref: '#/components/responses/BadRequest'
+        '401':
+          $ref: '#/components/responses/Unauthorized'
+        '405':
+          $ref: '#/components/responses/MethodNotAllowed'
+        '413':
+          $ref: '#/components/responses/PayloadTooLarge'
+        '415':
+          $ref: '#/components/responses/UnsupportedMediaType'
+        '422':
+          $ref: '#/components/responses/Invalid'
+        '429':
+          $ref: '#/components/responses/TooManySessions'
+        '500':
+          $ref: '#/components/responses/Internal'
+  /v1/sessions/{id}:
+    parameters:
+      - $ref: '#/components/parameters/SessionId'
+    get:
+      tags: [sessions]
+      operationId: getSession
+      summary: One session's current snapshot
+      description: The snapshot is refreshed after every step and every command.
+      responses:
+        '200':
+          description: The session.
+          content:
+            application/json:
+              schema:
+                $ref: '#/components/schemas/Session'
+        '401':
+          $ref: '#/components/responses/Unauthorized'
+        '404':
+          $ref: '#/components/responses/NotFound'
+        '405':
+          $ref: '#/components/responses/MethodNotAllowed'
+        '500':
+          $ref: '#/components/responses/Internal'
+    delete:
+      tags: [sessions]
+      operationId: deleteSession
+      summary: Stop and forget a session
+      description: |
+        Removes the session with its samples, closes its event streams and, if it belongs
+        to a `POST /v1/runs` still running, answers that request with 410 `gone`.
+      responses:
+        '200':
+          description: Deleted.
+          content:
+            application/json:
+              schema:
+                type: object
+                required: [deleted]
+                additionalProperties: false
+                properties:
+                  deleted:
+                    type: string
+                    description: the id of the deleted session
+        '401':
+          $ref: '#/components/responses/Unauthorized'
+        '404':
+          $ref: '#/components/responses/NotFound'
+        '405':
+          $ref: '#/components/responses/MethodNotAllowed'
+        '500':
+          $ref: '#/components/responses/Internal'
+  /v1/sessions/{id}/commands:
+    parameters:
+      - $ref: '#/components/parameters/SessionId'
+    get:
+      tags: [sessions]
+      operationId: listCommands
+      summary: The session's command log, oldest first
+      description: Every accepted command with its answer; rejected commands are not logged.
+      responses:
+        '200':
+          description: The log.
+          content:
+            application/json:
+              schema:
+                type: object
+                required: [commands]
+                additionalProperties: false
+                properties:
+                  commands:
+                    type: array
+                    items:
+                      $ref: '#/components/schemas/CommandLogEntry'
+        '401':
+          $ref: '#/components/responses/Unauthorized'
+        '404':
+          $ref: '#/components/responses/NotFound'
+        '405':
+          $ref: '#/components/responses/MethodNotAllowed'
+        '500':
+          $ref: '#/components/responses/Internal'
+    post:
+      tags: [sessions]
+      operationId: postCommand
+      summary: Send one command to the session
+      description: |
+        The command runs on the stepper between two steps; the answer's `k` and `t` say
+        where it took effect (for `attack`, the first step of the attack). A command is all
+        or nothing: a rejected one changes nothing and is not logged.
+        Finished and failed sessions take no commands (409). `pause` needs a running
+        session, `resume` a paused one, `step` a paused one or pace `manual` (409 otherwise).
+      requestBody:
+        required: true
+        content:
+          application/json:
+            schema:
+              $ref: '#/components/schemas/Command'
+            examples:
+              attack:
+                value:
+                  cmd: attack
+                  channel: actuator
+                  index: 0
+                  duration: 20
+                  profile: {type: bias, value: 0.3}
+              set:
+                value:
+                  cmd: set
+                  params: {controller.tube.radius: 0.02, detector.threshold: 0.2}
+              step:
+                value: {cmd: step, n: 10}
+      responses:
+        '200':
+          description: Applied.
+          content:
+            application/json:
+              schema:
+                $ref: '#/components/schemas/CommandAnswer'
+        '400':
+          $ref: '#/components/responses/BadRequest'
+        '401':
+          $ref: '#/components/responses/Unauthorized'
+        '404':
+          $ref: '#/components/responses/NotFound'
+        '405':
+          $ref: '#/components/responses/MethodNotAllowed'
+        '409':
+          $ref: '#/components/responses/Conflict'
+        '413':
+          $ref: '#/components/responses/PayloadTooLarge'
+        '415':
+          $ref: '#/components/responses/UnsupportedMediaType'
+        '422':
+          $ref: '#/components/responses/Invalid'
+        '500':
+          $ref: '#/components/responses/Internal'
+  /v1/sessions/{id}/samples:
+    parameters:
+      - $ref: '#/components/parameters/SessionId'
+    get:
+      tags: [sessions]
+      operationId: getSamples
+      summary: Retained samples, as JSON or CSV
+      description: |
+        The samples with `from <= k < to` whose `k - from` is a multiple of `every`, oldest
+        first, out of those retained (a live session keeps its last `--max-samples`, default
+        36000; older ones are dropped and counted).
+        A parameter given with an empty value takes its default.
+      parameters:
+        - name: from
+          in: query
+          description: first step k (inclusive)
+          schema:
+            type: integer
+            format: int64
+            minimum: 0
+            maximum: 1125899906842624
+            default: 0
+        - name: to
+          in: query
+          description: last step k (exclusive); default no limit (2^50)
+          schema:
+            type: integer
+            format: int64
+            minimum: 0
+            maximum: 1125899906842624
+            default: 1125899906842624
+        - $ref: '#/components/parameters/Every'
+        - name: format
+          in: query
+          schema:
+            type: string
+            enum: [json, csv]
+            default: json
+      responses:
+        '200':
+          description: The samples.
+          content:
+            application/json:
+              schema:
+                $ref: '#/components/schemas/SampleList'
+            text/csv:
+              schema:
+                type: string
+                description: |
+                  A header row, then one row per sample. For the coupled tanks the columns are
+                  t,x1,x2,y1,y2,u,u_applied,ref1,ref2,residual,cusum,alarm,slack,ya1,ya2,ua,solver_status,iterations
+                  (alarm is 0 or 1; solver_status as in `Sample`); the first thirteen are the
+                  contract's `--samples` columns. Other plants have their own x, y, u, ref, ya
+                  and ua columns (a single input is `u`, several are `u1`, `u2`, ...).
+              example: |
+                t,x1,x2,y1,y2,u,u_applied,ref1,ref2,residual,cusum,alarm,slack,ya1,ya2,ua,solver_status,iterations
+                0,0,0,0.0012,-0.0007,1,1,0,0,0,0,0,0,0,0,0,solved,9
+        '401':
+          $ref: '#/components/responses/Unauthorized'
+        '404':
+          $ref: '#/components/responses/NotFound'
+        '405':
+          $ref: '#/components/responses/MethodNotAllowed'
+        '422':
+          $ref: '#/components/responses/Invalid'
+        '500':
+          $ref: '#/components/responses/Internal'
+  /v1/sessions/{id}/result:
+    parameters:
+      - $ref: '#/components/parameters/SessionId'
+    get:
+      tags: [sessions]
+      operationId: getResult
+      summary: The session's result so far
+      description: |
+        The contract's result over the steps run so far; final once the session is
+        finished. The `expect` checks are evaluated over the steps so far as well.
+      responses:
+        '200':
+          description: The result.
+          content:
+            application/json:
+              schema:
+                $ref: '#/components/schemas/Result'
+        '401':
+          $ref: '#/components/responses/Unauthorized'
+        '404':
+          $ref: '#/components/responses/NotFound'
+        '405':
+          $ref: '#/components/responses/MethodNotAllowed'
+        '500':
+          $ref: '#/components/responses/Internal'
+  /v1/sessions/{id}/alarms:
+    parameters:
+      - $ref: '#/components/parameters/SessionId'
+    get:
+      tags: [sessions]
+      operationId: getAlarms
+      summary: Every alarm so far, oldest first
+      responses:
+        '200':
+          description: The alarms.
+          content:
+            application/json:
+              schema:
+                type: object
+                required: [alarms]
+                additionalProperties: false
+                properties:
+                  alarms:
+                    type: array
+                    items:
+                      $ref: '#/components/schemas/Alarm'
+        '401':
+          $ref: '#/components/responses/Unauthorized'
+        '404':
+          $ref: '#/components/responses/NotFound'
+        '405':
+          $ref: '#/components/responses/MethodNotAllowed'
+        '500':
+          $ref: '#/components/responses/Internal'
+  /v1/sessions/{id}/stream:
+    parameters:
+      - $ref: '#/components/parameters/SessionId'
+    get:
+      tags: [sessions]
+      operationId: streamSession
+      summary: Server-Sent Events of the session, live
+      description: |
+        A `text/event-stream` that stays open (`Connection: close`, `Cache-Control:
+        no-cache`). It opens with the comment `: stream open`, then one `state` event whose
+        data is the whole `Session`, then, as they happen:
+
+        - `sample`: one `Sample` per step whose `k` is a multiple of `every`;
+        - `alarm`: an `Alarm` ({t, k, statistic});
+        - `command`: a `CommandLogEntry`, for every accepted command;
+        - `state`: a `StateChange` ({state, k, t}) when the session is paused, resumed,
+          finished or failed.
+
+        Every event is `event: NAME` and one `data:` line of JSON. A comment `: ping` is
+        sent every 15 s. A client that reads too slowly loses the oldest events (at most
+        4096 are queued), and never slows the session down. The stream ends when the
+        session is deleted or the server shuts down; a finished session's stream stays open
+        with pings only.
+      parameters:
+        - $ref: '#/components/parameters/Every'
+      responses:
+        '200':
+          description: The event stream.
+          content:
+            text/event-stream:
+              schema:
+                type: string
+              example: |
+                : stream open
+
+                event: state
+                data: {"alarms":0,"attacks":1,"dt":0.1,"id":"3f2a9c0d11e4b7a5","k":12,"...":"..."}
+
+                event: sample
+                data: {"alarm":false,"cusum":0.0,"k":12,"t":1.2,"...":"..."}
+
+                event: alarm
+                data: {"k":531,"statistic":0.1043,"t":53.1}
+        '401':
+          $ref: '#/components/responses/Unauthorized'
+        '404':
+          $ref: '#/components/responses/NotFound'
+        '405':
+          $ref: '#/components/responses/MethodNotAllowed'
+        '422':
+          $ref: '#/components/responses/Invalid'
+        '429':
+          description: '`too_many_streams`: the session has 64 open streams already.'
+          content:
+            application/json:
+              schema:
+                $ref: '#/components/schemas/Error'
+        '500':
+          $ref: '#/components/responses/Internal'
+  /v1/runs:
+    post:
+      tags: [runs]
+      operationId: runScenario
+      summary: Run a scenario to completion and answer with its result
+      description: |
+        The document is a scenario as for `tubeguard run`: `duration` is required and
+        `pace` is not allowed (422 with path `pace`). The run is a session stepped as fast
+        as possible (pace `max`, taking turns with the other sessions) that keeps all its
+        samples (up to 2000000); the request is answered when its last step is done, with
+        the result plus the session's id and links. The session stays (state `finished`,
+        listed, counted against `--max-sessions`) so that its samples can be fetched, until
+        it is deleted or, when the server is full, evicted to make room for a new session
+        (finished runs first, oldest first). Deleting it before the end answers this
+        request with 410.
+      requestBody:
+        required: true
+        content:
+          application/json:
+            schema:
+              $ref: '#/components/schemas/Scenario'
+      responses:
+        '200':
+          description: |
+            The run finished; the body is its result. Whether the `expect` checks passed is
+            in `ok` (a failed check is still a 200).
+          content:
+            application/json:
+              schema:
+                $ref: '#/components/schemas/RunResult'
+        '400':
+          $ref: '#/components/responses/BadRequest'
+        '401':
+          $ref: '#/components/responses/Unauthorized'
+        '405':
+          $ref: '#/components/responses/MethodNotAllowed'
+        '410':
+          description: The run's session was deleted before the run finished (code `gone`).
+          content:
+            application/json:
+              schema:
+                $ref: '#/components/schemas/Error'
+        '413':
+          $ref: '#/components/responses/PayloadTooLarge'
+        '415':
+          $ref: '#/components/responses/UnsupportedMediaType'
+        '422':
+          $ref: '#/components/responses/Invalid'
+        '429':
+          $ref: '#/components/responses/TooManySessions'
+        '500':
+          description: |
+            The run failed part way (the session's state is `failed`; the body is the result
+            of the steps run, with `session` and `links`), or an internal error (an `Error`).
+          content:
+            application/json:
+              schema:
+                oneOf:
+                  - $ref: '#/components/schemas/RunResult'
+                  - $ref: '#/components/schemas/Error'
+components:
+  securitySchemes:
+    bearerAuth:
+      type: http
+      scheme: bearer
+      description: |
+        Only when the server runs with `--token-file F` (a token of at least 16 characters);
+        `GET /v1/health` never needs it.
+  parameters:
+    SessionId:
+      name: id
+      in: path
+      required: true
+      description: the session's id (16 lowercase hex digits)
+      schema:
+        type: string
+        pattern: '^[0-9a-f]{16}$'
+    Every:
+      name: every
+      in: query
+      description: every `every`-th step only
+      schema:
+        type: integer
+        minimum: 1
+        maximum: 1000000
+        default: 1
+  responses:
+    BadRequest:
+      description: |
+        `bad_request`: an empty body, malformed JSON ("malformed JSON: ..."), or a malformed
+        HTTP request.
+      content:
+        application/json:
+          schema:
+            $ref: '#/components/schemas/Error'
+    Unauthorized:
+      description: '`unauthorized`: a token is configured and the request lacks a valid one.'
+      content:
+        application/json:
+          schema:
+            $ref: '#/components/schemas/Error'
+    NotFound:
+      description: '`not_found`: no such session (path `id`), or no such route (path null).'
+      content:
+        application/json:
+          schema:
+            $ref: '#/components/schemas/Error'
+    MethodNotAllowed:
+      description: |
+        `method_not_allowed`: the answer of this path to any method it does not list
+        (including HEAD and OPTIONS).
+      content:
+        application/json:
+          schema:
+            $ref: '#/components/schemas/Error'
+    Conflict:
+      description: |
+        `conflict`: the session's state does not allow the command (finished or failed
+        sessions take none; pause needs running, resume needs paused, step needs paused or
+        pace manual).
+      content:
+        application/json:
+          schema:
+            $ref: '#/components/schemas/Error'
+    PayloadTooLarge:
+      description: '`payload_too_large`: the body is over 1 MiB; the connection is closed.'
+      content:
+        application/json:
+          schema:
+            $ref: '#/components/schemas/Error'
+    UnsupportedMediaType:
+      description: '`unsupported_media_type`: the Content-Type is not application/json.'
+      content:
+        application/json:
+          schema:
+            $ref: '#/components/schemas/Error'
+    Invalid:
+      description: |
+        `invalid`: a field of the document or command, or a query parameter, is invalid;
+        `path` names it (`controller.horizon`, `attacks[0].profile.slope`, `params.detector.delta`,
+        `every`, or null for the document as a whole).
+      content:
+        application/json:
+          schema:
+            $ref: '#/components/schemas/Error'
+          example:
+            error:
+              code: invalid
+              message: must be between 2 and 500
+              path: controller.horizon
+    TooManySessions:
+      description: |
+        `too_many_sessions`: `--max-sessions` sessions exist already and no finished run can
+        be evicted.
+      content:
+        application/json:
+          schema:
+            $ref: '#/components/schemas/Error'
+    Internal:
+      description: '`internal`: an unexpected failure.'
+      content:
+        application/json:
+          schema:
+            $ref: '#/components/schemas/Error'
+  schemas:
+    Error:
+      type: object
+      required: [error]
+      additionalProperties: false
+      properties:
+        error:
+          type: object
+          required: [code, message, path]
+          additionalProperties: false
+          properties:
+            code:
+              type: string
+              enum:
+                - bad_request
+                - unauthorized
+                - not_found
+                - method_not_allowed
+                - conflict
+                - gone
+                - payload_too_large
+                - unsupported_media_type
+                - invalid
+                - too_many_sessions
+                - too_many_streams
+                - internal
+            message:
+              type: string
+            path:
+              type: string
+              nullable: true
+              description: the offending field or query parameter, in JSON terms
+    Health:
+      type: object
+      required: [status, version, sessions]
+      additionalProperties: false
+      properties:
+        status:
+          type: string
+          enum: [ok]
+        version:
+          type: string
+          example: 0.1.0
+        sessions:
+          type: integer
+          minimum: 0
+          description: sessions that exist, in any state
+    # ---- scenario documents --------------------------------------------------------------
+    Time:
+      type: number
+      minimum: 0
+      description: plant time in seconds; comparisons use a tolerance of 1e-9 s
+    PerComponent:
+      description: one number per component, or one number for every component
+      oneOf:
+        - type: number
+        - type: array
+          items:
+            type: number
+    PerComponentNonNegative:
+      description: one number (>= 0) per component, or one for every component
+      oneOf:
+        - type: number
+          minimum: 0
+        - type: array
+          items:
+            type: number
+            minimum: 0
+    Interval:
+      type: array
+      description: '[lo, hi] with lo < hi'
+      minItems: 2
+      maxItems: 2
+      items:
+        type: number
+    Bounds:
+      description: one [lo, hi] per component, or one [lo, hi] for every component
+      oneOf:
+        - $ref: '#/components/schemas/Interval'
+        - type: array
+          items:
+            $ref: '#/components/schemas/Interval'
+    Penalty:
+      type: number
+      exclusiveMinimum: true
+      minimum: 0
+      nullable: true
+      description: weight (> 0) of an exact L1 penalty; null makes the constraint hard
+    Scenario:
+      type: object
+      description: |
+        A scenario document as in the contract (`shared/contract/scenario.md`). Unknown keys
+        at the top level and inside every section are an error. Every section may be left
+        out; the defaults are the contract's.
+      required: [name, duration]
+      additionalProperties: false
+      properties:
+        name:
+          type: string
+          minLength: 1
+          maxLength: 200
+        description:
+          type: string
+        plant:
+          $ref: '#/components/schemas/Plant'
+        controller:
+          $ref: '#/components/schemas/Controller'
+        detector:
+          $ref: '#/components/schemas/Detector'
+        noise:
+          $ref: '#/components/schemas/Noise'
+        attacks:
+          type: array
+          items:
+            $ref: '#/components/schemas/Attack'
+        events:
+          type: array
+          items:
+            $ref: '#/components/schemas/Event'
+        duration:
+          type: number
+          exclusiveMinimum: true
+          minimum: 0
+          description: |
+            seconds of plant time; round(duration / dt) steps are run, at least 1 and at most
+            10000000
+        expect:
+          $ref: '#/components/schemas/Expect'
+    SessionScenario:
+      description: |
+        A scenario for a live session: `duration` is optional (absent or null: open-ended)
+        and a top-level `pace` is allowed.
+      type: object
+      required: [name]
+      additionalProperties: false
+      properties:
+        name:
+          type: string
+          minLength: 1
+          maxLength: 200
+        description:
+          type: string
+        plant:
+          $ref: '#/components/schemas/Plant'
+        controller:
+          $ref: '#/components/schemas/Controller'
+        detector:
+          $ref: '#/components/schemas/Detector'
+        noise:
+          $ref: '#/components/schemas/Noise'
+        attacks:
+          type: array
+          items:
+            $ref: '#/components/schemas/Attack'
+        events:
+          type: array
+          items:
+            $ref: '#/components/schemas/Event'
+        duration:
+          type: number
+          exclusiveMinimum: true
+          minimum: 0
+          nullable: true
+          description: as in `Scenario`; absent or null runs until the session is deleted
+        expect:
+          $ref: '#/components/schemas/Expect'
+        pace:
+          $ref: '#/components/schemas/Pace'
+    Pace:
+      description: |
+        How a session steps: a real-time factor f (> 0, at most 1e6; one step every dt / f
+        seconds of wall time), `max` (as fast as possible, taking turns with the other
+        sessions) or `manual` (only on `step` commands). Default 1.
+      oneOf:
+        - type: number
+          exclusiveMinimum: true
+          minimum: 0
+          maximum: 1000000
+        - type: string
+          enum: [max, manual]
+    Plant:
+      type: object
+      additionalProperties: false
+      properties:
+        model:
+          type: string
+          enum: [coupled_tanks]
+          default: coupled_tanks
+          description: |
+            `coupled_tanks`, forward Euler: h1+ = h1 + dt (alpha1 u - alpha2 sqrt h1),
+            h2+ = h2 + dt alpha2 (sqrt h1 - sqrt h2); levels clamped below at 0, a level
+            above 1.0 is an overflow
+        params:
+          type: object
+          description: the model's parameters (for coupled_tanks alpha1 and alpha2, both > 0)
+          additionalProperties: false
+          properties:
+            alpha1:
+              type: number
+              exclusiveMinimum: true
+              minimum: 0
+              default: 1.75
+            alpha2:
+              type: number
+              exclusiveMinimum: true
+              minimum: 0
+              default: 0.1544
+        dt:
+          type: number
+          minimum: 0.000001
+          maximum: 3600
+          default: 0.1
+          description: step in seconds
+        x0:
+          allOf:
+            - $ref: '#/components/schemas/PerComponent'
+          description: initial true state (default [0, 0])
+    Controller:
+      type: object
+      additionalProperties: false
+      properties:
+        horizon:
+          type: integer
+          minimum: 2
+          maximum: 500
+          default: 20
+        setpoint:
+          allOf:
+            - $ref: '#/components/schemas/PerComponent'
+          description: output setpoint (default [0.8, 0.8])
+        Q:
+          allOf:
+            - $ref: '#/components/schemas/PerComponentNonNegative'
+          description: diagonal output weight (default [1, 1])
+        R:
+          allOf:
+            - $ref: '#/components/schemas/PerComponentNonNegative'
+          description: diagonal input weight (default [0.1])
+        terminal_weight:
+          type: number
+          minimum: 0
+          default: 10
+        u_bounds:
+          allOf:
+            - $ref: '#/components/schemas/Bounds'
+          description: hard input bounds, also the actuator's saturation (default [[0, 1]])
+        y_bounds:
+          allOf:
+            - $ref: '#/components/schemas/Bounds'
+          description: output bounds on predictions j = 1..N (default [[0, 1], [0, 1]])
+        y_bounds_penalty:
+          allOf:
+            - $ref: '#/components/schemas/Penalty'
+          default: 10000
+        tube:
+          $ref: '#/components/schemas/Tube'
+        solver:
+          $ref: '#/components/schemas/Solver'
+    Tube:
+      type: object
+      additionalProperties: false
+      properties:
+        enabled:
+          type: boolean
+          default: true
+          description: false gives the paper's plain MPC
+        radius:
+          type: number
+          exclusiveMinimum: true
+          minimum: 0
+          default: 0.01
+        norm:
+          type: string
+          enum: [l2, linf]
+          default: l2
+        soft_penalty:
+          allOf:
+            - $ref: '#/components/schemas/Penalty'
+          default: 10000
+    Solver:
+      type: object
+      description: Ipopt settings (an extension of the contract)
+      additionalProperties: false
+      properties:
+        max_iter:
+          type: integer
+          minimum: 1
+          maximum: 10000
+          default: 100
+        tol:
+          type: number
+          exclusiveMinimum: true
+          minimum: 0
+          default: 0.000001
+        max_cpu_time:
+          type: number
+          exclusiveMinimum: true
+          minimum: 0
+          maximum: 3600
+          default: 10
+          description: seconds; a solve that hits it is a failure
+        mu_init:
+          type: number
+          exclusiveMinimum: true
+          minimum: 0
+          default: 0.00001
+          description: first barrier parameter of a warm start
+        warm_start:
+          type: boolean
+          default: true
+    Detector:
+      type: object
+      additionalProperties: false
+      description: |
+        CUSUM on r_k = |y_k - ref[k]|_2: S+ = max(0, S + r - delta), alarm when S+ >
+        threshold, then S restarts at 0. A delta below the tube's edge is accepted with a
+        warning in the result.
+      properties:
+        type:
+          type: string
+          enum: [cusum]
+          default: cusum
+        delta:
+          type: number
+          minimum: 0
+          default: 0.01
+        threshold:
+          type: number
+          exclusiveMinimum: true
+          minimum: 0
+          default: 0.1
+    Noise:
+      type: object
+      additionalProperties: false
+      description: absent means no noise
+      properties:
+        sensor_std:
+          allOf:
+            - $ref: '#/components/schemas/PerComponentNonNegative'
+          description: standard deviation of the Gaussian sensor noise (default 0)
+        seed:
+          type: integer
+          format: int64
+          minimum: 0
+          description: any unsigned 64-bit integer, or a non-negative integer up to 2^53
+    Attack:
+      type: object
+      required: [channel, start, profile]
+      additionalProperties: false
+      description: active for start <= t < end; several attacks on one channel add up
+      properties:
+        channel:
+          type: string
+          enum: [sensor, actuator]
+        index:
+          type: integer
+          minimum: 0
+          default: 0
+          description: index into y (sensor) or u (actuator)
+        start:
+          $ref: '#/components/schemas/Time'
+        end:
+          type: number
+          nullable: true
+          description: '> start; null or absent: to the end of the run'
+        profile:
+          $ref: '#/components/schemas/Profile'
+    Profile:
+      description: the injected signal as a function of tau = t - start
+      oneOf:
+        - $ref: '#/components/schemas/BiasProfile'
+        - $ref: '#/components/schemas/RampProfile'
+        - $ref: '#/components/schemas/SineProfile'
+        - $ref: '#/components/schemas/ScaleProfile'
+        - $ref: '#/components/schemas/ReplayProfile'
+        - $ref: '#/components/schemas/SeriesProfile'
+      discriminator:
+        propertyName: type
+        mapping:
+          bias: '#/components/schemas/BiasProfile'
+          ramp: '#/components/schemas/RampProfile'
+          sine: '#/components/schemas/SineProfile'
+          scale: '#/components/schemas/ScaleProfile'
+          replay: '#/components/schemas/ReplayProfile'
+          series: '#/components/schemas/SeriesProfile'
+    BiasProfile:
+      type: object
+      required: [type, value]
+      additionalProperties: false
+      description: a constant
+      properties:
+        type:
+          type: string
+          enum: [bias]
+        value:
+          type: number
+    RampProfile:
+      type: object
+      required: [type, slope]
+      additionalProperties: false
+      description: slope * tau, saturated at limit if given
+      properties:
+        type:
+          type: string
+          enum: [ramp]
+        slope:
+          type: number
+        limit:
+          type: number
+          nullable: true
+          description: must have the sign of the slope
+    SineProfile:
+      type: object
+      required: [type, amplitude, period]
+      additionalProperties: false
+      description: amplitude * sin(2 pi tau / period + phase)
+      properties:
+        type:
+          type: string
+          enum: [sine]
+        amplitude:
+          type: number
+        period:
+          type: number
+          exclusiveMinimum: true
+          minimum: 0
+        phase:
+          type: number
+          default: 0
+    ScaleProfile:
+      type: object
+      required: [type, factor]
+      additionalProperties: false
+      description: the channel reads factor times its clean value
+      properties:
+        type:
+          type: string
+          enum: [scale]
+        factor:
+          type: number
+    ReplayProfile:
+      type: object
+      required: [type, record_start, record_end]
+      additionalProperties: false
+      description: |
+        plays back in a loop the clean values recorded over [record_start, record_end);
+        record_end must be <= the attack's start
+      properties:
+        type:
+          type: string
+          enum: [replay]
+        record_start:
+          $ref: '#/components/schemas/Time'
+        record_end:
+          type: number
+          minimum: 0
+          description: '> record_start'
+    SeriesProfile:
+      type: object
+      required: [type, values]
+      additionalProperties: false
+      description: one value per step from the first active step
+      properties:
+        type:
+          type: string
+          enum: [series]
+        values:
+          type: array
+          minItems: 1
+          items:
+            type: number
+        hold:
+          type: boolean
+          default: true
+          description: after the list, hold the last value (true) or inject zero
+    Parameters:
+      type: object
+      minProperties: 1
+      additionalProperties: false
+      description: |
+        Parameters a scenario event or a `set` command may change (all or nothing).
+        Per-component values take one number per output or one for all.
+      properties:
+        controller.tube.radius:
+          type: number
+          exclusiveMinimum: true
+          minimum: 0
+        controller.tube.enabled:
+          type: boolean
+        controller.setpoint:
+          $ref: '#/components/schemas/PerComponent'
+        controller.terminal_weight:
+          type: number
+          minimum: 0
+        controller.tube.soft_penalty:
+          type: number
+          exclusiveMinimum: true
+          minimum: 0
+        detector.delta:
+          type: number
+          minimum: 0
+        detector.threshold:
+          type: number
+          exclusiveMinimum: true
+          minimum: 0
+        noise.sensor_std:
+          $ref: '#/components/schemas/PerComponentNonNegative'
+    Event:
+      type: object
+      required: [at, set]
+      additionalProperties: false
+      description: applied at the start of the first step with k dt >= at, before its measurement
+      properties:
+        at:
+          $ref: '#/components/schemas/Time'
+        set:
+          $ref: '#/components/schemas/Parameters'
+    Expect:
+      type: object
+      additionalProperties: false
+      description: every key is one check of the result; the run fails if any fails
+      properties:
+        no_alarm_before:
+          $ref: '#/components/schemas/Time'
+        alarm_between:
+          type: array
+          minItems: 2
+          maxItems: 2
+          items:
+            type: number
+            minimum: 0
+          description: '[t0, t1] with t0 <= t1; passes if any alarm falls in it'
+        no_alarm:
+          type: boolean
+          description: true expects no alarm, false at least one
+        max_true_level:
+          type: number
+          description: every true level stays <= this
+        overflow:
+          type: boolean
+        max_tracking_error:
+          type: object
+          required: [after, value]
+          additionalProperties: false
+          description: '|h_c - setpoint_c| <= value for t >= after'
+          properties:
+            after:
+              $ref: '#/components/schemas/Time'
+            value:
+              type: number
+              minimum: 0
+            component:
+              type: integer
+              minimum: 0
+              description: 0-based output (an extension; default the plant's tracked output, 1)
+        max_residual:
+          type: object
+          required: [value]
+          additionalProperties: false
+          description: (extension) every residual r_k for t >= after stays <= value
+          properties:
+            after:
+              allOf:
+                - $ref: '#/components/schemas/Time'
+              default: 0
+            value:
+              type: number
+              minimum: 0
+    # ---- sessions -------------------------------------------------------------------------
+    Session:
+      type: object
+      required:
+        - id
+        - name
+        - state
+        - pace
+        - t
+        - k
+        - dt
+        - steps
+        - alarms
+        - unacknowledged_alarms
+        - attacks
+        - parameters
+        - samples
+        - links
+      additionalProperties: false
+      properties:
+        id:
+          type: string
+          pattern: '^[0-9a-f]{16}$'
+        name:
+          type: string
+        state:
+          $ref: '#/components/schemas/SessionState'
+        pace:
+          $ref: '#/components/schemas/Pace'
+        t:
+          type: number
+          description: time of the next step, k dt
+        k:
+          type: integer
+          format: int64
+          description: steps run so far (the index of the next step)
+        dt:
+          type: number
+        steps:
+          type: integer
+          format: int64
+          nullable: true
+          description: steps of the whole run; null for an open-ended session
+        alarms:
+          type: integer
+          description: alarms so far
+        unacknowledged_alarms:
+          type: integer
+          description: alarms since the last `ack_alarm`
+        attacks:
+          type: integer
+          description: attacks of the scenario and of commands (their ids are 0..attacks-1)
+        parameters:
+          type: object
+          description: the live values of the settable parameters
+          required:
+            - controller.tube.radius
+            - controller.tube.enabled
+            - controller.setpoint
+            - controller.terminal_weight
+            - detector.delta
+            - detector.threshold
+            - noise.sensor_std
+          additionalProperties: false
+          properties:
+            controller.tube.radius:
+              type: number
+            controller.tube.enabled:
+              type: boolean
+            controller.setpoint:
+              type: array
+              items:
+                type: number
+            controller.terminal_weight:
+              type: number
+            detector.delta:
+              type: number
+            detector.threshold:
+              type: number
+            noise.sensor_std:
+              type: array
+              items:
+                type: number
+        samples:
+          type: object
+          required: [retained, dropped]
+          additionalProperties: false
+          properties:
+            retained:
+              type: integer
+            dropped:
+              type: integer
+              description: oldest samples no longer retained
+        links:
+          type: object
+          required: [self, commands, samples, result, alarms, stream]
+          additionalProperties: false
+          properties:
+            self:
+              type: string
+              example: /v1/sessions/3f2a9c0d11e4b7a5
+            commands:
+              type: string
+            samples:
+              type: string
+            result:
+              type: string
+            alarms:
+              type: string
+            stream:
+              type: string
+        failure:
+          type: string
+          description: why the session failed (state `failed` only)
+    SessionState:
+      type: string
+      enum: [running, paused, finished, failed]
+    StateChange:
+      type: object
+      description: data of a `state` event after the first one of a stream
+      required: [state, k, t]
+      additionalProperties: false
+      properties:
+        state:
+          $ref: '#/components/schemas/SessionState'
+        k:
+          type: integer
+          format: int64
+        t:
+          type: number
+    Alarm:
+      type: object
+      required: [t, k, statistic]
+      additionalProperties: false
+      properties:
+        t:
+          type: number
+        k:
+          type: integer
+          format: int64
+        statistic:
+          type: number
+          description: the CUSUM statistic S that crossed the threshold
+    Sample:
+      type: object
+      description: one closed-loop step (vectors have the plant's dimensions)
+      required:
+        - k
+        - t
+        - x
+        - y
+        - u
+        - u_applied
+        - ref
+        - residual
+        - cusum
+        - alarm
+        - slack
+        - ya
+        - ua
+        - solver_status
+        - iterations
+      additionalProperties: false
+      properties:
+        k:
+          type: integer
+          format: int64
+        t:
+          type: number
+        x:
+          type: array
+          items:
+            type: number
+          description: true state
+        y:
+          type: array
+          items:
+            type: number
+          description: measurement (with noise and sensor attack)
+        u:
+          type: array
+          items:
+            type: number
+          description: the controller's input
+        u_applied:
+          type: array
+          items:
+            type: number
+          description: the input applied (with actuator attack, saturated)
+        ref:
+          type: array
+          items:
+            type: number
+          description: the reference ref[k]
+        residual:
+          type: number
+        cusum:
+          type: number
+          description: S before any reset at this step
+        alarm:
+          type: boolean
+        slack:
+          type: number
+          description: tube violation of the applied plan (0 with the tube off)
+        ya:
+          type: array
+          items:
+            type: number
+          description: injected sensor attack
+        ua:
+          type: array
+          items:
+            type: number
+          description: injected actuator attack
+        solver_status:
+          type: string
+          enum:
+            - solved
+            - acceptable
+            - infeasible
+            - direction_too_small
+            - diverging
+            - user_stop
+            - feasible_point
+            - max_iter
+            - restoration_failed
+            - step_error
+            - max_cpu_time
+            - too_few_dof
+            - invalid_problem
+            - invalid_option
+            - invalid_number
+            - unrecoverable
+            - non_ipopt_exception
+            - insufficient_memory
+            - internal_error
+            - unknown
+        iterations:
+          type: integer
+    SampleList:
+      type: object
+      required: [from, every, dropped, samples]
+      additionalProperties: false
+      properties:
+        from:
+          type: integer
+          format: int64
+        every:
+          type: integer
+        dropped:
+          type: integer
+          description: samples of the session no longer retained
+        samples:
+          type: array
+          items:
+            $ref: '#/components/schemas/Sample'
+    # ---- commands -------------------------------------------------------------------------
+    Command:
+      description: one command, named by `cmd`; unknown keys are an error (422)
+      oneOf:
+        - $ref: '#/components/schemas/AttackCommand'
+        - $ref: '#/components/schemas/StopAttackCommand'
+        - $ref: '#/components/schemas/SetCommand'
+        - $ref: '#/components/schemas/PauseCommand'
+        - $ref: '#/components/schemas/ResumeCommand'
+        - $ref: '#/components/schemas/StepCommand'
+        - $ref: '#/components/schemas/PaceCommand'
+        - $ref: '#/components/schemas/AckAlarmCommand'
+      discriminator:
+        propertyName: cmd
+        mapping:
+          attack: '#/components/schemas/AttackCommand'
+          stop_attack: '#/components/schemas/StopAttackCommand'
+          set: '#/components/schemas/SetCommand'
+          pause: '#/components/schemas/PauseCommand'
+          resume: '#/components/schemas/ResumeCommand'
+          step: '#/components/schemas/StepCommand'
+          pace: '#/components/schemas/PaceCommand'
+          ack_alarm: '#/components/schemas/AckAlarmCommand'
+    AttackCommand:
+      type: object
+      required: [cmd, channel, profile]
+      additionalProperties: false
+      description: |
+        Adds an attack from `start` (default now, the next step; not in the past) for
+        `duration` seconds (default to the end). Error paths are the attack's fields
+        (`channel`, `profile.slope`, ...).
+      properties:
+        cmd:
+          type: string
+          enum: [attack]
+        channel:
+          type: string
+          enum: [sensor, actuator]
+        index:
+          type: integer
+          minimum: 0
+          default: 0
+        profile:
+          $ref: '#/components/schemas/Profile'
+        start:
+          type: number
+          minimum: 0
+          description: plant time, >= the session's t
+        duration:
+          type: number
+          exclusiveMinimum: true
+          minimum: 0
+    StopAttackCommand:
+      type: object
+      required: [cmd, id]
+      additionalProperties: false
+      description: ends an attack (of the scenario or of a command) from the next step
+      properties:
+        cmd:
+          type: string
+          enum: [stop_attack]
+        id:
+          type: integer
+          minimum: 0
+          description: the attack's id (0-based, scenario attacks first)
+    SetCommand:
+      type: object
+      required: [cmd, params]
+      additionalProperties: false
+      description: changes parameters from the next step; error paths are `params.NAME`
+      properties:
+        cmd:
+          type: string
+          enum: [set]
+        params:
+          $ref: '#/components/schemas/Parameters'
+    PauseCommand:
+      type: object
+      required: [cmd]
+      additionalProperties: false
+      description: stops the pacer (the session must be running)
+      properties:
+        cmd:
+          type: string
+          enum: [pause]
+    ResumeCommand:
+      type: object
+      required: [cmd]
+      additionalProperties: false
+      description: restarts the pacer from now (the session must be paused)
+      properties:
+        cmd:
+          type: string
+          enum: [resume]
+    StepCommand:
+      type: object
+      required: [cmd]
+      additionalProperties: false
+      description: |
+        runs n steps at once (paused sessions, or pace `manual`); stops early at the end of
+        the run
+      properties:
+        cmd:
+          type: string
+          enum: [step]
+        n:
+          type: integer
+          minimum: 1
+          maximum: 1000
+          default: 1
+    PaceCommand:
+      type: object
+      required: [cmd, pace]
+      additionalProperties: false
+      description: changes the pace; a real-time schedule restarts from now
+      properties:
+        cmd:
+          type: string
+          enum: [pace]
+        pace:
+          $ref: '#/components/schemas/Pace'
+    AckAlarmCommand:
+      type: object
+      required: [cmd]
+      additionalProperties: false
+      description: acknowledges every alarm so far (unacknowledged_alarms goes to 0)
+      properties:
+        cmd:
+          type: string
+          enum: [ack_alarm]
+    CommandAnswer:
+      type: object
+      description: |
+        The effect of an accepted command. `cmd`, `k`, `t` and `seq` are always there; the
+        others depend on the command.
+      required: [cmd, k, t, seq]
+      additionalProperties: false
+      properties:
+        cmd:
+          type: string
+          enum: [attack, stop_attack, set, pause, resume, step, pace, ack_alarm]
+        k:
+          type: integer
+          format: int64
+          description: |
+            the step at which the command took effect (for `attack` the attack's first step;
+            for `step` the step before the ones run)
+        t:
+          type: number
+          description: the time of step k
+        seq:
+          type: integer
+          description: the command's place in the session's log (0-based)
+        id:
+          type: integer
+          description: '`attack`: the new attack''s id; `stop_attack`: the id stopped'
+        start:
+          type: number
+          description: '`attack`: its start'
+        end:
+          type: number
+          nullable: true
+          description: '`attack`: its end (start + duration), or null'
+        params:
+          type: object
+          description: '`set`: the parameters as sent'
+        steps:
+          type: integer
+          description: '`step`: steps run'
+        k_end:
+          type: integer
+          format: int64
+          description: '`step`: the session''s k after them'
+        pace:
+          $ref: '#/components/schemas/Pace'
+        acknowledged:
+          type: integer
+          description: '`ack_alarm`: the alarms acknowledged'
+    CommandLogEntry:
+      type: object
+      required: [seq, k, t, command, answer]
+      additionalProperties: false
+      properties:
+        seq:
+          type: integer
+        k:
+          type: integer
+          format: int64
+        t:
+          type: number
+        command:
+          $ref: '#/components/schemas/Command'
+        answer:
+          $ref: '#/components/schemas/CommandAnswer'
+    # ---- results --------------------------------------------------------------------------
+    Result:
+      type: object
+      description: the contract's result of a run
+      required:
+        - name
+        - steps
+        - dt
+        - alarms
+        - first_alarm
+        - detection_delay
+        - false_alarms
+        - max_true_level
+        - overflow
+        - solver
+        - expect
+        - ok
+        - warnings
+      properties:
+        name:
+          type: string
+        description:
+          type: string
+          description: the scenario's description, if it has one
+        steps:
+          type: integer
+          format: int64
+          description: steps run
+        dt:
+          type: number
+        alarms:
+          type: array
+          items:
+            $ref: '#/components/schemas/Alarm'
+        first_alarm:
+          type: number
+          nullable: true
+          description: t of the first alarm
+        detection_delay:
+          type: number
+          nullable: true
+          description: first alarm at or after the first attack's start, minus that start
+        false_alarms:
+          type: integer
+          description: alarms before the first attack's start (all of them without attacks)
+        max_true_level:
+          type: array
+          items:
+            type: number
+          description: per component
+        overflow:
+          type: object
+          nullable: true
+          description: the first true level above the brim
+          required: [t, k, component, level]
+          additionalProperties: false
+          properties:
+            t:
+              type: number
+            k:
+              type: integer
+              format: int64
+            component:
+              type: integer
+              description: 0-based
+            level:
+              type: number
+        solver:
+          type: object
+          required:
+            - median_ms
+            - p90_ms
+            - max_ms
+            - mean_iterations
+            - failures
+            - slack_active_steps
+          additionalProperties: false
+          properties:
+            median_ms:
+              type: number
+            p90_ms:
+              type: number
+            max_ms:
+              type: number
+            mean_iterations:
+              type: number
+            failures:
+              type: integer
+            slack_active_steps:
+              type: integer
+              description: steps whose tube slack is above 1e-6
+        expect:
+          type: array
+          items:
+            type: object
+            required: [check, ok, detail]
+            additionalProperties: false
+            properties:
+              check:
+                type: string
+                enum:
+                  - no_alarm_before
+                  - alarm_between
+                  - no_alarm
+                  - max_true_level
+                  - overflow
+                  - max_tracking_error
+                  - max_residual
+              ok:
+                type: boolean
+              detail:
+                type: string
+        ok:
+          type: boolean
+          description: every check passed
+        warnings:
+          type: array
+          items:
+            type: string
+          description: valid but suspicious settings of the document
+    RunResult:
+      description: the result of `POST /v1/runs`, with the session that ran it
+      allOf:
+        - $ref: '#/components/schemas/Result'
+        - type: object
+          required: [session, links]
+          properties:
+            session:
+              type: string
+              pattern: '^[0-9a-f]{16}$'
+            links:
+              type: object
+              required: [session, samples]
+              additionalProperties: false
+              properties:
+                session:
+                  type: string
+                  example: /v1/sessions/3f2a9c0d11e4b7a5
+                samples:
+                  type: string
+                  example: /v1/sessions/3f2a9c0d11e4b7a5/samples?format=csv

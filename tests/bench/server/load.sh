@@ -12,6 +12,8 @@
 #   RAMP_START=10 RAMP_STEP=10 RAMP_MAX=150   coarse ramp of session counts
 #   RAMP_SECONDS=20    measuring window of each ramp stage
 #   REFINE_STEP=2      after the coarse ramp, refine between the last good and first bad count
+#   RETRIES=1          a stage that misses steps is run again (up to this many times) before it
+#                      counts as failed: other load on the machine must not decide the figure
 #   ATTACK_START=50    start of the paper's sensor ramp attack on tank 1 (plant seconds)
 #   SERVER_THREADS=2   --threads of the server (HTTP I/O threads; engine solves run on one
 #                      stepper thread whatever this is)
@@ -20,7 +22,8 @@
 # exit. Every loop is bounded in count and in time.
 set -euo pipefail
 
-bin=${1:-build/server/tubeguard}
+root=$(cd "$(dirname "${BASH_SOURCE[0]}")/../../.." && pwd)
+bin=${1:-$root/build/server/tubeguard}
 SESSIONS=${SESSIONS:-50}
 WRK_SECONDS=${WRK_SECONDS:-20}
 WRK_THREADS=${WRK_THREADS:-2}
@@ -31,6 +34,7 @@ RAMP_STEP=${RAMP_STEP:-10}
 RAMP_MAX=${RAMP_MAX:-150}
 RAMP_SECONDS=${RAMP_SECONDS:-20}
 REFINE_STEP=${REFINE_STEP:-2}
+RETRIES=${RETRIES:-1}
 ATTACK_START=${ATTACK_START:-50}
 SERVER_THREADS=${SERVER_THREADS:-2}
 MAX_STAGES=24  # hard bound on ramp + refine stages, whatever the settings
@@ -139,7 +143,7 @@ measure() {
   stage_rate=$(awk -v a="$s0" -v b="$s1" -v t0="$t0" -v t1="$t1" 'BEGIN { printf "%.1f", (b - a) / (t1 - t0) }')
   stage_expected=$(( n * 10 ))  # dt = 0.1 s, pace 1
   stage_solve_ms=$(awk -v a="$ss0" -v b="$ss1" -v c="$sc0" -v d="$sc1" \
-    'BEGIN { printf "%.2f", d > c ? 1000 * (b - a) / (d - c) : 0 }')
+    'BEGIN { printf "%.2f", ((d > c) ? 1000 * (b - a) / (d - c) : 0) }')
 }
 
 # (c) SESSIONS real-time sessions.
@@ -175,7 +179,8 @@ delete_sessions
 sleep 2
 
 # (f) Ramp: the largest count of real-time sessions with no missed step over RAMP_SECONDS.
-stage() {  # stage N: prints one line, sets stage_ok
+saturated=""  # the largest steps/s of a stage that could not keep up: the stepper's throughput
+stage_once() {  # stage_once N: prints one line, sets stage_ok
   local n=$1
   create_sessions "$n"
   sleep 3  # first steps and start-up transients out of the window
@@ -187,7 +192,18 @@ stage() {  # stage N: prints one line, sets stage_ok
     "$n" "$stage_rate" "$stage_expected" "$stage_missed" "$stage_solve_ms" \
     "$([[ $stage_ok -eq 1 ]] && echo ok || echo MISSED)"
   stage_log+=("$n $stage_rate $stage_expected $stage_missed $stage_solve_ms")
+  if [[ $stage_ok -eq 0 ]]; then
+    saturated=$(awk -v a="${saturated:-0}" -v b="$stage_rate" 'BEGIN { print (b > a) ? b : a }')
+  fi
   sleep 2
+}
+stage() {  # stage N: stage_once, run again up to RETRIES times while it misses steps
+  local try
+  stage_once "$1"
+  for ((try = 1; try <= RETRIES && stage_ok == 0; try++)); do
+    echo "        (again, to tell overload from other load on the machine)"
+    stage_once "$1"
+  done
 }
 echo "== ramp: $RAMP_START, $((RAMP_START + RAMP_STEP)), ... up to $RAMP_MAX sessions," \
   "${RAMP_SECONDS}s each"
@@ -227,6 +243,7 @@ pace at $SESSIONS sessions
   /metrics totals       tubeguard_missed_steps_total ${missed_total}, tubeguard_steps_total ${steps_total}
   verdict               $( [[ $((pre_missed + wrk_missed)) -eq 0 ]] && echo "no session missed its pace" || echo "sessions missed their pace" )
 real-time capacity      ${good} sessions with no missed step over ${RAMP_SECONDS}s$( [[ -n $bad ]] && echo ", ${bad} missed" || echo " (the largest tried)")
-  mean solve by stage   $(for l in "${stage_log[@]}"; do set -- $l; printf '%s:%sms ' "$1" "$5"; done)
+  stepper throughput    ${saturated:-not reached} steps/s when overloaded$( [[ -n $saturated ]] && awk -v r="$saturated" 'BEGIN { printf " (= %d sessions at 10 steps/s)", r / 10 }')
+  mean solve by stage   $(for l in "${stage_log[@]}"; do read -r a _ _ _ e <<<"$l"; printf '%s:%sms ' "$a" "$e"; done)
 ========================================================================
 SUMMARY
