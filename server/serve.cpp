@@ -101,8 +101,10 @@ int cli_serve(int argc, char** argv) {
   if (!address.is_loopback() && options.token.empty())
     return usage("refusing to listen on " + host + " without --token-file (only loopback is open)");
 
-  Service service(options);
+  // Declared first, destroyed last: replies held by the service own connections whose
+  // sockets belong to this io_context.
   boost::asio::io_context ioc(static_cast<int>(threads));
+  Service service(options);
   std::unique_ptr<HttpServer> http;
   try {
     http = std::make_unique<HttpServer>(
