@@ -122,9 +122,36 @@ const engine::Sample& LiveSession::step() {
     on_event("sample", sample_json(s));
     if (s.alarm) on_event("alarm", {{"t", s.t}, {"k", s.k}, {"statistic", s.cusum}});
   }
-  if (scenario_.steps > 0 && session_.k() >= scenario_.steps) set_state(State::finished);
+  if (scenario_.steps > 0 && session_.k() >= scenario_.steps) {
+    if (pending_steps_ > 0) {
+      pending_steps_ = 0;  // the step command ends with the run
+      close_step_answer();
+    }
+    set_state(State::finished);
+  }
   return s;
 }
+
+bool LiveSession::run_pending_step() {
+  if (pending_steps_ <= 0 || state_ == State::finished || state_ == State::failed) {
+    pending_steps_ = 0;
+    return false;
+  }
+  --pending_steps_;
+  const bool last = pending_steps_ == 0;
+  step();
+  if (last) close_step_answer();
+  return true;
+}
+
+void LiveSession::close_step_answer() {
+  // The answer, here and in the command log, says where the steps ended.
+  json& answer = log_.at(step_log_)["answer"];
+  answer["steps"] = k() - step_k0_;
+  answer["k_end"] = k();
+}
+
+json LiveSession::step_answer() const { return log_.at(step_log_)["answer"]; }
 
 namespace {
 
@@ -226,13 +253,13 @@ json LiveSession::command(const json& cmd) {
     }
     if (state_ != State::paused && pace_.kind != Pace::manual)
       throw StateError("steps are explicit only when paused or at pace \"manual\"");
-    long done = 0;
-    while (done < n && state_ != State::finished) {
-      step();
-      ++done;
-    }
-    answer["steps"] = done;
-    answer["k_end"] = k();
+    if (pending_steps_ > 0) throw StateError("a step command is still running");
+    // The steps themselves are run by whoever steps the session (run_pending_step), one at a
+    // time and interleaved with other sessions; the caller answers when pending_steps() is 0.
+    pending_steps_ = n;
+    step_k0_ = k();
+    step_log_ = log_.size();
+    answer["steps"] = n;
   } else if (name == "pace") {
     only(cmd, {"pace"});
     pace_ = parse_pace(need(cmd, "pace"), "pace");

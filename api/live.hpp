@@ -66,8 +66,14 @@ class LiveSession {
   // Whether the server's pacer should step it.
   bool paced() const { return state_ == State::running && pace_.kind != Pace::manual; }
 
-  // Runs one step (the pacer, or a step command). Finishes the session at its duration.
+  // Runs one step (the pacer). Finishes the session at its duration.
   const engine::Sample& step();
+  // Steps asked for by a step command and not yet run; run_pending_step() runs one of them
+  // and says whether it did.
+  long pending_steps() const { return pending_steps_; }
+  bool run_pending_step();
+  // The answer of the last step command, complete once pending_steps() is 0.
+  nlohmann::json step_answer() const;
 
   // Applies one command and answers with its effect; throws ScenarioError (invalid field,
   // HTTP 422) or StateError (HTTP 409).
@@ -88,6 +94,7 @@ class LiveSession {
  private:
   nlohmann::json sample_json(const engine::Sample& s) const;
   void set_state(State s);
+  void close_step_answer();
   template <typename F>
   void for_samples(long from, long to, long every, F&& f) const;
 
@@ -101,6 +108,9 @@ class LiveSession {
   std::string failure_;
   nlohmann::json log_ = nlohmann::json::array();
   long unacknowledged_ = 0;
+  long pending_steps_ = 0;
+  long step_k0_ = 0;
+  std::size_t step_log_ = 0;
 };
 
 }  // namespace tubeguard::api

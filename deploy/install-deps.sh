@@ -5,7 +5,7 @@ set -euo pipefail
 packages=(
   build-essential cmake pkg-config
   coinor-libipopt-dev libeigen3-dev nlohmann-json3-dev libboost-dev
-  libgtest-dev valgrind
+  libgtest-dev valgrind curl
 )
 
 missing=()

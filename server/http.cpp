@@ -1,5 +1,6 @@
 #include "server/http.hpp"
 
+#include <array>
 #include <boost/asio/steady_timer.hpp>
 #include <boost/asio/strand.hpp>
 #include <boost/beast/core.hpp>
@@ -117,6 +118,7 @@ class Connection : public std::enable_shared_from_this<Connection> {
     }
     if (ec == http::error::body_limit) {
       keep_alive_ = false;
+      drain_ = true;  // read the rest of the body, or the client sees a reset, not the 413
       return send_plain(413, error_body("payload_too_large", "request body over the limit"));
     }
     if (ec) {
@@ -162,6 +164,7 @@ class Connection : public std::enable_shared_from_this<Connection> {
     stream_.expires_after(std::chrono::seconds(limits_.idle_timeout_s));
     http::async_write(stream_, *res,
                       [self = shared_from_this(), res](beast::error_code ec, std::size_t) {
+                        if (!ec && self->drain_) return self->drain();
                         if (ec || !self->keep_alive_) return self->shutdown();
                         self->read();
                       });
@@ -220,6 +223,23 @@ class Connection : public std::enable_shared_from_this<Connection> {
                      });
   }
 
+  // Discards what the client still sends (bounded in bytes and time), then closes.
+  void drain() {
+    beast::error_code ec;
+    stream_.socket().shutdown(tcp::socket::shutdown_send, ec);
+    stream_.expires_after(std::chrono::seconds(2));
+    drain_buf_ = std::make_shared<std::array<char, 65536>>();
+    drain_more();
+  }
+  void drain_more() {
+    stream_.async_read_some(net::buffer(*drain_buf_),
+                            [self = shared_from_this()](beast::error_code ec, std::size_t n) {
+                              self->drained_ += n;
+                              if (ec || self->drained_ > (16u << 20)) return self->shutdown();
+                              self->drain_more();
+                            });
+  }
+
   void shutdown() {
     beast::error_code ec;
     stream_.socket().shutdown(tcp::socket::shutdown_send, ec);
@@ -236,6 +256,9 @@ class Connection : public std::enable_shared_from_this<Connection> {
   std::shared_ptr<EventStream> events_;
   std::string pending_;
   bool writing_ = false, done_ = false;
+  bool drain_ = false;
+  std::size_t drained_ = 0;
+  std::shared_ptr<std::array<char, 65536>> drain_buf_;
   net::steady_timer ping_;
 };
 

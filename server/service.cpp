@@ -126,7 +126,8 @@ struct Service::Entry {
   std::string snapshot;  // describe(), refreshed after every step, read without waiting on m
   std::mutex subs_m;
   std::vector<std::pair<std::shared_ptr<EventStream>, long>> subs;  // stream, every
-  std::optional<Reply> run_reply;  // POST /v1/runs waits for the run to finish
+  std::optional<Reply> run_reply;   // POST /v1/runs waits for the run to finish
+  std::optional<Reply> step_reply;  // a step command waits for its steps
 
   void refresh() {
     std::string s = live->describe().dump();
@@ -215,10 +216,13 @@ void Service::stepper() {
       Entry& e = *ep;
       std::unique_lock lock(e.m);
       api::LiveSession& live = *e.live;
-      if (!live.paced()) continue;
-      const api::Pace& pace = live.pace();
-      if (pace.kind == api::Pace::realtime) {
-        const double period = live.dt() / pace.factor;
+      const bool pending = live.pending_steps() > 0;
+      if (pending) {
+        wake = now;  // explicit steps run one per round, like pace "max"
+      } else if (!live.paced()) {
+        continue;
+      } else if (live.pace().kind == api::Pace::realtime) {
+        const double period = live.dt() / live.pace().factor;
         if (e.next_due > now) {
           wake = std::min(wake, e.next_due);
           continue;
@@ -233,11 +237,23 @@ void Service::stepper() {
         wake = now;  // "max": step again as soon as the others have had their turn
       }
       try {
-        step_entry(e);
+        if (pending) {
+          live.run_pending_step();
+          ++metrics_->steps;
+        } else {
+          step_entry(e);
+        }
       } catch (const std::exception& ex) {
         live.fail(ex.what());
       }
       e.refresh();
+      if (e.step_reply && live.pending_steps() == 0) {
+        Response r;
+        r.body = live.step_answer().dump();
+        metrics_->request("/v1/sessions/{id}/commands", 200);
+        (*e.step_reply)(std::move(r));
+        e.step_reply.reset();
+      }
       if (live.state() == api::State::finished || live.state() == api::State::failed) {
         if (e.run_reply) {
           Response r;
@@ -251,6 +267,7 @@ void Service::stepper() {
           (*e.run_reply)(std::move(r));
           e.run_reply.reset();
         }
+        e.close_streams();  // the final state event went out: nothing more will come
       }
       now = now_s();
     }
@@ -274,7 +291,8 @@ std::string Service::create(const json& doc, std::optional<Reply> run_reply) {
   auto e = std::make_shared<Entry>();
   api::LiveOptions lo;
   // A run keeps all its samples (up to a bound), so that they can be fetched afterwards.
-  lo.max_samples = run ? std::clamp<std::size_t>(scenario.steps, 1, 2'000'000) : options_.max_samples;
+  lo.max_samples =
+      run ? std::clamp<std::size_t>(scenario.steps, 1, 2'000'000) : options_.max_samples;
   e->live = std::make_unique<api::LiveSession>(id, std::move(scenario), now_ms, lo);
   Entry* raw = e.get();
   e->live->on_event = [raw](const char* event, const json& data) { raw->publish(event, data); };
@@ -342,8 +360,10 @@ void Service::handle(Request req, Reply reply) {
 namespace {
 
 json parse_body(const Request& req) {
-  const std::string& ct = req.content_type;
-  if (ct.rfind("application/json", 0) != 0)
+  std::string ct = req.content_type.substr(0, req.content_type.find(';'));
+  while (!ct.empty() && ct.back() == ' ') ct.pop_back();
+  std::transform(ct.begin(), ct.end(), ct.begin(), [](unsigned char c) { return std::tolower(c); });
+  if (ct != "application/json")
     throw HttpError{415, "unsupported_media_type", "the body must be application/json", ""};
   if (req.body.empty()) throw HttpError{400, "bad_request", "empty body", ""};
   try {
@@ -366,7 +386,7 @@ void allow(const Request& req, std::initializer_list<const char*> methods) {
 void Service::route(Request& req, Reply& reply, std::string& label) {
   const auto parts = split_path(req.path);
   const auto query = parse_query(req.query);
-  if (req.path == "/v1/health") {
+  if (parts.size() == 2 && parts[0] == "v1" && parts[1] == "health") {
     label = "/v1/health";
     allow(req, {"GET"});
     std::size_t n;
@@ -535,6 +555,11 @@ void Service::route(Request& req, Reply& reply, std::string& label) {
         const std::string name = cmd.value("cmd", "");
         if (name == "resume" || name == "pace") e->next_due = 0.0;
         e->refresh();
+        if (name == "step") {
+          // Answered by the stepper once the steps are done (see stepper()).
+          e->step_reply = std::move(reply);
+          return;
+        }
         lock.unlock();
         reply_json(reply, 200, answer, label);
       } catch (const api::ScenarioError& ex) {
@@ -598,6 +623,11 @@ void Service::route(Request& req, Reply& reply, std::string& label) {
   {
     std::lock_guard lock(e->subs_m);
     e->subs.emplace_back(stream, every);
+  }
+  {
+    std::lock_guard lock(e->m);
+    const auto st = e->live->state();
+    if (st == api::State::finished || st == api::State::failed) stream->close();
   }
   Response r;
   r.stream = stream;

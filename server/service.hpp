@@ -21,8 +21,8 @@ namespace tubeguard::server {
 struct ServiceOptions {
   std::size_t max_sessions = 256;
   std::size_t max_samples = 36'000;  // per session: one hour at 10 Hz
-  std::size_t max_streams = 64;       // open SSE streams per session
-  std::string token;  // empty: no authentication
+  std::size_t max_streams = 64;      // open SSE streams per session
+  std::string token;                 // empty: no authentication
 };
 
 class Service {

@@ -1,0 +1,16 @@
+# Integration tests of `tubeguard serve`: a real server process per test, real HTTP over
+# loopback (Boost.Beast client, raw sockets for malformed requests and Server-Sent Events),
+# and comparisons against `tubeguard run` of the same documents.
+find_package(Threads REQUIRED)
+find_package(Boost 1.74 REQUIRED)
+
+add_executable(server_tests server_test.cpp harness.cpp)
+target_link_libraries(server_tests PRIVATE
+  GTest::gtest_main nlohmann_json::nlohmann_json Threads::Threads Boost::boost)
+target_compile_definitions(server_tests PRIVATE
+  TUBEGUARD_BIN="$<TARGET_FILE:tubeguard>"
+  TUBEGUARD_SCENARIO_DIR="${PROJECT_SOURCE_DIR}/tests/scenarios"
+  TUBEGUARD_CI_RUN="${PROJECT_SOURCE_DIR}/tests/client/ci-run.sh")
+add_dependencies(server_tests tubeguard)
+# Each test starts its own server, so the tests are independent and may run in parallel.
+gtest_discover_tests(server_tests DISCOVERY_TIMEOUT 60 PROPERTIES TIMEOUT 120)
