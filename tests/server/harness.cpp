@@ -12,6 +12,7 @@
 
 #include <boost/asio/connect.hpp>
 #include <boost/beast/http.hpp>
+#include <cctype>
 #include <cerrno>
 #include <cstdio>
 #include <cstdlib>
@@ -19,7 +20,6 @@
 #include <filesystem>
 #include <fstream>
 #include <iterator>
-#include <regex>
 #include <sstream>
 
 namespace tubeguard::test {
@@ -120,15 +120,19 @@ bool ServerProcess::start(const std::vector<std::string>& args, std::chrono::mil
   err_fd_ = pipefd[0];
   drainer_ = std::thread([this] { drain(); });
 
-  static const std::regex listening(R"(tubeguard: listening on http://127\.0\.0\.1:(\d+))");
+  static const std::string listening = "tubeguard: listening on http://127.0.0.1:";
   const auto deadline = Clock::now() + timeout;
   while (Clock::now() < deadline) {
     {
       std::lock_guard lock(m_);
-      std::smatch m;
-      if (std::regex_search(err_, m, listening)) {
-        port_ = static_cast<unsigned short>(std::stoi(m[1].str()));
-        return true;
+      if (const auto at = err_.find(listening); at != std::string::npos) {
+        const std::size_t digits = at + listening.size();
+        std::size_t end = digits;
+        while (end < err_.size() && std::isdigit(static_cast<unsigned char>(err_[end]))) ++end;
+        if (end > digits && end < err_.size()) {  // the whole number has arrived
+          port_ = static_cast<unsigned short>(std::stoi(err_.substr(digits, end - digits)));
+          return true;
+        }
       }
     }
     if (auto st = wait_deadline(pid_, std::chrono::milliseconds(0))) {
@@ -317,10 +321,13 @@ std::string raw_exchange(unsigned short port, const std::string& bytes,
 }
 
 int raw_status(const std::string& raw) {
-  static const std::regex status_line(R"(^HTTP/1\.[01] (\d{3}) )");
-  std::smatch m;
-  if (!std::regex_search(raw, m, status_line)) return 0;
-  return std::stoi(m[1].str());
+  // "HTTP/1.x NNN ..."
+  if (raw.size() < 13 || raw.compare(0, 7, "HTTP/1.") != 0 || (raw[7] != '0' && raw[7] != '1') ||
+      raw[8] != ' ' || raw[12] != ' ')
+    return 0;
+  for (int i = 9; i < 12; ++i)
+    if (!std::isdigit(static_cast<unsigned char>(raw[i]))) return 0;
+  return std::stoi(raw.substr(9, 3));
 }
 
 // ---- SseReader ------------------------------------------------------------------------------

@@ -9,9 +9,9 @@
 
 #include <algorithm>
 #include <atomic>
+#include <cctype>
 #include <cmath>
 #include <filesystem>
-#include <regex>
 
 #include "harness.hpp"
 
@@ -1092,12 +1092,24 @@ TEST_F(ServerTest, MetricsExposeSessionsByStateAndRequestCounts) {
       << r.body;
   EXPECT_NE(r.body.find("status=\"404\"} 1"), std::string::npos) << r.body;
   // Every sample line is "name{labels} value" or "name value".
-  static const std::regex sample(R"(^[a-z_]+(\{[^}]*\})? [-+0-9.eInf]+$)");
+  // (std::regex would do, but trips GCC 12's -Wmaybe-uninitialized under ASan.)
+  auto is_sample = [](const std::string& l) {
+    std::size_t i = 0;
+    while (i < l.size() && (std::islower(static_cast<unsigned char>(l[i])) || l[i] == '_')) ++i;
+    if (i == 0) return false;
+    if (i < l.size() && l[i] == '{') {
+      const auto close = l.find('}', i);
+      if (close == std::string::npos) return false;
+      i = close + 1;
+    }
+    if (i >= l.size() || l[i] != ' ' || i + 1 == l.size()) return false;
+    return l.find_first_not_of("-+0123456789.eInf", i + 1) == std::string::npos;
+  };
   std::istringstream lines(r.body);
   std::string line;
   while (std::getline(lines, line)) {
     if (!line.empty() && line[0] != '#') {
-      EXPECT_TRUE(std::regex_match(line, sample)) << "not a Prometheus sample line: " << line;
+      EXPECT_TRUE(is_sample(line)) << "not a Prometheus sample line: " << line;
     }
   }
 }
