@@ -91,11 +91,21 @@ const char* state_name(State s) {
   return "unknown";
 }
 
+namespace {
+
+// A live session may run for weeks: it keeps as much replayable history as samples.
+engine::RunConfig with_history(engine::RunConfig run, std::size_t limit) {
+  run.history_limit = static_cast<long>(limit);
+  return run;
+}
+
+}  // namespace
+
 LiveSession::LiveSession(std::string id, Scenario scenario, engine::Session::Clock clock,
                          LiveOptions options)
     : id_(std::move(id)),
       scenario_(std::move(scenario)),
-      session_(scenario_.run, std::move(clock)),
+      session_(with_history(scenario_.run, options.max_samples), std::move(clock)),
       result_(scenario_, session_.plant()),
       samples_(session_.plant().nx(), session_.plant().nu(), options.max_samples),
       pace_(scenario_.pace) {}
@@ -190,10 +200,9 @@ json LiveSession::command(const json& cmd) {
 
   if (name == "attack") {
     only(cmd, {"channel", "index", "profile", "start", "duration"});
-    json a = {{"channel", cmd.value("channel", json())}, {"profile", cmd.value("profile", json())}};
-    if (!cmd.contains("channel")) a.erase("channel");
-    if (!cmd.contains("profile")) a.erase("profile");
-    if (cmd.contains("index")) a["index"] = cmd["index"];
+    json a = cmd;  // the attack object of the contract, with start and end from now
+    a.erase("cmd");
+    a.erase("duration");
     double start = t();
     if (cmd.contains("start")) {
       start = finite_number(cmd["start"], "start");
@@ -208,6 +217,12 @@ json LiveSession::command(const json& cmd) {
       a["end"] = start + d;
     }
     engine::AttackConfig config = parse_attack(a, "", nx, nu);
+    if (const auto* r = std::get_if<engine::Replay>(&config.profile)) {
+      const double oldest = engine::step_time(session_.history_first_step(), dt());
+      if (r->record_start < oldest - engine::kTimeTolerance)
+        throw ScenarioError("profile.record_start", "must be >= " + json(oldest).dump() +
+                                                        " (older clean values are no longer kept)");
+    }
     const std::size_t id = session_.add_attack(std::move(config));
     answer["id"] = id;
     answer["k"] = engine::first_step_at(start, dt());

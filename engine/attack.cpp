@@ -25,12 +25,12 @@ bool Attack::active(long k) const {
   return !config_.end || t < *config_.end - kTimeTolerance;
 }
 
-double Attack::value(long k, double clean, std::span<const double> history) const {
+double Attack::value(long k, double clean, std::span<const double> history, long history_k0) const {
   const double tau = step_time(k, dt_) - config_.start;
   const long m = k - first_step_;  // steps since the first active step
   struct Visitor {
     double tau, clean;
-    long m, rec_first, rec_end;
+    long m, rec_first, rec_end, k0;
     std::span<const double> history;
     double operator()(const Bias& p) const { return p.value; }
     double operator()(const Ramp& p) const {
@@ -45,7 +45,7 @@ double Attack::value(long k, double clean, std::span<const double> history) cons
     double operator()(const Replay&) const {
       const long len = rec_end - rec_first;
       if (len <= 0) return 0.0;
-      const long at = rec_first + m % len;
+      const long at = rec_first + m % len - k0;
       if (at < 0 || at >= static_cast<long>(history.size())) return 0.0;
       return history[static_cast<std::size_t>(at)] - clean;
     }
@@ -56,8 +56,9 @@ double Attack::value(long k, double clean, std::span<const double> history) cons
       return p.hold ? p.values.back() : 0.0;
     }
   };
-  return std::visit(Visitor{tau, clean, std::max(m, 0L), record_first_, record_end_, history},
-                    config_.profile);
+  return std::visit(
+      Visitor{tau, clean, std::max(m, 0L), record_first_, record_end_, history_k0, history},
+      config_.profile);
 }
 
 }  // namespace tubeguard::engine

@@ -14,9 +14,9 @@ class Attack {
 
   // Active for start <= t < end, t = k dt.
   bool active(long k) const;
-  // The injected value at step k. `clean` is the channel's clean value now; `history[k']`
-  // is its clean value at every earlier step k' (read by replay only).
-  double value(long k, double clean, std::span<const double> history) const;
+  // The injected value at step k. `clean` is the channel's clean value now; `history[i]` is
+  // its clean value at step history_k0 + i (read by replay only; steps outside it replay 0).
+  double value(long k, double clean, std::span<const double> history, long history_k0 = 0) const;
 
   const AttackConfig& config() const { return config_; }
   // Ends the attack at time `end` (live stop).

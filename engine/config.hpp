@@ -120,6 +120,9 @@ struct EventConfig {
 };
 
 struct RunConfig {
+  // Clean channel values kept for replay attacks, in steps (0: all). A long-running session
+  // bounds it; a run to completion keeps everything.
+  long history_limit = 0;
   PlantConfig plant;
   ControllerConfig controller;
   DetectorConfig detector;

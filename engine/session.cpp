@@ -121,7 +121,8 @@ const Sample& Session::step() {
   for (const Attack& a : attacks_) {
     const auto& c = a.config();
     if (c.channel == Channel::sensor && a.active(k_))
-      s.sensor_attack[c.index] += a.value(k_, clean_y_[c.index].back(), clean_y_[c.index]);
+      s.sensor_attack[c.index] +=
+          a.value(k_, clean_y_[c.index].back(), clean_y_[c.index], history_k0_);
   }
   s.y += s.sensor_attack;
 
@@ -171,13 +172,22 @@ const Sample& Session::step() {
   for (const Attack& a : attacks_) {
     const auto& c = a.config();
     if (c.channel == Channel::actuator && a.active(k_))
-      s.actuator_attack[c.index] += a.value(k_, s.u[c.index], clean_u_[c.index]);
+      s.actuator_attack[c.index] += a.value(k_, s.u[c.index], clean_u_[c.index], history_k0_);
   }
   s.u_applied.resize(nu);
   for (int c = 0; c < nu; ++c)
     s.u_applied[c] =
         std::clamp(s.u[c] + s.actuator_attack[c], cc.u_bounds[c].lo, cc.u_bounds[c].hi);
   s.setpoint = cc.setpoint;
+
+  // Bounded history: drop the oldest half at a time, so the cost per step stays constant.
+  const long limit = config_.history_limit;
+  if (limit > 0 && static_cast<long>(clean_y_[0].size()) >= 2 * limit) {
+    const long drop = static_cast<long>(clean_y_[0].size()) - limit;
+    for (auto* h : {&clean_y_, &clean_u_})
+      for (auto& v : *h) v.erase(v.begin(), v.begin() + drop);
+    history_k0_ += drop;
+  }
 
   double xn[kMaxDim];
   plant_->true_step(x_.data(), s.u_applied.data(), xn);

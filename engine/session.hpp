@@ -63,6 +63,8 @@ class Session {
   const RunConfig& config() const { return config_; }
   const Plant& plant() const { return *plant_; }
   const std::vector<Attack>& attacks() const { return attacks_; }
+  // Oldest step whose clean channel values are still kept (what a replay can record from).
+  long history_first_step() const { return history_k0_; }
 
  private:
   RunConfig config_;
@@ -77,6 +79,7 @@ class Session {
   long k_ = 0;
   Vec x_;
   std::vector<std::vector<double>> clean_y_, clean_u_;  // per component, per step (replay)
+  long history_k0_ = 0;                                 // step of clean_*_[i][0]
   std::vector<double> tube_refs_;                       // ref[k+1..k+N-1], contiguous
   Sample sample_;
 };

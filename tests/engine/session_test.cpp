@@ -390,5 +390,23 @@ TEST(Session, PlainMpcReportsNoTubeSlack) {
   }
 }
 
+TEST(Session, BoundedHistoryReplaysTheSameAsUnboundedWithinItsWindow) {
+  RunConfig unbounded = tanks_config(0.002, 5);
+  // Record t in [6, 7) and play it back from t = 8: inside the last 30 steps at every step.
+  unbounded.attacks.push_back(attack(Channel::sensor, 0, 8.0, Replay{6.0, 7.0}));
+  RunConfig bounded = unbounded;
+  bounded.history_limit = 30;
+  Session a(unbounded), b(bounded);
+  for (int k = 0; k < 100; ++k) {
+    const Sample& sa = a.step();
+    const Sample& sb = b.step();
+    ASSERT_EQ(sa.y[0], sb.y[0]) << "k=" << k << ": bounding the history changed the replay";
+    ASSERT_EQ(sa.u[0], sb.u[0]) << "k=" << k;
+  }
+  EXPECT_EQ(a.history_first_step(), 0);
+  EXPECT_GE(b.history_first_step(), 100 - 2 * 30) << "old clean values were not dropped";
+  EXPECT_LE(b.history_first_step(), 100 - 30) << "values inside the limit were dropped";
+}
+
 }  // namespace
 }  // namespace tubeguard::engine
