@@ -392,6 +392,10 @@ Nmpc::Nmpc(const Plant& plant, ControllerConfig config)
   opts->SetIntegerValue("max_iter", config_.solver.max_iter);
   opts->SetNumericValue("tol", config_.solver.tol);
   opts->SetNumericValue("max_cpu_time", config_.solver.max_cpu_time);
+  // Read only when warm_start_init_point is yes: the shifted plan is trusted up to its bounds.
+  opts->SetNumericValue("warm_start_bound_push", 1e-9);
+  opts->SetNumericValue("warm_start_mult_bound_push", 1e-9);
+  opts->SetNumericValue("warm_start_slack_bound_push", 1e-9);
   // With tol as loose as 1e-6, still hold the tube and the dynamics to 1e-6 in the output's
   // units (the default, 1e-4, is 1% of the radius).
   opts->SetNumericValue("constr_viol_tol", 1e-6);
@@ -524,14 +528,6 @@ SolveStats Nmpc::solve(const double* x0, const double* refs) {
   auto opts = impl_->app->Options();
   opts->SetStringValue("warm_start_init_point", warm ? "yes" : "no");
   opts->SetNumericValue("mu_init", warm ? config_.solver.mu_init : 0.1);
-  if (warm) {
-    opts->SetNumericValue("warm_start_bound_push", 1e-9);
-    opts->SetNumericValue("warm_start_mult_bound_push", 1e-9);
-    opts->SetNumericValue("warm_start_slack_bound_push", 1e-9);
-  }
-  opts->SetIntegerValue("max_iter", config_.solver.max_iter);
-  opts->SetNumericValue("tol", config_.solver.tol);
-  opts->SetNumericValue("max_cpu_time", config_.solver.max_cpu_time);
 
   nlp.finite = false;
   const Ipopt::ApplicationReturnStatus status =
