@@ -30,6 +30,7 @@ set_target_properties(PkgConfig::IPOPT PROPERTIES INTERFACE_SYSTEM_INCLUDE_DIREC
 
 add_subdirectory(engine)
 add_subdirectory(api)
+add_subdirectory(render)
 add_subdirectory(server)
 
 if(TUBEGUARD_BUILD_TESTS)

@@ -47,7 +47,9 @@ std::string csv_header(int nx, int nu) {
   h += ",residual,cusum,alarm,slack";
   names(h, "ya", nx, true);
   names(h, "ua", nu, false);
-  h += ",solver_status,iterations\n";
+  h += ",solver_status,iterations,attacks,tube,radius,delta,threshold";
+  names(h, "setpoint", nx, true);
+  h += '\n';
   return h;
 }
 
@@ -71,6 +73,15 @@ void csv_row(const engine::Sample& s, std::string& out) {
   out += engine::Nmpc::status_name(s.solver_status);
   out += ',';
   append(out, static_cast<long>(s.iterations));
+  out += ',';
+  append(out, static_cast<long>(s.attacks_active));
+  out += s.tube_enabled ? ",1," : ",0,";
+  append(out, s.radius);
+  out += ',';
+  append(out, s.delta);
+  out += ',';
+  append(out, s.threshold);
+  values(out, s.setpoint);
   out += '\n';
 }
 

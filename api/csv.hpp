@@ -1,5 +1,6 @@
 // The samples CSV of the contract: t,x1,x2,y1,y2,u,u_applied,ref1,ref2,residual,cusum,alarm,
-// slack, then tubeguard's own columns (injected signals, solver status and iterations).
+// slack, then tubeguard's own columns: injected signals, solver status and iterations, the number
+// of active attacks and the parameters in force (tube, radius, delta, threshold, setpoint).
 // Numbers are written in the shortest form that reads back to the same double, so the
 // file is exact and the same run always gives the same bytes.
 #pragma once

@@ -17,7 +17,7 @@ using nlohmann::json;
 SampleStore::SampleStore(int nx, int nu, std::size_t capacity)
     : nx_(nx),
       nu_(nu),
-      width_(11 + 4 * nx + 3 * nu),
+      width_(16 + 5 * nx + 3 * nu),
       capacity_(std::max<std::size_t>(capacity, 1)) {}
 
 void SampleStore::push(const engine::Sample& s) {
@@ -33,10 +33,12 @@ void SampleStore::push(const engine::Sample& s) {
   *r++ = static_cast<double>(s.k);
   *r++ = s.t;
   for (const engine::Vec* v :
-       {&s.x, &s.y, &s.ref, &s.sensor_attack, &s.u, &s.u_applied, &s.actuator_attack})
+       {&s.x, &s.y, &s.ref, &s.sensor_attack, &s.setpoint, &s.u, &s.u_applied, &s.actuator_attack})
     for (int i = 0; i < v->size(); ++i) *r++ = (*v)[i];
   for (double d : {s.residual, s.cusum, double(s.alarm), s.slack, double(s.tube_active),
-                   double(s.solver_ok), double(s.solver_status), double(s.iterations), s.solve_ms})
+                   double(s.solver_ok), double(s.solver_status), double(s.iterations), s.solve_ms,
+                   double(s.attacks_active), double(s.tube_enabled), s.radius, s.delta,
+                   s.threshold})
     *r++ = d;
 }
 
@@ -53,6 +55,7 @@ engine::Sample SampleStore::at(std::size_t i) const {
   take(s.y, nx_);
   take(s.ref, nx_);
   take(s.sensor_attack, nx_);
+  take(s.setpoint, nx_);
   take(s.u, nu_);
   take(s.u_applied, nu_);
   take(s.actuator_attack, nu_);
@@ -65,6 +68,11 @@ engine::Sample SampleStore::at(std::size_t i) const {
   s.solver_status = static_cast<int>(*r++);
   s.iterations = static_cast<int>(*r++);
   s.solve_ms = *r++;
+  s.attacks_active = static_cast<int>(*r++);
+  s.tube_enabled = *r++ != 0.0;
+  s.radius = *r++;
+  s.delta = *r++;
+  s.threshold = *r++;
   return s;
 }
 
@@ -359,7 +367,13 @@ json LiveSession::sample_json(const engine::Sample& s) const {
           {"ya", v(s.sensor_attack)},
           {"ua", v(s.actuator_attack)},
           {"solver_status", engine::Nmpc::status_name(s.solver_status)},
-          {"iterations", s.iterations}};
+          {"iterations", s.iterations},
+          {"attacks", s.attacks_active},
+          {"tube", s.tube_enabled},
+          {"radius", s.radius},
+          {"delta", s.delta},
+          {"threshold", s.threshold},
+          {"setpoint", v(s.setpoint)}};
 }
 
 template <typename F>

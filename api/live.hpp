@@ -24,7 +24,7 @@ class StateError : public std::runtime_error {
   using std::runtime_error::runtime_error;
 };
 
-// The last `capacity` samples, packed as doubles (about 170 bytes a step for the tanks), so that
+// The last `capacity` samples, packed as doubles (about 230 bytes a step for the tanks), so that
 // an hour at 10 Hz of hundreds of sessions fits in memory.
 class SampleStore {
  public:

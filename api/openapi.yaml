@@ -392,12 +392,12 @@ paths:
                 type: string
                 description: |
                   A header row, then one row per sample. For the coupled tanks the columns are
-                  t,x1,x2,y1,y2,u,u_applied,ref1,ref2,residual,cusum,alarm,slack,ya1,ya2,ua,solver_status,iterations
+                  t,x1,x2,y1,y2,u,u_applied,ref1,ref2,residual,cusum,alarm,slack,ya1,ya2,ua,solver_status,iterations,attacks,tube,radius,delta,threshold,setpoint1,setpoint2
                   (alarm is 0 or 1; solver_status as in `Sample`); the first thirteen are the
                   contract's `--samples` columns. Other plants have their own x, y, u, ref, ya
                   and ua columns (a single input is `u`, several are `u1`, `u2`, ...).
               example: |
-                t,x1,x2,y1,y2,u,u_applied,ref1,ref2,residual,cusum,alarm,slack,ya1,ya2,ua,solver_status,iterations
+                t,x1,x2,y1,y2,u,u_applied,ref1,ref2,residual,cusum,alarm,slack,ya1,ya2,ua,solver_status,iterations,attacks,tube,radius,delta,threshold,setpoint1,setpoint2
                 0,0,0,0.0012,-0.0007,1,1,0,0,0,0,0,0,0,0,0,solved,9
         '401':
           $ref: '#/components/responses/Unauthorized'
@@ -1416,6 +1416,12 @@ components:
         - ua
         - solver_status
         - iterations
+        - attacks
+        - tube
+        - radius
+        - delta
+        - threshold
+        - setpoint
       additionalProperties: false
       properties:
         k:
@@ -1493,6 +1499,26 @@ components:
             - unknown
         iterations:
           type: integer
+        attacks:
+          type: integer
+          description: attacks injecting at this step
+        tube:
+          type: boolean
+          description: whether the tube constraint is enabled
+        radius:
+          type: number
+          description: tube radius epsilon in force
+        delta:
+          type: number
+          description: CUSUM drift delta in force
+        threshold:
+          type: number
+          description: CUSUM threshold gamma in force
+        setpoint:
+          type: array
+          items:
+            type: number
+          description: setpoint in force
     SampleList:
       type: object
       required: [from, every, dropped, samples]

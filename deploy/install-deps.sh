@@ -5,6 +5,7 @@ set -euo pipefail
 packages=(
   build-essential cmake pkg-config
   coinor-libipopt-dev libeigen3-dev nlohmann-json3-dev libboost-dev
+  libosmesa6-dev libfreetype-dev libpng-dev zlib1g-dev fonts-dejavu-core
   libgtest-dev valgrind curl
 )
 

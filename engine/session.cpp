@@ -118,6 +118,8 @@ const Sample& Session::step() {
   for (int i = 0; i < nx; ++i) s.y[i] = x_[i] + config_.noise.sensor_std[i] * noise_.next();
   for (int i = 0; i < nx; ++i) clean_y_[i].push_back(s.y[i]);
   s.sensor_attack = Vec::Zero(nx);
+  s.attacks_active = 0;
+  for (const Attack& a : attacks_) s.attacks_active += a.active(k_) ? 1 : 0;
   for (const Attack& a : attacks_) {
     const auto& c = a.config();
     if (c.channel == Channel::sensor && a.active(k_))
@@ -137,6 +139,8 @@ const Sample& Session::step() {
   const Cusum::Update detection = cusum_.update(s.residual);
   s.cusum = detection.statistic;
   s.alarm = detection.alarm;
+  s.delta = cusum_.config().delta;
+  s.threshold = cusum_.config().threshold;
 
   // Solve: the tube holds from k = 1 on, against references fixed by earlier solves.
   const ControllerConfig& cc = nmpc_.config();
@@ -144,6 +148,8 @@ const Sample& Session::step() {
   for (int i = 0; i < nx; ++i) x0[i] = s.y[i];
   plant_->project(x0);
   s.tube_active = cc.tube.enabled && k_ > 0;
+  s.tube_enabled = cc.tube.enabled;
+  s.radius = cc.tube.radius;
   if (s.tube_active) {
     for (int j = 1; j < N; ++j) std::copy_n(refs_.get(k_ + j), nx, &tube_refs_[(j - 1) * nx]);
   }

@@ -38,6 +38,13 @@ struct Sample {
   int solver_status = 0;
   int iterations = 0;
   double solve_ms = 0.0;  // 0 unless the session was given a clock
+  // The parameters in force at k (events and live commands change them), so that a sample
+  // stream is self-describing for plots and reports.
+  int attacks_active = 0;  // attacks injecting on either channel at k
+  bool tube_enabled = false;
+  double radius = 0.0;     // epsilon
+  double delta = 0.0;      // CUSUM drift
+  double threshold = 0.0;  // gamma
 };
 
 class Session {

@@ -1,0 +1,104 @@
+// A figure described as plain data: panels of series sharing one x axis, shaded spans, vertical
+// markers, reference lines and an optional zoomed inset. The renderer turns it into pixels;
+// nothing here knows what the series mean.
+#pragma once
+
+#include <optional>
+#include <stdexcept>
+#include <string>
+#include <utility>
+#include <vector>
+
+namespace tubeguard::render {
+
+// A figure the renderer cannot draw as asked (size out of range, bad window, ...). `field` names
+// the parameter, so that callers can point at the offending option.
+class RenderError : public std::runtime_error {
+ public:
+  RenderError(std::string field, const std::string& message)
+      : std::runtime_error(field + ": " + message), field_(std::move(field)) {}
+  const std::string& field() const { return field_; }
+
+ private:
+  std::string field_;
+};
+
+struct Color {
+  float r = 0, g = 0, b = 0, a = 1;
+};
+
+enum class Theme { light, dark };
+enum class Dash { solid, dashed, dotted };
+
+// Colour-blind-safe (Okabe-Ito); series and reference lines pick from it by index.
+inline constexpr int kPaletteSize = 8;
+
+struct Series {
+  std::string label;
+  std::vector<double> x, y;  // x ascending (time); NaN in y breaks the line
+  int color = 0;             // palette index
+  float width = 2.0f;        // in points (scaled by Figure::scale)
+  Dash dash = Dash::solid;
+};
+
+// A horizontal reference line across a panel (threshold, setpoint, brim).
+struct HLine {
+  double y = 0.0;
+  std::string label;
+  int color = 7;  // grey-ish by default
+  Dash dash = Dash::dashed;
+  float width = 1.5f;
+};
+
+struct Panel {
+  std::string ylabel;  // with unit
+  std::vector<Series> series;
+  std::vector<HLine> hlines;
+  std::optional<std::pair<double, double>> ylim;  // automatic when absent
+  bool legend = true;
+};
+
+// A shaded interval of x in every panel (an attack window).
+struct Span {
+  double x0 = 0.0, x1 = 0.0;
+  std::string label;
+};
+
+// A vertical line in every panel, labelled in the top one (an alarm, a parameter change).
+struct Marker {
+  enum class Kind { alarm, change };
+  double x = 0.0;
+  std::string label;
+  Kind kind = Kind::alarm;
+};
+
+// A zoomed view of some panels' series over [x0, x1], drawn inside the host panel, with its
+// window boxed on the host (the paper's Fig. 3 inset).
+struct Inset {
+  double x0 = 0.0, x1 = 0.0;
+  int host = 0;
+  std::vector<int> panels;  // whose series are shown; empty: the host's
+};
+
+struct Figure {
+  std::string title;
+  std::string xlabel = "time [s]";
+  std::vector<Panel> panels;
+  std::vector<Span> spans;
+  std::vector<Marker> markers;
+  std::optional<std::pair<double, double>> xlim;  // automatic: the series' extent
+  std::optional<Inset> inset;
+  int width = 1600, height = 1200;  // pixels of the image
+  double scale = 1.0;               // text and line size factor (2 for high-DPI)
+  Theme theme = Theme::light;
+  std::vector<std::pair<std::string, std::string>> text;  // PNG tEXt chunks (key, value)
+};
+
+inline constexpr int kMinSide = 64, kMaxSide = 8192;
+inline constexpr long kMaxPixels = 4096L * 4096L;  // bounds memory: 4x MSAA at 4 bytes a sample
+inline constexpr double kMinScale = 0.5, kMaxScale = 4.0;
+
+// Throws RenderError when the figure cannot be drawn as described.
+void validate(const Figure& figure);
+
+}  // namespace tubeguard::render

@@ -1,0 +1,105 @@
+#include "render/layout.hpp"
+
+#include <algorithm>
+#include <cmath>
+#include <cstdio>
+
+namespace tubeguard::render {
+
+Ticks nice_ticks(double lo, double hi, int target) {
+  Ticks t;
+  if (!(hi > lo) || !std::isfinite(lo) || !std::isfinite(hi)) return t;
+  target = std::max(target, 2);
+  const double raw = (hi - lo) / target;
+  const double mag = std::pow(10.0, std::floor(std::log10(raw)));
+  const double norm = raw / mag;
+  const double m = norm < 1.5 ? 1 : norm < 3 ? 2 : norm < 7 ? 5 : 10;
+  t.step = m * mag;
+  t.decimals = std::max(0, -static_cast<int>(std::floor(std::log10(t.step) + 1e-9)));
+  // Ticks as integer multiples of the step, so 0.1 + 0.2 never prints as 0.30000000000000004.
+  const double first = std::ceil(lo / t.step - 1e-9);
+  const double last = std::floor(hi / t.step + 1e-9);
+  for (double i = first; i <= last && t.values.size() < 200; ++i) t.values.push_back(i * t.step);
+  return t;
+}
+
+std::string tick_label(double v, int decimals) {
+  char buf[64];
+  std::snprintf(buf, sizeof buf, "%.*f", std::clamp(decimals, 0, 12), std::fabs(v));
+  std::string s = buf;
+  bool zero = s.find_first_not_of("0.") == std::string::npos;
+  if (v < 0 && !zero) s = "\u2212" + s;
+  return s;
+}
+
+Runs envelope(const std::vector<double>& x, const std::vector<double>& y, double x0, double x1,
+              double ax, double bx, double ay, double by) {
+  Runs out;
+  const std::size_t n = std::min(x.size(), y.size());
+  if (n == 0) return out;
+  // The window plus one sample on each side, so lines run to the panel's edges.
+  std::size_t lo = std::lower_bound(x.begin(), x.begin() + n, x0) - x.begin();
+  std::size_t hi = std::upper_bound(x.begin(), x.begin() + n, x1) - x.begin();
+  if (lo > 0) --lo;
+  if (hi < n) ++hi;
+  const bool sorted = std::is_sorted(x.begin() + lo, x.begin() + hi);
+
+  bool in_run = false;
+  long column = 0;
+  struct Pick {
+    std::size_t i;
+    float py;
+  };
+  Pick first{}, mn{}, mx{}, last{};
+  bool have = false;
+  auto flush = [&] {
+    if (!have) return;
+    const float px = static_cast<float>(ax * x[first.i] + bx);
+    Pick picks[4] = {first, mn, mx, last};
+    std::sort(picks + 1, picks + 3, [](const Pick& a, const Pick& b) { return a.i < b.i; });
+    std::size_t prev = static_cast<std::size_t>(-1);
+    for (const Pick& p : picks) {
+      if (p.i == prev) continue;
+      prev = p.i;
+      // Points inside one column keep their own x: near-vertical strokes stay where they are.
+      const float qx = p.i == first.i ? px : static_cast<float>(ax * x[p.i] + bx);
+      out.points.push_back({qx, p.py});
+    }
+    have = false;
+  };
+  for (std::size_t i = lo; i < hi; ++i) {
+    const double xi = x[i], yi = y[i];
+    if (!std::isfinite(xi) || !std::isfinite(yi)) {
+      flush();
+      in_run = false;
+      continue;
+    }
+    const double pxd = ax * xi + bx;
+    const float py = static_cast<float>(std::clamp(ay * yi + by, -1e6, 1e6));
+    const long c = static_cast<long>(std::floor(std::clamp(pxd, -1e7, 1e7)));
+    if (!in_run) {
+      flush();
+      out.starts.push_back(out.points.size());
+      in_run = true;
+      have = false;
+    }
+    if (!sorted) {
+      out.points.push_back({static_cast<float>(pxd), py});
+      continue;
+    }
+    if (have && c == column) {
+      if (py < mn.py) mn = {i, py};
+      if (py > mx.py) mx = {i, py};
+      last = {i, py};
+    } else {
+      flush();
+      column = c;
+      first = mn = mx = last = {i, py};
+      have = true;
+    }
+  }
+  flush();
+  return out;
+}
+
+}  // namespace tubeguard::render

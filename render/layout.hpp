@@ -1,0 +1,36 @@
+// The geometry side of plotting, free of OpenGL so that it can be tested on its own: axis
+// ticks, the per-column envelope that keeps long series cheap, and the tick label format.
+#pragma once
+
+#include <string>
+#include <vector>
+
+namespace tubeguard::render {
+
+// Ticks at 1-2-5 steps covering [lo, hi], about `target` of them.
+struct Ticks {
+  double step = 1.0;
+  std::vector<double> values;
+  int decimals = 0;
+};
+Ticks nice_ticks(double lo, double hi, int target);
+// "0.25", "−1.5" (a real minus sign), never "-0".
+std::string tick_label(double v, int decimals);
+
+struct Point {
+  float x, y;
+};
+
+// Points of a series in pixel space, reduced to at most four per pixel column (first, min, max,
+// last in the order they occur), which draws the same line as every point would. NaN in the
+// input ends a run: the output is a list of runs to draw as separate polylines.
+// `to_px`/`to_py` map data to pixels; only samples with x in [x0, x1] and one on either side
+// are kept.
+struct Runs {
+  std::vector<Point> points;
+  std::vector<std::size_t> starts;  // index in points of each run's first point
+};
+Runs envelope(const std::vector<double>& x, const std::vector<double>& y, double x0, double x1,
+              double ax, double bx, double ay, double by);
+
+}  // namespace tubeguard::render

@@ -1,0 +1,111 @@
+#include <png.h>
+#include <zlib.h>
+
+#include <cstring>
+#include <stdexcept>
+
+#include "render/render.hpp"
+
+namespace tubeguard::render {
+namespace {
+
+[[noreturn]] void on_error(png_structp png, png_const_charp message) {
+  // libpng needs the handler not to return; an exception unwinds through C frames that hold
+  // no resources of ours (the caller's guard frees the structs).
+  (void)png;
+  throw std::runtime_error(std::string("png: ") + message);
+}
+
+void on_warning(png_structp, png_const_charp) {}
+
+struct WriteGuard {
+  png_structp png = nullptr;
+  png_infop info = nullptr;
+  ~WriteGuard() { png_destroy_write_struct(&png, &info); }
+};
+
+struct ReadGuard {
+  png_structp png = nullptr;
+  png_infop info = nullptr;
+  ~ReadGuard() { png_destroy_read_struct(&png, &info, nullptr); }
+};
+
+}  // namespace
+
+std::string encode_png(const Image& image, const std::vector<PngText>& text) {
+  if (image.width <= 0 || image.height <= 0 ||
+      image.rgb.size() != std::size_t(image.width) * image.height * 3)
+    throw std::runtime_error("png: image has no pixels");
+  std::string out;
+  out.reserve(std::size_t(image.width) * image.height / 8);
+  WriteGuard g;
+  g.png = png_create_write_struct(PNG_LIBPNG_VER_STRING, nullptr, on_error, on_warning);
+  if (!g.png) throw std::runtime_error("png: out of memory");
+  g.info = png_create_info_struct(g.png);
+  if (!g.info) throw std::runtime_error("png: out of memory");
+  png_set_write_fn(
+      g.png, &out,
+      [](png_structp p, png_bytep data, png_size_t n) {
+        static_cast<std::string*>(png_get_io_ptr(p))->append(reinterpret_cast<char*>(data), n);
+      },
+      nullptr);
+  // Plots are flat colour with thin anti-aliased edges: the Sub filter with run-length
+  // matching compresses them about as well as the defaults at a fraction of the time.
+  png_set_filter(g.png, PNG_FILTER_TYPE_BASE, PNG_FILTER_SUB);
+  png_set_compression_strategy(g.png, Z_RLE);
+  png_set_compression_level(g.png, 6);
+  png_set_IHDR(g.png, g.info, image.width, image.height, 8, PNG_COLOR_TYPE_RGB, PNG_INTERLACE_NONE,
+               PNG_COMPRESSION_TYPE_BASE, PNG_FILTER_TYPE_BASE);
+  std::vector<png_text> chunks(text.size());
+  for (std::size_t i = 0; i < text.size(); ++i) {
+    chunks[i].compression = PNG_TEXT_COMPRESSION_NONE;
+    chunks[i].key = const_cast<char*>(text[i].key.c_str());
+    chunks[i].text = const_cast<char*>(text[i].value.c_str());
+    chunks[i].text_length = text[i].value.size();
+  }
+  if (!chunks.empty()) png_set_text(g.png, g.info, chunks.data(), static_cast<int>(chunks.size()));
+  png_write_info(g.png, g.info);
+  for (int y = 0; y < image.height; ++y)
+    png_write_row(g.png, const_cast<png_bytep>(image.pixel(0, y)));
+  png_write_end(g.png, nullptr);
+  return out;
+}
+
+DecodedPng decode_png(std::string_view bytes) {
+  if (bytes.size() < 8 || png_sig_cmp(reinterpret_cast<png_const_bytep>(bytes.data()), 0, 8))
+    throw std::runtime_error("png: not a PNG file");
+  ReadGuard g;
+  g.png = png_create_read_struct(PNG_LIBPNG_VER_STRING, nullptr, on_error, on_warning);
+  if (!g.png) throw std::runtime_error("png: out of memory");
+  g.info = png_create_info_struct(g.png);
+  if (!g.info) throw std::runtime_error("png: out of memory");
+  std::string_view rest = bytes;
+  png_set_read_fn(g.png, &rest, [](png_structp p, png_bytep data, png_size_t n) {
+    auto* r = static_cast<std::string_view*>(png_get_io_ptr(p));
+    if (r->size() < n) png_error(p, "truncated file");
+    std::memcpy(data, r->data(), n);
+    r->remove_prefix(n);
+  });
+  png_read_info(g.png, g.info);
+  const int depth = png_get_bit_depth(g.png, g.info);
+  const int type = png_get_color_type(g.png, g.info);
+  if (depth != 8 || (type != PNG_COLOR_TYPE_RGB && type != PNG_COLOR_TYPE_RGBA))
+    throw std::runtime_error("png: only 8-bit RGB/RGBA is read");
+  if (type == PNG_COLOR_TYPE_RGBA) png_set_strip_alpha(g.png);
+  png_read_update_info(g.png, g.info);
+  DecodedPng d;
+  d.image.width = static_cast<int>(png_get_image_width(g.png, g.info));
+  d.image.height = static_cast<int>(png_get_image_height(g.png, g.info));
+  if (d.image.width > kMaxSide || d.image.height > kMaxSide)
+    throw std::runtime_error("png: image too large");
+  d.image.rgb.resize(std::size_t(d.image.width) * d.image.height * 3);
+  for (int y = 0; y < d.image.height; ++y)
+    png_read_row(g.png, const_cast<png_bytep>(d.image.pixel(0, y)), nullptr);
+  png_read_end(g.png, g.info);
+  png_textp chunks = nullptr;
+  const int n = png_get_text(g.png, g.info, &chunks, nullptr);
+  for (int i = 0; i < n; ++i) d.text.push_back({chunks[i].key, std::string(chunks[i].text)});
+  return d;
+}
+
+}  // namespace tubeguard::render
