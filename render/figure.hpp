@@ -64,9 +64,10 @@ struct Span {
   std::string label;
 };
 
-// A vertical line in every panel, labelled in the top one (an alarm, a parameter change).
+// A vertical line in every panel, labelled in the top one (an alarm, a parameter change), or
+// for `tick` only a short mark on each panel's top edge (repeated alarms of one episode).
 struct Marker {
-  enum class Kind { alarm, change };
+  enum class Kind { alarm, change, tick };
   double x = 0.0;
   std::string label;
   Kind kind = Kind::alarm;

@@ -13,7 +13,7 @@ Ticks nice_ticks(double lo, double hi, int target) {
   const double raw = (hi - lo) / target;
   const double mag = std::pow(10.0, std::floor(std::log10(raw)));
   const double norm = raw / mag;
-  const double m = norm < 1.5 ? 1 : norm < 3 ? 2 : norm < 7 ? 5 : 10;
+  const double m = norm <= 1.0 + 1e-9 ? 1 : norm <= 2.0 + 1e-9 ? 2 : norm <= 5.0 + 1e-9 ? 5 : 10;
   t.step = m * mag;
   t.decimals = std::max(0, -static_cast<int>(std::floor(std::log10(t.step) + 1e-9)));
   // Ticks as integer multiples of the step, so 0.1 + 0.2 never prints as 0.30000000000000004.

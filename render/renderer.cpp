@@ -48,7 +48,7 @@ Palette palette(Theme theme) {
     s[0] = rgb(0x4EA5E0);  // the dark blue vanishes on a dark background
     s[7] = rgb(0xAAAAAA);
     return {rgb(0x16181C), rgb(0x1D2026), rgb(0x30343C), rgb(0x7A808A), rgb(0xE4E6EA),
-            rgb(0xA0A6B0), rgb(0xD55E00, 0.20f), rgb(0xFF6A3D), rgb(0xA0A6B0),
+            rgb(0xA0A6B0), rgb(0xD55E00, 0.14f), rgb(0xFF6A3D), rgb(0xA0A6B0),
             rgb(0x1D2026, 0.88f), s};
   }
   return {rgb(0xFFFFFF), rgb(0xFFFFFF), rgb(0xE6E6E6), rgb(0x4D4D4D), rgb(0x1A1A1A),
@@ -106,27 +106,31 @@ class Canvas {
     }
     const float on = dash == Dash::dashed ? 4.0f * w + 2.0f : w;
     const float off = dash == Dash::dashed ? 2.5f * w + 1.5f : 1.6f * w + 1.0f;
-    float phase = 0.0f;  // distance into the current on+off period
+    double phase = 0.0;  // distance into the current on+off period
     for (std::size_t i = 1; i < n; ++i) {
-      const float dx = p[i].x - p[i - 1].x, dy = p[i].y - p[i - 1].y;
-      const float len = std::sqrt(dx * dx + dy * dy);
-      if (len < 1e-4f) continue;
+      const double dx = p[i].x - p[i - 1].x, dy = p[i].y - p[i - 1].y;
+      const double len = std::sqrt(dx * dx + dy * dy);
+      if (len < 1e-4) continue;
       if (dash == Dash::solid) {
-        segment(p[i - 1], p[i], len, c, w, true);
+        segment(p[i - 1], p[i], static_cast<float>(len), c, w, true);
         continue;
       }
-      float s = 0.0f;
+      if (len > 1e5) continue;  // far off the image: a dashed line there is never seen
+      double s = 0.0;
       while (s < len) {
         const bool drawing = phase < on;
-        const float left = drawing ? on - phase : on + off - phase;
-        const float e = std::min(len, s + left);
+        // At least a hundredth of a pixel a pass, so rounding can never stall the walk.
+        const double left = std::max(drawing ? on - phase : on + off - phase, 0.01);
+        const double e = std::min(len, s + left);
         if (drawing) {
-          const Point a{p[i - 1].x + dx * s / len, p[i - 1].y + dy * s / len};
-          const Point b{p[i - 1].x + dx * e / len, p[i - 1].y + dy * e / len};
-          segment(a, b, e - s, c, w, false);
+          const Point a{static_cast<float>(p[i - 1].x + dx * s / len),
+                        static_cast<float>(p[i - 1].y + dy * s / len)};
+          const Point b{static_cast<float>(p[i - 1].x + dx * e / len),
+                        static_cast<float>(p[i - 1].y + dy * e / len)};
+          segment(a, b, static_cast<float>(e - s), c, w, false);
         }
         phase += e - s;
-        if (phase >= on + off) phase -= on + off;
+        if (phase >= on + off) phase = std::fmod(phase, double(on + off));
         s = e;
       }
     }
@@ -379,6 +383,10 @@ class Plotter {
     for (const Series& se : p.series) series(se, xa, ya, 1.0f);
     for (const Marker& m : f_.markers) {
       if (m.x < x0_ || m.x > x1_) continue;
+      if (m.kind == Marker::Kind::tick) {
+        c_.vline(xa.map(m.x), a.y0, a.y0 + 7 * s, pal_.alarm, 1.25f * s, Dash::solid);
+        continue;
+      }
       const bool alarm = m.kind == Marker::Kind::alarm;
       c_.vline(xa.map(m.x), a.y0, a.y1, alarm ? pal_.alarm : pal_.change,
                (alarm ? 1.5f : 1.25f) * s, alarm ? Dash::solid : Dash::dashed);
@@ -417,7 +425,7 @@ class Plotter {
         c_.text(x, a.y0 + 4 * st_.s, sp.label, st_.note, pal_.muted, Align::left, VAlign::top);
     }
     for (const Marker& m : f_.markers) {
-      if (m.x < x0_ || m.x > x1_ || m.label.empty()) continue;
+      if (m.x < x0_ || m.x > x1_ || m.label.empty() || m.kind == Marker::Kind::tick) continue;
       const float x = xa.map(m.x), w = c_.text_width(m.label, st_.note);
       const float lx = std::min(x - w / 2, xa.p1 - w);
       if (lx < free_from) continue;
@@ -511,7 +519,8 @@ class Plotter {
   void inset(const Inset& in, const Rect& host, const Axis& xa, const std::vector<Axis>& ys) {
     const float s = st_.s;
     const Panel& hp = f_.panels[in.host];
-    const auto [ylo, yhi] = data_range(hp, in.panels, f_.panels, in.x0, in.x1, false);
+    auto [ylo, yhi] = data_range(hp, in.panels, f_.panels, in.x0, in.x1, false);
+  yhi += 0.06 * (yhi - ylo);  // headroom: a series at its maximum stays off the frame
     const float w = std::round(host.w() * 0.36f), h = std::round(host.h() * 0.52f);
     if (w < 80 * s || h < 50 * s) return;
     // Room for its own tick labels on the left and below.

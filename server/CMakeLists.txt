@@ -12,7 +12,12 @@ add_library(process_tuning OBJECT process_tuning.cpp)
 target_include_directories(process_tuning PUBLIC ${PROJECT_SOURCE_DIR})
 target_link_libraries(process_tuning PUBLIC PkgConfig::IPOPT)
 
-add_executable(tubeguard main.cpp cli_run.cpp serve.cpp http.cpp service.cpp
+# The report figure (samples -> render::Figure), a library of its own so tests can use it.
+add_library(report STATIC report.cpp)
+target_include_directories(report PUBLIC ${PROJECT_SOURCE_DIR} ${CMAKE_CURRENT_BINARY_DIR}/generated)
+target_link_libraries(report PUBLIC api render)
+
+add_executable(tubeguard main.cpp cli_run.cpp cli_plot.cpp serve.cpp http.cpp service.cpp
   ${CMAKE_CURRENT_BINARY_DIR}/generated/openapi.cpp)
 target_include_directories(tubeguard PRIVATE ${CMAKE_CURRENT_BINARY_DIR}/generated)
-target_link_libraries(tubeguard PRIVATE api process_tuning Threads::Threads)
+target_link_libraries(tubeguard PRIVATE api report render process_tuning Threads::Threads)

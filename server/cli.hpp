@@ -2,9 +2,23 @@
 // 0 success, 1 an expectation failed, 2 bad usage or a bad document.
 #pragma once
 
+#include <string>
+
+#include "server/report.hpp"
+
 namespace tubeguard::server {
 
 int cli_run(int argc, char** argv);    // argv[0] is "run"
 int cli_serve(int argc, char** argv);  // argv[0] is "serve"
+int cli_plot(int argc, char** argv);   // argv[0] is "plot"
+
+// Takes the plot flag at argv[i] (--panels, --from, --to, --inset, --width, --height,
+// --scale, --theme, --title) and its value, advancing i. Returns false when argv[i] is not a
+// plot flag; throws render::RenderError (named by flag) for a bad value.
+bool take_plot_flag(int argc, char** argv, int& i, ReportOptions& options);
+
+// Renders the figure and writes the PNG to `path`; returns an error message, empty on success.
+std::string write_plot(const api::Trace& trace, const ReportOptions& options,
+                       const std::string& path);
 
 }  // namespace tubeguard::server

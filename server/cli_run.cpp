@@ -1,6 +1,7 @@
 // `tubeguard run FILE`: one scenario to completion, the result JSON on stdout.
 #include <unistd.h>
 
+#include <algorithm>
 #include <chrono>
 #include <cstdio>
 #include <fstream>
@@ -13,6 +14,7 @@
 #include "api/csv.hpp"
 #include "api/run.hpp"
 #include "api/scenario.hpp"
+#include "render/figure.hpp"
 #include "server/cli.hpp"
 
 namespace tubeguard::server {
@@ -23,7 +25,8 @@ constexpr std::size_t kMaxDocument = 64u << 20;
 int usage(const char* message) {
   std::fprintf(stderr,
                "tubeguard run: %s\n"
-               "usage: tubeguard run FILE [--samples OUT.csv] [--result OUT.json] [--quiet]\n",
+               "usage: tubeguard run FILE [--samples OUT.csv] [--result OUT.json] [--png FIG.png]\n"
+               "         [--quiet] [plot options of tubeguard plot]\n",
                message);
   return 2;
 }
@@ -84,13 +87,22 @@ class Progress {
 }  // namespace
 
 int cli_run(int argc, char** argv) {
-  std::string file, samples_path, result_path;
-  bool quiet = false;
+  std::string file, samples_path, result_path, png_path;
+  bool quiet = false, plot_flags = false;
+  ReportOptions plot;
   for (int i = 1; i < argc; ++i) {
     const std::string a = argv[i];
-    if (a == "--samples" || a == "--result") {
+    try {
+      if (take_plot_flag(argc, argv, i, plot)) {
+        plot_flags = true;
+        continue;
+      }
+    } catch (const render::RenderError& e) {
+      return usage(e.what());
+    }
+    if (a == "--samples" || a == "--result" || a == "--png") {
       if (i + 1 >= argc) return usage((a + " needs a file name").c_str());
-      (a == "--samples" ? samples_path : result_path) = argv[++i];
+      (a == "--samples" ? samples_path : a == "--result" ? result_path : png_path) = argv[++i];
     } else if (a == "--quiet" || a == "-q") {
       quiet = true;
     } else if (a.size() > 1 && a[0] == '-') {
@@ -102,6 +114,7 @@ int cli_run(int argc, char** argv) {
     }
   }
   if (file.empty()) return usage("no scenario file given");
+  if (plot_flags && png_path.empty()) return usage("plot options need --png FIG.png");
 
   std::string error;
   const auto text = read_document(file, error);
@@ -134,8 +147,11 @@ int cli_run(int argc, char** argv) {
   hooks.clock = now_ms;
   hooks.progress = [&](long done, long total) { progress.update(done, total); };
   bool header = false;
-  if (samples.is_open()) {
+  api::Trace trace;
+  if (samples.is_open() || !png_path.empty()) {
     hooks.sample = [&](const engine::Sample& s) {
+      if (!png_path.empty()) trace.add(s);
+      if (!samples.is_open()) return;
       if (!header) {
         samples << api::csv_header(static_cast<int>(s.x.size()), static_cast<int>(s.u.size()));
         header = true;
@@ -162,6 +178,18 @@ int cli_run(int argc, char** argv) {
     r << out;
     if (!r) {
       std::fprintf(stderr, "tubeguard: cannot write %s\n", result_path.c_str());
+      return 2;
+    }
+  }
+  if (!png_path.empty()) {
+    if (plot.title.empty()) plot.title = scenario.name;
+    plot.u_bounds = scenario.run.controller.u_bounds;
+    if (!scenario.run.controller.y_bounds.empty()) {
+      plot.brim = scenario.run.controller.y_bounds[0].hi;
+      for (const auto& b : scenario.run.controller.y_bounds) plot.brim = std::max(*plot.brim, b.hi);
+    }
+    if (const std::string error = write_plot(trace, plot, png_path); !error.empty()) {
+      std::fprintf(stderr, "tubeguard: %s\n", error.c_str());
       return 2;
     }
   }

@@ -50,6 +50,7 @@ int main(int argc, char** argv) {
   tubeguard::server::tune_process();
   if (cmd == "run") return tubeguard::server::cli_run(argc - 1, argv + 1);
   if (cmd == "serve") return tubeguard::server::cli_serve(argc - 1, argv + 1);
+  if (cmd == "plot") return tubeguard::server::cli_plot(argc - 1, argv + 1);
   std::fprintf(stderr, "tubeguard: unknown command '%s' (see tubeguard --help)\n", argv[1]);
   return 2;
 }

@@ -1,0 +1,119 @@
+// `tubeguard plot SAMPLES.csv -o FIG.png`: the report figure of a run from its samples.
+#include <cstdio>
+#include <fstream>
+#include <iterator>
+#include <string>
+
+#include "render/render.hpp"
+#include "server/cli.hpp"
+
+namespace tubeguard::server {
+namespace {
+
+constexpr std::size_t kMaxCsv = 1u << 30;
+
+int usage(const std::string& message) {
+  std::fprintf(stderr,
+               "tubeguard plot: %s\n"
+               "usage: tubeguard plot SAMPLES.csv -o FIG.png [--panels levels,input,residual,"
+               "cusum,attack]\n"
+               "         [--from T] [--to T] [--inset T0:T1] [--width PX] [--height PX] "
+               "[--scale S]\n"
+               "         [--theme light|dark] [--title TEXT]\n",
+               message.c_str());
+  return 2;
+}
+
+}  // namespace
+
+bool take_plot_flag(int argc, char** argv, int& i, ReportOptions& options) {
+  const std::string a = argv[i];
+  static const char* kFlags[] = {"--panels", "--from",  "--to",    "--inset", "--width",
+                                 "--height", "--scale", "--theme", "--title"};
+  bool known = false;
+  for (const char* f : kFlags) known = known || a == f;
+  if (!known) return false;
+  if (i + 1 >= argc) throw render::RenderError(a, "needs a value");
+  const std::string value = argv[++i];
+  if (a == "--title") {
+    options.title = value;
+  } else {
+    try {
+      set_report_option(options, a.substr(2), value);
+    } catch (const render::RenderError& e) {
+      // Name the flag as the user typed it.
+      const std::string what = e.what();
+      throw render::RenderError("--" + e.field(), what.substr(what.find(": ") + 2));
+    }
+  }
+  return true;
+}
+
+std::string write_plot(const api::Trace& trace, const ReportOptions& options,
+                       const std::string& path) {
+  std::string png;
+  try {
+    const render::Figure figure = report_figure(trace, options);
+    render::Renderer renderer;
+    png = renderer.png(figure);
+  } catch (const render::RenderError& e) {
+    return e.what();
+  } catch (const std::exception& e) {
+    return std::string("cannot render: ") + e.what();
+  }
+  std::ofstream out(path, std::ios::binary | std::ios::trunc);
+  out.write(png.data(), static_cast<std::streamsize>(png.size()));
+  out.close();
+  if (!out) return "cannot write " + path;
+  return {};
+}
+
+int cli_plot(int argc, char** argv) {
+  std::string input, output;
+  ReportOptions options;
+  try {
+    for (int i = 1; i < argc; ++i) {
+      const std::string a = argv[i];
+      if (a == "-o" || a == "--output") {
+        if (i + 1 >= argc) return usage(a + " needs a file name");
+        output = argv[++i];
+      } else if (take_plot_flag(argc, argv, i, options)) {
+      } else if (a.size() > 1 && a[0] == '-') {
+        return usage("unknown option " + a);
+      } else if (input.empty()) {
+        input = a;
+      } else {
+        return usage("only one samples file may be given");
+      }
+    }
+  } catch (const render::RenderError& e) {
+    return usage(e.what());
+  }
+  if (input.empty()) return usage("no samples file given");
+  if (output.empty()) return usage("no output file given (-o FIG.png)");
+
+  std::ifstream in(input, std::ios::binary);
+  if (!in) {
+    std::fprintf(stderr, "tubeguard: cannot open %s\n", input.c_str());
+    return 2;
+  }
+  std::string text((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
+  if (text.size() > kMaxCsv) {
+    std::fprintf(stderr, "tubeguard: %s: larger than 1 GiB\n", input.c_str());
+    return 2;
+  }
+  api::Trace trace;
+  try {
+    trace = api::parse_samples_csv(text);
+  } catch (const api::CsvError& e) {
+    std::fprintf(stderr, "tubeguard: %s: %s\n", input.c_str(), e.what());
+    return 2;
+  }
+  if (const std::string error = write_plot(trace, options, output); !error.empty()) {
+    std::fprintf(stderr, "tubeguard: %s\n", error.c_str());
+    return 2;
+  }
+  return 0;
+}
+
+}  // namespace tubeguard::server

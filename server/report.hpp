@@ -1,0 +1,41 @@
+// The report figure of a run: which panels a user asks for (levels, input, residual, cusum,
+// attack) turned into a render::Figure from the run's samples. Shared by `tubeguard plot`,
+// `tubeguard run --png` and GET /v1/sessions/{id}/plot.png, so all three draw alike.
+#pragma once
+
+#include <optional>
+#include <string>
+#include <string_view>
+#include <utility>
+#include <vector>
+
+#include "api/trace.hpp"
+#include "engine/types.hpp"
+#include "render/figure.hpp"
+
+namespace tubeguard::server {
+
+struct ReportOptions {
+  std::vector<std::string> panels = {"levels", "residual", "cusum"};
+  std::optional<double> from, to;
+  std::optional<std::pair<double, double>> inset;
+  int width = 1600, height = 1200;
+  double scale = 1.0;
+  render::Theme theme = render::Theme::light;
+  std::string title;
+  // Drawn when known (from the scenario); a CSV alone does not say.
+  std::vector<engine::Interval> u_bounds;
+  std::optional<double> brim = 1.0;
+};
+
+// Sets one option from its text form, as the CLI flag or query parameter `key` gives it:
+// panels, from, to, inset (t0:t1), width, height, scale, theme. Throws render::RenderError
+// naming `key`.
+void set_report_option(ReportOptions& options, std::string_view key, std::string_view value);
+
+const std::vector<std::string>& report_panels();  // the names, in their usual order
+
+// Throws render::RenderError when the trace lacks what a panel needs or the window is empty.
+render::Figure report_figure(const api::Trace& trace, const ReportOptions& options);
+
+}  // namespace tubeguard::server
