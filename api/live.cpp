@@ -376,6 +376,19 @@ json LiveSession::sample_json(const engine::Sample& s) const {
           {"setpoint", v(s.setpoint)}};
 }
 
+Trace LiveSession::trace(double from, double to) const {
+  Trace tr;
+  const double dt = scenario_.run.plant.dt;
+  const long k0 = std::isfinite(from) ? static_cast<long>(std::floor(from / dt)) - 1 : 0;
+  for (std::size_t i = samples_.lower_bound(std::max(k0, 0L)); i < samples_.size(); ++i) {
+    const engine::Sample s = samples_.at(i);
+    if (s.t < from - dt) continue;
+    tr.add(s);
+    if (s.t > to) break;
+  }
+  return tr;
+}
+
 template <typename F>
 void LiveSession::for_samples(long from, long to, long every, F&& f) const {
   for (std::size_t i = samples_.lower_bound(from); i < samples_.size(); ++i) {

@@ -14,6 +14,7 @@
 
 #include "api/result.hpp"
 #include "api/scenario.hpp"
+#include "api/trace.hpp"
 #include "engine/session.hpp"
 
 namespace tubeguard::api {
@@ -87,6 +88,9 @@ class LiveSession {
   // Samples with from <= k < to, every `every`-th one.
   nlohmann::json samples_json(long from, long to, long every) const;
   std::string samples_csv(long from, long to, long every) const;
+  // The retained samples with from <= t <= to as columns, plus one on either side (a plot's
+  // lines run to the edges).
+  Trace trace(double from, double to) const;
 
   // Notified of everything a live dashboard shows: "sample", "alarm", "command", "state".
   std::function<void(const char* event, const nlohmann::json& data)> on_event;

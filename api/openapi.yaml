@@ -463,6 +463,109 @@ paths:
           $ref: '#/components/responses/MethodNotAllowed'
         '500':
           $ref: '#/components/responses/Internal'
+  /v1/sessions/{id}/plot.png:
+    parameters:
+      - $ref: '#/components/parameters/SessionId'
+    get:
+      tags: [sessions]
+      operationId: getPlot
+      summary: The session's report figure as a PNG image
+      description: |
+        Stacked panels sharing the time axis, drawn from the retained samples: attack windows
+        shaded, the first alarm of each episode marked and labelled (later alarms of the
+        episode as ticks), parameter changes marked, a legend per panel. Rendered off-screen
+        (OSMesa) on a render thread of its own, never on the I/O threads or the stepper.
+        Every parameter is optional; unknown parameters are rejected.
+      parameters:
+        - name: panels
+          in: query
+          description: Comma-separated panel names, drawn top to bottom.
+          schema:
+            type: string
+            default: levels,residual,cusum
+            example: levels,input,residual,cusum,attack
+        - name: from
+          in: query
+          description: Start of the time window [s]; default the first retained sample.
+          schema:
+            type: number
+        - name: to
+          in: query
+          description: End of the time window [s]; default the last sample.
+          schema:
+            type: number
+        - name: inset
+          in: query
+          description: "A zoomed inset T0:T1 [s] of residual and CUSUM, drawn in the residual panel (the paper's Fig. 3 inset)."
+          schema:
+            type: string
+            example: '0:5.6'
+        - name: width
+          in: query
+          schema:
+            type: integer
+            minimum: 64
+            maximum: 8192
+            default: 1600
+        - name: height
+          in: query
+          description: width x height is at most 16777216 pixels.
+          schema:
+            type: integer
+            minimum: 64
+            maximum: 8192
+            default: 1200
+        - name: scale
+          in: query
+          description: Size factor of text and lines (2 for high-DPI displays).
+          schema:
+            type: number
+            minimum: 0.5
+            maximum: 4
+            default: 1
+        - name: theme
+          in: query
+          schema:
+            type: string
+            enum: [light, dark]
+            default: light
+      responses:
+        '200':
+          description: The figure; tEXt chunks carry Title, Software and Scenario.
+          headers:
+            Cache-Control:
+              schema:
+                type: string
+                example: no-store
+          content:
+            image/png:
+              schema:
+                type: string
+                format: binary
+        '401':
+          $ref: '#/components/responses/Unauthorized'
+        '404':
+          $ref: '#/components/responses/NotFound'
+        '405':
+          $ref: '#/components/responses/MethodNotAllowed'
+        '409':
+          description: '`no_samples`: the session has no samples yet.'
+          content:
+            application/json:
+              schema:
+                $ref: '#/components/schemas/Error'
+        '422':
+          $ref: '#/components/responses/Invalid'
+        '500':
+          $ref: '#/components/responses/Internal'
+        '503':
+          description: |
+            `busy`: too many figures are queued for drawing (retry shortly), or `unavailable`:
+            this server cannot render (no OpenGL context or font).
+          content:
+            application/json:
+              schema:
+                $ref: '#/components/schemas/Error'
   /v1/sessions/{id}/stream:
     parameters:
       - $ref: '#/components/parameters/SessionId'

@@ -466,18 +466,25 @@ class Plotter {
   // How much of the panel's data a box would hide: the corner with the least wins, as
   // matplotlib's "best" legend placement does.
   int crowding(const Panel& p, const Rect& box, const Axis& xa, const Axis& ya) const {
+    // Lines are sampled every few pixels across the box (interpolated between samples), so a
+    // sparse series and a dense one weigh alike: by how much of their stroke would be hidden.
+    constexpr float kStep = 3.0f;
     int count = 0;
-    const double bx0 = (box.x0 - xa.b()) / xa.a(), bx1 = (box.x1 - xa.b()) / xa.a();
     const double by0 = (box.y1 - ya.b()) / ya.a(), by1 = (box.y0 - ya.b()) / ya.a();
     for (const Series& s : p.series) {
       const std::size_t n = std::min(s.x.size(), s.y.size());
-      const std::size_t i0 = std::lower_bound(s.x.begin(), s.x.begin() + n, bx0) - s.x.begin();
-      const std::size_t stride = std::max<std::size_t>(1, n / 4000);
-      for (std::size_t i = i0; i < n && s.x[i] <= bx1; i += stride)
-        if (s.y[i] >= by0 && s.y[i] <= by1) ++count;
+      if (n == 0) continue;
+      for (float px = box.x0; px <= box.x1; px += kStep) {
+        const double xv = (px - xa.b()) / xa.a();
+        const std::size_t i = std::lower_bound(s.x.begin(), s.x.begin() + n, xv) - s.x.begin();
+        if (i == 0 || i >= n) continue;
+        const double x0 = s.x[i - 1], x1 = s.x[i], y0 = s.y[i - 1], y1 = s.y[i];
+        const double yv = x1 > x0 ? y0 + (y1 - y0) * (xv - x0) / (x1 - x0) : y1;
+        if (yv >= by0 && yv <= by1) ++count;
+      }
     }
     for (const HLine& h : p.hlines)
-      if (h.y >= by0 && h.y <= by1) count += 50;
+      if (h.y >= by0 && h.y <= by1) count += static_cast<int>(box.w() / kStep);
     return count;
   }
 

@@ -17,7 +17,7 @@ add_library(report STATIC report.cpp)
 target_include_directories(report PUBLIC ${PROJECT_SOURCE_DIR} ${CMAKE_CURRENT_BINARY_DIR}/generated)
 target_link_libraries(report PUBLIC api render)
 
-add_executable(tubeguard main.cpp cli_run.cpp cli_plot.cpp serve.cpp http.cpp service.cpp
+add_executable(tubeguard main.cpp cli_run.cpp cli_plot.cpp render_worker.cpp serve.cpp http.cpp service.cpp
   ${CMAKE_CURRENT_BINARY_DIR}/generated/openapi.cpp)
 target_include_directories(tubeguard PRIVATE ${CMAKE_CURRENT_BINARY_DIR}/generated)
 target_link_libraries(tubeguard PRIVATE api report render process_tuning Threads::Threads)

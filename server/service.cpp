@@ -8,6 +8,7 @@
 #include <sstream>
 
 #include "api/run.hpp"
+#include "server/report.hpp"
 #include "server/openapi.hpp"
 #include "server/version.hpp"
 
@@ -169,6 +170,7 @@ void Service::shutdown() {
   }
   tasks_cv_.notify_all();
   if (thread_.joinable()) thread_.join();
+  renderer_.stop();
   std::shared_lock lock(registry_m_);
   for (auto& [id, e] : sessions_) e->close_streams();
 }
@@ -504,7 +506,8 @@ void Service::route(Request& req, Reply& reply, std::string& label) {
   label = parts.size() == 3 ? "/v1/sessions/{id}" : "/v1/sessions/{id}/" + parts[3];
   if (parts.size() > 4) throw HttpError{404, "not_found", "no route " + req.path, ""};
   if (parts.size() == 4) {
-    static const char* known[] = {"commands", "samples", "result", "alarms", "stream"};
+    static const char* known[] = {"commands", "samples", "result", "alarms", "stream",
+                                  "plot.png"};
     if (std::find_if(std::begin(known), std::end(known),
                      [&](const char* k) { return parts[3] == k; }) == std::end(known)) {
       label = "unknown";
@@ -605,6 +608,7 @@ void Service::route(Request& req, Reply& reply, std::string& label) {
     std::lock_guard lock(e->m);
     return reply_json(reply, 200, {{"alarms", e->live->alarms()}}, label);
   }
+  if (what == "plot.png") return plot(e, query, reply, label);
   // stream
   const long every = query_long(query, "every", 1, 1, 1000000);
   auto stream = std::make_shared<EventStream>();
@@ -633,6 +637,71 @@ void Service::route(Request& req, Reply& reply, std::string& label) {
   r.stream = stream;
   metrics_->request(label, 200);
   reply(std::move(r));
+}
+
+static std::string percent_decode(const std::string& s) {
+  std::string out;
+  out.reserve(s.size());
+  for (std::size_t i = 0; i < s.size(); ++i) {
+    auto hex = [](char c) {
+      return c >= '0' && c <= '9'   ? c - '0'
+             : c >= 'a' && c <= 'f' ? c - 'a' + 10
+             : c >= 'A' && c <= 'F' ? c - 'A' + 10
+                                    : -1;
+    };
+    if (s[i] == '%' && i + 2 < s.size() && hex(s[i + 1]) >= 0 && hex(s[i + 2]) >= 0) {
+      out += static_cast<char>(hex(s[i + 1]) * 16 + hex(s[i + 2]));
+      i += 2;
+    } else {
+      out += s[i] == '+' ? ' ' : s[i];
+    }
+  }
+  return out;
+}
+
+void Service::plot(const std::shared_ptr<Entry>& e, const std::map<std::string, std::string>& query,
+                   Reply& reply, const std::string& label) {
+  ReportOptions options;
+  for (const auto& [key, value] : query) {
+    try {
+      set_report_option(options, key, percent_decode(value));
+    } catch (const render::RenderError& ex) {
+      throw HttpError{422, "invalid", std::string(ex.what()).substr(ex.field().size() + 2),
+                      ex.field()};
+    }
+  }
+  if (options.from && options.to && !(*options.from < *options.to))
+    throw HttpError{422, "invalid", "the window must have from < to", "from"};
+  api::Trace trace;
+  {
+    std::lock_guard lock(e->m);
+    const api::Scenario& sc = e->live->scenario();
+    options.title = sc.name.empty() ? e->live->id() : sc.name;
+    options.u_bounds = sc.run.controller.u_bounds;
+    for (const auto& b : sc.run.controller.y_bounds) options.brim = std::max(*options.brim, b.hi);
+    trace = e->live->trace(options.from.value_or(-INFINITY), options.to.value_or(INFINITY));
+  }
+  if (trace.size() == 0) throw HttpError{409, "no_samples", "the session has no samples yet", ""};
+  auto job = [this, trace = std::move(trace), options, reply, label](
+                 render::Renderer* renderer, const std::string& error) mutable {
+    if (!renderer) return reply_error(reply, 503, "unavailable", "cannot render: " + error, "",
+                                      label);
+    try {
+      Response r;
+      r.content_type = "image/png";
+      r.headers.emplace_back("Cache-Control", "no-store");
+      r.body = renderer->png(report_figure(trace, options));
+      metrics_->request(label, 200);
+      reply(std::move(r));
+    } catch (const render::RenderError& ex) {
+      reply_error(reply, 422, "invalid", std::string(ex.what()).substr(ex.field().size() + 2),
+                  ex.field(), label);
+    } catch (const std::exception& ex) {
+      reply_error(reply, 500, "internal", ex.what(), "", label);
+    }
+  };
+  if (!renderer_.submit(std::move(job)))
+    throw HttpError{503, "busy", "too many plots are being drawn; retry shortly", ""};
 }
 
 }  // namespace tubeguard::server

@@ -15,6 +15,7 @@
 
 #include "api/live.hpp"
 #include "server/http.hpp"
+#include "server/render_worker.hpp"
 
 namespace tubeguard::server {
 
@@ -47,6 +48,8 @@ class Service {
   void step_entry(Entry& e);
   std::shared_ptr<Entry> find(const std::string& id);
   void route(Request& req, Reply& reply, std::string& label);
+  void plot(const std::shared_ptr<Entry>& e, const std::map<std::string, std::string>& query,
+            Reply& reply, const std::string& label);
   void reply_json(Reply& reply, int status, const nlohmann::json& body, const std::string& route);
   void reply_error(Reply& reply, int status, const char* code, const std::string& message,
                    const std::string& path, const std::string& route);
@@ -61,6 +64,7 @@ class Service {
   std::deque<Task> tasks_;
   bool stopping_ = false;
   std::thread thread_;
+  RenderWorker renderer_;
 };
 
 }  // namespace tubeguard::server

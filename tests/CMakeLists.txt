@@ -19,6 +19,7 @@ if(API_TEST_SOURCES)
 endif()
 
 add_subdirectory(cli)
+add_subdirectory(render)
 add_subdirectory(server)
 
 if(TUBEGUARD_BUILD_BENCH)

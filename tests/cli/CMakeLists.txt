@@ -1,13 +1,18 @@
 # The paper's scenarios, run through the real binary: each must meet its own `expect` block
-# (exit status 0). Samples and results are kept in the build tree as artifacts.
+# (exit status 0). Samples, results and report images are kept in the build tree as artifacts.
 file(GLOB SCENARIOS CONFIGURE_DEPENDS ${PROJECT_SOURCE_DIR}/tests/scenarios/*.json)
 set(ARTIFACTS ${CMAKE_BINARY_DIR}/artifacts)
 file(MAKE_DIRECTORY ${ARTIFACTS})
 foreach(scenario ${SCENARIOS})
   get_filename_component(name ${scenario} NAME_WE)
+  set(plot_args)
+  if(name MATCHES "^paper-fig[34]")
+    set(plot_args --inset 0:5.6)  # the paper's Fig. 3 inset: the tube holds before the attack
+  endif()
   add_test(NAME scenario.${name}
     COMMAND tubeguard run ${scenario} --quiet
-      --samples ${ARTIFACTS}/${name}.csv --result ${ARTIFACTS}/${name}.json)
+      --samples ${ARTIFACTS}/${name}.csv --result ${ARTIFACTS}/${name}.json
+      --png ${ARTIFACTS}/${name}.png ${plot_args})
 endforeach()
 
 add_test(NAME cli.behaviour

@@ -6,7 +6,7 @@ find_package(Boost 1.74 REQUIRED)
 
 add_executable(server_tests server_test.cpp harness.cpp)
 target_link_libraries(server_tests PRIVATE
-  GTest::gtest_main nlohmann_json::nlohmann_json Threads::Threads Boost::boost)
+  GTest::gtest_main nlohmann_json::nlohmann_json Threads::Threads Boost::boost render)
 target_compile_definitions(server_tests PRIVATE
   TUBEGUARD_BIN="$<TARGET_FILE:tubeguard>"
   TUBEGUARD_SCENARIO_DIR="${PROJECT_SOURCE_DIR}/tests/scenarios"
