@@ -102,4 +102,52 @@ Runs envelope(const std::vector<double>& x, const std::vector<double>& y, double
   return out;
 }
 
+std::size_t count_in(const std::vector<double>& x, double x0, double x1) {
+  return std::upper_bound(x.begin(), x.end(), x1) - std::lower_bound(x.begin(), x.end(), x0);
+}
+
+Bands bands(const std::vector<double>& x, const std::vector<double>& y, double x0, double x1,
+            double ax, double bx, double ay, double by) {
+  Bands out;
+  const std::size_t n = std::min(x.size(), y.size());
+  if (n == 0) return out;
+  std::size_t lo = std::lower_bound(x.begin(), x.begin() + n, x0) - x.begin();
+  std::size_t hi = std::upper_bound(x.begin(), x.begin() + n, x1) - x.begin();
+  out.samples = hi - lo;
+  if (lo > 0) --lo;
+  if (hi < n) ++hi;
+  bool in_run = false, have = false;
+  long column = 0;
+  float prev = 0;
+  Column cur{};
+  for (std::size_t i = lo; i < hi; ++i) {
+    if (!std::isfinite(x[i]) || !std::isfinite(y[i])) {
+      if (have) out.columns.push_back(cur);
+      in_run = have = false;
+      continue;
+    }
+    const double px = std::clamp(ax * x[i] + bx, -1e7, 1e7);
+    const float py = static_cast<float>(std::clamp(ay * y[i] + by, -1e6, 1e6));
+    const long c = static_cast<long>(std::floor(px));
+    if (!in_run) {
+      out.starts.push_back(out.columns.size());
+      in_run = true;
+    }
+    if (have && c == column) {
+      cur.lo = std::min(cur.lo, py);
+      cur.hi = std::max(cur.hi, py);
+    } else {
+      if (have) out.columns.push_back(cur);
+      column = c;
+      cur = {static_cast<float>(c) + 0.5f, py, py};
+      // The segment from the previous sample ends here: its extent belongs to this column too.
+      if (have) cur.lo = std::min(cur.lo, prev), cur.hi = std::max(cur.hi, prev);
+      have = true;
+    }
+    prev = py;
+  }
+  if (have) out.columns.push_back(cur);
+  return out;
+}
+
 }  // namespace tubeguard::render

@@ -33,4 +33,22 @@ struct Runs {
 Runs envelope(const std::vector<double>& x, const std::vector<double>& y, double x0, double x1,
               double ax, double bx, double ay, double by);
 
+// For series much denser than the pixels: per pixel column, the vertical extent [lo, hi] that
+// the polyline's strokes cover there (including the segment arriving from the previous
+// column). Drawn as one band, it is the same picture as the polyline at two triangles a column
+// instead of eight. NaN ends a run, as in envelope().
+struct Column {
+  float x, lo, hi;
+};
+struct Bands {
+  std::vector<Column> columns;
+  std::vector<std::size_t> starts;
+  std::size_t samples = 0;  // samples that fell in the window
+};
+Bands bands(const std::vector<double>& x, const std::vector<double>& y, double x0, double x1,
+            double ax, double bx, double ay, double by);
+
+// Samples of x in [x0, x1] (x ascending).
+std::size_t count_in(const std::vector<double>& x, double x0, double x1);
+
 }  // namespace tubeguard::render

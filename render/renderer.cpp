@@ -11,6 +11,8 @@
 #include <chrono>
 #include <cmath>
 #include <cstddef>
+#include <cstdio>
+#include <cstdlib>
 #include <cstring>
 #include <limits>
 #include <stdexcept>
@@ -39,6 +41,13 @@ struct Palette {
   std::array<Color, kPaletteSize> series;
 };
 
+// `over` composited on `under`: fills are drawn opaque, so that only glyphs need blending
+// (blending doubles llvmpipe's cost per fragment).
+constexpr Color over(Color c, Color under) {
+  return {c.r * c.a + under.r * (1 - c.a), c.g * c.a + under.g * (1 - c.a),
+          c.b * c.a + under.b * (1 - c.a), 1.0f};
+}
+
 Palette palette(Theme theme) {
   // Okabe-Ito, ordered so the first few are distinct for every kind of colour vision.
   std::array<Color, kPaletteSize> s = {rgb(0x0072B2), rgb(0xE69F00), rgb(0x009E73),
@@ -48,12 +57,12 @@ Palette palette(Theme theme) {
     s[0] = rgb(0x4EA5E0);  // the dark blue vanishes on a dark background
     s[7] = rgb(0xAAAAAA);
     return {rgb(0x16181C), rgb(0x1D2026), rgb(0x30343C), rgb(0x7A808A), rgb(0xE4E6EA),
-            rgb(0xA0A6B0), rgb(0xD55E00, 0.14f), rgb(0xFF6A3D), rgb(0xA0A6B0),
-            rgb(0x1D2026, 0.88f), s};
+            rgb(0xA0A6B0), over(rgb(0xD55E00, 0.14f), rgb(0x1D2026)), rgb(0xFF6A3D),
+            rgb(0xA0A6B0), rgb(0x1D2026), s};
   }
   return {rgb(0xFFFFFF), rgb(0xFFFFFF), rgb(0xE6E6E6), rgb(0x4D4D4D), rgb(0x1A1A1A),
-          rgb(0x5A5A5A), rgb(0xD55E00, 0.11f), rgb(0xC0392B), rgb(0x7F7F7F),
-          rgb(0xFFFFFF, 0.88f), s};
+          rgb(0x5A5A5A), over(rgb(0xD55E00, 0.11f), rgb(0xFFFFFF)), rgb(0xC0392B),
+          rgb(0x7F7F7F), rgb(0xFFFFFF), s};
 }
 
 // ---- geometry -------------------------------------------------------------------------------
@@ -78,7 +87,7 @@ enum class VAlign { top, middle, baseline, bottom };
 class Canvas {
  public:
   struct Batch {
-    bool clipped;
+    bool clipped, glyph;
     Rect clip;
     std::size_t first, count;
   };
@@ -135,6 +144,26 @@ class Canvas {
       }
     }
   }
+  // Columns of a dense series, joined into one band w thicker than their extent; dashes are
+  // measured along x (along the curve, noise would make them vanishingly short).
+  void band(const Column* col, std::size_t n, Color c, float w, Dash dash) {
+    if (n == 0) return;
+    const float hw = w / 2;
+    if (n == 1) {
+      rect({col[0].x - hw, col[0].lo - hw, col[0].x + hw, col[0].hi + hw}, c);
+      return;
+    }
+    const float on = dash == Dash::dashed ? 4.0f * w + 2.0f : w;
+    const float period = on + (dash == Dash::dashed ? 2.5f * w + 1.5f : 1.6f * w + 1.0f);
+    for (std::size_t i = 1; i < n; ++i) {
+      const Column& a = col[i - 1];
+      const Column& b = col[i];
+      if (dash != Dash::solid && std::fmod(a.x - col[0].x, period) >= on) continue;
+      const float ax = i == 1 ? a.x - hw : a.x, bx = i + 1 == n ? b.x + hw : b.x;
+      quad({ax, a.lo - hw}, {bx, b.lo - hw}, {bx, b.hi + hw}, {ax, a.hi + hw}, c);
+    }
+  }
+
   void hline(float x0, float x1, float y, Color c, float w, Dash d) {
     const Point p[2] = {{x0, y}, {x1, y}};
     polyline(p, 2, c, w, d);
@@ -223,9 +252,11 @@ class Canvas {
     push({d.x, d.y, u0, v1, col.r, col.g, col.b, col.a});
   }
   void push(const Vertex& v) {
+    const bool glyph = v.u >= 0;
     if (batches_.empty() || batches_.back().clipped != clipped_ ||
+        batches_.back().glyph != glyph ||
         (clipped_ && std::memcmp(&batches_.back().clip, &clip_, sizeof clip_) != 0))
-      batches_.push_back({clipped_, clip_, vertices_.size(), 0});
+      batches_.push_back({clipped_, glyph, clip_, vertices_.size(), 0});
     vertices_.push_back(v);
     ++batches_.back().count;
   }
@@ -312,7 +343,7 @@ class Plotter {
 
   void draw() {
     const float s = st_.s, W = float(f_.width), H = float(f_.height);
-    c_.rect({0, 0, W, H}, pal_.background);
+    // The background is the clear colour: a full-image fill costs llvmpipe ~10 ms at 4x.
 
     const auto [x0, x1] = f_.xlim ? *f_.xlim : x_extent(f_);
     x0_ = x0, x1_ = x1;
@@ -362,7 +393,7 @@ class Plotter {
   void panel(const Panel& p, const Rect& a, const Axis& xa, const Axis& ya, const Ticks& xt,
              const Ticks& yt, bool bottom, bool top) {
     const float s = st_.s, fw = std::max(1.0f, std::round(1.0f * s));
-    c_.rect(a, pal_.plot);
+    if (std::memcmp(&pal_.plot, &pal_.background, sizeof(Color)) != 0) c_.rect(a, pal_.plot);
     c_.clip(a);
     for (const Span& sp : f_.spans) {
       const float sx0 = xa.map(std::max(sp.x0, x0_)), sx1 = xa.map(std::min(sp.x1, x1_));
@@ -381,12 +412,20 @@ class Plotter {
       c_.hline(a.x0, a.x1, ya.map(h.y), color(h.color), h.width * s, h.dash);
     }
     for (const Series& se : p.series) series(se, xa, ya, 1.0f);
+    // Ticks that touch merge into one mark: thousands of alarms cost a few rectangles.
+    std::vector<float> ticks;
+    for (const Marker& m : f_.markers)
+      if (m.kind == Marker::Kind::tick && m.x >= x0_ && m.x <= x1_) ticks.push_back(xa.map(m.x));
+    std::sort(ticks.begin(), ticks.end());
+    const float tw = 0.625f * s;
+    for (std::size_t i = 0; i < ticks.size();) {
+      const float from = ticks[i];
+      float to = from;
+      while (++i < ticks.size() && ticks[i] - to <= 2 * tw + 1.0f) to = ticks[i];
+      c_.rect({from - tw, a.y0, to + tw, a.y0 + 7 * s}, pal_.alarm);
+    }
     for (const Marker& m : f_.markers) {
-      if (m.x < x0_ || m.x > x1_) continue;
-      if (m.kind == Marker::Kind::tick) {
-        c_.vline(xa.map(m.x), a.y0, a.y0 + 7 * s, pal_.alarm, 1.25f * s, Dash::solid);
-        continue;
-      }
+      if (m.x < x0_ || m.x > x1_ || m.kind == Marker::Kind::tick) continue;
       const bool alarm = m.kind == Marker::Kind::alarm;
       c_.vline(xa.map(m.x), a.y0, a.y1, alarm ? pal_.alarm : pal_.change,
                (alarm ? 1.5f : 1.25f) * s, alarm ? Dash::solid : Dash::dashed);
@@ -437,13 +476,24 @@ class Plotter {
   }
 
   void series(const Series& se, const Axis& xa, const Axis& ya, float width_factor) {
+    const float w = se.width * st_.s * width_factor;
+    // Dense: more than two samples a pixel column, where a band is the same picture for a
+    // fraction of the triangles (llvmpipe's cost is per triangle).
+    if (count_in(se.x, xa.lo, xa.hi) > 2 * static_cast<std::size_t>(std::fabs(xa.p1 - xa.p0))) {
+      const Bands b = bands(se.x, se.y, xa.lo, xa.hi, xa.a(), xa.b(), ya.a(), ya.b());
+      for (std::size_t r = 0; r < b.starts.size(); ++r) {
+        const std::size_t first = b.starts[r];
+        const std::size_t end = r + 1 < b.starts.size() ? b.starts[r + 1] : b.columns.size();
+        c_.band(b.columns.data() + first, end - first, color(se.color), w, se.dash);
+      }
+      return;
+    }
     const Runs runs = envelope(se.x, se.y, xa.lo, xa.hi, xa.a(), xa.b(), ya.a(), ya.b());
     for (std::size_t r = 0; r < runs.starts.size(); ++r) {
       const std::size_t b = runs.starts[r];
       const std::size_t e = r + 1 < runs.starts.size() ? runs.starts[r + 1] : runs.points.size();
       if (e > b)
-        c_.polyline(runs.points.data() + b, e - b, color(se.color), se.width * st_.s * width_factor,
-                    se.dash);
+        c_.polyline(runs.points.data() + b, e - b, color(se.color), w, se.dash);
     }
   }
 
@@ -617,16 +667,21 @@ void main() {
 }
 )";
 
-// One program for both: u < 0 marks solid geometry, so a figure needs no program switches.
-const char* kFragment = R"(#version 330 core
+// Solid geometry has a program without texturing: llvmpipe would otherwise sample the atlas
+// for every fragment of every fill, which dominated the drawing time.
+const char* kSolidFragment = R"(#version 330 core
+in vec2 f_uv;
+in vec4 f_col;
+out vec4 out_col;
+void main() { out_col = f_col; }
+)";
+
+const char* kGlyphFragment = R"(#version 330 core
 in vec2 f_uv;
 in vec4 f_col;
 uniform sampler2D atlas;
 out vec4 out_col;
-void main() {
-  float cover = f_uv.x < 0.0 ? 1.0 : texture(atlas, f_uv).r;
-  out_col = vec4(f_col.rgb, f_col.a * cover);
-}
+void main() { out_col = vec4(f_col.rgb, f_col.a * texture(atlas, f_uv).r); }
 )";
 
 GLuint compile(GLenum type, const char* src) {
@@ -642,6 +697,22 @@ GLuint compile(GLenum type, const char* src) {
   }
   return sh;
 }
+
+GLuint link(const char* vertex, const char* fragment) {
+  const GLuint vs = compile(GL_VERTEX_SHADER, vertex);
+  const GLuint fs = compile(GL_FRAGMENT_SHADER, fragment);
+  const GLuint program = glCreateProgram();
+  glAttachShader(program, vs);
+  glAttachShader(program, fs);
+  glLinkProgram(program);
+  glDeleteShader(vs);
+  glDeleteShader(fs);
+  GLint ok = 0;
+  glGetProgramiv(program, GL_LINK_STATUS, &ok);
+  if (!ok) throw std::runtime_error("render: cannot link a shader program");
+  return program;
+}
+
 
 }  // namespace
 
@@ -691,10 +762,10 @@ struct Renderer::Impl {
   OSMesaContext ctx = nullptr;
   std::vector<std::uint8_t> dummy = std::vector<std::uint8_t>(64 * 64 * 4);
   GlyphAtlas atlas{default_font_file()};
-  GLuint program = 0, vao = 0, vbo = 0, texture = 0;
+  GLuint solid = 0, glyph = 0, vao = 0, vbo = 0, texture = 0;
   GLuint msaa_fbo = 0, msaa_rb = 0, out_fbo = 0, out_rb = 0;
   int fb_w = 0, fb_h = 0, samples = 4;
-  GLint size_loc = -1;
+  GLint solid_size = -1, glyph_size = -1, glyph_atlas = -1;
   std::vector<std::uint8_t> rgba;
 
   Impl() {
@@ -716,18 +787,11 @@ struct Renderer::Impl {
     ctx = OSMesaCreateContextAttribs(attribs, nullptr);
     if (!ctx) throw std::runtime_error("render: cannot create an OSMesa OpenGL 3.3 context");
     make_current();
-    const GLuint vs = compile(GL_VERTEX_SHADER, kVertex);
-    const GLuint fs = compile(GL_FRAGMENT_SHADER, kFragment);
-    program = glCreateProgram();
-    glAttachShader(program, vs);
-    glAttachShader(program, fs);
-    glLinkProgram(program);
-    glDeleteShader(vs);
-    glDeleteShader(fs);
-    GLint ok = 0;
-    glGetProgramiv(program, GL_LINK_STATUS, &ok);
-    if (!ok) throw std::runtime_error("render: cannot link the shader program");
-    size_loc = glGetUniformLocation(program, "size");
+    solid = link(kVertex, kSolidFragment);
+    glyph = link(kVertex, kGlyphFragment);
+    solid_size = glGetUniformLocation(solid, "size");
+    glyph_size = glGetUniformLocation(glyph, "size");
+    glyph_atlas = glGetUniformLocation(glyph, "atlas");
 
     glGenVertexArrays(1, &vao);
     glBindVertexArray(vao);
@@ -764,7 +828,8 @@ struct Renderer::Impl {
     glDeleteTextures(1, &texture);
     glDeleteBuffers(1, &vbo);
     glDeleteVertexArrays(1, &vao);
-    glDeleteProgram(program);
+    glDeleteProgram(solid);
+    glDeleteProgram(glyph);
     OSMesaMakeCurrent(nullptr, nullptr, GL_UNSIGNED_BYTE, 0, 0);
     OSMesaDestroyContext(ctx);
   }
@@ -819,16 +884,20 @@ Image Renderer::draw(const Figure& figure, RenderTimings* timings) {
   glBindFramebuffer(GL_FRAMEBUFFER, r.msaa_fbo);
   glViewport(0, 0, W, H);
   glDisable(GL_DEPTH_TEST);
-  glEnable(GL_BLEND);
+  glDisable(GL_BLEND);  // on for glyph batches only: every fill is opaque
   // Alpha accumulates as coverage so the resolved image is opaque wherever the background is.
   glBlendFuncSeparate(GL_SRC_ALPHA, GL_ONE_MINUS_SRC_ALPHA, GL_ONE, GL_ONE_MINUS_SRC_ALPHA);
-  glClearColor(0, 0, 0, 1);
+  const Color bg = palette(figure.theme).background;
+  glClearColor(bg.r, bg.g, bg.b, 1);
   glClear(GL_COLOR_BUFFER_BIT);
-  glUseProgram(r.program);
-  glUniform2f(r.size_loc, float(W), float(H));
+  glUseProgram(r.glyph);
+  glUniform2f(r.glyph_size, float(W), float(H));
+  glUniform1i(r.glyph_atlas, 0);
+  glUseProgram(r.solid);
+  glUniform2f(r.solid_size, float(W), float(H));
+  bool glyph_program = false;
   glActiveTexture(GL_TEXTURE0);
   glBindTexture(GL_TEXTURE_2D, r.texture);
-  glUniform1i(glGetUniformLocation(r.program, "atlas"), 0);
   if (r.atlas.dirty()) {
     glTexSubImage2D(GL_TEXTURE_2D, 0, 0, 0, GlyphAtlas::kSize, GlyphAtlas::kSize, GL_RED,
                     GL_UNSIGNED_BYTE, r.atlas.pixels().data());
@@ -840,6 +909,15 @@ Image Renderer::draw(const Figure& figure, RenderTimings* timings) {
   glBufferData(GL_ARRAY_BUFFER, static_cast<GLsizeiptr>(v.size() * sizeof(Vertex)), v.data(),
                GL_STREAM_DRAW);
   for (const Canvas::Batch& b : canvas.batches()) {
+    if (b.glyph != glyph_program) {
+      glUseProgram(b.glyph ? r.glyph : r.solid);
+      if (b.glyph) {
+        glEnable(GL_BLEND);
+      } else {
+        glDisable(GL_BLEND);
+      }
+      glyph_program = b.glyph;
+    }
     if (b.clipped) {
       glEnable(GL_SCISSOR_TEST);
       const int x0 = static_cast<int>(std::floor(b.clip.x0));
@@ -861,18 +939,21 @@ Image Renderer::draw(const Figure& figure, RenderTimings* timings) {
   glBlitFramebuffer(0, 0, W, H, 0, 0, W, H, GL_COLOR_BUFFER_BIT, GL_NEAREST);
   glBindFramebuffer(GL_READ_FRAMEBUFFER, r.out_fbo);
   glPixelStorei(GL_PACK_ALIGNMENT, 1);
-  r.rgba.resize(std::size_t(W) * H * 4);
-  glReadPixels(0, 0, W, H, GL_RGBA, GL_UNSIGNED_BYTE, r.rgba.data());
-  if (glGetError() != GL_NO_ERROR) throw std::runtime_error("render: OpenGL error");
+  // Read as RGB straight into the image, then put the rows top down (GL's run bottom up).
   Image img;
   img.width = W;
   img.height = H;
   img.rgb.resize(std::size_t(W) * H * 3);
-  for (int y = 0; y < H; ++y) {  // GL rows run bottom up
-    const std::uint8_t* src = r.rgba.data() + std::size_t(H - 1 - y) * W * 4;
-    std::uint8_t* dst = img.rgb.data() + std::size_t(y) * W * 3;
-    for (int x = 0; x < W; ++x, src += 4, dst += 3) dst[0] = src[0], dst[1] = src[1],
-                                                    dst[2] = src[2];
+  glReadPixels(0, 0, W, H, GL_RGB, GL_UNSIGNED_BYTE, img.rgb.data());
+  if (glGetError() != GL_NO_ERROR) throw std::runtime_error("render: OpenGL error");
+  const std::size_t row = std::size_t(W) * 3;
+  r.rgba.resize(row);
+  for (int y = 0; y < H / 2; ++y) {
+    std::uint8_t* a = img.rgb.data() + y * row;
+    std::uint8_t* b = img.rgb.data() + (H - 1 - y) * row;
+    std::memcpy(r.rgba.data(), a, row);
+    std::memcpy(a, b, row);
+    std::memcpy(b, r.rgba.data(), row);
   }
   const double t3 = now_ms();
   if (timings) {
