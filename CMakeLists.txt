@@ -8,6 +8,10 @@ set(CMAKE_EXPORT_COMPILE_COMMANDS ON)
 if(NOT CMAKE_BUILD_TYPE)
   set(CMAKE_BUILD_TYPE RelWithDebInfo)
 endif()
+# Installed, and packaged, where Debian puts packaged programs (deploy/).
+if(CMAKE_INSTALL_PREFIX_INITIALIZED_TO_DEFAULT)
+  set(CMAKE_INSTALL_PREFIX /usr CACHE PATH "Install prefix" FORCE)
+endif()
 
 option(TUBEGUARD_SANITIZE "Build with AddressSanitizer and UndefinedBehaviorSanitizer" OFF)
 option(TUBEGUARD_BUILD_TESTS "Build the tests" ON)
@@ -31,6 +35,8 @@ set_target_properties(PkgConfig::IPOPT PROPERTIES INTERFACE_SYSTEM_INCLUDE_DIREC
 add_subdirectory(engine)
 add_subdirectory(api)
 add_subdirectory(server)
+# Install rules, man page, Debian package and systemd unit.
+add_subdirectory(deploy)
 
 if(TUBEGUARD_BUILD_TESTS)
   enable_testing()

@@ -6,6 +6,7 @@ packages=(
   build-essential cmake pkg-config
   coinor-libipopt-dev libeigen3-dev nlohmann-json3-dev libboost-dev
   libgtest-dev valgrind curl
+  dpkg-dev file adduser fonts-dejavu-core systemd
 )
 
 missing=()

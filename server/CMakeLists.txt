@@ -16,3 +16,11 @@ add_executable(tubeguard main.cpp cli_run.cpp serve.cpp http.cpp service.cpp
   ${CMAKE_CURRENT_BINARY_DIR}/generated/openapi.cpp)
 target_include_directories(tubeguard PRIVATE ${CMAKE_CURRENT_BINARY_DIR}/generated)
 target_link_libraries(tubeguard PRIVATE api process_tuning Threads::Threads)
+
+# `serve` options and configuration file, the event log, and the help text, compiled in like
+# the OpenAPI document (deploy/ makes the man page from the same file).
+configure_file(help.txt ${CMAKE_CURRENT_BINARY_DIR}/generated/help.txt @ONLY)
+file(READ ${CMAKE_CURRENT_BINARY_DIR}/generated/help.txt TUBEGUARD_HELP)
+configure_file(help.cpp.in ${CMAKE_CURRENT_BINARY_DIR}/generated/help.cpp @ONLY)
+target_sources(tubeguard PRIVATE serve_config.cpp log.cpp
+  ${CMAKE_CURRENT_BINARY_DIR}/generated/help.cpp)

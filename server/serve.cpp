@@ -1,34 +1,45 @@
 // `tubeguard serve`: the long-running detection service.
-#include <boost/asio/ip/address.hpp>
+#include <sys/socket.h>
+#include <sys/un.h>
+#include <unistd.h>
+
 #include <boost/asio/signal_set.hpp>
+#include <cerrno>
+#include <cstddef>
 #include <cstdio>
-#include <fstream>
-#include <iterator>
+#include <cstdlib>
+#include <cstring>
 #include <string>
 #include <thread>
 
 #include "server/cli.hpp"
 #include "server/http.hpp"
+#include "server/log.hpp"
+#include "server/serve_config.hpp"
 #include "server/service.hpp"
+#include "server/version.hpp"
 
 namespace tubeguard::server {
 namespace {
 
-int usage(const std::string& message) {
-  std::fprintf(stderr,
-               "tubeguard serve: %s\n"
-               "usage: tubeguard serve [--listen HOST:PORT] [--max-sessions N] [--token-file F] "
-               "[--max-samples N] [--demo] [--threads N]\n",
-               message.c_str());
-  return 2;
-}
-
-bool parse_count(const char* s, long lo, long hi, long& out) {
-  char* end = nullptr;
-  const long v = std::strtol(s, &end, 10);
-  if (!*s || *end || v < lo || v > hi) return false;
-  out = v;
-  return true;
+// Tells systemd (Type=notify) the service state, by the sd_notify datagram protocol; a no-op
+// when not started by systemd. Written out rather than linking libsystemd for one message.
+void notify_systemd(const std::string& state) {
+  const char* path = std::getenv("NOTIFY_SOCKET");
+  if (!path || (path[0] != '/' && path[0] != '@')) return;
+  sockaddr_un addr{};
+  addr.sun_family = AF_UNIX;
+  const std::size_t len = std::strlen(path);
+  if (len >= sizeof addr.sun_path) return;
+  std::memcpy(addr.sun_path, path, len);
+  if (path[0] == '@') addr.sun_path[0] = '\0';  // an abstract socket
+  const int fd = ::socket(AF_UNIX, SOCK_DGRAM | SOCK_CLOEXEC, 0);
+  if (fd < 0) return;
+  const auto size = static_cast<socklen_t>(offsetof(sockaddr_un, sun_path) + len);
+  if (::sendto(fd, state.data(), state.size(), MSG_NOSIGNAL, reinterpret_cast<sockaddr*>(&addr),
+               size) < 0)
+    log::warning("cannot notify systemd", {{"error", std::strerror(errno)}});
+  ::close(fd);
 }
 
 // The paper's demo: the sensor ramp on tank 1, tube MPC + CUSUM, with noise, in real time.
@@ -44,93 +55,64 @@ const char* kDemo = R"({
 }  // namespace
 
 int cli_serve(int argc, char** argv) {
-  std::string listen = "127.0.0.1:8080", token_file;
-  long max_sessions = 256, threads = 2, max_samples = 36'000;
-  bool demo = false;
-  for (int i = 1; i < argc; ++i) {
-    const std::string a = argv[i];
-    auto value = [&]() -> const char* { return i + 1 < argc ? argv[++i] : nullptr; };
-    if (a == "--listen") {
-      const char* v = value();
-      if (!v) return usage("--listen needs HOST:PORT");
-      listen = v;
-    } else if (a == "--max-sessions") {
-      const char* v = value();
-      if (!v || !parse_count(v, 1, 100000, max_sessions))
-        return usage("--max-sessions needs a number from 1 to 100000");
-    } else if (a == "--max-samples") {
-      const char* v = value();
-      if (!v || !parse_count(v, 1, 10'000'000, max_samples))
-        return usage("--max-samples needs a number from 1 to 10000000");
-    } else if (a == "--threads") {
-      const char* v = value();
-      if (!v || !parse_count(v, 1, 64, threads)) return usage("--threads needs 1..64");
-    } else if (a == "--token-file") {
-      const char* v = value();
-      if (!v) return usage("--token-file needs a file");
-      token_file = v;
-    } else if (a == "--demo") {
-      demo = true;
-    } else {
-      return usage("unknown option " + a);
-    }
+  ServeConfig config;
+  try {
+    config = parse_serve_config(argc, argv);
+  } catch (const ConfigError& e) {
+    // Before the log is set up (the log format may be what is wrong): plain text.
+    std::fprintf(stderr,
+                 "tubeguard serve: %s\n"
+                 "usage: tubeguard serve [--config FILE] [--listen HOST:PORT] [OPTIONS...] "
+                 "(see tubeguard --help)\n",
+                 e.what());
+    return 2;
   }
-  const auto colon = listen.rfind(':');
-  long port = 0;
-  if (colon == std::string::npos || !parse_count(listen.c_str() + colon + 1, 0, 65535, port))
-    return usage("--listen must be HOST:PORT");
-  std::string host = listen.substr(0, colon);
-  if (host.size() > 1 && host.front() == '[' && host.back() == ']')
-    host = host.substr(1, host.size() - 2);
-  boost::system::error_code ec;
-  const auto address = boost::asio::ip::make_address(host, ec);
-  if (ec) return usage("cannot parse address '" + host + "'");
+  log::configure(config.log_format, config.log_level);
+  const std::string host =
+      config.address.is_v6() ? "[" + config.address.to_string() + "]" : config.address.to_string();
 
   ServiceOptions options;
-  options.max_sessions = static_cast<std::size_t>(max_sessions);
-  options.max_samples = static_cast<std::size_t>(max_samples);
-  if (!token_file.empty()) {
-    std::ifstream in(token_file);
-    if (!in) return usage("cannot read " + token_file);
-    std::string t((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
-    while (!t.empty() && (t.back() == '\n' || t.back() == '\r' || t.back() == ' ')) t.pop_back();
-    if (t.size() < 16)
-      return usage("the token in " + token_file + " must be at least 16 characters");
-    options.token = t;
-  }
-  if (!address.is_loopback() && options.token.empty())
-    return usage("refusing to listen on " + host + " without --token-file (only loopback is open)");
+  options.max_sessions = static_cast<std::size_t>(config.max_sessions);
+  options.max_samples = static_cast<std::size_t>(config.max_samples);
+  options.token = config.token;
 
   // Declared first, destroyed last: replies held by the service own connections whose
   // sockets belong to this io_context.
-  boost::asio::io_context ioc(static_cast<int>(threads));
+  boost::asio::io_context ioc(static_cast<int>(config.threads));
   Service service(options);
   std::unique_ptr<HttpServer> http;
   try {
     http = std::make_unique<HttpServer>(
-        ioc, boost::asio::ip::tcp::endpoint(address, static_cast<unsigned short>(port)),
+        ioc, boost::asio::ip::tcp::endpoint(config.address, config.port),
         [&service](Request r, Reply reply) { service.handle(std::move(r), std::move(reply)); });
   } catch (const std::exception& e) {
-    std::fprintf(stderr, "tubeguard serve: cannot listen on %s: %s\n", listen.c_str(), e.what());
+    log::error("cannot listen", {{"listen", config.listen}, {"error", e.what()}});
     return 1;
   }
-  if (demo) service.create(nlohmann::json::parse(kDemo));
-  http->start();
-  std::fprintf(stderr, "tubeguard: listening on http://%s:%u%s\n", host.c_str(), http->port(),
-               demo ? " (demo session running)" : "");
-  std::fflush(stderr);
-
+  // Handled from here on, before the port is announced: a prompt SIGTERM still exits cleanly.
   boost::asio::signal_set signals(ioc, SIGINT, SIGTERM);
   signals.async_wait([&](const boost::system::error_code&, int sig) {
-    std::fprintf(stderr, "tubeguard: signal %d, shutting down\n", sig);
+    log::info("shutting down", {{"signal", sig == SIGTERM ? "SIGTERM" : "SIGINT"}});
+    notify_systemd("STOPPING=1");
     http->stop();
     service.shutdown();  // finishes the current step, closes the streams
     ioc.stop();
   });
+  if (config.demo) service.create(nlohmann::json::parse(kDemo));
+  http->start();
+  const std::string url = "http://" + host + ":" + std::to_string(http->port());
+  // Tests and scripts wait for this line ("listening on URL") to learn the port.
+  log::info("listening on " + url, {{"version", TUBEGUARD_VERSION},
+                                    {"threads", config.threads},
+                                    {"demo", config.demo},
+                                    {"auth", !config.token.empty()}});
+  notify_systemd("READY=1\nSTATUS=listening on " + url);
+
   std::vector<std::thread> pool;
-  for (long i = 1; i < threads; ++i) pool.emplace_back([&ioc] { ioc.run(); });
+  for (long i = 1; i < config.threads; ++i) pool.emplace_back([&ioc] { ioc.run(); });
   ioc.run();
   for (auto& t : pool) t.join();
+  log::info("stopped");
   return 0;
 }
 

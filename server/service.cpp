@@ -8,6 +8,7 @@
 #include <sstream>
 
 #include "api/run.hpp"
+#include "server/log.hpp"
 #include "server/openapi.hpp"
 #include "server/version.hpp"
 
@@ -128,6 +129,8 @@ struct Service::Entry {
   std::vector<std::pair<std::shared_ptr<EventStream>, long>> subs;  // stream, every
   std::optional<Reply> run_reply;   // POST /v1/runs waits for the run to finish
   std::optional<Reply> step_reply;  // a step command waits for its steps
+  bool run = false;                 // made by POST /v1/runs
+  bool alarm_logged = false;        // since the last ack_alarm: alarms come in bursts
 
   void refresh() {
     std::string s = live->describe().dump();
@@ -280,6 +283,54 @@ void Service::stepper() {
   }
 }
 
+void Service::log_event(Entry& e, const char* event, const json& data) {
+  const std::string_view ev = event;
+  const std::string& id = e.live->id();
+  if (ev == "alarm") {
+    // CUSUM restarts after each alarm, so an attack raises one every few steps: the first of
+    // a burst is logged, the rest until the next ack_alarm are only counted (alarms, metrics).
+    if (e.alarm_logged) return;
+    e.alarm_logged = true;
+    log::warning(
+        "alarm raised",
+        {{"session", id}, {"k", data["k"]}, {"t", data["t"]}, {"statistic", data["statistic"]}});
+  } else if (ev == "command") {
+    const json& cmd = data["command"];
+    const json& answer = data["answer"];
+    const std::string name = cmd.value("cmd", "");
+    json f = {{"session", id}, {"k", data["k"]}, {"t", data["t"]}};
+    if (name == "attack") {
+      f["attack"] = answer["id"];
+      f["channel"] = cmd.value("channel", json());
+      f["index"] = cmd.value("index", json(0));
+      f["profile"] = cmd.value("profile", json());
+      if (!answer["end"].is_null()) f["end"] = answer["end"];
+      log::info("attack started", f);
+    } else if (name == "stop_attack") {
+      f["attack"] = cmd["id"];
+      log::info("attack stopped", f);
+    } else if (name == "ack_alarm") {
+      e.alarm_logged = false;
+      f["acknowledged"] = answer["acknowledged"];
+      log::info("alarms acknowledged", f);
+    } else {
+      f["command"] = cmd;
+      log::write(name == "step" ? log::Level::debug : log::Level::info, "command", f);
+    }
+  } else if (ev == "state") {
+    const std::string state = data.value("state", "");
+    if (state != "finished" && state != "failed") return;  // pause, resume: logged as commands
+    const json d = e.live->describe();
+    json f = {{"session", id}, {"k", data["k"]}, {"t", data["t"]}, {"alarms", d["alarms"]}};
+    if (state == "finished") {
+      log::info(e.run ? "run finished" : "session finished", f);
+    } else {
+      f["error"] = d.value("failure", "");
+      log::error(e.run ? "run failed" : "session failed", f);
+    }
+  }
+}
+
 std::string Service::create(const json& doc, std::optional<Reply> run_reply) {
   const bool run = run_reply.has_value();
   api::ParseOptions po;
@@ -295,7 +346,11 @@ std::string Service::create(const json& doc, std::optional<Reply> run_reply) {
       run ? std::clamp<std::size_t>(scenario.steps, 1, 2'000'000) : options_.max_samples;
   e->live = std::make_unique<api::LiveSession>(id, std::move(scenario), now_ms, lo);
   Entry* raw = e.get();
-  e->live->on_event = [raw](const char* event, const json& data) { raw->publish(event, data); };
+  e->run = run;
+  e->live->on_event = [raw](const char* event, const json& data) {
+    raw->publish(event, data);
+    log_event(*raw, event, data);
+  };
   e->refresh();
   e->run_reply = std::move(run_reply);
   std::unique_lock lock(registry_m_);
@@ -317,6 +372,11 @@ std::string Service::create(const json& doc, std::optional<Reply> run_reply) {
   if (sessions_.size() >= options_.max_sessions)
     throw HttpError{429, "too_many_sessions",
                     "at most " + std::to_string(options_.max_sessions) + " sessions", ""};
+  // Logged before the stepper can see it, so that this line comes before its events.
+  json fields = {{"session", id}, {"name", e->live->scenario().name}};
+  if (!run) fields["pace"] = api::pace_json(e->live->pace());
+  if (e->live->scenario().steps > 0) fields["steps"] = e->live->scenario().steps;
+  log::info(run ? "run started" : "session created", fields);
   sessions_[id] = e;
   if (run) runs_.push_back(id);
   lock.unlock();
@@ -333,7 +393,15 @@ void Service::reply_json(Reply& reply, int status, const json& body, const std::
 }
 
 void Service::reply_error(Reply& reply, int status, const char* code, const std::string& message,
-                          const std::string& path, const std::string& route) {
+                          const std::string& path, const std::string& route,
+                          const std::string& session) {
+  // Server faults are errors; a client's mistakes only interest whoever debugs the client.
+  if (status >= 500 || log::enabled(log::Level::debug)) {
+    json f = {{"route", route}, {"status", status}, {"code", code}, {"error", message}};
+    if (!session.empty()) f["session"] = session;
+    log::write(status >= 500 ? log::Level::error : log::Level::debug,
+               status >= 500 ? "request failed" : "request rejected", f);
+  }
   reply_json(reply, status,
              {{"error",
                {{"code", code},
@@ -344,16 +412,21 @@ void Service::reply_error(Reply& reply, int status, const char* code, const std:
 
 void Service::handle(Request req, Reply reply) {
   std::string label = "unknown";
+  // For the log: the session a failed request was about, if any.
+  auto session = [&req] {
+    const auto parts = split_path(req.path);
+    return parts.size() >= 3 && parts[0] == "v1" && parts[1] == "sessions" ? parts[2] : "";
+  };
   try {
     route(req, reply, label);
   } catch (const HttpError& e) {
-    reply_error(reply, e.status, e.code, e.message, e.path, label);
+    reply_error(reply, e.status, e.code, e.message, e.path, label, session());
   } catch (const api::ScenarioError& e) {
-    reply_error(reply, 422, "invalid", e.message(), e.path(), label);
+    reply_error(reply, 422, "invalid", e.message(), e.path(), label, session());
   } catch (const api::StateError& e) {
-    reply_error(reply, 409, "conflict", e.what(), "", label);
+    reply_error(reply, 409, "conflict", e.what(), "", label, session());
   } catch (const std::exception& e) {
-    reply_error(reply, 500, "internal", e.what(), "", label);
+    reply_error(reply, 500, "internal", e.what(), "", label, session());
   }
 }
 
@@ -521,6 +594,7 @@ void Service::route(Request& req, Reply& reply, std::string& label) {
         sessions_.erase(id);
       }
       e->close_streams();
+      log::info("session deleted", {{"session", id}});
       post([e] {
         std::lock_guard lock(e->m);
         if (e->run_reply) {
@@ -564,13 +638,13 @@ void Service::route(Request& req, Reply& reply, std::string& label) {
         reply_json(reply, 200, answer, label);
       } catch (const api::ScenarioError& ex) {
         lock.unlock();
-        reply_error(reply, 422, "invalid", ex.message(), ex.path(), label);
+        reply_error(reply, 422, "invalid", ex.message(), ex.path(), label, e->live->id());
       } catch (const api::StateError& ex) {
         lock.unlock();
-        reply_error(reply, 409, "conflict", ex.what(), "", label);
+        reply_error(reply, 409, "conflict", ex.what(), "", label, e->live->id());
       } catch (const std::exception& ex) {
         lock.unlock();
-        reply_error(reply, 500, "internal", ex.what(), "", label);
+        reply_error(reply, 500, "internal", ex.what(), "", label, e->live->id());
       }
     });
     return;

@@ -43,13 +43,16 @@ class Service {
   using Task = std::function<void()>;
 
   void post(Task task);  // runs on the stepper thread
+  // Logs the session events worth a line (not samples); called on the stepper thread.
+  static void log_event(Entry& e, const char* event, const nlohmann::json& data);
   void stepper();
   void step_entry(Entry& e);
   std::shared_ptr<Entry> find(const std::string& id);
   void route(Request& req, Reply& reply, std::string& label);
   void reply_json(Reply& reply, int status, const nlohmann::json& body, const std::string& route);
   void reply_error(Reply& reply, int status, const char* code, const std::string& message,
-                   const std::string& path, const std::string& route);
+                   const std::string& path, const std::string& route,
+                   const std::string& session = "");
 
   ServiceOptions options_;
   std::unique_ptr<Metrics> metrics_;

@@ -20,6 +20,7 @@ endif()
 
 add_subdirectory(cli)
 add_subdirectory(server)
+add_subdirectory(deploy)
 
 if(TUBEGUARD_BUILD_BENCH)
   add_subdirectory(bench)

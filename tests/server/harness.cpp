@@ -120,7 +120,8 @@ bool ServerProcess::start(const std::vector<std::string>& args, std::chrono::mil
   err_fd_ = pipefd[0];
   drainer_ = std::thread([this] { drain(); });
 
-  static const std::string listening = "tubeguard: listening on http://127.0.0.1:";
+  // The "listening on URL" event, in either log format.
+  static const std::string listening = "listening on http://127.0.0.1:";
   const auto deadline = Clock::now() + timeout;
   while (Clock::now() < deadline) {
     {

@@ -34,7 +34,7 @@ class ServerProcess {
   ServerProcess& operator=(const ServerProcess&) = delete;
   ~ServerProcess();
 
-  // Starts `tubeguard serve ARGS...` and waits (up to `timeout`) for its "listening on" line.
+  // Starts `tubeguard serve ARGS...` and waits (up to `timeout`) for its "listening on" event.
   // Returns false if the process exited or did not announce a port in time; `stderr_text()`
   // then says why.
   bool start(const std::vector<std::string>& args,

@@ -103,7 +103,7 @@ class ServerTest : public ::testing::Test {
   void SetUp() override {
     ::signal(SIGPIPE, SIG_IGN);
     ASSERT_TRUE(server_.start(server_args()))
-        << "expected the server to print 'tubeguard: listening on http://127.0.0.1:PORT'; "
+        << "expected the server to log 'listening on http://127.0.0.1:PORT'; "
            "got stderr:\n"
         << server_.stderr_text();
     client_ = std::make_unique<HttpClient>(server_.port(), token());

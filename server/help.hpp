@@ -1,0 +1,7 @@
+// The text of `tubeguard --help` (server/help.txt, embedded at build time). The man page
+// tubeguard.1 is generated from the same file.
+#pragma once
+
+namespace tubeguard::server {
+const char* help_text();
+}

@@ -1,0 +1,239 @@
+#include "server/serve_config.hpp"
+
+#include <algorithm>
+#include <cerrno>
+#include <charconv>
+#include <cstdio>
+#include <cstring>
+#include <filesystem>
+#include <map>
+#include <vector>
+
+namespace tubeguard::server {
+namespace {
+
+// Sets one option from its text; returns what is wrong with the value, or "".
+using Setter = std::string (*)(ServeConfig&, const std::string& value, const std::string& base);
+
+struct Option {
+  const char* name;
+  bool flag;  // on the command line: --NAME or --no-NAME, no value
+  Setter set;
+};
+
+std::string count(const std::string& s, long lo, long hi, long& out) {
+  long v = 0;
+  const char* end = s.data() + s.size();
+  const auto r = std::from_chars(s.data(), end, v);
+  if (s.empty() || r.ec != std::errc() || r.ptr != end || v < lo || v > hi)
+    return "must be a number from " + std::to_string(lo) + " to " + std::to_string(hi);
+  out = v;
+  return "";
+}
+
+std::string set_listen(ServeConfig& c, const std::string& v, const std::string&) {
+  const auto colon = v.rfind(':');
+  long port = 0;
+  if (colon == std::string::npos || !count(v.substr(colon + 1), 0, 65535, port).empty())
+    return "must be HOST:PORT, e.g. 127.0.0.1:8080";
+  std::string host = v.substr(0, colon);
+  if (host.size() > 1 && host.front() == '[' && host.back() == ']')
+    host = host.substr(1, host.size() - 2);
+  boost::system::error_code ec;
+  const auto address = boost::asio::ip::make_address(host, ec);
+  if (ec) return "cannot parse address '" + host + "'";
+  c.listen = v;
+  c.address = address;
+  c.port = static_cast<unsigned short>(port);
+  return "";
+}
+
+const Option kOptions[] = {
+    {"listen", false, set_listen},
+    {"token-file", false,
+     [](ServeConfig& c, const std::string& v, const std::string& base) -> std::string {
+       if (v.empty()) return "needs a file";
+       c.token_file = base.empty() || v.front() == '/' ? v : base + "/" + v;
+       return "";
+     }},
+    {"max-sessions", false,
+     [](ServeConfig& c, const std::string& v, const std::string&) {
+       return count(v, 1, 100'000, c.max_sessions);
+     }},
+    {"max-samples", false,
+     [](ServeConfig& c, const std::string& v, const std::string&) {
+       return count(v, 1, 10'000'000, c.max_samples);
+     }},
+    {"threads", false,
+     [](ServeConfig& c, const std::string& v, const std::string&) {
+       return count(v, 1, 64, c.threads);
+     }},
+    {"demo", true,
+     [](ServeConfig& c, const std::string& v, const std::string&) -> std::string {
+       if (v == "true" || v == "yes" || v == "on" || v == "1") {
+         c.demo = true;
+       } else if (v == "false" || v == "no" || v == "off" || v == "0") {
+         c.demo = false;
+       } else {
+         return "must be true or false";
+       }
+       return "";
+     }},
+    {"log-format", false,
+     [](ServeConfig& c, const std::string& v, const std::string&) -> std::string {
+       return log::parse_format(v, c.log_format) ? "" : "must be text or json";
+     }},
+    {"log-level", false,
+     [](ServeConfig& c, const std::string& v, const std::string&) -> std::string {
+       return log::parse_level(v, c.log_level) ? "" : "must be debug, info, warning or error";
+     }},
+};
+
+const Option* find_option(std::string_view name) {
+  for (const Option& o : kOptions)
+    if (name == o.name) return &o;
+  return nullptr;
+}
+
+std::string trim(std::string_view s) {
+  const auto b = s.find_first_not_of(" \t\r");
+  if (b == std::string_view::npos) return "";
+  const auto e = s.find_last_not_of(" \t\r");
+  return std::string(s.substr(b, e - b + 1));
+}
+
+// Reads a whole file; throws ConfigError("PREFIX: cannot read FILE: reason").
+std::string read_all(const std::string& path, const std::string& prefix) {
+  auto fail = [&](int err) {
+    return ConfigError(prefix + "cannot read " + path + ": " + std::strerror(err));
+  };
+  std::FILE* f = std::fopen(path.c_str(), "rb");
+  if (!f) throw fail(errno);
+  std::string text;
+  char buf[4096];
+  std::size_t n;
+  while ((n = std::fread(buf, 1, sizeof buf, f)) > 0) text.append(buf, n);
+  const int err = std::ferror(f) ? (errno ? errno : EIO) : 0;
+  std::fclose(f);
+  if (err) throw fail(err);
+  return text;
+}
+
+struct Assignment {
+  const Option* option;
+  std::string value;
+  std::string where;  // "--NAME" or "FILE:LINE: NAME", for messages
+};
+
+std::vector<Assignment> parse_file(const std::string& path) {
+  const std::string text = read_all(path, "");
+  std::vector<Assignment> out;
+  std::map<std::string, int> first_line;
+  int line_no = 0;
+  std::size_t pos = 0;
+  while (pos < text.size()) {
+    const std::size_t nl = std::min(text.find('\n', pos), text.size());
+    std::string line = text.substr(pos, nl - pos);
+    pos = nl + 1;
+    ++line_no;
+    // A '#' at the start or after blank space begins a comment.
+    for (std::size_t i = 0; i < line.size(); ++i)
+      if (line[i] == '#' && (i == 0 || line[i - 1] == ' ' || line[i - 1] == '\t')) {
+        line.resize(i);
+        break;
+      }
+    line = trim(line);
+    if (line.empty()) continue;
+    const std::string at = path + ":" + std::to_string(line_no) + ": ";
+    const auto eq = line.find('=');
+    if (eq == std::string::npos || trim(line.substr(0, eq)).empty())
+      throw ConfigError(at + "expected 'key = value'");
+    const std::string key = trim(line.substr(0, eq));
+    const std::string value = trim(line.substr(eq + 1));
+    const Option* o = find_option(key);
+    if (!o) throw ConfigError(at + key + ": unknown key");
+    if (auto [it, fresh] = first_line.emplace(key, line_no); !fresh)
+      throw ConfigError(at + key + ": given twice (first on line " + std::to_string(it->second) +
+                        ")");
+    if (value.empty()) throw ConfigError(at + key + ": needs a value");
+    out.push_back({o, value, at + key});
+  }
+  return out;
+}
+
+}  // namespace
+
+ServeConfig parse_serve_config(int argc, const char* const* argv) {
+  ServeConfig c;
+  std::vector<Assignment> cli;
+  for (int i = 1; i < argc; ++i) {
+    const std::string a = argv[i];
+    if (a.size() < 3 || a.compare(0, 2, "--") != 0)
+      throw ConfigError("unexpected argument '" + a + "'");
+    std::string name = a.substr(2), value;
+    bool has_value = false;
+    if (const auto eq = name.find('='); eq != std::string::npos) {
+      value = name.substr(eq + 1);
+      name.resize(eq);
+      has_value = true;
+    }
+    auto next = [&]() -> std::string {
+      if (has_value) return value;
+      if (i + 1 >= argc) throw ConfigError("--" + name + " needs a value");
+      return argv[++i];
+    };
+    if (name == "config") {
+      if (!c.config_file.empty()) throw ConfigError("--config: given twice");
+      c.config_file = next();
+      if (c.config_file.empty()) throw ConfigError("--config: needs a file");
+      continue;
+    }
+    const Option* o = find_option(name);
+    bool negated = false;
+    if (!o && name.compare(0, 3, "no-") == 0) {
+      o = find_option(name.substr(3));
+      negated = true;
+      if (o && !o->flag) o = nullptr;
+    }
+    if (!o) throw ConfigError("unknown option --" + name);
+    if (o->flag) {
+      if (negated && has_value) throw ConfigError("--" + name + " takes no value");
+      if (!has_value) value = negated ? "false" : "true";
+    } else {
+      value = next();
+    }
+    cli.push_back({o, value, "--" + std::string(o->name)});
+  }
+
+  // The file first, then the command line over it.
+  std::vector<Assignment> all =
+      c.config_file.empty() ? std::vector<Assignment>{} : parse_file(c.config_file);
+  const std::string base =
+      c.config_file.empty() ? "" : std::filesystem::path(c.config_file).parent_path().string();
+  std::map<std::string, std::string> where;
+  for (const auto& as : all) {
+    if (std::string err = as.option->set(c, as.value, base); !err.empty())
+      throw ConfigError(as.where + ": " + err);
+    where[as.option->name] = as.where;
+  }
+  for (const auto& as : cli) {
+    if (std::string err = as.option->set(c, as.value, ""); !err.empty())
+      throw ConfigError(as.where + ": " + err);
+    where[as.option->name] = as.where;
+  }
+
+  if (!c.token_file.empty()) {
+    const std::string at = where["token-file"] + ": ";
+    std::string t = read_all(c.token_file, at);
+    while (!t.empty() && (t.back() == '\n' || t.back() == '\r' || t.back() == ' ')) t.pop_back();
+    if (t.size() < 16)
+      throw ConfigError(at + "the token in " + c.token_file + " must be at least 16 characters");
+    c.token = std::move(t);
+  }
+  if (!c.address.is_loopback() && c.token.empty())
+    throw ConfigError(where["listen"] + ": refusing to listen on " + c.address.to_string() +
+                      " without --token-file (only loopback is open)");
+  return c;
+}
+
+}  // namespace tubeguard::server

@@ -1,0 +1,43 @@
+// Options of `tubeguard serve`, from the command line and an optional configuration file.
+//
+// The file (--config FILE) holds `key = value` lines; the keys are the long option names
+// (listen, token-file, max-sessions, max-samples, threads, demo, log-format, log-level), '#'
+// starts a comment, and a relative token-file is taken relative to the file's directory. Options
+// on the command line win over the file whatever their order; the file's values are checked
+// all the same, so that a broken file shows up before the override is dropped.
+#pragma once
+
+#include <boost/asio/ip/address.hpp>
+#include <stdexcept>
+#include <string>
+
+#include "server/log.hpp"
+
+namespace tubeguard::server {
+
+struct ServeConfig {
+  std::string listen = "127.0.0.1:8080";
+  boost::asio::ip::address address = boost::asio::ip::make_address("127.0.0.1");  // of listen
+  unsigned short port = 8080;                                                     // of listen
+  long max_sessions = 256;
+  long max_samples = 36'000;
+  long threads = 2;
+  std::string token_file;
+  std::string token;  // the content of token_file, trailing newline removed
+  bool demo = false;
+  log::Format log_format = log::Format::text;
+  log::Level log_level = log::Level::info;
+  std::string config_file;
+};
+
+// A bad option, file or value. what() names where: "--max-sessions: ...", or for the file
+// "FILE:LINE: KEY: ..." (or "FILE: ..." when it cannot be read).
+class ConfigError : public std::runtime_error {
+ public:
+  using std::runtime_error::runtime_error;
+};
+
+// Parses `tubeguard serve` arguments (argv[0] is "serve"), reads --config and the token file.
+ServeConfig parse_serve_config(int argc, const char* const* argv);
+
+}  // namespace tubeguard::server
