@@ -7,6 +7,7 @@ packages=(
   coinor-libipopt-dev libeigen3-dev nlohmann-json3-dev libboost-dev
   libosmesa6-dev libfreetype-dev libpng-dev zlib1g-dev fonts-dejavu-core
   libgtest-dev valgrind curl
+  dpkg-dev file adduser fonts-dejavu-core systemd
 )
 
 missing=()
