@@ -35,10 +35,10 @@ void SampleStore::push(const engine::Sample& s) {
   for (const engine::Vec* v :
        {&s.x, &s.y, &s.ref, &s.sensor_attack, &s.setpoint, &s.u, &s.u_applied, &s.actuator_attack})
     for (int i = 0; i < v->size(); ++i) *r++ = (*v)[i];
-  for (double d : {s.residual, s.cusum, double(s.alarm), s.slack, double(s.tube_active),
-                   double(s.solver_ok), double(s.solver_status), double(s.iterations), s.solve_ms,
-                   double(s.attacks_active), double(s.tube_enabled), s.radius, s.delta,
-                   s.threshold})
+  for (double d :
+       {s.residual, s.cusum, double(s.alarm), s.slack, double(s.tube_active), double(s.solver_ok),
+        double(s.solver_status), double(s.iterations), s.solve_ms, double(s.attacks_active),
+        double(s.tube_enabled), s.radius, s.delta, s.threshold})
     *r++ = d;
 }
 

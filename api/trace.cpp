@@ -56,8 +56,8 @@ Trace parse_samples_csv(std::string_view text) {
   std::vector<std::string> names;
   for (std::size_t b = 0;;) {
     const std::size_t e = header.find(',', b);
-    names.emplace_back(header.substr(b, e == std::string_view::npos ? std::string_view::npos
-                                                                    : e - b));
+    names.emplace_back(
+        header.substr(b, e == std::string_view::npos ? std::string_view::npos : e - b));
     if (e == std::string_view::npos) break;
     b = e + 1;
   }
@@ -137,6 +137,8 @@ Trace parse_samples_csv(std::string_view text) {
       throw CsvError("line " + std::to_string(line) + ": " + std::to_string(field + 1) +
                      " fields, the header has " + std::to_string(names.size()));
     const std::size_t n = tr.t.size();
+    if (!std::isfinite(tr.t[n - 1]))
+      throw CsvError("line " + std::to_string(line) + ": column 't': must be a finite time");
     if (n >= 2 && !(tr.t[n - 1] > tr.t[n - 2]))
       throw CsvError("line " + std::to_string(line) + ": t must increase");
   }

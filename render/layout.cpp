@@ -3,6 +3,7 @@
 #include <algorithm>
 #include <cmath>
 #include <cstdio>
+#include <limits>
 
 namespace tubeguard::render {
 
@@ -10,16 +11,19 @@ Ticks nice_ticks(double lo, double hi, int target) {
   Ticks t;
   if (!(hi > lo) || !std::isfinite(lo) || !std::isfinite(hi)) return t;
   target = std::max(target, 2);
-  const double raw = (hi - lo) / target;
+  // hi - lo overflows near the largest doubles; each divided first does not.
+  const double raw = hi / target - lo / target;
   const double mag = std::pow(10.0, std::floor(std::log10(raw)));
   const double norm = raw / mag;
   const double m = norm <= 1.0 + 1e-9 ? 1 : norm <= 2.0 + 1e-9 ? 2 : norm <= 5.0 + 1e-9 ? 5 : 10;
   t.step = m * mag;
+  if (!std::isfinite(t.step)) t.step = std::numeric_limits<double>::max();
   t.decimals = std::max(0, -static_cast<int>(std::floor(std::log10(t.step) + 1e-9)));
   // Ticks as integer multiples of the step, so 0.1 + 0.2 never prints as 0.30000000000000004.
   const double first = std::ceil(lo / t.step - 1e-9);
   const double last = std::floor(hi / t.step + 1e-9);
-  for (double i = first; i <= last && t.values.size() < 200; ++i) t.values.push_back(i * t.step);
+  for (double i = first; i <= last && t.values.size() < 200; ++i)
+    if (std::isfinite(i * t.step)) t.values.push_back(i * t.step);
   return t;
 }
 

@@ -92,6 +92,7 @@ DecodedPng decode_png(std::string_view bytes) {
   if (depth != 8 || (type != PNG_COLOR_TYPE_RGB && type != PNG_COLOR_TYPE_RGBA))
     throw std::runtime_error("png: only 8-bit RGB/RGBA is read");
   if (type == PNG_COLOR_TYPE_RGBA) png_set_strip_alpha(g.png);
+  const int passes = png_set_interlace_handling(g.png);
   png_read_update_info(g.png, g.info);
   DecodedPng d;
   d.image.width = static_cast<int>(png_get_image_width(g.png, g.info));
@@ -99,8 +100,9 @@ DecodedPng decode_png(std::string_view bytes) {
   if (d.image.width > kMaxSide || d.image.height > kMaxSide)
     throw std::runtime_error("png: image too large");
   d.image.rgb.resize(std::size_t(d.image.width) * d.image.height * 3);
-  for (int y = 0; y < d.image.height; ++y)
-    png_read_row(g.png, const_cast<png_bytep>(d.image.pixel(0, y)), nullptr);
+  for (int pass = 0; pass < passes; ++pass)  // Adam7 fills the rows in over 7 passes
+    for (int y = 0; y < d.image.height; ++y)
+      png_read_row(g.png, const_cast<png_bytep>(d.image.pixel(0, y)), nullptr);
   png_read_end(g.png, g.info);
   png_textp chunks = nullptr;
   const int n = png_get_text(g.png, g.info, &chunks, nullptr);

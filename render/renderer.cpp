@@ -2,9 +2,9 @@
 // -> resolved RGB pixels. Every primitive is a triangle with a colour, so a figure is two draw
 // programs (solid, glyph) and a few scissored batches, whatever its size.
 #define GL_GLEXT_PROTOTYPES 1
-#include <GL/osmesa.h>
 #include <GL/gl.h>
 #include <GL/glext.h>
+#include <GL/osmesa.h>
 
 #include <algorithm>
 #include <array>
@@ -50,19 +50,34 @@ constexpr Color over(Color c, Color under) {
 
 Palette palette(Theme theme) {
   // Okabe-Ito, ordered so the first few are distinct for every kind of colour vision.
-  std::array<Color, kPaletteSize> s = {rgb(0x0072B2), rgb(0xE69F00), rgb(0x009E73),
-                                       rgb(0xD55E00), rgb(0xCC79A7), rgb(0x56B4E9),
-                                       rgb(0xF0E442), rgb(0x666666)};
+  std::array<Color, kPaletteSize> s = {rgb(0x0072B2), rgb(0xE69F00), rgb(0x009E73), rgb(0xD55E00),
+                                       rgb(0xCC79A7), rgb(0x56B4E9), rgb(0xF0E442), rgb(0x666666)};
   if (theme == Theme::dark) {
     s[0] = rgb(0x4EA5E0);  // the dark blue vanishes on a dark background
     s[7] = rgb(0xAAAAAA);
-    return {rgb(0x16181C), rgb(0x1D2026), rgb(0x30343C), rgb(0x7A808A), rgb(0xE4E6EA),
-            rgb(0xA0A6B0), over(rgb(0xD55E00, 0.14f), rgb(0x1D2026)), rgb(0xFF6A3D),
-            rgb(0xA0A6B0), rgb(0x1D2026), s};
+    return {rgb(0x16181C),
+            rgb(0x1D2026),
+            rgb(0x30343C),
+            rgb(0x7A808A),
+            rgb(0xE4E6EA),
+            rgb(0xA0A6B0),
+            over(rgb(0xD55E00, 0.14f), rgb(0x1D2026)),
+            rgb(0xFF6A3D),
+            rgb(0xA0A6B0),
+            rgb(0x1D2026),
+            s};
   }
-  return {rgb(0xFFFFFF), rgb(0xFFFFFF), rgb(0xE6E6E6), rgb(0x4D4D4D), rgb(0x1A1A1A),
-          rgb(0x5A5A5A), over(rgb(0xD55E00, 0.11f), rgb(0xFFFFFF)), rgb(0xC0392B),
-          rgb(0x7F7F7F), rgb(0xFFFFFF), s};
+  return {rgb(0xFFFFFF),
+          rgb(0xFFFFFF),
+          rgb(0xE6E6E6),
+          rgb(0x4D4D4D),
+          rgb(0x1A1A1A),
+          rgb(0x5A5A5A),
+          over(rgb(0xD55E00, 0.11f), rgb(0xFFFFFF)),
+          rgb(0xC0392B),
+          rgb(0x7F7F7F),
+          rgb(0xFFFFFF),
+          s};
 }
 
 // ---- geometry -------------------------------------------------------------------------------
@@ -71,9 +86,7 @@ struct Rect {
   float x0, y0, x1, y1;  // pixels, y down
   float w() const { return x1 - x0; }
   float h() const { return y1 - y0; }
-  bool intersects(const Rect& o) const {
-    return x0 < o.x1 && o.x0 < x1 && y0 < o.y1 && o.y0 < y1;
-  }
+  bool intersects(const Rect& o) const { return x0 < o.x1 && o.x0 < x1 && y0 < o.y1 && o.y0 < y1; }
 };
 
 struct Vertex {
@@ -201,13 +214,13 @@ class Canvas {
         const float v1 = (g.y + g.h) / float(GlyphAtlas::kSize);
         if (!vertical) {
           const float gx = pen_x + g.left, gy = pen_y - g.top;
-          glyph_quad({gx, gy}, {gx + g.w, gy}, {gx + g.w, gy + g.h}, {gx, gy + g.h}, u0, v0, u1,
-                     v1, c);
+          glyph_quad({gx, gy}, {gx + g.w, gy}, {gx + g.w, gy + g.h}, {gx, gy + g.h}, u0, v0, u1, v1,
+                     c);
         } else {
           // Rotated a quarter turn counter-clockwise: glyph right -> screen up.
           const float gx = pen_x - g.top, gy = pen_y - g.left;
-          glyph_quad({gx, gy}, {gx, gy - g.w}, {gx + g.h, gy - g.w}, {gx + g.h, gy}, u0, v0, u1,
-                     v1, c);
+          glyph_quad({gx, gy}, {gx, gy - g.w}, {gx + g.h, gy - g.w}, {gx + g.h, gy}, u0, v0, u1, v1,
+                     c);
         }
       }
       (vertical ? pen_y : pen_x) += vertical ? -std::round(g.advance) : std::round(g.advance);
@@ -253,8 +266,7 @@ class Canvas {
   }
   void push(const Vertex& v) {
     const bool glyph = v.u >= 0;
-    if (batches_.empty() || batches_.back().clipped != clipped_ ||
-        batches_.back().glyph != glyph ||
+    if (batches_.empty() || batches_.back().clipped != clipped_ || batches_.back().glyph != glyph ||
         (clipped_ && std::memcmp(&batches_.back().clip, &clip_, sizeof clip_) != 0))
       batches_.push_back({clipped_, glyph, clip_, vertices_.size(), 0});
     vertices_.push_back(v);
@@ -449,9 +461,44 @@ class Plotter {
         c_.text(x, a.y1 + 8 * s, tick_label(v, xt.decimals), st_.tick, pal_.text, Align::center,
                 VAlign::top);
     }
-    c_.text(st_.pad(), a.y0 + a.h() / 2, p.ylabel, st_.label, pal_.text, Align::center,
-            VAlign::top, true);
+    const auto [ylabel, ysize] = fit(p.ylabel, st_.label, a.h() - 4 * s);
+    c_.text(st_.pad(), a.y0 + a.h() / 2, ylabel, ysize, pal_.text, Align::center, VAlign::top,
+            true);
     if (top) marker_labels(a, xa);
+  }
+
+  // The text at `size`, or smaller (down to 8 pt), or cut short with an ellipsis, so that it
+  // spans at most `room` pixels: an axis label never runs beside its neighbour panel.
+  std::pair<std::string, float> fit(const std::string& text, float size, float room) {
+    const float w = c_.text_width(text, size);
+    if (w <= room) return {text, size};
+    const float smaller = std::max(8.0f, size * room / w);
+    if (c_.text_width(text, smaller) <= room) return {text, smaller};
+    std::u32string cps = decode_utf8(text);
+    while (!cps.empty()) {
+      cps.pop_back();
+      std::string cut;
+      for (char32_t c : cps) {  // back to UTF-8
+        if (c < 0x80) {
+          cut += static_cast<char>(c);
+        } else if (c < 0x800) {
+          cut += static_cast<char>(0xC0 | (c >> 6));
+          cut += static_cast<char>(0x80 | (c & 0x3F));
+        } else if (c < 0x10000) {
+          cut += static_cast<char>(0xE0 | (c >> 12));
+          cut += static_cast<char>(0x80 | ((c >> 6) & 0x3F));
+          cut += static_cast<char>(0x80 | (c & 0x3F));
+        } else {
+          cut += static_cast<char>(0xF0 | (c >> 18));
+          cut += static_cast<char>(0x80 | ((c >> 12) & 0x3F));
+          cut += static_cast<char>(0x80 | ((c >> 6) & 0x3F));
+          cut += static_cast<char>(0x80 | (c & 0x3F));
+        }
+      }
+      cut += "\u2026";
+      if (c_.text_width(cut, smaller) <= room) return {cut, smaller};
+    }
+    return {"", smaller};
   }
 
   // Labels above the top panel, left to right, skipping any that would overlap the previous.
@@ -492,8 +539,7 @@ class Plotter {
     for (std::size_t r = 0; r < runs.starts.size(); ++r) {
       const std::size_t b = runs.starts[r];
       const std::size_t e = r + 1 < runs.starts.size() ? runs.starts[r + 1] : runs.points.size();
-      if (e > b)
-        c_.polyline(runs.points.data() + b, e - b, color(se.color), w, se.dash);
+      if (e > b) c_.polyline(runs.points.data() + b, e - b, color(se.color), w, se.dash);
     }
   }
 
@@ -577,7 +623,7 @@ class Plotter {
     const float s = st_.s;
     const Panel& hp = f_.panels[in.host];
     auto [ylo, yhi] = data_range(hp, in.panels, f_.panels, in.x0, in.x1, false);
-  yhi += 0.06 * (yhi - ylo);  // headroom: a series at its maximum stays off the frame
+    yhi += 0.06 * (yhi - ylo);  // headroom: a series at its maximum stays off the frame
     const float w = std::round(host.w() * 0.36f), h = std::round(host.h() * 0.52f);
     if (w < 80 * s || h < 50 * s) return;
     // Room for its own tick labels on the left and below.
@@ -613,11 +659,11 @@ class Plotter {
       const float sx0 = ix.map(std::max(sp.x0, in.x0)), sx1 = ix.map(std::min(sp.x1, in.x1));
       if (sx1 > sx0) c_.rect({sx0, a.y0, sx1, a.y1}, pal_.span);
     }
-    for (double v : yt.values) c_.hline(a.x0, a.x1, std::round(iy.map(v)) + 0.5f, pal_.grid, fw,
-                                        Dash::solid);
+    for (double v : yt.values)
+      c_.hline(a.x0, a.x1, std::round(iy.map(v)) + 0.5f, pal_.grid, fw, Dash::solid);
     for (const HLine& hl : hp.hlines)
-      if (hl.y > ylo && hl.y < yhi) c_.hline(a.x0, a.x1, iy.map(hl.y), color(hl.color),
-                                             hl.width * s, hl.dash);
+      if (hl.y > ylo && hl.y < yhi)
+        c_.hline(a.x0, a.x1, iy.map(hl.y), color(hl.color), hl.width * s, hl.dash);
     if (in.panels.empty()) {
       for (const Series& se : hp.series) series(se, ix, iy, 0.8f);
     } else {
@@ -713,21 +759,19 @@ GLuint link(const char* vertex, const char* fragment) {
   return program;
 }
 
-
 }  // namespace
 
 void validate(const Figure& f) {
   auto side = [](const char* field, int v) {
     if (v < kMinSide || v > kMaxSide)
       throw RenderError(field, "must be from " + std::to_string(kMinSide) + " to " +
-                                   std::to_string(kMaxSide) + " pixels, got " +
-                                   std::to_string(v));
+                                   std::to_string(kMaxSide) + " pixels, got " + std::to_string(v));
   };
   side("width", f.width);
   side("height", f.height);
   if (long(f.width) * f.height > kMaxPixels)
-    throw RenderError("width", "width x height must be at most " + std::to_string(kMaxPixels) +
-                                   " pixels");
+    throw RenderError("width",
+                      "width x height must be at most " + std::to_string(kMaxPixels) + " pixels");
   if (!(f.scale >= kMinScale && f.scale <= kMaxScale))
     throw RenderError("scale", "must be from 0.5 to 4");
   if (f.panels.empty()) throw RenderError("panels", "at least one panel is needed");
@@ -744,8 +788,7 @@ void validate(const Figure& f) {
       throw RenderError("panels[" + std::to_string(i) + "].ylim", "must be finite, lo < hi");
     for (const Series& s : p.series)
       if (s.x.size() != s.y.size())
-        throw RenderError("panels[" + std::to_string(i) + "].series",
-                          "x and y differ in length");
+        throw RenderError("panels[" + std::to_string(i) + "].series", "x and y differ in length");
   }
   if (f.inset) {
     const Inset& in = *f.inset;

@@ -17,8 +17,8 @@ double parse_number(std::string_view key, std::string_view v) {
   double d = 0;
   const auto r = std::from_chars(v.data(), v.data() + v.size(), d);
   if (v.empty() || r.ec != std::errc() || r.ptr != v.data() + v.size() || !std::isfinite(d))
-    throw RenderError(std::string(key), "not a finite number: '" + std::string(v.substr(0, 40)) +
-                                            "'");
+    throw RenderError(std::string(key),
+                      "not a finite number: '" + std::string(v.substr(0, 40)) + "'");
   return d;
 }
 
@@ -33,10 +33,18 @@ int parse_int(std::string_view key, std::string_view v) {
   return static_cast<int>(n);
 }
 
+// Up to millisecond precision without trailing zeros: "56.5", "12346.6", "0.015".
 std::string fmt(double v) {
-  char buf[32];
-  std::snprintf(buf, sizeof buf, "%.4g", v);
-  return buf;
+  char buf[48];
+  if (std::fabs(v) >= 1e9 || (v != 0 && std::fabs(v) < 1e-3)) {
+    std::snprintf(buf, sizeof buf, "%.4g", v);
+    return buf;
+  }
+  std::snprintf(buf, sizeof buf, "%.3f", v);
+  std::string s = buf;
+  while (s.back() == '0') s.pop_back();
+  if (s.back() == '.') s.pop_back();
+  return s == "-0" ? "0" : s;
 }
 
 // The samples of [from, to] only: a zoomed plot of a long run copies no more than it shows.
@@ -93,8 +101,7 @@ std::string subscript(const char* stem, int i, int n) {
 }  // namespace
 
 const std::vector<std::string>& report_panels() {
-  static const std::vector<std::string> names = {"levels", "input", "residual", "cusum",
-                                                 "attack"};
+  static const std::vector<std::string> names = {"levels", "input", "residual", "cusum", "attack"};
   return names;
 }
 
@@ -168,6 +175,10 @@ render::Figure report_figure(const api::Trace& tr, const ReportOptions& o) {
   // One sample either side, so lines reach the frame.
   w.lo = std::lower_bound(t.begin(), t.end(), from) - t.begin();
   w.hi = std::upper_bound(t.begin(), t.end(), to) - t.begin();
+  if (w.hi <= w.lo)
+    throw RenderError(o.from ? "from" : "to", "no samples between " + fmt(from) + " and " +
+                                                  fmt(to) + " s (the run has " + fmt(t_first) +
+                                                  " to " + fmt(t_last) + " s)");
   if (w.lo > 0) --w.lo;
   if (w.hi < t.size()) ++w.hi;
   if (w.hi <= w.lo) throw RenderError("from", "no samples between from and to");
@@ -191,8 +202,8 @@ render::Figure report_figure(const api::Trace& tr, const ReportOptions& o) {
         p.series.push_back(series(tr.x[i], "h" + std::to_string(i + 1) + " true", i, Dash::solid));
         if (deceived && i < static_cast<int>(tr.y.size()) && !tr.y[i].empty() &&
             any_nonzero(tr.ya[i], w))
-          p.series.push_back(series(tr.y[i], "y" + std::to_string(i + 1) + " measured", i,
-                                    Dash::dashed, 1.5f));
+          p.series.push_back(
+              series(tr.y[i], "y" + std::to_string(i + 1) + " measured", i, Dash::dashed, 1.5f));
       }
       // Setpoints: one line per distinct setpoint column (the tanks track h2; h1's entry is
       // its steady state).
@@ -206,8 +217,8 @@ render::Figure report_figure(const api::Trace& tr, const ReportOptions& o) {
       p.ylabel = "pump rate u";
       if (tr.u.empty() || tr.u[0].empty()) need({}, "input", "u");
       for (int i = 0; i < tr.nu; ++i) {
-        p.series.push_back(series(tr.u[i], subscript("u", i, tr.nu) + " commanded", 0,
-                                  Dash::solid));
+        p.series.push_back(
+            series(tr.u[i], subscript("u", i, tr.nu) + " commanded", 0, Dash::solid));
         bool differs = false;
         if (i < static_cast<int>(tr.u_applied.size()) && tr.u_applied[i].size() == t.size())
           for (std::size_t k = w.lo; k < w.hi && !differs; ++k)
@@ -240,8 +251,8 @@ render::Figure report_figure(const api::Trace& tr, const ReportOptions& o) {
           p.series.push_back(series(tr.ya[i], "sensor " + std::to_string(i + 1), i, Dash::solid));
       for (int i = 0; i < static_cast<int>(tr.ua.size()); ++i)
         if (any_nonzero(tr.ua[i], w))
-          p.series.push_back(series(tr.ua[i], subscript("actuator ", i, tr.nu), 3 + i,
-                                    Dash::solid));
+          p.series.push_back(
+              series(tr.ua[i], subscript("actuator ", i, tr.nu), 3 + i, Dash::solid));
       if (p.series.empty()) p.hlines.push_back({0.0, "no attack", 7, Dash::solid, 1.5f});
     }
     f.panels.push_back(std::move(p));
@@ -270,19 +281,28 @@ render::Figure report_figure(const api::Trace& tr, const ReportOptions& o) {
   // Under a sustained attack the CUSUM restarts and alarms again every few steps: the first
   // alarm of each episode gets a line and a label, the rest a tick, so the panels stay legible.
   constexpr double kEpisodeGap = 5.0;  // seconds without an alarm that end an episode
-  double last_alarm = -1e300;
+  // At most one tick per pixel: a day-long attack raises hundreds of thousands of alarms.
+  const double pixel = (t[w.hi - 1] - t[w.lo]) / std::max(o.width, 1);
+  double last_alarm = -1e300, last_tick = -1e300;
   if (tr.alarm.size() == t.size())
     for (std::size_t k = 0; k < w.hi; ++k)
       if (tr.alarm[k] != 0.0) {
         const bool first = t[k] - last_alarm > kEpisodeGap;
         last_alarm = t[k];
         if (k < w.lo) continue;
+        if (!first && t[k] - last_tick < pixel) continue;
+        if (!first) last_tick = t[k];
         f.markers.push_back({t[k], first ? "alarm " + fmt(t[k]) + " s" : "",
                              first ? render::Marker::Kind::alarm : render::Marker::Kind::tick});
       }
+  const std::size_t first_change = f.markers.size();
   auto change = [&](const Trace::Column& c, std::size_t k, const char* what) {
-    if (c.size() == t.size() && k > 0 && c[k] != c[k - 1] && !std::isnan(c[k]))
-      f.markers.push_back({t[k], std::string(what) + fmt(c[k]), render::Marker::Kind::change});
+    if (c.size() != t.size() || k == 0 || c[k] == c[k - 1] || std::isnan(c[k])) return;
+    const std::string label = std::string(what) + fmt(c[k]);
+    // Both tanks' setpoints changed at once: one marker.
+    for (std::size_t i = first_change; i < f.markers.size(); ++i)
+      if (f.markers[i].x == t[k] && f.markers[i].label == label) return;
+    f.markers.push_back({t[k], label, render::Marker::Kind::change});
   };
   for (std::size_t k = std::max<std::size_t>(w.lo, 1); k < w.hi; ++k) {
     if (tr.tube.size() == t.size() && tr.tube[k] != tr.tube[k - 1])

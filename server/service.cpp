@@ -9,8 +9,8 @@
 
 #include "api/run.hpp"
 #include "server/log.hpp"
-#include "server/report.hpp"
 #include "server/openapi.hpp"
+#include "server/report.hpp"
 #include "server/version.hpp"
 
 namespace tubeguard::server {
@@ -579,8 +579,7 @@ void Service::route(Request& req, Reply& reply, std::string& label) {
   label = parts.size() == 3 ? "/v1/sessions/{id}" : "/v1/sessions/{id}/" + parts[3];
   if (parts.size() > 4) throw HttpError{404, "not_found", "no route " + req.path, ""};
   if (parts.size() == 4) {
-    static const char* known[] = {"commands", "samples", "result", "alarms", "stream",
-                                  "plot.png"};
+    static const char* known[] = {"commands", "samples", "result", "alarms", "stream", "plot.png"};
     if (std::find_if(std::begin(known), std::end(known),
                      [&](const char* k) { return parts[3] == k; }) == std::end(known)) {
       label = "unknown";
@@ -758,8 +757,8 @@ void Service::plot(const std::shared_ptr<Entry>& e, const std::map<std::string, 
   if (trace.size() == 0) throw HttpError{409, "no_samples", "the session has no samples yet", ""};
   auto job = [this, trace = std::move(trace), options, reply, label](
                  render::Renderer* renderer, const std::string& error) mutable {
-    if (!renderer) return reply_error(reply, 503, "unavailable", "cannot render: " + error, "",
-                                      label);
+    if (!renderer)
+      return reply_error(reply, 503, "unavailable", "cannot render: " + error, "", label);
     try {
       Response r;
       r.content_type = "image/png";

@@ -1202,15 +1202,15 @@ TEST_F(ServerTest, TheCiRunScriptReportsPassingAndFailingScenarios) {
       << "an unreachable server";
 }
 
-
 // ---- Plots ------------------------------------------------------------------------------------
 
 TEST_F(ServerTest, PlotOfASessionIsADecodablePngOfTheAskedSize) {
   const std::string id = create(with_pace(short_sensor_attack(), "max"));
   wait_finished(id);
-  const HttpResponse r =
-      client().get("/v1/sessions/" + id + "/plot.png?width=640&height=480&panels=levels%2Cresidual"
-                   ",cusum,attack&theme=dark&inset=0:2", 60s);
+  const HttpResponse r = client().get("/v1/sessions/" + id +
+                                          "/plot.png?width=640&height=480&panels=levels%2Cresidual"
+                                          ",cusum,attack&theme=dark&inset=0:2",
+                                      60s);
   ASSERT_EQ(r.status, 200) << r.describe();
   EXPECT_EQ(r.header("content-type"), "image/png");
   EXPECT_EQ(r.header("cache-control"), "no-store");
@@ -1218,7 +1218,8 @@ TEST_F(ServerTest, PlotOfASessionIsADecodablePngOfTheAskedSize) {
   EXPECT_EQ(png.image.width, 640);
   EXPECT_EQ(png.image.height, 480);
   bool titled = false;
-  for (const auto& t : png.text) titled = titled || (t.key == "Title" && t.value == "short-sensor-bias");
+  for (const auto& t : png.text)
+    titled = titled || (t.key == "Title" && t.value == "short-sensor-bias");
   EXPECT_TRUE(titled) << "expected a Title chunk naming the scenario";
 }
 
@@ -1229,20 +1230,27 @@ TEST_F(ServerTest, ThePlotOfAFinishedSessionIsTheSameBytesEveryTime) {
   const HttpResponse a = client().get(target, 60s), b = client().get(target, 60s);
   ASSERT_EQ(a.status, 200) << a.describe();
   ASSERT_EQ(b.status, 200) << b.describe();
-  EXPECT_TRUE(a.body == b.body) << "expected identical PNG bytes, sizes " << a.body.size() << " and "
-                                << b.body.size();
+  EXPECT_TRUE(a.body == b.body) << "expected identical PNG bytes, sizes " << a.body.size()
+                                << " and " << b.body.size();
 }
 
 TEST_F(ServerTest, BadPlotParametersAre422NamingTheParameter) {
   const std::string id = create(with_pace(short_sensor_attack(), "max"));
   wait_finished(id);
   const std::string base = "/v1/sessions/" + id + "/plot.png?";
-  const std::pair<const char*, const char*> cases[] = {
-      {"width=10", "width"},         {"height=100000", "height"},  {"width=abc", "width"},
-      {"scale=9", "scale"},          {"theme=blue", "theme"},      {"panels=levels,foo", "panels"},
-      {"panels=", "panels"},         {"from=5&to=1", "from"},      {"inset=3:1", "inset"},
-      {"inset=abc", "inset"},        {"from=nan", "from"},         {"colour=red", "colour"},
-      {"width=8192&height=8192", "width"}};
+  const std::pair<const char*, const char*> cases[] = {{"width=10", "width"},
+                                                       {"height=100000", "height"},
+                                                       {"width=abc", "width"},
+                                                       {"scale=9", "scale"},
+                                                       {"theme=blue", "theme"},
+                                                       {"panels=levels,foo", "panels"},
+                                                       {"panels=", "panels"},
+                                                       {"from=5&to=1", "from"},
+                                                       {"inset=3:1", "inset"},
+                                                       {"inset=abc", "inset"},
+                                                       {"from=nan", "from"},
+                                                       {"colour=red", "colour"},
+                                                       {"width=8192&height=8192", "width"}};
   for (const auto& [query, path] : cases)
     expect_error(client().get(base + query), 422, std::string(path), query);
 }
@@ -1250,9 +1258,9 @@ TEST_F(ServerTest, BadPlotParametersAre422NamingTheParameter) {
 TEST_F(ServerTest, PlotOfAnUnknownSessionIs404AndOtherMethodsAre405) {
   expect_error(client().get("/v1/sessions/nope/plot.png"), 404, std::string("id"), "unknown id");
   const std::string id = create(with_pace(short_sensor_attack(), "manual"));
-  expect_error(client().request("POST", "/v1/sessions/" + id + "/plot.png", "{}",
-                                "application/json"),
-               405, std::nullopt, "POST plot.png");
+  expect_error(
+      client().request("POST", "/v1/sessions/" + id + "/plot.png", "{}", "application/json"), 405,
+      std::nullopt, "POST plot.png");
 }
 
 TEST_F(ServerTest, PlotOfASessionWithoutSamplesIs409) {
@@ -1263,7 +1271,8 @@ TEST_F(ServerTest, PlotOfASessionWithoutSamplesIs409) {
 
 TEST_F(ServerTest, PlotsAreDrawnWhileTheSessionRunsAndOtherRequestsAreServed) {
   const std::string id = create(live_doc(20.0, "running"));
-  wait_for(id, [](const json& d) { return d["k"].get<long>() > 5; }, 30s);
+  wait_for(
+      id, [](const json& d) { return d["k"].get<long>() > 5; }, 30s);
   std::atomic<int> ok{0};
   std::thread plotter([&] {
     HttpClient c(port(), "");
