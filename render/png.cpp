@@ -58,10 +58,16 @@ std::string encode_png(const Image& image, const std::vector<PngText>& text) {
                PNG_COMPRESSION_TYPE_BASE, PNG_FILTER_TYPE_BASE);
   std::vector<png_text> chunks(text.size());
   for (std::size_t i = 0; i < text.size(); ++i) {
-    chunks[i].compression = PNG_TEXT_COMPRESSION_NONE;
+    // tEXt is Latin-1; UTF-8 text (a scenario named "ε-sweep") goes in an iTXt chunk.
+    bool ascii = true;
+    for (unsigned char c : text[i].value) ascii = ascii && c < 0x80;
+    chunks[i].compression = ascii ? PNG_TEXT_COMPRESSION_NONE : PNG_ITXT_COMPRESSION_NONE;
+    chunks[i].lang = nullptr;
+    chunks[i].lang_key = nullptr;
     chunks[i].key = const_cast<char*>(text[i].key.c_str());
     chunks[i].text = const_cast<char*>(text[i].value.c_str());
-    chunks[i].text_length = text[i].value.size();
+    chunks[i].text_length = ascii ? text[i].value.size() : 0;
+    chunks[i].itxt_length = ascii ? 0 : text[i].value.size();
   }
   if (!chunks.empty()) png_set_text(g.png, g.info, chunks.data(), static_cast<int>(chunks.size()));
   png_write_info(g.png, g.info);

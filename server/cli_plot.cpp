@@ -1,5 +1,6 @@
 // `tubeguard plot SAMPLES.csv -o FIG.png`: the report figure of a run from its samples.
 #include <cstdio>
+#include <filesystem>
 #include <fstream>
 #include <iterator>
 #include <string>
@@ -57,6 +58,11 @@ std::string write_plot(const api::Trace& trace, const ReportOptions& options,
     render::Renderer renderer;
     png = renderer.png(figure);
   } catch (const render::RenderError& e) {
+    // Name the option as the command line spells it.
+    static const char* kFlags[] = {"panels", "from",  "to",    "inset", "width",
+                                   "height", "scale", "theme", "title"};
+    for (const char* f : kFlags)
+      if (e.field() == f) return std::string("--") + e.what();
     return e.what();
   } catch (const std::exception& e) {
     return std::string("cannot render: ") + e.what();
@@ -92,6 +98,12 @@ int cli_plot(int argc, char** argv) {
   if (input.empty()) return usage("no samples file given");
   if (output.empty()) return usage("no output file given (-o FIG.png)");
 
+  std::error_code size_error;
+  if (std::filesystem::is_regular_file(input) &&
+      std::filesystem::file_size(input, size_error) > kMaxCsv) {
+    std::fprintf(stderr, "tubeguard: %s: larger than 1 GiB\n", input.c_str());
+    return 2;
+  }
   std::ifstream in(input, std::ios::binary);
   if (!in) {
     std::fprintf(stderr, "tubeguard: cannot open %s\n", input.c_str());

@@ -251,8 +251,9 @@ render::Figure report_figure(const api::Trace& tr, const ReportOptions& o) {
           p.series.push_back(series(tr.ya[i], "sensor " + std::to_string(i + 1), i, Dash::solid));
       for (int i = 0; i < static_cast<int>(tr.ua.size()); ++i)
         if (any_nonzero(tr.ua[i], w))
-          p.series.push_back(
-              series(tr.ua[i], subscript("actuator ", i, tr.nu), 3 + i, Dash::solid));
+          p.series.push_back(series(tr.ua[i],
+                                    tr.nu > 1 ? "actuator " + std::to_string(i + 1) : "actuator",
+                                    3 + i, Dash::solid));
       if (p.series.empty()) p.hlines.push_back({0.0, "no attack", 7, Dash::solid, 1.5f});
     }
     f.panels.push_back(std::move(p));

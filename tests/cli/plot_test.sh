@@ -142,6 +142,8 @@ check csv-bad-number 2 "bad-number.csv" "line 5" "column 'residual'" "1.2.3" -- 
   "$out/bad-number.csv" -o "$out/bad.png"
 printf 't,residual\n0,0.1\n0.1,0.2\n' >"$out/residual-only.csv"
 check csv-lacks-columns 2 "levels" "x1" -- "$bin" plot "$out/residual-only.csv" -o "$out/bad.png"
+check window-without-samples 2 "from" "no samples" -- "$bin" plot "$csv" -o "$out/bad.png" \
+  --from 500 --to 600
 check csv-residual-only 0 -- "$bin" plot "$out/residual-only.csv" -o "$out/residual-only.png" \
   --panels residual --width 320 --height 240
 check_png csv-residual-only-png "$out/residual-only.png" 1000 320 240

@@ -105,6 +105,13 @@ TEST(Png, TextChunksRoundTrip) {
   }
 }
 
+TEST(Png, Utf8TextGoesInAnInternationalChunk) {
+  // tEXt is Latin-1 by the PNG specification; UTF-8 belongs in iTXt.
+  const std::string png = encode_png(Gradient(), {{"Title", "\xce\xb5-sweep"}, {"Software", "x"}});
+  EXPECT_NE(png.find("iTXt"), std::string::npos) << "expected an iTXt chunk for UTF-8 text";
+  EXPECT_NE(png.find("tEXt"), std::string::npos) << "expected plain ASCII to stay in tEXt";
+}
+
 TEST(Png, EncodingIsDeterministicAndCarriesNoTime) {
   const Image img = Gradient();
   const std::string a = encode_png(img, {{"Title", "x"}}), b = encode_png(img, {{"Title", "x"}});

@@ -440,6 +440,17 @@ TEST(Render, LongPanelLabelStaysBesideItsPanel) {
       << ".." << lower.bottom << ")";
 }
 
+TEST(Render, AnInsetThatCannotFitIsRefusedNamingTheInset) {
+  Figure f = OnePanel(200, 150);
+  f.inset = Inset{0, 5, 0, {}};
+  try {
+    R().draw(f);
+    ADD_FAILURE() << "expected a RenderError: a 200x150 figure has no room for an inset";
+  } catch (const RenderError& e) {
+    EXPECT_EQ(e.field(), "inset") << e.what();
+  }
+}
+
 // ---- awkward data -----------------------------------------------------------------------------
 
 TEST(Render, EmptySeriesDrawsNothing) {
