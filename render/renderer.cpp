@@ -625,10 +625,8 @@ class Plotter {
     auto [ylo, yhi] = data_range(hp, in.panels, f_.panels, in.x0, in.x1, false);
     yhi += 0.06 * (yhi - ylo);  // headroom: a series at its maximum stays off the frame
     const float w = std::round(host.w() * 0.36f), h = std::round(host.h() * 0.52f);
-    if (w < 80 * s || h < 50 * s)
-      throw RenderError("inset",
-                        "the panel is too small for an inset; make the figure taller or "
-                        "show fewer panels");
+    // Too small to read: left out, as a legend without room is (the panel stays whole).
+    if (w < 60 * s || h < 40 * s) return;
     // Room for its own tick labels on the left and below.
     const float lm = 44 * s, bm = 18 * s;
     const auto cs = corners(host, w + lm, h + bm);

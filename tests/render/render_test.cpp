@@ -440,15 +440,14 @@ TEST(Render, LongPanelLabelStaysBesideItsPanel) {
       << ".." << lower.bottom << ")";
 }
 
-TEST(Render, AnInsetThatCannotFitIsRefusedNamingTheInset) {
-  Figure f = OnePanel(200, 150);
+TEST(Render, AnInsetWithoutRoomIsLeftOutAndThePanelStaysWhole) {
+  Figure f = OnePanel(120, 90);
   f.inset = Inset{0, 5, 0, {}};
-  try {
-    R().draw(f);
-    ADD_FAILURE() << "expected a RenderError: a 200x150 figure has no room for an inset";
-  } catch (const RenderError& e) {
-    EXPECT_EQ(e.field(), "inset") << e.what();
-  }
+  Figure plain = OnePanel(120, 90);
+  Image with, without;
+  ASSERT_NO_THROW(with = R().draw(f));
+  without = R().draw(plain);
+  EXPECT_TRUE(with.rgb == without.rgb) << "expected no inset drawn in a 120x90 figure";
 }
 
 // ---- awkward data -----------------------------------------------------------------------------

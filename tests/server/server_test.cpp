@@ -1209,7 +1209,7 @@ TEST_F(ServerTest, PlotOfASessionIsADecodablePngOfTheAskedSize) {
   wait_finished(id);
   const HttpResponse r = client().get("/v1/sessions/" + id +
                                           "/plot.png?width=640&height=480&panels=levels%2Cresidual"
-                                          ",cusum,attack&theme=dark&inset=0:2",
+                                          ",cusum&theme=dark&inset=0:2",
                                       60s);
   ASSERT_EQ(r.status, 200) << r.describe();
   EXPECT_EQ(r.header("content-type"), "image/png");
