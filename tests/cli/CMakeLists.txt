@@ -3,8 +3,15 @@
 file(GLOB SCENARIOS CONFIGURE_DEPENDS ${PROJECT_SOURCE_DIR}/tests/scenarios/*.json)
 set(ARTIFACTS ${CMAKE_BINARY_DIR}/artifacts)
 file(MAKE_DIRECTORY ${ARTIFACTS})
+# Under the sanitizers a step costs ~15x more: two documents (the actuator attack, with its
+# report image, and the attack-free tube) cover the same code as the rest, which the normal
+# build runs in full. This keeps CI's two passes under its time budget.
+set(SANITIZED_SCENARIOS nominal-tube-holds paper-fig5-tube-actuator-attack)
 foreach(scenario ${SCENARIOS})
   get_filename_component(name ${scenario} NAME_WE)
+  if(TUBEGUARD_SANITIZE AND NOT name IN_LIST SANITIZED_SCENARIOS)
+    continue()
+  endif()
   set(plot_args)
   if(name MATCHES "^paper-fig[34]")
     set(plot_args --inset 0:5.6)  # the paper's Fig. 3 inset: the tube holds before the attack
