@@ -7,8 +7,11 @@ packages=(
   coinor-libipopt-dev libeigen3-dev nlohmann-json3-dev libboost-dev
   libosmesa6-dev libfreetype-dev libpng-dev zlib1g-dev fonts-dejavu-core
   libgtest-dev valgrind curl
-  dpkg-dev file adduser fonts-dejavu-core systemd
+  dpkg-dev file adduser systemd
 )
+
+# The render benchmark compares against matplotlib: deploy/install-deps.sh --bench
+[ "${1:-}" = "--bench" ] && packages+=(python3-matplotlib python3-numpy)
 
 missing=()
 for p in "${packages[@]}"; do

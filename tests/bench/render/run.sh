@@ -27,6 +27,7 @@ bench=$(realpath "$2")
 out=$3
 given=${4:-}
 here=$(cd "$(dirname "$0")" && pwd)
+"$here/../../../deploy/install-deps.sh" --bench
 scenario_src="$here/../../scenarios/paper-fig4-tube-sensor-attack-noise.json"
 repeat=${REPEAT:-20}
 mpl_repeat=${MPL_REPEAT:-10}
