@@ -36,16 +36,30 @@ std::string tick_label(double v, int decimals) {
   return s;
 }
 
+namespace {
+
+// Indices [lo, hi) of the samples with x in [x0, x1], widened by one sample on each side so
+// lines run to the panel's edges; `inside` is the count before widening.
+struct Span {
+  std::size_t lo, hi, inside;
+};
+Span window(const std::vector<double>& x, std::size_t n, double x0, double x1) {
+  Span w{static_cast<std::size_t>(std::lower_bound(x.begin(), x.begin() + n, x0) - x.begin()),
+         static_cast<std::size_t>(std::upper_bound(x.begin(), x.begin() + n, x1) - x.begin()), 0};
+  w.inside = w.hi > w.lo ? w.hi - w.lo : 0;
+  if (w.lo > 0) --w.lo;
+  if (w.hi < n) ++w.hi;
+  return w;
+}
+
+}  // namespace
+
 Runs envelope(const std::vector<double>& x, const std::vector<double>& y, double x0, double x1,
               double ax, double bx, double ay, double by) {
   Runs out;
   const std::size_t n = std::min(x.size(), y.size());
   if (n == 0) return out;
-  // The window plus one sample on each side, so lines run to the panel's edges.
-  std::size_t lo = std::lower_bound(x.begin(), x.begin() + n, x0) - x.begin();
-  std::size_t hi = std::upper_bound(x.begin(), x.begin() + n, x1) - x.begin();
-  if (lo > 0) --lo;
-  if (hi < n) ++hi;
+  const auto [lo, hi, inside] = window(x, n, x0, x1);
   const bool sorted = std::is_sorted(x.begin() + lo, x.begin() + hi);
 
   bool in_run = false;
@@ -115,11 +129,8 @@ Bands bands(const std::vector<double>& x, const std::vector<double>& y, double x
   Bands out;
   const std::size_t n = std::min(x.size(), y.size());
   if (n == 0) return out;
-  std::size_t lo = std::lower_bound(x.begin(), x.begin() + n, x0) - x.begin();
-  std::size_t hi = std::upper_bound(x.begin(), x.begin() + n, x1) - x.begin();
-  out.samples = hi - lo;
-  if (lo > 0) --lo;
-  if (hi < n) ++hi;
+  const auto [lo, hi, inside] = window(x, n, x0, x1);
+  out.samples = inside;
   bool in_run = false, have = false;
   long column = 0;
   float prev = 0;

@@ -474,29 +474,13 @@ class Plotter {
     if (w <= room) return {text, size};
     const float smaller = std::max(8.0f, size * room / w);
     if (c_.text_width(text, smaller) <= room) return {text, smaller};
-    std::u32string cps = decode_utf8(text);
-    while (!cps.empty()) {
-      cps.pop_back();
-      std::string cut;
-      for (char32_t c : cps) {  // back to UTF-8
-        if (c < 0x80) {
-          cut += static_cast<char>(c);
-        } else if (c < 0x800) {
-          cut += static_cast<char>(0xC0 | (c >> 6));
-          cut += static_cast<char>(0x80 | (c & 0x3F));
-        } else if (c < 0x10000) {
-          cut += static_cast<char>(0xE0 | (c >> 12));
-          cut += static_cast<char>(0x80 | ((c >> 6) & 0x3F));
-          cut += static_cast<char>(0x80 | (c & 0x3F));
-        } else {
-          cut += static_cast<char>(0xF0 | (c >> 18));
-          cut += static_cast<char>(0x80 | ((c >> 12) & 0x3F));
-          cut += static_cast<char>(0x80 | ((c >> 6) & 0x3F));
-          cut += static_cast<char>(0x80 | (c & 0x3F));
-        }
-      }
-      cut += "\u2026";
-      if (c_.text_width(cut, smaller) <= room) return {cut, smaller};
+    // Cut whole code points off the end (UTF-8 continuation bytes are 10xxxxxx).
+    std::string cut = text;
+    while (!cut.empty()) {
+      while (!cut.empty() && (static_cast<unsigned char>(cut.back()) & 0xC0) == 0x80)
+        cut.pop_back();
+      if (!cut.empty()) cut.pop_back();  // the lead byte, or the ASCII character
+      if (c_.text_width(cut + "\u2026", smaller) <= room) return {cut + "\u2026", smaller};
     }
     return {"", smaller};
   }

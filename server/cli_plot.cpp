@@ -12,6 +12,9 @@ namespace tubeguard::server {
 namespace {
 
 constexpr std::size_t kMaxCsv = 1u << 30;
+// The plot options, as ReportOptions keys and (with "--") as flags.
+constexpr const char* kPlotFlags[] = {"panels", "from",  "to",    "inset", "width",
+                                      "height", "scale", "theme", "title"};
 
 int usage(const std::string& message) {
   std::fprintf(stderr,
@@ -29,10 +32,8 @@ int usage(const std::string& message) {
 
 bool take_plot_flag(int argc, char** argv, int& i, ReportOptions& options) {
   const std::string a = argv[i];
-  static const char* kFlags[] = {"--panels", "--from",  "--to",    "--inset", "--width",
-                                 "--height", "--scale", "--theme", "--title"};
   bool known = false;
-  for (const char* f : kFlags) known = known || a == f;
+  for (const char* f : kPlotFlags) known = known || a == std::string("--") + f;
   if (!known) return false;
   if (i + 1 >= argc) throw render::RenderError(a, "needs a value");
   const std::string value = argv[++i];
@@ -59,9 +60,7 @@ std::string write_plot(const api::Trace& trace, const ReportOptions& options,
     png = renderer.png(figure);
   } catch (const render::RenderError& e) {
     // Name the option as the command line spells it.
-    static const char* kFlags[] = {"panels", "from",  "to",    "inset", "width",
-                                   "height", "scale", "theme", "title"};
-    for (const char* f : kFlags)
+    for (const char* f : kPlotFlags)
       if (e.field() == f) return std::string("--") + e.what();
     return e.what();
   } catch (const std::exception& e) {
