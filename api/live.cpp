@@ -2,8 +2,11 @@
 
 #include <algorithm>
 #include <cmath>
+#include <sstream>
+#include <variant>
 
 #include "api/csv.hpp"
+#include "api/json_text.hpp"
 #include "engine/controller.hpp"
 
 namespace tubeguard::api {
@@ -107,16 +110,52 @@ engine::RunConfig with_history(engine::RunConfig run, std::size_t limit) {
   return run;
 }
 
+std::size_t series_values(const engine::AttackConfig& a) {
+  const auto* s = std::get_if<engine::Series>(&a.profile);
+  return s ? s->values.size() : 0;
+}
+
+std::string seconds(double s) {
+  std::ostringstream o;
+  o << s;
+  return o.str();
+}
+
+// The document within the server's bounds: too many attacks or series values are refused, the
+// solver's limits are capped.
+Scenario bounded(Scenario s, const LiveOptions& o, bool& time_capped) {
+  const auto& attacks = s.run.attacks;
+  if (attacks.size() > o.max_attacks)
+    throw LimitError("attacks", "a session holds at most " + std::to_string(o.max_attacks) +
+                                    " attacks; the document has " +
+                                    std::to_string(attacks.size()));
+  std::size_t values = 0;
+  for (const auto& a : attacks) values += series_values(a);
+  if (values > o.max_series_values)
+    throw LimitError("attacks", "the series attacks of a session hold at most " +
+                                    std::to_string(o.max_series_values) +
+                                    " values together; the document's have " +
+                                    std::to_string(values));
+  engine::SolverConfig& solver = s.run.controller.solver;
+  time_capped = solver.max_cpu_time > o.solver_max_seconds;
+  solver.max_cpu_time = std::min(solver.max_cpu_time, o.solver_max_seconds);
+  solver.max_iter = std::min(solver.max_iter, o.solver_max_iter);
+  return s;
+}
+
 }  // namespace
 
 LiveSession::LiveSession(std::string id, Scenario scenario, engine::Session::Clock clock,
                          LiveOptions options)
     : id_(std::move(id)),
-      scenario_(std::move(scenario)),
+      options_(options),
+      scenario_(bounded(std::move(scenario), options_, time_capped_)),
       session_(with_history(scenario_.run, options.max_samples), std::move(clock)),
       result_(scenario_, session_.plant()),
       samples_(session_.plant().nx(), session_.plant().nu(), options.max_samples),
-      pace_(scenario_.pace) {}
+      pace_(scenario_.pace) {
+  for (const auto& a : scenario_.run.attacks) series_values_ += series_values(a);
+}
 
 void LiveSession::set_state(State s) {
   if (s == state_) return;
@@ -125,14 +164,27 @@ void LiveSession::set_state(State s) {
 }
 
 void LiveSession::fail(const std::string& why) {
+  if (state_ == State::failed) return;  // the first reason is the one that counts
   failure_ = why;
+  result_.fail(why);
+  if (step_open_) {
+    pending_steps_ = 0;  // the step command ends where the session stopped
+    close_step_answer();
+  }
   set_state(State::failed);
 }
 
 const engine::Sample& LiveSession::step() {
   if (state_ == State::finished || state_ == State::failed)
     throw StateError(std::string("session is ") + state_name(state_));
-  const engine::Sample& s = session_.step();
+  const engine::Sample* next = nullptr;
+  try {
+    next = &session_.step();
+  } catch (const engine::NonFinite& e) {
+    fail(e.what());
+    throw;
+  }
+  const engine::Sample& s = *next;
   result_.add(s);
   samples_.push(s);
   if (s.alarm) ++unacknowledged_;
@@ -140,7 +192,11 @@ const engine::Sample& LiveSession::step() {
     on_event("sample", sample_json(s));
     if (s.alarm) on_event("alarm", {{"t", s.t}, {"k", s.k}, {"statistic", s.cusum}});
   }
-  if (scenario_.steps > 0 && session_.k() >= scenario_.steps) {
+  if (time_capped_ && engine::Nmpc::timed_out(s.solver_status)) {
+    // The document allowed this solve more time than the server gives any.
+    fail("a solve took longer than the server's limit of " +
+         seconds(options_.solver_max_seconds) + " s");
+  } else if (scenario_.steps > 0 && session_.k() >= scenario_.steps) {
     if (pending_steps_ > 0) {
       pending_steps_ = 0;  // the step command ends with the run
       close_step_answer();
@@ -164,6 +220,7 @@ bool LiveSession::run_pending_step() {
 
 void LiveSession::close_step_answer() {
   // The answer, here and in the command log, says where the steps ended.
+  step_open_ = false;
   json& answer = log_.at(step_log_)["answer"];
   answer["steps"] = k() - step_k0_;
   answer["k_end"] = k();
@@ -183,7 +240,7 @@ void only(const json& cmd, std::initializer_list<const char*> keys) {
   for (const auto& [key, _] : cmd.items()) {
     bool known = key == "cmd";
     for (const char* k : keys) known = known || key == k;
-    if (!known) throw ScenarioError(key, "unknown key");
+    if (!known) throw ScenarioError(safe_excerpt(key), "unknown key");
   }
 }
 
@@ -203,6 +260,9 @@ json LiveSession::command(const json& cmd) {
   const std::string name = name_v.get<std::string>();
   if (state_ == State::finished || state_ == State::failed)
     throw StateError(std::string("session is ") + state_name(state_) + "; it takes no commands");
+  if (log_.size() >= options_.max_commands)
+    throw LimitError("", "a session takes at most " + std::to_string(options_.max_commands) +
+                             " commands");
   const int nx = session_.plant().nx(), nu = session_.plant().nu();
   json answer = {{"cmd", name}, {"k", k()}, {"t", t()}};
 
@@ -217,14 +277,26 @@ json LiveSession::command(const json& cmd) {
       if (start < t() - engine::kTimeTolerance)
         throw ScenarioError("start",
                             "must not be in the past (now is t = " + json(t()).dump() + ")");
+      if (start > limits::max_time) throw ScenarioError("start", "must be <= 1e9");
     }
     a["start"] = start;
     if (cmd.contains("duration")) {
       const double d = finite_number(cmd["duration"], "duration");
       if (!(d > 0.0)) throw ScenarioError("duration", "must be > 0");
+      if (start + d > limits::max_time)
+        throw ScenarioError("duration", "must end the attack by t = 1e9");
       a["end"] = start + d;
     }
     engine::AttackConfig config = parse_attack(a, "", nx, nu);
+    if (session_.attacks().size() >= options_.max_attacks)
+      throw LimitError("", "a session holds at most " + std::to_string(options_.max_attacks) +
+                               " attacks");
+    const std::size_t values = series_values(config);
+    if (series_values_ + values > options_.max_series_values)
+      throw LimitError("profile.values", "the series attacks of a session hold at most " +
+                                             std::to_string(options_.max_series_values) +
+                                             " values together; this one would make " +
+                                             std::to_string(series_values_ + values));
     if (const auto* r = std::get_if<engine::Replay>(&config.profile)) {
       const double oldest = engine::step_time(session_.history_first_step(), dt());
       if (r->record_start < oldest - engine::kTimeTolerance)
@@ -232,6 +304,7 @@ json LiveSession::command(const json& cmd) {
                                                         " (older clean values are no longer kept)");
     }
     const std::size_t id = session_.add_attack(std::move(config));
+    series_values_ += values;
     answer["id"] = id;
     answer["k"] = engine::first_step_at(start, dt());
     answer["t"] = engine::step_time(answer["k"].get<long>(), dt());
@@ -252,7 +325,7 @@ json LiveSession::command(const json& cmd) {
       throw ScenarioError("params", "must be a non-empty object of parameter: value");
     std::vector<engine::Setting> settings;
     for (const auto& [key, value] : params.items())
-      settings.push_back(parse_setting(key, value, "params." + key, nx));
+      settings.push_back(parse_setting(key, value, "params." + safe_excerpt(key), nx));
     for (const auto& s : settings) session_.apply(s);  // all or nothing
     answer["params"] = params;
   } else if (name == "pause") {
@@ -282,6 +355,7 @@ json LiveSession::command(const json& cmd) {
     pending_steps_ = n;
     step_k0_ = k();
     step_log_ = log_.size();
+    step_open_ = true;
     answer["steps"] = n;
   } else if (name == "pace") {
     only(cmd, {"pace"});
@@ -292,7 +366,7 @@ json LiveSession::command(const json& cmd) {
     answer["acknowledged"] = unacknowledged_;
     unacknowledged_ = 0;
   } else {
-    throw ScenarioError("cmd", "unknown command \"" + name +
+    throw ScenarioError("cmd", "unknown command \"" + safe_excerpt(name) +
                                    "\" (attack, stop_attack, set, pause, resume, step, pace, "
                                    "ack_alarm)");
   }

@@ -4,6 +4,7 @@
 // who steps it and when, and guards it with a lock.
 #pragma once
 
+#include <atomic>
 #include <cstdint>
 #include <functional>
 #include <memory>
@@ -23,6 +24,18 @@ namespace tubeguard::api {
 class StateError : public std::runtime_error {
  public:
   using std::runtime_error::runtime_error;
+};
+
+// A bound of LiveOptions that a command (or the document) would exceed (HTTP 409 "limit").
+// what() is the message alone; path() names the field, e.g. "profile.values", or is "".
+class LimitError : public std::runtime_error {
+ public:
+  LimitError(std::string path, const std::string& message)
+      : std::runtime_error(message), path_(std::move(path)) {}
+  const std::string& path() const { return path_; }
+
+ private:
+  std::string path_;
 };
 
 // The last `capacity` samples, packed as doubles (about 230 bytes a step for the tanks), so that
@@ -50,6 +63,15 @@ const char* state_name(State s);
 
 struct LiveOptions {
   std::size_t max_samples = 36'000;  // one hour at 10 Hz
+  // What one session may hold, so that commands cannot grow it without end (LimitError):
+  std::size_t max_commands = 10'000;         // entries of the command log
+  std::size_t max_attacks = 64;              // the document's attacks plus those of commands
+  std::size_t max_series_values = 100'000;   // values of all series profiles together
+  // Ceilings on every solve, whatever the document asks: the session solves with the smaller of
+  // these and controller.solver's max_cpu_time and max_iter. A solve stopped by this time limit
+  // (when the document asked for more) fails the session.
+  double solver_max_seconds = 1.0;
+  int solver_max_iter = 1000;
 };
 
 class LiveSession {
@@ -67,7 +89,9 @@ class LiveSession {
   // Whether the server's pacer should step it.
   bool paced() const { return state_ == State::running && pace_.kind != Pace::manual; }
 
-  // Runs one step (the pacer). Finishes the session at its duration.
+  // Runs one step (the pacer). Finishes the session at its duration. A step whose numbers
+  // become non-finite fails the session and throws engine::NonFinite; an interrupted one throws
+  // engine::Interrupted and records nothing (the session is not to be stepped again).
   const engine::Sample& step();
   // Steps asked for by a step command and not yet run; run_pending_step() runs one of them
   // and says whether it did.
@@ -77,9 +101,14 @@ class LiveSession {
   nlohmann::json step_answer() const;
 
   // Applies one command and answers with its effect; throws ScenarioError (invalid field,
-  // HTTP 422) or StateError (HTTP 409).
+  // HTTP 422), StateError or LimitError (HTTP 409). A command that throws has no effect.
   nlohmann::json command(const nlohmann::json& cmd);
+  // Ends the session as failed: its result says why and is not ok; a step command that was
+  // running ends where the session stopped.
   void fail(const std::string& why);
+  // While *flag is true, a solve stops within one Ipopt iteration and the step throws
+  // engine::Interrupted (a prompt shutdown). The flag must outlive the session; null: none.
+  void set_interrupt(const std::atomic<bool>* flag) { session_.set_interrupt(flag); }
 
   nlohmann::json describe() const;
   nlohmann::json result() const { return result_.to_json(); }
@@ -103,6 +132,8 @@ class LiveSession {
   void for_samples(long from, long to, long every, F&& f) const;
 
   std::string id_;
+  LiveOptions options_;
+  bool time_capped_ = false;  // the server's time limit is below the document's max_cpu_time
   Scenario scenario_;
   engine::Session session_;
   ResultBuilder result_;
@@ -115,6 +146,8 @@ class LiveSession {
   long pending_steps_ = 0;
   long step_k0_ = 0;
   std::size_t step_log_ = 0;
+  bool step_open_ = false;  // a step command's answer is still to be completed
+  std::size_t series_values_ = 0;
 };
 
 }  // namespace tubeguard::api

@@ -30,17 +30,38 @@ info:
     **Errors.** Every error body is an `Error` (`{"error": {"code", "message", "path"}}`),
     with `path` naming the offending field in JSON terms (`controller.horizon`,
     `attacks[0].profile.slope`, a query parameter such as `every`) or null. Any route can
-    answer 400 `bad_request` to a malformed HTTP request, 413 `payload_too_large` to a body
-    over 1 MiB, 404 `not_found` to an unknown path, 405 `method_not_allowed` to a method
-    the path does not list, and 500 `internal` to an unexpected failure.
+    answer 400 `bad_request` to a malformed HTTP request (an HTTP/1.1 request without exactly
+    one `Host` field among them), a path that is not percent-encoded UTF-8, or a malformed or
+    repeated query parameter; 413 `payload_too_large` to a body over 1 MiB, 414 `uri_too_long`
+    to a request target over 8 KiB, 431 `header_fields_too_large` to a request head over
+    16 KiB (these three close the connection); 404 `not_found` to an unknown path; 405
+    `method_not_allowed`, with an `Allow` field listing the path's methods, to any other
+    method; 422 `invalid` to a query parameter the route does not take; 503 `unavailable`
+    when the server is full of busy connections; and 500 `internal` to an unexpected failure
+    (the connection is then closed; the service and its other sessions go on). Every GET
+    route also answers HEAD: the same status and fields, no body. Bodies are UTF-8 JSON
+    (RFC 8259): a byte-order mark, a NUL, invalid UTF-8, trailing text or a duplicate key is
+    400 (a duplicate key names its field in `path`); client text quoted in a message is
+    UTF-8 and cut to a bounded length.
 
-    **Limits.** At most `--max-sessions` sessions (default 256) exist at once (429 beyond;
-    finished sessions of `POST /v1/runs` are evicted first, oldest first, to make room);
-    a live session keeps its last `--max-samples` samples (default 36000, one hour at
-    10 Hz; older ones are dropped and counted), a run all of its samples (up to 2000000);
-    a document may ask for at most 10000000 steps; a session has at most 64 open event
-    streams. Connections time out after 10 s without a complete first request and after
-    60 s idle.
+    **Limits.** Whatever a client can make the server hold or do is bounded (defaults; each
+    is a `tubeguard serve` option and configuration key):
+    at most `--max-sessions` sessions (256) exist at once (429 beyond; finished sessions of
+    `POST /v1/runs` are evicted first, oldest first, to make room); a live session keeps its
+    last `--max-samples` samples (36000, one hour at 10 Hz; older ones are dropped and
+    counted), a run its last 200000; `controller.horizon` at most `--max-horizon` (100);
+    a run at most `--max-run-work` horizon x steps (4000000, i.e. 200000 steps at N = 20),
+    and any document at most 10000000 steps; one NMPC solve at most `--solve-time-limit`
+    seconds (2) and `--solve-iteration-limit` Ipopt iterations (1000), whatever
+    `controller.solver` asks: a session whose solve hits the time limit fails (state
+    `failed`, the reason in `failure`), the others go on; a `step` command at most 1000
+    steps; a session at most 64 attacks, 100000 `series` values in all and 10000 logged
+    commands (409 `limit` beyond); at most 64 open event streams per session and 256 in all
+    (429), each with at most 256 KiB of events queued for a slow reader (the oldest are
+    dropped); at most `--max-connections` open connections (1024): when full, the one idle
+    the longest is closed to make room, or 503 if none is idle. Connections time out after
+    10 s without a complete first request and after 60 s idle; bodies are at most 1 MiB,
+    request heads 16 KiB, targets 8 KiB; at most 8 plots are queued (503 `busy` beyond).
 servers:
   - url: http://127.0.0.1:8080
     description: the default `tubeguard serve --listen 127.0.0.1:8080`
@@ -86,8 +107,10 @@ paths:
         period late),
         `tubeguard_solve_seconds` (histogram of NMPC solve times, buckets le 0.0005, 0.001,
         0.002, 0.005, 0.01, 0.02, 0.05, 0.1, 0.5, +Inf; with `_sum` and `_count`),
+        `tubeguard_streams` (gauge, open event streams),
         `tubeguard_http_requests_total{route,status}` (counter; route is the path template
-        such as `/v1/sessions/{id}`, or `unknown`, or `unauthorized`).
+        of the route table such as `/v1/sessions/{id}`, or `unknown` for any path that
+        matches none, or `unauthorized`: no text of a request becomes a label).
       responses:
         '200':
           description: The metrics.
@@ -722,6 +745,11 @@ components:
             $ref: '#/components/schemas/Error'
     Unauthorized:
       description: '`unauthorized`: a token is configured and the request lacks a valid one.'
+      headers:
+        WWW-Authenticate:
+          description: '`Bearer realm="tubeguard"` (RFC 6750)'
+          schema:
+            type: string
       content:
         application/json:
           schema:
@@ -735,7 +763,12 @@ components:
     MethodNotAllowed:
       description: |
         `method_not_allowed`: the answer of this path to any method it does not list
-        (including HEAD and OPTIONS).
+        (including OPTIONS; HEAD is taken wherever GET is).
+      headers:
+        Allow:
+          description: the path's methods, e.g. `GET, HEAD, DELETE`
+          schema:
+            type: string
       content:
         application/json:
           schema:
@@ -744,7 +777,8 @@ components:
       description: |
         `conflict`: the session's state does not allow the command (finished or failed
         sessions take none; pause needs running, resume needs paused, step needs paused or
-        pace manual).
+        pace manual). `limit`: the session holds as much as it may (64 attacks, 100000
+        `series` values, 10000 logged commands); `path` names the field where one applies.
       content:
         application/json:
           schema:
@@ -814,6 +848,12 @@ components:
                 - invalid
                 - too_many_sessions
                 - too_many_streams
+                - limit
+                - no_samples
+                - busy
+                - unavailable
+                - uri_too_long
+                - header_fields_too_large
                 - internal
             message:
               type: string

@@ -64,6 +64,10 @@ void ResultBuilder::add(const engine::Sample& s) {
   }
 }
 
+void ResultBuilder::fail(const std::string& why) {
+  if (!failure_) failure_ = why;
+}
+
 json ResultBuilder::expectations() const {
   json out = json::array();
   const Expect& e = scenario_.expect;
@@ -79,7 +83,8 @@ json ResultBuilder::expectations() const {
   }
   if (e.alarm_between) {
     const auto [t0, t1] = *e.alarm_between;
-    auto in = std::find_if(alarms_.begin(), alarms_.end(), [&](const Alarm& a) {
+    // Copies: clang 14 cannot capture structured bindings.
+    auto in = std::find_if(alarms_.begin(), alarms_.end(), [t0 = t0, t1 = t1](const Alarm& a) {
       return a.t >= t0 - kTimeTolerance && a.t <= t1 + kTimeTolerance;
     });
     const bool ok = in != alarms_.end();
@@ -120,6 +125,12 @@ json ResultBuilder::expectations() const {
               (max_residual_t_ ? " (at " + num(*max_residual_t_) + " s)" : "") + ", limit " +
               num(m->second));
   }
+  // A run without one solved step shows nothing of the controller, whatever it expected.
+  if (steps_ > 0 && failures_ == steps_)
+    check("solver", false,
+          "every solve failed (" + std::to_string(failures_) + " of " + std::to_string(steps_) +
+              ")");
+  if (failure_) check("run", false, *failure_);
   return out;
 }
 
@@ -174,6 +185,7 @@ json ResultBuilder::to_json() const {
   for (const auto& c : expect) ok = ok && c["ok"].get<bool>();
   r["expect"] = expect;
   r["ok"] = ok;
+  if (failure_) r["failure"] = *failure_;
   r["warnings"] = scenario_.warnings;
   return r;
 }

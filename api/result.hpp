@@ -4,6 +4,7 @@
 
 #include <nlohmann/json.hpp>
 #include <optional>
+#include <string>
 #include <vector>
 
 #include "api/scenario.hpp"
@@ -29,10 +30,14 @@ class ResultBuilder {
   ResultBuilder(const Scenario& scenario, const engine::Plant& plant);
 
   void add(const engine::Sample& s);
+  // The run stopped before its end for `why`: the result says so ("failure", and a failed
+  // check "run") and is not ok. The first reason is kept.
+  void fail(const std::string& why);
 
   const std::vector<Alarm>& alarms() const { return alarms_; }
   long steps() const { return steps_; }
-  // Evaluates the expectations against what was added so far.
+  // Evaluates the expectations against what was added so far, plus two checks of the run
+  // itself: "solver" fails when every solve failed, "run" when the run failed.
   nlohmann::json expectations() const;
   nlohmann::json to_json() const;
   bool ok() const;
@@ -50,6 +55,7 @@ class ResultBuilder {
   bool tracking_seen_ = false;
   double max_residual_ = 0.0;  // after expect.max_residual's start
   std::optional<double> max_residual_t_;
+  std::optional<std::string> failure_;
 };
 
 }  // namespace tubeguard::api

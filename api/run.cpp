@@ -8,9 +8,15 @@ nlohmann::json run_scenario(const Scenario& scenario, const RunHooks& hooks) {
   engine::Session session(scenario.run, hooks.clock);
   ResultBuilder result(scenario, session.plant());
   for (long k = 0; k < scenario.steps; ++k) {
-    const engine::Sample& s = session.step();
-    result.add(s);
-    if (hooks.sample) hooks.sample(s);
+    const engine::Sample* s = nullptr;
+    try {
+      s = &session.step();
+    } catch (const engine::NonFinite& e) {
+      result.fail(e.what());
+      break;
+    }
+    result.add(*s);
+    if (hooks.sample) hooks.sample(*s);
     if (hooks.progress) hooks.progress(k + 1, scenario.steps);
   }
   return result.to_json();

@@ -16,7 +16,8 @@ struct RunHooks {
   std::function<void(long done, long total)> progress;
 };
 
-// Returns the contract's result document.
+// Returns the contract's result document. A step whose numbers become non-finite ends the run
+// there: the result says so and is not ok (nothing non-finite is handed to the hooks).
 nlohmann::json run_scenario(const Scenario& scenario, const RunHooks& hooks = {});
 
 }  // namespace tubeguard::api

@@ -6,6 +6,8 @@
 #include <set>
 #include <sstream>
 
+#include "api/json_text.hpp"
+
 namespace tubeguard::api {
 
 using nlohmann::json;
@@ -20,6 +22,9 @@ namespace {
 std::string join(const std::string& path, const std::string& key) {
   return path.empty() ? key : path + "." + key;
 }
+// A path segment or quoted value taken from the document: bounded and safe in any message.
+std::string echo(const std::string& s) { return safe_excerpt(s); }
+std::string in_quotes(const std::string& s) { return "\"" + safe_excerpt(s) + "\""; }
 std::string at(const std::string& path, std::size_t i) {
   return path + "[" + std::to_string(i) + "]";
 }
@@ -28,6 +33,11 @@ std::string fmt(double v) {
   std::ostringstream s;
   s << v;
   return s.str();
+}
+// A count, in full digits when it is a whole number that fits.
+std::string count(double v) {
+  if (v == std::floor(v) && v < 9e15) return std::to_string(static_cast<long long>(v));
+  return fmt(v);
 }
 
 const char* type_name(const json& v) {
@@ -54,7 +64,7 @@ const json& object(const json& v, const std::string& path,
   for (const auto& [key, _] : v.items()) {
     bool known = false;
     for (const char* k : keys) known = known || key == k;
-    if (!known) fail(join(path, key), "unknown key");
+    if (!known) fail(join(path, echo(key)), "unknown key");
   }
   return v;
 }
@@ -80,6 +90,37 @@ double positive(const json& v, const std::string& path) {
 double nonnegative(const json& v, const std::string& path) {
   const double d = number(v, path);
   if (!(d >= 0.0)) fail(path, "must be >= 0");
+  return d;
+}
+
+double at_most(double d, const std::string& path, double hi, const char* hi_text) {
+  if (d > hi) fail(path, std::string("must be <= ") + hi_text);
+  return d;
+}
+
+// A value in the plant's units: |v| <= limits::magnitude.
+double magnitude(const json& v, const std::string& path) {
+  const double d = number(v, path);
+  if (std::abs(d) > limits::magnitude) fail(path, "must be between -1e6 and 1e6");
+  return d;
+}
+double positive_magnitude(const json& v, const std::string& path) {
+  return at_most(positive(v, path), path, limits::magnitude, "1e6");
+}
+double nonnegative_magnitude(const json& v, const std::string& path) {
+  return at_most(nonnegative(v, path), path, limits::magnitude, "1e6");
+}
+// Q, R, terminal_weight.
+double weight(const json& v, const std::string& path) {
+  return at_most(nonnegative(v, path), path, limits::weight, "1e12");
+}
+// Penalties and the detector threshold.
+double positive_weight(const json& v, const std::string& path) {
+  return at_most(positive(v, path), path, limits::weight, "1e12");
+}
+double radius(const json& v, const std::string& path) {
+  const double d = positive(v, path);
+  if (d < limits::min_radius || d > limits::magnitude) fail(path, "must be between 1e-9 and 1e6");
   return d;
 }
 
@@ -119,7 +160,7 @@ eng::Vec vec(const json& v, const std::string& path, int n, Check check) {
 
 eng::Interval interval(const json& v, const std::string& path) {
   if (!v.is_array() || v.size() != 2) fail(path, "must be a pair [lo, hi]");
-  const eng::Interval r{number(v[0], at(path, 0)), number(v[1], at(path, 1))};
+  const eng::Interval r{magnitude(v[0], at(path, 0)), magnitude(v[1], at(path, 1))};
   if (!(r.lo < r.hi)) fail(path, "lower bound must be < upper bound");
   return r;
 }
@@ -136,13 +177,15 @@ std::vector<eng::Interval> intervals(const json& v, const std::string& path, int
   return out;
 }
 
-// null, or a positive number.
+// null, or a positive weight.
 std::optional<double> penalty(const json& v, const std::string& path) {
   if (v.is_null()) return std::nullopt;
-  return positive(v, path);
+  return positive_weight(v, path);
 }
 
-double time_point(const json& v, const std::string& path) { return nonnegative(v, path); }
+double time_point(const json& v, const std::string& path) {
+  return at_most(nonnegative(v, path), path, limits::max_time, "1e9");
+}
 
 void parse_plant(const json* v, Scenario& s, const eng::PlantDescriptor*& desc) {
   eng::PlantConfig& p = s.run.plant;
@@ -153,7 +196,7 @@ void parse_plant(const json* v, Scenario& s, const eng::PlantDescriptor*& desc) 
   if (!desc) {
     std::string known;
     for (const auto* d : eng::all_plants()) known += (known.empty() ? "" : ", ") + d->name;
-    fail("plant.model", "unknown model \"" + p.model + "\" (known: " + known + ")");
+    fail("plant.model", "unknown model " + in_quotes(p.model) + " (known: " + known + ")");
   }
   p.params.clear();
   for (const auto& spec : desc->params) p.params.push_back(spec.default_value);
@@ -163,21 +206,22 @@ void parse_plant(const json* v, Scenario& s, const eng::PlantDescriptor*& desc) 
     for (const auto& [key, value] : params->items()) {
       std::size_t i = 0;
       while (i < desc->params.size() && desc->params[i].name != key) ++i;
-      if (i == desc->params.size()) fail("plant.params." + key, "unknown key");
-      const std::string path = "plant.params." + key;
-      p.params[i] = desc->params[i].positive ? positive(value, path) : number(value, path);
+      const std::string path = "plant.params." + echo(key);
+      if (i == desc->params.size()) fail(path, "unknown key");
+      p.params[i] =
+          desc->params[i].positive ? positive_magnitude(value, path) : magnitude(value, path);
     }
   }
   if (const json* dt = field(o, "dt")) p.dt = positive(*dt, "plant.dt");
   if (p.dt < 1e-6 || p.dt > 3600.0) fail("plant.dt", "must be between 1e-6 and 3600");
   p.x0 = eng::Vec::Map(desc->x0.data(), desc->nx);
-  if (const json* x0 = field(o, "x0")) p.x0 = vec(*x0, "plant.x0", desc->nx, number);
+  if (const json* x0 = field(o, "x0")) p.x0 = vec(*x0, "plant.x0", desc->nx, magnitude);
 }
 
 void parse_tube(const json& v, eng::TubeConfig& t) {
   const json& o = object(v, "controller.tube", {"enabled", "radius", "norm", "soft_penalty"});
   if (const json* e = field(o, "enabled")) t.enabled = boolean(*e, "controller.tube.enabled");
-  if (const json* r = field(o, "radius")) t.radius = positive(*r, "controller.tube.radius");
+  if (const json* r = field(o, "radius")) t.radius = radius(*r, "controller.tube.radius");
   if (const json* n = field(o, "norm")) {
     const std::string norm = string(*n, "controller.tube.norm");
     if (norm == "l2") {
@@ -185,7 +229,7 @@ void parse_tube(const json& v, eng::TubeConfig& t) {
     } else if (norm == "linf") {
       t.norm = eng::TubeNorm::linf;
     } else {
-      fail("controller.tube.norm", "must be \"l2\" or \"linf\", not \"" + norm + "\"");
+      fail("controller.tube.norm", "must be \"l2\" or \"linf\", not " + in_quotes(norm));
     }
   }
   if (const json* p = field(o, "soft_penalty"))
@@ -197,17 +241,22 @@ void parse_solver(const json& v, eng::SolverConfig& c) {
       object(v, "controller.solver", {"max_iter", "tol", "max_cpu_time", "mu_init", "warm_start"});
   if (const json* x = field(o, "max_iter"))
     c.max_iter = static_cast<int>(integer(*x, "controller.solver.max_iter", 1, 10000));
-  if (const json* x = field(o, "tol")) c.tol = positive(*x, "controller.solver.tol");
+  if (const json* x = field(o, "tol"))
+    c.tol = at_most(positive(*x, "controller.solver.tol"), "controller.solver.tol", limits::max_tol,
+                    "1");
   if (const json* x = field(o, "max_cpu_time")) {
     c.max_cpu_time = positive(*x, "controller.solver.max_cpu_time");
     if (c.max_cpu_time > 3600.0) fail("controller.solver.max_cpu_time", "must be <= 3600");
   }
-  if (const json* x = field(o, "mu_init")) c.mu_init = positive(*x, "controller.solver.mu_init");
+  if (const json* x = field(o, "mu_init"))
+    c.mu_init = at_most(positive(*x, "controller.solver.mu_init"), "controller.solver.mu_init",
+                        limits::max_mu_init, "1e3");
   if (const json* x = field(o, "warm_start"))
     c.warm_start = boolean(*x, "controller.solver.warm_start");
 }
 
-void parse_controller(const json* v, Scenario& s, const eng::PlantDescriptor& d) {
+void parse_controller(const json* v, Scenario& s, const eng::PlantDescriptor& d,
+                      const ParseOptions& options) {
   eng::ControllerConfig& c = s.run.controller;
   c.setpoint = eng::Vec::Map(d.setpoint.data(), d.nx);
   c.Q = eng::Vec::Constant(d.nx, 1.0);
@@ -219,13 +268,13 @@ void parse_controller(const json* v, Scenario& s, const eng::PlantDescriptor& d)
                          {"horizon", "setpoint", "Q", "R", "terminal_weight", "u_bounds",
                           "y_bounds", "y_bounds_penalty", "tube", "solver"});
   if (const json* x = field(o, "horizon"))
-    c.horizon = static_cast<int>(integer(*x, "controller.horizon", 2, 500));
+    c.horizon = static_cast<int>(integer(*x, "controller.horizon", 2, options.max_horizon));
   if (const json* x = field(o, "setpoint"))
-    c.setpoint = vec(*x, "controller.setpoint", d.nx, number);
-  if (const json* x = field(o, "Q")) c.Q = vec(*x, "controller.Q", d.nx, nonnegative);
-  if (const json* x = field(o, "R")) c.R = vec(*x, "controller.R", d.nu, nonnegative);
+    c.setpoint = vec(*x, "controller.setpoint", d.nx, magnitude);
+  if (const json* x = field(o, "Q")) c.Q = vec(*x, "controller.Q", d.nx, weight);
+  if (const json* x = field(o, "R")) c.R = vec(*x, "controller.R", d.nu, weight);
   if (const json* x = field(o, "terminal_weight"))
-    c.terminal_weight = nonnegative(*x, "controller.terminal_weight");
+    c.terminal_weight = weight(*x, "controller.terminal_weight");
   if (const json* x = field(o, "u_bounds")) c.u_bounds = intervals(*x, "controller.u_bounds", d.nu);
   if (const json* x = field(o, "y_bounds")) c.y_bounds = intervals(*x, "controller.y_bounds", d.nx);
   if (const json* x = field(o, "y_bounds_penalty"))
@@ -239,11 +288,12 @@ void parse_detector(const json* v, Scenario& s) {
   const json& o = object(*v, "detector", {"type", "delta", "threshold"});
   if (const json* t = field(o, "type")) {
     const std::string type = string(*t, "detector.type");
-    if (type != "cusum") fail("detector.type", "must be \"cusum\", not \"" + type + "\"");
+    if (type != "cusum") fail("detector.type", "must be \"cusum\", not " + in_quotes(type));
   }
-  if (const json* x = field(o, "delta")) s.run.detector.delta = nonnegative(*x, "detector.delta");
+  if (const json* x = field(o, "delta"))
+    s.run.detector.delta = nonnegative_magnitude(*x, "detector.delta");
   if (const json* x = field(o, "threshold"))
-    s.run.detector.threshold = positive(*x, "detector.threshold");
+    s.run.detector.threshold = positive_weight(*x, "detector.threshold");
 }
 
 void parse_noise(const json* v, Scenario& s, int nx) {
@@ -251,7 +301,7 @@ void parse_noise(const json* v, Scenario& s, int nx) {
   if (!v) return;
   const json& o = object(*v, "noise", {"sensor_std", "seed"});
   if (const json* x = field(o, "sensor_std"))
-    s.run.noise.sensor_std = vec(*x, "noise.sensor_std", nx, nonnegative);
+    s.run.noise.sensor_std = vec(*x, "noise.sensor_std", nx, nonnegative_magnitude);
   if (const json* x = field(o, "seed")) {
     if (x->is_number_unsigned()) {
       s.run.noise.seed = x->get<std::uint64_t>();
@@ -273,27 +323,33 @@ eng::Profile parse_profile(const json& v, const std::string& path, double start)
   };
   if (type == "bias") {
     object(v, path, {"type", "value"});
-    return eng::Bias{number(need("value"), join(path, "value"))};
+    return eng::Bias{magnitude(need("value"), join(path, "value"))};
   }
   if (type == "ramp") {
     object(v, path, {"type", "slope", "limit"});
-    eng::Ramp r{number(need("slope"), join(path, "slope")), std::nullopt};
+    eng::Ramp r{magnitude(need("slope"), join(path, "slope")), std::nullopt};
     if (const json* l = field(v, "limit"); l && !l->is_null()) {
-      r.limit = number(*l, join(path, "limit"));
+      r.limit = magnitude(*l, join(path, "limit"));
       if (!(*r.limit * r.slope > 0.0)) fail(join(path, "limit"), "must have the sign of the slope");
     }
     return r;
   }
   if (type == "sine") {
     object(v, path, {"type", "amplitude", "period", "phase"});
-    eng::Sine s{number(need("amplitude"), join(path, "amplitude")),
-                positive(need("period"), join(path, "period")), 0.0};
-    if (const json* p = field(v, "phase")) s.phase = number(*p, join(path, "phase"));
+    const std::string pp = join(path, "period");
+    eng::Sine s{magnitude(need("amplitude"), join(path, "amplitude")), positive(need("period"), pp),
+                0.0};
+    if (s.period < limits::min_period || s.period > limits::max_period)
+      fail(pp, "must be between 1e-6 and 1e9");
+    if (const json* p = field(v, "phase")) s.phase = magnitude(*p, join(path, "phase"));
     return s;
   }
   if (type == "scale") {
     object(v, path, {"type", "factor"});
-    return eng::Scale{number(need("factor"), join(path, "factor"))};
+    const std::string fp = join(path, "factor");
+    const double factor = number(need("factor"), fp);
+    if (std::abs(factor) > limits::max_factor) fail(fp, "must be between -1e3 and 1e3");
+    return eng::Scale{factor};
   }
   if (type == "replay") {
     object(v, path, {"type", "record_start", "record_end"});
@@ -313,12 +369,11 @@ eng::Profile parse_profile(const json& v, const std::string& path, double start)
     eng::Series s;
     s.values.reserve(values.size());
     for (std::size_t i = 0; i < values.size(); ++i)
-      s.values.push_back(number(values[i], at(vp, i)));
+      s.values.push_back(magnitude(values[i], at(vp, i)));
     if (const json* h = field(v, "hold")) s.hold = boolean(*h, join(path, "hold"));
     return s;
   }
-  fail(join(path, "type"),
-       "must be one of bias, ramp, sine, scale, replay, series, not \"" + type + "\"");
+  fail(join(path, "type"), "must be one of bias, ramp, sine, scale, replay, series, not " + in_quotes(type));
 }
 
 }  // namespace
@@ -334,7 +389,7 @@ eng::AttackConfig parse_attack(const json& v, const std::string& path, int nx, i
   } else if (channel == "actuator") {
     a.channel = eng::Channel::actuator;
   } else {
-    fail(join(path, "channel"), "must be \"sensor\" or \"actuator\", not \"" + channel + "\"");
+    fail(join(path, "channel"), "must be \"sensor\" or \"actuator\", not " + in_quotes(channel));
   }
   const int size = a.channel == eng::Channel::sensor ? nx : nu;
   if (const json* x = field(o, "index"))
@@ -343,7 +398,7 @@ eng::AttackConfig parse_attack(const json& v, const std::string& path, int nx, i
   if (!start) fail(join(path, "start"), "is required");
   a.start = time_point(*start, join(path, "start"));
   if (const json* e = field(o, "end"); e && !e->is_null()) {
-    a.end = number(*e, join(path, "end"));
+    a.end = time_point(*e, join(path, "end"));
     if (!(*a.end > a.start)) fail(join(path, "end"), "must be > start");
   }
   const json* p = field(o, "profile");
@@ -376,7 +431,7 @@ void parse_events(const json* v, Scenario& s, int nx) {
     if (!set->is_object() || set->empty())
       fail(join(path, "set"), "must be a non-empty object of parameter: value");
     for (const auto& [key, value] : set->items())
-      e.set.push_back(parse_setting(key, value, join(join(path, "set"), key), nx));
+      e.set.push_back(parse_setting(key, value, join(join(path, "set"), echo(key)), nx));
     s.run.events.push_back(std::move(e));
   }
 }
@@ -398,7 +453,7 @@ void parse_expect(const json* v, Scenario& s, const eng::PlantDescriptor& d) {
   }
   if (const json* x = field(o, "no_alarm")) e.no_alarm = boolean(*x, "expect.no_alarm");
   if (const json* x = field(o, "max_true_level"))
-    e.max_true_level = number(*x, "expect.max_true_level");
+    e.max_true_level = magnitude(*x, "expect.max_true_level");
   if (const json* x = field(o, "overflow")) e.overflow = boolean(*x, "expect.overflow");
   if (const json* x = field(o, "max_tracking_error")) {
     const std::string path = "expect.max_tracking_error";
@@ -410,7 +465,7 @@ void parse_expect(const json* v, Scenario& s, const eng::PlantDescriptor& d) {
     if (!after) fail(path + ".after", "is required");
     if (!value) fail(path + ".value", "is required");
     t.after = time_point(*after, path + ".after");
-    t.value = nonnegative(*value, path + ".value");
+    t.value = nonnegative_magnitude(*value, path + ".value");
     if (const json* c = field(m, "component"))
       t.component = static_cast<int>(integer(*c, path + ".component", 0, d.nx - 1));
     e.max_tracking_error = t;
@@ -422,7 +477,7 @@ void parse_expect(const json* v, Scenario& s, const eng::PlantDescriptor& d) {
     if (!value) fail(path + ".value", "is required");
     const json* after = field(m, "after");
     e.max_residual = {after ? time_point(*after, path + ".after") : 0.0,
-                      nonnegative(*value, path + ".value")};
+                      nonnegative_magnitude(*value, path + ".value")};
   }
 }
 
@@ -449,14 +504,16 @@ std::vector<std::string> settable_parameters() {
 eng::Setting parse_setting(const std::string& name, const json& value, const std::string& path,
                            int nx) {
   using P = eng::Param;
-  if (name == "controller.tube.radius") return {P::tube_radius, positive(value, path)};
+  if (name == "controller.tube.radius") return {P::tube_radius, radius(value, path)};
   if (name == "controller.tube.enabled") return {P::tube_enabled, boolean(value, path)};
-  if (name == "controller.setpoint") return {P::setpoint, vec(value, path, nx, number)};
-  if (name == "controller.terminal_weight") return {P::terminal_weight, nonnegative(value, path)};
-  if (name == "controller.tube.soft_penalty") return {P::tube_soft_penalty, positive(value, path)};
-  if (name == "detector.delta") return {P::detector_delta, nonnegative(value, path)};
-  if (name == "detector.threshold") return {P::detector_threshold, positive(value, path)};
-  if (name == "noise.sensor_std") return {P::noise_sensor_std, vec(value, path, nx, nonnegative)};
+  if (name == "controller.setpoint") return {P::setpoint, vec(value, path, nx, magnitude)};
+  if (name == "controller.terminal_weight") return {P::terminal_weight, weight(value, path)};
+  if (name == "controller.tube.soft_penalty")
+    return {P::tube_soft_penalty, positive_weight(value, path)};
+  if (name == "detector.delta") return {P::detector_delta, nonnegative_magnitude(value, path)};
+  if (name == "detector.threshold") return {P::detector_threshold, positive_weight(value, path)};
+  if (name == "noise.sensor_std")
+    return {P::noise_sensor_std, vec(value, path, nx, nonnegative_magnitude)};
   std::string known;
   for (const auto& p : settable_parameters()) known += (known.empty() ? "" : ", ") + p;
   fail(path, "unknown parameter (settable: " + known + ")");
@@ -477,7 +534,7 @@ Scenario parse_scenario(const json& doc, const ParseOptions& options) {
 
   const eng::PlantDescriptor* desc = nullptr;
   parse_plant(field(o, "plant"), s, desc);
-  parse_controller(field(o, "controller"), s, *desc);
+  parse_controller(field(o, "controller"), s, *desc, options);
   parse_detector(field(o, "detector"), s);
   parse_noise(field(o, "noise"), s, desc->nx);
   parse_attacks(field(o, "attacks"), s, *desc);
@@ -494,6 +551,11 @@ Scenario parse_scenario(const json& doc, const ParseOptions& options) {
       fail("duration", "asks for " + fmt(steps) + " steps; at most " +
                            std::to_string(options.max_steps) + " are allowed");
     s.steps = static_cast<long>(steps);
+    const double work = static_cast<double>(s.run.controller.horizon) * steps;
+    if (options.max_work > 0.0 && work > options.max_work)
+      fail("duration", "asks for " + std::to_string(s.run.controller.horizon) + " \u00d7 " +
+                           std::to_string(s.steps) + " horizon-steps; this server allows " +
+                           count(options.max_work));
   }
   if (const json* pace = field(o, "pace")) s.pace = parse_pace(*pace, "pace");
   add_warnings(s, desc->nx);
@@ -505,7 +567,7 @@ Pace parse_pace(const json& v, const std::string& path) {
     const std::string p = v.get<std::string>();
     if (p == "max") return {Pace::max, 0.0};
     if (p == "manual") return {Pace::manual, 0.0};
-    fail(path, "must be a real-time factor (> 0), \"max\" or \"manual\", not \"" + p + "\"");
+    fail(path, "must be a real-time factor (> 0), \"max\" or \"manual\", not " + in_quotes(p));
   }
   const double f = positive(v, path);
   if (f > 1e6) fail(path, "must be <= 1e6 (use \"max\" for as fast as possible)");
@@ -524,29 +586,8 @@ nlohmann::json pace_json(const Pace& p) {
   return p.factor;
 }
 
-Scenario parse_scenario_text(const std::string& text, const ParseOptions& options) {
-  json doc;
-  try {
-    doc = json::parse(text);
-  } catch (const json::parse_error& e) {
-    // Report the position as line:column, which is what an editor shows.
-    std::size_t line = 1, col = 1;
-    for (std::size_t i = 0; i + 1 < e.byte && i < text.size(); ++i) {
-      if (text[i] == '\n') {
-        ++line;
-        col = 1;
-      } else {
-        ++col;
-      }
-    }
-    std::string what = e.what();
-    if (auto p = what.find("syntax error"); p != std::string::npos) what = what.substr(p);
-    throw ScenarioError("", "invalid JSON at line " + std::to_string(line) + ", column " +
-                                std::to_string(col) + ": " + what);
-  } catch (const json::exception& e) {
-    throw ScenarioError("", std::string("invalid JSON: ") + e.what());
-  }
-  return parse_scenario(doc, options);
+Scenario parse_scenario_text(std::string_view text, const ParseOptions& options) {
+  return parse_scenario(parse_json_text(text), options);
 }
 
 }  // namespace tubeguard::api

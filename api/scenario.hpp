@@ -8,6 +8,7 @@
 #include <optional>
 #include <stdexcept>
 #include <string>
+#include <string_view>
 #include <utility>
 #include <vector>
 
@@ -70,12 +71,41 @@ struct ParseOptions {
   bool allow_pace = false;  // live sessions take a top-level "pace"
   // Upper bound on steps, so that a hostile document cannot ask for a run without end.
   long max_steps = 10'000'000;
+  // Upper bound on controller.horizon.
+  int max_horizon = 500;
+  // Upper bound on horizon x steps of a run to completion, the work it asks for (0: none).
+  double max_work = 0.0;
 };
+
+// The finite ranges of the document's numbers (and of live commands): every number of a run
+// stays finite within them, whatever the document asks. Units are the plant's own.
+namespace limits {
+// x0, setpoint, u_bounds and y_bounds, plant parameters, bias value, ramp limit, sine amplitude
+// and phase, series values, expect.max_true_level: |v| <= magnitude. Ramp slope: per second.
+inline constexpr double magnitude = 1e6;
+// noise.sensor_std, detector.delta, expect tolerances: 0 <= v <= magnitude.
+// Q, R, terminal_weight: 0 <= w <= weight; penalties and detector.threshold: 0 < w <= weight.
+inline constexpr double weight = 1e12;
+// controller.tube.radius.
+inline constexpr double min_radius = 1e-9;
+// Scale factor: |factor| <= max_factor.
+inline constexpr double max_factor = 1e3;
+// Sine period, in seconds.
+inline constexpr double min_period = 1e-6;
+inline constexpr double max_period = 1e9;
+// Every time point (attack start and end, replay window, event at, expectation times), in
+// seconds: 0 <= t <= max_time.
+inline constexpr double max_time = 1e9;
+// Solver settings: tol in (0, max_tol], mu_init in (0, max_mu_init].
+inline constexpr double max_tol = 1.0;
+inline constexpr double max_mu_init = 1e3;
+}  // namespace limits
 
 // Parses and validates a document; throws ScenarioError.
 Scenario parse_scenario(const nlohmann::json& doc, const ParseOptions& options = {});
-// Parses JSON text first (syntax errors are ScenarioErrors with an empty path).
-Scenario parse_scenario_text(const std::string& text, const ParseOptions& options = {});
+// Parses JSON text first, strictly (api/json_text.hpp: syntax errors are ScenarioErrors with an
+// empty path, a repeated key names its path).
+Scenario parse_scenario_text(std::string_view text, const ParseOptions& options = {});
 
 // One attack object ({channel, index, start, end, profile}); `path` prefixes error paths.
 engine::AttackConfig parse_attack(const nlohmann::json& v, const std::string& path, int nx, int nu);

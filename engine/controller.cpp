@@ -7,6 +7,8 @@
 #include <algorithm>
 #include <cmath>
 #include <cstring>
+#include <stdexcept>
+#include <string>
 
 namespace tubeguard::engine {
 
@@ -346,6 +348,15 @@ class Nmpc::Nlp final : public Ipopt::TNLP {
     return e == nele;
   }
 
+  // Called by Ipopt once per iteration (and before the first): false stops the solve.
+  bool intermediate_callback(Ipopt::AlgorithmMode, Index, Number, Number, Number, Number, Number,
+                             Number, Number, Number, Index, const Ipopt::IpoptData*,
+                             Ipopt::IpoptCalculatedQuantities*) override {
+    return !(interrupt && interrupt->load(std::memory_order_relaxed));
+  }
+
+  const std::atomic<bool>* interrupt = nullptr;
+
   void finalize_solution(Ipopt::SolverReturn, Index n, const Number* x, const Number* zl,
                          const Number* zu, Index m, const Number*, const Number* lam, Number,
                          const Ipopt::IpoptData*, Ipopt::IpoptCalculatedQuantities*) override {
@@ -385,38 +396,56 @@ Nmpc::Nmpc(const Plant& plant, ControllerConfig config)
   // No console journalist: nothing of Ipopt may reach stdout, which carries results.
   impl_->app = new Ipopt::IpoptApplication(false);
   auto opts = impl_->app->Options();
-  opts->SetIntegerValue("print_level", 0);
-  opts->SetStringValue("sb", "yes");
-  opts->SetStringValue("hessian_approximation", "exact");
-  opts->SetStringValue("linear_solver", "mumps");
-  opts->SetIntegerValue("max_iter", config_.solver.max_iter);
-  opts->SetNumericValue("tol", config_.solver.tol);
-  opts->SetNumericValue("max_cpu_time", config_.solver.max_cpu_time);
+  // Ipopt answers a value it refuses with false (and a message to no one): refuse the
+  // controller instead of solving with a default the configuration did not ask for.
+  auto check = [](bool ok, const char* name) {
+    if (!ok) throw std::runtime_error(std::string("Ipopt refused the value of option ") + name);
+  };
+  auto set_int = [&](const char* name, int v) { check(opts->SetIntegerValue(name, v), name); };
+  auto set_num = [&](const char* name, double v) { check(opts->SetNumericValue(name, v), name); };
+  auto set_str = [&](const char* name, const char* v) {
+    check(opts->SetStringValue(name, v), name);
+  };
+  set_int("print_level", 0);
+  set_str("sb", "yes");
+  set_str("hessian_approximation", "exact");
+  set_str("linear_solver", "mumps");
+  set_int("max_iter", config_.solver.max_iter);
+  set_num("tol", config_.solver.tol);
+  set_num("max_cpu_time", config_.solver.max_cpu_time);
   // Read only when warm_start_init_point is yes: the shifted plan is trusted up to its bounds.
-  opts->SetNumericValue("warm_start_bound_push", 1e-9);
-  opts->SetNumericValue("warm_start_mult_bound_push", 1e-9);
-  opts->SetNumericValue("warm_start_slack_bound_push", 1e-9);
+  set_num("warm_start_bound_push", 1e-9);
+  set_num("warm_start_mult_bound_push", 1e-9);
+  set_num("warm_start_slack_bound_push", 1e-9);
   // With tol as loose as 1e-6, still hold the tube and the dynamics to 1e-6 in the output's
   // units (the default, 1e-4, is 1% of the radius).
-  opts->SetNumericValue("constr_viol_tol", 1e-6);
+  set_num("constr_viol_tol", 1e-6);
   // A warm start at a fixed small mu (monotone) takes 1 iteration at steady state but jams
   // when soft bounds change activity under attack (max_iter failures); the adaptive update
   // converged at every step of the paper's scenarios.
-  opts->SetStringValue("mu_strategy", "adaptive");
+  set_str("mu_strategy", "adaptive");
   // One MUMPS solve per iteration instead of two; refinement still runs whenever the residual
   // test asks for it (-27% instructions per iteration).
-  opts->SetIntegerValue("min_refinement_steps", 0);
+  set_int("min_refinement_steps", 0);
   // The KKT matrix is small and well scaled by Ipopt's gradient scaling: MUMPS' own
   // permutation and scaling only cost time (-11% instructions per iteration).
-  opts->SetIntegerValue("mumps_permuting_scaling", 0);
-  opts->SetIntegerValue("mumps_scaling", 0);
+  set_int("mumps_permuting_scaling", 0);
+  set_int("mumps_scaling", 0);
   // MUMPS reserves 10x its workspace estimate by default; 5% extra suffices here (Ipopt grows it
   // on demand) and halves a step under ASan, where every large block is fresh mmap'ed pages.
-  opts->SetIntegerValue("mumps_mem_percent", 5);
+  set_int("mumps_mem_percent", 5);
+  // The per-solve options, once here so that a refused value shows now, not at a solve.
+  set_str("warm_start_init_point", "no");
+  set_num("mu_init", config_.solver.mu_init);
   // Initialize("") skips reading ./ipopt.opt, which would silently override these options.
-  impl_->app->Initialize("");
+  const Ipopt::ApplicationReturnStatus init = impl_->app->Initialize("");
+  if (init != Ipopt::Solve_Succeeded)
+    throw std::runtime_error(std::string("Ipopt failed to initialize (") + status_name(init) +
+                             ")");
   impl_->nlp = new Nlp(plant_, config_, u_ss_);
 }
+
+void Nmpc::set_interrupt(const std::atomic<bool>* flag) { impl_->nlp->interrupt = flag; }
 
 Nmpc::~Nmpc() = default;
 
@@ -526,12 +555,16 @@ SolveStats Nmpc::solve(const double* x0, const double* refs) {
   }
 
   auto opts = impl_->app->Options();
-  opts->SetStringValue("warm_start_init_point", warm ? "yes" : "no");
-  opts->SetNumericValue("mu_init", warm ? config_.solver.mu_init : 0.1);
+  // Both values were accepted by the constructor; a refusal now is a broken Ipopt.
+  if (!opts->SetStringValue("warm_start_init_point", warm ? "yes" : "no") ||
+      !opts->SetNumericValue("mu_init", warm ? config_.solver.mu_init : 0.1))
+    throw std::runtime_error("Ipopt refused a per-solve option");
 
   nlp.finite = false;
   const Ipopt::ApplicationReturnStatus status =
       impl_->app->OptimizeTNLP(Ipopt::SmartPtr<Ipopt::TNLP>(&nlp));
+  // Only the interrupt flag asks Ipopt to stop.
+  if (status == Ipopt::User_Requested_Stop) throw Interrupted();
   SolveStats stats;
   stats.status = static_cast<int>(status);
   auto s = impl_->app->Statistics();
@@ -554,6 +587,10 @@ SolveStats Nmpc::solve(const double* x0, const double* refs) {
     for (int i = 0; i < nx_; ++i) plan_x_[j * nx_ + i] = z[L.x(j, i)];
   has_plan_ = true;
   return stats;
+}
+
+bool Nmpc::timed_out(int status) {
+  return static_cast<Ipopt::ApplicationReturnStatus>(status) == Ipopt::Maximum_CpuTime_Exceeded;
 }
 
 const char* Nmpc::status_name(int status) {

@@ -4,6 +4,8 @@
 // solve is warm-started from the shifted previous solution. The Ipopt types stay in the .cpp.
 #pragma once
 
+#include <atomic>
+#include <exception>
 #include <memory>
 #include <vector>
 
@@ -11,6 +13,12 @@
 #include "engine/plant.hpp"
 
 namespace tubeguard::engine {
+
+// A solve stopped because the interrupt flag was raised (Nmpc::set_interrupt).
+class Interrupted : public std::exception {
+ public:
+  const char* what() const noexcept override { return "interrupted"; }
+};
 
 struct SolveStats {
   int status = 0;   // Ipopt's ApplicationReturnStatus
@@ -20,6 +28,7 @@ struct SolveStats {
 
 class Nmpc {
  public:
+  // Throws std::runtime_error if Ipopt refuses a setting (e.g. a non-positive tol).
   Nmpc(const Plant& plant, ControllerConfig config);
   ~Nmpc();
   Nmpc(const Nmpc&) = delete;
@@ -29,6 +38,10 @@ class Nmpc {
   // ny values) for the tube, or is null for the plain MPC. On failure the shifted previous
   // plan becomes the plan, so plan() is always finite and within the input bounds.
   SolveStats solve(const double* x0, const double* refs);
+
+  // While *flag is true, a solve stops at its next Ipopt iteration and throws Interrupted
+  // (the plan is then unspecified). The flag is read, never written; null: no interrupt.
+  void set_interrupt(const std::atomic<bool>* flag);
 
   // The plan of the last solve: u_{j|k} for j = 0..N-1 and x_{j|k} for j = 0..N.
   const double* u(int j) const { return plan_u_.data() + j * nu_; }
@@ -42,6 +55,8 @@ class Nmpc {
 
   // Lowest-level name of an Ipopt return status, for logs and results.
   static const char* status_name(int status);
+  // Whether the status is a solve stopped by max_cpu_time.
+  static bool timed_out(int status);
 
  private:
   class Nlp;

@@ -2,7 +2,9 @@
 
 #include <algorithm>
 #include <cmath>
+#include <sstream>
 #include <stdexcept>
+#include <string>
 
 namespace tubeguard::engine {
 
@@ -21,6 +23,26 @@ double tube_distance(const double* a, const double* b, int n, TubeNorm norm) {
     acc = norm == TubeNorm::l2 ? acc + d * d : std::max(acc, std::abs(d));
   }
   return norm == TubeNorm::l2 ? std::sqrt(acc) : acc;
+}
+
+bool finite(const Vec& v) { return v.allFinite(); }
+
+// The first quantity of the step that is not finite, or null.
+const char* non_finite(const Sample& s, const double* next_x, int nx) {
+  if (!finite(s.x)) return "the true state x";
+  if (!finite(s.y) || !finite(s.sensor_attack)) return "the measurement y";
+  if (!finite(s.ref)) return "the reference ref";
+  if (!std::isfinite(s.residual)) return "the residual";
+  if (!std::isfinite(s.cusum)) return "the CUSUM statistic";
+  if (!finite(s.u) || !finite(s.actuator_attack) || !finite(s.u_applied)) return "the input u";
+  if (!std::isfinite(s.slack)) return "the tube slack";
+  if (!std::isfinite(s.solve_ms)) return "the solve time";
+  if (!finite(s.setpoint) || !std::isfinite(s.radius) || !std::isfinite(s.delta) ||
+      !std::isfinite(s.threshold))
+    return "a parameter";
+  for (int i = 0; i < nx; ++i)
+    if (!std::isfinite(next_x[i])) return "the true state x";
+  return nullptr;
 }
 
 RunConfig sorted_events(RunConfig c) {
@@ -197,6 +219,14 @@ const Sample& Session::step() {
 
   double xn[kMaxDim];
   plant_->true_step(x_.data(), s.u_applied.data(), xn);
+  // No inf or NaN leaves the engine: they would print as null (JSON) or inf (CSV) where a
+  // number is promised. The state it came from is finite, so this step is the one to refuse.
+  if (const char* what = non_finite(s, xn, nx))
+  {
+    std::ostringstream why;
+    why << what << " became non-finite at step " << k_ << " (t = " << t << " s)";
+    throw NonFinite(why.str());
+  }
   for (int i = 0; i < nx; ++i) x_[i] = xn[i];
   ++k_;
   return s;

@@ -3,8 +3,10 @@
 // stepping it from the same RunConfig always gives the same samples, bit for bit.
 #pragma once
 
+#include <atomic>
 #include <functional>
 #include <memory>
+#include <stdexcept>
 #include <vector>
 
 #include "engine/attack.hpp"
@@ -47,6 +49,13 @@ struct Sample {
   double threshold = 0.0;  // gamma
 };
 
+// A step whose numbers became non-finite (an overflow the configuration made possible). The
+// message names the quantity, the step and the time; the session is not to be stepped again.
+class NonFinite : public std::runtime_error {
+ public:
+  using std::runtime_error::runtime_error;
+};
+
 class Session {
  public:
   // A monotonic clock in milliseconds, used only to time solves. The engine reads no clock of
@@ -55,8 +64,13 @@ class Session {
 
   explicit Session(RunConfig config, Clock clock = {});
 
-  // Runs step k and returns its sample (valid until the next call).
+  // Runs step k and returns its sample (valid until the next call). Every number of the sample
+  // and the next true state are finite, or the step throws NonFinite and returns no sample; an
+  // interrupted solve throws Interrupted. After either, the session is not to be stepped again.
   const Sample& step();
+
+  // See Nmpc::set_interrupt.
+  void set_interrupt(const std::atomic<bool>* flag) { nmpc_.set_interrupt(flag); }
 
   // Changes a parameter from the next step on.
   void apply(const Setting& setting);

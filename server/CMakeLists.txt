@@ -17,15 +17,23 @@ add_library(report STATIC report.cpp)
 target_include_directories(report PUBLIC ${PROJECT_SOURCE_DIR} ${CMAKE_CURRENT_BINARY_DIR}/generated)
 target_link_libraries(report PUBLIC api render)
 
-add_executable(tubeguard main.cpp cli_run.cpp cli_plot.cpp render_worker.cpp serve.cpp http.cpp service.cpp
-  ${CMAKE_CURRENT_BINARY_DIR}/generated/openapi.cpp)
-target_include_directories(tubeguard PRIVATE ${CMAKE_CURRENT_BINARY_DIR}/generated)
-target_link_libraries(tubeguard PRIVATE api report render process_tuning Threads::Threads)
+# The service as a library: the executable, the in-process fuzz targets and tests link the same
+# handler.
+find_package(Boost 1.74 REQUIRED)
+# Sessions survive a restart: their documents and command logs are kept in SQLite (state.cpp).
+find_package(SQLite3 REQUIRED)
+add_library(server_lib STATIC http.cpp uri.cpp service.cpp render_worker.cpp log.cpp serve_config.cpp
+  state.cpp ${CMAKE_CURRENT_BINARY_DIR}/generated/openapi.cpp)
+target_include_directories(server_lib PUBLIC ${PROJECT_SOURCE_DIR} ${CMAKE_CURRENT_BINARY_DIR}/generated)
+target_link_libraries(server_lib PUBLIC api report render Boost::boost Threads::Threads
+  SQLite::SQLite3)
 
 # `serve` options and configuration file, the event log, and the help text, compiled in like
 # the OpenAPI document (deploy/ makes the man page from the same file).
 configure_file(help.txt ${CMAKE_CURRENT_BINARY_DIR}/generated/help.txt @ONLY)
 file(READ ${CMAKE_CURRENT_BINARY_DIR}/generated/help.txt TUBEGUARD_HELP)
 configure_file(help.cpp.in ${CMAKE_CURRENT_BINARY_DIR}/generated/help.cpp @ONLY)
-target_sources(tubeguard PRIVATE serve_config.cpp log.cpp
+
+add_executable(tubeguard main.cpp cli_run.cpp cli_plot.cpp serve.cpp
   ${CMAKE_CURRENT_BINARY_DIR}/generated/help.cpp)
+target_link_libraries(tubeguard PRIVATE server_lib process_tuning)

@@ -1,10 +1,14 @@
 #include "server/http.hpp"
 
+#include <algorithm>
 #include <array>
+#include <atomic>
 #include <boost/asio/steady_timer.hpp>
 #include <boost/asio/strand.hpp>
 #include <boost/beast/core.hpp>
 #include <boost/beast/http.hpp>
+#include <cerrno>
+#include <chrono>
 #include <optional>
 
 namespace tubeguard::server {
@@ -16,15 +20,25 @@ using tcp = net::ip::tcp;
 
 // ---- EventStream ----------------------------------------------------------------------------
 
+EventStream::~EventStream() {
+  if (on_close_) on_close_();
+}
+
 void EventStream::push(std::string event) {
   std::function<void()> wake;
   {
     std::lock_guard lock(m_);
     if (closed_) return;
-    if (q_.size() >= capacity_) {
+    if (event.size() > max_bytes_) {
+      ++dropped_;
+      return;
+    }
+    while (bytes_ + event.size() > max_bytes_ && !q_.empty()) {
+      bytes_ -= q_.front().size();
       q_.pop_front();
       ++dropped_;
     }
+    bytes_ += event.size();
     q_.push_back(std::move(event));
     wake = wake_;
   }
@@ -32,19 +46,28 @@ void EventStream::push(std::string event) {
 }
 
 void EventStream::close() {
-  std::function<void()> wake;
+  std::function<void()> wake, closed;
   {
     std::lock_guard lock(m_);
+    if (!closed_) closed = std::move(on_close_);
+    on_close_ = nullptr;
     closed_ = true;
     wake = wake_;
   }
+  if (closed) closed();
   if (wake) wake();
+}
+
+void EventStream::on_close(std::function<void()> f) {
+  std::lock_guard lock(m_);
+  on_close_ = std::move(f);
 }
 
 bool EventStream::pop_all(std::string& out) {
   std::lock_guard lock(m_);
   for (auto& e : q_) out += e;
   q_.clear();
+  bytes_ = 0;
   return !closed_ || !out.empty();
 }
 
@@ -72,6 +95,10 @@ std::string error_body(const char* code, const char* message) {
          "\",\"path\":null}}";
 }
 
+double monotonic_s() {
+  return std::chrono::duration<double>(std::chrono::steady_clock::now().time_since_epoch()).count();
+}
+
 class Connection : public std::enable_shared_from_this<Connection> {
  public:
   Connection(tcp::socket socket, const Handler& handler, const HttpLimits& limits)
@@ -95,22 +122,44 @@ class Connection : public std::enable_shared_from_this<Connection> {
     });
   }
 
+  // Waiting for a request (none in progress, no stream): the first to go when the server is
+  // full. Negative when busy.
+  double idle_since() const { return idle_since_.load(); }
+
+  void close_idle() {
+    net::post(stream_.get_executor(), [self = shared_from_this()] {
+      if (self->idle_since_.load() < 0) return;  // a request came in meanwhile
+      self->shutdown();
+    });
+  }
+
  private:
   void read() {
     parser_.emplace();
     parser_->body_limit(limits_.max_body);
-    parser_->header_limit(16 * 1024);
+    parser_->header_limit(static_cast<std::uint32_t>(limits_.max_header));
     // The first request gets the header timeout; later ones on a kept-alive connection the
     // idle timeout, so an idle client holds nothing for long.
     stream_.expires_after(
         std::chrono::seconds(first_ ? limits_.header_timeout_s : limits_.idle_timeout_s));
     first_ = false;
+    idle_since_ = monotonic_s();
     http::async_read(
         stream_, buffer_, *parser_,
         [self = shared_from_this()](beast::error_code ec, std::size_t) { self->on_read(ec); });
   }
 
+  // Whether the request line alone (in the bytes read so far) is over the target limit.
+  bool request_line_too_long() const {
+    const auto data = buffer_.cdata();
+    const std::string_view bytes(static_cast<const char*>(data.data()), data.size());
+    const auto eol = bytes.find('\n');
+    return (eol == std::string_view::npos ? bytes.size() : eol) > limits_.max_target;
+  }
+
   void on_read(beast::error_code ec) {
+    idle_since_ = -1.0;
+    head_ = false;
     if (ec == http::error::end_of_stream || ec == beast::error::timeout ||
         ec == net::error::operation_aborted || ec == net::error::connection_reset ||
         ec == net::error::eof) {
@@ -121,27 +170,51 @@ class Connection : public std::enable_shared_from_this<Connection> {
       drain_ = true;  // read the rest of the body, or the client sees a reset, not the 413
       return send_plain(413, error_body("payload_too_large", "request body over the limit"));
     }
+    if (ec == http::error::header_limit) {
+      keep_alive_ = false;
+      drain_ = true;
+      if (request_line_too_long())
+        return send_plain(414, error_body("uri_too_long", "request target over the limit"));
+      return send_plain(431,
+                        error_body("header_fields_too_large", "request header over the limit"));
+    }
     if (ec) {
       keep_alive_ = false;
       return send_plain(400, error_body("bad_request", "malformed HTTP request"));
     }
     auto& req = parser_->get();
     keep_alive_ = req.keep_alive();
+    head_ = req.method() == http::verb::head;
+    // RFC 9112 3.2: an HTTP/1.1 request without exactly one Host is answered 400.
+    if (req.version() >= 11 && req.count(http::field::host) != 1) {
+      keep_alive_ = false;
+      return send_plain(400, error_body("bad_request", "an HTTP/1.1 request needs one Host field"));
+    }
+    if (req.target().size() > limits_.max_target) {
+      keep_alive_ = false;
+      return send_plain(414, error_body("uri_too_long", "request target over the limit"));
+    }
     Request r;
     r.method = std::string(req.method_string());
-    const std::string target(req.target());
+    const std::string_view target(req.target().data(), req.target().size());
     const auto q = target.find('?');
-    r.path = target.substr(0, q);
-    if (q != std::string::npos) r.query = target.substr(q + 1);
+    r.path = std::string(target.substr(0, q));
+    if (q != std::string_view::npos) r.query = std::string(target.substr(q + 1));
     r.authorization = std::string(req[http::field::authorization]);
     r.content_type = std::string(req[http::field::content_type]);
     r.body = std::move(req.body());
     stream_.expires_never();
     auto self = shared_from_this();
-    handler_(std::move(r), [self](Response res) {
-      net::post(self->stream_.get_executor(),
-                [self, res = std::move(res)]() mutable { self->send(std::move(res)); });
-    });
+    try {
+      handler_(std::move(r), [self](Response res) {
+        net::post(self->stream_.get_executor(),
+                  [self, res = std::move(res)]() mutable { self->send(std::move(res)); });
+      });
+    } catch (...) {
+      // The handler answers its own failures; this is for one that escaped it.
+      keep_alive_ = false;
+      send_plain(500, error_body("internal", "internal error"));
+    }
   }
 
   void send_plain(int status, std::string body) {
@@ -151,16 +224,8 @@ class Connection : public std::enable_shared_from_this<Connection> {
     send(std::move(r));
   }
 
-  void send(Response r) {
-    if (r.stream) return start_events(std::move(r.stream));
-    auto res = std::make_shared<http::response<http::string_body>>(
-        static_cast<http::status>(r.status), 11);
-    res->set(http::field::server, "tubeguard");
-    res->set(http::field::content_type, r.content_type);
-    for (auto& [k, v] : r.headers) res->set(k, v);
-    res->keep_alive(keep_alive_);
-    res->body() = std::move(r.body);
-    res->prepare_payload();
+  template <class Body>
+  void write(std::shared_ptr<http::response<Body>> res) {
     stream_.expires_after(std::chrono::seconds(limits_.idle_timeout_s));
     http::async_write(stream_, *res,
                       [self = shared_from_this(), res](beast::error_code ec, std::size_t) {
@@ -168,6 +233,30 @@ class Connection : public std::enable_shared_from_this<Connection> {
                         if (ec || !self->keep_alive_) return self->shutdown();
                         self->read();
                       });
+  }
+
+  void send(Response r) {
+    if (r.stream && !head_) return start_events(std::move(r.stream));
+    if (r.close) keep_alive_ = false;
+    const auto status = static_cast<http::status>(r.status);
+    auto fill = [&](auto& res) {
+      res.set(http::field::server, "tubeguard");
+      res.set(http::field::content_type, r.content_type);
+      for (auto& [k, v] : r.headers) res.set(k, v);
+      res.keep_alive(keep_alive_);
+    };
+    if (head_) {
+      // RFC 9110 9.3.2: the fields of the GET answer, Content-Length included, and no body.
+      auto res = std::make_shared<http::response<http::empty_body>>(status, 11);
+      fill(*res);
+      res->content_length(r.body.size());
+      return write(std::move(res));
+    }
+    auto res = std::make_shared<http::response<http::string_body>>(status, 11);
+    fill(*res);
+    res->body() = std::move(r.body);
+    res->prepare_payload();
+    write(std::move(res));
   }
 
   // SSE: headers once, then events as they come; the connection closes with the stream.
@@ -241,6 +330,7 @@ class Connection : public std::enable_shared_from_this<Connection> {
   }
 
   void shutdown() {
+    idle_since_ = -1.0;
     beast::error_code ec;
     stream_.socket().shutdown(tcp::socket::shutdown_send, ec);
     stream_.socket().close(ec);
@@ -253,6 +343,8 @@ class Connection : public std::enable_shared_from_this<Connection> {
   const HttpLimits& limits_;
   bool keep_alive_ = true;
   bool first_ = true;
+  bool head_ = false;
+  std::atomic<double> idle_since_{-1.0};
   std::shared_ptr<EventStream> events_;
   std::string pending_;
   bool writing_ = false, done_ = false;
@@ -262,35 +354,95 @@ class Connection : public std::enable_shared_from_this<Connection> {
   net::steady_timer ping_;
 };
 
+// Out of descriptors or memory: the pending connection stays in the kernel's queue, so
+// accepting again at once would spin.
+bool resource_exhausted(const beast::error_code& ec) {
+  return ec == net::error::no_descriptors || ec == net::error::no_buffer_space ||
+         ec == net::error::no_memory || ec.value() == ENFILE;
+}
+
 }  // namespace
 
 struct HttpServer::Impl : std::enable_shared_from_this<HttpServer::Impl> {
   Impl(net::io_context& ioc, Handler h, HttpLimits l)
-      : ioc(ioc), acceptor(net::make_strand(ioc)), handler(std::move(h)), limits(l) {}
+      : ioc(ioc),
+        acceptor(net::make_strand(ioc)),
+        backoff(acceptor.get_executor()),
+        handler(std::move(h)),
+        limits(l) {}
 
   void accept() {
     acceptor.async_accept(net::make_strand(ioc), [self = shared_from_this()](beast::error_code ec,
                                                                              tcp::socket socket) {
       if (!self->acceptor.is_open()) return;
-      if (!ec) {
-        auto c = std::make_shared<Connection>(std::move(socket), self->handler, self->limits);
-        {
-          std::lock_guard lock(self->m);
-          std::erase_if(self->connections, [](auto& w) { return w.expired(); });
-          self->connections.push_back(c);
-        }
-        c->start();
+      if (resource_exhausted(ec)) {
+        // Free a descriptor if an idle client holds one; either way wait a little before
+        // the next try, so that the loop does not spin.
+        const bool freed = self->evict_idle();
+        self->backoff.expires_after(std::chrono::milliseconds(freed ? 10 : 100));
+        self->backoff.async_wait([self](beast::error_code e) {
+          if (!e && self->acceptor.is_open()) self->accept();
+        });
+        return;
       }
+      if (!ec) self->admit(std::move(socket));
       self->accept();
     });
   }
 
+  void admit(tcp::socket socket) {
+    std::lock_guard lock(m);
+    std::erase_if(connections, [](auto& w) { return w.expired(); });
+    if (connections.size() >= limits.max_connections && !evict_idle_locked()) {
+      // Full of busy connections: a short answer instead of a silent drop.
+      static const char kFull[] =
+          "HTTP/1.1 503 Service Unavailable\r\nContent-Type: application/json\r\n"
+          "Connection: close\r\nRetry-After: 1\r\nContent-Length: 82\r\n\r\n"
+          "{\"error\":{\"code\":\"unavailable\",\"message\":\"too many open connections\","
+          "\"path\":null}}";
+      beast::error_code ec;
+      socket.non_blocking(true, ec);
+      socket.write_some(net::buffer(kFull, sizeof kFull - 1), ec);
+      socket.shutdown(tcp::socket::shutdown_both, ec);
+      socket.close(ec);
+      ++refused;
+      return;
+    }
+    auto c = std::make_shared<Connection>(std::move(socket), handler, limits);
+    connections.push_back(c);
+    c->start();
+  }
+
+  bool evict_idle() {
+    std::lock_guard lock(m);
+    return evict_idle_locked();
+  }
+
+  // Closes the connection idle the longest; false if none is idle.
+  bool evict_idle_locked() {
+    std::shared_ptr<Connection> oldest;
+    double since = 0.0;
+    for (auto& w : connections)
+      if (auto c = w.lock()) {
+        const double t = c->idle_since();
+        if (t >= 0.0 && (!oldest || t < since)) {
+          oldest = c;
+          since = t;
+        }
+      }
+    if (!oldest) return false;
+    oldest->close_idle();
+    return true;
+  }
+
   net::io_context& ioc;
   tcp::acceptor acceptor;
+  net::steady_timer backoff;
   Handler handler;
   HttpLimits limits;
   std::mutex m;
   std::vector<std::weak_ptr<Connection>> connections;
+  long refused = 0;
 };
 
 HttpServer::HttpServer(net::io_context& ioc, const tcp::endpoint& endpoint, Handler handler,
@@ -307,12 +459,19 @@ HttpServer::~HttpServer() = default;
 
 unsigned short HttpServer::port() const { return impl_->acceptor.local_endpoint().port(); }
 
+std::size_t HttpServer::connections() const {
+  std::lock_guard lock(impl_->m);
+  return static_cast<std::size_t>(std::count_if(
+      impl_->connections.begin(), impl_->connections.end(), [](auto& w) { return !w.expired(); }));
+}
+
 void HttpServer::start() { impl_->accept(); }
 
 void HttpServer::stop() {
   net::post(impl_->acceptor.get_executor(), [impl = impl_] {
     beast::error_code ec;
     impl->acceptor.close(ec);
+    impl->backoff.cancel();
   });
   std::lock_guard lock(impl_->m);
   for (auto& w : impl_->connections)

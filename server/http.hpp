@@ -18,21 +18,25 @@
 namespace tubeguard::server {
 
 struct Request {
-  std::string method;
-  std::string path;   // without the query
-  std::string query;  // after '?', undecoded
+  std::string method;  // HEAD is answered as GET without the body
+  std::string path;    // without the query
+  std::string query;   // after '?', undecoded
   std::string authorization;
   std::string content_type;
   std::string body;
 };
 
 // Server-Sent Events for one client: the producer never waits; when the client reads too
-// slowly, the oldest events are dropped (and counted) so that it cannot slow anyone down.
+// slowly, the oldest events are dropped (and counted) so that it cannot slow anyone down, and
+// what waits for it stays under `max_bytes`.
 class EventStream {
  public:
-  explicit EventStream(std::size_t capacity = 4096) : capacity_(capacity) {}
+  explicit EventStream(std::size_t max_bytes = 256 << 10) : max_bytes_(max_bytes) {}
+  ~EventStream();
   void push(std::string event);  // any thread
   void close();                  // any thread
+  // Called once, when the stream closes (or is destroyed unclosed).
+  void on_close(std::function<void()> f);
   // Connection side.
   bool pop_all(std::string& out);  // false once closed and drained
   void set_wake(std::function<void()> wake);
@@ -42,10 +46,11 @@ class EventStream {
  private:
   mutable std::mutex m_;
   std::deque<std::string> q_;
-  std::size_t capacity_;
+  std::size_t max_bytes_, bytes_ = 0;
   long dropped_ = 0;
   bool closed_ = false;
   std::function<void()> wake_;
+  std::function<void()> on_close_;
 };
 
 struct Response {
@@ -54,14 +59,19 @@ struct Response {
   std::string body;
   std::vector<std::pair<std::string, std::string>> headers;
   std::shared_ptr<EventStream> stream;  // set: an SSE response that stays open
+  bool close = false;                   // close the connection after this response
 };
 
 // Called once per request on an I/O thread; `reply` may be called later, from any thread.
 using Reply = std::function<void(Response)>;
 using Handler = std::function<void(Request, Reply)>;
 
+// What one client can make the HTTP layer hold (README "Limits").
 struct HttpLimits {
   std::size_t max_body = 1 << 20;
+  std::size_t max_header = 16 << 10;   // request line and fields together: 431 past it
+  std::size_t max_target = 8 << 10;    // the request target: 414 past it
+  std::size_t max_connections = 1024;  // past it the oldest idle connection is closed, or 503
   int header_timeout_s = 10;
   int idle_timeout_s = 60;
 };
@@ -72,6 +82,7 @@ class HttpServer {
              Handler handler, HttpLimits limits = {});
   ~HttpServer();
   unsigned short port() const;
+  std::size_t connections() const;
   void start();
   // Stops accepting and closes every open stream.
   void stop();

@@ -1,4 +1,5 @@
 // `tubeguard serve`: the long-running detection service.
+#include <sys/resource.h>
 #include <sys/socket.h>
 #include <sys/un.h>
 #include <unistd.h>
@@ -52,6 +53,28 @@ const char* kDemo = R"({
   "pace": 1
 })";
 
+// Raises the soft descriptor limit to the hard one and keeps the connection cap below it, with
+// room for the state, the log, the renderer and a few descriptors in flight: connections alone
+// can then never exhaust descriptors.
+std::size_t connection_limit(long wanted) {
+  constexpr rlim_t kReserve = 64;
+  rlimit rl{};
+  if (::getrlimit(RLIMIT_NOFILE, &rl) != 0) return static_cast<std::size_t>(wanted);
+  if (rl.rlim_cur < rl.rlim_max) {
+    rlimit raised = rl;
+    raised.rlim_cur = rl.rlim_max;
+    if (::setrlimit(RLIMIT_NOFILE, &raised) == 0) rl = raised;
+  }
+  if (rl.rlim_cur == RLIM_INFINITY) return static_cast<std::size_t>(wanted);
+  const rlim_t room = rl.rlim_cur > 2 * kReserve ? rl.rlim_cur - kReserve : rl.rlim_cur / 2;
+  if (static_cast<rlim_t>(wanted) <= room) return static_cast<std::size_t>(wanted);
+  log::warning("fewer connections than asked: the descriptor limit is low",
+               {{"max_connections", wanted},
+                {"limit", static_cast<long>(room)},
+                {"nofile", static_cast<long>(rl.rlim_cur)}});
+  return static_cast<std::size_t>(room);
+}
+
 }  // namespace
 
 int cli_serve(int argc, char** argv) {
@@ -74,7 +97,13 @@ int cli_serve(int argc, char** argv) {
   ServiceOptions options;
   options.max_sessions = static_cast<std::size_t>(config.max_sessions);
   options.max_samples = static_cast<std::size_t>(config.max_samples);
+  options.max_horizon = static_cast<int>(config.max_horizon);
+  options.max_run_work = static_cast<double>(config.max_run_work);
+  options.solve_time_limit = config.solve_time_limit;
+  options.solve_iteration_limit = static_cast<int>(config.solve_iteration_limit);
   options.token = config.token;
+  HttpLimits limits;
+  limits.max_connections = connection_limit(config.max_connections);
 
   // Declared first, destroyed last: replies held by the service own connections whose
   // sockets belong to this io_context.
@@ -84,7 +113,8 @@ int cli_serve(int argc, char** argv) {
   try {
     http = std::make_unique<HttpServer>(
         ioc, boost::asio::ip::tcp::endpoint(config.address, config.port),
-        [&service](Request r, Reply reply) { service.handle(std::move(r), std::move(reply)); });
+        [&service](Request r, Reply reply) { service.handle(std::move(r), std::move(reply)); },
+        limits);
   } catch (const std::exception& e) {
     log::error("cannot listen", {{"listen", config.listen}, {"error", e.what()}});
     return 1;

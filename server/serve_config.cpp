@@ -12,6 +12,9 @@
 namespace tubeguard::server {
 namespace {
 
+constexpr std::size_t kMaxTokenFile = 4096;
+constexpr std::size_t kMaxConfigFile = 1 << 20;
+
 // Sets one option from its text; returns what is wrong with the value, or "".
 using Setter = std::string (*)(ServeConfig&, const std::string& value, const std::string& base);
 
@@ -64,6 +67,32 @@ const Option kOptions[] = {
      [](ServeConfig& c, const std::string& v, const std::string&) {
        return count(v, 1, 10'000'000, c.max_samples);
      }},
+    {"max-connections", false,
+     [](ServeConfig& c, const std::string& v, const std::string&) {
+       return count(v, 1, 1'000'000, c.max_connections);
+     }},
+    {"max-horizon", false,
+     [](ServeConfig& c, const std::string& v, const std::string&) {
+       return count(v, 2, 500, c.max_horizon);
+     }},
+    {"max-run-work", false,
+     [](ServeConfig& c, const std::string& v, const std::string&) {
+       return count(v, 1, 1'000'000'000'000L, c.max_run_work);
+     }},
+    {"solve-time-limit", false,
+     [](ServeConfig& c, const std::string& v, const std::string&) -> std::string {
+       double d = 0;
+       const char* end = v.data() + v.size();
+       const auto r = std::from_chars(v.data(), end, d);
+       if (v.empty() || r.ec != std::errc() || r.ptr != end || !(d >= 0.001 && d <= 3600))
+         return "must be a number of seconds from 0.001 to 3600";
+       c.solve_time_limit = d;
+       return "";
+     }},
+    {"solve-iteration-limit", false,
+     [](ServeConfig& c, const std::string& v, const std::string&) {
+       return count(v, 1, 10'000, c.solve_iteration_limit);
+     }},
     {"threads", false,
      [](ServeConfig& c, const std::string& v, const std::string&) {
        return count(v, 1, 64, c.threads);
@@ -102,20 +131,26 @@ std::string trim(std::string_view s) {
   return std::string(s.substr(b, e - b + 1));
 }
 
-// Reads a whole file; throws ConfigError("PREFIX: cannot read FILE: reason").
-std::string read_all(const std::string& path, const std::string& prefix) {
-  auto fail = [&](int err) {
-    return ConfigError(prefix + "cannot read " + path + ": " + std::strerror(err));
+// Reads a whole regular file of at most `limit` bytes; throws ConfigError("PREFIX: cannot
+// read FILE: reason"). Bounded, so that /dev/zero or a FIFO cannot make the server read forever.
+std::string read_all(const std::string& path, const std::string& prefix, std::size_t limit) {
+  auto fail = [&](const std::string& why) {
+    return ConfigError(prefix + "cannot read " + path + ": " + why);
   };
+  std::error_code ec;
+  const auto status = std::filesystem::status(path, ec);
+  if (ec) throw fail(ec.message());
+  if (!std::filesystem::is_regular_file(status)) throw fail("not a regular file");
   std::FILE* f = std::fopen(path.c_str(), "rb");
-  if (!f) throw fail(errno);
+  if (!f) throw fail(std::strerror(errno));
   std::string text;
   char buf[4096];
   std::size_t n;
-  while ((n = std::fread(buf, 1, sizeof buf, f)) > 0) text.append(buf, n);
+  while (text.size() <= limit && (n = std::fread(buf, 1, sizeof buf, f)) > 0) text.append(buf, n);
   const int err = std::ferror(f) ? (errno ? errno : EIO) : 0;
   std::fclose(f);
-  if (err) throw fail(err);
+  if (err) throw fail(std::strerror(err));
+  if (text.size() > limit) throw fail("larger than " + std::to_string(limit) + " bytes");
   return text;
 }
 
@@ -126,7 +161,7 @@ struct Assignment {
 };
 
 std::vector<Assignment> parse_file(const std::string& path) {
-  const std::string text = read_all(path, "");
+  const std::string text = read_all(path, "", kMaxConfigFile);
   std::vector<Assignment> out;
   std::map<std::string, int> first_line;
   int line_no = 0;
@@ -224,7 +259,7 @@ ServeConfig parse_serve_config(int argc, const char* const* argv) {
 
   if (!c.token_file.empty()) {
     const std::string at = where["token-file"] + ": ";
-    std::string t = read_all(c.token_file, at);
+    std::string t = read_all(c.token_file, at, kMaxTokenFile);
     while (!t.empty() && (t.back() == '\n' || t.back() == '\r' || t.back() == ' ')) t.pop_back();
     if (t.size() < 16)
       throw ConfigError(at + "the token in " + c.token_file + " must be at least 16 characters");

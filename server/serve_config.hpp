@@ -1,7 +1,8 @@
 // Options of `tubeguard serve`, from the command line and an optional configuration file.
 //
 // The file (--config FILE) holds `key = value` lines; the keys are the long option names
-// (listen, token-file, max-sessions, max-samples, threads, demo, log-format, log-level), '#'
+// (listen, token-file, max-sessions, max-samples, max-connections, max-horizon, max-run-work,
+// solve-time-limit, solve-iteration-limit, threads, demo, log-format, log-level), '#'
 // starts a comment, and a relative token-file is taken relative to the file's directory. Options
 // on the command line win over the file whatever their order; the file's values are checked
 // all the same, so that a broken file shows up before the override is dropped.
@@ -22,6 +23,12 @@ struct ServeConfig {
   long max_sessions = 256;
   long max_samples = 36'000;
   long threads = 2;
+  // What one client can make the server hold or do (README "Limits").
+  long max_connections = 1024;        // open HTTP connections; past it the oldest idle one goes
+  long max_horizon = 100;             // controller.horizon of a session or run
+  long max_run_work = 4'000'000;      // horizon x steps of one run (N = 20: 200,000 steps)
+  double solve_time_limit = 2.0;      // seconds per NMPC solve, whatever the document asks
+  long solve_iteration_limit = 1000;  // Ipopt iterations per solve, likewise
   std::string token_file;
   std::string token;  // the content of token_file, trailing newline removed
   bool demo = false;

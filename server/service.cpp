@@ -7,10 +7,12 @@
 #include <random>
 #include <sstream>
 
+#include "api/json_text.hpp"
 #include "api/run.hpp"
 #include "server/log.hpp"
 #include "server/openapi.hpp"
 #include "server/report.hpp"
+#include "server/uri.hpp"
 #include "server/version.hpp"
 
 namespace tubeguard::server {
@@ -34,6 +36,21 @@ std::string new_id() {
   return buf;
 }
 
+// Every body the service writes goes through here: text that is not UTF-8 becomes U+FFFD
+// instead of an exception, so no client input can make serialising a reply fail.
+std::string text(const json& j) { return j.dump(-1, ' ', false, json::error_handler_t::replace); }
+
+// Client text quoted back in a message: UTF-8, and bounded.
+std::string echo(std::string_view s, std::size_t max = 1024) {
+  std::string out = sanitize_utf8(s.substr(0, max));
+  if (s.size() > max) {
+    while (!out.empty() && (static_cast<unsigned char>(out.back()) & 0xC0) == 0x80) out.pop_back();
+    if (!out.empty() && static_cast<unsigned char>(out.back()) >= 0xC0) out.pop_back();
+    out += "...";
+  }
+  return out;
+}
+
 // Compares without an early exit, so the time taken says nothing about the token.
 bool constant_time_equal(const std::string& a, const std::string& b) {
   unsigned char diff = a.size() == b.size() ? 0 : 1;
@@ -42,38 +59,12 @@ bool constant_time_equal(const std::string& a, const std::string& b) {
   return diff == 0 && !b.empty();
 }
 
-std::vector<std::string> split_path(const std::string& path) {
-  std::vector<std::string> out;
-  std::size_t i = 0;
-  while (i < path.size()) {
-    while (i < path.size() && path[i] == '/') ++i;
-    const std::size_t j = path.find('/', i);
-    if (i < path.size()) out.push_back(path.substr(i, j == std::string::npos ? j : j - i));
-    if (j == std::string::npos) break;
-    i = j;
-  }
-  return out;
-}
-
-std::map<std::string, std::string> parse_query(const std::string& q) {
-  std::map<std::string, std::string> out;
-  std::size_t i = 0;
-  while (i <= q.size() && !q.empty()) {
-    const std::size_t amp = std::min(q.find('&', i), q.size());
-    const std::string kv = q.substr(i, amp - i);
-    const std::size_t eq = kv.find('=');
-    if (!kv.empty()) out[kv.substr(0, eq)] = eq == std::string::npos ? "" : kv.substr(eq + 1);
-    i = amp + 1;
-    if (amp >= q.size()) break;
-  }
-  return out;
-}
-
 struct HttpError {
   int status;
   const char* code;
   std::string message;
   std::string path;
+  std::vector<std::pair<std::string, std::string>> headers = {};
 };
 
 long query_long(const std::map<std::string, std::string>& q, const char* key, long fallback,
@@ -92,10 +83,43 @@ long query_long(const std::map<std::string, std::string>& q, const char* key, lo
 }
 
 std::string sse(const char* event, const json& data) {
-  return std::string("event: ") + event + "\ndata: " + data.dump() + "\n\n";
+  return std::string("event: ") + event + "\ndata: " + text(data) + "\n\n";
 }
 
 constexpr double kSolveBuckets[] = {0.0005, 0.001, 0.002, 0.005, 0.01, 0.02, 0.05, 0.1, 0.5};
+
+// At most this many "request failed" lines a second: a client that finds a fault cannot flood
+// the journal with it.
+class ErrorLogLimiter {
+ public:
+  bool allow(long& suppressed) {
+    std::lock_guard lock(m_);
+    const double now = now_s();
+    if (now - window_ >= 1.0) {
+      window_ = now;
+      count_ = 0;
+    }
+    if (++count_ > kPerSecond) {
+      ++suppressed_;
+      return false;
+    }
+    suppressed = suppressed_;
+    suppressed_ = 0;
+    return true;
+  }
+
+ private:
+  static constexpr int kPerSecond = 10;
+  std::mutex m_;
+  double window_ = 0.0;
+  int count_ = 0;
+  long suppressed_ = 0;
+};
+
+ErrorLogLimiter& error_log_limiter() {
+  static ErrorLogLimiter limiter;
+  return limiter;
+}
 
 }  // namespace
 
@@ -105,6 +129,7 @@ struct Service::Metrics {
   long solve_count = 0;
   double solve_sum = 0.0;
   long buckets[std::size(kSolveBuckets)] = {};
+  // Keyed by route pattern (from the table, or "unknown") and status: a bounded set.
   std::map<std::pair<std::string, int>, long> requests;
 
   void solve(double seconds) {
@@ -134,9 +159,13 @@ struct Service::Entry {
   bool alarm_logged = false;        // since the last ack_alarm: alarms come in bursts
 
   void refresh() {
-    std::string s = live->describe().dump();
+    std::string s = text(live->describe());
     std::lock_guard lock(snap_m);
     snapshot = std::move(s);
+  }
+  bool finished() {
+    std::lock_guard lock(snap_m);
+    return snapshot.find("\"state\":\"finished\"") != std::string::npos;
   }
   void publish(const char* event, const json& data) {
     std::lock_guard lock(subs_m);
@@ -144,11 +173,11 @@ struct Service::Entry {
     if (subs.empty()) return;
     const bool sample = std::string_view(event) == "sample";
     const long k = sample ? data["k"].get<long>() : 0;
-    std::string text;
+    std::string event_text;
     for (auto& [stream, every] : subs) {
       if (sample && k % every != 0) continue;
-      if (text.empty()) text = sse(event, data);
-      stream->push(text);
+      if (event_text.empty()) event_text = sse(event, data);
+      stream->push(event_text);
     }
   }
   void close_streams() {
@@ -157,6 +186,8 @@ struct Service::Entry {
     subs.clear();
   }
 };
+
+// ---- Construction, the stepper --------------------------------------------------------------
 
 Service::Service(ServiceOptions options)
     : options_(std::move(options)), metrics_(std::make_unique<Metrics>()) {
@@ -171,6 +202,7 @@ void Service::shutdown() {
     if (stopping_ && !thread_.joinable()) return;
     stopping_ = true;
   }
+  interrupt_ = true;
   tasks_cv_.notify_all();
   if (thread_.joinable()) thread_.join();
   renderer_.stop();
@@ -199,8 +231,27 @@ void Service::step_entry(Entry& e) {
   metrics_->solve(s.solve_ms / 1000.0);
 }
 
+void Service::answer_run(Entry& e) {
+  api::LiveSession& live = *e.live;
+  Response r;
+  json body = live.result();
+  body["session"] = live.id();
+  body["links"] = {{"session", "/v1/sessions/" + live.id()},
+                   {"samples", "/v1/sessions/" + live.id() + "/samples?format=csv"}};
+  if (live.state() == api::State::failed) body["failure"] = live.describe().value("failure", "");
+  r.body = text(body);
+  r.status = live.state() == api::State::finished ? 200 : 500;
+  metrics_->request("/v1/runs", r.status);
+  (*e.run_reply)(std::move(r));
+  e.run_reply.reset();
+}
+
 void Service::stepper() {
   std::vector<std::shared_ptr<Entry>> entries;
+  const auto stopping = [this] {
+    std::lock_guard lock(tasks_m_);
+    return stopping_;
+  };
   for (;;) {
     std::deque<Task> tasks;
     {
@@ -208,7 +259,18 @@ void Service::stepper() {
       tasks.swap(tasks_);
       if (tasks.empty() && stopping_) break;
     }
-    for (auto& t : tasks) t();
+    for (auto& t : tasks) {
+      // A task answers its own client; whatever escapes it must not end the stepper, which
+      // every session shares.
+      try {
+        t();
+      } catch (const std::exception& ex) {
+        log::error("stepper task failed", {{"error", ex.what()}});
+      } catch (...) {
+        log::error("stepper task failed", {{"error", "unknown exception"}});
+      }
+    }
+    if (stopping()) break;
 
     double now = now_s();
     double wake = now + 0.25;
@@ -217,7 +279,9 @@ void Service::stepper() {
       entries.clear();
       for (auto& [id, e] : sessions_) entries.push_back(e);
     }
+    bool interrupted = false;
     for (auto& ep : entries) {
+      if (interrupted || stopping()) break;
       Entry& e = *ep;
       std::unique_lock lock(e.m);
       api::LiveSession& live = *e.live;
@@ -248,34 +312,34 @@ void Service::stepper() {
         } else {
           step_entry(e);
         }
+      } catch (const engine::Interrupted&) {
+        interrupted = true;  // shutting down: the step is abandoned, not failed
+        break;
       } catch (const std::exception& ex) {
         live.fail(ex.what());
+      } catch (...) {
+        live.fail("unknown error while stepping");
       }
-      e.refresh();
-      if (e.step_reply && live.pending_steps() == 0) {
-        Response r;
-        r.body = live.step_answer().dump();
-        metrics_->request("/v1/sessions/{id}/commands", 200);
-        (*e.step_reply)(std::move(r));
-        e.step_reply.reset();
-      }
-      if (live.state() == api::State::finished || live.state() == api::State::failed) {
-        if (e.run_reply) {
+      try {
+        e.refresh();
+        if (e.step_reply && live.pending_steps() == 0) {
           Response r;
-          json body = live.result();
-          body["session"] = live.id();
-          body["links"] = {{"session", "/v1/sessions/" + live.id()},
-                           {"samples", "/v1/sessions/" + live.id() + "/samples?format=csv"}};
-          r.body = body.dump();
-          r.status = live.state() == api::State::finished ? 200 : 500;
-          metrics_->request("/v1/runs", r.status);
-          (*e.run_reply)(std::move(r));
-          e.run_reply.reset();
+          r.body = text(live.step_answer());
+          metrics_->request("/v1/sessions/{id}/commands", 200);
+          (*e.step_reply)(std::move(r));
+          e.step_reply.reset();
         }
-        e.close_streams();  // the final state event went out: nothing more will come
+        if (live.state() == api::State::finished || live.state() == api::State::failed) {
+          if (e.run_reply) answer_run(e);
+          e.close_streams();  // the final state event went out: nothing more will come
+        }
+      } catch (const std::exception& ex) {
+        log::error("cannot publish a step", {{"session", live.id()}, {"error", ex.what()}});
+        live.fail(std::string("cannot publish a step: ") + ex.what());
       }
       now = now_s();
     }
+    if (interrupted) break;
     std::unique_lock lock(tasks_m_);
     if (!tasks_.empty() || stopping_) continue;
     const double delay = wake - now_s();
@@ -338,15 +402,20 @@ std::string Service::create(const json& doc, std::optional<Reply> run_reply) {
   api::ParseOptions po;
   po.require_duration = run;
   po.allow_pace = !run;
+  po.max_horizon = options_.max_horizon;
+  if (run) po.max_work = options_.max_run_work;
   api::Scenario scenario = api::parse_scenario(doc, po);
   if (run) scenario.pace = {api::Pace::max, 0.0};
   const std::string id = new_id();
   auto e = std::make_shared<Entry>();
   api::LiveOptions lo;
-  // A run keeps all its samples (up to a bound), so that they can be fetched afterwards.
-  lo.max_samples =
-      run ? std::clamp<std::size_t>(scenario.steps, 1, 2'000'000) : options_.max_samples;
+  // A run keeps its samples (up to a bound), so that they can be fetched afterwards.
+  lo.max_samples = run ? std::clamp<std::size_t>(scenario.steps, 1, options_.max_run_samples)
+                       : options_.max_samples;
+  lo.solver_max_seconds = options_.solve_time_limit;
+  lo.solver_max_iter = options_.solve_iteration_limit;
   e->live = std::make_unique<api::LiveSession>(id, std::move(scenario), now_ms, lo);
+  e->live->set_interrupt(&interrupt_);
   Entry* raw = e.get();
   e->run = run;
   e->live->on_event = [raw](const char* event, const json& data) {
@@ -359,11 +428,7 @@ std::string Service::create(const json& doc, std::optional<Reply> run_reply) {
   // Finished runs make room for new sessions, oldest first.
   for (auto it = runs_.begin(); sessions_.size() >= options_.max_sessions && it != runs_.end();) {
     auto s = sessions_.find(*it);
-    bool done = s == sessions_.end();
-    if (!done) {
-      std::lock_guard l(s->second->snap_m);
-      done = s->second->snapshot.find("\"state\":\"finished\"") != std::string::npos;
-    }
+    const bool done = s == sessions_.end() || s->second->finished();
     if (done) {
       if (s != sessions_.end()) sessions_.erase(s);
       it = runs_.erase(it);
@@ -386,21 +451,27 @@ std::string Service::create(const json& doc, std::optional<Reply> run_reply) {
   return id;
 }
 
-void Service::reply_json(Reply& reply, int status, const json& body, const std::string& route) {
+// ---- Replies --------------------------------------------------------------------------------
+
+void Service::reply_json(const Reply& reply, int status, const json& body,
+                         const std::string& route) {
   Response r;
   r.status = status;
-  r.body = body.dump();
+  r.body = text(body);
   metrics_->request(route, status);
   reply(std::move(r));
 }
 
-void Service::reply_error(Reply& reply, int status, const char* code, const std::string& message,
-                          const std::string& path, const std::string& route,
-                          const std::string& session) {
+void Service::reply_error(const Reply& reply, int status, const char* code,
+                          const std::string& message, const std::string& path,
+                          const std::string& route, const std::string& session) {
   // Server faults are errors; a client's mistakes only interest whoever debugs the client.
-  if (status >= 500 || log::enabled(log::Level::debug)) {
+  long suppressed = 0;
+  if ((status >= 500 && error_log_limiter().allow(suppressed)) ||
+      (status < 500 && log::enabled(log::Level::debug))) {
     json f = {{"route", route}, {"status", status}, {"code", code}, {"error", message}};
     if (!session.empty()) f["session"] = session;
+    if (suppressed > 0) f["suppressed"] = suppressed;
     log::write(status >= 500 ? log::Level::error : log::Level::debug,
                status >= 500 ? "request failed" : "request rejected", f);
   }
@@ -412,25 +483,18 @@ void Service::reply_error(Reply& reply, int status, const char* code, const std:
              route);
 }
 
-void Service::handle(Request req, Reply reply) {
-  std::string label = "unknown";
-  // For the log: the session a failed request was about, if any.
-  auto session = [&req] {
-    const auto parts = split_path(req.path);
-    return parts.size() >= 3 && parts[0] == "v1" && parts[1] == "sessions" ? parts[2] : "";
-  };
-  try {
-    route(req, reply, label);
-  } catch (const HttpError& e) {
-    reply_error(reply, e.status, e.code, e.message, e.path, label, session());
-  } catch (const api::ScenarioError& e) {
-    reply_error(reply, 422, "invalid", e.message(), e.path(), label, session());
-  } catch (const api::StateError& e) {
-    reply_error(reply, 409, "conflict", e.what(), "", label, session());
-  } catch (const std::exception& e) {
-    reply_error(reply, 500, "internal", e.what(), "", label, session());
-  }
-}
+// ---- The route table ------------------------------------------------------------------------
+
+struct Service::Call {
+  Request& req;
+  Reply reply;
+  std::vector<std::string> parts{};
+  std::map<std::string, std::string> query{};
+  std::string label = "unknown";   // the route's pattern once matched: the metric label
+  std::shared_ptr<Entry> entry{};  // for /v1/sessions/{id}/...
+  std::string session{};           // the id named in the path, for the log
+  bool head = false;               // answered as GET without a body (the connection drops it)
+};
 
 namespace {
 
@@ -442,127 +506,120 @@ json parse_body(const Request& req) {
     throw HttpError{415, "unsupported_media_type", "the body must be application/json", ""};
   if (req.body.empty()) throw HttpError{400, "bad_request", "empty body", ""};
   try {
-    return json::parse(req.body);
-  } catch (const json::exception& e) {
-    std::string what = e.what();
-    if (auto p = what.find("] "); p != std::string::npos) what = what.substr(p + 2);
-    throw HttpError{400, "bad_request", "malformed JSON: " + what, ""};
+    return api::parse_json_text(req.body);
+  } catch (const api::ScenarioError& e) {
+    // A duplicate key names its field; a syntax error has no path.
+    if (!e.path().empty()) throw;
+    throw HttpError{400, "bad_request", e.message(), ""};
   }
-}
-
-void allow(const Request& req, std::initializer_list<const char*> methods) {
-  for (const char* m : methods)
-    if (req.method == m) return;
-  throw HttpError{405, "method_not_allowed", req.method + " is not allowed here", ""};
 }
 
 }  // namespace
 
-void Service::route(Request& req, Reply& reply, std::string& label) {
-  const auto parts = split_path(req.path);
-  const auto query = parse_query(req.query);
-  if (parts.size() == 2 && parts[0] == "v1" && parts[1] == "health") {
-    label = "/v1/health";
-    allow(req, {"GET"});
+struct Service::Routes {
+  using Handler = void (*)(Service&, Call&);
+  struct Row {
+    const char* method;
+    const char* pattern;  // segments; {id} is a session id
+    Handler handler;
+    bool open;                                // answered without the token (health checks)
+    std::initializer_list<const char*> keys;  // query parameters taken
+    bool any_keys;                            // the handler checks the query itself
+  };
+
+  static bool matches(const char* pattern, const std::vector<std::string>& parts) {
+    std::string_view p = pattern;
+    std::size_t i = 0;
+    while (!p.empty()) {
+      p.remove_prefix(1);  // '/'
+      const std::size_t slash = std::min(p.find('/'), p.size());
+      const std::string_view seg = p.substr(0, slash);
+      p.remove_prefix(slash);
+      if (i >= parts.size() || (seg != "{id}" && seg != parts[i])) return false;
+      ++i;
+    }
+    return i == parts.size();
+  }
+
+  static void health(Service& s, Call& c) {
     std::size_t n;
     {
-      std::shared_lock lock(registry_m_);
-      n = sessions_.size();
+      std::shared_lock lock(s.registry_m_);
+      n = s.sessions_.size();
     }
-    return reply_json(reply, 200,
-                      {{"status", "ok"}, {"version", TUBEGUARD_VERSION}, {"sessions", n}}, label);
+    s.reply_json(c.reply, 200, {{"status", "ok"}, {"version", TUBEGUARD_VERSION}, {"sessions", n}},
+                 c.label);
   }
-  if (!options_.token.empty() &&
-      !constant_time_equal(req.authorization, "Bearer " + options_.token)) {
-    label = "unauthorized";
-    throw HttpError{401, "unauthorized", "a valid 'Authorization: Bearer' token is required", ""};
-  }
-  if (req.path == "/metrics") {
-    label = "/metrics";
-    allow(req, {"GET"});
+
+  static void metrics(Service& s, Call& c) {
     std::map<std::string, long> by_state = {
         {"running", 0}, {"paused", 0}, {"finished", 0}, {"failed", 0}};
     {
-      std::shared_lock lock(registry_m_);
-      for (auto& [id, e] : sessions_) {
+      std::shared_lock lock(s.registry_m_);
+      for (auto& [id, e] : s.sessions_) {
         std::lock_guard l(e->snap_m);
-        auto st = json::parse(e->snapshot)["state"].get<std::string>();
-        ++by_state[st];
+        const json snap = json::parse(e->snapshot, nullptr, false);
+        if (snap.is_object()) ++by_state[snap.value("state", "failed")];
       }
     }
+    Metrics& mt = *s.metrics_;
     std::ostringstream m;
     m << "# HELP tubeguard_sessions Sessions by state.\n# TYPE tubeguard_sessions gauge\n";
     for (auto& [st, n] : by_state) m << "tubeguard_sessions{state=\"" << st << "\"} " << n << "\n";
     m << "# HELP tubeguard_steps_total Closed-loop steps run.\n# TYPE tubeguard_steps_total "
          "counter\n"
-      << "tubeguard_steps_total " << metrics_->steps << "\n"
+      << "tubeguard_steps_total " << mt.steps << "\n"
       << "# HELP tubeguard_alarms_total CUSUM alarms raised.\n# TYPE tubeguard_alarms_total "
          "counter\n"
-      << "tubeguard_alarms_total " << metrics_->alarms << "\n"
+      << "tubeguard_alarms_total " << mt.alarms << "\n"
       << "# HELP tubeguard_missed_steps_total Steps that started more than a period late.\n"
       << "# TYPE tubeguard_missed_steps_total counter\n"
-      << "tubeguard_missed_steps_total " << metrics_->missed << "\n";
+      << "tubeguard_missed_steps_total " << mt.missed << "\n"
+      << "# HELP tubeguard_streams Open Server-Sent Event streams.\n"
+      << "# TYPE tubeguard_streams gauge\n"
+      << "tubeguard_streams " << s.streams_.load() << "\n";
     {
-      std::lock_guard lock(metrics_->m);
+      std::lock_guard lock(mt.m);
       m << "# HELP tubeguard_solve_seconds Time of one NMPC solve.\n"
         << "# TYPE tubeguard_solve_seconds histogram\n";
       for (std::size_t i = 0; i < std::size(kSolveBuckets); ++i)
-        m << "tubeguard_solve_seconds_bucket{le=\"" << kSolveBuckets[i] << "\"} "
-          << metrics_->buckets[i] << "\n";
-      m << "tubeguard_solve_seconds_bucket{le=\"+Inf\"} " << metrics_->solve_count << "\n"
-        << "tubeguard_solve_seconds_sum " << metrics_->solve_sum << "\n"
-        << "tubeguard_solve_seconds_count " << metrics_->solve_count << "\n"
+        m << "tubeguard_solve_seconds_bucket{le=\"" << kSolveBuckets[i] << "\"} " << mt.buckets[i]
+          << "\n";
+      m << "tubeguard_solve_seconds_bucket{le=\"+Inf\"} " << mt.solve_count << "\n"
+        << "tubeguard_solve_seconds_sum " << mt.solve_sum << "\n"
+        << "tubeguard_solve_seconds_count " << mt.solve_count << "\n"
         << "# HELP tubeguard_http_requests_total HTTP requests by route and status.\n"
         << "# TYPE tubeguard_http_requests_total counter\n";
-      for (auto& [key, n] : metrics_->requests)
+      // Labels are route patterns from the table: no client text reaches them.
+      for (auto& [key, n] : mt.requests)
         m << "tubeguard_http_requests_total{route=\"" << key.first << "\",status=\"" << key.second
           << "\"} " << n << "\n";
     }
     Response r;
     r.content_type = "text/plain; version=0.0.4";
     r.body = m.str();
-    metrics_->request(label, 200);
-    return reply(std::move(r));
+    s.metrics_->request(c.label, 200);
+    c.reply(std::move(r));
   }
-  if (parts.size() < 2 || parts[0] != "v1") {
-    throw HttpError{404, "not_found", "no route " + req.path, ""};
-  }
-  if (parts.size() == 2 && parts[1] == "openapi.yaml") {
-    label = "/v1/openapi.yaml";
-    allow(req, {"GET"});
+
+  static void openapi(Service& s, Call& c) {
     Response r;
     r.content_type = "application/yaml";
     r.body = openapi_yaml();
-    metrics_->request(label, 200);
-    return reply(std::move(r));
+    s.metrics_->request(c.label, 200);
+    c.reply(std::move(r));
   }
-  if (parts.size() == 2 && parts[1] == "runs") {
-    label = "/v1/runs";
-    allow(req, {"POST"});
-    // The stepper replies when the last step is done.
-    create(parse_body(req), reply);
-    return;
+
+  static void create_run(Service& s, Call& c) {
+    s.create(parse_body(c.req), c.reply);  // the stepper answers when the last step is done
   }
-  if (parts[1] != "sessions") throw HttpError{404, "not_found", "no route " + req.path, ""};
-  if (parts.size() == 2) {
-    label = "/v1/sessions";
-    allow(req, {"GET", "POST"});
-    if (req.method == "POST") {
-      const std::string id = create(parse_body(req));
-      auto e = find(id);
-      std::lock_guard lock(e->snap_m);
-      Response r;
-      r.status = 201;
-      r.body = e->snapshot;
-      r.headers.push_back({"Location", "/v1/sessions/" + id});
-      metrics_->request(label, 201);
-      return reply(std::move(r));
-    }
+
+  static void list_sessions(Service& s, Call& c) {
     std::string body = "{\"sessions\":[";
     {
-      std::shared_lock lock(registry_m_);
+      std::shared_lock lock(s.registry_m_);
       bool first = true;
-      for (auto& [id, e] : sessions_) {
+      for (auto& [id, e] : s.sessions_) {
         std::lock_guard l(e->snap_m);
         body += (first ? "" : ",") + e->snapshot;
         first = false;
@@ -571,61 +628,76 @@ void Service::route(Request& req, Reply& reply, std::string& label) {
     body += "]}";
     Response r;
     r.body = std::move(body);
-    metrics_->request(label, 200);
-    return reply(std::move(r));
+    s.metrics_->request(c.label, 200);
+    c.reply(std::move(r));
   }
-  const std::string& id = parts[2];
-  auto e = find(id);
-  label = parts.size() == 3 ? "/v1/sessions/{id}" : "/v1/sessions/{id}/" + parts[3];
-  if (parts.size() > 4) throw HttpError{404, "not_found", "no route " + req.path, ""};
-  if (parts.size() == 4) {
-    static const char* known[] = {"commands", "samples", "result", "alarms", "stream", "plot.png"};
-    if (std::find_if(std::begin(known), std::end(known),
-                     [&](const char* k) { return parts[3] == k; }) == std::end(known)) {
-      label = "unknown";
-      throw HttpError{404, "not_found", "no route " + req.path, ""};
-    }
-  }
-  if (!e) throw HttpError{404, "not_found", "no session " + id, "id"};
 
-  if (parts.size() == 3) {
-    allow(req, {"GET", "DELETE"});
-    if (req.method == "DELETE") {
-      {
-        std::unique_lock lock(registry_m_);
-        sessions_.erase(id);
-      }
-      e->close_streams();
-      log::info("session deleted", {{"session", id}});
-      post([e] {
-        std::lock_guard lock(e->m);
-        if (e->run_reply) {
-          Response r;
-          r.status = 410;
-          r.body = R"({"error":{"code":"gone","message":"the run was deleted","path":null}})";
-          (*e->run_reply)(std::move(r));
-          e->run_reply.reset();
-        }
-      });
-      return reply_json(reply, 200, {{"deleted", id}}, label);
-    }
-    std::lock_guard lock(e->snap_m);
+  static void create_session(Service& s, Call& c) {
+    const std::string id = s.create(parse_body(c.req));
+    auto e = s.find(id);
     Response r;
-    r.body = e->snapshot;
-    metrics_->request(label, 200);
-    return reply(std::move(r));
-  }
-  const std::string& what = parts[3];
-  if (what == "commands") {
-    allow(req, {"GET", "POST"});
-    if (req.method == "GET") {
-      std::lock_guard lock(e->m);
-      return reply_json(reply, 200, {{"commands", e->live->commands()}}, label);
+    r.status = 201;
+    if (e) {
+      std::lock_guard lock(e->snap_m);
+      r.body = e->snapshot;
+    } else {
+      r.body = text({{"id", id}});  // already deleted by another client
     }
-    json cmd = parse_body(req);
+    r.headers.push_back({"Location", "/v1/sessions/" + id});
+    s.metrics_->request(c.label, 201);
+    c.reply(std::move(r));
+  }
+
+  static void get_session(Service& s, Call& c) {
+    Response r;
+    {
+      std::lock_guard lock(c.entry->snap_m);
+      r.body = c.entry->snapshot;
+    }
+    s.metrics_->request(c.label, 200);
+    c.reply(std::move(r));
+  }
+
+  static void delete_session(Service& s, Call& c) {
+    auto e = c.entry;
+    const std::string id = c.session;
+    {
+      std::unique_lock lock(s.registry_m_);
+      s.sessions_.erase(id);
+    }
+    e->close_streams();
+    log::info("session deleted", {{"session", id}});
+    s.post([e] {
+      std::lock_guard lock(e->m);
+      if (e->run_reply) {
+        Response r;
+        r.status = 410;
+        r.body = R"({"error":{"code":"gone","message":"the run was deleted","path":null}})";
+        (*e->run_reply)(std::move(r));
+        e->run_reply.reset();
+      }
+    });
+    s.reply_json(c.reply, 200, {{"deleted", id}}, c.label);
+  }
+
+  static void list_commands(Service& s, Call& c) {
+    std::string body;
+    {
+      std::lock_guard lock(c.entry->m);
+      body = text({{"commands", c.entry->live->commands()}});
+    }
+    Response r;
+    r.body = std::move(body);
+    s.metrics_->request(c.label, 200);
+    c.reply(std::move(r));
+  }
+
+  static void command(Service& s, Call& c) {
+    json cmd = parse_body(c.req);
     // Commands run on the stepper between two steps: the answer's k is where it took effect.
-    post([this, e, cmd = std::move(cmd), reply, label]() mutable {
+    s.post([&s, e = c.entry, cmd = std::move(cmd), reply = c.reply, label = c.label]() mutable {
       std::unique_lock lock(e->m);
+      const std::string& id = e->live->id();
       try {
         const json answer = e->live->command(cmd);
         const std::string name = cmd.value("cmd", "");
@@ -637,144 +709,292 @@ void Service::route(Request& req, Reply& reply, std::string& label) {
           return;
         }
         lock.unlock();
-        reply_json(reply, 200, answer, label);
+        s.reply_json(reply, 200, answer, label);
       } catch (const api::ScenarioError& ex) {
         lock.unlock();
-        reply_error(reply, 422, "invalid", ex.message(), ex.path(), label, e->live->id());
+        s.reply_error(reply, 422, "invalid", ex.message(), ex.path(), label, id);
+      } catch (const api::LimitError& ex) {
+        lock.unlock();
+        s.reply_error(reply, 409, "limit", ex.what(), ex.path(), label, id);
       } catch (const api::StateError& ex) {
         lock.unlock();
-        reply_error(reply, 409, "conflict", ex.what(), "", label, e->live->id());
+        s.reply_error(reply, 409, "conflict", ex.what(), "", label, id);
       } catch (const std::exception& ex) {
         lock.unlock();
-        reply_error(reply, 500, "internal", ex.what(), "", label, e->live->id());
+        s.reply_error(reply, 500, "internal", ex.what(), "", label, id);
+      } catch (...) {
+        lock.unlock();
+        s.reply_error(reply, 500, "internal", "unknown error", "", label, id);
       }
     });
-    return;
   }
-  allow(req, {"GET"});
-  if (what == "samples") {
-    const long from = query_long(query, "from", 0, 0, 1L << 50);
-    const long to = query_long(query, "to", 1L << 50, 0, 1L << 50);
-    const long every = query_long(query, "every", 1, 1, 1000000);
+
+  static void samples(Service& s, Call& c) {
+    const long from = query_long(c.query, "from", 0, 0, 1L << 50);
+    const long to = query_long(c.query, "to", 1L << 50, 0, 1L << 50);
+    const long every = query_long(c.query, "every", 1, 1, 1000000);
     std::string format = "json";
-    if (auto it = query.find("format"); it != query.end()) format = it->second;
+    if (auto it = c.query.find("format"); it != c.query.end()) format = it->second;
     if (format != "json" && format != "csv")
       throw HttpError{422, "invalid", "must be json or csv", "format"};
     Response r;
     {
-      std::lock_guard lock(e->m);
+      std::lock_guard lock(c.entry->m);
       if (format == "csv") {
         r.content_type = "text/csv";
-        r.body = e->live->samples_csv(from, to, every);
+        r.body = c.entry->live->samples_csv(from, to, every);
       } else {
-        r.body = e->live->samples_json(from, to, every).dump();
+        r.body = text(c.entry->live->samples_json(from, to, every));
       }
     }
-    metrics_->request(label, 200);
-    return reply(std::move(r));
+    s.metrics_->request(c.label, 200);
+    c.reply(std::move(r));
   }
-  if (what == "result") {
-    std::lock_guard lock(e->m);
-    return reply_json(reply, 200, e->live->result(), label);
-  }
-  if (what == "alarms") {
-    std::lock_guard lock(e->m);
-    return reply_json(reply, 200, {{"alarms", e->live->alarms()}}, label);
-  }
-  if (what == "plot.png") return plot(e, query, reply, label);
-  // stream
-  const long every = query_long(query, "every", 1, 1, 1000000);
-  auto stream = std::make_shared<EventStream>();
-  {
-    std::lock_guard lock(e->subs_m);
-    std::erase_if(e->subs, [](auto& s) { return s.first->closed(); });
-    if (e->subs.size() >= options_.max_streams)
-      throw HttpError{429, "too_many_streams",
-                      "at most " + std::to_string(options_.max_streams) + " streams per session",
-                      ""};
-  }
-  {
-    std::lock_guard l(e->snap_m);
-    stream->push("event: state\ndata: " + e->snapshot + "\n\n");
-  }
-  {
-    std::lock_guard lock(e->subs_m);
-    e->subs.emplace_back(stream, every);
-  }
-  {
-    std::lock_guard lock(e->m);
-    const auto st = e->live->state();
-    if (st == api::State::finished || st == api::State::failed) stream->close();
-  }
-  Response r;
-  r.stream = stream;
-  metrics_->request(label, 200);
-  reply(std::move(r));
-}
 
-static std::string percent_decode(const std::string& s) {
-  std::string out;
-  out.reserve(s.size());
-  for (std::size_t i = 0; i < s.size(); ++i) {
-    auto hex = [](char c) {
-      return c >= '0' && c <= '9'   ? c - '0'
-             : c >= 'a' && c <= 'f' ? c - 'a' + 10
-             : c >= 'A' && c <= 'F' ? c - 'A' + 10
-                                    : -1;
-    };
-    if (s[i] == '%' && i + 2 < s.size() && hex(s[i + 1]) >= 0 && hex(s[i + 2]) >= 0) {
-      out += static_cast<char>(hex(s[i + 1]) * 16 + hex(s[i + 2]));
-      i += 2;
-    } else {
-      out += s[i] == '+' ? ' ' : s[i];
+  static void result(Service& s, Call& c) {
+    json body;
+    {
+      std::lock_guard lock(c.entry->m);
+      body = c.entry->live->result();
     }
+    s.reply_json(c.reply, 200, body, c.label);
   }
-  return out;
-}
 
-void Service::plot(const std::shared_ptr<Entry>& e, const std::map<std::string, std::string>& query,
-                   Reply& reply, const std::string& label) {
-  ReportOptions options;
-  for (const auto& [key, value] : query) {
-    try {
-      set_report_option(options, key, percent_decode(value));
-    } catch (const render::RenderError& ex) {
-      throw HttpError{422, "invalid", std::string(ex.what()).substr(ex.field().size() + 2),
-                      ex.field()};
+  static void alarms(Service& s, Call& c) {
+    json body;
+    {
+      std::lock_guard lock(c.entry->m);
+      body = {{"alarms", c.entry->live->alarms()}};
     }
+    s.reply_json(c.reply, 200, body, c.label);
   }
-  if (options.from && options.to && !(*options.from < *options.to))
-    throw HttpError{422, "invalid", "the window must have from < to", "from"};
-  api::Trace trace;
-  {
-    std::lock_guard lock(e->m);
-    const api::Scenario& sc = e->live->scenario();
-    options.title = sc.name.empty() ? e->live->id() : sc.name;
-    options.u_bounds = sc.run.controller.u_bounds;
-    for (const auto& b : sc.run.controller.y_bounds) options.brim = std::max(*options.brim, b.hi);
-    trace = e->live->trace(options.from.value_or(-INFINITY), options.to.value_or(INFINITY));
-  }
-  if (trace.size() == 0) throw HttpError{409, "no_samples", "the session has no samples yet", ""};
-  auto job = [this, trace = std::move(trace), options, reply, label](
-                 render::Renderer* renderer, const std::string& error) mutable {
-    if (!renderer)
-      return reply_error(reply, 503, "unavailable", "cannot render: " + error, "", label);
-    try {
+
+  static void stream(Service& s, Call& c) {
+    const long every = query_long(c.query, "every", 1, 1, 1000000);
+    Entry& e = *c.entry;
+    if (c.head) {  // the headers a GET would have; no stream is opened
       Response r;
-      r.content_type = "image/png";
-      r.headers.emplace_back("Cache-Control", "no-store");
-      r.body = renderer->png(report_figure(trace, options));
-      metrics_->request(label, 200);
-      reply(std::move(r));
-    } catch (const render::RenderError& ex) {
-      reply_error(reply, 422, "invalid", std::string(ex.what()).substr(ex.field().size() + 2),
-                  ex.field(), label);
-    } catch (const std::exception& ex) {
-      reply_error(reply, 500, "internal", ex.what(), "", label);
+      r.content_type = "text/event-stream";
+      s.metrics_->request(c.label, 200);
+      return c.reply(std::move(r));
     }
+    auto stream = std::make_shared<EventStream>(s.options_.stream_buffer);
+    {
+      std::lock_guard lock(e.subs_m);
+      std::erase_if(e.subs, [](auto& x) { return x.first->closed(); });
+      if (e.subs.size() >= s.options_.max_streams)
+        throw HttpError{
+            429, "too_many_streams",
+            "at most " + std::to_string(s.options_.max_streams) + " streams per session", ""};
+      if (s.streams_.load() >= s.options_.max_streams_total)
+        throw HttpError{
+            429, "too_many_streams",
+            "at most " + std::to_string(s.options_.max_streams_total) + " streams in all", ""};
+      // Counted while open: the stream's end gives its place back.
+      ++s.streams_;
+      stream->on_close([&counter = s.streams_] { --counter; });
+      {
+        std::lock_guard l(e.snap_m);
+        stream->push("event: state\ndata: " + e.snapshot + "\n\n");
+      }
+      e.subs.emplace_back(stream, every);
+    }
+    {
+      std::lock_guard lock(e.m);
+      const auto st = e.live->state();
+      if (st == api::State::finished || st == api::State::failed) stream->close();
+    }
+    Response r;
+    r.stream = stream;
+    s.metrics_->request(c.label, 200);
+    c.reply(std::move(r));
+  }
+
+  static void plot(Service& s, Call& c) {
+    ReportOptions options;
+    for (const auto& [key, value] : c.query) {
+      try {
+        set_report_option(options, key, value);
+      } catch (const render::RenderError& ex) {
+        throw HttpError{422, "invalid", std::string(ex.what()).substr(ex.field().size() + 2),
+                        ex.field()};
+      }
+    }
+    if (options.from && options.to && !(*options.from < *options.to))
+      throw HttpError{422, "invalid", "the window must have from < to", "from"};
+    api::Trace trace;
+    {
+      std::lock_guard lock(c.entry->m);
+      const api::LiveSession& live = *c.entry->live;
+      const api::Scenario& sc = live.scenario();
+      options.title = sc.name.empty() ? live.id() : sc.name;
+      options.u_bounds = sc.run.controller.u_bounds;
+      for (const auto& b : sc.run.controller.y_bounds) options.brim = std::max(*options.brim, b.hi);
+      trace = live.trace(options.from.value_or(-INFINITY), options.to.value_or(INFINITY));
+    }
+    if (trace.size() == 0) throw HttpError{409, "no_samples", "the session has no samples yet", ""};
+    auto job = [&s, trace = std::move(trace), options, reply = c.reply, label = c.label](
+                   render::Renderer* renderer, const std::string& error) mutable {
+      if (!renderer)
+        return s.reply_error(reply, 503, "unavailable", "cannot render: " + error, "", label);
+      try {
+        Response r;
+        r.content_type = "image/png";
+        r.headers.emplace_back("Cache-Control", "no-store");
+        r.body = renderer->png(report_figure(trace, options));
+        s.metrics_->request(label, 200);
+        reply(std::move(r));
+      } catch (const render::RenderError& ex) {
+        s.reply_error(reply, 422, "invalid", std::string(ex.what()).substr(ex.field().size() + 2),
+                      ex.field(), label);
+      } catch (const std::exception& ex) {
+        s.reply_error(reply, 500, "internal", ex.what(), "", label);
+      }
+    };
+    if (!s.renderer_.submit(std::move(job)))
+      throw HttpError{503, "busy", "too many plots are being drawn; retry shortly", ""};
+  }
+
+  // One row per operation of api/openapi.yaml; 404, 405 and Allow, the token check and the
+  // metric labels all come from here.
+  static const Row* table(std::size_t& n) {
+    static const Row rows[] = {
+        {"GET", "/v1/health", health, true, {}, false},
+        {"GET", "/metrics", metrics, false, {}, false},
+        {"GET", "/v1/openapi.yaml", openapi, false, {}, false},
+        {"POST", "/v1/runs", create_run, false, {}, false},
+        {"GET", "/v1/sessions", list_sessions, false, {}, false},
+        {"POST", "/v1/sessions", create_session, false, {}, false},
+        {"GET", "/v1/sessions/{id}", get_session, false, {}, false},
+        {"DELETE", "/v1/sessions/{id}", delete_session, false, {}, false},
+        {"GET", "/v1/sessions/{id}/commands", list_commands, false, {}, false},
+        {"POST", "/v1/sessions/{id}/commands", command, false, {}, false},
+        {"GET",
+         "/v1/sessions/{id}/samples",
+         samples,
+         false,
+         {"from", "to", "every", "format"},
+         false},
+        {"GET", "/v1/sessions/{id}/result", result, false, {}, false},
+        {"GET", "/v1/sessions/{id}/alarms", alarms, false, {}, false},
+        {"GET", "/v1/sessions/{id}/stream", stream, false, {"every"}, false},
+        {"GET", "/v1/sessions/{id}/plot.png", plot, false, {}, true},
+    };
+    n = std::size(rows);
+    return rows;
+  }
+};
+
+namespace {
+
+// Sends a reply at most once; a request whose reply was never sent (a task dropped at
+// shutdown, a bug) is answered 503 when the last copy goes, so no client waits forever.
+struct ReplyOnce {
+  Reply reply;
+  std::atomic<bool> sent{false};
+  ~ReplyOnce() {
+    if (sent) return;
+    Response r;
+    r.status = 503;
+    r.close = true;
+    r.body = R"({"error":{"code":"unavailable","message":"the request was dropped","path":null}})";
+    try {
+      reply(std::move(r));
+    } catch (...) {
+    }
+  }
+};
+
+}  // namespace
+
+void Service::handle(Request req, Reply reply) {
+  // The last line of defence: whatever a handler throws becomes one 500 with a JSON body on a
+  // connection that is then closed, and a reply is sent exactly once.
+  auto state = std::make_shared<ReplyOnce>();
+  state->reply = std::move(reply);
+  Reply once = [state](Response r) {
+    if (!state->sent.exchange(true)) state->reply(std::move(r));
   };
-  if (!renderer_.submit(std::move(job)))
-    throw HttpError{503, "busy", "too many plots are being drawn; retry shortly", ""};
+  const auto sent = [state] { return state->sent.load(); };
+  Call call{req, once};
+  const auto fail = [&](int status, const char* code, const std::string& message,
+                        const std::string& path,
+                        std::vector<std::pair<std::string, std::string>> headers = {}) {
+    if (sent()) return;
+    Reply with_headers =
+        [once, headers, close = status >= 500 && std::string_view(code) == "internal"](Response r) {
+          for (auto& h : headers) r.headers.push_back(h);
+          r.close = close;
+          once(std::move(r));
+        };
+    reply_error(with_headers, status, code, echo(message), path.empty() ? "" : echo(path),
+                call.label, call.session);
+  };
+  try {
+    route(call);
+  } catch (const HttpError& e) {
+    fail(e.status, e.code, e.message, e.path, e.headers);
+  } catch (const api::ScenarioError& e) {
+    fail(422, "invalid", e.message(), e.path());
+  } catch (const api::LimitError& e) {
+    fail(409, "limit", e.what(), e.path());
+  } catch (const api::StateError& e) {
+    fail(409, "conflict", e.what(), "");
+  } catch (const std::exception& e) {
+    fail(500, "internal", e.what(), "");
+  } catch (...) {
+    fail(500, "internal", "unknown error", "");
+  }
+}
+
+void Service::route(Call& c) {
+  Request& req = c.req;
+  auto parts = split_path(req.path);
+  if (!parts) throw HttpError{400, "bad_request", "the path is not percent-encoded UTF-8", ""};
+  c.parts = std::move(*parts);
+  c.head = req.method == "HEAD";
+  const std::string method = c.head ? "GET" : req.method;
+
+  std::size_t n = 0;
+  const Routes::Row* rows = Routes::table(n);
+  const Routes::Row* row = nullptr;
+  std::string allow;
+  for (std::size_t i = 0; i < n; ++i) {
+    if (!Routes::matches(rows[i].pattern, c.parts)) continue;
+    c.label = rows[i].pattern;
+    allow += (allow.empty() ? "" : ", ") + std::string(rows[i].method);
+    if (std::string_view(rows[i].method) == "GET") allow += ", HEAD";
+    if (method == rows[i].method) row = &rows[i];
+  }
+  if (c.parts.size() >= 3 && c.parts[0] == "v1" && c.parts[1] == "sessions") c.session = c.parts[2];
+  if ((!row || !row->open) && !options_.token.empty() &&
+      !constant_time_equal(req.authorization, "Bearer " + options_.token)) {
+    c.label = "unauthorized";
+    throw HttpError{401,
+                    "unauthorized",
+                    "a valid 'Authorization: Bearer' token is required",
+                    "",
+                    {{"WWW-Authenticate", "Bearer realm=\"tubeguard\""}}};
+  }
+  if (allow.empty()) throw HttpError{404, "not_found", "no route " + echo(req.path, 120), ""};
+  if (!row)
+    throw HttpError{
+        405, "method_not_allowed", req.method + " is not allowed here", "", {{"Allow", allow}}};
+
+  std::optional<QueryError> qerr;
+  c.query = parse_query(req.query, qerr);
+  if (qerr) throw HttpError{400, "bad_request", qerr->message, qerr->key};
+  if (!row->any_keys)
+    for (const auto& kv : c.query)
+      if (std::find_if(row->keys.begin(), row->keys.end(),
+                       [&](const char* k) { return kv.first == k; }) == row->keys.end())
+        throw HttpError{422, "invalid", "unknown query parameter", kv.first};
+
+  if (std::string_view(row->pattern).find("{id}") != std::string_view::npos) {
+    c.entry = find(c.session);
+    if (!c.entry) throw HttpError{404, "not_found", "no session " + echo(c.session, 120), "id"};
+  }
+  row->handler(*this, c);
 }
 
 }  // namespace tubeguard::server

@@ -19,11 +19,19 @@
 
 namespace tubeguard::server {
 
+// What one client can make the service hold or do; each bound is in the README's "Limits".
 struct ServiceOptions {
   std::size_t max_sessions = 256;
-  std::size_t max_samples = 36'000;  // per session: one hour at 10 Hz
-  std::size_t max_streams = 64;      // open SSE streams per session
-  std::string token;                 // empty: no authentication
+  std::size_t max_samples = 36'000;       // per session: one hour at 10 Hz
+  std::size_t max_run_samples = 200'000;  // per run (POST /v1/runs): the last ones are kept
+  std::size_t max_streams = 64;           // open SSE streams per session
+  std::size_t max_streams_total = 256;    // open SSE streams in all
+  std::size_t stream_buffer = 256 << 10;  // bytes queued for one slow SSE client
+  int max_horizon = 100;                  // controller.horizon
+  double max_run_work = 4e6;              // horizon x steps of one run
+  double solve_time_limit = 2.0;          // seconds per solve, whatever the document asks
+  int solve_iteration_limit = 1000;       // Ipopt iterations per solve, likewise
+  std::string token;                      // empty: no authentication
 };
 
 class Service {
@@ -41,6 +49,8 @@ class Service {
  private:
   struct Entry;
   struct Metrics;
+  struct Call;    // one request on its way through the route table
+  struct Routes;  // the handlers, one per row of the table
   using Task = std::function<void()>;
 
   void post(Task task);  // runs on the stepper thread
@@ -49,13 +59,14 @@ class Service {
   void stepper();
   void step_entry(Entry& e);
   std::shared_ptr<Entry> find(const std::string& id);
-  void route(Request& req, Reply& reply, std::string& label);
-  void plot(const std::shared_ptr<Entry>& e, const std::map<std::string, std::string>& query,
-            Reply& reply, const std::string& label);
-  void reply_json(Reply& reply, int status, const nlohmann::json& body, const std::string& route);
-  void reply_error(Reply& reply, int status, const char* code, const std::string& message,
+  void route(Call& call);
+  void reply_json(const Reply& reply, int status, const nlohmann::json& body,
+                  const std::string& route);
+  void reply_error(const Reply& reply, int status, const char* code, const std::string& message,
                    const std::string& path, const std::string& route,
                    const std::string& session = "");
+  // Sends the result of a finished run to its waiting client.
+  void answer_run(Entry& e);
 
   ServiceOptions options_;
   std::unique_ptr<Metrics> metrics_;
@@ -66,6 +77,9 @@ class Service {
   std::condition_variable tasks_cv_;
   std::deque<Task> tasks_;
   bool stopping_ = false;
+  // Set by shutdown(): the solve under way stops at its next iteration.
+  std::atomic<bool> interrupt_{false};
+  std::atomic<std::size_t> streams_{0};
   std::thread thread_;
   RenderWorker renderer_;
 };

@@ -494,6 +494,57 @@ TEST(ResultExpect, ContractExampleChecksPassForItsStory) {
   EXPECT_EQ(r["steps"], 1000);
 }
 
+TEST(ResultExpect, RunWhoseEverySolveFailedFailsASolverCheck) {
+  RunOf run(json::object());
+  for (long k = 0; k < 3; ++k) {
+    eng::Sample s = Quiet(k);
+    s.solver_ok = false;
+    run.Add(s);
+  }
+  const json r = run.Result();
+  EXPECT_EQ(r["expect"], json::array({{{"check", "solver"},
+                                       {"ok", false},
+                                       {"detail", "every solve failed (3 of 3)"}}}));
+  EXPECT_EQ(r["ok"], false);
+  EXPECT_FALSE(run.builder->ok());
+}
+
+TEST(ResultExpect, OneSolvedStepIsEnoughToLeaveOutTheSolverCheck) {
+  RunOf run(json::object());
+  for (long k = 0; k < 3; ++k) {
+    eng::Sample s = Quiet(k);
+    s.solver_ok = k == 1;
+    run.Add(s);
+  }
+  EXPECT_EQ(run.Result()["expect"], json::array());
+  EXPECT_EQ(run.Result()["ok"], true);
+}
+
+TEST(ResultExpect, RunWithoutStepsHasNoSolverCheck) {
+  RunOf run(json::object());
+  EXPECT_EQ(run.Result()["expect"], json::array());
+}
+
+TEST(ResultExpect, FailedRunSaysWhyAndIsNotOkKeepingTheFirstReason) {
+  RunOf run(WithExpect({{"no_alarm", true}}));
+  run.Add(Quiet(0));
+  run.builder->fail("the residual became non-finite at step 1 (t = 0.1 s)");
+  run.builder->fail("a later reason");
+  const json r = run.Result();
+  EXPECT_EQ(r["failure"], "the residual became non-finite at step 1 (t = 0.1 s)");
+  EXPECT_TRUE(run.CheckOk("no_alarm")) << "expected the other checks kept";
+  EXPECT_EQ(run.Check("run")["ok"], false);
+  EXPECT_EQ(run.Check("run")["detail"], r["failure"]);
+  EXPECT_EQ(r["ok"], false);
+  EXPECT_FALSE(run.builder->ok());
+}
+
+TEST(ResultJson, HasNoFailureWhenTheRunDidNotFail) {
+  RunOf run(json::object());
+  run.Add(Quiet(0));
+  EXPECT_FALSE(run.Result().contains("failure"));
+}
+
 TEST(ResultJson, CarriesDescriptionAndWarnings) {
   RunOf run(json::parse(R"({"description": "why", "detector": {"delta": 0.001}})"));
   const json r = run.Result();

@@ -243,6 +243,13 @@ std::vector<InvalidCase> PlantCases() {
        "must be a number, not a string"},
       {"X0ThatIsAnObjectIsRejected", Set("/plant/x0", "{}"), "plant.x0",
        "must be a number or an array of numbers, not an object"},
+      {"X0Beyond1e6IsRejected", Set("/plant/x0", "[0, -1.5e6]"), "plant.x0[1]",
+       "must be between -1e6 and 1e6"},
+      {"PlantParamAbove1e6IsRejected", Set("/plant/params/alpha1", "1e308"),
+       "plant.params.alpha1", "must be <= 1e6"},
+      {"LongUnknownParamIsNamedCutShort",
+       Set("/plant/params/" + std::string(100, 'p'), "1"),
+       "plant.params." + std::string(64, 'p') + "\u2026", "unknown key"},
   };
 }
 
@@ -313,6 +320,29 @@ std::vector<InvalidCase> ControllerCases() {
        "controller.solver.max_cpu_time", "must be <= 3600"},
       {"StringSolverWarmStartMustBeABoolean", Set("/controller/solver", R"({"warm_start": "yes"})"),
        "controller.solver.warm_start", "must be true or false, not a string"},
+      {"SolverTolAboveOneIsRejected", Set("/controller/solver", R"({"tol": 2})"),
+       "controller.solver.tol", "must be <= 1"},
+      {"SolverMuInitAbove1e3IsRejected", Set("/controller/solver", R"({"mu_init": 1e4})"),
+       "controller.solver.mu_init", "must be <= 1e3"},
+      {"SetpointBeyond1e6IsRejected", Set("/controller/setpoint", "[0.8, 1e7]"),
+       "controller.setpoint[1]", "must be between -1e6 and 1e6"},
+      {"QAbove1e12IsRejected", Set("/controller/Q", "[1e13, 1]"), "controller.Q[0]",
+       "must be <= 1e12"},
+      {"RAbove1e12IsRejected", Set("/controller/R", "1e300"), "controller.R", "must be <= 1e12"},
+      {"TerminalWeightAbove1e12IsRejected", Set("/controller/terminal_weight", "2e12"),
+       "controller.terminal_weight", "must be <= 1e12"},
+      {"InputBoundBeyond1e6IsRejected", Set("/controller/u_bounds", "[[0, 1e308]]"),
+       "controller.u_bounds[0][1]", "must be between -1e6 and 1e6"},
+      {"OutputBoundBeyond1e6IsRejected", Set("/controller/y_bounds", "[-1e7, 1]"),
+       "controller.y_bounds[0]", "must be between -1e6 and 1e6"},
+      {"OutputBoundsPenaltyAbove1e12IsRejected", Set("/controller/y_bounds_penalty", "1e13"),
+       "controller.y_bounds_penalty", "must be <= 1e12"},
+      {"TubeSoftPenaltyAbove1e12IsRejected", Set("/controller/tube/soft_penalty", "1e300"),
+       "controller.tube.soft_penalty", "must be <= 1e12"},
+      {"TubeRadiusBelow1e9IsRejected", Set("/controller/tube/radius", "1e-300"),
+       "controller.tube.radius", "must be between 1e-9 and 1e6"},
+      {"TubeRadiusAbove1e6IsRejected", Set("/controller/tube/radius", "1e7"),
+       "controller.tube.radius", "must be between 1e-9 and 1e6"},
   };
 }
 
@@ -333,6 +363,14 @@ std::vector<InvalidCase> DetectorAndNoiseCases() {
        "noise.sensor_std[0]", "must be >= 0"},
       {"NegativeSeedIsRejected", Set("/noise/seed", "-1"), "noise.seed", "must be between 0 and"},
       {"FractionalSeedIsRejected", Set("/noise/seed", "1.5"), "noise.seed", "must be an integer"},
+      {"SensorStdOf1e308IsRejected", Set("/noise/sensor_std", "[0.002, 1e308]"),
+       "noise.sensor_std[1]", "must be <= 1e6"},
+      {"DeltaAbove1e6IsRejected", Set("/detector/delta", "1e7"), "detector.delta",
+       "must be <= 1e6"},
+      {"ThresholdAbove1e12IsRejected", Set("/detector/threshold", "1e300"), "detector.threshold",
+       "must be <= 1e12"},
+      {"LongDetectorTypeIsEchoedCutShort", Set("/detector/type", "\"" + std::string(300, 't') + "\""),
+       "detector.type", "not \"" + std::string(64, 't') + "\u2026\""},
   };
 }
 
@@ -416,6 +454,38 @@ std::vector<InvalidCase> AttackCases() {
       {"SeriesHoldThatIsAStringIsRejected",
        Set(p, R"({"type": "series", "values": [0.1], "hold": "yes"})"), "attacks[0].profile.hold",
        "must be true or false"},
+      {"ScaleFactorOf1e308IsRejected", Set(p, R"({"type": "scale", "factor": 1e308})"),
+       "attacks[0].profile.factor", "must be between -1e3 and 1e3"},
+      {"BiasBeyond1e6IsRejected", Set(p, R"({"type": "bias", "value": -2e6})"),
+       "attacks[0].profile.value", "must be between -1e6 and 1e6"},
+      {"RampSlopeBeyond1e6IsRejected", Set(p + "/slope", "-1e300"), "attacks[0].profile.slope",
+       "must be between -1e6 and 1e6"},
+      {"RampLimitBeyond1e6IsRejected", Set(p + "/limit", "-1e300"), "attacks[0].profile.limit",
+       "must be between -1e6 and 1e6"},
+      {"SineAmplitudeBeyond1e6IsRejected",
+       Set(p, R"({"type": "sine", "amplitude": 1e300, "period": 2})"),
+       "attacks[0].profile.amplitude", "must be between -1e6 and 1e6"},
+      {"SinePeriodBelowAMicrosecondIsRejected",
+       Set(p, R"({"type": "sine", "amplitude": 0.1, "period": 1e-300})"),
+       "attacks[0].profile.period", "must be between 1e-6 and 1e9"},
+      {"SinePeriodAbove1e9IsRejected",
+       Set(p, R"({"type": "sine", "amplitude": 0.1, "period": 1e10})"),
+       "attacks[0].profile.period", "must be between 1e-6 and 1e9"},
+      {"SinePhaseBeyond1e6IsRejected",
+       Set(p, R"({"type": "sine", "amplitude": 0.1, "period": 2, "phase": 1e300})"),
+       "attacks[0].profile.phase", "must be between -1e6 and 1e6"},
+      {"SeriesValueBeyond1e6IsNamedByIndex",
+       Set(p, R"({"type": "series", "values": [0.1, 1e308]})"), "attacks[0].profile.values[1]",
+       "must be between -1e6 and 1e6"},
+      {"StartAfter1e9IsRejected", Set("/attacks/0/start", "1e300"), "attacks[0].start",
+       "must be <= 1e9"},
+      {"EndAfter1e9IsRejected", Set("/attacks/0/end", "2e9"), "attacks[0].end",
+       "must be <= 1e9"},
+      {"ReplayStartAfter1e9IsRejected",
+       Set(p, R"({"type": "replay", "record_start": 1e300, "record_end": 1e301})"),
+       "attacks[0].profile.record_start", "must be <= 1e9"},
+      {"LongProfileTypeIsEchoedCutShort", Set(p + "/type", "\"" + std::string(100, 'x') + "\""),
+       "attacks[0].profile.type", "not \"" + std::string(64, 'x') + "\u2026\""},
   };
 }
 
@@ -452,6 +522,21 @@ std::vector<InvalidCase> EventCases() {
       {"EventNegativeSensorStdIsNamedByIndex",
        Set("/events/0/set", R"({"noise.sensor_std": [0, -1]})"),
        "events[0].set.noise.sensor_std[1]", "must be >= 0"},
+      {"EventSensorStdOf1e308IsRejected", Set("/events/0/set", R"({"noise.sensor_std": 1e308})"),
+       "events[0].set.noise.sensor_std", "must be <= 1e6"},
+      {"EventTubeRadiusBelow1e9IsRejected",
+       Set("/events/0/set", R"({"controller.tube.radius": 1e-12})"),
+       "events[0].set.controller.tube.radius", "must be between 1e-9 and 1e6"},
+      {"EventSetpointBeyond1e6IsRejected", Set("/events/0/set", R"({"controller.setpoint": 1e9})"),
+       "events[0].set.controller.setpoint", "must be between -1e6 and 1e6"},
+      {"EventThresholdAbove1e12IsRejected",
+       Set("/events/0/set", R"({"detector.threshold": 1e300})"),
+       "events[0].set.detector.threshold", "must be <= 1e12"},
+      {"EventTimeAfter1e9IsRejected", Set("/events/0/at", "1e300"), "events[0].at",
+       "must be <= 1e9"},
+      {"LongUnknownEventParameterIsNamedCutShort",
+       Set("/events/0/set", "{\"" + std::string(70, 'z') + "\": 1}"),
+       "events[0].set." + std::string(64, 'z') + "\u2026", "unknown parameter"},
   };
 }
 
@@ -491,6 +576,12 @@ std::vector<InvalidCase> ExpectCases() {
        "expect.max_tracking_error.component", "must be between 0 and 1"},
       {"MaxResidualWithoutValueIsRejected", Set("/expect/max_residual", R"({"after": 10})"),
        "expect.max_residual.value", "is required"},
+      {"MaxTrueLevelBeyond1e6IsRejected", Set("/expect/max_true_level", "1e300"),
+       "expect.max_true_level", "must be between -1e6 and 1e6"},
+      {"AlarmWindowEndAfter1e9IsRejected", Set("/expect/alarm_between", "[50, 1e300]"),
+       "expect.alarm_between[1]", "must be <= 1e9"},
+      {"MaxResidualAbove1e6IsRejected", Set("/expect/max_residual", R"({"value": 1e300})"),
+       "expect.max_residual.value", "must be <= 1e6"},
   };
 }
 
@@ -539,6 +630,70 @@ TEST(ScenarioParse, DurationOfExactlyMaxStepsIsAccepted) {
   EXPECT_EQ(ParseOk(Example(), options).steps, 1000) << "expected max_steps to be inclusive";
 }
 
+TEST(ScenarioParse, HorizonAboveMaxHorizonIsRejected) {
+  ParseOptions options;
+  options.max_horizon = 19;  // the example asks for 20
+  const ScenarioError e = ErrorOf([&] { parse_scenario(Example(), options); });
+  EXPECT_EQ(e.path(), "controller.horizon");
+  EXPECT_NE(e.message().find("must be between 2 and 19"), std::string::npos) << e.message();
+  options.max_horizon = 20;
+  EXPECT_EQ(ParseOk(Example(), options).run.controller.horizon, 20)
+      << "expected max_horizon to be inclusive";
+}
+
+TEST(ScenarioParse, WorkAboveMaxWorkIsRejectedNamingBothNumbers) {
+  ParseOptions options;
+  options.max_work = 19'999;  // the example asks for 20 x 1000
+  const ScenarioError e = ErrorOf([&] { parse_scenario(Example(), options); });
+  EXPECT_EQ(e.path(), "duration");
+  EXPECT_EQ(e.message(),
+            "asks for 20 \u00d7 1000 horizon-steps; this server allows 19999");
+}
+
+TEST(ScenarioParse, WorkOfExactlyMaxWorkIsAcceptedAndZeroMeansNoBound) {
+  ParseOptions options;
+  options.max_work = 20'000;
+  EXPECT_EQ(ParseOk(Example(), options).steps, 1000) << "expected max_work to be inclusive";
+  options.max_work = 0.0;
+  json doc = Example();
+  doc["controller"]["horizon"] = 500;
+  doc["duration"] = 1e6;  // 500 x 1e7 horizon-steps
+  EXPECT_EQ(ParseOk(doc, options).steps, 10'000'000);
+}
+
+TEST(ScenarioParse, WorkIsNotBoundedForAnOpenEndedSession) {
+  ParseOptions options;
+  options.require_duration = false;
+  options.max_work = 1.0;
+  json doc = Example();
+  doc.erase("duration");
+  EXPECT_EQ(ParseOk(doc, options).steps, 0) << "a paced session's work is bounded by time";
+}
+
+TEST(ScenarioParse, LongUnknownKeyIsNamedByABoundedValidPath) {
+  // 40 two-byte characters: the cut at 64 bytes falls between two of them.
+  std::string key = "x";
+  for (int i = 0; i < 40; ++i) key += "\u00e9";
+  json doc = Example();
+  doc[key] = 1;
+  const ScenarioError e = ErrorOf([&] { parse_scenario(doc); });
+  std::string expected = "x";
+  for (int i = 0; i < 31; ++i) expected += "\u00e9";
+  EXPECT_EQ(e.path(), expected + "\u2026") << "expected 63 bytes of whole characters and an ellipsis";
+  EXPECT_NO_THROW((void)json(e.what()).dump()) << "expected valid UTF-8";
+}
+
+TEST(ScenarioParse, UnknownModelIsEchoedBoundedAndValid) {
+  json doc = Example();
+  doc["plant"]["model"] = std::string(1000, 'm');
+  const ScenarioError e = ErrorOf([&] { parse_scenario(doc); });
+  EXPECT_EQ(e.path(), "plant.model");
+  EXPECT_NE(e.message().find("unknown model \"" + std::string(64, 'm') + "\u2026\""),
+            std::string::npos)
+      << e.message();
+  EXPECT_LT(e.message().size(), 200u) << e.message();
+}
+
 TEST(ScenarioParseText, InvalidJsonReportsLineAndColumn) {
   const ScenarioError e = ErrorOf([] { parse_scenario_text("{\n  \"name\": x\n}"); });
   EXPECT_EQ(e.path(), "") << "expected a syntax error to have no path";
@@ -569,9 +724,28 @@ TEST(ScenarioParseText, NumberTooLargeForADoubleIsAParseError) {
   text.replace(text.find(duration), duration.size(), "\"duration\": 1e309");
   const ScenarioError e = ErrorOf([&] { parse_scenario_text(text); });
   EXPECT_EQ(e.path(), "") << "expected the overflow to be reported while reading the text";
-  EXPECT_NE(e.message().find("invalid JSON"), std::string::npos) << "got \"" << e.message() << "\"";
-  EXPECT_NE(e.message().find("1e309"), std::string::npos)
-      << "expected the offending number in the message; got \"" << e.message() << "\"";
+  EXPECT_NE(e.message().find("invalid JSON at line 30"), std::string::npos)
+      << "got \"" << e.message() << "\"";
+  EXPECT_NE(e.message().find("number out of range"), std::string::npos)
+      << "got \"" << e.message() << "\"";
+  EXPECT_EQ(e.message().find("1e309"), std::string::npos)
+      << "expected no input quoted in the message; got \"" << e.message() << "\"";
+}
+
+TEST(ScenarioParseText, RepeatedKeyIsRejectedAtItsPath) {
+  std::string text(kContractExample);
+  const std::string limit = "\"limit\": -0.3";
+  text.replace(text.find(limit), limit.size(), "\"limit\": -0.3, \"slope\": 5");
+  const ScenarioError e = ErrorOf([&] { parse_scenario_text(text); });
+  EXPECT_EQ(e.path(), "attacks[0].profile.slope") << "got \"" << e.what() << "\"";
+  EXPECT_EQ(e.message(), "duplicate key");
+}
+
+TEST(ScenarioParseText, ByteOrderMarkIsRejected) {
+  const ScenarioError e =
+      ErrorOf([] { parse_scenario_text("\xEF\xBB\xBF" + std::string(kContractExample)); });
+  EXPECT_EQ(e.path(), "");
+  EXPECT_NE(e.message().find("byte order mark"), std::string::npos) << e.message();
 }
 
 TEST(ScenarioParseText, ValidTextParsesLikeTheDocument) {

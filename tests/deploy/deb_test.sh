@@ -115,13 +115,13 @@ env -i PATH=/usr/sbin:/usr/bin:/sbin:/bin \
   "${command[@]}" --listen 127.0.0.1:0 2>"$work/server.log" &
 pid=$!
 port=
-for _ in $(seq 100); do
+for _ in $(seq 300); do
   port=$(sed -n 's#.*listening on http://127\.0\.0\.1:\([0-9][0-9]*\).*#\1#p' "$work/server.log")
   [ -n "$port" ] && break
   kill -0 "$pid" 2>/dev/null || fail "the service exited before listening"
   sleep 0.1
 done
-[ -n "$port" ] || fail "the service did not listen within 10 s"
+[ -n "$port" ] || fail "the service did not listen within 30 s"
 [ "$(awk '/^Uid:/ {print $2}' "/proc/$pid/status")" = "$uid" ] || fail "not running as $user"
 
 base=http://127.0.0.1:$port

@@ -4,7 +4,9 @@
 find_package(Threads REQUIRED)
 find_package(Boost 1.74 REQUIRED)
 
-add_executable(server_tests server_test.cpp operations_test.cpp harness.cpp)
+add_executable(server_tests server_test.cpp operations_test.cpp hostile_test.cpp harness.cpp
+  ${PROJECT_SOURCE_DIR}/server/uri.cpp)
+target_include_directories(server_tests PRIVATE ${PROJECT_SOURCE_DIR})
 target_link_libraries(server_tests PRIVATE
   GTest::gtest_main nlohmann_json::nlohmann_json Threads::Threads Boost::boost render)
 target_compile_definitions(server_tests PRIVATE
@@ -16,9 +18,11 @@ add_dependencies(server_tests tubeguard)
 gtest_discover_tests(server_tests DISCOVERY_TIMEOUT 60 PROPERTIES TIMEOUT 120)
 
 # `serve` options and the log's line formats, on their own (the sources, not the binary).
-add_executable(serve_config_tests serve_config_test.cpp ${PROJECT_SOURCE_DIR}/server/serve_config.cpp
-  ${PROJECT_SOURCE_DIR}/server/log.cpp)
-target_include_directories(serve_config_tests PRIVATE ${PROJECT_SOURCE_DIR})
-target_link_libraries(serve_config_tests PRIVATE
-  GTest::gtest_main nlohmann_json::nlohmann_json Threads::Threads Boost::boost)
+add_executable(serve_config_tests serve_config_test.cpp)
+target_link_libraries(serve_config_tests PRIVATE server_lib GTest::gtest_main)
 gtest_discover_tests(serve_config_tests DISCOVERY_TIMEOUT 60)
+
+# The state database on real files (server/state.cpp).
+add_executable(state_tests state_test.cpp)
+target_link_libraries(state_tests PRIVATE server_lib GTest::gtest_main)
+gtest_discover_tests(state_tests DISCOVERY_TIMEOUT 60)

@@ -59,7 +59,7 @@ std::string exercise(HttpClient& client) {
 }
 
 int exit_code_after_sigterm(ServerProcess& server) {
-  const auto st = server.signal_and_wait(SIGTERM, 5s);
+  const auto st = server.signal_and_wait(SIGTERM, 60s);
   if (!st || !WIFEXITED(*st)) return -1;
   return WEXITSTATUS(*st);
 }

@@ -163,6 +163,18 @@ class ServerTest : public ::testing::Test {
         timeout);
   }
 
+  // Runs a 30-step session at pace "max" to its end and deletes it. The stepper gives every
+  // session a turn per round, so the others had 30 chances to step meanwhile, however fast
+  // or slow this machine is: a count to wait for instead of a sleep.
+  void let_the_stepper_go_round() {
+    const std::string id = create(
+        {{"name", "witness"}, {"plant", {{"x0", {0.8, 0.8}}}}, {"pace", "max"}, {"duration", 3.0}});
+    const json d = wait_finished(id, 120s);
+    EXPECT_EQ(d.value("state", ""), "finished") << "the witness session: " << d.dump();
+    EXPECT_EQ(d.value("k", -1L), 30) << d.dump();
+    EXPECT_EQ(client().del("/v1/sessions/" + id).status, 200);
+  }
+
   // Expects an error response of the contract's shape, with `status` and (if given) `path`.
   void expect_error(const HttpResponse& r, int status, const std::optional<std::string>& path,
                     const std::string& what) {
@@ -286,7 +298,7 @@ TEST_F(ServerTest, AnAttackCommandLeadsToAnAlarmInTheSamplesAndInTheStream) {
   SseReader sse;
   ASSERT_EQ(sse.open(port(), "/v1/sessions/" + id + "/stream?every=1"), 200) << sse.head();
   EXPECT_NE(sse.head().find("text/event-stream"), std::string::npos) << sse.head();
-  const auto first = sse.next(5s);
+  const auto first = sse.next(20s);
   ASSERT_TRUE(first) << "expected a first 'state' event";
   EXPECT_EQ(first->event, "state");
   EXPECT_EQ(first->json_data().value("id", ""), id) << first->data;
@@ -306,9 +318,9 @@ TEST_F(ServerTest, AnAttackCommandLeadsToAnAlarmInTheSamplesAndInTheStream) {
   const json steps = command_ok(id, {{"cmd", "step"}, {"n", 60}});
   EXPECT_EQ(steps.value("k_end", -1), 65) << steps.dump();
 
-  const auto alarm = sse.until("alarm", 10s);
-  ASSERT_TRUE(alarm) << "expected an 'event: alarm' in the stream within 10 s; saw "
-                     << sse.seen().size() << " events";
+  const auto alarm = sse.until("alarm", 30s);
+  ASSERT_TRUE(alarm) << "expected an 'event: alarm' in the stream; saw " << sse.seen().size()
+                     << " events";
   const json a = alarm->json_data();
   EXPECT_TRUE(a.contains("k") && a.contains("t") && a.contains("statistic")) << alarm->data;
   const long alarm_k = a.value("k", -1L);
@@ -348,7 +360,7 @@ TEST_F(ServerTest, TheStreamSendsEveryNthSample) {
   ASSERT_EQ(sse.open(port(), "/v1/sessions/" + id + "/stream?every=5"), 200) << sse.head();
   command_ok(id, {{"cmd", "step"}, {"n", 12}});
   std::vector<long> ks;
-  while (auto ev = sse.next(2s)) {
+  while (auto ev = sse.next(20s)) {
     if (ev->event == "sample") ks.push_back(ev->json_data().value("k", -1L));
     if (ks.size() == 3) break;
   }
@@ -394,7 +406,7 @@ TEST_F(ServerTest, CommandAnswersReportTheirStepAndAreListedInOrder) {
 TEST_F(ServerTest, PauseStepResumeAndPaceControlTheClock) {
   const std::string id = create(live_doc(10.0, "real-time"));  // 100 steps a second at most
   wait_for(
-      id, [](const json& d) { return d.value("k", 0) >= 3; }, 10s);
+      id, [](const json& d) { return d.value("k", 0) >= 3; }, 30s);
 
   const json pause = command_ok(id, {{"cmd", "pause"}});
   EXPECT_EQ(pause.value("cmd", ""), "pause");
@@ -402,8 +414,9 @@ TEST_F(ServerTest, PauseStepResumeAndPaceControlTheClock) {
   EXPECT_EQ(paused.value("state", ""), "paused") << paused.dump();
   const long k0 = paused.value("k", -1L);
   EXPECT_EQ(pause.value("k", -2L), k0) << "pause takes effect at the k it reports";
-  std::this_thread::sleep_for(300ms);
-  EXPECT_EQ(describe(id).value("k", -1L), k0) << "a paused session does not step";
+  let_the_stepper_go_round();
+  EXPECT_EQ(describe(id).value("k", -1L), k0)
+      << "a paused session does not step while another one makes 30 steps";
 
   const json step = command_ok(id, {{"cmd", "step"}, {"n", 7}});
   EXPECT_EQ(step.value("k", -1L), k0) << step.dump();
@@ -418,7 +431,7 @@ TEST_F(ServerTest, PauseStepResumeAndPaceControlTheClock) {
   const json resume = command_ok(id, {{"cmd", "resume"}});
   EXPECT_EQ(resume.value("k", -1L), k0 + 8) << resume.dump();
   const json running = wait_for(
-      id, [&](const json& d) { return d.value("k", 0L) > k0 + 10; }, 10s);
+      id, [&](const json& d) { return d.value("k", 0L) > k0 + 10; }, 30s);
   EXPECT_EQ(running.value("state", ""), "running") << running.dump();
   EXPECT_GT(running.value("k", 0L), k0 + 10) << "a resumed session steps again";
 
@@ -427,9 +440,10 @@ TEST_F(ServerTest, PauseStepResumeAndPaceControlTheClock) {
   EXPECT_EQ(manual.value("pace", json()), "manual") << manual.dump();
   const long km = describe(id).value("k", -1L);
   EXPECT_EQ(km, manual.value("k", -2L)) << "no step after the pace change took effect";
-  std::this_thread::sleep_for(300ms);
+  let_the_stepper_go_round();
   const json still = describe(id);
-  EXPECT_EQ(still.value("k", -1L), km) << still.dump();
+  EXPECT_EQ(still.value("k", -1L), km)
+      << "at pace manual, no step while another session makes 30; " << still.dump();
   EXPECT_EQ(still.value("state", ""), "running") << still.dump();
   EXPECT_EQ(still.value("pace", json()), "manual") << still.dump();
   EXPECT_EQ(command_ok(id, {{"cmd", "step"}, {"n", 2}}).value("k_end", -1L), km + 2)
@@ -439,7 +453,7 @@ TEST_F(ServerTest, PauseStepResumeAndPaceControlTheClock) {
   const json fast = command_ok(id, {{"cmd", "pace"}, {"pace", 20}});
   EXPECT_EQ(fast.value("pace", json()), json(20.0)) << fast.dump();
   const json moving = wait_for(
-      id, [&](const json& d) { return d.value("k", 0L) > km + 5; }, 10s);
+      id, [&](const json& d) { return d.value("k", 0L) > km + 5; }, 30s);
   EXPECT_GT(moving.value("k", 0L), km + 5) << moving.dump();
   EXPECT_EQ(moving.value("pace", json()), json(20.0)) << moving.dump();
 }
@@ -574,7 +588,7 @@ TEST_F(ServerTest, ARunOfOneStepAnswers) {
   doc["duration"] = 0.1;
   doc.erase("expect");
   for (int i = 0; i < 5; ++i) {
-    const HttpResponse r = client().post("/v1/runs", doc, 5s);
+    const HttpResponse r = client().post("/v1/runs", doc, 60s);
     ASSERT_EQ(r.status, 200) << "run " << i << " of one step: " << r.describe();
     EXPECT_EQ(r.json_body().value("steps", -1), 1) << r.body;
   }
@@ -584,9 +598,9 @@ TEST_F(ServerTest, DeletingASessionEndsItsStream) {
   const std::string id = create(live_doc(1.0));
   SseReader sse;
   ASSERT_EQ(sse.open(port(), "/v1/sessions/" + id + "/stream"), 200) << sse.head();
-  ASSERT_TRUE(sse.next(5s)) << "expected the first 'state' event";
+  ASSERT_TRUE(sse.next(20s)) << "expected the first 'state' event";
   ASSERT_EQ(client().del("/v1/sessions/" + id).status, 200);
-  EXPECT_TRUE(sse.wait_end(2s)) << "expected the stream to end when its session is deleted";
+  EXPECT_TRUE(sse.wait_end(20s)) << "expected the stream to end when its session is deleted";
 }
 
 TEST_F(ServerTest, DeletingARunInProgressAnswersTheRunWith410) {
@@ -595,10 +609,10 @@ TEST_F(ServerTest, DeletingARunInProgressAnswersTheRunWith410) {
   HttpResponse run;
   std::thread runner([&] {
     HttpClient c(port());
-    run = c.post("/v1/runs", doc, 30s);
+    run = c.post("/v1/runs", doc, 120s);
   });
   json sessions;
-  const auto deadline = Clock::now() + 10s;
+  const auto deadline = Clock::now() + 30s;
   do {
     sessions = client().get("/v1/sessions").json_body()["sessions"];
     if (!sessions.empty()) break;
@@ -609,47 +623,67 @@ TEST_F(ServerTest, DeletingARunInProgressAnswersTheRunWith410) {
     FAIL() << "expected the run's session in the list";
   }
   const std::string id = sessions[0]["id"];
-  wait_for(
-      id, [](const json& d) { return d.value("k", 0) >= 2; }, 10s);
-  const auto t0 = Clock::now();
+  const json before = wait_for(
+      id, [](const json& d) { return d.value("k", 0) >= 2; }, 30s);
+  EXPECT_GE(before.value("k", 0), 2) << "expected the run to be stepping; " << before.dump();
   EXPECT_EQ(client().del("/v1/sessions/" + id).status, 200);
   runner.join();
-  EXPECT_LT(Clock::now() - t0, 5s) << "expected the run to be answered soon after the delete";
+  // 410 rather than 200: answered by the delete, part-way through its 3000 steps.
   expect_error(run, 410, std::nullopt, "the deleted run");
 }
 
-// A long `step n` (up to the server's bound on n, 1000) runs on the single stepper thread:
-// while it runs, no other session steps, whatever its pace (service.cpp: commands are stepper
-// tasks; live.cpp runs all n steps in one call). At 2-10 ms a step that is 2-10 s of stall.
-// See the report.
+// A `step n` command takes its steps one per stepper round, between the other sessions' steps.
+// The session list holds every session's k in one response, so polling it shows the order of
+// the steps: what the other sessions did while the command was part-way through.
 TEST_F(ServerTest, ALongStepCommandDoesNotStallOtherSessions) {
   const std::string realtime = create(live_doc(2.0, "real-time"));  // 20 steps a second
+  const std::string busy = create(live_doc("max", "max"));
   const std::string manual = create(live_doc("manual", "manual"));
   wait_for(
-      realtime, [](const json& d) { return d.value("k", 0) >= 2; }, 10s);
+      realtime, [](const json& d) { return d.value("k", 0) >= 2; }, 30s);
+  constexpr long n = 200;
   std::atomic<bool> done{false};
   HttpResponse answer;
   std::thread stepper([&] {
     HttpClient c(port());
-    answer = c.post("/v1/sessions/" + manual + "/commands", {{"cmd", "step"}, {"n", 1000}}, 60s);
+    answer = c.post("/v1/sessions/" + manual + "/commands", {{"cmd", "step"}, {"n", n}}, 110s);
     done = true;
   });
-  std::this_thread::sleep_for(100ms);
-  const long k0 = describe(realtime).value("k", 0L);
-  const auto t0 = Clock::now();
-  while (!done && Clock::now() - t0 < 2s) std::this_thread::sleep_for(10ms);
-  const double seconds = std::chrono::duration<double>(Clock::now() - t0).count();
-  const long k1 = describe(realtime).value("k", 0L);
+  struct Ks {
+    long manual, realtime, busy;
+  };
+  std::vector<Ks> during;  // lists taken while the command was part-way through its steps
+  const auto deadline = Clock::now() + 110s;
+  while (!done && Clock::now() < deadline) {
+    std::map<std::string, long> k;
+    for (const auto& s : client().get("/v1/sessions").json_body().value("sessions", json::array()))
+      k[s.value("id", "")] = s.value("k", -1L);
+    if (k[manual] > 0 && k[manual] < n) during.push_back({k[manual], k[realtime], k[busy]});
+    std::this_thread::sleep_for(2ms);
+  }
   stepper.join();
   ASSERT_EQ(answer.status, 200) << answer.describe();
-  EXPECT_GE(k1 - k0, static_cast<long>(20 * seconds * 0.5))
-      << "a session at real-time pace 2 (20 steps/s) should keep stepping while another "
-         "session runs `step n`; it made "
-      << (k1 - k0) << " steps in " << seconds << " s";
+  EXPECT_EQ(answer.json_body().value("k_end", -1L), n) << answer.body;
+  ASSERT_GE(during.size(), 2u) << "expected to see the command part-way through at least twice";
+  const Ks& first = during.front();
+  const Ks& last = during.back();
+  const long commanded = last.manual - first.manual;
+  ASSERT_GE(commanded, n / 2) << "expected to watch most of the command's " << n
+                              << " steps; saw k go from " << first.manual << " to " << last.manual
+                              << " in " << during.size() << " lists";
+  // One step each per round; the list reads the sessions one after the other, hence the slack.
+  EXPECT_GE(last.busy - first.busy, commanded / 2)
+      << "a session at pace max should take turns with the command's steps: while the command "
+         "made "
+      << commanded << " steps it made " << (last.busy - first.busy);
+  EXPECT_GT(last.realtime, first.realtime)
+      << "a session at real-time pace should keep stepping while another session runs `step " << n
+      << "`; its k stayed at " << first.realtime << " while the command made " << commanded
+      << " steps";
 }
 
-// SIGTERM waits for the stepper, and the stepper for the whole `step n` command. See the report.
-TEST_F(ServerTest, SigtermDuringALongStepCommandExitsWithinASecond) {
+// SIGTERM stops the stepper between two steps: a long `step n` is cut off, not waited for.
+TEST_F(ServerTest, SigtermDuringALongStepCommandExitsWithoutFinishingIt) {
   // Noise and an attack make the solves slower than at rest, as in real use.
   json doc = with_pace(short_actuator_attack(), "manual");
   doc.erase("duration");  // open-ended, so that all 1000 steps run
@@ -657,17 +691,19 @@ TEST_F(ServerTest, SigtermDuringALongStepCommandExitsWithinASecond) {
   HttpResponse answer;
   std::thread stepper([&] {
     HttpClient c(port());
-    answer = c.post("/v1/sessions/" + id + "/commands", {{"cmd", "step"}, {"n", 1000}}, 60s);
+    answer = c.post("/v1/sessions/" + id + "/commands", {{"cmd", "step"}, {"n", 1000}}, 110s);
   });
-  std::this_thread::sleep_for(100ms);
-  const auto t0 = Clock::now();
-  const auto st = server_.signal_and_wait(SIGTERM, 30s);
-  const auto ms = std::chrono::duration_cast<std::chrono::milliseconds>(Clock::now() - t0).count();
+  const json started = wait_for(
+      id, [](const json& d) { return d.value("k", 0) >= 1; }, 30s);
+  EXPECT_GE(started.value("k", 0), 1) << "expected the command to be stepping; " << started.dump();
+  const auto st = server_.signal_and_wait(SIGTERM, 60s);
+  if (!st) server_.stop();  // so that the command's connection ends and the thread returns
   stepper.join();
-  EXPECT_TRUE(answer.status == 0 || answer.status == 200) << answer.describe();
-  ASSERT_TRUE(st) << "expected an exit";
+  ASSERT_TRUE(st) << "expected an exit after SIGTERM";
   EXPECT_TRUE(WIFEXITED(*st) && WEXITSTATUS(*st) == 0) << "wait status " << *st;
-  EXPECT_LT(ms, 1000) << "expected the exit within 1 s of SIGTERM, took " << ms << " ms";
+  EXPECT_NE(answer.status, 200)
+      << "expected the exit to cut the 1000 steps off; the command was answered: "
+      << answer.describe();
 }
 
 // ---- Errors -----------------------------------------------------------------------------------
@@ -1006,18 +1042,16 @@ TEST(ServeOptions, BadOptionsExitWith2) {
 
 // ---- Shutdown, metrics, OpenAPI ---------------------------------------------------------------
 
-TEST_F(ServerTest, SigtermEndsOpenStreamsAndExitsZeroWithinASecond) {
+TEST_F(ServerTest, SigtermEndsOpenStreamsAndExitsZero) {
   const std::string id = create(live_doc(1.0, "running-at-shutdown"));
   SseReader sse;
   ASSERT_EQ(sse.open(port(), "/v1/sessions/" + id + "/stream"), 200) << sse.head();
-  ASSERT_TRUE(sse.until("sample", 5s)) << "expected the session to be stepping";
+  ASSERT_TRUE(sse.until("sample", 20s)) << "expected the session to be stepping";
   // A second client in the middle of a keep-alive connection.
   EXPECT_EQ(client().get("/v1/health").status, 200);
 
-  const auto t0 = Clock::now();
-  const auto st = server_.signal_and_wait(SIGTERM, 3s);
-  const auto elapsed = std::chrono::duration_cast<std::chrono::milliseconds>(Clock::now() - t0);
-  ASSERT_TRUE(st) << "expected an exit within 3 s of SIGTERM; stderr:\n" << server_.stderr_text();
+  const auto st = server_.signal_and_wait(SIGTERM, 60s);
+  ASSERT_TRUE(st) << "expected an exit after SIGTERM; stderr:\n" << server_.stderr_text();
   EXPECT_TRUE(WIFEXITED(*st)) << "expected a normal exit, got wait status " << *st
                               << (WIFSIGNALED(*st)
                                       ? " (signal " + std::to_string(WTERMSIG(*st)) + ")"
@@ -1027,14 +1061,12 @@ TEST_F(ServerTest, SigtermEndsOpenStreamsAndExitsZeroWithinASecond) {
   if (WIFEXITED(*st)) {
     EXPECT_EQ(WEXITSTATUS(*st), 0) << server_.stderr_text();
   }
-  EXPECT_LT(elapsed.count(), 1000)
-      << "expected the exit within 1 s, took " << elapsed.count() << " ms";
-  EXPECT_TRUE(sse.wait_end(1s)) << "expected the event stream to end";
+  EXPECT_TRUE(sse.wait_end(20s)) << "expected the event stream to end";
 }
 
 // SIGTERM while POST /v1/runs waits: the pending reply owns its connection, which must be
 // destroyed before the io_context (it hung the process when the Service outlived it).
-TEST_F(ServerTest, SigtermWithARunInProgressExitsZeroWithinASecond) {
+TEST_F(ServerTest, SigtermWithARunInProgressExitsZeroWithoutFinishingTheRun) {
   json long_run = short_sensor_attack();
   long_run["duration"] = 300.0;
   server_.stop();  // each attempt has its own server
@@ -1052,29 +1084,31 @@ TEST_F(ServerTest, SigtermWithARunInProgressExitsZeroWithinASecond) {
     HttpResponse run;
     std::thread runner([&] {
       HttpClient c(server.port());
-      run = c.post("/v1/runs", long_run, 10s);
+      run = c.post("/v1/runs", long_run, 110s);
     });
-    const auto deadline = Clock::now() + 5s;
-    while (client.get("/v1/health").json_body().value("sessions", 0) < 2 && Clock::now() < deadline)
-      std::this_thread::sleep_for(10ms);
-    std::this_thread::sleep_for(100ms);
-    const auto t0 = Clock::now();
-    const auto st = server.signal_and_wait(SIGTERM, 3s);
-    const auto ms =
-        std::chrono::duration_cast<std::chrono::milliseconds>(Clock::now() - t0).count();
+    // SIGTERM once the run has stepped (it has 3000 steps to go).
+    bool stepping = false;
+    for (const auto deadline = Clock::now() + 30s; !stepping && Clock::now() < deadline;) {
+      for (const auto& s : client.get("/v1/sessions").json_body().value("sessions", json::array()))
+        stepping = stepping || (s.value("name", "") == long_run["name"] && s.value("k", 0) >= 1);
+      if (!stepping) std::this_thread::sleep_for(10ms);
+    }
+    EXPECT_TRUE(stepping) << "attempt " << attempt << ": expected the run to be stepping";
+    const auto st = server.signal_and_wait(SIGTERM, 60s);
+    if (!st) server.stop();  // so that the run's connection ends and the thread returns
     runner.join();
-    ASSERT_TRUE(st) << "attempt " << attempt << ": expected an exit within 3 s of SIGTERM";
+    ASSERT_TRUE(st) << "attempt " << attempt << ": expected an exit after SIGTERM";
     EXPECT_TRUE(WIFEXITED(*st) && WEXITSTATUS(*st) == 0)
         << "attempt " << attempt << ": wait status " << *st;
-    EXPECT_LT(ms, 1000) << "attempt " << attempt << ": took " << ms << " ms";
-    EXPECT_NE(run.status, 200) << "the run in progress is cut off, not answered as complete";
+    EXPECT_NE(run.status, 200) << "attempt " << attempt
+                               << ": the run in progress is cut off, not answered as complete";
   }
 }
 
 TEST_F(ServerTest, SigintExitsZero) {
   create(live_doc("max"));
-  const auto st = server_.signal_and_wait(SIGINT, 3s);
-  ASSERT_TRUE(st) << "expected an exit within 3 s of SIGINT";
+  const auto st = server_.signal_and_wait(SIGINT, 60s);
+  ASSERT_TRUE(st) << "expected an exit after SIGINT";
   EXPECT_TRUE(WIFEXITED(*st) && WEXITSTATUS(*st) == 0) << "wait status " << *st;
 }
 

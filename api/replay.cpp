@@ -1,0 +1,65 @@
+#include "api/replay.hpp"
+
+#include <algorithm>
+#include <string>
+
+namespace tubeguard::api {
+
+namespace {
+
+bool ended(const LiveSession& live) {
+  return live.state() == State::finished || live.state() == State::failed;
+}
+
+// Steps to k, or until the run ends.
+void advance(LiveSession& live, long k, ReplayStats& stats) {
+  while (live.k() < k && !ended(live)) {
+    try {
+      if (live.pending_steps() > 0) {
+        live.run_pending_step();
+      } else {
+        live.step();
+      }
+    } catch (const std::exception& e) {
+      live.fail(e.what());
+      return;
+    }
+    ++stats.steps;
+  }
+}
+
+}  // namespace
+
+ReplayStats replay(LiveSession& live, const std::vector<LoggedCommand>& log, long target) {
+  ReplayStats stats;
+  const long start = live.k();
+  const long seq0 = static_cast<long>(live.commands().size());
+  for (std::size_t i = 0; i < log.size(); ++i) {
+    const LoggedCommand& c = log[i];
+    const std::string where = "command " + std::to_string(c.seq) + " at k = " + std::to_string(c.k);
+    if (c.seq != seq0 + static_cast<long>(i))
+      throw ReplayError(where + ": expected seq " + std::to_string(seq0 + static_cast<long>(i)));
+    if (c.k < live.k())
+      throw ReplayError(where + ": the session is already at k = " + std::to_string(live.k()));
+    advance(live, c.k, stats);
+    if (live.k() != c.k || ended(live))
+      throw ReplayError(
+          where + ": the session " +
+          (ended(live) ? std::string("is ") + state_name(live.state()) : std::string("stopped")) +
+          " at k = " + std::to_string(live.k()));
+    try {
+      live.command(c.command);
+    } catch (const ScenarioError& e) {
+      throw ReplayError(where + ": refused: " + e.what());
+    } catch (const StateError& e) {
+      throw ReplayError(where + ": refused: " + e.what());
+    } catch (const LimitError& e) {
+      throw ReplayError(where + ": refused: " + e.what());
+    }
+    ++stats.commands;
+  }
+  advance(live, std::max(target, start), stats);
+  return stats;
+}
+
+}  // namespace tubeguard::api

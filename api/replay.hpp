@@ -1,0 +1,44 @@
+// Rebuilds a live session from its scenario and command log: a restarted service brings back
+// every session this way, since stepping the same document with the same commands at the same
+// steps gives the same samples, bit for bit.
+#pragma once
+
+#include <nlohmann/json.hpp>
+#include <stdexcept>
+#include <vector>
+
+#include "api/live.hpp"
+
+namespace tubeguard::api {
+
+// One command as it took effect: `k` is the session's step when it was applied (k() before
+// command()), not the k of its answer, which for an attack is the step it starts at.
+struct LoggedCommand {
+  long seq = 0;
+  long k = 0;
+  nlohmann::json command;
+};
+
+// The log does not fit the session: a gap in seq, a step that goes back or lies beyond the
+// end of the run, or a command the session now refuses (a document or engine that changed).
+class ReplayError : public std::runtime_error {
+ public:
+  using std::runtime_error::runtime_error;
+};
+
+struct ReplayStats {
+  long steps = 0;     // steps run
+  long commands = 0;  // commands applied
+};
+
+// Brings `live`, freshly made from its scenario (k = 0, no commands), to step `target`:
+// steps up to each command's k, applies it, and steps on to `target` (or to the end of the run,
+// whichever comes first). Steps asked for by a step command are run as the server runs them
+// (run_pending_step), so their answer in the log is the same; any left at `target` stay
+// pending for the caller to run. A paused session is stepped too: the steps it had reached were
+// explicit ones. What the commands leave (pace, pause, acknowledged alarms) is the session's
+// state afterwards. A step that throws fails the session, as in the server. Uses only
+// LiveSession's public interface; on_event, if set, sees every replayed event.
+ReplayStats replay(LiveSession& live, const std::vector<LoggedCommand>& log, long target);
+
+}  // namespace tubeguard::api

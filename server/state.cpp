@@ -1,0 +1,355 @@
+#include "server/state.hpp"
+
+#include <sqlite3.h>
+
+#include <cstdint>
+#include <cstdio>
+#include <cstring>
+#include <ctime>
+#include <fstream>
+#include <map>
+#include <system_error>
+
+namespace tubeguard::server {
+
+namespace {
+
+constexpr const char* kSchema = R"sql(
+CREATE TABLE sessions (
+  id TEXT PRIMARY KEY,
+  name TEXT NOT NULL,
+  document TEXT NOT NULL,
+  pace TEXT NOT NULL,
+  created REAL NOT NULL,
+  run INTEGER NOT NULL DEFAULT 0,
+  progress INTEGER NOT NULL DEFAULT 0,
+  state TEXT NOT NULL DEFAULT 'running',
+  result TEXT
+);
+CREATE TABLE commands (
+  session TEXT NOT NULL,
+  seq INTEGER NOT NULL,
+  k INTEGER NOT NULL,
+  command TEXT NOT NULL,
+  PRIMARY KEY (session, seq)
+) WITHOUT ROWID;
+)sql";
+
+bool unusable(int rc) {
+  const int primary = rc & 0xff;
+  return primary == SQLITE_CORRUPT || primary == SQLITE_NOTADB;
+}
+
+std::string text(sqlite3_stmt* st, int col) {
+  const auto* p = sqlite3_column_text(st, col);
+  return p ? std::string(reinterpret_cast<const char*>(p), sqlite3_column_bytes(st, col)) : "";
+}
+
+// Binds values by position and resets the statement on the way out, so that a statement left
+// half-run by an error does not hold a read lock.
+class Bound {
+ public:
+  explicit Bound(sqlite3_stmt* st) : st_(st) {}
+  ~Bound() {
+    sqlite3_reset(st_);
+    sqlite3_clear_bindings(st_);
+  }
+  Bound& operator()(const std::string& s) {
+    sqlite3_bind_text(st_, ++i_, s.data(), static_cast<int>(s.size()), SQLITE_TRANSIENT);
+    return *this;
+  }
+  Bound& operator()(long v) {
+    sqlite3_bind_int64(st_, ++i_, v);
+    return *this;
+  }
+  Bound& operator()(double v) {
+    sqlite3_bind_double(st_, ++i_, v);
+    return *this;
+  }
+
+ private:
+  sqlite3_stmt* st_;
+  int i_ = 0;
+};
+
+UnusableStore foreign(const std::filesystem::path& path, std::uint32_t app) {
+  char buf[16];
+  std::snprintf(buf, sizeof buf, "0x%08x", static_cast<unsigned>(app));
+  return UnusableStore("state database " + path.string() +
+                       ": not a tubeguard state database (application_id " + buf + ")");
+}
+
+// Looks at the header before SQLite does: opening a file lets SQLite recover, and so rewrite,
+// a -wal beside it, and a file that is not ours must be left exactly as it was.
+void check_header(const std::filesystem::path& path) {
+  std::ifstream in(path, std::ios::binary);
+  if (!in) return;  // none yet (or unreadable: sqlite3_open says why)
+  char h[100];
+  in.read(h, sizeof h);
+  const std::streamsize n = in.gcount();
+  if (n == 0) return;  // empty: SQLite makes it a database
+  if (n < static_cast<std::streamsize>(sizeof h) || std::memcmp(h, "SQLite format 3", 16) != 0)
+    throw UnusableStore("state database " + path.string() + ": not an SQLite database");
+  const auto* u = reinterpret_cast<const unsigned char*>(h);
+  const std::uint32_t app = (std::uint32_t{u[68]} << 24) | (std::uint32_t{u[69]} << 16) |
+                            (std::uint32_t{u[70]} << 8) | u[71];
+  if (app != 0 && app != static_cast<std::uint32_t>(StateStore::kApplicationId))
+    throw foreign(path, app);
+}
+
+}  // namespace
+
+void StateStore::fail(const std::string& what, int rc) const {
+  std::string msg = "state database " + path_.string() + ": " + what + ": " +
+                    (db_ ? sqlite3_errmsg(db_) : sqlite3_errstr(rc));
+  if (unusable(rc)) throw UnusableStore(msg);
+  if ((rc & 0xff) == SQLITE_BUSY || (rc & 0xff) == SQLITE_LOCKED)
+    msg += " (is another tubeguard serve using this state folder?)";
+  throw StoreError(msg);
+}
+
+void StateStore::exec(const char* sql, const char* what) {
+  char* err = nullptr;
+  const int rc = sqlite3_exec(db_, sql, nullptr, nullptr, &err);
+  if (err) sqlite3_free(err);
+  if (rc != SQLITE_OK) fail(what ? std::string(what) : std::string("cannot run ") + sql, rc);
+}
+
+sqlite3_stmt* StateStore::prepare(const char* sql) {
+  sqlite3_stmt* st = nullptr;
+  const int rc = sqlite3_prepare_v3(db_, sql, -1, SQLITE_PREPARE_PERSISTENT, &st, nullptr);
+  if (rc != SQLITE_OK) fail(std::string("cannot prepare ") + sql, rc);
+  return st;
+}
+
+void StateStore::run(sqlite3_stmt* st, const char* what) {
+  const int rc = sqlite3_step(st);
+  if (rc != SQLITE_DONE && rc != SQLITE_ROW) fail(what, rc);
+}
+
+std::unique_ptr<StateStore> StateStore::open(const std::filesystem::path& dir) {
+  std::error_code ec;
+  std::filesystem::create_directories(dir, ec);
+  if (ec) throw StoreError("state folder " + dir.string() + ": cannot create it: " + ec.message());
+  std::unique_ptr<StateStore> s(new StateStore());
+  s->path_ = dir / kFileName;
+  check_header(s->path_);
+  int rc =
+      sqlite3_open_v2(s->path_.c_str(), &s->db_,
+                      SQLITE_OPEN_READWRITE | SQLITE_OPEN_CREATE | SQLITE_OPEN_NOMUTEX, nullptr);
+  if (rc != SQLITE_OK) s->fail("cannot open it", rc);
+  sqlite3_extended_result_codes(s->db_, 1);
+  // One server per state folder: the lock is taken by the first write below and held until
+  // the process ends (a killed process loses it with its file descriptors). It also lets WAL
+  // keep its index in memory rather than in a -shm file.
+  s->exec("PRAGMA locking_mode = EXCLUSIVE");
+  s->exec("BEGIN IMMEDIATE", "cannot read it");
+
+  auto pragma_int = [&](const char* sql) {
+    sqlite3_stmt* st = nullptr;
+    int r = sqlite3_prepare_v2(s->db_, sql, -1, &st, nullptr);
+    if (r == SQLITE_OK) r = sqlite3_step(st);
+    const long v = r == SQLITE_ROW ? sqlite3_column_int64(st, 0) : 0;
+    sqlite3_finalize(st);
+    if (r != SQLITE_ROW) s->fail(std::string("cannot read it (") + sql + ")", r);
+    return v;
+  };
+  const long app = pragma_int("PRAGMA application_id");
+  const long version = pragma_int("PRAGMA user_version");
+  const long objects = pragma_int("SELECT count(*) FROM sqlite_schema");
+  if (app == 0 && objects == 0) {
+    s->exec(kSchema);
+    s->exec(("PRAGMA application_id = " + std::to_string(kApplicationId)).c_str());
+    s->exec(("PRAGMA user_version = " + std::to_string(kSchemaVersion)).c_str());
+  } else if (app != kApplicationId) {
+    throw foreign(s->path_, static_cast<std::uint32_t>(app));
+  } else if (version != kSchemaVersion) {
+    throw UnusableStore("state database " + s->path_.string() + ": schema version " +
+                        std::to_string(version) + ", this tubeguard reads version " +
+                        std::to_string(kSchemaVersion));
+  }
+  {
+    sqlite3_stmt* st = nullptr;
+    rc = sqlite3_prepare_v2(s->db_, "PRAGMA quick_check", -1, &st, nullptr);
+    std::string verdict;
+    if (rc == SQLITE_OK && (rc = sqlite3_step(st)) == SQLITE_ROW) verdict = text(st, 0);
+    sqlite3_finalize(st);
+    if (rc != SQLITE_ROW) s->fail("cannot check it", rc);
+    if (verdict != "ok")
+      throw UnusableStore("state database " + s->path_.string() + ": damaged: " + verdict);
+  }
+  s->exec("COMMIT");
+
+  {
+    sqlite3_stmt* st = nullptr;
+    rc = sqlite3_prepare_v2(s->db_, "PRAGMA journal_mode = WAL", -1, &st, nullptr);
+    std::string mode;
+    if (rc == SQLITE_OK && (rc = sqlite3_step(st)) == SQLITE_ROW) mode = text(st, 0);
+    sqlite3_finalize(st);
+    if (rc != SQLITE_ROW) s->fail("cannot switch to WAL", rc);
+    if (mode != "wal")
+      throw StoreError("state database " + s->path_.string() + ": journal mode is " + mode +
+                       ", not wal");
+  }
+  // FULL syncs the WAL at every commit: an acknowledged command survives a power cut as well
+  // as a killed process (NORMAL would only survive the latter). Commands come at the pace of
+  // people and scripts, and progress is written in batches, so the sync costs little.
+  s->exec("PRAGMA synchronous = FULL");
+
+  s->put_session_ = s->prepare(
+      "INSERT INTO sessions (id, name, document, pace, created, run) VALUES (?, ?, ?, ?, ?, ?)");
+  s->append_command_ =
+      s->prepare("INSERT INTO commands (session, seq, k, command) VALUES (?, ?, ?, ?)");
+  s->set_progress_ = s->prepare("UPDATE sessions SET progress = ? WHERE id = ?");
+  s->put_result_ =
+      s->prepare("UPDATE sessions SET result = ?, state = ?, progress = ? WHERE id = ?");
+  s->delete_commands_ = s->prepare("DELETE FROM commands WHERE session = ?");
+  s->delete_session_ = s->prepare("DELETE FROM sessions WHERE id = ?");
+  s->begin_ = s->prepare("BEGIN");
+  s->commit_ = s->prepare("COMMIT");
+  s->rollback_ = s->prepare("ROLLBACK");
+  return s;
+}
+
+StateStore::~StateStore() {
+  if (in_transaction_) sqlite3_step(rollback_);
+  for (sqlite3_stmt* st : {put_session_, append_command_, set_progress_, put_result_,
+                           delete_commands_, delete_session_, begin_, commit_, rollback_})
+    sqlite3_finalize(st);
+  sqlite3_close_v2(db_);
+}
+
+std::filesystem::path StateStore::move_aside(const std::filesystem::path& dir) {
+  char stamp[32];
+  const std::time_t now = std::time(nullptr);
+  std::tm tm{};
+  gmtime_r(&now, &tm);
+  std::strftime(stamp, sizeof stamp, "%Y%m%dT%H%M%SZ", &tm);
+  const std::filesystem::path db = dir / kFileName;
+  const std::filesystem::path aside = dir / (std::string(kFileName) + ".unusable-" + stamp);
+  std::error_code ec;
+  std::filesystem::rename(db, aside, ec);
+  if (ec)
+    throw StoreError("state database " + db.string() + ": cannot move it aside: " + ec.message());
+  for (const char* suffix : {"-wal", "-shm"}) {
+    const std::filesystem::path side = db.string() + suffix;
+    if (std::filesystem::exists(side, ec))
+      std::filesystem::rename(side, aside.string() + suffix, ec);
+  }
+  return aside;
+}
+
+void StateStore::put_session(const std::string& id, const std::string& name,
+                             const std::string& document, const std::string& pace, double created,
+                             bool is_run) {
+  Bound b(put_session_);
+  b(id)(name)(document)(pace)(created)(static_cast<long>(is_run));
+  run(put_session_, "cannot store session");
+}
+
+void StateStore::append_command(const std::string& id, long seq, long k,
+                                const std::string& command) {
+  Bound b(append_command_);
+  b(id)(seq)(k)(command);
+  run(append_command_, "cannot store command");
+}
+
+void StateStore::set_progress(const std::string& id, long k) {
+  Bound b(set_progress_);
+  b(k)(id);
+  run(set_progress_, "cannot store progress");
+}
+
+void StateStore::put_result(const std::string& id, const std::string& result,
+                            const std::string& state, long k) {
+  Bound b(put_result_);
+  b(result)(state)(k)(id);
+  run(put_result_, "cannot store result");
+}
+
+void StateStore::delete_session(const std::string& id) {
+  const bool own = !in_transaction_;
+  if (own) begin();
+  try {
+    {
+      Bound b(delete_commands_);
+      b(id);
+      run(delete_commands_, "cannot delete commands");
+    }
+    Bound b(delete_session_);
+    b(id);
+    run(delete_session_, "cannot delete session");
+  } catch (...) {
+    if (own) rollback();
+    throw;
+  }
+  if (own) commit();
+}
+
+void StateStore::begin() {
+  if (in_transaction_) throw StoreError("state database: a transaction is already open");
+  run(begin_, "cannot begin");
+  sqlite3_reset(begin_);
+  in_transaction_ = true;
+}
+
+void StateStore::commit() {
+  const int rc = sqlite3_step(commit_);
+  sqlite3_reset(commit_);
+  if (rc != SQLITE_DONE) {
+    // A failed COMMIT may leave the transaction open: end it, so the next call starts clean.
+    if (!sqlite3_get_autocommit(db_)) {
+      sqlite3_step(rollback_);
+      sqlite3_reset(rollback_);
+    }
+    in_transaction_ = false;
+    fail("cannot commit", rc);
+  }
+  in_transaction_ = false;
+}
+
+void StateStore::rollback() {
+  if (!in_transaction_) return;
+  in_transaction_ = false;
+  if (!sqlite3_get_autocommit(db_)) {
+    sqlite3_step(rollback_);
+    sqlite3_reset(rollback_);
+  }
+}
+
+std::vector<StoredSession> StateStore::load() {
+  std::vector<StoredSession> out;
+  std::map<std::string, std::size_t> index;
+  sqlite3_stmt* st = prepare(
+      "SELECT id, name, document, pace, created, run, progress, state, result FROM sessions "
+      "ORDER BY rowid");
+  int rc;
+  while ((rc = sqlite3_step(st)) == SQLITE_ROW) {
+    StoredSession s;
+    s.id = text(st, 0);
+    s.name = text(st, 1);
+    s.document = text(st, 2);
+    s.pace = text(st, 3);
+    s.created = sqlite3_column_double(st, 4);
+    s.run = sqlite3_column_int(st, 5) != 0;
+    s.progress = sqlite3_column_int64(st, 6);
+    s.state = text(st, 7);
+    s.result = text(st, 8);
+    index[s.id] = out.size();
+    out.push_back(std::move(s));
+  }
+  sqlite3_finalize(st);
+  if (rc != SQLITE_DONE) fail("cannot read sessions", rc);
+  st = prepare("SELECT session, seq, k, command FROM commands ORDER BY session, seq");
+  while ((rc = sqlite3_step(st)) == SQLITE_ROW) {
+    auto it = index.find(text(st, 0));
+    if (it == index.end()) continue;  // left by a delete that did not finish: harmless
+    out[it->second].commands.push_back(
+        {sqlite3_column_int64(st, 1), sqlite3_column_int64(st, 2), text(st, 3)});
+  }
+  sqlite3_finalize(st);
+  if (rc != SQLITE_DONE) fail("cannot read commands", rc);
+  return out;
+}
+
+}  // namespace tubeguard::server

@@ -1,0 +1,115 @@
+// The service's durable state: one SQLite database in the state folder that holds, per session,
+// its scenario document, pace and command log (with the step at which each command took effect)
+// and, once it ends, its result. A session comes back after a restart by replaying its document
+// and log (api/replay.hpp), so nothing else about a running session needs to be stored.
+//
+// Single-threaded: the service calls it from its stepper thread only.
+#pragma once
+
+#include <filesystem>
+#include <memory>
+#include <optional>
+#include <stdexcept>
+#include <string>
+#include <vector>
+
+struct sqlite3;
+struct sqlite3_stmt;
+
+namespace tubeguard::server {
+
+// A database that cannot be opened or written; what() names the file and SQLite's reason.
+class StoreError : public std::runtime_error {
+ public:
+  using std::runtime_error::runtime_error;
+};
+
+// The file is there but is not a tubeguard state database (another program's, a newer
+// schema) or is damaged: the caller may move it aside (StateStore::move_aside) and start over.
+class UnusableStore : public StoreError {
+ public:
+  using StoreError::StoreError;
+};
+
+struct StoredCommand {
+  long seq = 0;
+  long k = 0;           // the step at which it took effect (the session's k when applied)
+  std::string command;  // the command object as JSON text
+};
+
+struct StoredSession {
+  std::string id;
+  std::string name;
+  std::string document;                 // the scenario document as JSON text
+  std::string pace;                     // the pace at creation as JSON text
+  double created = 0.0;                 // Unix time, seconds
+  bool run = false;                     // made by POST /v1/runs
+  long progress = 0;                    // the last step known to have been reached
+  std::string state;                    // "running" (also paused), "finished" or "failed"
+  std::string result;                   // the result as JSON text; empty until it ends
+  std::vector<StoredCommand> commands;  // by seq
+};
+
+class StateStore {
+ public:
+  static constexpr const char* kFileName = "tubeguard.db";
+  // PRAGMA application_id: "TGRD", so that another program's SQLite file is recognised.
+  static constexpr int kApplicationId = 0x54475244;
+  static constexpr int kSchemaVersion = 1;
+
+  // Opens DIR/tubeguard.db, creating the folder and an empty database if need be. Throws
+  // UnusableStore for a file that is corrupt or not ours, StoreError for anything else (no
+  // such folder and cannot make it, no permission, ...).
+  static std::unique_ptr<StateStore> open(const std::filesystem::path& dir);
+  // Renames DIR/tubeguard.db (and its -wal, -shm) to tubeguard.db.unusable-YYYYMMDDTHHMMSS
+  // and returns the new name of the database file.
+  static std::filesystem::path move_aside(const std::filesystem::path& dir);
+
+  ~StateStore();
+  StateStore(const StateStore&) = delete;
+  StateStore& operator=(const StateStore&) = delete;
+
+  const std::filesystem::path& path() const { return path_; }
+
+  // Each call is its own transaction, durable when it returns (WAL, synchronous=FULL), unless
+  // made between begin() and commit().
+  void put_session(const std::string& id, const std::string& name, const std::string& document,
+                   const std::string& pace, double created, bool is_run = false);
+  void append_command(const std::string& id, long seq, long k, const std::string& command);
+  void set_progress(const std::string& id, long k);
+  // state: "finished" or "failed"; k: the step it ended at.
+  void put_result(const std::string& id, const std::string& result, const std::string& state,
+                  long k);
+  void delete_session(const std::string& id);
+  // Every session, oldest first, each with its commands by seq.
+  std::vector<StoredSession> load();
+
+  // Groups the calls until commit() into one transaction (one disk sync), e.g. the progress of
+  // every session. A StateStore destroyed with a transaction open rolls it back.
+  void begin();
+  void commit();
+  void rollback();
+  bool in_transaction() const { return in_transaction_; }
+
+ private:
+  StateStore() = default;
+  sqlite3_stmt* prepare(const char* sql);
+  void exec(const char* sql, const char* what = nullptr);
+  [[noreturn]] void fail(const std::string& what, int rc) const;
+  void run(sqlite3_stmt* st, const char* what);
+
+  std::filesystem::path path_;
+  sqlite3* db_ = nullptr;
+  bool in_transaction_ = false;
+  sqlite3_stmt* put_session_ = nullptr;
+  sqlite3_stmt* append_command_ = nullptr;
+  sqlite3_stmt* set_progress_ = nullptr;
+  sqlite3_stmt* put_result_ = nullptr;
+  sqlite3_stmt* delete_commands_ = nullptr;
+  sqlite3_stmt* delete_session_ = nullptr;
+  sqlite3_stmt* begin_ = nullptr;
+  sqlite3_stmt* commit_ = nullptr;
+  sqlite3_stmt* rollback_ = nullptr;
+};
+
+}  // namespace tubeguard::server

@@ -1,0 +1,277 @@
+// Tests of the bounds of a live session (api::LiveOptions): what commands may add, the solver's
+// ceilings, the interrupt, and how a session fails when its numbers stop being finite. Sessions
+// run the real engine (Ipopt) for a few steps each.
+#include "api/live.hpp"
+
+#include <gtest/gtest.h>
+
+#include <atomic>
+#include <cmath>
+#include <memory>
+#include <nlohmann/json.hpp>
+#include <string>
+
+#include "engine/controller.hpp"
+
+namespace tubeguard::api {
+namespace {
+
+using nlohmann::json;
+
+json Doc(const json& extra = json::object()) {
+  json doc = {{"name", "live-test"}, {"pace", "manual"}};
+  for (const auto& [key, value] : extra.items()) doc[key] = value;
+  return doc;
+}
+
+Scenario Parse(const json& doc) {
+  ParseOptions po;
+  po.require_duration = false;
+  po.allow_pace = true;
+  return parse_scenario(doc, po);
+}
+
+std::unique_ptr<LiveSession> Live(const json& doc, const LiveOptions& options = {}) {
+  return std::make_unique<LiveSession>("s", Parse(doc), engine::Session::Clock{}, options);
+}
+
+json Bias(double value) {
+  return {{"cmd", "attack"}, {"channel", "sensor"}, {"profile", {{"type", "bias"}, {"value", value}}}};
+}
+
+json Series(int n) {
+  return {{"cmd", "attack"},
+          {"channel", "sensor"},
+          {"profile", {{"type", "series"}, {"values", json(std::vector<double>(n, 0.01))}}}};
+}
+
+json DocAttack(const json& profile) {
+  return {{"channel", "sensor"}, {"start", 0.0}, {"profile", profile}};
+}
+
+template <typename E, typename F>
+E ErrorOf(F&& f) {
+  try {
+    f();
+  } catch (const E& e) {
+    return e;
+  }
+  ADD_FAILURE() << "expected an exception";
+  return E("", "<none>");
+}
+
+// ---------------------------------------------------------------------------------------------
+// What commands may add.
+
+TEST(LiveLimits, DefaultsAreTheDocumentedOnes) {
+  const LiveOptions o;
+  EXPECT_EQ(o.max_commands, 10'000u);
+  EXPECT_EQ(o.max_attacks, 64u);
+  EXPECT_EQ(o.max_series_values, 100'000u);
+  EXPECT_EQ(o.solver_max_seconds, 1.0);
+  EXPECT_EQ(o.solver_max_iter, 1000);
+}
+
+TEST(LiveLimits, CommandBeyondMaxCommandsIsRefusedWithoutEffect) {
+  LiveOptions o;
+  o.max_commands = 3;
+  auto live = Live(Doc(), o);
+  for (int i = 0; i < 3; ++i) live->command({{"cmd", "ack_alarm"}});
+  const LimitError e = ErrorOf<LimitError>([&] { live->command({{"cmd", "pause"}}); });
+  EXPECT_EQ(e.path(), "");
+  EXPECT_EQ(std::string(e.what()), "a session takes at most 3 commands");
+  EXPECT_EQ(live->commands().size(), 3u);
+  EXPECT_EQ(live->state(), State::running) << "expected the refused pause not to apply";
+}
+
+TEST(LiveLimits, AttackBeyondMaxAttacksCountsTheDocumentsToo) {
+  LiveOptions o;
+  o.max_attacks = 2;
+  auto live = Live(Doc({{"attacks", {DocAttack({{"type", "bias"}, {"value", 0.1}})}}}), o);
+  EXPECT_NO_THROW(live->command(Bias(0.1)));
+  const LimitError e = ErrorOf<LimitError>([&] { live->command(Bias(0.1)); });
+  EXPECT_EQ(e.path(), "");
+  EXPECT_EQ(std::string(e.what()), "a session holds at most 2 attacks");
+  EXPECT_EQ(live->describe()["attacks"], 2);
+  EXPECT_EQ(live->commands().size(), 1u) << "expected the refused attack not to be logged";
+}
+
+TEST(LiveLimits, InvalidAttackIsAFieldErrorEvenWhenTheSessionIsFull) {
+  LiveOptions o;
+  o.max_attacks = 0;
+  auto live = Live(Doc(), o);
+  EXPECT_THROW(live->command(Bias(2e6)), ScenarioError) << "expected 422 before 409";
+  EXPECT_THROW(live->command(Bias(0.1)), LimitError);
+}
+
+TEST(LiveLimits, DocumentWithMoreAttacksThanAllowedIsRefused) {
+  LiveOptions o;
+  o.max_attacks = 1;
+  const json a = DocAttack({{"type", "bias"}, {"value", 0.1}});
+  const LimitError e = ErrorOf<LimitError>([&] { Live(Doc({{"attacks", {a, a}}}), o); });
+  EXPECT_EQ(e.path(), "attacks");
+  EXPECT_NE(std::string(e.what()).find("at most 1 attacks; the document has 2"), std::string::npos)
+      << e.what();
+}
+
+TEST(LiveLimits, SeriesValuesAreBoundedInTotalOverTheSession) {
+  LiveOptions o;
+  o.max_series_values = 5;
+  auto live = Live(
+      Doc({{"attacks", {DocAttack({{"type", "series"}, {"values", {0.1, 0.2, 0.3}}})}}}), o);
+  EXPECT_NO_THROW(live->command(Series(2))) << "3 + 2 values fit in 5";
+  const LimitError e = ErrorOf<LimitError>([&] { live->command(Series(1)); });
+  EXPECT_EQ(e.path(), "profile.values");
+  EXPECT_NE(std::string(e.what()).find("at most 5 values together; this one would make 6"),
+            std::string::npos)
+      << e.what();
+  EXPECT_NO_THROW(live->command(Bias(0.1))) << "other profiles hold no values";
+}
+
+TEST(LiveLimits, DocumentWithMoreSeriesValuesThanAllowedIsRefused) {
+  LiveOptions o;
+  o.max_series_values = 2;
+  const json a = DocAttack({{"type", "series"}, {"values", {0.1, 0.2, 0.3}}});
+  const LimitError e = ErrorOf<LimitError>([&] { Live(Doc({{"attacks", {a}}}), o); });
+  EXPECT_EQ(e.path(), "attacks");
+}
+
+TEST(LiveCommands, NumbersOutsideTheirRangeAreFieldErrors) {
+  auto live = Live(Doc());
+  EXPECT_EQ(ErrorOf<ScenarioError>([&] {
+              live->command({{"cmd", "set"}, {"params", {{"noise.sensor_std", 1e308}}}});
+            }).path(),
+            "params.noise.sensor_std");
+  json scale = Bias(0);
+  scale["profile"] = {{"type", "scale"}, {"factor", 1e308}};
+  EXPECT_EQ(ErrorOf<ScenarioError>([&] { live->command(scale); }).path(), "profile.factor");
+  json late = Bias(0.1);
+  late["start"] = 1e300;
+  EXPECT_EQ(ErrorOf<ScenarioError>([&] { live->command(late); }).path(), "start");
+  json longer = Bias(0.1);
+  longer["duration"] = 1e300;
+  EXPECT_EQ(ErrorOf<ScenarioError>([&] { live->command(longer); }).path(), "duration");
+  EXPECT_TRUE(live->commands().empty());
+}
+
+TEST(LiveCommands, LongUnknownKeysAndNamesAreEchoedCutShort) {
+  auto live = Live(Doc());
+  const std::string key(300, 'k');
+  EXPECT_EQ(ErrorOf<ScenarioError>([&] { live->command({{"cmd", "pause"}, {key, 1}}); }).path(),
+            std::string(64, 'k') + "\u2026");
+  const ScenarioError e = ErrorOf<ScenarioError>([&] { live->command({{"cmd", key}}); });
+  EXPECT_LT(e.message().size(), 200u) << e.message();
+  const ScenarioError p = ErrorOf<ScenarioError>(
+      [&] { live->command({{"cmd", "set"}, {"params", {{key, 1}}}}); });
+  EXPECT_EQ(p.path(), "params." + std::string(64, 'k') + "\u2026");
+}
+
+// ---------------------------------------------------------------------------------------------
+// Solver ceilings.
+
+TEST(LiveSolverLimits, EffectiveLimitsAreTheSmallerOfDocumentAndServer) {
+  LiveOptions o;
+  o.solver_max_seconds = 0.5;
+  o.solver_max_iter = 200;
+  auto greedy = Live(
+      Doc({{"controller", {{"solver", {{"max_iter", 5000}, {"max_cpu_time", 100.0}}}}}}), o);
+  EXPECT_EQ(greedy->scenario().run.controller.solver.max_iter, 200);
+  EXPECT_EQ(greedy->scenario().run.controller.solver.max_cpu_time, 0.5);
+  auto modest =
+      Live(Doc({{"controller", {{"solver", {{"max_iter", 50}, {"max_cpu_time", 0.25}}}}}}), o);
+  EXPECT_EQ(modest->scenario().run.controller.solver.max_iter, 50);
+  EXPECT_EQ(modest->scenario().run.controller.solver.max_cpu_time, 0.25);
+}
+
+TEST(LiveSolverLimits, ServerMaxIterCapsEverySolve) {
+  LiveOptions o;
+  o.solver_max_iter = 2;
+  auto live = Live(Doc(), o);  // from empty tanks: a cold solve needs more than 2 iterations
+  const engine::Sample s = live->step();
+  EXPECT_LE(s.iterations, 2);
+  EXPECT_STREQ(engine::Nmpc::status_name(s.solver_status), "max_iter");
+  EXPECT_EQ(live->state(), State::running) << "running out of iterations is a solver failure only";
+}
+
+TEST(LiveSolverLimits, SolveStoppedByTheServersTimeLimitFailsTheSession) {
+  LiveOptions o;
+  o.solver_max_seconds = 1e-9;  // every solve takes longer; the document asks for 10 s
+  auto live = Live(Doc(), o);
+  const engine::Sample s = live->step();
+  ASSERT_STREQ(engine::Nmpc::status_name(s.solver_status), "max_cpu_time");
+  EXPECT_EQ(live->state(), State::failed);
+  const json d = live->describe();
+  EXPECT_EQ(d["failure"], "a solve took longer than the server's limit of 1e-09 s");
+  EXPECT_EQ(live->result()["ok"], false);
+  EXPECT_EQ(live->result()["failure"], d["failure"]);
+  EXPECT_THROW(live->step(), StateError);
+}
+
+TEST(LiveSolverLimits, SolveStoppedByTheDocumentsOwnTimeLimitIsASolverFailureOnly) {
+  auto live = Live(Doc({{"controller", {{"solver", {{"max_cpu_time", 1e-9}}}}}}));
+  const engine::Sample s = live->step();
+  ASSERT_STREQ(engine::Nmpc::status_name(s.solver_status), "max_cpu_time");
+  EXPECT_EQ(live->state(), State::running);
+  EXPECT_FALSE(live->describe().contains("failure"));
+}
+
+TEST(LiveSolverLimits, StepCommandEndsWhereTheSessionFailed) {
+  LiveOptions o;
+  o.solver_max_seconds = 1e-9;
+  auto live = Live(Doc(), o);
+  live->command({{"cmd", "step"}, {"n", 5}});
+  EXPECT_TRUE(live->run_pending_step());
+  EXPECT_EQ(live->state(), State::failed);
+  EXPECT_EQ(live->pending_steps(), 0) << "expected the rest of the step command dropped";
+  const json answer = live->step_answer();
+  EXPECT_EQ(answer["steps"], 1);
+  EXPECT_EQ(answer["k_end"], 1);
+  EXPECT_FALSE(live->run_pending_step());
+}
+
+// ---------------------------------------------------------------------------------------------
+// Interrupt and non-finite steps.
+
+TEST(LiveInterrupt, RaisedFlagStopsTheStepWithoutASample) {
+  std::atomic<bool> stop{true};
+  auto live = Live(Doc());
+  live->set_interrupt(&stop);
+  EXPECT_THROW(live->step(), engine::Interrupted);
+  EXPECT_EQ(live->k(), 0);
+  EXPECT_TRUE(live->samples_json(0, 10, 1)["samples"].empty());
+  EXPECT_EQ(live->result()["steps"], 0);
+
+  stop = false;
+  auto fresh = Live(Doc());
+  fresh->set_interrupt(&stop);
+  EXPECT_NO_THROW(fresh->step());
+  EXPECT_EQ(fresh->k(), 1);
+}
+
+TEST(LiveNonFinite, SessionWhoseMeasurementOverflowsFailsSayingWhy) {
+  // Beyond what a document may ask: built past the parser, as a hostile engine input.
+  Scenario sc = Parse(Doc());
+  engine::AttackConfig a;
+  a.profile = engine::Bias{1e308};
+  sc.run.attacks = {a, a};  // 2e308: inf
+  LiveSession live("s", sc, engine::Session::Clock{});
+  std::vector<std::string> states;
+  live.on_event = [&](const char* event, const json& data) {
+    if (std::string(event) == "state") states.push_back(data["state"]);
+    EXPECT_NE(std::string(event), "sample") << "expected no sample to be published";
+  };
+  EXPECT_THROW(live.step(), engine::NonFinite);
+  EXPECT_EQ(live.state(), State::failed);
+  EXPECT_EQ(states, std::vector<std::string>{"failed"});
+  const std::string failure = live.describe()["failure"];
+  EXPECT_NE(failure.find("measurement"), std::string::npos) << failure;
+  const json r = live.result();
+  EXPECT_EQ(r["ok"], false);
+  EXPECT_EQ(r["steps"], 0);
+  EXPECT_TRUE(live.samples_json(0, 10, 1)["samples"].empty());
+  live.fail("a later reason");
+  EXPECT_EQ(live.describe()["failure"], failure) << "expected the first reason to stay";
+}
+
+}  // namespace
+}  // namespace tubeguard::api

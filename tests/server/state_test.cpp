@@ -1,0 +1,308 @@
+// Tests of the service's state database (server/state.hpp) on real files: what is written comes
+// back after reopening, a process killed while writing loses nothing it had committed, and a
+// file that is damaged, another program's or in use is recognised as such and left untouched.
+#include "server/state.hpp"
+
+#include <gtest/gtest.h>
+#include <signal.h>
+#include <sqlite3.h>
+#include <sys/wait.h>
+#include <unistd.h>
+
+#include <cstdlib>
+#include <filesystem>
+#include <fstream>
+#include <iterator>
+#include <string>
+
+namespace tubeguard::server {
+namespace {
+
+namespace fs = std::filesystem;
+
+class StateStoreTest : public ::testing::Test {
+ protected:
+  void SetUp() override {
+    std::string tmpl = (fs::temp_directory_path() / "tubeguard-state-XXXXXX").string();
+    ASSERT_NE(mkdtemp(tmpl.data()), nullptr);
+    dir_ = tmpl;
+  }
+  void TearDown() override { fs::remove_all(dir_); }
+  fs::path db() const { return dir_ / StateStore::kFileName; }
+
+  // Runs SQL on the file with SQLite itself, as another program would.
+  void raw(const std::string& sql) const {
+    sqlite3* h = nullptr;
+    ASSERT_EQ(sqlite3_open(db().c_str(), &h), SQLITE_OK);
+    char* err = nullptr;
+    const int rc = sqlite3_exec(h, sql.c_str(), nullptr, nullptr, &err);
+    const std::string msg = err ? err : "";
+    sqlite3_free(err);
+    sqlite3_close(h);
+    ASSERT_EQ(rc, SQLITE_OK) << msg;
+  }
+  long raw_int(const std::string& sql) const {
+    sqlite3* h = nullptr;
+    sqlite3_open(db().c_str(), &h);
+    sqlite3_stmt* st = nullptr;
+    sqlite3_prepare_v2(h, sql.c_str(), -1, &st, nullptr);
+    const long v = sqlite3_step(st) == SQLITE_ROW ? sqlite3_column_int64(st, 0) : -1;
+    sqlite3_finalize(st);
+    sqlite3_close(h);
+    return v;
+  }
+  std::string bytes(const fs::path& p) const {
+    std::ifstream in(p, std::ios::binary);
+    return {std::istreambuf_iterator<char>(in), {}};
+  }
+
+  fs::path dir_;
+};
+
+TEST_F(StateStoreTest, AFreshFolderGetsAnEmptyTaggedDatabaseInWalMode) {
+  const fs::path nested = dir_ / "var" / "lib" / "tubeguard";
+  {
+    auto s = StateStore::open(nested);
+    EXPECT_EQ(s->path(), nested / "tubeguard.db");
+    EXPECT_TRUE(s->load().empty());
+  }
+  dir_ = nested;  // for raw()
+  EXPECT_EQ(raw_int("PRAGMA application_id"), StateStore::kApplicationId);
+  EXPECT_EQ(raw_int("PRAGMA user_version"), StateStore::kSchemaVersion);
+  // WAL is recorded in the file header: every later open uses it.
+  sqlite3* h = nullptr;
+  sqlite3_open(db().c_str(), &h);
+  sqlite3_stmt* st = nullptr;
+  sqlite3_prepare_v2(h, "PRAGMA journal_mode", -1, &st, nullptr);
+  ASSERT_EQ(sqlite3_step(st), SQLITE_ROW);
+  EXPECT_STREQ(reinterpret_cast<const char*>(sqlite3_column_text(st, 0)), "wal");
+  sqlite3_finalize(st);
+  sqlite3_close(h);
+}
+
+TEST_F(StateStoreTest, SessionsCommandsProgressAndResultsComeBackAfterReopening) {
+  {
+    auto s = StateStore::open(dir_);
+    s->put_session("a1", "first", R"({"name":"first","duration":10})", "\"max\"", 1700000000.5);
+    s->put_session("b2", "second", R"({"name":"second","duration":20})", "1", 1700000001.0);
+    s->put_session("c3", "", R"({"duration":5})", "\"max\"", 1700000002.0, true);
+    s->append_command("b2", 0, 7, R"({"cmd":"pause"})");
+    s->append_command("a1", 0, 3, R"({"cmd":"set","params":{"detector.delta":0.02}})");
+    s->append_command("b2", 1, 7, R"({"cmd":"step","n":5})");
+    s->append_command("b2", 2, 12, R"({"cmd":"resume"})");
+    s->set_progress("b2", 40);
+    s->set_progress("b2", 55);
+    s->put_result("c3", R"({"ok":true,"steps":50})", "finished", 50);
+  }
+  auto s = StateStore::open(dir_);
+  const auto all = s->load();
+  ASSERT_EQ(all.size(), 3u);
+  // Oldest first, whatever the ids.
+  EXPECT_EQ(all[0].id, "a1");
+  EXPECT_EQ(all[1].id, "b2");
+  EXPECT_EQ(all[2].id, "c3");
+  EXPECT_EQ(all[0].name, "first");
+  EXPECT_EQ(all[0].document, R"({"name":"first","duration":10})");
+  EXPECT_EQ(all[0].pace, "\"max\"");
+  EXPECT_DOUBLE_EQ(all[0].created, 1700000000.5);
+  EXPECT_FALSE(all[0].run);
+  EXPECT_EQ(all[0].state, "running");
+  EXPECT_EQ(all[0].result, "");
+  ASSERT_EQ(all[0].commands.size(), 1u);
+  EXPECT_EQ(all[0].commands[0].k, 3);
+  EXPECT_EQ(all[0].commands[0].command, R"({"cmd":"set","params":{"detector.delta":0.02}})");
+
+  EXPECT_EQ(all[1].progress, 55);
+  ASSERT_EQ(all[1].commands.size(), 3u);
+  for (long i = 0; i < 3; ++i) EXPECT_EQ(all[1].commands[i].seq, i);
+  EXPECT_EQ(all[1].commands[1].command, R"({"cmd":"step","n":5})");
+  EXPECT_EQ(all[1].commands[2].k, 12);
+
+  EXPECT_TRUE(all[2].run);
+  EXPECT_EQ(all[2].state, "finished");
+  EXPECT_EQ(all[2].progress, 50);
+  EXPECT_EQ(all[2].result, R"({"ok":true,"steps":50})");
+}
+
+TEST_F(StateStoreTest, ADeletedSessionLeavesNeitherItselfNorItsCommands) {
+  auto s = StateStore::open(dir_);
+  s->put_session("a", "", "{}", "\"max\"", 1.0);
+  s->put_session("b", "", "{}", "\"max\"", 2.0);
+  s->append_command("a", 0, 0, R"({"cmd":"pause"})");
+  s->append_command("b", 0, 0, R"({"cmd":"pause"})");
+  s->delete_session("a");
+  const auto all = s->load();
+  ASSERT_EQ(all.size(), 1u);
+  EXPECT_EQ(all[0].id, "b");
+  EXPECT_EQ(all[0].commands.size(), 1u);
+  s.reset();
+  EXPECT_EQ(raw_int("SELECT count(*) FROM commands"), 1);
+}
+
+TEST_F(StateStoreTest, WritesGroupedInATransactionLandTogetherOrNotAtAll) {
+  auto s = StateStore::open(dir_);
+  s->put_session("a", "", "{}", "\"max\"", 1.0);
+  s->begin();
+  s->set_progress("a", 10);
+  s->append_command("a", 0, 10, R"({"cmd":"pause"})");
+  s->rollback();
+  EXPECT_EQ(s->load()[0].progress, 0);
+  EXPECT_TRUE(s->load()[0].commands.empty());
+  s->begin();
+  s->set_progress("a", 20);
+  s->append_command("a", 0, 20, R"({"cmd":"pause"})");
+  s->delete_session("a");  // inside the open transaction, not a nested one
+  s->put_session("b", "", "{}", "\"max\"", 2.0);
+  s->commit();
+  const auto all = s->load();
+  ASSERT_EQ(all.size(), 1u);
+  EXPECT_EQ(all[0].id, "b");
+}
+
+TEST_F(StateStoreTest, ACommandStoredTwiceWithTheSameSeqIsRefused) {
+  auto s = StateStore::open(dir_);
+  s->put_session("a", "", "{}", "\"max\"", 1.0);
+  s->append_command("a", 0, 1, R"({"cmd":"pause"})");
+  EXPECT_THROW(s->append_command("a", 0, 2, R"({"cmd":"resume"})"), StoreError);
+  // The store is still usable after the error.
+  s->append_command("a", 1, 2, R"({"cmd":"resume"})");
+  EXPECT_EQ(s->load()[0].commands.size(), 2u);
+}
+
+TEST_F(StateStoreTest, EveryCommandCommittedBeforeTheWriterIsKilledComesBack) {
+  int acks[2];
+  ASSERT_EQ(pipe(acks), 0);
+  const pid_t child = fork();
+  ASSERT_GE(child, 0);
+  if (child == 0) {
+    close(acks[0]);
+    auto s = StateStore::open(dir_);
+    s->put_session("a", "", "{}", "\"max\"", 1.0);
+    for (long seq = 0;; ++seq) {
+      s->append_command("a", seq, seq * 3, R"({"cmd":"ack_alarm"})");
+      if (seq % 16 == 0) {
+        s->begin();
+        s->set_progress("a", seq * 3);
+        s->commit();
+      }
+      // Acknowledged only once committed, as the service does.
+      if (write(acks[1], &seq, sizeof seq) != sizeof seq) _exit(1);
+    }
+  }
+  close(acks[1]);
+  long acked = -1, seq = 0;
+  while (acked < 200 && read(acks[0], &seq, sizeof seq) == sizeof seq) acked = seq;
+  kill(child, SIGKILL);
+  while (read(acks[0], &seq, sizeof seq) == sizeof seq) acked = seq;  // sent before it died
+  close(acks[0]);
+  int status = 0;
+  waitpid(child, &status, 0);
+  ASSERT_TRUE(WIFSIGNALED(status));
+
+  auto s = StateStore::open(dir_);  // also: the killed writer's lock went with it
+  const auto all = s->load();
+  ASSERT_EQ(all.size(), 1u);
+  const auto& cmds = all[0].commands;
+  ASSERT_GE(static_cast<long>(cmds.size()), acked + 1);
+  for (std::size_t i = 0; i < cmds.size(); ++i) {
+    EXPECT_EQ(cmds[i].seq, static_cast<long>(i));
+    EXPECT_EQ(cmds[i].k, static_cast<long>(i) * 3);
+  }
+  EXPECT_LE(all[0].progress, static_cast<long>(cmds.size() - 1) * 3);
+}
+
+TEST_F(StateStoreTest, ASecondServerOnTheSameFolderIsRefusedWhileTheFirstHoldsIt) {
+  auto first = StateStore::open(dir_);
+  first->put_session("a", "", "{}", "\"max\"", 1.0);
+  try {
+    StateStore::open(dir_);
+    ADD_FAILURE() << "opened twice";
+  } catch (const UnusableStore& e) {
+    ADD_FAILURE() << "a busy file is not an unusable one: " << e.what();
+  } catch (const StoreError& e) {
+    EXPECT_NE(std::string(e.what()).find("another tubeguard serve"), std::string::npos) << e.what();
+  }
+  first.reset();
+  EXPECT_EQ(StateStore::open(dir_)->load().size(), 1u);
+}
+
+TEST_F(StateStoreTest, AnotherProgramsDatabaseIsRecognisedAndLeftAsItWas) {
+  raw("CREATE TABLE notes (body TEXT); INSERT INTO notes VALUES ('mine')");
+  const std::string before = bytes(db());
+  try {
+    StateStore::open(dir_);
+    ADD_FAILURE() << "opened a foreign database";
+  } catch (const UnusableStore& e) {
+    EXPECT_NE(std::string(e.what()).find("not a tubeguard state database"), std::string::npos)
+        << e.what();
+    EXPECT_NE(std::string(e.what()).find(db().string()), std::string::npos) << e.what();
+  }
+  EXPECT_EQ(bytes(db()), before);
+}
+
+TEST_F(StateStoreTest, AFileThatIsNotADatabaseIsUnusable) {
+  std::ofstream(db(), std::ios::binary) << std::string(8192, 'x');
+  EXPECT_THROW(StateStore::open(dir_), UnusableStore);
+  EXPECT_EQ(bytes(db()), std::string(8192, 'x'));
+}
+
+TEST_F(StateStoreTest, ADamagedDatabaseIsUnusable) {
+  {
+    auto s = StateStore::open(dir_);
+    for (int i = 0; i < 200; ++i) {
+      const std::string id = "s" + std::to_string(i);
+      s->put_session(id, id, std::string(500, 'd'), "\"max\"", i);
+      s->append_command(id, 0, i, R"({"cmd":"pause"})");
+    }
+  }
+  ASSERT_FALSE(fs::exists(db().string() + "-wal"));  // checkpointed on close
+  ASSERT_GT(fs::file_size(db()), 16u * 4096u);
+  {
+    // Garbage over a page in the middle of the tables.
+    std::fstream f(db(), std::ios::in | std::ios::out | std::ios::binary);
+    f.seekp(8 * 4096);
+    const std::string junk(4096, '\x5a');
+    f.write(junk.data(), static_cast<std::streamsize>(junk.size()));
+  }
+  EXPECT_THROW(StateStore::open(dir_), UnusableStore);
+}
+
+TEST_F(StateStoreTest, ADatabaseOfANewerSchemaIsUnusable) {
+  StateStore::open(dir_);
+  raw("PRAGMA user_version = " + std::to_string(StateStore::kSchemaVersion + 1));
+  try {
+    StateStore::open(dir_);
+    ADD_FAILURE() << "opened a newer schema";
+  } catch (const UnusableStore& e) {
+    EXPECT_NE(std::string(e.what()).find("schema version 2"), std::string::npos) << e.what();
+  }
+}
+
+TEST_F(StateStoreTest, AnUnusableFileMovedAsideMakesRoomForAFreshDatabase) {
+  std::ofstream(db(), std::ios::binary) << "not sqlite at all, just text of some length......";
+  std::ofstream(db().string() + "-wal", std::ios::binary) << "stray";
+  ASSERT_THROW(StateStore::open(dir_), UnusableStore);
+  const fs::path aside = StateStore::move_aside(dir_);
+  EXPECT_EQ(aside.parent_path(), dir_);
+  EXPECT_EQ(aside.filename().string().rfind("tubeguard.db.unusable-", 0), 0u) << aside;
+  EXPECT_EQ(bytes(aside), "not sqlite at all, just text of some length......");
+  EXPECT_EQ(bytes(aside.string() + "-wal"), "stray");
+  EXPECT_FALSE(fs::exists(db().string() + "-wal"));
+  auto s = StateStore::open(dir_);
+  EXPECT_TRUE(s->load().empty());
+}
+
+TEST_F(StateStoreTest, AFolderThatCannotBeMadeIsAClearError) {
+  std::ofstream(dir_ / "file") << "x";
+  try {
+    StateStore::open(dir_ / "file" / "sub");
+    ADD_FAILURE() << "opened below a file";
+  } catch (const UnusableStore&) {
+    ADD_FAILURE() << "not a file problem";
+  } catch (const StoreError& e) {
+    EXPECT_NE(std::string(e.what()).find("state folder"), std::string::npos) << e.what();
+  }
+}
+
+}  // namespace
+}  // namespace tubeguard::server
