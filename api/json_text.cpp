@@ -53,10 +53,22 @@ std::string syntax_detail(const json::exception& e) {
   if (start == std::string::npos) return "syntax error";
   what = what.substr(start);
   if (const auto quote = what.find("; last read: '"); quote != std::string::npos) {
-    static constexpr std::array<std::string_view, 16> kTokens = {
-        "<uninitialized>", "true literal", "false literal", "null literal",
-        "string literal", "number literal", "'['", "'{'", "']'", "'}'", "':'", "','",
-        "<parse error>", "end of input", "'[', '{', or a literal", "unknown token"};
+    static constexpr std::array<std::string_view, 16> kTokens = {"<uninitialized>",
+                                                                 "true literal",
+                                                                 "false literal",
+                                                                 "null literal",
+                                                                 "string literal",
+                                                                 "number literal",
+                                                                 "'['",
+                                                                 "'{'",
+                                                                 "']'",
+                                                                 "'}'",
+                                                                 "':'",
+                                                                 "','",
+                                                                 "<parse error>",
+                                                                 "end of input",
+                                                                 "'[', '{', or a literal",
+                                                                 "unknown token"};
     std::string expected;
     if (const auto at = what.rfind("; expected "); at != std::string::npos && at > quote) {
       const std::string_view name = std::string_view(what).substr(at + 11);
@@ -204,8 +216,8 @@ json parse_json_text(std::string_view text) {
   if (json::sax_parse(text.begin(), text.end(), &builder)) return root;
   if (builder.duplicate()) throw ScenarioError(*builder.duplicate(), "duplicate key");
   if (builder.too_deep())
-    throw ScenarioError("", "invalid JSON: nested deeper than " + std::to_string(kMaxJsonDepth) +
-                                " levels");
+    throw ScenarioError(
+        "", "invalid JSON: nested deeper than " + std::to_string(kMaxJsonDepth) + " levels");
   malformed(text, builder.error_byte(), builder.error());
 }
 

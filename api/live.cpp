@@ -127,8 +127,7 @@ Scenario bounded(Scenario s, const LiveOptions& o, bool& time_capped) {
   const auto& attacks = s.run.attacks;
   if (attacks.size() > o.max_attacks)
     throw LimitError("attacks", "a session holds at most " + std::to_string(o.max_attacks) +
-                                    " attacks; the document has " +
-                                    std::to_string(attacks.size()));
+                                    " attacks; the document has " + std::to_string(attacks.size()));
   std::size_t values = 0;
   for (const auto& a : attacks) values += series_values(a);
   if (values > o.max_series_values)
@@ -194,8 +193,8 @@ const engine::Sample& LiveSession::step() {
   }
   if (time_capped_ && engine::Nmpc::timed_out(s.solver_status)) {
     // The document allowed this solve more time than the server gives any.
-    fail("a solve took longer than the server's limit of " +
-         seconds(options_.solver_max_seconds) + " s");
+    fail("a solve took longer than the server's limit of " + seconds(options_.solver_max_seconds) +
+         " s");
   } else if (scenario_.steps > 0 && session_.k() >= scenario_.steps) {
     if (pending_steps_ > 0) {
       pending_steps_ = 0;  // the step command ends with the run
@@ -261,8 +260,8 @@ json LiveSession::command(const json& cmd) {
   if (state_ == State::finished || state_ == State::failed)
     throw StateError(std::string("session is ") + state_name(state_) + "; it takes no commands");
   if (log_.size() >= options_.max_commands)
-    throw LimitError("", "a session takes at most " + std::to_string(options_.max_commands) +
-                             " commands");
+    throw LimitError(
+        "", "a session takes at most " + std::to_string(options_.max_commands) + " commands");
   const int nx = session_.plant().nx(), nu = session_.plant().nu();
   json answer = {{"cmd", name}, {"k", k()}, {"t", t()}};
 
@@ -289,8 +288,8 @@ json LiveSession::command(const json& cmd) {
     }
     engine::AttackConfig config = parse_attack(a, "", nx, nu);
     if (session_.attacks().size() >= options_.max_attacks)
-      throw LimitError("", "a session holds at most " + std::to_string(options_.max_attacks) +
-                               " attacks");
+      throw LimitError(
+          "", "a session holds at most " + std::to_string(options_.max_attacks) + " attacks");
     const std::size_t values = series_values(config);
     if (series_values_ + values > options_.max_series_values)
       throw LimitError("profile.values", "the series attacks of a session hold at most " +

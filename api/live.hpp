@@ -64,9 +64,9 @@ const char* state_name(State s);
 struct LiveOptions {
   std::size_t max_samples = 36'000;  // one hour at 10 Hz
   // What one session may hold, so that commands cannot grow it without end (LimitError):
-  std::size_t max_commands = 10'000;         // entries of the command log
-  std::size_t max_attacks = 64;              // the document's attacks plus those of commands
-  std::size_t max_series_values = 100'000;   // values of all series profiles together
+  std::size_t max_commands = 10'000;        // entries of the command log
+  std::size_t max_attacks = 64;             // the document's attacks plus those of commands
+  std::size_t max_series_values = 100'000;  // values of all series profiles together
   // Ceilings on every solve, whatever the document asks: the session solves with the smaller of
   // these and controller.solver's max_cpu_time and max_iter. A solve stopped by this time limit
   // (when the document asked for more) fails the session.

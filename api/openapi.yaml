@@ -52,7 +52,7 @@ info:
     counted), a run its last 200000; `controller.horizon` at most `--max-horizon` (100);
     a run at most `--max-run-work` horizon x steps (4000000, i.e. 200000 steps at N = 20),
     and any document at most 10000000 steps; one NMPC solve at most `--solve-time-limit`
-    seconds (2) and `--solve-iteration-limit` Ipopt iterations (1000), whatever
+    seconds (5) and `--solve-iteration-limit` Ipopt iterations (1000), whatever
     `controller.solver` asks: a session whose solve hits the time limit fails (state
     `failed`, the reason in `failure`), the others go on; a `step` command at most 1000
     steps; a session at most 64 attacks, 100000 `series` values in all and 10000 logged

@@ -12,7 +12,8 @@ bool ended(const LiveSession& live) {
 }
 
 // Steps to k, or until the run ends.
-void advance(LiveSession& live, long k, ReplayStats& stats) {
+void advance(LiveSession& live, long k, ReplayStats& stats,
+             const std::function<void(long)>& progress) {
   while (live.k() < k && !ended(live)) {
     try {
       if (live.pending_steps() > 0) {
@@ -25,12 +26,14 @@ void advance(LiveSession& live, long k, ReplayStats& stats) {
       return;
     }
     ++stats.steps;
+    if (progress && stats.steps % 1000 == 0) progress(live.k());
   }
 }
 
 }  // namespace
 
-ReplayStats replay(LiveSession& live, const std::vector<LoggedCommand>& log, long target) {
+ReplayStats replay(LiveSession& live, const std::vector<LoggedCommand>& log, long target,
+                   const std::function<void(long k)>& progress) {
   ReplayStats stats;
   const long start = live.k();
   const long seq0 = static_cast<long>(live.commands().size());
@@ -41,7 +44,7 @@ ReplayStats replay(LiveSession& live, const std::vector<LoggedCommand>& log, lon
       throw ReplayError(where + ": expected seq " + std::to_string(seq0 + static_cast<long>(i)));
     if (c.k < live.k())
       throw ReplayError(where + ": the session is already at k = " + std::to_string(live.k()));
-    advance(live, c.k, stats);
+    advance(live, c.k, stats, progress);
     if (live.k() != c.k || ended(live))
       throw ReplayError(
           where + ": the session " +
@@ -58,7 +61,7 @@ ReplayStats replay(LiveSession& live, const std::vector<LoggedCommand>& log, lon
     }
     ++stats.commands;
   }
-  advance(live, std::max(target, start), stats);
+  advance(live, std::max(target, start), stats, progress);
   return stats;
 }
 

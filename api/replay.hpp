@@ -3,6 +3,7 @@
 // steps gives the same samples, bit for bit.
 #pragma once
 
+#include <functional>
 #include <nlohmann/json.hpp>
 #include <stdexcept>
 #include <vector>
@@ -38,7 +39,9 @@ struct ReplayStats {
 // pending for the caller to run. A paused session is stepped too: the steps it had reached were
 // explicit ones. What the commands leave (pace, pause, acknowledged alarms) is the session's
 // state afterwards. A step that throws fails the session, as in the server. Uses only
-// LiveSession's public interface; on_event, if set, sees every replayed event.
-ReplayStats replay(LiveSession& live, const std::vector<LoggedCommand>& log, long target);
+// LiveSession's public interface; on_event, if set, sees every replayed event. `progress`, if
+// given, is called with k every 1000 steps (a long replay can say that it is alive).
+ReplayStats replay(LiveSession& live, const std::vector<LoggedCommand>& log, long target,
+                   const std::function<void(long k)>& progress = {});
 
 }  // namespace tubeguard::api

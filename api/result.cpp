@@ -127,9 +127,9 @@ json ResultBuilder::expectations() const {
   }
   // A run without one solved step shows nothing of the controller, whatever it expected.
   if (steps_ > 0 && failures_ == steps_)
-    check("solver", false,
-          "every solve failed (" + std::to_string(failures_) + " of " + std::to_string(steps_) +
-              ")");
+    check(
+        "solver", false,
+        "every solve failed (" + std::to_string(failures_) + " of " + std::to_string(steps_) + ")");
   if (failure_) check("run", false, *failure_);
   return out;
 }

@@ -373,7 +373,8 @@ eng::Profile parse_profile(const json& v, const std::string& path, double start)
     if (const json* h = field(v, "hold")) s.hold = boolean(*h, join(path, "hold"));
     return s;
   }
-  fail(join(path, "type"), "must be one of bias, ramp, sine, scale, replay, series, not " + in_quotes(type));
+  fail(join(path, "type"),
+       "must be one of bias, ramp, sine, scale, replay, series, not " + in_quotes(type));
 }
 
 }  // namespace

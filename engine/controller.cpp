@@ -440,8 +440,7 @@ Nmpc::Nmpc(const Plant& plant, ControllerConfig config)
   // Initialize("") skips reading ./ipopt.opt, which would silently override these options.
   const Ipopt::ApplicationReturnStatus init = impl_->app->Initialize("");
   if (init != Ipopt::Solve_Succeeded)
-    throw std::runtime_error(std::string("Ipopt failed to initialize (") + status_name(init) +
-                             ")");
+    throw std::runtime_error(std::string("Ipopt failed to initialize (") + status_name(init) + ")");
   impl_->nlp = new Nlp(plant_, config_, u_ss_);
 }
 

@@ -221,8 +221,7 @@ const Sample& Session::step() {
   plant_->true_step(x_.data(), s.u_applied.data(), xn);
   // No inf or NaN leaves the engine: they would print as null (JSON) or inf (CSV) where a
   // number is promised. The state it came from is finite, so this step is the one to refuse.
-  if (const char* what = non_finite(s, xn, nx))
-  {
+  if (const char* what = non_finite(s, xn, nx)) {
     std::ostringstream why;
     why << what << " became non-finite at step " << k_ << " (t = " << t << " s)";
     throw NonFinite(why.str());

@@ -40,7 +40,10 @@ void RenderWorker::run() {
       jobs_.pop_front();
       if (stopping_) {
         lock.unlock();
-        job(nullptr, "the server is shutting down");
+        try {
+          job(nullptr, "the server is shutting down");
+        } catch (...) {
+        }
         continue;
       }
     }
@@ -51,7 +54,12 @@ void RenderWorker::run() {
         error = e.what();  // kept: the cause (a missing font, no GL) does not go away
       }
     }
-    job(renderer.get(), error);
+    // A job answers its own client; one that throws must not end the thread (and with it the
+    // process): the next plots still get drawn.
+    try {
+      job(renderer.get(), error);
+    } catch (...) {
+    }
   }
 }
 

@@ -10,6 +10,7 @@
 #include <cstdio>
 #include <cstdlib>
 #include <cstring>
+#include <optional>
 #include <string>
 #include <thread>
 
@@ -102,13 +103,34 @@ int cli_serve(int argc, char** argv) {
   options.solve_time_limit = config.solve_time_limit;
   options.solve_iteration_limit = static_cast<int>(config.solve_iteration_limit);
   options.token = config.token;
+  if (!config.no_state) {
+    options.state_dir = config.state_dir;
+    // systemd's StateDirectory= (a ':'-separated list): the first.
+    const char* sd = std::getenv("STATE_DIRECTORY");
+    if (options.state_dir.empty() && sd && *sd)
+      options.state_dir = std::string(sd).substr(0, std::string(sd).find(':'));
+  }
+  // Replaying kept sessions may outlast systemd's start timeout: each word of progress buys 30 s.
+  options.on_recovering = [](const std::string& status) {
+    notify_systemd("EXTEND_TIMEOUT_USEC=30000000\nSTATUS=" + status);
+  };
   HttpLimits limits;
   limits.max_connections = connection_limit(config.max_connections);
 
   // Declared first, destroyed last: replies held by the service own connections whose
   // sockets belong to this io_context.
   boost::asio::io_context ioc(static_cast<int>(config.threads));
-  Service service(options);
+  std::optional<Service> service_slot;
+  try {
+    if (!options.state_dir.empty())
+      notify_systemd("STATUS=recovering the sessions kept in " + options.state_dir);
+    service_slot.emplace(options);  // recovers the kept sessions before anything listens
+  } catch (const StoreError& e) {
+    log::error("cannot use the state folder",
+               {{"state_dir", options.state_dir}, {"error", e.what()}});
+    return 2;
+  }
+  Service& service = *service_slot;
   std::unique_ptr<HttpServer> http;
   try {
     http = std::make_unique<HttpServer>(
@@ -128,14 +150,17 @@ int cli_serve(int argc, char** argv) {
     service.shutdown();  // finishes the current step, closes the streams
     ioc.stop();
   });
-  if (config.demo) service.create(nlohmann::json::parse(kDemo));
+  if (config.demo) service.create(nlohmann::json::parse(kDemo), std::nullopt, false);
   http->start();
   const std::string url = "http://" + host + ":" + std::to_string(http->port());
   // Tests and scripts wait for this line ("listening on URL") to learn the port.
-  log::info("listening on " + url, {{"version", TUBEGUARD_VERSION},
-                                    {"threads", config.threads},
-                                    {"demo", config.demo},
-                                    {"auth", !config.token.empty()}});
+  log::info("listening on " + url,
+            {{"version", TUBEGUARD_VERSION},
+             {"threads", config.threads},
+             {"demo", config.demo},
+             {"state_dir", options.state_dir.empty() ? nlohmann::json(nullptr)
+                                                     : nlohmann::json(options.state_dir)},
+             {"auth", !config.token.empty()}});
   notify_systemd("READY=1\nSTATUS=listening on " + url);
 
   std::vector<std::thread> pool;

@@ -59,6 +59,23 @@ const Option kOptions[] = {
        c.token_file = base.empty() || v.front() == '/' ? v : base + "/" + v;
        return "";
      }},
+    {"state-dir", false,
+     [](ServeConfig& c, const std::string& v, const std::string& base) -> std::string {
+       if (v.empty()) return "needs a folder";
+       c.state_dir = base.empty() || v.front() == '/' ? v : base + "/" + v;
+       return "";
+     }},
+    {"no-state", true,
+     [](ServeConfig& c, const std::string& v, const std::string&) -> std::string {
+       if (v == "true" || v == "yes" || v == "on" || v == "1") {
+         c.no_state = true;
+       } else if (v == "false" || v == "no" || v == "off" || v == "0") {
+         c.no_state = false;
+       } else {
+         return "must be true or false";
+       }
+       return "";
+     }},
     {"max-sessions", false,
      [](ServeConfig& c, const std::string& v, const std::string&) {
        return count(v, 1, 100'000, c.max_sessions);

@@ -1,9 +1,10 @@
 // Options of `tubeguard serve`, from the command line and an optional configuration file.
 //
 // The file (--config FILE) holds `key = value` lines; the keys are the long option names
-// (listen, token-file, max-sessions, max-samples, max-connections, max-horizon, max-run-work,
-// solve-time-limit, solve-iteration-limit, threads, demo, log-format, log-level), '#'
-// starts a comment, and a relative token-file is taken relative to the file's directory. Options
+// (listen, token-file, state-dir, no-state, max-sessions, max-samples, max-connections,
+// max-horizon, max-run-work, solve-time-limit, solve-iteration-limit, threads, demo, log-format,
+// log-level), '#' starts a comment, and a relative token-file or state-dir is taken relative to
+// the file's directory. Options
 // on the command line win over the file whatever their order; the file's values are checked
 // all the same, so that a broken file shows up before the override is dropped.
 #pragma once
@@ -27,11 +28,15 @@ struct ServeConfig {
   long max_connections = 1024;        // open HTTP connections; past it the oldest idle one goes
   long max_horizon = 100;             // controller.horizon of a session or run
   long max_run_work = 4'000'000;      // horizon x steps of one run (N = 20: 200,000 steps)
-  double solve_time_limit = 2.0;      // seconds per NMPC solve, whatever the document asks
+  double solve_time_limit = 5.0;      // seconds per NMPC solve, whatever the document asks
   long solve_iteration_limit = 1000;  // Ipopt iterations per solve, likewise
   std::string token_file;
   std::string token;  // the content of token_file, trailing newline removed
   bool demo = false;
+  // Where sessions are kept across restarts; empty: $STATE_DIRECTORY (systemd's StateDirectory=)
+  // if set, else nowhere. no_state: nowhere, whatever the rest says.
+  std::string state_dir;
+  bool no_state = false;
   log::Format log_format = log::Format::text;
   log::Level log_level = log::Level::info;
   std::string config_file;

@@ -8,6 +8,7 @@
 #include <sstream>
 
 #include "api/json_text.hpp"
+#include "api/replay.hpp"
 #include "api/run.hpp"
 #include "server/log.hpp"
 #include "server/openapi.hpp"
@@ -157,8 +158,19 @@ struct Service::Entry {
   std::optional<Reply> step_reply;  // a step command waits for its steps
   bool run = false;                 // made by POST /v1/runs
   bool alarm_logged = false;        // since the last ack_alarm: alarms come in bursts
+  bool kept = false;                // in the state database
+  bool end_kept = false;            // its end too
+  long kept_k = 0;                  // the step reached, as last stored
+  // A session that had ended before the server restarted comes back as it was shown then,
+  // without being run again: `live` is null, `snapshot` is its description, and its samples
+  // are not kept.
+  struct Ended {
+    json result, log;
+  };
+  std::unique_ptr<Ended> ended;
 
   void refresh() {
+    if (!live) return;
     std::string s = text(live->describe());
     std::lock_guard lock(snap_m);
     snapshot = std::move(s);
@@ -191,6 +203,19 @@ struct Service::Entry {
 
 Service::Service(ServiceOptions options)
     : options_(std::move(options)), metrics_(std::make_unique<Metrics>()) {
+  if (!options_.state_dir.empty()) {
+    try {
+      store_ = StateStore::open(options_.state_dir);
+    } catch (const UnusableStore& e) {
+      // Started afresh rather than refused: a detector that stays down until someone looks is
+      // worse than one that lost its sessions, and nothing is lost, only set aside.
+      const auto aside = StateStore::move_aside(options_.state_dir);
+      log::error("state database unusable, moved aside; starting with no sessions",
+                 {{"error", e.what()}, {"moved_to", aside.string()}});
+      store_ = StateStore::open(options_.state_dir);
+    }
+    recover();  // before the stepper starts: the replays are the only engine work
+  }
   thread_ = std::thread([this] { stepper(); });
 }
 
@@ -206,8 +231,15 @@ void Service::shutdown() {
   tasks_cv_.notify_all();
   if (thread_.joinable()) thread_.join();
   renderer_.stop();
-  std::shared_lock lock(registry_m_);
-  for (auto& [id, e] : sessions_) e->close_streams();
+  std::vector<std::shared_ptr<Entry>> all;
+  {
+    std::shared_lock lock(registry_m_);
+    for (auto& [id, e] : sessions_) {
+      e->close_streams();
+      all.push_back(e);
+    }
+  }
+  keep_progress(all);  // a clean stop resumes exactly where it was
 }
 
 void Service::post(Task task) {
@@ -259,6 +291,17 @@ void Service::stepper() {
       tasks.swap(tasks_);
       if (tasks.empty() && stopping_) break;
     }
+    // The round's commands go to the state database in one transaction: one disk sync for
+    // all of them, and each is answered once it is committed.
+    std::unique_lock<std::recursive_mutex> batch;
+    if (store_ && !tasks.empty()) {
+      batch = std::unique_lock(store_m_);
+      try {
+        store_->begin();
+      } catch (const StoreError& ex) {
+        log::error("cannot begin storing commands", {{"error", ex.what()}});
+      }
+    }
     for (auto& t : tasks) {
       // A task answers its own client; whatever escapes it must not end the stepper, which
       // every session shares.
@@ -269,6 +312,23 @@ void Service::stepper() {
       } catch (...) {
         log::error("stepper task failed", {{"error", "unknown exception"}});
       }
+    }
+    if (batch) {
+      std::string failure;
+      try {
+        if (store_->in_transaction()) store_->commit();
+      } catch (const StoreError& ex) {
+        failure = ex.what();
+      }
+      batch.unlock();
+      for (auto& u : uncommitted_) {
+        try {
+          failure.empty() ? u.answer() : u.refuse(failure);
+        } catch (const std::exception& ex) {
+          log::error("cannot answer a command", {{"error", ex.what()}});
+        }
+      }
+      uncommitted_.clear();
     }
     if (stopping()) break;
 
@@ -283,6 +343,7 @@ void Service::stepper() {
     for (auto& ep : entries) {
       if (interrupted || stopping()) break;
       Entry& e = *ep;
+      if (!e.live) continue;  // ended before a restart
       std::unique_lock lock(e.m);
       api::LiveSession& live = *e.live;
       const bool pending = live.pending_steps() > 0;
@@ -330,6 +391,7 @@ void Service::stepper() {
           e.step_reply.reset();
         }
         if (live.state() == api::State::finished || live.state() == api::State::failed) {
+          keep_end(e);  // before a run's answer: a result given out is a result kept
           if (e.run_reply) answer_run(e);
           e.close_streams();  // the final state event went out: nothing more will come
         }
@@ -340,6 +402,12 @@ void Service::stepper() {
       now = now_s();
     }
     if (interrupted) break;
+    // The steps reached, once a second: a restart replays to there (and any command fixes
+    // its own step), so this only spares a session re-running its last second.
+    if (store_ && now_s() - progress_kept_ >= 1.0) {
+      keep_progress(entries);
+      progress_kept_ = now_s();
+    }
     std::unique_lock lock(tasks_m_);
     if (!tasks_.empty() || stopping_) continue;
     const double delay = wake - now_s();
@@ -397,8 +465,8 @@ void Service::log_event(Entry& e, const char* event, const json& data) {
   }
 }
 
-std::string Service::create(const json& doc, std::optional<Reply> run_reply) {
-  const bool run = run_reply.has_value();
+std::shared_ptr<Service::Entry> Service::make_entry(const std::string& id, const json& doc,
+                                                    bool run) {
   api::ParseOptions po;
   po.require_duration = run;
   po.allow_pace = !run;
@@ -406,7 +474,6 @@ std::string Service::create(const json& doc, std::optional<Reply> run_reply) {
   if (run) po.max_work = options_.max_run_work;
   api::Scenario scenario = api::parse_scenario(doc, po);
   if (run) scenario.pace = {api::Pace::max, 0.0};
-  const std::string id = new_id();
   auto e = std::make_shared<Entry>();
   api::LiveOptions lo;
   // A run keeps its samples (up to a bound), so that they can be fetched afterwards.
@@ -416,13 +483,24 @@ std::string Service::create(const json& doc, std::optional<Reply> run_reply) {
   lo.solver_max_iter = options_.solve_iteration_limit;
   e->live = std::make_unique<api::LiveSession>(id, std::move(scenario), now_ms, lo);
   e->live->set_interrupt(&interrupt_);
-  Entry* raw = e.get();
   e->run = run;
-  e->live->on_event = [raw](const char* event, const json& data) {
+  return e;
+}
+
+void Service::watch(Entry& e) {
+  Entry* raw = &e;
+  e.live->on_event = [raw](const char* event, const json& data) {
     raw->publish(event, data);
     log_event(*raw, event, data);
   };
-  e->refresh();
+  e.refresh();
+}
+
+std::string Service::create(const json& doc, std::optional<Reply> run_reply, bool keep) {
+  const bool run = run_reply.has_value();
+  const std::string id = new_id();
+  auto e = make_entry(id, doc, run);
+  watch(*e);
   e->run_reply = std::move(run_reply);
   std::unique_lock lock(registry_m_);
   // Finished runs make room for new sessions, oldest first.
@@ -430,7 +508,10 @@ std::string Service::create(const json& doc, std::optional<Reply> run_reply) {
     auto s = sessions_.find(*it);
     const bool done = s == sessions_.end() || s->second->finished();
     if (done) {
-      if (s != sessions_.end()) sessions_.erase(s);
+      if (s != sessions_.end()) {
+        if (s->second->kept && !forget(*it)) break;  // it would come back: keep it
+        sessions_.erase(s);
+      }
       it = runs_.erase(it);
     } else {
       ++it;
@@ -443,12 +524,161 @@ std::string Service::create(const json& doc, std::optional<Reply> run_reply) {
   json fields = {{"session", id}, {"name", e->live->scenario().name}};
   if (!run) fields["pace"] = api::pace_json(e->live->pace());
   if (e->live->scenario().steps > 0) fields["steps"] = e->live->scenario().steps;
+  if (store_ && keep) {
+    // Stored before anyone can see it: its commands are stored after it, and its creation is
+    // answered only once it would come back after a crash.
+    const double created =
+        std::chrono::duration<double>(std::chrono::system_clock::now().time_since_epoch()).count();
+    try {
+      std::lock_guard l(store_m_);
+      store_->put_session(id, e->live->scenario().name, text(doc),
+                          text(api::pace_json(e->live->pace())), created, run);
+    } catch (const StoreError& ex) {
+      log::error("cannot store a session", {{"session", id}, {"error", ex.what()}});
+      throw HttpError{503, "unavailable", "the session could not be stored", ""};
+    }
+    e->kept = true;
+  }
   log::info(run ? "run started" : "session created", fields);
   sessions_[id] = e;
   if (run) runs_.push_back(id);
   lock.unlock();
   post([] {});  // wake the stepper
   return id;
+}
+
+// ---- The state database ---------------------------------------------------------------------
+
+void Service::keep_command(Entry& e, long seq, long k, const json& cmd) {
+  std::lock_guard l(store_m_);
+  store_->append_command(e.live->id(), seq, k, text(cmd));
+}
+
+void Service::keep_end(Entry& e) {
+  if (!e.kept || e.end_kept || !e.live) return;
+  e.end_kept = true;
+  const api::LiveSession& live = *e.live;
+  try {
+    std::lock_guard l(store_m_);
+    store_->put_result(live.id(), api::state_name(live.state()), live.k(), text(live.result()),
+                       text(live.describe()), text(live.commands()));
+  } catch (const StoreError& ex) {
+    // It is still replayed after a restart, from its document and commands, to the same end.
+    log::error("cannot store the end of a session", {{"session", live.id()}, {"error", ex.what()}});
+  }
+}
+
+void Service::keep_progress(const std::vector<std::shared_ptr<Entry>>& entries) {
+  if (!store_) return;
+  std::vector<std::pair<std::string, long>> moved;
+  for (const auto& e : entries) {
+    if (!e->kept || e->end_kept || !e->live) continue;
+    std::lock_guard lock(e->m);
+    if (e->live->k() == e->kept_k) continue;
+    e->kept_k = e->live->k();
+    moved.emplace_back(e->live->id(), e->kept_k);
+  }
+  if (moved.empty()) return;
+  std::lock_guard l(store_m_);
+  try {
+    store_->begin();  // one transaction, one disk sync, for every session
+    for (const auto& [id, k] : moved) store_->set_progress(id, k);
+    store_->commit();
+  } catch (const StoreError& ex) {
+    store_->rollback();
+    log::error("cannot store the steps reached", {{"error", ex.what()}});
+  }
+}
+
+bool Service::forget(const std::string& id) {
+  try {
+    std::lock_guard l(store_m_);
+    store_->delete_session(id);
+    return true;
+  } catch (const StoreError& ex) {
+    log::error("cannot delete a stored session", {{"session", id}, {"error", ex.what()}});
+    return false;
+  }
+}
+
+void Service::recover() {
+  const double t0 = now_s();
+  double told = t0;
+  std::vector<StoredSession> stored = store_->load();
+  long running = 0, ended = 0, dropped = 0, lost = 0, steps = 0, commands = 0;
+  for (StoredSession& s : stored) {
+    if (s.run && s.state == "running") {
+      // Its client's request ended with the old process: no one waits for this result.
+      if (forget(s.id)) log::info("unfinished run dropped", {{"session", s.id}});
+      ++dropped;
+      continue;
+    }
+    std::shared_ptr<Entry> e;
+    try {
+      if (s.state != "running") {
+        e = std::make_shared<Entry>();
+        e->run = s.run;
+        e->ended =
+            std::make_unique<Entry::Ended>(Entry::Ended{json::parse(s.result), json::parse(s.log)});
+        json d = json::parse(s.description);
+        if (d.contains("samples") && d["samples"].is_object()) {
+          d["samples"]["dropped"] =
+              d["samples"].value("dropped", 0L) + d["samples"].value("retained", 0L);  // not kept
+          d["samples"]["retained"] = 0;
+        }
+        e->snapshot = text(d);
+        e->end_kept = true;
+        ++ended;
+      } else {
+        e = make_entry(s.id, json::parse(s.document), false);
+        std::vector<api::LoggedCommand> log;
+        log.reserve(s.commands.size());
+        for (const StoredCommand& c : s.commands)
+          log.push_back({c.seq, c.k, json::parse(c.command)});
+        try {
+          const api::ReplayStats r = api::replay(*e->live, log, s.progress, [&](long k) {
+            if (!options_.on_recovering || now_s() - told < 5.0) return;
+            told = now_s();
+            options_.on_recovering("replaying session " + s.id + ": step " + std::to_string(k) +
+                                   " of " + std::to_string(s.progress));
+          });
+          steps += r.steps;
+          commands += r.commands;
+        } catch (const api::ReplayError& ex) {
+          // Shown as failed where it stopped, so that it can be looked at and deleted.
+          log::error("session not replayed", {{"session", s.id}, {"error", ex.what()}});
+          e->live->fail(std::string("cannot be recovered after a restart: ") + ex.what());
+        }
+        e->kept_k = s.progress;
+        watch(*e);
+        const auto st = e->live->state();
+        if (st == api::State::finished || st == api::State::failed) {
+          e->kept = true;
+          keep_end(*e);
+          ++ended;
+        } else {
+          ++running;
+        }
+      }
+      e->kept = true;
+    } catch (const std::exception& ex) {
+      // Left in the database: a later version may read it again.
+      log::error("session not recovered", {{"session", s.id}, {"error", ex.what()}});
+      ++lost;
+      continue;
+    }
+    sessions_[s.id] = e;
+    if (e->run) runs_.push_back(s.id);
+  }
+  log::info("sessions recovered", {{"state_db", store_->path().string()},
+                                   {"sessions", running + ended},
+                                   {"running", running},
+                                   {"ended", ended},
+                                   {"runs_dropped", dropped},
+                                   {"not_recovered", lost},
+                                   {"replayed_steps", steps},
+                                   {"replayed_commands", commands},
+                                   {"replay_ms", std::round((now_s() - t0) * 1000.0)}});
 }
 
 // ---- Replies --------------------------------------------------------------------------------
@@ -497,6 +727,13 @@ struct Service::Call {
 };
 
 namespace {
+
+HttpError not_kept() {
+  return {410, "gone",
+          "the samples of a session that ended before the server restarted are not kept (its "
+          "result, alarms and commands are)",
+          ""};
+}
 
 json parse_body(const Request& req) {
   std::string ct = req.content_type.substr(0, req.content_type.find(';'));
@@ -577,7 +814,7 @@ struct Service::Routes {
       << "tubeguard_missed_steps_total " << mt.missed << "\n"
       << "# HELP tubeguard_streams Open Server-Sent Event streams.\n"
       << "# TYPE tubeguard_streams gauge\n"
-      << "tubeguard_streams " << s.streams_.load() << "\n";
+      << "tubeguard_streams " << s.streams_->load() << "\n";
     {
       std::lock_guard lock(mt.m);
       m << "# HELP tubeguard_solve_seconds Time of one NMPC solve.\n"
@@ -661,6 +898,9 @@ struct Service::Routes {
   static void delete_session(Service& s, Call& c) {
     auto e = c.entry;
     const std::string id = c.session;
+    // Out of the store first: a deletion answered must not be undone by a restart.
+    if (e->kept && !s.forget(id))
+      throw HttpError{503, "unavailable", "the session could not be deleted from the state", ""};
     {
       std::unique_lock lock(s.registry_m_);
       s.sessions_.erase(id);
@@ -684,7 +924,7 @@ struct Service::Routes {
     std::string body;
     {
       std::lock_guard lock(c.entry->m);
-      body = text({{"commands", c.entry->live->commands()}});
+      body = text({{"commands", c.entry->live ? c.entry->live->commands() : c.entry->ended->log}});
     }
     Response r;
     r.body = std::move(body);
@@ -697,17 +937,61 @@ struct Service::Routes {
     // Commands run on the stepper between two steps: the answer's k is where it took effect.
     s.post([&s, e = c.entry, cmd = std::move(cmd), reply = c.reply, label = c.label]() mutable {
       std::unique_lock lock(e->m);
+      if (!e->live) {
+        const json d = json::parse(e->snapshot, nullptr, false);
+        return s.reply_error(
+            reply, 409, "conflict",
+            "session is " + (d.is_object() ? d.value("state", "") : "") + "; it takes no commands",
+            "", label, d.is_object() ? d.value("id", "") : "");
+      }
       const std::string& id = e->live->id();
       try {
+        const long k = e->live->k();
         const json answer = e->live->command(cmd);
+        if (e->kept) {
+          try {
+            s.keep_command(*e, answer["seq"].get<long>(), k, cmd);
+          } catch (const StoreError& ex) {
+            log::error("cannot store a command", {{"session", id}, {"error", ex.what()}});
+            // The session now differs from what a restart would replay: it stops here.
+            e->live->fail(std::string("a command could not be stored: ") + ex.what());
+            e->refresh();
+            s.keep_end(*e);
+            lock.unlock();
+            return s.reply_error(reply, 503, "unavailable",
+                                 "the command could not be stored; the session has stopped", "",
+                                 label, id);
+          }
+        }
         const std::string name = cmd.value("cmd", "");
         if (name == "resume" || name == "pace") e->next_due = 0.0;
         e->refresh();
+        if (e->kept) {
+          // Answered when the round's transaction commits; if it does not, the session no
+          // longer matches what a restart would replay, so it stops.
+          s.uncommitted_.push_back(
+              {[&s, reply, answer, label, step = name == "step"] {
+                 if (!step) s.reply_json(reply, 200, answer, label);
+               },
+               [&s, e, reply, label](const std::string& why) {
+                 std::unique_lock l(e->m);
+                 log::error("cannot store a command", {{"session", e->live->id()}, {"error", why}});
+                 e->live->fail("a command could not be stored: " + why);
+                 e->refresh();
+                 e->step_reply.reset();
+                 s.keep_end(*e);
+                 l.unlock();
+                 s.reply_error(reply, 503, "unavailable",
+                               "the command could not be stored; the session has stopped", "",
+                               label, e->live->id());
+               }});
+        }
         if (name == "step") {
           // Answered by the stepper once the steps are done (see stepper()).
           e->step_reply = std::move(reply);
           return;
         }
+        if (e->kept) return;
         lock.unlock();
         s.reply_json(reply, 200, answer, label);
       } catch (const api::ScenarioError& ex) {
@@ -737,6 +1021,7 @@ struct Service::Routes {
     if (auto it = c.query.find("format"); it != c.query.end()) format = it->second;
     if (format != "json" && format != "csv")
       throw HttpError{422, "invalid", "must be json or csv", "format"};
+    if (!c.entry->live) throw not_kept();
     Response r;
     {
       std::lock_guard lock(c.entry->m);
@@ -755,7 +1040,7 @@ struct Service::Routes {
     json body;
     {
       std::lock_guard lock(c.entry->m);
-      body = c.entry->live->result();
+      body = c.entry->live ? c.entry->live->result() : c.entry->ended->result;
     }
     s.reply_json(c.reply, 200, body, c.label);
   }
@@ -764,7 +1049,8 @@ struct Service::Routes {
     json body;
     {
       std::lock_guard lock(c.entry->m);
-      body = {{"alarms", c.entry->live->alarms()}};
+      body = {{"alarms", c.entry->live ? c.entry->live->alarms()
+                                       : c.entry->ended->result.value("alarms", json::array())}};
     }
     s.reply_json(c.reply, 200, body, c.label);
   }
@@ -786,13 +1072,13 @@ struct Service::Routes {
         throw HttpError{
             429, "too_many_streams",
             "at most " + std::to_string(s.options_.max_streams) + " streams per session", ""};
-      if (s.streams_.load() >= s.options_.max_streams_total)
+      if (s.streams_->load() >= s.options_.max_streams_total)
         throw HttpError{
             429, "too_many_streams",
             "at most " + std::to_string(s.options_.max_streams_total) + " streams in all", ""};
       // Counted while open: the stream's end gives its place back.
-      ++s.streams_;
-      stream->on_close([&counter = s.streams_] { --counter; });
+      ++*s.streams_;
+      stream->on_close([counter = s.streams_] { --*counter; });
       {
         std::lock_guard l(e.snap_m);
         stream->push("event: state\ndata: " + e.snapshot + "\n\n");
@@ -801,7 +1087,7 @@ struct Service::Routes {
     }
     {
       std::lock_guard lock(e.m);
-      const auto st = e.live->state();
+      const auto st = e.live ? e.live->state() : api::State::finished;
       if (st == api::State::finished || st == api::State::failed) stream->close();
     }
     Response r;
@@ -822,6 +1108,7 @@ struct Service::Routes {
     }
     if (options.from && options.to && !(*options.from < *options.to))
       throw HttpError{422, "invalid", "the window must have from < to", "from"};
+    if (!c.entry->live) throw not_kept();
     api::Trace trace;
     {
       std::lock_guard lock(c.entry->m);

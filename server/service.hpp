@@ -5,6 +5,7 @@
 
 #include <atomic>
 #include <condition_variable>
+#include <functional>
 #include <map>
 #include <memory>
 #include <mutex>
@@ -16,6 +17,7 @@
 #include "api/live.hpp"
 #include "server/http.hpp"
 #include "server/render_worker.hpp"
+#include "server/state.hpp"
 
 namespace tubeguard::server {
 
@@ -29,20 +31,31 @@ struct ServiceOptions {
   std::size_t stream_buffer = 256 << 10;  // bytes queued for one slow SSE client
   int max_horizon = 100;                  // controller.horizon
   double max_run_work = 4e6;              // horizon x steps of one run
-  double solve_time_limit = 2.0;          // seconds per solve, whatever the document asks
+  double solve_time_limit = 5.0;          // seconds per solve, whatever the document asks
   int solve_iteration_limit = 1000;       // Ipopt iterations per solve, likewise
   std::string token;                      // empty: no authentication
+  // Where sessions are kept across restarts (a SQLite database in it); empty: nowhere.
+  std::string state_dir;
+  // Told every few seconds while the kept sessions are replayed at start (systemd's start
+  // timeout is extended with it).
+  std::function<void(const std::string& status)> on_recovering;
 };
 
 class Service {
  public:
+  // With a state_dir, opens its database and brings back the sessions kept there before it
+  // returns (running ones replayed to the step they had reached). A damaged or foreign
+  // database is moved aside with an error line; a folder that cannot be used throws
+  // StoreError.
   explicit Service(ServiceOptions options);
   ~Service();
 
   void handle(Request req, Reply reply);
   // Creates a session from a scenario document (as POST /v1/sessions) and returns its id; with
-  // `run_reply`, a run to completion at full speed (POST /v1/runs) answered through it.
-  std::string create(const nlohmann::json& doc, std::optional<Reply> run_reply = std::nullopt);
+  // `run_reply`, a run to completion at full speed (POST /v1/runs) answered through it. With
+  // `keep` false it is not stored (the demo: every start makes its own).
+  std::string create(const nlohmann::json& doc, std::optional<Reply> run_reply = std::nullopt,
+                     bool keep = true);
   // Finishes the current steps, closes every stream and stops the stepper.
   void shutdown();
 
@@ -67,6 +80,15 @@ class Service {
                    const std::string& session = "");
   // Sends the result of a finished run to its waiting client.
   void answer_run(Entry& e);
+  std::shared_ptr<Entry> make_entry(const std::string& id, const nlohmann::json& doc, bool run);
+  static void watch(Entry& e);  // publishes and logs its events from now on
+
+  // The state database (state.hpp), used under store_m_, innermost of all locks.
+  void recover();
+  void keep_command(Entry& e, long seq, long k, const nlohmann::json& cmd);
+  void keep_end(Entry& e);  // once a session has finished or failed
+  void keep_progress(const std::vector<std::shared_ptr<Entry>>& entries);
+  bool forget(const std::string& id);  // false (and logged) if it could not be deleted
 
   ServiceOptions options_;
   std::unique_ptr<Metrics> metrics_;
@@ -79,7 +101,22 @@ class Service {
   bool stopping_ = false;
   // Set by shutdown(): the solve under way stops at its next iteration.
   std::atomic<bool> interrupt_{false};
-  std::atomic<std::size_t> streams_{0};
+  // Open streams; shared with each stream's close callback, which may run after the service
+  // is gone (a connection outliving it at exit).
+  std::shared_ptr<std::atomic<std::size_t>> streams_ =
+      std::make_shared<std::atomic<std::size_t>>(0);
+  // Recursive: the stepper holds it over a round of commands (one transaction, one disk sync
+  // for all of them) and the commands' own calls take it again.
+  std::recursive_mutex store_m_;
+  std::unique_ptr<StateStore> store_;
+  // Commands applied in this round and stored, answered once the round's transaction commits
+  // (answer) or refused if it does not (refuse); stepper only.
+  struct Uncommitted {
+    std::function<void()> answer;
+    std::function<void(const std::string& why)> refuse;
+  };
+  std::vector<Uncommitted> uncommitted_;
+  double progress_kept_ = 0.0;  // when the steps reached were last stored (stepper only)
   std::thread thread_;
   RenderWorker renderer_;
 };

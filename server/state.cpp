@@ -24,7 +24,9 @@ CREATE TABLE sessions (
   run INTEGER NOT NULL DEFAULT 0,
   progress INTEGER NOT NULL DEFAULT 0,
   state TEXT NOT NULL DEFAULT 'running',
-  result TEXT
+  result TEXT,
+  description TEXT,
+  log TEXT
 );
 CREATE TABLE commands (
   session TEXT NOT NULL,
@@ -201,8 +203,9 @@ std::unique_ptr<StateStore> StateStore::open(const std::filesystem::path& dir) {
   s->append_command_ =
       s->prepare("INSERT INTO commands (session, seq, k, command) VALUES (?, ?, ?, ?)");
   s->set_progress_ = s->prepare("UPDATE sessions SET progress = ? WHERE id = ?");
-  s->put_result_ =
-      s->prepare("UPDATE sessions SET result = ?, state = ?, progress = ? WHERE id = ?");
+  s->put_result_ = s->prepare(
+      "UPDATE sessions SET result = ?, description = ?, log = ?, state = ?, progress = ? "
+      "WHERE id = ?");
   s->delete_commands_ = s->prepare("DELETE FROM commands WHERE session = ?");
   s->delete_session_ = s->prepare("DELETE FROM sessions WHERE id = ?");
   s->begin_ = s->prepare("BEGIN");
@@ -260,10 +263,11 @@ void StateStore::set_progress(const std::string& id, long k) {
   run(set_progress_, "cannot store progress");
 }
 
-void StateStore::put_result(const std::string& id, const std::string& result,
-                            const std::string& state, long k) {
+void StateStore::put_result(const std::string& id, const std::string& state, long k,
+                            const std::string& result, const std::string& description,
+                            const std::string& log) {
   Bound b(put_result_);
-  b(result)(state)(k)(id);
+  b(result)(description)(log)(state)(k)(id);
   run(put_result_, "cannot store result");
 }
 
@@ -321,8 +325,8 @@ std::vector<StoredSession> StateStore::load() {
   std::vector<StoredSession> out;
   std::map<std::string, std::size_t> index;
   sqlite3_stmt* st = prepare(
-      "SELECT id, name, document, pace, created, run, progress, state, result FROM sessions "
-      "ORDER BY rowid");
+      "SELECT id, name, document, pace, created, run, progress, state, result, description, "
+      "log FROM sessions ORDER BY rowid");
   int rc;
   while ((rc = sqlite3_step(st)) == SQLITE_ROW) {
     StoredSession s;
@@ -335,6 +339,8 @@ std::vector<StoredSession> StateStore::load() {
     s.progress = sqlite3_column_int64(st, 6);
     s.state = text(st, 7);
     s.result = text(st, 8);
+    s.description = text(st, 9);
+    s.log = text(st, 10);
     index[s.id] = out.size();
     out.push_back(std::move(s));
   }

@@ -40,13 +40,17 @@ struct StoredCommand {
 struct StoredSession {
   std::string id;
   std::string name;
-  std::string document;                 // the scenario document as JSON text
-  std::string pace;                     // the pace at creation as JSON text
-  double created = 0.0;                 // Unix time, seconds
-  bool run = false;                     // made by POST /v1/runs
-  long progress = 0;                    // the last step known to have been reached
-  std::string state;                    // "running" (also paused), "finished" or "failed"
-  std::string result;                   // the result as JSON text; empty until it ends
+  std::string document;  // the scenario document as JSON text
+  std::string pace;      // the pace at creation as JSON text
+  double created = 0.0;  // Unix time, seconds
+  bool run = false;      // made by POST /v1/runs
+  long progress = 0;     // the last step known to have been reached
+  std::string state;     // "running" (also paused), "finished" or "failed"
+  // Once it ended, as JSON text (empty before): what the API showed of it then, so that an
+  // ended session comes back without being run again.
+  std::string result;
+  std::string description;
+  std::string log;                      // the command log with answers
   std::vector<StoredCommand> commands;  // by seq
 };
 
@@ -77,9 +81,10 @@ class StateStore {
                    const std::string& pace, double created, bool is_run = false);
   void append_command(const std::string& id, long seq, long k, const std::string& command);
   void set_progress(const std::string& id, long k);
-  // state: "finished" or "failed"; k: the step it ended at.
-  void put_result(const std::string& id, const std::string& result, const std::string& state,
-                  long k);
+  // state: "finished" or "failed"; k: the step it ended at; the rest as StoredSession's.
+  void put_result(const std::string& id, const std::string& state, long k,
+                  const std::string& result, const std::string& description,
+                  const std::string& log);
   void delete_session(const std::string& id);
   // Every session, oldest first, each with its commands by seq.
   std::vector<StoredSession> load();

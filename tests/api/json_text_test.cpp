@@ -30,8 +30,8 @@ ScenarioError ErrorOf(const std::string& text) {
 ::testing::AssertionResult PrintableAscii(const std::string& s) {
   for (unsigned char c : s)
     if (c < 0x20 || c > 0x7E)
-      return ::testing::AssertionFailure() << "byte 0x" << std::hex << int(c) << " in \"" << s
-                                           << "\"";
+      return ::testing::AssertionFailure()
+             << "byte 0x" << std::hex << int(c) << " in \"" << s << "\"";
   return ::testing::AssertionSuccess();
 }
 
@@ -67,7 +67,8 @@ TEST(ParseJsonText, ByteOrderMarkIsRefused) {
   ASSERT_NO_THROW(json::parse("\xEF\xBB\xBF{}"));
   const ScenarioError e = ErrorOf("\xEF\xBB\xBF{}");
   EXPECT_EQ(e.path(), "");
-  EXPECT_EQ(e.message(), "invalid JSON at line 1, column 1 (byte 1): a byte order mark is not allowed");
+  EXPECT_EQ(e.message(),
+            "invalid JSON at line 1, column 1 (byte 1): a byte order mark is not allowed");
 }
 
 TEST(ParseJsonText, NulByteAfterTheDocumentIsRefused) {
@@ -94,8 +95,8 @@ TEST(ParseJsonText, ContentAfterTheDocumentIsRefused) {
 }
 
 TEST(ParseJsonText, RepeatedKeyIsRefusedAtItsPath) {
-  const ScenarioError e =
-      ErrorOf(R"({"attacks": [{"start": 1, "profile": {"type": "bias", "value": 1, "value": 2}}]})");
+  const ScenarioError e = ErrorOf(
+      R"({"attacks": [{"start": 1, "profile": {"type": "bias", "value": 1, "value": 2}}]})");
   EXPECT_EQ(e.path(), "attacks[0].profile.value");
   EXPECT_EQ(e.message(), "duplicate key");
   EXPECT_EQ(std::string(e.what()), "attacks[0].profile.value: duplicate key");
@@ -128,7 +129,8 @@ TEST(ParseJsonText, HostileNestingIsRefusedWithoutReadingItAll) {
 }
 
 TEST(ParseJsonText, InvalidUtf8InAStringIsRefused) {
-  for (const std::string bad : {"\xFF", "\xC0\xAF", "\xED\xA0\x80", "\xF4\x90\x80\x80", "\xE2\x82"}) {
+  for (const std::string bad :
+       {"\xFF", "\xC0\xAF", "\xED\xA0\x80", "\xF4\x90\x80\x80", "\xE2\x82"}) {
     const ScenarioError e = ErrorOf("{\"name\": \"a" + bad + "b\"}");
     EXPECT_EQ(e.path(), "");
     EXPECT_NE(e.message().find("ill-formed UTF-8"), std::string::npos) << e.message();
@@ -160,18 +162,19 @@ TEST(ParseJsonText, NumberTooLargeForADoubleIsOutOfRange) {
 
 TEST(ParseJsonText, MessagesQuoteNoByteOfTheInput) {
   const std::vector<std::string> hostile = {
-      "{\"a\": tru\xFF\xFE}",         // invalid UTF-8 where a literal goes
-      "{\"a\": \"\xC3\x28\"}",        // invalid UTF-8 in a string
-      "\xFF",                         // nothing but a bad byte
+      "{\"a\": tru\xFF\xFE}",           // invalid UTF-8 where a literal goes
+      "{\"a\": \"\xC3\x28\"}",          // invalid UTF-8 in a string
+      "\xFF",                           // nothing but a bad byte
       "{\"a\": 1,\n \"\xE2\x82\": 2}",  // a truncated sequence in a key
-      "[\"\x1B[31m\"]",               // a terminal escape in a string
-      "{\"a\": 1e999}",               // nlohmann quotes the number
-      "[1, 2, \"abc",                 // cut short inside a string
-      "{\"a\" 1}",                    // a missing colon
+      "[\"\x1B[31m\"]",                 // a terminal escape in a string
+      "{\"a\": 1e999}",                 // nlohmann quotes the number
+      "[1, 2, \"abc",                   // cut short inside a string
+      "{\"a\" 1}",                      // a missing colon
   };
   for (const std::string& text : hostile) {
     // The message that crashed the server: nlohmann's quotes the bytes it last read.
-    EXPECT_THROW(json parsed = json::parse(text), json::exception) << "expected nlohmann to refuse it too";
+    EXPECT_THROW(json parsed = json::parse(text), json::exception)
+        << "expected nlohmann to refuse it too";
     const ScenarioError e = ErrorOf(text);
     EXPECT_TRUE(PrintableAscii(e.message()));
     EXPECT_EQ(e.message().find("last read"), std::string::npos) << e.message();
@@ -205,12 +208,17 @@ TEST(SafeExcerpt, CutsLongTextAtACharacterBoundaryWithAnEllipsis) {
 
 TEST(SafeExcerpt, ReplacesInvalidBytesAndControlCharacters) {
   const std::string r = "\uFFFD";
-  EXPECT_EQ(safe_excerpt("a\xFF" "b"), "a" + r + "b");
+  EXPECT_EQ(safe_excerpt("a\xFF"
+                         "b"),
+            "a" + r + "b");
   EXPECT_EQ(safe_excerpt("\xC0\xAF"), r + r) << "an overlong form is two bad bytes";
   EXPECT_EQ(safe_excerpt("\xED\xA0\x80"), r + r + r) << "a surrogate is not a character";
   EXPECT_EQ(safe_excerpt("\xE2\x82"), r + r) << "a truncated sequence";
   EXPECT_EQ(safe_excerpt("\x1B[31m"), r + "[31m") << "a terminal escape";
-  EXPECT_EQ(safe_excerpt("\xC2\x9B" "2J"), r + "2J") << "the C1 control CSI";
+  EXPECT_EQ(safe_excerpt("\xC2\x9B"
+                         "2J"),
+            r + "2J")
+      << "the C1 control CSI";
   EXPECT_EQ(safe_excerpt("a\nb\x7F"), "a" + r + "b" + r);
 }
 

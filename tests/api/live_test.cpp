@@ -36,7 +36,8 @@ std::unique_ptr<LiveSession> Live(const json& doc, const LiveOptions& options = 
 }
 
 json Bias(double value) {
-  return {{"cmd", "attack"}, {"channel", "sensor"}, {"profile", {{"type", "bias"}, {"value", value}}}};
+  return {
+      {"cmd", "attack"}, {"channel", "sensor"}, {"profile", {{"type", "bias"}, {"value", value}}}};
 }
 
 json Series(int n) {
@@ -117,8 +118,8 @@ TEST(LiveLimits, DocumentWithMoreAttacksThanAllowedIsRefused) {
 TEST(LiveLimits, SeriesValuesAreBoundedInTotalOverTheSession) {
   LiveOptions o;
   o.max_series_values = 5;
-  auto live = Live(
-      Doc({{"attacks", {DocAttack({{"type", "series"}, {"values", {0.1, 0.2, 0.3}}})}}}), o);
+  auto live =
+      Live(Doc({{"attacks", {DocAttack({{"type", "series"}, {"values", {0.1, 0.2, 0.3}}})}}}), o);
   EXPECT_NO_THROW(live->command(Series(2))) << "3 + 2 values fit in 5";
   const LimitError e = ErrorOf<LimitError>([&] { live->command(Series(1)); });
   EXPECT_EQ(e.path(), "profile.values");
@@ -157,12 +158,15 @@ TEST(LiveCommands, NumbersOutsideTheirRangeAreFieldErrors) {
 TEST(LiveCommands, LongUnknownKeysAndNamesAreEchoedCutShort) {
   auto live = Live(Doc());
   const std::string key(300, 'k');
-  EXPECT_EQ(ErrorOf<ScenarioError>([&] { live->command({{"cmd", "pause"}, {key, 1}}); }).path(),
+  EXPECT_EQ(ErrorOf<ScenarioError>([&] {
+              live->command({{"cmd", "pause"}, {key, 1}});
+            }).path(),
             std::string(64, 'k') + "\u2026");
   const ScenarioError e = ErrorOf<ScenarioError>([&] { live->command({{"cmd", key}}); });
   EXPECT_LT(e.message().size(), 200u) << e.message();
-  const ScenarioError p = ErrorOf<ScenarioError>(
-      [&] { live->command({{"cmd", "set"}, {"params", {{key, 1}}}}); });
+  const ScenarioError p = ErrorOf<ScenarioError>([&] {
+    live->command({{"cmd", "set"}, {"params", {{key, 1}}}});
+  });
   EXPECT_EQ(p.path(), "params." + std::string(64, 'k') + "\u2026");
 }
 
@@ -173,8 +177,8 @@ TEST(LiveSolverLimits, EffectiveLimitsAreTheSmallerOfDocumentAndServer) {
   LiveOptions o;
   o.solver_max_seconds = 0.5;
   o.solver_max_iter = 200;
-  auto greedy = Live(
-      Doc({{"controller", {{"solver", {{"max_iter", 5000}, {"max_cpu_time", 100.0}}}}}}), o);
+  auto greedy =
+      Live(Doc({{"controller", {{"solver", {{"max_iter", 5000}, {"max_cpu_time", 100.0}}}}}}), o);
   EXPECT_EQ(greedy->scenario().run.controller.solver.max_iter, 200);
   EXPECT_EQ(greedy->scenario().run.controller.solver.max_cpu_time, 0.5);
   auto modest =

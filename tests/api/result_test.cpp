@@ -502,9 +502,9 @@ TEST(ResultExpect, RunWhoseEverySolveFailedFailsASolverCheck) {
     run.Add(s);
   }
   const json r = run.Result();
-  EXPECT_EQ(r["expect"], json::array({{{"check", "solver"},
-                                       {"ok", false},
-                                       {"detail", "every solve failed (3 of 3)"}}}));
+  EXPECT_EQ(r["expect"],
+            json::array(
+                {{{"check", "solver"}, {"ok", false}, {"detail", "every solve failed (3 of 3)"}}}));
   EXPECT_EQ(r["ok"], false);
   EXPECT_FALSE(run.builder->ok());
 }

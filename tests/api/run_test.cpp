@@ -17,8 +17,8 @@ using nlohmann::json;
 // Every number of a sample, finite or the failure that names the first that is not.
 ::testing::AssertionResult AllFinite(const engine::Sample& s) {
   auto vec = [](const engine::Vec& v) { return v.allFinite(); };
-  if (!vec(s.x) || !vec(s.y) || !vec(s.u) || !vec(s.u_applied) || !vec(s.ref) ||
-      !vec(s.setpoint) || !vec(s.sensor_attack) || !vec(s.actuator_attack))
+  if (!vec(s.x) || !vec(s.y) || !vec(s.u) || !vec(s.u_applied) || !vec(s.ref) || !vec(s.setpoint) ||
+      !vec(s.sensor_attack) || !vec(s.actuator_attack))
     return ::testing::AssertionFailure() << "a vector is not finite at k=" << s.k;
   for (double d : {s.t, s.residual, s.cusum, s.slack, s.solve_ms, s.radius, s.delta, s.threshold})
     if (!std::isfinite(d)) return ::testing::AssertionFailure() << "a number at k=" << s.k;
@@ -110,8 +110,9 @@ TEST(RunScenario, RunWhoseEverySolveFailedIsNotOk) {
   ASSERT_EQ(r["solver"]["failures"], 10) << r["solver"];
   EXPECT_EQ(r["ok"], false);
   ASSERT_EQ(r["expect"].size(), 1u) << r["expect"];
-  EXPECT_EQ(r["expect"][0],
-            json({{"check", "solver"}, {"ok", false}, {"detail", "every solve failed (10 of 10)"}}));
+  EXPECT_EQ(
+      r["expect"][0],
+      json({{"check", "solver"}, {"ok", false}, {"detail", "every solve failed (10 of 10)"}}));
   EXPECT_FALSE(r.contains("failure")) << "the run itself went to its end";
 }
 

@@ -245,10 +245,9 @@ std::vector<InvalidCase> PlantCases() {
        "must be a number or an array of numbers, not an object"},
       {"X0Beyond1e6IsRejected", Set("/plant/x0", "[0, -1.5e6]"), "plant.x0[1]",
        "must be between -1e6 and 1e6"},
-      {"PlantParamAbove1e6IsRejected", Set("/plant/params/alpha1", "1e308"),
-       "plant.params.alpha1", "must be <= 1e6"},
-      {"LongUnknownParamIsNamedCutShort",
-       Set("/plant/params/" + std::string(100, 'p'), "1"),
+      {"PlantParamAbove1e6IsRejected", Set("/plant/params/alpha1", "1e308"), "plant.params.alpha1",
+       "must be <= 1e6"},
+      {"LongUnknownParamIsNamedCutShort", Set("/plant/params/" + std::string(100, 'p'), "1"),
        "plant.params." + std::string(64, 'p') + "\u2026", "unknown key"},
   };
 }
@@ -369,8 +368,9 @@ std::vector<InvalidCase> DetectorAndNoiseCases() {
        "must be <= 1e6"},
       {"ThresholdAbove1e12IsRejected", Set("/detector/threshold", "1e300"), "detector.threshold",
        "must be <= 1e12"},
-      {"LongDetectorTypeIsEchoedCutShort", Set("/detector/type", "\"" + std::string(300, 't') + "\""),
-       "detector.type", "not \"" + std::string(64, 't') + "\u2026\""},
+      {"LongDetectorTypeIsEchoedCutShort",
+       Set("/detector/type", "\"" + std::string(300, 't') + "\""), "detector.type",
+       "not \"" + std::string(64, 't') + "\u2026\""},
   };
 }
 
@@ -469,8 +469,8 @@ std::vector<InvalidCase> AttackCases() {
        Set(p, R"({"type": "sine", "amplitude": 0.1, "period": 1e-300})"),
        "attacks[0].profile.period", "must be between 1e-6 and 1e9"},
       {"SinePeriodAbove1e9IsRejected",
-       Set(p, R"({"type": "sine", "amplitude": 0.1, "period": 1e10})"),
-       "attacks[0].profile.period", "must be between 1e-6 and 1e9"},
+       Set(p, R"({"type": "sine", "amplitude": 0.1, "period": 1e10})"), "attacks[0].profile.period",
+       "must be between 1e-6 and 1e9"},
       {"SinePhaseBeyond1e6IsRejected",
        Set(p, R"({"type": "sine", "amplitude": 0.1, "period": 2, "phase": 1e300})"),
        "attacks[0].profile.phase", "must be between -1e6 and 1e6"},
@@ -479,8 +479,7 @@ std::vector<InvalidCase> AttackCases() {
        "must be between -1e6 and 1e6"},
       {"StartAfter1e9IsRejected", Set("/attacks/0/start", "1e300"), "attacks[0].start",
        "must be <= 1e9"},
-      {"EndAfter1e9IsRejected", Set("/attacks/0/end", "2e9"), "attacks[0].end",
-       "must be <= 1e9"},
+      {"EndAfter1e9IsRejected", Set("/attacks/0/end", "2e9"), "attacks[0].end", "must be <= 1e9"},
       {"ReplayStartAfter1e9IsRejected",
        Set(p, R"({"type": "replay", "record_start": 1e300, "record_end": 1e301})"),
        "attacks[0].profile.record_start", "must be <= 1e9"},
@@ -530,8 +529,8 @@ std::vector<InvalidCase> EventCases() {
       {"EventSetpointBeyond1e6IsRejected", Set("/events/0/set", R"({"controller.setpoint": 1e9})"),
        "events[0].set.controller.setpoint", "must be between -1e6 and 1e6"},
       {"EventThresholdAbove1e12IsRejected",
-       Set("/events/0/set", R"({"detector.threshold": 1e300})"),
-       "events[0].set.detector.threshold", "must be <= 1e12"},
+       Set("/events/0/set", R"({"detector.threshold": 1e300})"), "events[0].set.detector.threshold",
+       "must be <= 1e12"},
       {"EventTimeAfter1e9IsRejected", Set("/events/0/at", "1e300"), "events[0].at",
        "must be <= 1e9"},
       {"LongUnknownEventParameterIsNamedCutShort",
@@ -646,8 +645,7 @@ TEST(ScenarioParse, WorkAboveMaxWorkIsRejectedNamingBothNumbers) {
   options.max_work = 19'999;  // the example asks for 20 x 1000
   const ScenarioError e = ErrorOf([&] { parse_scenario(Example(), options); });
   EXPECT_EQ(e.path(), "duration");
-  EXPECT_EQ(e.message(),
-            "asks for 20 \u00d7 1000 horizon-steps; this server allows 19999");
+  EXPECT_EQ(e.message(), "asks for 20 \u00d7 1000 horizon-steps; this server allows 19999");
 }
 
 TEST(ScenarioParse, WorkOfExactlyMaxWorkIsAcceptedAndZeroMeansNoBound) {
@@ -679,7 +677,8 @@ TEST(ScenarioParse, LongUnknownKeyIsNamedByABoundedValidPath) {
   const ScenarioError e = ErrorOf([&] { parse_scenario(doc); });
   std::string expected = "x";
   for (int i = 0; i < 31; ++i) expected += "\u00e9";
-  EXPECT_EQ(e.path(), expected + "\u2026") << "expected 63 bytes of whole characters and an ellipsis";
+  EXPECT_EQ(e.path(), expected + "\u2026")
+      << "expected 63 bytes of whole characters and an ellipsis";
   EXPECT_NO_THROW((void)json(e.what()).dump()) << "expected valid UTF-8";
 }
 

@@ -5,14 +5,17 @@
 // that no route expected).
 //
 // Session ids are random, so a target may name the harness's own sessions: "{id}" is a live
-// session at pace "manual" that has been stepped, "{run}" a short run. Up to 4 requests per
-// input (pipelined, as on one connection). Every 100 inputs every session goes and the two
-// are made again, so that sessions the inputs create (and step) stay few.
+// session at pace "manual" (not stepped), "{run}" a finished short run (with samples). Up to 4
+// requests per input, pipelined as on one connection. Solves are what make a request slow, so
+// after an input that changed anything (any method but GET and HEAD) every session but the run
+// goes and a fresh "{id}" is made: sessions, runs, steps and paces that inputs ask for never
+// pile up on the stepper thread.
 #include <boost/beast/core.hpp>
 #include <boost/beast/http.hpp>
 #include <chrono>
 #include <condition_variable>
 #include <cstdint>
+#include <cstdio>
 #include <cstdlib>
 #include <memory>
 #include <mutex>
@@ -26,6 +29,7 @@
 #include "tests/fuzz/fuzz.hpp"
 
 using namespace tubeguard;
+using namespace std::chrono_literals;
 using fuzz::require;
 using nlohmann::json;
 namespace beast = boost::beast;
@@ -34,8 +38,9 @@ namespace http = beast::http;
 namespace {
 
 server::Service* service = nullptr;  // never destroyed: its threads outlive the inputs
-std::string live_id = "0", run_id = "0";
-long inputs = 0;
+std::string live_id, run_id;
+// TUBEGUARD_FUZZ_TRACE=1: each request, its status (0: no answer in time) and how long it took.
+const bool trace = std::getenv("TUBEGUARD_FUZZ_TRACE") != nullptr;
 
 struct Pending {
   std::mutex m;
@@ -45,7 +50,7 @@ struct Pending {
 };
 
 // The answer, if it came within `limit` (a step command or a run answers when its steps are
-// done; the harness does not wait for that).
+// done; the harness does not wait for long).
 std::optional<server::Response> call(server::Request req, std::chrono::milliseconds limit) {
   auto p = std::make_shared<Pending>();
   const std::string what = req.method + " " + req.path;
@@ -60,39 +65,51 @@ std::optional<server::Response> call(server::Request req, std::chrono::milliseco
   return p->response;
 }
 
-server::Request request(std::string method, std::string path, std::string body = "") {
+server::Request request(std::string method, std::string path) {
   server::Request r;
   r.method = std::move(method);
   r.path = std::move(path);
-  if (!body.empty()) r.content_type = "application/json";
-  r.body = std::move(body);
   return r;
 }
 
-void reset() {
-  using namespace std::chrono_literals;
+const json kLive = {{"name", "fuzz-live"}, {"plant", {{"x0", {0.8, 0.8}}}}, {"pace", "manual"}};
+const json kRun = {
+    {"name", "fuzz-run"},
+    {"plant", {{"x0", {0.8, 0.8}}}},
+    {"attacks",
+     {{{"channel", "sensor"}, {"start", 0.1}, {"profile", {{"type", "bias"}, {"value", -0.05}}}}}},
+    {"duration", 0.3}};
+
+void make_run(std::chrono::milliseconds wait) {
+  auto done = std::make_shared<Pending>();
+  run_id = service->create(kRun, server::Reply([done](server::Response r) {
+                             std::lock_guard lock(done->m);
+                             done->response = std::move(r);
+                             done->cv.notify_all();
+                           }));
+  std::unique_lock lock(done->m);
+  done->cv.wait_for(lock, wait, [&] { return done->response.has_value(); });
+}
+
+// Every session but the run goes; "{id}" is made afresh, and "{run}" again if it went.
+void tidy() {
   const auto list = call(request("GET", "/v1/sessions"), 2s);
   require(list && list->status == 200, "GET /v1/sessions answers 200");
   const json doc = json::parse(list->body, nullptr, false);
-  require(doc.is_object() && doc.contains("sessions"), "GET /v1/sessions lists sessions",
-          list->body);
-  for (const auto& s : doc["sessions"])
-    if (s.is_object() && s.contains("id") && s["id"].is_string())
-      (void)call(request("DELETE", "/v1/sessions/" + s["id"].get<std::string>()), 2s);
-  live_id = service->create(json{{"name", "fuzz-live"},
-                                 {"plant", {{"x0", {0.8, 0.8}}}},
-                                 {"pace", "manual"},
-                                 {"attacks",
-                                  {{{"channel", "sensor"},
-                                    {"start", 0.1},
-                                    {"profile", {{"type", "bias"}, {"value", -0.05}}}}}}});
-  // Samples for the samples, result and plot routes; not waited for.
-  service->handle(
-      request("POST", "/v1/sessions/" + live_id + "/commands", R"({"cmd":"step","n":3})"),
-      [](server::Response) {});
-  run_id = service->create(
-      json{{"name", "fuzz-run"}, {"plant", {{"x0", {0.8, 0.8}}}}, {"duration", 0.3}},
-      server::Reply([](server::Response) {}));
+  require(doc.is_object() && doc.contains("sessions") && doc["sessions"].is_array(),
+          "GET /v1/sessions lists sessions", list->body);
+  bool run_kept = false;
+  for (const auto& s : doc["sessions"]) {
+    const std::string id = s.is_object() ? s.value("id", "") : "";
+    if (id == run_id) {
+      run_kept = true;
+    } else if (!id.empty()) {
+      const auto r = call(request("DELETE", "/v1/sessions/" + id), 2s);
+      require(r && r->status == 200, "DELETE of a listed session answers 200", id);
+    }
+  }
+  live_id = service->create(kLive);
+  if (!run_kept) make_run(0ms);
 }
 
 std::string lower(std::string s) {
@@ -145,14 +162,15 @@ extern "C" int LLVMFuzzerInitialize(int*, char***) {
   options.max_samples = 1000;
   service = new server::Service(options);
   std::atexit([] { service->shutdown(); });
+  make_run(30s);
+  live_id = service->create(kLive);
   return 0;
 }
 
 extern "C" int LLVMFuzzerTestOneInput(const std::uint8_t* data, std::size_t size) {
-  using namespace std::chrono_literals;
-  if (inputs++ % 100 == 0) reset();
   static const server::HttpLimits limits;
   std::string_view rest = fuzz::text_of(data, size);
+  bool changed = false;
   for (int n = 0; n < 4 && !rest.empty(); ++n) {
     // As server/http.cpp reads a request.
     http::request_parser<http::string_body> parser;
@@ -160,16 +178,15 @@ extern "C" int LLVMFuzzerTestOneInput(const std::uint8_t* data, std::size_t size
     parser.header_limit(static_cast<std::uint32_t>(limits.max_header));
     parser.eager(true);
     beast::error_code ec;
-    while (!parser.is_done()) {
-      const std::size_t used = parser.put(boost::asio::buffer(rest.data(), rest.size()), ec);
+    while (!parser.is_done() && !ec) {
+      const std::size_t used =
+          rest.empty() ? 0 : parser.put(boost::asio::buffer(rest.data(), rest.size()), ec);
       rest.remove_prefix(used);
-      if (ec == http::error::need_more) {
-        ec = {};
-        if (used > 0) continue;
+      if (ec == http::error::need_more) ec = {};
+      if (used == 0 && !ec) {
         parser.put_eof(ec);  // the client closed: no more bytes will come
         break;
       }
-      if (ec) break;
     }
     if (ec || !parser.is_done()) break;  // the connection answers 400, 413 or 431 itself
     auto& msg = parser.get();
@@ -186,10 +203,18 @@ extern "C" int LLVMFuzzerTestOneInput(const std::uint8_t* data, std::size_t size
     r.authorization = std::string(msg[http::field::authorization]);
     r.content_type = std::string(msg[http::field::content_type]);
     r.body = std::move(msg.body());
+    changed = changed || (r.method != "GET" && r.method != "HEAD");
     const std::string line = r.method + " " + target;
     const bool keep_alive = msg.keep_alive();
-    if (auto res = call(std::move(r), 2s)) check(line, *res);
+    const auto t0 = std::chrono::steady_clock::now();
+    auto res = call(std::move(r), 2s);
+    if (trace)
+      std::fprintf(
+          stderr, "fuzz_http: %s -> %d in %.0f ms\n", line.c_str(), res ? res->status : 0,
+          std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count());
+    if (res) check(line, *res);
     if (!keep_alive) break;
   }
+  if (changed) tidy();
   return 0;
 }

@@ -26,3 +26,13 @@ gtest_discover_tests(serve_config_tests DISCOVERY_TIMEOUT 60)
 add_executable(state_tests state_test.cpp)
 target_link_libraries(state_tests PRIVATE server_lib GTest::gtest_main)
 gtest_discover_tests(state_tests DISCOVERY_TIMEOUT 60)
+
+# Sessions surviving a killed server: the real binary, restarted on the same --state-dir, against
+# `tubeguard run` of the same documents.
+find_package(SQLite3 REQUIRED)
+add_executable(recovery_tests recovery_test.cpp harness.cpp)
+target_link_libraries(recovery_tests PRIVATE
+  GTest::gtest_main nlohmann_json::nlohmann_json Threads::Threads Boost::boost SQLite::SQLite3)
+target_compile_definitions(recovery_tests PRIVATE TUBEGUARD_BIN="$<TARGET_FILE:tubeguard>")
+add_dependencies(recovery_tests tubeguard)
+gtest_discover_tests(recovery_tests DISCOVERY_TIMEOUT 60 PROPERTIES TIMEOUT 600)

@@ -96,6 +96,12 @@ bool ServerProcess::start(const std::vector<std::string>& args, std::chrono::mil
   std::vector<std::string> full = {TUBEGUARD_BIN, "serve"};
   full.insert(full.end(), args.begin(), args.end());
   auto argv = argv_of(full);
+  // Without systemd's STATE_DIRECTORY, whatever the test runner's environment holds: a server
+  // keeps sessions only where its test says (--state-dir), so tests cannot see each other's.
+  std::vector<std::string> env_text;
+  for (char** e = environ; *e; ++e)
+    if (std::strncmp(*e, "STATE_DIRECTORY=", 16) != 0) env_text.emplace_back(*e);
+  auto envp = argv_of(env_text);
   // fork + exec rather than posix_spawn, for PR_SET_PDEATHSIG: a server outlives no test
   // process, even one that crashes (the signal follows the forking thread: start servers from
   // the test thread). Only async-signal-safe calls between fork and exec.
@@ -107,7 +113,7 @@ bool ServerProcess::start(const std::vector<std::string>& args, std::chrono::mil
     ::dup2(pipefd[1], STDERR_FILENO);
     const int devnull = ::open("/dev/null", O_WRONLY);
     if (devnull >= 0) ::dup2(devnull, STDOUT_FILENO);
-    ::execv(TUBEGUARD_BIN, argv.data());
+    ::execve(TUBEGUARD_BIN, argv.data(), envp.data());
     ::_exit(127);
   }
   ::close(pipefd[1]);

@@ -58,11 +58,12 @@ std::string raw_body(const std::string& raw) {
 class HostileTest : public ::testing::Test {
  protected:
   virtual std::vector<std::string> server_args() { return {"--listen", "127.0.0.1:0"}; }
+  virtual std::string token() { return ""; }
 
   void SetUp() override {
     ::signal(SIGPIPE, SIG_IGN);
     ASSERT_TRUE(server_.start(server_args())) << server_.stderr_text();
-    client_ = std::make_unique<HttpClient>(server_.port());
+    client_ = std::make_unique<HttpClient>(server_.port(), token());
     // A session that every test checks is still there, untouched, at the end.
     const HttpResponse r = client().post("/v1/sessions", live_manual("witness"));
     ASSERT_EQ(r.status, 201) << r.describe();
@@ -334,6 +335,25 @@ TEST_F(FewConnectionsTest, IdleSocketsPastTheCapAreClosedOldestFirstAndRequestsS
   for (int i = 0; i < 5; ++i) closed_old += closed_by_server(idle[i], 5s) ? 1 : 0;
   EXPECT_EQ(closed_old, 5) << "the five oldest idle sockets should have been closed";
   for (int fd : idle) ::close(fd);
+}
+
+class TokenTest : public HostileTest {
+  std::string token() override { return "0123456789abcdef0123"; }
+  std::vector<std::string> server_args() override {
+    write_file(dir_.file("token"), token() + "\n");
+    return {"--listen", "127.0.0.1:0", "--token-file", dir_.file("token")};
+  }
+  TempDir dir_;
+};
+
+TEST_F(TokenTest, UnauthorizedAnswersSayHowToAuthenticate) {
+  HttpClient anonymous(port());
+  for (const std::string target : {"/v1/sessions", "/metrics", "/v1/nothing"}) {
+    const HttpResponse r = anonymous.get(target);
+    expect_error(r, 401, std::nullopt, "GET " + target + " without a token");
+    EXPECT_EQ(r.header("www-authenticate"), "Bearer realm=\"tubeguard\"") << r.describe();
+  }
+  EXPECT_EQ(anonymous.get("/v1/health").status, 200);
 }
 
 TEST(ServeLimits, ATokenFileThatIsNotARegularSmallFileExitsWith2) {

@@ -119,10 +119,15 @@ json as_solo_document(json doc, const json& log) {
   return doc;
 }
 
+// The result without what depends on wall-clock time or on where the attacks were declared:
+// detection_delay and false_alarms count from the first attack of the document, and a live
+// attack command is not one, while in the solo document it is.
 json comparable(json result) {
   if (result.contains("solver") && result["solver"].is_object())
     for (const char* k : {"median_ms", "p90_ms", "max_ms"}) result["solver"].erase(k);
-  for (const char* k : {"session", "links", "name", "description"}) result.erase(k);
+  for (const char* k :
+       {"session", "links", "name", "description", "detection_delay", "false_alarms"})
+    result.erase(k);
   return result;
 }
 
@@ -146,8 +151,7 @@ class RecoveryTest : public ::testing::Test {
     return {"--listen", "127.0.0.1:0", "--state-dir", state()};
   }
   void start(ServerProcess& p) {
-    ASSERT_TRUE(p.start(args(), 300s)) << "the server did not start; stderr:\n"
-                                       << p.stderr_text();
+    ASSERT_TRUE(p.start(args(), 300s)) << "the server did not start; stderr:\n" << p.stderr_text();
   }
 
   json wait_finished(HttpClient& c, const std::string& id, std::chrono::seconds timeout) {
@@ -171,7 +175,9 @@ struct Ack {
 
 TEST_F(RecoveryTest, AfterSigkillEveryAcknowledgedCommandIsBackAndSamplesEqualASoloRun) {
   constexpr int kManual = 2, kMax = 2;
-  constexpr long kKillAfter = 60;  // acknowledged commands, all sessions together
+  // The kill comes once this many commands were acknowledged, all sessions together, and the
+  // sessions at pace "max" have gone this far (so that the replay has real work).
+  constexpr long kKillAfter = 60, kMaxReached = 200;
   std::vector<json> docs;
   for (int i = 0; i < kManual; ++i) docs.push_back(manual_doc(i));
   for (int i = 0; i < kMax; ++i) docs.push_back(max_doc(i));
@@ -224,9 +230,17 @@ TEST_F(RecoveryTest, AfterSigkillEveryAcknowledgedCommandIsBackAndSamplesEqualAS
           if (cmd["cmd"] == "stop_attack") last_attack = -1;
           acks[i].push_back({cmd, answer});
           ++acknowledged;
+          // A breath between commands, so that the sessions also step between them (each
+          // round of commands costs the stepper a disk sync).
+          std::this_thread::sleep_for(10ms);
         }
       });
-    while (acknowledged < kKillAfter && !odd) std::this_thread::sleep_for(1ms);
+    auto far_enough = [&] {
+      for (std::size_t i = kManual; i < n; ++i)
+        if (c.get("/v1/sessions/" + ids[i]).json_body().value("k", 0L) < kMaxReached) return false;
+      return true;
+    };
+    while ((acknowledged < kKillAfter || !far_enough()) && !odd) std::this_thread::sleep_for(5ms);
     // Mid-flight: every client has a command on its way.
     const auto status = server.signal_and_wait(SIGKILL, 10s);
     for (auto& t : clients) t.join();
@@ -249,11 +263,13 @@ TEST_F(RecoveryTest, AfterSigkillEveryAcknowledgedCommandIsBackAndSamplesEqualAS
             comparable(finished_result));
 
   long acknowledged = 0, recovered = 0, running = 0;
+  std::string reached;
   std::vector<json> logs(n);
   for (std::size_t i = 0; i < n; ++i) {
     const json d = c.get("/v1/sessions/" + ids[i]).json_body();
     ASSERT_TRUE(d.is_object() && d.contains("state")) << d.dump();
     if (d["state"] == "running" || d["state"] == "paused") ++running;
+    reached += (reached.empty() ? "" : ", ") + std::to_string(d.value("k", -1L));
     const HttpResponse r = c.get("/v1/sessions/" + ids[i] + "/commands");
     ASSERT_EQ(r.status, 200) << r.describe();
     logs[i] = r.json_body()["commands"];
@@ -297,10 +313,13 @@ TEST_F(RecoveryTest, AfterSigkillEveryAcknowledgedCommandIsBackAndSamplesEqualAS
 
   std::smatch m;
   const bool found = std::regex_search(
-      log_text, m, std::regex(R"(sessions recovered.*?steps[=":]+\s*(\d+).*?ms[=":]+\s*([0-9.]+))"));
-  std::cout << "recovery: " << n + 1 << " sessions, " << acknowledged
-            << " commands acknowledged, " << recovered << " recovered, restart took " << restart_s
-            << " s" << (found ? ", steps replayed " + m[1].str() + " in " + m[2].str() + " ms" : "")
+      log_text, m,
+      std::regex(R"(sessions recovered.* replay_ms=([0-9.]+).* replayed_steps=(\d+))"));
+  EXPECT_TRUE(found) << log_text;
+  std::cout << "recovery: " << n + 2 << " sessions (steps reached " << reached << "), "
+            << acknowledged << " commands acknowledged, " << recovered
+            << " recovered, restart took " << restart_s << " s"
+            << (found ? ", " + m[2].str() + " steps replayed in " + m[1].str() + " ms" : "")
             << "\n";
 }
 
@@ -356,6 +375,27 @@ TEST_F(RecoveryTest, AnotherProgramsDatabaseIsMovedAsideUntouched) {
   EXPECT_EQ(read_file(aside), before);
   HttpClient c(server.port());
   EXPECT_EQ(c.get("/v1/sessions").json_body()["sessions"].size(), 0u);
+}
+
+TEST_F(RecoveryTest, AStateFolderThatCannotBeUsedExitsWith2AndSaysWhy) {
+  write_file(dir_.file("plain-file"), "x");
+  std::string err;
+  const auto st = run_binary(
+      {"--listen", "127.0.0.1:0", "--state-dir", dir_.file("plain-file") + "/state"}, 20s, &err);
+  ASSERT_TRUE(st && WIFEXITED(*st)) << err;
+  EXPECT_EQ(WEXITSTATUS(*st), 2) << err;
+  EXPECT_NE(err.find("cannot use the state folder"), std::string::npos) << err;
+}
+
+TEST_F(RecoveryTest, ASecondServerOnTheSameStateFolderExitsWith2) {
+  ServerProcess first;
+  start(first);
+  std::string err;
+  const auto st = run_binary(args(), 20s, &err);
+  ASSERT_TRUE(st && WIFEXITED(*st)) << err;
+  EXPECT_EQ(WEXITSTATUS(*st), 2) << err;
+  EXPECT_NE(err.find("another tubeguard serve"), std::string::npos) << err;
+  EXPECT_TRUE(first.running());
 }
 
 TEST_F(RecoveryTest, WithoutAStateDirNothingIsKeptAcrossARestart) {

@@ -92,7 +92,8 @@ TEST_F(StateStoreTest, SessionsCommandsProgressAndResultsComeBackAfterReopening)
     s->append_command("b2", 2, 12, R"({"cmd":"resume"})");
     s->set_progress("b2", 40);
     s->set_progress("b2", 55);
-    s->put_result("c3", R"({"ok":true,"steps":50})", "finished", 50);
+    s->put_result("c3", "finished", 50, R"({"ok":true,"steps":50})", R"({"state":"finished"})",
+                  R"([{"seq":0}])");
   }
   auto s = StateStore::open(dir_);
   const auto all = s->load();
@@ -122,6 +123,8 @@ TEST_F(StateStoreTest, SessionsCommandsProgressAndResultsComeBackAfterReopening)
   EXPECT_EQ(all[2].state, "finished");
   EXPECT_EQ(all[2].progress, 50);
   EXPECT_EQ(all[2].result, R"({"ok":true,"steps":50})");
+  EXPECT_EQ(all[2].description, R"({"state":"finished"})");
+  EXPECT_EQ(all[2].log, R"([{"seq":0}])");
 }
 
 TEST_F(StateStoreTest, ADeletedSessionLeavesNeitherItselfNorItsCommands) {

@@ -2,7 +2,8 @@
 # Soak test of `tubeguard serve` (not a CI test): for DURATION, a bounded mix of normal and
 # hostile clients, watching the server's memory, descriptors and threads for growth.
 #
-#   tests/soak/soak.sh [--every S] [--workers N] [--seed N] [TUBEGUARD_BINARY [DURATION]]
+#   tests/soak/soak.sh [--every S] [--workers N] [--seed N] [--max-samples N]
+#                      [TUBEGUARD_BINARY [DURATION]]
 #
 #   TUBEGUARD_BINARY   default build/server/tubeguard
 #   DURATION           seconds, or with a unit: 90s, 30m, 2h (default 30m)
@@ -11,6 +12,14 @@
 #                      (default 4); idle sockets and abandoned streams are held on top, at
 #                      most 16 and 8 at a time
 #   --seed N           seed of the mix (default 1), so that a run can be repeated
+#   --max-samples N    the server's --max-samples (default 2000): a session's memory is then
+#                      bounded whatever its lifetime, so that the biggest answers (samples as
+#                      JSON) are reached early and a rise of RSS later is not a new record
+#                      answer but a leak
+#
+# The server runs with MALLOC_ARENA_MAX=2 unless the environment sets it: with glibc's default
+# (up to 8 arenas a core, each keeping its high-water mark) RSS climbs in steps for minutes as
+# threads meet in malloc, which looks like growth and is not.
 #
 # The mix: sessions created and deleted (pace "max", "manual" and 10), commands (attack, set,
 # stop_attack, ack_alarm, pause/resume, step, pace), event streams read for a while or opened,
@@ -22,10 +31,10 @@
 # Every S seconds a line: elapsed, RSS, open descriptors, threads, sessions, steps, requests
 # done and the non-2xx answers by status (transport outcomes by name: "closed" when the server
 # closed without an answer, as it does for truncated requests). At the end: each series'
-# first, last and max, and a verdict: "flat", or "growing" when the last quarter's mean RSS is
-# more than 10% over the second quarter's, its mean descriptor count more than 5 over, its
-# thread count above the second quarter's, or the descriptors, once the load is gone, more
-# than 3 over those before it.
+# first, last and max, and a verdict: "flat", or "growing" when (from readings every second)
+# the last quarter's mean RSS is more than 10% over the second quarter's, its mean descriptor
+# count more than 5 over, its thread count above the second quarter's, the descriptors once
+# the load is gone more than 3 over those before it, or sessions are left over.
 #
 # Exit status: 0 flat, 1 the server died (or did not start, or did not exit 0 on SIGTERM at
 # the end), 2 bad usage, 3 growing. Needs bash, curl and python3 (standard library only).
@@ -35,13 +44,15 @@ root=$(cd "$(dirname "${BASH_SOURCE[0]}")/../.." && pwd)
 every=10
 workers=4
 seed=1
-usage() { sed -n '5,13p' "${BASH_SOURCE[0]}" | sed 's/^# \{0,1\}//' >&2; exit 2; }
+max_samples=2000
+usage() { sed -n '5,18p' "${BASH_SOURCE[0]}" | sed 's/^# \{0,1\}//' >&2; exit "${1:-2}"; }
 while [[ $# -gt 0 ]]; do
   case $1 in
     --every) every=${2:-}; shift 2 ;;
     --workers) workers=${2:-}; shift 2 ;;
     --seed) seed=${2:-}; shift 2 ;;
-    -h | --help) usage ;;
+    --max-samples) max_samples=${2:-}; shift 2 ;;
+    -h | --help) usage 0 ;;
     --*) echo "soak.sh: unknown option $1" >&2; usage ;;
     *) break ;;
   esac
@@ -59,6 +70,7 @@ esac 2>/dev/null
 [[ $workers =~ ^[0-9]+$ && $workers -gt 0 && $workers -le 64 ]] ||
   { echo "soak.sh: --workers must be 1 to 64" >&2; exit 2; }
 [[ $seed =~ ^[0-9]+$ ]] || { echo "soak.sh: bad --seed '$seed'" >&2; exit 2; }
+[[ $max_samples =~ ^[0-9]+$ ]] || { echo "soak.sh: bad --max-samples '$max_samples'" >&2; exit 2; }
 [[ -x $bin ]] || { echo "soak.sh: no executable at $bin (build it first)" >&2; exit 2; }
 for tool in curl python3; do
   command -v "$tool" >/dev/null || { echo "soak.sh: $tool is required" >&2; exit 2; }
@@ -92,10 +104,10 @@ died() {
 }
 
 # Without any state on disk when the server can keep some.
-args=(serve --listen 127.0.0.1:0)
+args=(serve --listen 127.0.0.1:0 --max-samples "$max_samples")
 help=$("$bin" --help 2>&1)
 grep -q -- '--no-state' <<<"$help" && args+=(--no-state)
-"$bin" "${args[@]}" 2>"$log" &
+MALLOC_ARENA_MAX=${MALLOC_ARENA_MAX:-2} "$bin" "${args[@]}" 2>"$log" &
 pid=$!
 port=
 for _ in $(seq 300); do
@@ -107,7 +119,8 @@ done
 [[ -n $port ]] || died "the server did not say 'listening on' within 30 s"
 health=$(curl -fsS --max-time 10 "http://127.0.0.1:$port/v1/health") || died "GET /v1/health failed"
 echo "soak: $("$bin" --version 2>&1 | head -n1), pid $pid, http://127.0.0.1:$port," \
-  "${seconds} s, a line every ${every} s, $workers workers, seed $seed; ${args[*]}"
+  "${seconds} s, a line every ${every} s, $workers workers, seed $seed;" \
+  "MALLOC_ARENA_MAX=${MALLOC_ARENA_MAX:-2} ${args[*]}"
 echo "soak: health $health"
 
 python3 - "$port" "$pid" "$seconds" "$every" "$workers" "$seed" <<'PY'
@@ -553,7 +566,8 @@ def server_counts():
     return sessions, steps
 
 
-series = []  # (elapsed, rss, fds, threads, sessions)
+series = []  # the printed lines: (elapsed, rss, fds, threads, sessions)
+fine = []    # (rss, fds, threads) every second, for the verdict: less noise than the lines
 
 
 def sample(t0):
@@ -594,6 +608,9 @@ def main():
     while time.monotonic() - t0 < SECONDS:
         time.sleep(min(1.0, max(0.0, next_line - time.monotonic())))
         reap()
+        p = proc()
+        if p is not None:
+            fine.append(p)
         if time.monotonic() >= next_line:
             next_line += EVERY
             if not sample(t0):
@@ -634,7 +651,8 @@ def main():
         if not vals:
             continue
         line = "soak: %-8s first %7.1f  last %7.1f  max %7.1f" % (name, vals[0], vals[-1], max(vals))
-        if len(vals) >= 8:
+        if i <= 3 and len(fine) >= 8:
+            vals = [f[i - 1] for f in fine]  # the quarters from the per-second readings
             q2, q4 = quarter_mean(vals, 1), quarter_mean(vals, 3)
             line += "  mean of 2nd quarter %7.1f, of last quarter %7.1f" % (q2, q4)
             if name == "rss MiB" and q4 > 1.10 * q2:
@@ -656,8 +674,8 @@ def main():
     unexpected = {k: v for k, v in out.items() if isinstance(k, int) and k >= 500 and k != 503}
     if unexpected:
         print("soak: WARNING: server errors %s" % unexpected)
-    if len(series) < 8:
-        print("soak: verdict: too short to tell (%d lines)" % len(series))
+    if len(fine) < 8:
+        print("soak: verdict: too short to tell (%d readings)" % len(fine))
         return 0
     if reasons:
         print("soak: verdict: growing (%s)" % "; ".join(reasons))
