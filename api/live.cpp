@@ -477,6 +477,24 @@ json LiveSession::samples_json(long from, long to, long every) const {
   return {{"from", from}, {"every", every}, {"dropped", samples_.dropped()}, {"samples", rows}};
 }
 
+std::string LiveSession::samples_json_text(long from, long to, long every) const {
+  // Keys in nlohmann's (sorted) order, so the bytes equal samples_json(...).dump().
+  const auto dump = [](const json& j) {
+    return j.dump(-1, ' ', false, json::error_handler_t::replace);
+  };
+  std::string out = "{\"dropped\":" + std::to_string(samples_.dropped()) +
+                    ",\"every\":" + std::to_string(every) + ",\"from\":" + std::to_string(from) +
+                    ",\"samples\":[";
+  bool first = true;
+  for_samples(from, to, every, [&](const engine::Sample& s) {
+    if (!first) out += ',';
+    first = false;
+    out += dump(sample_json(s));
+  });
+  out += "]}";
+  return out;
+}
+
 std::string LiveSession::samples_csv(long from, long to, long every) const {
   std::string out = csv_header(session_.plant().nx(), session_.plant().nu());
   for_samples(from, to, every, [&](const engine::Sample& s) { csv_row(s, out); });

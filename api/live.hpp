@@ -116,6 +116,9 @@ class LiveSession {
   nlohmann::json commands() const { return log_; }
   // Samples with from <= k < to, every `every`-th one.
   nlohmann::json samples_json(long from, long to, long every) const;
+  // The same document as text, written row by row: its memory is that of the text, not of a
+  // JSON tree of every sample (about 20x more).
+  std::string samples_json_text(long from, long to, long every) const;
   std::string samples_csv(long from, long to, long every) const;
   // The retained samples with from <= t <= to as columns, plus one on either side (a plot's
   // lines run to the edges).

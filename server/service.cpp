@@ -1029,7 +1029,7 @@ struct Service::Routes {
         r.content_type = "text/csv";
         r.body = c.entry->live->samples_csv(from, to, every);
       } else {
-        r.body = text(c.entry->live->samples_json(from, to, every));
+        r.body = c.entry->live->samples_json_text(from, to, every);
       }
     }
     s.metrics_->request(c.label, 200);

@@ -279,3 +279,17 @@ TEST(LiveNonFinite, SessionWhoseMeasurementOverflowsFailsSayingWhy) {
 
 }  // namespace
 }  // namespace tubeguard::api
+
+namespace tubeguard::api {
+namespace {
+
+TEST(LiveSamples, JsonTextIsTheSameBytesAsTheJsonDocument) {
+  auto live = Live(Doc({{"noise", {{"sensor_std", 0.002}, {"seed", 4}}}}), LiveOptions{});
+  for (int i = 0; i < 12; ++i) live->step();
+  for (const auto& [from, to, every] : {std::tuple{0L, 100L, 1L}, {3L, 9L, 2L}, {20L, 30L, 1L}})
+    EXPECT_EQ(live->samples_json_text(from, to, every), live->samples_json(from, to, every).dump())
+        << "from " << from << " to " << to << " every " << every;
+}
+
+}  // namespace
+}  // namespace tubeguard::api
