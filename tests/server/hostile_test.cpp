@@ -167,7 +167,7 @@ TEST_F(HostileTest, UnknownPathsDoNotGrowTheMetrics) {
   const std::string before = client().get("/metrics").body;
   for (int i = 0; i < 300; ++i) {
     const std::string target = "/v1/sessions/" + witness_ + "/x" + std::to_string(i) +
-                               "%22%7D%20evil%7Broute%3D%22" + std::to_string(i);
+                               "%22%7D%20evil%7Broute%3D%22" + std::to_string(i) + "/y";
     EXPECT_EQ(client().get(target).status, 404);
     EXPECT_EQ(client().get("/v1/nothing" + std::to_string(i)).status, 404);
   }
@@ -392,15 +392,18 @@ TEST_F(FewDescriptorsTest, OutOfDescriptorsTheServerBacksOffAndStillAnswers) {
       if (i == 14 || i == 15) ticks += std::stol(f);  // utime + stime
     return ticks;
   };
-  // While descriptors are out, a request still gets an answer: an idle connection is closed to
-  // make room.
-  HttpClient c(port());
-  EXPECT_EQ(c.get("/v1/health", 30s).status, 200);
+  // Spinning on accept() burns all of a core (~200 ticks in 2 s); backing off, next to nothing.
   const long t0 = cpu_ticks();
   std::this_thread::sleep_for(2s);
   const long used = cpu_ticks() - t0;
-  // Spinning on accept() burns all of a core (~200 ticks in 2 s); backing off, next to nothing.
   EXPECT_LT(used, 60) << "CPU ticks in 2 s of EMFILE: " << used;
+  // While descriptors are out, a request still gets an answer, because idle connections are
+  // closed to make room, not because the header timeout (10 s) closed them all first.
+  HttpClient c(port());
+  EXPECT_EQ(c.get("/v1/health", 30s).status, 200);
+  int open = 0;
+  for (int fd : idle) open += closed_by_server(fd, 0ms) ? 0 : 1;
+  EXPECT_GE(open, 20) << "of " << idle.size() << " idle sockets, still open: " << open;
   for (int fd : idle) ::close(fd);
 }
 
