@@ -1,6 +1,7 @@
 #include <png.h>
 #include <zlib.h>
 
+#include <algorithm>
 #include <cstring>
 #include <stdexcept>
 
@@ -85,6 +86,19 @@ DecodedPng decode_png(std::string_view bytes) {
   if (!g.png) throw std::runtime_error("png: out of memory");
   g.info = png_create_info_struct(g.png);
   if (!g.info) throw std::runtime_error("png: out of memory");
+  // Every chunk must fit in the file: libpng allocates (and clears) what a chunk's length field
+  // says before it reads the chunk, up to 2 GiB for a corrupt one (its own length check is only
+  // a warning). Decompressed text is bounded likewise.
+  for (std::size_t at = 8; at < bytes.size();) {
+    const auto* p = reinterpret_cast<const unsigned char*>(bytes.data()) + at;
+    const std::size_t room = bytes.size() - at;
+    if (room < 12) throw std::runtime_error("png: truncated file");
+    const std::size_t length = std::size_t(p[0]) << 24 | p[1] << 16 | p[2] << 8 | p[3];
+    if (length > room - 12) throw std::runtime_error("png: truncated file");
+    if (std::memcmp(p + 4, "IEND", 4) == 0) break;
+    at += 12 + length;
+  }
+  png_set_chunk_malloc_max(g.png, std::max<std::size_t>(bytes.size(), 1 << 20));
   std::string_view rest = bytes;
   png_set_read_fn(g.png, &rest, [](png_structp p, png_bytep data, png_size_t n) {
     auto* r = static_cast<std::string_view*>(png_get_io_ptr(p));
@@ -105,6 +119,10 @@ DecodedPng decode_png(std::string_view bytes) {
   d.image.height = static_cast<int>(png_get_image_height(g.png, g.info));
   if (d.image.width > kMaxSide || d.image.height > kMaxSide)
     throw std::runtime_error("png: image too large");
+  // Deflate compresses at most 1032:1, so a file too short for its pixels is truncated: refused
+  // before the pixels are allocated, not after.
+  if (std::size_t(d.image.width) * d.image.height * 3 > bytes.size() * 1032)
+    throw std::runtime_error("png: truncated file");
   d.image.rgb.resize(std::size_t(d.image.width) * d.image.height * 3);
   for (int pass = 0; pass < passes; ++pass)  // Adam7 fills the rows in over 7 passes
     for (int y = 0; y < d.image.height; ++y)

@@ -157,6 +157,7 @@ std::string read_all(const std::string& path, const std::string& prefix, std::si
   std::error_code ec;
   const auto status = std::filesystem::status(path, ec);
   if (ec) throw fail(ec.message());
+  if (std::filesystem::is_directory(status)) throw fail(std::strerror(EISDIR));
   if (!std::filesystem::is_regular_file(status)) throw fail("not a regular file");
   std::FILE* f = std::fopen(path.c_str(), "rb");
   if (!f) throw fail(std::strerror(errno));

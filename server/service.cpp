@@ -644,6 +644,9 @@ void Service::recover() {
           });
           steps += r.steps;
           commands += r.commands;
+          // A step command answered before the crash said where its steps ended, and the
+          // progress stored may lag it: its steps, all determined, are run now.
+          while (e->live->pending_steps() > 0 && e->live->run_pending_step()) ++steps;
         } catch (const api::ReplayError& ex) {
           // Shown as failed where it stopped, so that it can be looked at and deleted.
           log::error("session not replayed", {{"session", s.id}, {"error", ex.what()}});

@@ -37,19 +37,21 @@ function(tubeguard_fuzzer name)
   target_link_options(${name} PRIVATE -fsanitize=fuzzer)
   add_dependencies(fuzzers ${name})
 
-  add_test(NAME fuzz.${name}
+  string(REGEX REPLACE "^fuzz_" "fuzz." test ${name})
+  add_test(NAME ${test}
     COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/fuzz-one.sh $<TARGET_FILE:${name}>
       ${CMAKE_CURRENT_SOURCE_DIR}/corpus/${name} ${CMAKE_CURRENT_BINARY_DIR}/work/${name}
       ${TUBEGUARD_FUZZ_SECONDS} ${dict})
-  set_tests_properties(fuzz.${name} PROPERTIES
+  set_tests_properties(${test} PROPERTIES
     LABELS fuzz TIMEOUT ${_fuzz_timeout} ENVIRONMENT "${_fuzz_env}")
 
   file(GLOB _found CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/regressions/${name}/*)
   if(_found)
-    add_test(NAME fuzz.${name}.regressions
-      COMMAND ${name} -timeout=10 -rss_limit_mb=2048 ${_found}
+    # Replays fail on any single allocation past 512 MiB too (a corrupt length believed).
+    add_test(NAME ${test}.regressions
+      COMMAND ${name} -timeout=10 -rss_limit_mb=2048 -malloc_limit_mb=512 ${_found}
       WORKING_DIRECTORY ${CMAKE_CURRENT_BINARY_DIR})
-    set_tests_properties(fuzz.${name}.regressions PROPERTIES
+    set_tests_properties(${test}.regressions PROPERTIES
       LABELS fuzz TIMEOUT 300 ENVIRONMENT "${_fuzz_env}")
   endif()
 endfunction()

@@ -122,8 +122,8 @@ void check(const std::string& request, server::Response& res) {
   require(res.status >= 100 && res.status <= 599, "the status is 100..599", what);
   if (res.stream) {
     res.stream->close();  // the client went away
-    std::string events;
-    while (res.stream->pop_all(events)) {
+    // Drained as the connection drains it: false once closed and empty.
+    for (std::string events; res.stream->pop_all(events); events.clear()) {
     }
     return;
   }

@@ -1,7 +1,8 @@
 // Scenario documents, as `tubeguard run` and POST /v1/runs (a duration required) and POST
 // /v1/sessions (a pace allowed) read them, from text through api::parse_json_text. An invalid
-// document must raise ScenarioError and nothing else, with a message that can go into a JSON error
-// body; a valid one must make a live session, as the service does right after parsing.
+// document must raise ScenarioError and nothing else, with a message that can go into a JSON
+// error body; a valid one must make a live session (or raise LimitError), as the service does
+// right after parsing.
 #include <cstdint>
 
 #include "api/json_text.hpp"
@@ -58,8 +59,12 @@ extern "C" int LLVMFuzzerTestOneInput(const std::uint8_t* data, std::size_t size
       if (live) {
         api::LiveOptions lo;
         lo.max_samples = 16;
-        api::LiveSession session("fuzz", std::move(s), {}, lo);
-        (void)session.describe().dump();
+        try {
+          api::LiveSession session("fuzz", std::move(s), {}, lo);
+          (void)session.describe().dump();
+        } catch (const api::LimitError& e) {  // more than a session may hold: HTTP 409
+          require(server::valid_utf8(e.what()), "LimitError::what() is UTF-8", e.what());
+        }
       }
     } catch (const api::ScenarioError& e) {
       check_error(e);

@@ -150,6 +150,28 @@ TEST_F(ServeConfigTest, UnreadableFilesAreNamed) {
             conf + ":1: token-file: cannot read /nonexistent/token: No such file or directory");
 }
 
+TEST_F(ServeConfigTest, TokenFilesAreBoundedRegularFiles) {
+  EXPECT_EQ(error_of({"--token-file", "/dev/zero"}),
+            "--token-file: cannot read /dev/zero: not a regular file");
+  const std::string big = write("big", std::string(5000, 'a'));
+  EXPECT_EQ(error_of({"--token-file", big}),
+            "--token-file: cannot read " + big + ": larger than 4096 bytes");
+}
+
+TEST_F(ServeConfigTest, LimitKeysAreReadAndChecked) {
+  const ServeConfig c = parse({"--max-connections", "10", "--max-horizon", "30", "--max-run-work",
+                               "5000", "--solve-time-limit", "0.5", "--solve-iteration-limit",
+                               "50"});
+  EXPECT_EQ(c.max_connections, 10);
+  EXPECT_EQ(c.max_horizon, 30);
+  EXPECT_EQ(c.max_run_work, 5000);
+  EXPECT_EQ(c.solve_time_limit, 0.5);
+  EXPECT_EQ(c.solve_iteration_limit, 50);
+  EXPECT_NE(error_of({"--max-horizon", "501"}).find("from 2 to 500"), std::string::npos);
+  EXPECT_NE(error_of({"--solve-time-limit", "0"}).find("0.001 to 3600"), std::string::npos);
+  EXPECT_NE(error_of({"--max-connections", "0"}).find("from 1"), std::string::npos);
+}
+
 TEST_F(ServeConfigTest, TokenRules) {
   const std::string short_token = write("short", "tooshort\n");
   EXPECT_EQ(error_of({"--token-file", short_token}),
