@@ -227,6 +227,8 @@ paths:
           $ref: '#/components/responses/Invalid'
         '429':
           $ref: '#/components/responses/TooManySessions'
+        '503':
+          $ref: '#/components/responses/Unavailable'
         '500':
           $ref: '#/components/responses/Internal'
   /v1/sessions/{id}:
@@ -278,6 +280,8 @@ paths:
           $ref: '#/components/responses/NotFound'
         '405':
           $ref: '#/components/responses/MethodNotAllowed'
+        '503':
+          $ref: '#/components/responses/Unavailable'
         '500':
           $ref: '#/components/responses/Internal'
   /v1/sessions/{id}/commands:
@@ -363,6 +367,8 @@ paths:
           $ref: '#/components/responses/UnsupportedMediaType'
         '422':
           $ref: '#/components/responses/Invalid'
+        '503':
+          $ref: '#/components/responses/Unavailable'
         '500':
           $ref: '#/components/responses/Internal'
   /v1/sessions/{id}/samples:
@@ -430,6 +436,8 @@ paths:
           $ref: '#/components/responses/MethodNotAllowed'
         '422':
           $ref: '#/components/responses/Invalid'
+        '410':
+          $ref: '#/components/responses/Gone'
         '500':
           $ref: '#/components/responses/Internal'
   /v1/sessions/{id}/result:
@@ -579,6 +587,8 @@ paths:
                 $ref: '#/components/schemas/Error'
         '422':
           $ref: '#/components/responses/Invalid'
+        '410':
+          $ref: '#/components/responses/Gone'
         '500':
           $ref: '#/components/responses/Internal'
         '503':
@@ -813,6 +823,24 @@ components:
       description: |
         `too_many_sessions`: `--max-sessions` sessions exist already and no finished run can
         be evicted.
+      content:
+        application/json:
+          schema:
+            $ref: '#/components/schemas/Error'
+    Gone:
+      description: |
+        `gone`: the session ended before the server last restarted; its description, result,
+        alarms and commands came back from the state, its samples did not (run it again with
+        `POST /v1/runs` to have them).
+      content:
+        application/json:
+          schema:
+            $ref: '#/components/schemas/Error'
+    Unavailable:
+      description: |
+        `unavailable`: the change could not be committed to the state (`--state-dir`), so it
+        was not made (a command that cannot be stored fails its session, since what is in
+        memory would no longer be what a restart replays).
       content:
         application/json:
           schema:
