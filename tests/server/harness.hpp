@@ -125,6 +125,9 @@ class HttpClient {
   boost::beast::flat_buffer buffer_;
 };
 
+// A connected loopback socket (close it yourself), or -1.
+int connect_loopback(unsigned short port);
+
 // Writes `bytes` to a fresh connection, half-closes unless `keep_open_for_write`, and reads
 // until the server closes or `timeout` passes. Returns everything read (the raw response).
 std::string raw_exchange(unsigned short port, const std::string& bytes,

@@ -27,20 +27,6 @@ json live_manual(const std::string& name = "live") {
   return {{"name", name}, {"plant", {{"x0", {0.8, 0.8}}}}, {"pace", "manual"}};
 }
 
-// A connected socket that sends nothing.
-int idle_socket(unsigned short port) {
-  const int fd = ::socket(AF_INET, SOCK_STREAM, 0);
-  sockaddr_in a{};
-  a.sin_family = AF_INET;
-  a.sin_port = htons(port);
-  a.sin_addr.s_addr = htonl(INADDR_LOOPBACK);
-  if (::connect(fd, reinterpret_cast<sockaddr*>(&a), sizeof a) != 0) {
-    ::close(fd);
-    return -1;
-  }
-  return fd;
-}
-
 // Whether the server closed `fd` (EOF or reset) within `timeout`.
 bool closed_by_server(int fd, std::chrono::milliseconds timeout) {
   pollfd p{fd, POLLIN, 0};
@@ -326,7 +312,7 @@ class FewConnectionsTest : public HostileTest {
 
 TEST_F(FewConnectionsTest, IdleSocketsPastTheCapAreClosedOldestFirstAndRequestsStillServed) {
   std::vector<int> idle;
-  for (int i = 0; i < 20; ++i) idle.push_back(idle_socket(port()));
+  for (int i = 0; i < 20; ++i) idle.push_back(connect_loopback(port()));
   for (int fd : idle) ASSERT_GE(fd, 0);
   // A real request still gets through, and the oldest idle sockets were the ones closed.
   HttpClient fresh(port());
@@ -379,7 +365,7 @@ TEST_F(FewDescriptorsTest, OutOfDescriptorsTheServerBacksOffAndStillAnswers) {
       << "prlimit (util-linux) is needed";
   std::vector<int> idle;
   for (int i = 0; i < 100; ++i) {
-    const int fd = idle_socket(port());
+    const int fd = connect_loopback(port());
     if (fd >= 0) idle.push_back(fd);
   }
   auto cpu_ticks = [pid] {

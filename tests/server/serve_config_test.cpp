@@ -159,9 +159,9 @@ TEST_F(ServeConfigTest, TokenFilesAreBoundedRegularFiles) {
 }
 
 TEST_F(ServeConfigTest, LimitKeysAreReadAndChecked) {
-  const ServeConfig c = parse({"--max-connections", "10", "--max-horizon", "30", "--max-run-work",
-                               "5000", "--solve-time-limit", "0.5", "--solve-iteration-limit",
-                               "50"});
+  const ServeConfig c =
+      parse({"--max-connections", "10", "--max-horizon", "30", "--max-run-work", "5000",
+             "--solve-time-limit", "0.5", "--solve-iteration-limit", "50"});
   EXPECT_EQ(c.max_connections, 10);
   EXPECT_EQ(c.max_horizon, 30);
   EXPECT_EQ(c.max_run_work, 5000);
