@@ -84,7 +84,10 @@ IFS=: read -r _ _ uid _ _ home shell <<<"$(getent passwd tubeguard)"
 case "$shell" in */nologin | */false) ;; *) fail "user tubeguard has a login shell: $shell" ;; esac
 getent group tubeguard >/dev/null || fail "postinst made no group tubeguard"
 gzip -dc "$prefix/share/man/man1/tubeguard.1.gz" | grep -q '^\.SH NAME' || fail "man page has no NAME"
-"$prefix/bin/tubeguard" --help | head -n1 | grep -q "^tubeguard " || fail "--help"
+# Into a file, not a pipe into head: the help is longer than one write, and head's early exit
+# would end the writer with SIGPIPE.
+"$prefix/bin/tubeguard" --help >"$work/help.txt" || fail "--help exited non-zero"
+head -n1 "$work/help.txt" | grep -q "^tubeguard " || fail "--help"
 
 # ---- The unit -----------------------------------------------------------------------------------
 if command -v systemd-analyze >/dev/null; then
