@@ -36,9 +36,12 @@ std::unique_ptr<api::LiveSession> make_session() {
   api::LiveOptions lo;
   lo.max_samples = 64;
   lo.max_commands = kMaxCommands;
+  // Solves are slow here (sanitizers, a busy machine): a time limit would fail the session.
+  lo.solver_max_seconds = 60.0;
   auto s = std::make_unique<api::LiveSession>("fuzz", scenario, engine::Session::Clock{}, lo);
   // A few steps, so that "now" is not 0 and replays have a history to record from.
   for (int i = 0; i < 3; ++i) s->step();
+  require(s->state() == api::State::running, "three steps at the setpoint run");
   return s;
 }
 

@@ -131,7 +131,10 @@ void check(const std::string& request, server::Response& res) {
   if (ct.rfind("application/json", 0) == 0) {
     const json body = json::parse(res.body, nullptr, false);
     require(!body.is_discarded(), "a JSON answer parses", what + ": " + res.body);
-    if (res.status >= 400 && res.status != 410) {
+    // A run that failed part way answers 500 with its result (api/openapi.yaml).
+    const bool failed_run = res.status == 500 && body.is_object() && body.contains("session") &&
+                            !body.contains("error");
+    if (res.status >= 400 && !failed_run) {
       require(body.is_object() && body.contains("error") && body["error"].is_object() &&
                   body["error"].value("code", json()).is_string() &&
                   body["error"].value("message", json()).is_string(),
@@ -160,6 +163,8 @@ extern "C" int LLVMFuzzerInitialize(int*, char***) {
   server::ServiceOptions options;
   options.max_sessions = 8;
   options.max_samples = 1000;
+  // Solves are slow here (sanitizers, a busy machine): a time limit would fail sessions by load.
+  options.solve_time_limit = 60.0;
   service = new server::Service(options);
   std::atexit([] { service->shutdown(); });
   make_run(30s);
