@@ -5,6 +5,9 @@ configure_file(version.hpp.in ${CMAKE_CURRENT_BINARY_DIR}/generated/server/versi
 set_property(DIRECTORY APPEND PROPERTY CMAKE_CONFIGURE_DEPENDS ${PROJECT_SOURCE_DIR}/api/openapi.yaml)
 file(READ ${PROJECT_SOURCE_DIR}/api/openapi.yaml TUBEGUARD_OPENAPI)
 configure_file(openapi.cpp.in ${CMAKE_CURRENT_BINARY_DIR}/generated/openapi.cpp @ONLY)
+# One long string literal by design; clang's -Wpedantic counts it against C++'s minimum limit.
+set_source_files_properties(${CMAKE_CURRENT_BINARY_DIR}/generated/openapi.cpp PROPERTIES
+  COMPILE_OPTIONS -Wno-overlength-strings)
 
 # Process-wide tuning of the solver stack; linked into each executable that steps sessions,
 # since its Ipopt timer definitions only take effect from the executable itself.
