@@ -98,7 +98,7 @@ TEST_F(HostileTest, BodiesThatAreNotUtf8Are400AndTheServerStaysUp) {
   const std::vector<std::pair<std::string, std::string>> bodies = {
       {"latin-1", "{\"name\":\"caf\xe9\"}"},
       {"truncated sequence", "{\"name\":\"caf\xc3\"}"},
-      {"utf-16", std::string("\xff\xfe{\0\"\0n\0\"\0:\0\"\0x\0\"\0}\0", 22)},
+      {"utf-16", std::string("\xff\xfe{\0\"\0n\0\"\0:\0\"\0x\0\"\0}\0", 20)},
       {"overlong", "{\"name\":\"\xc0\xaf\"}"},
       {"surrogate", "{\"name\":\"\xed\xa0\x80\"}"},
       {"raw 0xff key", "{\"\xff\":1}"},
