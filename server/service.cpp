@@ -41,16 +41,8 @@ std::string new_id() {
 // instead of an exception, so no client input can make serialising a reply fail.
 std::string text(const json& j) { return j.dump(-1, ' ', false, json::error_handler_t::replace); }
 
-// Client text quoted back in a message: UTF-8, and bounded.
-std::string echo(std::string_view s, std::size_t max = 1024) {
-  std::string out = sanitize_utf8(s.substr(0, max));
-  if (s.size() > max) {
-    while (!out.empty() && (static_cast<unsigned char>(out.back()) & 0xC0) == 0x80) out.pop_back();
-    if (!out.empty() && static_cast<unsigned char>(out.back()) >= 0xC0) out.pop_back();
-    out += "...";
-  }
-  return out;
-}
+// Client text quoted back in a message: UTF-8 without control characters, and bounded.
+std::string echo(std::string_view s, std::size_t max = 1024) { return api::safe_excerpt(s, max); }
 
 // Compares without an early exit, so the time taken says nothing about the token.
 bool constant_time_equal(const std::string& a, const std::string& b) {
