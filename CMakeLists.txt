@@ -17,11 +17,12 @@ option(TUBEGUARD_SANITIZE "Build with AddressSanitizer and UndefinedBehaviorSani
 option(TUBEGUARD_BUILD_TESTS "Build the tests" ON)
 option(TUBEGUARD_BUILD_BENCH "Build the benchmarks" ON)
 # libFuzzer targets (tests/fuzz); clang only. Every library gets coverage instrumentation, so
-# the fuzzers see inside the code they drive.
+# the fuzzers see inside the code they drive. With TUBEGUARD_SANITIZE too, one build holds the
+# sanitized tests and the fuzz targets (deploy/test.sh): the libraries are compiled once.
 option(TUBEGUARD_FUZZ "Build the fuzz targets (clang, libFuzzer, ASan, UBSan)" OFF)
 
 add_compile_options(-Wall -Wextra -Wpedantic)
-if(TUBEGUARD_SANITIZE)
+if(TUBEGUARD_SANITIZE AND NOT TUBEGUARD_FUZZ)
   add_compile_options(-fsanitize=address,undefined -fno-omit-frame-pointer -fno-sanitize-recover=undefined)
   add_link_options(-fsanitize=address,undefined)
 endif()
