@@ -47,7 +47,9 @@ set_target_properties(PkgConfig::IPOPT PROPERTIES INTERFACE_SYSTEM_INCLUDE_DIREC
 add_subdirectory(engine)
 add_subdirectory(api)
 add_subdirectory(render)
+add_subdirectory(report)
 add_subdirectory(server)
+add_subdirectory(app)
 # Install rules, man page, Debian package and systemd unit.
 add_subdirectory(deploy)
 

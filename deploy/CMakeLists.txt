@@ -3,7 +3,7 @@
 include(GNUInstallDirs)
 
 # The man page, from the same text as `tubeguard --help`.
-configure_file(${PROJECT_SOURCE_DIR}/server/help.txt ${CMAKE_CURRENT_BINARY_DIR}/help.txt @ONLY)
+configure_file(${PROJECT_SOURCE_DIR}/app/help.txt ${CMAKE_CURRENT_BINARY_DIR}/help.txt @ONLY)
 add_custom_command(
   OUTPUT ${CMAKE_CURRENT_BINARY_DIR}/tubeguard.1 ${CMAKE_CURRENT_BINARY_DIR}/tubeguard.1.gz
   COMMAND sh ${CMAKE_CURRENT_SOURCE_DIR}/manpage.sh ${CMAKE_CURRENT_BINARY_DIR}/help.txt

@@ -5,4 +5,4 @@
 set -euo pipefail
 root=$(cd "$(dirname "$0")/.." && pwd)
 "$root/deploy/build.sh" "$root/build" >&2
-exec "$root/build/server/tubeguard" serve --demo "$@"
+exec "$root/build/tubeguard" serve --demo "$@"

@@ -12,9 +12,9 @@
 #include "api/run.hpp"
 #include "server/log.hpp"
 #include "server/openapi.hpp"
-#include "server/report.hpp"
+#include "report/figure.hpp"
 #include "server/uri.hpp"
-#include "server/version.hpp"
+#include "api/version.hpp"
 
 namespace tubeguard::server {
 
@@ -1092,10 +1092,10 @@ struct Service::Routes {
   }
 
   static void plot(Service& s, Call& c) {
-    ReportOptions options;
+    report::ReportOptions options;
     for (const auto& [key, value] : c.query) {
       try {
-        set_report_option(options, key, value);
+        report::set_report_option(options, key, value);
       } catch (const render::RenderError& ex) {
         throw HttpError{422, "invalid", std::string(ex.what()).substr(ex.field().size() + 2),
                         ex.field()};
@@ -1123,7 +1123,7 @@ struct Service::Routes {
         Response r;
         r.content_type = "image/png";
         r.headers.emplace_back("Cache-Control", "no-store");
-        r.body = renderer->png(report_figure(trace, options));
+        r.body = renderer->png(report::report_figure(trace, options));
         s.metrics_->request(label, 200);
         reply(std::move(r));
       } catch (const render::RenderError& ex) {

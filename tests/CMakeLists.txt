@@ -20,9 +20,17 @@ endif()
 
 add_subdirectory(cli)
 add_subdirectory(render)
+add_subdirectory(report)
 add_subdirectory(server)
+add_subdirectory(app)
 add_subdirectory(deploy)
 
 if(TUBEGUARD_BUILD_BENCH)
   add_subdirectory(bench)
 endif()
+
+# Includes across the layers (ARCHITECTURE.md), and the check itself on a tree made to fail.
+add_test(NAME layers.includes COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/layers/layers_test.sh
+  ${PROJECT_SOURCE_DIR})
+add_test(NAME layers.selftest COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/layers/layers_selftest.sh
+  ${CMAKE_CURRENT_SOURCE_DIR}/layers/layers_test.sh)

@@ -14,7 +14,7 @@
 #include <vector>
 
 #include "engine/session.hpp"
-#include "server/process_tuning.hpp"
+#include "app/process_tuning.hpp"
 
 using namespace tubeguard::engine;
 
@@ -62,7 +62,7 @@ int usage(const char* argv0) {
 }  // namespace
 
 int main(int argc, char** argv) {
-  tubeguard::server::tune_process();
+  tubeguard::app::tune_process();
   long steps = 1000;
   bool tube = true;
   double noise_std = 0.0;

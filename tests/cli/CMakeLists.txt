@@ -20,8 +20,20 @@ foreach(scenario ${SCENARIOS})
     COMMAND tubeguard run ${scenario} --quiet
       --samples ${ARTIFACTS}/${name}.csv --result ${ARTIFACTS}/${name}.json
       --png ${ARTIFACTS}/${name}.png ${plot_args})
+  set_tests_properties(scenario.${name} PROPERTIES FIXTURES_SETUP scenario_outputs)
+  list(APPEND RUN_SCENARIOS ${name})
 endforeach()
+
+# Every output byte of those runs against the recorded sums (tests/scenarios/golden.sha256).
+add_test(NAME scenario.golden
+  COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/golden_test.sh
+    ${PROJECT_SOURCE_DIR}/tests/scenarios/golden.sha256 ${ARTIFACTS} ${RUN_SCENARIOS})
+set_tests_properties(scenario.golden PROPERTIES FIXTURES_REQUIRED scenario_outputs)
 
 add_test(NAME cli.behaviour
   COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/cli_test.sh $<TARGET_FILE:tubeguard>
     ${PROJECT_SOURCE_DIR}/tests/scenarios)
+
+add_test(NAME cli.plot
+  COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/plot_test.sh $<TARGET_FILE:tubeguard>
+    ${PROJECT_SOURCE_DIR}/tests/scenarios ${CMAKE_BINARY_DIR}/artifacts/plot-cli)

@@ -7,7 +7,7 @@
 
 #include "api/trace.hpp"
 #include "render/figure.hpp"
-#include "server/report.hpp"
+#include "report/figure.hpp"
 #include "server/uri.hpp"
 #include "tests/fuzz/fuzz.hpp"
 
@@ -55,10 +55,10 @@ extern "C" int LLVMFuzzerTestOneInput(const std::uint8_t* data, std::size_t size
   family(tr, tr.u_applied, tr.nu, "u_applied");
   family(tr, tr.ua, tr.nu, "ua");
 
-  server::ReportOptions options;
+  report::ReportOptions options;
   options.panels = server::report_panels();
   try {
-    (void)server::report_figure(tr, options);
+    (void)report::report_figure(tr, options);
   } catch (const render::RenderError&) {
   }
   return 0;

@@ -17,11 +17,6 @@ add_dependencies(server_tests tubeguard)
 # Each test starts its own server, so the tests are independent and may run in parallel.
 gtest_discover_tests(server_tests DISCOVERY_TIMEOUT 60 PROPERTIES TIMEOUT 120)
 
-# `serve` options and the log's line formats, on their own (the sources, not the binary).
-add_executable(serve_config_tests serve_config_test.cpp)
-target_link_libraries(serve_config_tests PRIVATE server_lib GTest::gtest_main)
-gtest_discover_tests(serve_config_tests DISCOVERY_TIMEOUT 60)
-
 # The state database on real files (server/state.cpp).
 add_executable(state_tests state_test.cpp)
 target_link_libraries(state_tests PRIVATE server_lib GTest::gtest_main)

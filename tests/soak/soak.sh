@@ -5,7 +5,7 @@
 #   tests/soak/soak.sh [--every S] [--workers N] [--seed N] [--max-samples N]
 #                      [TUBEGUARD_BINARY [DURATION]]
 #
-#   TUBEGUARD_BINARY   default build/server/tubeguard
+#   TUBEGUARD_BINARY   default build/tubeguard
 #   DURATION           seconds, or with a unit: 90s, 30m, 2h (default 30m)
 #   --every S          seconds between two sample lines (default 10)
 #   --workers N        client threads running session lifetimes and malformed requests
@@ -57,7 +57,7 @@ while [[ $# -gt 0 ]]; do
     *) break ;;
   esac
 done
-bin=${1:-$root/build/server/tubeguard}
+bin=${1:-$root/build/tubeguard}
 duration=${2:-30m}
 case $duration in
   *h) seconds=$((${duration%h} * 3600)) ;;

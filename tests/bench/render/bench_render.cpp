@@ -1,5 +1,5 @@
 // Speed of the report figure: the paper's three panels (levels, residual, cusum: the defaults of
-// server::report_figure) from a samples CSV, to PNG through one render::Renderer. The CSV is
+// report::report_figure) from a samples CSV, to PNG through one render::Renderer. The CSV is
 // parsed once and the renderer created once, neither timed; each repeat then builds the figure
 // from the trace and renders and encodes it, as `tubeguard plot` does after reading its input.
 // The first image is reported on its own as "cold" (glyph atlas, framebuffers, driver warm-up).
@@ -27,7 +27,7 @@
 
 #include "api/trace.hpp"
 #include "render/render.hpp"
-#include "server/report.hpp"
+#include "report/figure.hpp"
 
 using namespace tubeguard;
 
@@ -89,12 +89,12 @@ void drop(render::Figure& f, const std::string& what) {
 }
 
 Measure once(render::Renderer& renderer, const api::Trace& trace,
-             const server::ReportOptions& options, const std::string& dropped,
+             const report::ReportOptions& options, const std::string& dropped,
              std::string& png) {
   Measure m;
   const double c0 = cpu_ms();
   const double t0 = now_ms();
-  render::Figure figure = server::report_figure(trace, options);
+  render::Figure figure = report::report_figure(trace, options);
   if (!dropped.empty()) drop(figure, dropped);
   const double t1 = now_ms();
   png = renderer.png(figure, &m.t);
@@ -118,7 +118,7 @@ int main(int argc, char** argv) {
   const char* out_path = nullptr;
   long repeat = 20;
   std::string dropped;
-  server::ReportOptions options;
+  report::ReportOptions options;
   options.title = "paper Fig. 4: tube MPC, sensor attack, noise";
   for (int i = 1; i < argc; ++i) {
     const bool has_value = i + 1 < argc;
@@ -186,7 +186,7 @@ int main(int argc, char** argv) {
                 options.width, options.height, options.title.c_str(),
                 dropped.empty() ? "" : ", dropped: ", dropped.c_str());
     {
-      const render::Figure f = server::report_figure(trace, options);
+      const render::Figure f = report::report_figure(trace, options);
       std::size_t points = 0, ticks = 0;
       for (const render::Panel& p : f.panels)
         for (const render::Series& s : p.series) points += s.x.size();

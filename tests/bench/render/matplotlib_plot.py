@@ -1,5 +1,5 @@
 #!/usr/bin/python3
-"""The report figure of tubeguard (server::report_figure, default panels levels, residual,
+"""The report figure of tubeguard (report::report_figure, default panels levels, residual,
 cusum) drawn with matplotlib's Agg backend from the same samples CSV, and timed, as the
 reference for bench_render (tests/bench/render/run.sh runs both).
 

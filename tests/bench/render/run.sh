@@ -133,7 +133,7 @@ for tag in 10k 1m; do
   done
 done
 echo
-echo "== tubeguard breakdown, median ms (build = server::report_figure; then render::RenderTimings)"
+echo "== tubeguard breakdown, median ms (build = report::report_figure; then render::RenderTimings)"
 printf '%-8s %8s %8s %8s %9s %8s %9s\n' samples build layout draw readback encode "cold"
 for tag in 10k 1m; do
   b="$out/bench_render-$tag.txt"

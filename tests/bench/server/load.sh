@@ -2,7 +2,7 @@
 # Load benchmark of `tubeguard serve`: HTTP throughput with many real-time sessions, and the
 # largest number of real-time (pace 1) sessions the machine steps without missing its pace.
 #
-#   tests/bench/server/load.sh [TUBEGUARD_BINARY]        (default build/server/tubeguard)
+#   tests/bench/server/load.sh [TUBEGUARD_BINARY]        (default build/tubeguard)
 #
 # Environment (all optional):
 #   SESSIONS=50        sessions for the HTTP load phase
@@ -23,7 +23,7 @@
 set -euo pipefail
 
 root=$(cd "$(dirname "${BASH_SOURCE[0]}")/../../.." && pwd)
-bin=${1:-$root/build/server/tubeguard}
+bin=${1:-$root/build/tubeguard}
 SESSIONS=${SESSIONS:-50}
 WRK_SECONDS=${WRK_SECONDS:-20}
 WRK_THREADS=${WRK_THREADS:-2}

@@ -4,9 +4,9 @@
 
 #include <string>
 
-#include "server/report.hpp"
+#include "report/figure.hpp"
 
-namespace tubeguard::server {
+namespace tubeguard::app {
 
 int cli_run(int argc, char** argv);    // argv[0] is "run"
 int cli_serve(int argc, char** argv);  // argv[0] is "serve"
@@ -15,10 +15,10 @@ int cli_plot(int argc, char** argv);   // argv[0] is "plot"
 // Takes the plot flag at argv[i] (--panels, --from, --to, --inset, --width, --height,
 // --scale, --theme, --title) and its value, advancing i. Returns false when argv[i] is not a
 // plot flag; throws render::RenderError (named by flag) for a bad value.
-bool take_plot_flag(int argc, char** argv, int& i, ReportOptions& options);
+bool take_plot_flag(int argc, char** argv, int& i, report::ReportOptions& options);
 
 // Renders the figure and writes the PNG to `path`; returns an error message, empty on success.
-std::string write_plot(const api::Trace& trace, const ReportOptions& options,
+std::string write_plot(const api::Trace& trace, const report::ReportOptions& options,
                        const std::string& path);
 
-}  // namespace tubeguard::server
+}  // namespace tubeguard::app

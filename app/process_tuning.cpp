@@ -1,11 +1,11 @@
-#include "server/process_tuning.hpp"
+#include "app/process_tuning.hpp"
 
 #include <malloc.h>
 #include <time.h>
 
 #include <IpUtils.hpp>
 
-namespace tubeguard::server {
+namespace tubeguard::app {
 
 void tune_process() {
   // 64 MiB: far above any MUMPS workspace of the scenarios' horizons.
@@ -13,7 +13,7 @@ void tune_process() {
   mallopt(M_TRIM_THRESHOLD, 128 << 20);
 }
 
-}  // namespace tubeguard::server
+}  // namespace tubeguard::app
 
 // Ipopt 3.11 times every task of every iteration with CpuTime() and SysTime(), each a
 // getrusage() system call: ~1600 calls per closed-loop step. These definitions in the

@@ -15,7 +15,9 @@
 
 #include "server/log.hpp"
 
-namespace tubeguard::server {
+namespace tubeguard::app {
+
+namespace log = server::log;
 
 struct ServeConfig {
   std::string listen = "127.0.0.1:8080";
@@ -52,4 +54,4 @@ class ConfigError : public std::runtime_error {
 // Parses `tubeguard serve` arguments (argv[0] is "serve"), reads --config and the token file.
 ServeConfig parse_serve_config(int argc, const char* const* argv);
 
-}  // namespace tubeguard::server
+}  // namespace tubeguard::app

@@ -10,9 +10,11 @@
 #include <vector>
 
 #include "server/log.hpp"
-#include "server/serve_config.hpp"
+#include "app/serve_config.hpp"
 
-namespace tubeguard::server {
+namespace tubeguard::app {
+
+namespace log = server::log;
 namespace {
 
 class ServeConfigTest : public ::testing::Test {
@@ -239,4 +241,4 @@ TEST(LogFormat, LevelsAndFormatsParse) {
 }
 
 }  // namespace
-}  // namespace tubeguard::server
+}  // namespace tubeguard::app

@@ -6,9 +6,14 @@
 #include <string>
 
 #include "render/render.hpp"
-#include "server/cli.hpp"
+#include "app/cli.hpp"
 
-namespace tubeguard::server {
+namespace tubeguard::app {
+
+using report::ReportOptions;
+using report::report_figure;
+using report::set_report_option;
+using report::report_panels;
 namespace {
 
 constexpr std::size_t kMaxCsv = 1u << 30;
@@ -127,4 +132,4 @@ int cli_plot(int argc, char** argv) {
   return 0;
 }
 
-}  // namespace tubeguard::server
+}  // namespace tubeguard::app

@@ -14,14 +14,18 @@
 #include <string>
 #include <thread>
 
-#include "server/cli.hpp"
+#include "app/cli.hpp"
 #include "server/http.hpp"
 #include "server/log.hpp"
-#include "server/serve_config.hpp"
+#include "app/serve_config.hpp"
 #include "server/service.hpp"
-#include "server/version.hpp"
+#include "api/version.hpp"
 
-namespace tubeguard::server {
+namespace tubeguard::app {
+
+// serve is the one subcommand built on the service library.
+using namespace tubeguard::server;  // NOLINT(google-build-using-namespace)
+
 namespace {
 
 // Tells systemd (Type=notify) the service state, by the sd_notify datagram protocol; a no-op
@@ -171,4 +175,4 @@ int cli_serve(int argc, char** argv) {
   return 0;
 }
 
-}  // namespace tubeguard::server
+}  // namespace tubeguard::app

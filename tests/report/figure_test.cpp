@@ -1,6 +1,6 @@
 // Tests of the report figure (server/report.hpp): which panels, series, reference lines, spans
 // and markers a run's samples become, and the plot options as the CLI and HTTP give them.
-#include "server/report.hpp"
+#include "report/figure.hpp"
 
 #include <gtest/gtest.h>
 
@@ -16,7 +16,7 @@
 #include "engine/session.hpp"
 #include "render/render.hpp"
 
-namespace tubeguard::server {
+namespace tubeguard::report {
 namespace {
 
 namespace eng = tubeguard::engine;
@@ -607,4 +607,4 @@ TEST(SetReportOption, MessagesSayWhatIsAllowed) {
 }
 
 }  // namespace
-}  // namespace tubeguard::server
+}  // namespace tubeguard::report

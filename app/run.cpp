@@ -15,9 +15,11 @@
 #include "api/run.hpp"
 #include "api/scenario.hpp"
 #include "render/figure.hpp"
-#include "server/cli.hpp"
+#include "app/cli.hpp"
 
-namespace tubeguard::server {
+namespace tubeguard::app {
+
+using report::ReportOptions;
 namespace {
 
 constexpr std::size_t kMaxDocument = 64u << 20;
@@ -196,4 +198,4 @@ int cli_run(int argc, char** argv) {
   return result["ok"].get<bool>() ? 0 : 1;
 }
 
-}  // namespace tubeguard::server
+}  // namespace tubeguard::app

@@ -1,13 +1,13 @@
-#include "server/report.hpp"
+#include "report/figure.hpp"
 
 #include <algorithm>
 #include <charconv>
 #include <cmath>
 #include <cstdio>
 
-#include "server/version.hpp"
+#include "api/version.hpp"
 
-namespace tubeguard::server {
+namespace tubeguard::report {
 namespace {
 
 using api::Trace;
@@ -328,4 +328,4 @@ render::Figure report_figure(const api::Trace& tr, const ReportOptions& o) {
   return f;
 }
 
-}  // namespace tubeguard::server
+}  // namespace tubeguard::report

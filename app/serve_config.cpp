@@ -1,4 +1,4 @@
-#include "server/serve_config.hpp"
+#include "app/serve_config.hpp"
 
 #include <algorithm>
 #include <cerrno>
@@ -9,7 +9,9 @@
 #include <map>
 #include <vector>
 
-namespace tubeguard::server {
+namespace tubeguard::app {
+
+namespace log = server::log;
 namespace {
 
 constexpr std::size_t kMaxTokenFile = 4096;
@@ -289,4 +291,4 @@ ServeConfig parse_serve_config(int argc, const char* const* argv) {
   return c;
 }
 
-}  // namespace tubeguard::server
+}  // namespace tubeguard::app

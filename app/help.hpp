@@ -2,6 +2,6 @@
 // tubeguard.1 is generated from the same file.
 #pragma once
 
-namespace tubeguard::server {
+namespace tubeguard::app {
 const char* help_text();
 }

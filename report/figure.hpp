@@ -13,7 +13,7 @@
 #include "engine/types.hpp"
 #include "render/figure.hpp"
 
-namespace tubeguard::server {
+namespace tubeguard::report {
 
 struct ReportOptions {
   std::vector<std::string> panels = {"levels", "residual", "cusum"};
@@ -38,4 +38,4 @@ const std::vector<std::string>& report_panels();  // the names, in their usual o
 // Throws render::RenderError when the trace lacks what a panel needs or the window is empty.
 render::Figure report_figure(const api::Trace& trace, const ReportOptions& options);
 
-}  // namespace tubeguard::server
+}  // namespace tubeguard::report

@@ -1,0 +1,23 @@
+# The tubeguard executable and its subcommands (run, plot, serve), its help text (also the man
+# page, deploy/) and the process-wide tuning of the solver stack.
+
+# Linked into each executable that steps sessions, since its Ipopt timer definitions only take
+# effect from the executable itself.
+add_library(process_tuning OBJECT process_tuning.cpp)
+target_include_directories(process_tuning PUBLIC ${PROJECT_SOURCE_DIR})
+target_link_libraries(process_tuning PUBLIC PkgConfig::IPOPT)
+
+# `serve` options and configuration file, a library of its own for its tests.
+add_library(serve_config STATIC serve_config.cpp)
+target_link_libraries(serve_config PUBLIC server_lib)
+
+# The help text is compiled in like the OpenAPI document.
+configure_file(help.txt ${CMAKE_CURRENT_BINARY_DIR}/generated/help.txt @ONLY)
+file(READ ${CMAKE_CURRENT_BINARY_DIR}/generated/help.txt TUBEGUARD_HELP)
+configure_file(help.cpp.in ${CMAKE_CURRENT_BINARY_DIR}/generated/help.cpp @ONLY)
+
+add_executable(tubeguard main.cpp run.cpp plot.cpp serve.cpp
+  ${CMAKE_CURRENT_BINARY_DIR}/generated/help.cpp)
+target_link_libraries(tubeguard PRIVATE serve_config server_lib process_tuning)
+# At the top of the build folder (build/tubeguard), where scripts and the README look for it.
+set_target_properties(tubeguard PROPERTIES RUNTIME_OUTPUT_DIRECTORY ${CMAKE_BINARY_DIR})

@@ -1,0 +1,57 @@
+#!/usr/bin/env bash
+# layers_test.sh ROOT
+# The layers as the build sees them: every #include of every source under ROOT against the
+# folders its layer may use (app -> server -> api -> engine; report -> render, api). A quoted
+# include without a folder ("harness.hpp") is the file's own neighbour and always allowed.
+# Exit 1 listing each include across a layer, 0 when there is none.
+set -euo pipefail
+root=$1
+
+# folder | project folders it may include | system headers it must not include (regex)
+rules=$(
+  cat <<'RULES'
+engine|engine|^(nlohmann/|boost/|GL/|sys/|sqlite3|png\.h|ft2build|thread>|mutex>|chrono>|fstream>|iostream>|ctime>|random>)
+api|engine api|^(boost/|GL/|sys/|sqlite3|png\.h|ft2build|thread>|mutex>|chrono>|fstream>|ctime>|random>)
+render|render|^(nlohmann/|boost/|Eigen/|Ip[A-Z]|sqlite3)
+report|report render api engine|^(boost/|GL/|sqlite3|Ip[A-Z])
+server|server api engine report render|^$
+app|app server api engine report render|^$
+tests/engine|engine tests|^$
+tests/api|engine api tests|^$
+tests/render|render tests|^$
+tests/report|report render api engine tests|^$
+tests/server|server api engine report render tests|^$
+tests/app|app server api engine report render tests|^$
+RULES
+)
+
+failed=0
+while IFS='|' read -r folder allowed denied; do
+  [ -d "$root/$folder" ] || continue
+  while IFS= read -r -d '' file; do
+    rel=${file#"$root/"}
+    while IFS= read -r line; do
+      inc=$(sed -E 's/^[[:space:]]*#[[:space:]]*include[[:space:]]*//' <<<"$line")
+      case $inc in
+        \"*/*\")
+          dir=${inc#\"}
+          dir=${dir%%/*}
+          ok=0
+          for a in $allowed; do [ "$dir" = "$a" ] && ok=1; done
+          if [ "$ok" = 0 ]; then
+            echo "$rel: $inc: $folder/ may include only ${allowed// /, }" >&2
+            failed=1
+          fi
+          ;;
+        \<*\>)
+          name=${inc#<}
+          if [ "$denied" != '^$' ] && grep -Eq "$denied" <<<"$name"; then
+            echo "$rel: $inc: not in $folder/ (see ARCHITECTURE.md)" >&2
+            failed=1
+          fi
+          ;;
+      esac
+    done < <(grep -E '^[[:space:]]*#[[:space:]]*include' "$file" || true)
+  done < <(find "$root/$folder" -maxdepth 2 \( -name '*.cpp' -o -name '*.hpp' -o -name '*.in' \) -print0)
+done <<<"$rules"
+exit "$failed"
