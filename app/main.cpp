@@ -3,10 +3,10 @@
 #include <cstring>
 #include <string_view>
 
+#include "api/version.hpp"
 #include "app/cli.hpp"
 #include "app/help.hpp"
 #include "app/process_tuning.hpp"
-#include "api/version.hpp"
 
 int main(int argc, char** argv) {
   if (argc < 2) {

@@ -14,12 +14,12 @@
 #include <string>
 #include <thread>
 
+#include "api/version.hpp"
 #include "app/cli.hpp"
+#include "app/serve_config.hpp"
 #include "server/http.hpp"
 #include "server/log.hpp"
-#include "app/serve_config.hpp"
 #include "server/service.hpp"
-#include "api/version.hpp"
 
 namespace tubeguard::app {
 

@@ -1,27 +1,58 @@
 #!/usr/bin/env bash
-# All tests: a normal build (gcc) and its tests; then one clang build under AddressSanitizer +
-# UBSan that runs the same tests and the fuzz targets (libFuzzer) for a bounded time each.
+# All tests, as CI runs them (.ci/run): the clang-format check; a normal build (gcc) and its
+# tests; clang-tidy over every layer; one clang build under AddressSanitizer + UBSan that runs
+# the same tests and the fuzz targets (libFuzzer) for a bounded time each; and the server and
+# its tests under ThreadSanitizer. Each phase prints its start time.
 set -euo pipefail
 root=$(cd "$(dirname "$0")/.." && pwd)
 jobs=$(nproc)
 start=$SECONDS
-phase() { echo "== test.sh: $1 ($((SECONDS - start)) s)"; }
+phase() { echo "== test.sh: $1 (at $((SECONDS - start)) s)"; }
+
+"$root/deploy/install-deps.sh"
+phase "clang-format"
+"$root/deploy/format-check.sh"
 
 phase "normal build"
 "$root/deploy/build.sh" "$root/build"
 phase "normal tests"
 (cd "$root/build" && ctest --output-on-failure -j"$jobs")
 
-# -O1 and line tables only: the sanitized build is for finding faults, and it compiles in about
-# half the time of -O2 -g.
-phase "sanitizer + fuzz build"
-CC=clang CXX=clang++ "$root/deploy/build.sh" "$root/build-asan" -DTUBEGUARD_SANITIZE=ON \
-  -DTUBEGUARD_FUZZ=ON -DTUBEGUARD_BUILD_BENCH=OFF \
-  "-DCMAKE_CXX_FLAGS_RELWITHDEBINFO=-O1 -gline-tables-only" \
-  -DTUBEGUARD_FUZZ_SECONDS="${TUBEGUARD_FUZZ_SECONDS:-20}"
+phase "clang-tidy"
+JOBS=$jobs "$root/deploy/tidy.sh" "$root/build"
+
+# -O1 and line tables only: these builds are for finding faults, and compile far faster than
+# -O2 -g.
+sanitized=(-DCMAKE_C_COMPILER=clang -DCMAKE_CXX_COMPILER=clang++ -DTUBEGUARD_BUILD_BENCH=OFF
+  "-DCMAKE_CXX_FLAGS_RELWITHDEBINFO=-O1 -gline-tables-only")
+phase "ASan + UBSan and fuzz build"
+"$root/deploy/build.sh" "$root/build-asan" "${sanitized[@]}" -DTUBEGUARD_SANITIZE=ON \
+  -DTUBEGUARD_FUZZ=ON -DTUBEGUARD_FUZZ_SECONDS="${TUBEGUARD_FUZZ_SECONDS:-20}"
+phase "ASan + UBSan tests and fuzzing"
 # MUMPS and the Fortran runtime keep some allocations until exit; only our code is judged.
-export LSAN_OPTIONS="suppressions=$root/tests/lsan.supp:print_suppressions=0"
-export UBSAN_OPTIONS="print_stacktrace=1:halt_on_error=1"
-phase "sanitizer tests and fuzzing"
-(cd "$root/build-asan" && ctest --output-on-failure -j"$jobs")
+(
+  export LSAN_OPTIONS="suppressions=$root/tests/lsan.supp:print_suppressions=0"
+  export UBSAN_OPTIONS="print_stacktrace=1:halt_on_error=1"
+  cd "$root/build-asan" && ctest --output-on-failure -j"$jobs"
+)
+
+# The server is where the threads are: it and the programs that test it, nothing else.
+phase "ThreadSanitizer build"
+cmake -S "$root" -B "$root/build-tsan" -DCMAKE_BUILD_TYPE=RelWithDebInfo "${sanitized[@]}" \
+  -DTUBEGUARD_TSAN=ON >/dev/null
+cmake --build "$root/build-tsan" -j"$jobs" --target tubeguard server_tests state_tests recovery_tests
+phase "ThreadSanitizer server tests"
+# Every report goes to a file as well, so that a race in a server process fails the run even
+# when the test that drove it passed.
+tsan_logs="$root/build-tsan/tsan-reports"
+rm -rf "$tsan_logs" && mkdir -p "$tsan_logs"
+(
+  export TSAN_OPTIONS="halt_on_error=1:second_deadlock_stack=1:log_path=$tsan_logs/report"
+  cd "$root/build-tsan" && ctest --output-on-failure -j"$jobs" -L server
+)
+if compgen -G "$tsan_logs/report*" >/dev/null; then
+  cat "$tsan_logs"/report* >&2
+  echo "ThreadSanitizer reported the races above" >&2
+  exit 1
+fi
 phase "done"

@@ -1,12 +1,35 @@
 find_package(GTest REQUIRED)
 include(GoogleTest)
 
+# tubeguard_gtests(TARGET [TIMEOUT SECONDS] [LABELS L...]): the program's tests under ctest, one
+# per test case. Under the sanitizers a process costs far more to start (shadow memory, every
+# library mapped), so there the program runs whole, in four shards.
+function(tubeguard_gtests target)
+  cmake_parse_arguments(ARG "" "TIMEOUT" "LABELS" ${ARGN})
+  if(NOT ARG_TIMEOUT)
+    set(ARG_TIMEOUT 120)
+  endif()
+  set(labels)
+  if(ARG_LABELS)
+    set(labels LABELS "${ARG_LABELS}")
+  endif()
+  if(TUBEGUARD_SANITIZE OR TUBEGUARD_TSAN)
+    foreach(i RANGE 3)
+      add_test(NAME ${target}.shard${i} COMMAND ${target})
+      set_tests_properties(${target}.shard${i} PROPERTIES TIMEOUT 3000
+        ENVIRONMENT "GTEST_TOTAL_SHARDS=4;GTEST_SHARD_INDEX=${i}" ${labels})
+    endforeach()
+  else()
+    gtest_discover_tests(${target} DISCOVERY_TIMEOUT 60 PROPERTIES TIMEOUT ${ARG_TIMEOUT} ${labels})
+  endif()
+endfunction()
+
 # One test program per layer, mirroring the source tree.
 file(GLOB ENGINE_TEST_SOURCES CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/engine/*.cpp)
 if(ENGINE_TEST_SOURCES)
   add_executable(engine_tests ${ENGINE_TEST_SOURCES})
   target_link_libraries(engine_tests PRIVATE tubeguard::engine GTest::gtest_main)
-  gtest_discover_tests(engine_tests DISCOVERY_TIMEOUT 60)
+  tubeguard_gtests(engine_tests)
 endif()
 
 file(GLOB API_TEST_SOURCES CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/api/*.cpp)
@@ -14,8 +37,9 @@ if(API_TEST_SOURCES)
   add_executable(api_tests ${API_TEST_SOURCES})
   target_link_libraries(api_tests PRIVATE api GTest::gtest_main)
   target_compile_definitions(api_tests PRIVATE
-    TUBEGUARD_SCENARIO_DIR="${CMAKE_CURRENT_SOURCE_DIR}/scenarios")
-  gtest_discover_tests(api_tests DISCOVERY_TIMEOUT 60)
+    TUBEGUARD_SCENARIO_DIR="${CMAKE_CURRENT_SOURCE_DIR}/scenarios"
+    TUBEGUARD_OPENAPI="${PROJECT_SOURCE_DIR}/api/openapi.yaml")
+  tubeguard_gtests(api_tests)
 endif()
 
 add_subdirectory(cli)

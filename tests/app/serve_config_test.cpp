@@ -9,8 +9,8 @@
 #include <string>
 #include <vector>
 
-#include "server/log.hpp"
 #include "app/serve_config.hpp"
+#include "server/log.hpp"
 
 namespace tubeguard::app {
 

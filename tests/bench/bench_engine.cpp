@@ -13,8 +13,8 @@
 #include <cstring>
 #include <vector>
 
-#include "engine/session.hpp"
 #include "app/process_tuning.hpp"
+#include "engine/session.hpp"
 
 using namespace tubeguard::engine;
 

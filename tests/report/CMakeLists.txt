@@ -3,4 +3,4 @@ file(GLOB REPORT_TEST_SOURCES CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/*.cp
 add_executable(report_tests ${REPORT_TEST_SOURCES})
 target_include_directories(report_tests PRIVATE ${PROJECT_SOURCE_DIR}/tests/render)
 target_link_libraries(report_tests PRIVATE report GTest::gtest_main)
-gtest_discover_tests(report_tests DISCOVERY_TIMEOUT 60)
+tubeguard_gtests(report_tests)

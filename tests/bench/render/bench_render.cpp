@@ -75,9 +75,8 @@ bool has(const std::string& list, const char* what) {
 void drop(render::Figure& f, const std::string& what) {
   if (has(what, "markers")) f.markers.clear();
   if (has(what, "ticks"))
-    std::erase_if(f.markers, [](const render::Marker& m) {
-      return m.kind == render::Marker::Kind::tick;
-    });
+    std::erase_if(f.markers,
+                  [](const render::Marker& m) { return m.kind == render::Marker::Kind::tick; });
   if (has(what, "spans")) f.spans.clear();
   if (has(what, "text")) f.title.clear(), f.xlabel.clear();
   for (render::Panel& p : f.panels) {
@@ -89,8 +88,7 @@ void drop(render::Figure& f, const std::string& what) {
 }
 
 Measure once(render::Renderer& renderer, const api::Trace& trace,
-             const report::ReportOptions& options, const std::string& dropped,
-             std::string& png) {
+             const report::ReportOptions& options, const std::string& dropped, std::string& png) {
   Measure m;
   const double c0 = cpu_ms();
   const double t0 = now_ms();
@@ -191,14 +189,15 @@ int main(int argc, char** argv) {
       for (const render::Panel& p : f.panels)
         for (const render::Series& s : p.series) points += s.x.size();
       for (const render::Marker& m : f.markers) ticks += m.kind == render::Marker::Kind::tick;
-      std::printf("content         %zu series points, %zu spans, %zu markers (%zu ticks)\n",
-                  points, f.spans.size(), f.markers.size(), ticks);
+      std::printf("content         %zu series points, %zu spans, %zu markers (%zu ticks)\n", points,
+                  f.spans.size(), f.markers.size(), ticks);
     }
     std::printf("renderer        created in %.1f ms (not timed)\n", context_ms);
-    std::printf("cold image      total %.2f ms (build %.2f, layout %.2f, draw %.2f, readback "
-                "%.2f, encode %.2f)\n",
-                cold.total, cold.build, cold.t.layout_ms, cold.t.draw_ms, cold.t.readback_ms,
-                cold.t.encode_ms);
+    std::printf(
+        "cold image      total %.2f ms (build %.2f, layout %.2f, draw %.2f, readback "
+        "%.2f, encode %.2f)\n",
+        cold.total, cold.build, cold.t.layout_ms, cold.t.draw_ms, cold.t.readback_ms,
+        cold.t.encode_ms);
     std::printf("warm images     %ld repeats, ms per image:\n", repeat);
     row("  total", total);
     row("  total cpu", cpu);
@@ -216,8 +215,8 @@ int main(int argc, char** argv) {
         "cold_ms=%.3f png_bytes=%zu\n",
         trace.size(), repeat, quantile(total, 0.5), quantile(total, 0.9),
         *std::min_element(total.begin(), total.end()), quantile(cpu, 0.5), quantile(build, 0.5),
-        quantile(layout, 0.5), quantile(draw, 0.5), quantile(readback, 0.5),
-        quantile(encode, 0.5), cold.total, png.size());
+        quantile(layout, 0.5), quantile(draw, 0.5), quantile(readback, 0.5), quantile(encode, 0.5),
+        cold.total, png.size());
 
     if (out_path) {
       std::ofstream out(out_path, std::ios::binary | std::ios::trunc);
