@@ -5,15 +5,15 @@
 #include <iterator>
 #include <string>
 
-#include "render/render.hpp"
 #include "app/cli.hpp"
+#include "render/render.hpp"
 
 namespace tubeguard::app {
 
-using report::ReportOptions;
 using report::report_figure;
-using report::set_report_option;
 using report::report_panels;
+using report::ReportOptions;
+using report::set_report_option;
 namespace {
 
 constexpr std::size_t kMaxCsv = 1u << 30;
@@ -49,8 +49,7 @@ bool take_plot_flag(int argc, char** argv, int& i, ReportOptions& options) {
       set_report_option(options, a.substr(2), value);
     } catch (const render::RenderError& e) {
       // Name the flag as the user typed it.
-      const std::string what = e.what();
-      throw render::RenderError("--" + e.field(), what.substr(what.find(": ") + 2));
+      throw render::RenderError("--" + e.field(), e.message());
     }
   }
   return true;

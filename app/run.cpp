@@ -1,7 +1,6 @@
 // `tubeguard run FILE`: one scenario to completion, the result JSON on stdout.
 #include <unistd.h>
 
-#include <algorithm>
 #include <chrono>
 #include <cstdio>
 #include <fstream>
@@ -14,8 +13,9 @@
 #include "api/csv.hpp"
 #include "api/run.hpp"
 #include "api/scenario.hpp"
-#include "render/figure.hpp"
 #include "app/cli.hpp"
+#include "render/figure.hpp"
+#include "report/figure.hpp"
 
 namespace tubeguard::app {
 
@@ -85,6 +85,15 @@ class Progress {
   double start_, last_ = 0.0;
   bool shown_ = false;
 };
+
+// The plot flags over what the scenario implies: a --title replaces its name.
+ReportOptions with_scenario(ReportOptions plot, const api::Scenario& scenario) {
+  const ReportOptions implied = report::options_for(scenario);
+  if (plot.title.empty()) plot.title = implied.title;
+  plot.u_bounds = implied.u_bounds;
+  plot.brim = implied.brim;
+  return plot;
+}
 
 }  // namespace
 
@@ -184,13 +193,8 @@ int cli_run(int argc, char** argv) {
     }
   }
   if (!png_path.empty()) {
-    if (plot.title.empty()) plot.title = scenario.name;
-    plot.u_bounds = scenario.run.controller.u_bounds;
-    if (!scenario.run.controller.y_bounds.empty()) {
-      plot.brim = scenario.run.controller.y_bounds[0].hi;
-      for (const auto& b : scenario.run.controller.y_bounds) plot.brim = std::max(*plot.brim, b.hi);
-    }
-    if (const std::string error = write_plot(trace, plot, png_path); !error.empty()) {
+    if (const std::string error = write_plot(trace, with_scenario(plot, scenario), png_path);
+        !error.empty()) {
       std::fprintf(stderr, "tubeguard: %s\n", error.c_str());
       return 2;
     }

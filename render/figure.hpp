@@ -12,15 +12,20 @@
 namespace tubeguard::render {
 
 // A figure the renderer cannot draw as asked (size out of range, bad window, ...). `field` names
-// the parameter, so that callers can point at the offending option.
+// the parameter, so that callers can point at the offending option; what() is
+// "field: message".
 class RenderError : public std::runtime_error {
  public:
-  RenderError(std::string field, const std::string& message)
-      : std::runtime_error(field + ": " + message), field_(std::move(field)) {}
+  RenderError(std::string field, std::string message)
+      : std::runtime_error(field + ": " + message),
+        field_(std::move(field)),
+        message_(std::move(message)) {}
   const std::string& field() const { return field_; }
+  const std::string& message() const { return message_; }
 
  private:
   std::string field_;
+  std::string message_;
 };
 
 struct Color {

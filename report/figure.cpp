@@ -5,12 +5,14 @@
 #include <cmath>
 #include <cstdio>
 
+#include "api/scenario.hpp"
 #include "api/version.hpp"
 
 namespace tubeguard::report {
 namespace {
 
 using api::Trace;
+using render::Dash;
 using render::RenderError;
 
 double parse_number(std::string_view key, std::string_view v) {
@@ -98,62 +100,8 @@ std::string subscript(const char* stem, int i, int n) {
   return n > 1 ? stem + std::to_string(i + 1) : stem;
 }
 
-}  // namespace
-
-const std::vector<std::string>& report_panels() {
-  static const std::vector<std::string> names = {"levels", "input", "residual", "cusum", "attack"};
-  return names;
-}
-
-void set_report_option(ReportOptions& o, std::string_view key, std::string_view value) {
-  if (key == "panels") {
-    o.panels.clear();
-    for (std::size_t b = 0;;) {
-      const std::size_t e = value.find(',', b);
-      const std::string name(value.substr(b, e == std::string_view::npos ? e : e - b));
-      const auto& known = report_panels();
-      if (std::find(known.begin(), known.end(), name) == known.end())
-        throw RenderError("panels", "unknown panel '" + name.substr(0, 40) +
-                                        "' (levels, input, residual, cusum, attack)");
-      if (std::find(o.panels.begin(), o.panels.end(), name) == o.panels.end())
-        o.panels.push_back(name);
-      if (e == std::string_view::npos) break;
-      b = e + 1;
-    }
-  } else if (key == "from") {
-    o.from = parse_number(key, value);
-  } else if (key == "to") {
-    o.to = parse_number(key, value);
-  } else if (key == "inset") {
-    const std::size_t colon = value.find(':');
-    if (colon == std::string_view::npos) throw RenderError("inset", "must be T0:T1");
-    const double t0 = parse_number(key, value.substr(0, colon));
-    const double t1 = parse_number(key, value.substr(colon + 1));
-    if (!(t0 < t1)) throw RenderError("inset", "must be T0:T1 with T0 < T1");
-    o.inset = {t0, t1};
-  } else if (key == "width") {
-    o.width = parse_int(key, value);
-  } else if (key == "height") {
-    o.height = parse_int(key, value);
-  } else if (key == "scale") {
-    o.scale = parse_number(key, value);
-    if (o.scale < render::kMinScale || o.scale > render::kMaxScale)
-      throw RenderError("scale", "must be from 0.5 to 4");
-  } else if (key == "theme") {
-    if (value == "light") {
-      o.theme = render::Theme::light;
-    } else if (value == "dark") {
-      o.theme = render::Theme::dark;
-    } else {
-      throw RenderError("theme", "must be light or dark");
-    }
-  } else {
-    throw RenderError(std::string(key.substr(0, 40)), "unknown plot option");
-  }
-}
-
-render::Figure report_figure(const api::Trace& tr, const ReportOptions& o) {
-  using render::Dash;
+// The figure's frame: size, theme, title and the PNG's text chunks.
+render::Figure blank_figure(const ReportOptions& o) {
   render::Figure f;
   f.title = o.title;
   f.width = o.width;
@@ -163,16 +111,22 @@ render::Figure report_figure(const api::Trace& tr, const ReportOptions& o) {
   f.text = {{"Title", o.title.empty() ? "tubeguard run" : o.title},
             {"Software", "tubeguard " TUBEGUARD_VERSION}};
   if (!o.title.empty()) f.text.emplace_back("Scenario", o.title);
-  if (o.panels.empty()) throw RenderError("panels", "at least one panel is needed");
-  if (tr.size() == 0) throw RenderError("samples", "there are no samples to plot");
+  return f;
+}
 
-  const Trace::Column& t = tr.t;
+// The time window asked for: [from, to] of the options, the run's extent where not given.
+std::pair<double, double> limits(const Trace::Column& t, const ReportOptions& o) {
+  return {o.from.value_or(t.front()), o.to.value_or(t.back())};
+}
+
+// The samples of the window, with one sample either side so that lines reach the frame.
+// Throws when the window is empty or holds no sample.
+Window window(const Trace::Column& t, const ReportOptions& o) {
   const double t_first = t.front(), t_last = t.back();
-  const double from = o.from.value_or(t_first), to = o.to.value_or(t_last);
+  const auto [from, to] = limits(t, o);
   if (!(from < to) && !(from == to && t_first == t_last && !o.from && !o.to))
     throw RenderError(o.from ? "from" : "to", "the window must have from < to");
   Window w;
-  // One sample either side, so lines reach the frame.
   w.lo = std::lower_bound(t.begin(), t.end(), from) - t.begin();
   w.hi = std::upper_bound(t.begin(), t.end(), to) - t.begin();
   if (w.hi <= w.lo)
@@ -182,150 +136,313 @@ render::Figure report_figure(const api::Trace& tr, const ReportOptions& o) {
   if (w.lo > 0) --w.lo;
   if (w.hi < t.size()) ++w.hi;
   if (w.hi <= w.lo) throw RenderError("from", "no samples between from and to");
-  if (from < to) f.xlim = {from, to};
-  const Trace::Column tw = w.slice(t);
+  return w;
+}
 
-  auto series = [&](const Trace::Column& c, std::string label, int color, Dash dash,
-                    float width = 2.0f) {
-    return render::Series{std::move(label), tw, w.slice(c), color, width, dash};
-  };
+// The samples a panel draws from: the trace cut to the window.
+struct Source {
+  const Trace& tr;
+  const Window& w;
+  Trace::Column t;  // the window's times, shared by every series
 
-  int residual_panel = -1, cusum_panel = -1;
-  for (const std::string& name : o.panels) {
-    render::Panel p;
-    if (name == "levels") {
-      p.ylabel = "level [m]";
-      if (tr.x.empty() || tr.x[0].empty()) need({}, "levels", "x1");
-      bool deceived = false;
-      for (const auto& c : tr.ya) deceived = deceived || any_nonzero(c, w);
-      for (int i = 0; i < tr.nx; ++i) {
-        p.series.push_back(series(tr.x[i], "h" + std::to_string(i + 1) + " true", i, Dash::solid));
-        if (deceived && i < static_cast<int>(tr.y.size()) && !tr.y[i].empty() &&
-            any_nonzero(tr.ya[i], w))
-          p.series.push_back(
-              series(tr.y[i], "y" + std::to_string(i + 1) + " measured", i, Dash::dashed, 1.5f));
-      }
-      // Setpoints: one line per distinct setpoint column (the tanks track h2; h1's entry is
-      // its steady state).
-      bool same = true;
-      for (const auto& c : tr.setpoint) same = same && c == tr.setpoint[0];
-      for (int i = 0; i < static_cast<int>(tr.setpoint.size()) && !(same && i > 0); ++i)
-        parameter(p, t, tr.setpoint[i], w, same ? "setpoint" : subscript("setpoint ", i, tr.nx),
-                  same ? 7 : i, Dash::dotted);
-      if (o.brim) p.hlines.push_back({*o.brim, "brim", 7, Dash::solid, 1.5f});
-    } else if (name == "input") {
-      p.ylabel = "pump rate u";
-      if (tr.u.empty() || tr.u[0].empty()) need({}, "input", "u");
-      for (int i = 0; i < tr.nu; ++i) {
-        p.series.push_back(
-            series(tr.u[i], subscript("u", i, tr.nu) + " commanded", 0, Dash::solid));
-        bool differs = false;
-        if (i < static_cast<int>(tr.u_applied.size()) && tr.u_applied[i].size() == t.size())
-          for (std::size_t k = w.lo; k < w.hi && !differs; ++k)
-            differs = tr.u_applied[i][k] != tr.u[i][k];
-        if (differs)
-          p.series.push_back(series(tr.u_applied[i], subscript("u", i, tr.nu) + " applied", 3,
-                                    Dash::dashed, 1.5f));
-      }
-      for (std::size_t i = 0; i < o.u_bounds.size(); ++i) {
-        p.hlines.push_back({o.u_bounds[i].lo, i == 0 ? "bounds" : "", 7, Dash::dotted, 1.25f});
-        p.hlines.push_back({o.u_bounds[i].hi, "", 7, Dash::dotted, 1.25f});
-      }
-    } else if (name == "residual") {
-      p.ylabel = "residual \u2016y \u2212 ref\u2016";
-      need(tr.residual, "residual", "residual");
-      residual_panel = static_cast<int>(f.panels.size());
-      p.series.push_back(series(tr.residual, "residual", 0, Dash::solid));
-      parameter(p, t, tr.delta, w, "\u03b4 (drift)", 1, Dash::dashed);
-      parameter(p, t, tr.radius, w, "\u03b5 (tube radius)", 2, Dash::dotted);
-    } else if (name == "cusum") {
-      p.ylabel = "CUSUM S";
-      need(tr.cusum, "cusum", "cusum");
-      cusum_panel = static_cast<int>(f.panels.size());
-      p.series.push_back(series(tr.cusum, "S", 2, Dash::solid));
-      parameter(p, t, tr.threshold, w, "\u03b3 (threshold)", 3, Dash::dashed);
-    } else if (name == "attack") {
-      p.ylabel = "injected signal";
-      for (int i = 0; i < static_cast<int>(tr.ya.size()); ++i)
-        if (any_nonzero(tr.ya[i], w))
-          p.series.push_back(series(tr.ya[i], "sensor " + std::to_string(i + 1), i, Dash::solid));
-      for (int i = 0; i < static_cast<int>(tr.ua.size()); ++i)
-        if (any_nonzero(tr.ua[i], w))
-          p.series.push_back(series(tr.ua[i],
-                                    tr.nu > 1 ? "actuator " + std::to_string(i + 1) : "actuator",
-                                    3 + i, Dash::solid));
-      if (p.series.empty()) p.hlines.push_back({0.0, "no attack", 7, Dash::solid, 1.5f});
-    }
-    f.panels.push_back(std::move(p));
+  render::Series series(const Trace::Column& c, std::string label, int color, Dash dash,
+                        float width = 2.0f) const {
+    return render::Series{std::move(label), t, w.slice(c), color, width, dash};
   }
+};
 
-  // Attack windows: where attacks are active, or where a signal is injected in older files.
-  auto active = [&](std::size_t k) {
-    if (tr.attacks.size() == t.size()) return tr.attacks[k] > 0;
-    for (const auto& c : tr.ya)
-      if (c.size() == t.size() && c[k] != 0.0) return true;
-    for (const auto& c : tr.ua)
-      if (c.size() == t.size() && c[k] != 0.0) return true;
+// Setpoints: one line per distinct setpoint column (the tanks track h2; h1's entry is its
+// steady state).
+void setpoints(render::Panel& p, const Source& s) {
+  const Trace& tr = s.tr;
+  bool same = true;
+  for (const auto& c : tr.setpoint) same = same && c == tr.setpoint[0];
+  for (int i = 0; i < static_cast<int>(tr.setpoint.size()) && !(same && i > 0); ++i)
+    parameter(p, tr.t, tr.setpoint[i], s.w, same ? "setpoint" : subscript("setpoint ", i, tr.nx),
+              same ? 7 : i, Dash::dotted);
+}
+
+// True levels, the measurements where an attack deceives the sensors, setpoints and the brim.
+render::Panel levels_panel(const Source& s, const std::optional<double>& brim) {
+  const Trace& tr = s.tr;
+  render::Panel p;
+  p.ylabel = "level [m]";
+  if (tr.x.empty() || tr.x[0].empty()) need({}, "levels", "x1");
+  bool deceived = false;
+  for (const auto& c : tr.ya) deceived = deceived || any_nonzero(c, s.w);
+  for (int i = 0; i < tr.nx; ++i) {
+    p.series.push_back(s.series(tr.x[i], "h" + std::to_string(i + 1) + " true", i, Dash::solid));
+    if (deceived && i < static_cast<int>(tr.y.size()) && !tr.y[i].empty() &&
+        any_nonzero(tr.ya[i], s.w))
+      p.series.push_back(
+          s.series(tr.y[i], "y" + std::to_string(i + 1) + " measured", i, Dash::dashed, 1.5f));
+  }
+  setpoints(p, s);
+  if (brim) p.hlines.push_back({*brim, "brim", 7, Dash::solid, 1.5f});
+  return p;
+}
+
+// Whether the applied input of actuator i differs from the commanded one in the window.
+bool tampered(const Source& s, int i) {
+  const Trace& tr = s.tr;
+  if (i >= static_cast<int>(tr.u_applied.size()) || tr.u_applied[i].size() != tr.t.size())
     return false;
-  };
+  for (std::size_t k = s.w.lo; k < s.w.hi; ++k)
+    if (tr.u_applied[i][k] != tr.u[i][k]) return true;
+  return false;
+}
+
+// Commanded inputs, the applied ones where an attack alters them, and the input bounds.
+render::Panel input_panel(const Source& s, const std::vector<engine::Interval>& u_bounds) {
+  const Trace& tr = s.tr;
+  render::Panel p;
+  p.ylabel = "pump rate u";
+  if (tr.u.empty() || tr.u[0].empty()) need({}, "input", "u");
+  for (int i = 0; i < tr.nu; ++i) {
+    p.series.push_back(s.series(tr.u[i], subscript("u", i, tr.nu) + " commanded", 0, Dash::solid));
+    if (tampered(s, i))
+      p.series.push_back(
+          s.series(tr.u_applied[i], subscript("u", i, tr.nu) + " applied", 3, Dash::dashed, 1.5f));
+  }
+  for (std::size_t i = 0; i < u_bounds.size(); ++i) {
+    p.hlines.push_back({u_bounds[i].lo, i == 0 ? "bounds" : "", 7, Dash::dotted, 1.25f});
+    p.hlines.push_back({u_bounds[i].hi, "", 7, Dash::dotted, 1.25f});
+  }
+  return p;
+}
+
+render::Panel residual_panel(const Source& s) {
+  const Trace& tr = s.tr;
+  render::Panel p;
+  p.ylabel = "residual \u2016y \u2212 ref\u2016";
+  need(tr.residual, "residual", "residual");
+  p.series.push_back(s.series(tr.residual, "residual", 0, Dash::solid));
+  parameter(p, tr.t, tr.delta, s.w, "\u03b4 (drift)", 1, Dash::dashed);
+  parameter(p, tr.t, tr.radius, s.w, "\u03b5 (tube radius)", 2, Dash::dotted);
+  return p;
+}
+
+render::Panel cusum_panel(const Source& s) {
+  const Trace& tr = s.tr;
+  render::Panel p;
+  p.ylabel = "CUSUM S";
+  need(tr.cusum, "cusum", "cusum");
+  p.series.push_back(s.series(tr.cusum, "S", 2, Dash::solid));
+  parameter(p, tr.t, tr.threshold, s.w, "\u03b3 (threshold)", 3, Dash::dashed);
+  return p;
+}
+
+// The injected signals that are not zero throughout the window.
+render::Panel attack_panel(const Source& s) {
+  const Trace& tr = s.tr;
+  render::Panel p;
+  p.ylabel = "injected signal";
+  for (int i = 0; i < static_cast<int>(tr.ya.size()); ++i)
+    if (any_nonzero(tr.ya[i], s.w))
+      p.series.push_back(s.series(tr.ya[i], "sensor " + std::to_string(i + 1), i, Dash::solid));
+  for (int i = 0; i < static_cast<int>(tr.ua.size()); ++i)
+    if (any_nonzero(tr.ua[i], s.w))
+      p.series.push_back(s.series(tr.ua[i],
+                                  tr.nu > 1 ? "actuator " + std::to_string(i + 1) : "actuator",
+                                  3 + i, Dash::solid));
+  if (p.series.empty()) p.hlines.push_back({0.0, "no attack", 7, Dash::solid, 1.5f});
+  return p;
+}
+
+// A panel by its name (report_panels()); an unknown name gives an empty panel.
+render::Panel make_panel(const std::string& name, const Source& s, const ReportOptions& o) {
+  if (name == "levels") return levels_panel(s, o.brim);
+  if (name == "input") return input_panel(s, o.u_bounds);
+  if (name == "residual") return residual_panel(s);
+  if (name == "cusum") return cusum_panel(s);
+  if (name == "attack") return attack_panel(s);
+  return {};
+}
+
+// Whether an attack is active at sample k: the attacks column, or in older files a signal
+// injected there.
+bool attacked(const Trace& tr, std::size_t k) {
+  const std::size_t n = tr.t.size();
+  if (tr.attacks.size() == n) return tr.attacks[k] > 0;
+  for (const auto& c : tr.ya)
+    if (c.size() == n && c[k] != 0.0) return true;
+  for (const auto& c : tr.ua)
+    if (c.size() == n && c[k] != 0.0) return true;
+  return false;
+}
+
+// Attack windows over the whole run, each lasting to the end of its last step.
+std::vector<render::Span> attack_spans(const Trace& tr) {
+  const Trace::Column& t = tr.t;
+  std::vector<render::Span> spans;
   const double dt = t.size() > 1 ? t[1] - t[0] : 0.0;
   for (std::size_t k = 0; k < t.size();) {
-    if (!active(k)) {
+    if (!attacked(tr, k)) {
       ++k;
       continue;
     }
     const std::size_t b = k;
-    while (k < t.size() && active(k)) ++k;
-    f.spans.push_back({t[b], t[k - 1] + dt, "attack"});
+    while (k < t.size() && attacked(tr, k)) ++k;
+    spans.push_back({t[b], t[k - 1] + dt, "attack"});
   }
+  return spans;
+}
 
-  // Under a sustained attack the CUSUM restarts and alarms again every few steps: the first
-  // alarm of each episode gets a line and a label, the rest a tick, so the panels stay legible.
+// Under a sustained attack the CUSUM restarts and alarms again every few steps: the first alarm
+// of each episode gets a line and a label, the rest a tick, so the panels stay legible.
+std::vector<render::Marker> alarm_markers(const Trace& tr, const Window& w, int width) {
+  const Trace::Column& t = tr.t;
+  std::vector<render::Marker> markers;
+  if (tr.alarm.size() != t.size()) return markers;
   constexpr double kEpisodeGap = 5.0;  // seconds without an alarm that end an episode
   // At most one tick per pixel: a day-long attack raises hundreds of thousands of alarms.
-  const double pixel = (t[w.hi - 1] - t[w.lo]) / std::max(o.width, 1);
+  const double pixel = (t[w.hi - 1] - t[w.lo]) / std::max(width, 1);
   double last_alarm = -1e300, last_tick = -1e300;
-  if (tr.alarm.size() == t.size())
-    for (std::size_t k = 0; k < w.hi; ++k)
-      if (tr.alarm[k] != 0.0) {
-        const bool first = t[k] - last_alarm > kEpisodeGap;
-        last_alarm = t[k];
-        if (k < w.lo) continue;
-        if (!first && t[k] - last_tick < pixel) continue;
-        if (!first) last_tick = t[k];
-        f.markers.push_back({t[k], first ? "alarm " + fmt(t[k]) + " s" : "",
-                             first ? render::Marker::Kind::alarm : render::Marker::Kind::tick});
-      }
-  const std::size_t first_change = f.markers.size();
-  auto change = [&](const Trace::Column& c, std::size_t k, const char* what) {
-    if (c.size() != t.size() || k == 0 || c[k] == c[k - 1] || std::isnan(c[k])) return;
-    const std::string label = std::string(what) + fmt(c[k]);
-    // Both tanks' setpoints changed at once: one marker.
-    for (std::size_t i = first_change; i < f.markers.size(); ++i)
-      if (f.markers[i].x == t[k] && f.markers[i].label == label) return;
-    f.markers.push_back({t[k], label, render::Marker::Kind::change});
-  };
+  for (std::size_t k = 0; k < w.hi; ++k) {
+    if (tr.alarm[k] == 0.0) continue;
+    const bool first = t[k] - last_alarm > kEpisodeGap;
+    last_alarm = t[k];
+    if (k < w.lo) continue;
+    if (!first && t[k] - last_tick < pixel) continue;
+    if (!first) last_tick = t[k];
+    markers.push_back({t[k], first ? "alarm " + fmt(t[k]) + " s" : "",
+                       first ? render::Marker::Kind::alarm : render::Marker::Kind::tick});
+  }
+  return markers;
+}
+
+// A change marker where column c steps at sample k, unless markers from `first` on already
+// have it (both tanks' setpoints changed at once: one marker).
+void add_change(std::vector<render::Marker>& markers, std::size_t first, const Trace::Column& t,
+                const Trace::Column& c, std::size_t k, const char* what) {
+  if (c.size() != t.size() || k == 0 || c[k] == c[k - 1] || std::isnan(c[k])) return;
+  const std::string label = std::string(what) + fmt(c[k]);
+  for (std::size_t i = first; i < markers.size(); ++i)
+    if (markers[i].x == t[k] && markers[i].label == label) return;
+  markers.push_back({t[k], label, render::Marker::Kind::change});
+}
+
+// The tube switched, or a parameter or setpoint changed, within the window.
+void add_change_markers(const Trace& tr, const Window& w, std::vector<render::Marker>& markers) {
+  const Trace::Column& t = tr.t;
+  const std::size_t first = markers.size();
   for (std::size_t k = std::max<std::size_t>(w.lo, 1); k < w.hi; ++k) {
     if (tr.tube.size() == t.size() && tr.tube[k] != tr.tube[k - 1])
-      f.markers.push_back(
+      markers.push_back(
           {t[k], tr.tube[k] != 0.0 ? "tube on" : "tube off", render::Marker::Kind::change});
-    change(tr.radius, k, "\u03b5 = ");
-    change(tr.delta, k, "\u03b4 = ");
-    change(tr.threshold, k, "\u03b3 = ");
-    for (const auto& c : tr.setpoint) change(c, k, "setpoint ");
+    add_change(markers, first, t, tr.radius, k, "\u03b5 = ");
+    add_change(markers, first, t, tr.delta, k, "\u03b4 = ");
+    add_change(markers, first, t, tr.threshold, k, "\u03b3 = ");
+    for (const auto& c : tr.setpoint) add_change(markers, first, t, c, k, "setpoint ");
   }
+}
 
-  if (o.inset) {
-    render::Inset in;
-    in.x0 = o.inset->first;
-    in.x1 = o.inset->second;
-    in.host = residual_panel >= 0 ? residual_panel : cusum_panel;
-    if (in.host < 0) throw RenderError("inset", "needs the residual or the cusum panel");
-    for (int i : {residual_panel, cusum_panel})
-      if (i >= 0) in.panels.push_back(i);
-    f.inset = in;
+// The inset over [t0, t1], hosted by the residual panel (else the cusum one), showing both.
+render::Inset report_inset(std::pair<double, double> window, int residual, int cusum) {
+  render::Inset in;
+  in.x0 = window.first;
+  in.x1 = window.second;
+  in.host = residual >= 0 ? residual : cusum;
+  if (in.host < 0) throw RenderError("inset", "needs the residual or the cusum panel");
+  for (int i : {residual, cusum})
+    if (i >= 0) in.panels.push_back(i);
+  return in;
+}
+
+}  // namespace
+
+const std::vector<std::string>& report_panels() {
+  static const std::vector<std::string> names = {"levels", "input", "residual", "cusum", "attack"};
+  return names;
+}
+
+namespace {
+
+// "levels,cusum": known names only, each once, in the order given.
+std::vector<std::string> parse_panels(std::string_view value) {
+  std::vector<std::string> panels;
+  const auto& known = report_panels();
+  for (std::size_t b = 0;;) {
+    const std::size_t e = value.find(',', b);
+    const std::string name(value.substr(b, e == std::string_view::npos ? e : e - b));
+    if (std::find(known.begin(), known.end(), name) == known.end())
+      throw RenderError("panels", "unknown panel '" + name.substr(0, 40) +
+                                      "' (levels, input, residual, cusum, attack)");
+    if (std::find(panels.begin(), panels.end(), name) == panels.end()) panels.push_back(name);
+    if (e == std::string_view::npos) break;
+    b = e + 1;
   }
+  return panels;
+}
+
+// "T0:T1" with T0 < T1.
+std::pair<double, double> parse_inset(std::string_view value) {
+  const std::size_t colon = value.find(':');
+  if (colon == std::string_view::npos) throw RenderError("inset", "must be T0:T1");
+  const double t0 = parse_number("inset", value.substr(0, colon));
+  const double t1 = parse_number("inset", value.substr(colon + 1));
+  if (!(t0 < t1)) throw RenderError("inset", "must be T0:T1 with T0 < T1");
+  return {t0, t1};
+}
+
+}  // namespace
+
+void set_report_option(ReportOptions& o, std::string_view key, std::string_view value) {
+  if (key == "panels") {
+    o.panels = parse_panels(value);
+  } else if (key == "from") {
+    o.from = parse_number(key, value);
+  } else if (key == "to") {
+    o.to = parse_number(key, value);
+  } else if (key == "inset") {
+    o.inset = parse_inset(value);
+  } else if (key == "width") {
+    o.width = parse_int(key, value);
+  } else if (key == "height") {
+    o.height = parse_int(key, value);
+  } else if (key == "scale") {
+    o.scale = parse_number(key, value);
+    if (o.scale < render::kMinScale || o.scale > render::kMaxScale)
+      throw RenderError("scale", "must be from 0.5 to 4");
+  } else if (key == "theme") {
+    if (value != "light" && value != "dark") throw RenderError("theme", "must be light or dark");
+    o.theme = value == "dark" ? render::Theme::dark : render::Theme::light;
+  } else {
+    throw RenderError(std::string(key.substr(0, 40)), "unknown plot option");
+  }
+}
+
+render::Figure report_figure(const api::Trace& tr, const ReportOptions& o) {
+  render::Figure f = blank_figure(o);
+  if (o.panels.empty()) throw RenderError("panels", "at least one panel is needed");
+  if (tr.size() == 0) throw RenderError("samples", "there are no samples to plot");
+  const Window w = window(tr.t, o);
+  if (const auto [from, to] = limits(tr.t, o); from < to) f.xlim = {from, to};
+
+  const Source src{tr, w, w.slice(tr.t)};
+  int residual = -1, cusum = -1;
+  for (const std::string& name : o.panels) {
+    if (name == "residual") residual = static_cast<int>(f.panels.size());
+    if (name == "cusum") cusum = static_cast<int>(f.panels.size());
+    f.panels.push_back(make_panel(name, src, o));
+  }
+  f.spans = attack_spans(tr);
+  f.markers = alarm_markers(tr, w, o.width);
+  add_change_markers(tr, w, f.markers);
+  if (o.inset) f.inset = report_inset(*o.inset, residual, cusum);
   return f;
+}
+
+ReportOptions options_for(const api::Scenario& scenario) {
+  ReportOptions o;
+  o.title = scenario.name;
+  o.u_bounds = scenario.run.controller.u_bounds;
+  const auto& y_bounds = scenario.run.controller.y_bounds;
+  if (!y_bounds.empty()) {
+    o.brim = y_bounds[0].hi;
+    for (const auto& b : y_bounds) o.brim = std::max(*o.brim, b.hi);
+  }
+  return o;
 }
 
 }  // namespace tubeguard::report

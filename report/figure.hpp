@@ -13,6 +13,10 @@
 #include "engine/types.hpp"
 #include "render/figure.hpp"
 
+namespace tubeguard::api {
+struct Scenario;
+}
+
 namespace tubeguard::report {
 
 struct ReportOptions {
@@ -37,5 +41,10 @@ const std::vector<std::string>& report_panels();  // the names, in their usual o
 
 // Throws render::RenderError when the trace lacks what a panel needs or the window is empty.
 render::Figure report_figure(const api::Trace& trace, const ReportOptions& options);
+
+// The options a scenario implies: its name as the title (empty when it has none, so that a
+// caller can fall back to its own), its input bounds, and the brim at the highest upper level
+// bound (the default when it bounds no level).
+ReportOptions options_for(const api::Scenario& scenario);
 
 }  // namespace tubeguard::report

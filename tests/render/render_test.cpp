@@ -609,6 +609,18 @@ TEST(Render, AnotherFigureInBetweenDoesNotChangeTheBytes) {
       << "expected the bytes of a figure not to depend on what was drawn before";
 }
 
+TEST(Render, DestroyingARendererLeavesAnotherDrawing) {
+  const Figure f = Rich();
+  Renderer kept;
+  const std::string before = kept.png(f);
+  {
+    Renderer gone;
+    gone.png(f);
+  }  // its context was current last; destroying it releases that, not kept's
+  EXPECT_TRUE(kept.png(f) == before)
+      << "expected the same bytes from a renderer after another one on its thread was destroyed";
+}
+
 TEST(Render, ConcurrentRenderersDrawIdenticalImages) {
   const Figure f = Rich();
   const std::string reference = R().png(f);

@@ -88,13 +88,11 @@ TEST(Validate, PanelsThatWouldBeTooShortNameHeight) {
 TEST(Validate, BadTimeWindowNamesFrom) {
   const double nan = std::numeric_limits<double>::quiet_NaN();
   const double inf = std::numeric_limits<double>::infinity();
-  for (const auto& [lo, hi] :
+  // A pair, not a structured binding: clang 14 cannot capture one.
+  for (const auto& w :
        std::vector<std::pair<double, double>>{{1, 1}, {2, 1}, {nan, 1}, {0, inf}, {-inf, 0}})
-    EXPECT_EQ(Refused(With([lo, hi](Figure& f) {
-                f.xlim = {lo, hi};
-              })),
-              "from")
-        << "xlim [" << lo << ", " << hi << "]";
+    EXPECT_EQ(Refused(With([w](Figure& f) { f.xlim = w; })), "from")
+        << "xlim [" << w.first << ", " << w.second << "]";
 }
 
 TEST(Validate, BadPanelLimitsNameThePanel) {
@@ -150,6 +148,19 @@ TEST(Validate, TheMessageStartsWithTheField) {
     EXPECT_EQ(what.rfind("width: ", 0), 0u) << "expected \"width: ...\"; got " << what;
     EXPECT_NE(what.find("10"), std::string::npos) << "expected the value in: " << what;
   }
+}
+
+TEST(Validate, MessageIsTheTextAfterTheField) {
+  try {
+    validate(With([](Figure& f) { f.scale = 9; }));
+    FAIL() << "expected scale 9 to be refused";
+  } catch (const RenderError& e) {
+    EXPECT_EQ(e.field(), "scale");
+    EXPECT_EQ(e.message(), "must be from 0.5 to 4");
+    EXPECT_EQ(std::string(e.what()), e.field() + ": " + e.message());
+  }
+  const RenderError colon("inset", "must be T0:T1");
+  EXPECT_EQ(colon.message(), "must be T0:T1") << "a colon in the message stays in it";
 }
 
 TEST(Validate, DrawRefusesWhatValidateRefuses) {

@@ -1,4 +1,4 @@
-// Tests of the report figure (server/report.hpp): which panels, series, reference lines, spans
+// Tests of the report figure (report/figure.hpp): which panels, series, reference lines, spans
 // and markers a run's samples become, and the plot options as the CLI and HTTP give them.
 #include "report/figure.hpp"
 
@@ -12,6 +12,7 @@
 #include <utility>
 #include <vector>
 
+#include "api/scenario.hpp"
 #include "api/trace.hpp"
 #include "engine/session.hpp"
 #include "render/render.hpp"
@@ -578,7 +579,9 @@ TEST(SetReportOption, RejectsBadValuesNamingTheKey) {
       {"scale", "x"},    {"scale", "nan"},
       {"theme", "blue"}, {"theme", "Dark"},
       {"theme", ""}};
-  for (const auto& [key, value] : bad) {
+  for (const auto& [k, v] : bad) {
+    const std::string& key = k;  // clang 14 cannot capture a structured binding
+    const std::string& value = v;
     ReportOptions o;
     EXPECT_EQ(FieldOf([&] { set_report_option(o, key, value); }), key)
         << key << "=" << value << ": expected a RenderError naming " << key;
@@ -604,6 +607,30 @@ TEST(SetReportOption, MessagesSayWhatIsAllowed) {
   EXPECT_NE(theme.find("light or dark"), std::string::npos) << theme;
   const std::string inset = MessageOf([&] { set_report_option(o, "inset", "5:1"); });
   EXPECT_NE(inset.find("T0 < T1"), std::string::npos) << inset;
+}
+
+TEST(OptionsFor, TakesTheNameTheInputBoundsAndTheHighestLevelBound) {
+  api::Scenario sc;
+  sc.name = "fig 3";
+  sc.run.controller.u_bounds = {{0.0, 1.5}};
+  sc.run.controller.y_bounds = {{0.0, 0.5}, {0.1, 0.7}, {0.0, 0.6}};
+  const ReportOptions o = options_for(sc);
+  EXPECT_EQ(o.title, "fig 3");
+  ASSERT_EQ(o.u_bounds.size(), 1u);
+  EXPECT_EQ(o.u_bounds[0].lo, 0.0);
+  EXPECT_EQ(o.u_bounds[0].hi, 1.5);
+  ASSERT_TRUE(o.brim.has_value());
+  EXPECT_EQ(*o.brim, 0.7) << "expected the brim at the highest upper bound, even below 1 m";
+  const ReportOptions defaults;
+  EXPECT_EQ(o.panels, defaults.panels) << "expected only title, bounds and brim to be set";
+  EXPECT_EQ(o.width, defaults.width);
+}
+
+TEST(OptionsFor, LeavesTheTitleEmptyAndTheBrimAtItsDefaultWhenTheScenarioSaysNothing) {
+  const ReportOptions o = options_for(api::Scenario{});
+  EXPECT_EQ(o.title, "") << "expected an empty title, for the caller to fall back on";
+  EXPECT_TRUE(o.u_bounds.empty());
+  EXPECT_EQ(o.brim, ReportOptions{}.brim);
 }
 
 }  // namespace
