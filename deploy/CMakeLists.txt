@@ -26,22 +26,50 @@ install(FILES ${CMAKE_CURRENT_BINARY_DIR}/tubeguard.1.gz DESTINATION ${CMAKE_INS
 install(FILES ${CMAKE_CURRENT_BINARY_DIR}/tubeguard.service DESTINATION lib/systemd/system)
 install(FILES debian/tubeguard.conf DESTINATION ${CMAKE_INSTALL_FULL_SYSCONFDIR}/tubeguard)
 
+# The licence (DEP-5) and the changelog, where Debian policy puts them. debian/changelog is the
+# package's version: its first entry must be of this project version, and its Debian revision
+# (0.1.0-1: the first packaging of 0.1.0) becomes the package's.
+file(STRINGS debian/changelog TUBEGUARD_CHANGELOG_TOP LIMIT_COUNT 1)
+if(NOT TUBEGUARD_CHANGELOG_TOP MATCHES "^tubeguard \\(([^ ()]+)-([0-9][^ ()-]*)\\) ")
+  message(FATAL_ERROR
+    "deploy/debian/changelog: the first line must be 'tubeguard (VERSION-REVISION) ...'")
+endif()
+if(NOT CMAKE_MATCH_1 STREQUAL PROJECT_VERSION)
+  message(FATAL_ERROR "deploy/debian/changelog starts at ${CMAKE_MATCH_1}, the project is "
+    "${PROJECT_VERSION}: add an entry for ${PROJECT_VERSION}-1")
+endif()
+set(TUBEGUARD_DEBIAN_REVISION ${CMAKE_MATCH_2})
+set_property(DIRECTORY APPEND PROPERTY CMAKE_CONFIGURE_DEPENDS debian/changelog)
+# -n: no name or time stamp in the gzip header, so that the same changelog gives the same bytes.
+execute_process(COMMAND gzip -9nc ${CMAKE_CURRENT_SOURCE_DIR}/debian/changelog
+  OUTPUT_FILE ${CMAKE_CURRENT_BINARY_DIR}/changelog.Debian.gz RESULT_VARIABLE TUBEGUARD_GZIP_RC)
+if(NOT TUBEGUARD_GZIP_RC EQUAL 0)
+  message(FATAL_ERROR "gzip of deploy/debian/changelog failed: ${TUBEGUARD_GZIP_RC}")
+endif()
+install(FILES debian/copyright ${CMAKE_CURRENT_BINARY_DIR}/changelog.Debian.gz
+  DESTINATION ${CMAKE_INSTALL_DATADIR}/doc/tubeguard)
+install(FILES debian/lintian-overrides DESTINATION ${CMAKE_INSTALL_DATADIR}/lintian/overrides
+  RENAME tubeguard)
+
 # ---- The Debian package ---------------------------------------------------------------------
 set(CPACK_GENERATOR DEB)
 set(CPACK_PACKAGE_NAME tubeguard)
 set(CPACK_PACKAGE_CONTACT "tubeguard <dev@tubeguard.invalid>")
 set(CPACK_PACKAGE_DESCRIPTION_SUMMARY
   "detection of false-data-injection attacks by tube MPC and CUSUM")
+# Lines of at most 80 characters (lintian).
 string(CONCAT CPACK_PACKAGE_DESCRIPTION
-  "tubeguard co-designs the controller and the detector of a cyber-physical system: a\n"
-  "nonlinear MPC keeps the predicted outputs within a tube around a reference it commits to,\n"
-  "and a CUSUM detector raises an alarm when the measured outputs leave it. It runs scenarios\n"
-  "to completion (tubeguard run) and serves live sessions over a JSON HTTP API (tubeguard\n"
-  "serve, the systemd service tubeguard.service).")
+  "tubeguard co-designs the controller and the detector of a cyber-physical\n"
+  "system: a nonlinear MPC keeps the predicted outputs within a tube around a\n"
+  "reference it commits to, and a CUSUM detector raises an alarm when the\n"
+  "measured outputs leave it. It runs scenarios to completion (tubeguard run)\n"
+  "and serves live sessions over a JSON HTTP API (tubeguard serve, the systemd\n"
+  "service tubeguard.service).")
 # The files sit where the unit and the conffile list say: under the configured prefix
 # (/usr by default, see the top-level CMakeLists.txt).
 set(CPACK_PACKAGING_INSTALL_PREFIX ${CMAKE_INSTALL_PREFIX})
 set(CPACK_STRIP_FILES ON)
+set(CPACK_DEBIAN_PACKAGE_RELEASE ${TUBEGUARD_DEBIAN_REVISION})
 set(CPACK_DEBIAN_FILE_NAME DEB-DEFAULT)
 set(CPACK_DEBIAN_PACKAGE_SECTION science)
 # Shared-library dependencies from dpkg-shlibdeps; the rest by name: adduser for postinst, the

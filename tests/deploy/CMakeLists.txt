@@ -1,5 +1,6 @@
-# The Debian package, end to end, as root on the test machine: cpack, dpkg -i, the unit, the
-# service as its ExecStart runs it, dpkg --purge. Skipped (77) when not root or without dpkg.
+# The Debian package, end to end, as root on the test machine: cpack, lintian, dpkg -i, the
+# unit, the service as its ExecStart runs it, dpkg --purge. Skipped (77) when not root or without
+# dpkg.
 # Not in sanitizer builds: the package is of the normal build.
 if(NOT TUBEGUARD_SANITIZE)
   add_test(NAME deploy.deb

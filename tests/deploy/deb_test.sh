@@ -1,12 +1,12 @@
 #!/usr/bin/env bash
 # The Debian package end to end: tests/deploy/deb_test.sh BUILD_DIR [PREFIX]
-#   cpack -G DEB from the built BUILD_DIR, dpkg -i, the installed files and user,
-#   systemd-analyze verify of the unit, the service started exactly as the unit's ExecStart
-#   says (as its User, with the packaged configuration; --listen on the command line picks a
-#   free port, since the command line wins), a session over HTTP, SIGTERM (exit 0),
-#   dpkg --purge, and nothing left behind.
-# Needs root and dpkg: exits 77 (skipped) without them. Installs system-wide, so it refuses to
-# run where a tubeguard package or user exists already.
+#   cpack -G DEB from the built BUILD_DIR, its copyright and changelog, lintian (any E: line
+#   fails), dpkg -i, the installed files and user, systemd-analyze verify of the unit, the
+#   service started exactly as the unit's ExecStart says (as its User, with the packaged
+#   configuration; --listen on the command line picks a free port, since the command line
+#   wins), a session over HTTP, SIGTERM (exit 0), dpkg --purge, and nothing left behind.
+# Needs root and dpkg: exits 77 (skipped) without them; fails without lintian. Installs
+# system-wide, so it refuses to run where a tubeguard package or user exists already.
 set -uo pipefail
 build=$1
 prefix=${2:-/usr}
@@ -60,6 +60,33 @@ for dep in adduser fonts-dejavu-core libc6 libstdc++6 libipopt; do
 done
 dpkg-deb --fsys-tarfile "$deb" | tar -t >"$work/contents" || fail "cannot list $deb"
 step "$(basename "$deb"): $(grep -vc '/$' "$work/contents") files; Depends: $depends"
+for f in copyright changelog.Debian.gz; do
+  grep -qx "\./usr/share/doc/tubeguard/$f" "$work/contents" ||
+    fail "the package lacks /usr/share/doc/tubeguard/$f"
+done
+# The changelog's first entry is the package's version (deploy/CMakeLists.txt takes it from there).
+version=$(dpkg-deb -f "$deb" Version)
+mkdir "$work/doc"
+dpkg-deb --fsys-tarfile "$deb" | tar -x -C "$work/doc" ./usr/share/doc/tubeguard/changelog.Debian.gz ||
+  fail "cannot extract the changelog"
+top=$(gzip -dc "$work/doc/usr/share/doc/tubeguard/changelog.Debian.gz" | head -n1)
+case "$top" in
+  "tubeguard ($version) "*) ;;
+  *) fail "the changelog starts with '$top', the package is version $version" ;;
+esac
+
+# ---- Lintian: any error fails; warnings are shown -------------------------------------------
+# A clean machine has it from deploy/install-deps.sh; without it the package would go unchecked.
+command -v lintian >/dev/null || fail "lintian is not installed (deploy/install-deps.sh installs it)"
+step "lintian $(basename "$deb")"
+lintian "$deb" >"$work/lintian.out" 2>&1
+lintian_rc=$?
+# Its complaint about running as root is not about the package.
+grep -v '^running with root privileges is not recommended!$' "$work/lintian.out" >"$work/lintian.log"
+sed 's/^/    /' "$work/lintian.log"
+grep -q '^E: ' "$work/lintian.log" && fail "lintian reports errors (E: above)"
+# 2 is "errors found" (its --fail-on error), caught above; 1 is lintian itself failing.
+[ "$lintian_rc" = 0 ] || fail "lintian exited with status $lintian_rc"
 
 # ---- Install ------------------------------------------------------------------------------------
 step "dpkg -i"
