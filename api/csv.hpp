@@ -1,13 +1,14 @@
 // The samples CSV of the contract: t,x1,x2,y1,y2,u,u_applied,ref1,ref2,residual,cusum,alarm,
 // slack, then tubeguard's own columns: injected signals, solver status and iterations, the number
-// of active attacks and the parameters in force (tube, radius, delta, threshold, setpoint).
+// of active attacks and the parameters in force (tube, radius, delta, threshold, setpoint); the
+// columns are the CSV fields of engine::sample_fields, in its order.
 // Numbers are written in the shortest form that reads back to the same double, so the
 // file is exact and the same run always gives the same bytes.
 #pragma once
 
 #include <string>
 
-#include "engine/session.hpp"
+#include "engine/sample.hpp"
 
 namespace tubeguard::api {
 

@@ -2,7 +2,9 @@
 
 #include <algorithm>
 #include <cmath>
+#include <iterator>
 #include <sstream>
+#include <type_traits>
 #include <variant>
 
 #include "api/csv.hpp"
@@ -14,13 +16,12 @@ namespace tubeguard::api {
 using nlohmann::json;
 
 // ---- SampleStore ----------------------------------------------------------------------------
-// Row layout: k, t, x[nx], y[nx], ref[nx], ya[nx], u[nu], u_applied[nu], ua[nu], residual,
-// cusum, alarm, slack, tube_active, solver_ok, solver_status, iterations, solve_ms.
+// A row holds every value of engine::sample_fields, in its order (k first).
 
 SampleStore::SampleStore(int nx, int nu, std::size_t capacity)
     : nx_(nx),
       nu_(nu),
-      width_(16 + 5 * nx + 3 * nu),
+      width_(engine::sample_width(nx, nu)),
       capacity_(std::max<std::size_t>(capacity, 1)) {}
 
 void SampleStore::push(const engine::Sample& s) {
@@ -33,49 +34,17 @@ void SampleStore::push(const engine::Sample& s) {
     ++size_;
   }
   double* r = data_.data() + slot * width_;
-  *r++ = static_cast<double>(s.k);
-  *r++ = s.t;
-  for (const engine::Vec* v :
-       {&s.x, &s.y, &s.ref, &s.sensor_attack, &s.setpoint, &s.u, &s.u_applied, &s.actuator_attack})
-    for (int i = 0; i < v->size(); ++i) *r++ = (*v)[i];
-  for (double d :
-       {s.residual, s.cusum, double(s.alarm), s.slack, double(s.tube_active), double(s.solver_ok),
-        double(s.solver_status), double(s.iterations), s.solve_ms, double(s.attacks_active),
-        double(s.tube_enabled), s.radius, s.delta, s.threshold})
-    *r++ = d;
+  for (const engine::SampleField& f : engine::sample_fields)
+    for (int i = 0, n = f.width(nx_, nu_); i < n; ++i) *r++ = f.get(s, i);
 }
 
 engine::Sample SampleStore::at(std::size_t i) const {
   const double* r = data_.data() + ((head_ + i) % capacity_) * width_;
   engine::Sample s;
-  s.k = static_cast<long>(*r++);
-  s.t = *r++;
-  auto take = [&](engine::Vec& v, int n) {
-    v.resize(n);
-    for (int j = 0; j < n; ++j) v[j] = *r++;
-  };
-  take(s.x, nx_);
-  take(s.y, nx_);
-  take(s.ref, nx_);
-  take(s.sensor_attack, nx_);
-  take(s.setpoint, nx_);
-  take(s.u, nu_);
-  take(s.u_applied, nu_);
-  take(s.actuator_attack, nu_);
-  s.residual = *r++;
-  s.cusum = *r++;
-  s.alarm = *r++ != 0.0;
-  s.slack = *r++;
-  s.tube_active = *r++ != 0.0;
-  s.solver_ok = *r++ != 0.0;
-  s.solver_status = static_cast<int>(*r++);
-  s.iterations = static_cast<int>(*r++);
-  s.solve_ms = *r++;
-  s.attacks_active = static_cast<int>(*r++);
-  s.tube_enabled = *r++ != 0.0;
-  s.radius = *r++;
-  s.delta = *r++;
-  s.threshold = *r++;
+  for (const engine::SampleField& f : engine::sample_fields) {
+    f.resize(s, nx_, nu_);
+    for (int j = 0, n = f.width(nx_, nu_); j < n; ++j) f.set(s, j, *r++);
+  }
   return s;
 }
 
@@ -250,9 +219,48 @@ double finite_number(const json& v, const char* path) {
   return d;
 }
 
+// The attack object of the contract from an attack command, with start and end from now.
+json attack_object(const json& cmd, double now) {
+  json a = cmd;
+  a.erase("cmd");
+  a.erase("duration");
+  double start = now;
+  if (cmd.contains("start")) {
+    start = finite_number(cmd["start"], "start");
+    if (start < now - engine::kTimeTolerance)
+      throw ScenarioError("start", "must not be in the past (now is t = " + json(now).dump() + ")");
+    if (start > limits::max_time) throw ScenarioError("start", "must be <= 1e9");
+  }
+  a["start"] = start;
+  if (cmd.contains("duration")) {
+    const double d = finite_number(cmd["duration"], "duration");
+    if (!(d > 0.0)) throw ScenarioError("duration", "must be > 0");
+    if (start + d > limits::max_time)
+      throw ScenarioError("duration", "must end the attack by t = 1e9");
+    a["end"] = start + d;
+  }
+  return a;
+}
+
 }  // namespace
 
 json LiveSession::command(const json& cmd) {
+  using Handler = void (LiveSession::*)(const json& cmd, json& answer);
+  // clang-format off
+  static constexpr struct {
+    const char* name;
+    Handler handler;
+  } commands[] = {
+      {"attack", &LiveSession::attack_command},
+      {"stop_attack", &LiveSession::stop_attack_command},
+      {"set", &LiveSession::set_command},
+      {"pause", &LiveSession::pause_command},
+      {"resume", &LiveSession::resume_command},
+      {"step", &LiveSession::step_command},
+      {"pace", &LiveSession::pace_command},
+      {"ack_alarm", &LiveSession::ack_alarm_command},
+  };
+  // clang-format on
   if (!cmd.is_object()) throw ScenarioError("", "a command must be a JSON object");
   const json& name_v = need(cmd, "cmd");
   if (!name_v.is_string()) throw ScenarioError("cmd", "must be a string");
@@ -262,113 +270,15 @@ json LiveSession::command(const json& cmd) {
   if (log_.size() >= options_.max_commands)
     throw LimitError(
         "", "a session takes at most " + std::to_string(options_.max_commands) + " commands");
-  const int nx = session_.plant().nx(), nu = session_.plant().nu();
-  json answer = {{"cmd", name}, {"k", k()}, {"t", t()}};
-
-  if (name == "attack") {
-    only(cmd, {"channel", "index", "profile", "start", "duration"});
-    json a = cmd;  // the attack object of the contract, with start and end from now
-    a.erase("cmd");
-    a.erase("duration");
-    double start = t();
-    if (cmd.contains("start")) {
-      start = finite_number(cmd["start"], "start");
-      if (start < t() - engine::kTimeTolerance)
-        throw ScenarioError("start",
-                            "must not be in the past (now is t = " + json(t()).dump() + ")");
-      if (start > limits::max_time) throw ScenarioError("start", "must be <= 1e9");
-    }
-    a["start"] = start;
-    if (cmd.contains("duration")) {
-      const double d = finite_number(cmd["duration"], "duration");
-      if (!(d > 0.0)) throw ScenarioError("duration", "must be > 0");
-      if (start + d > limits::max_time)
-        throw ScenarioError("duration", "must end the attack by t = 1e9");
-      a["end"] = start + d;
-    }
-    engine::AttackConfig config = parse_attack(a, "", nx, nu);
-    if (session_.attacks().size() >= options_.max_attacks)
-      throw LimitError(
-          "", "a session holds at most " + std::to_string(options_.max_attacks) + " attacks");
-    const std::size_t values = series_values(config);
-    if (series_values_ + values > options_.max_series_values)
-      throw LimitError("profile.values", "the series attacks of a session hold at most " +
-                                             std::to_string(options_.max_series_values) +
-                                             " values together; this one would make " +
-                                             std::to_string(series_values_ + values));
-    if (const auto* r = std::get_if<engine::Replay>(&config.profile)) {
-      const double oldest = engine::step_time(session_.history_first_step(), dt());
-      if (r->record_start < oldest - engine::kTimeTolerance)
-        throw ScenarioError("profile.record_start", "must be >= " + json(oldest).dump() +
-                                                        " (older clean values are no longer kept)");
-    }
-    const std::size_t id = session_.add_attack(std::move(config));
-    series_values_ += values;
-    answer["id"] = id;
-    answer["k"] = engine::first_step_at(start, dt());
-    answer["t"] = engine::step_time(answer["k"].get<long>(), dt());
-    answer["start"] = start;
-    answer["end"] = a.contains("end") ? a["end"] : json(nullptr);
-  } else if (name == "stop_attack") {
-    only(cmd, {"id"});
-    const json& id = need(cmd, "id");
-    if (!id.is_number_integer() || id.get<long>() < 0 ||
-        id.get<std::size_t>() >= session_.attacks().size())
-      throw ScenarioError("id", "no such attack");
-    session_.stop_attack(id.get<std::size_t>());
-    answer["id"] = id;
-  } else if (name == "set") {
-    only(cmd, {"params"});
-    const json& params = need(cmd, "params");
-    if (!params.is_object() || params.empty())
-      throw ScenarioError("params", "must be a non-empty object of parameter: value");
-    std::vector<engine::Setting> settings;
-    for (const auto& [key, value] : params.items())
-      settings.push_back(parse_setting(key, value, "params." + safe_excerpt(key), nx));
-    for (const auto& s : settings) session_.apply(s);  // all or nothing
-    answer["params"] = params;
-  } else if (name == "pause") {
-    only(cmd, {});
-    if (state_ != State::running) throw StateError("session is not running");
-    set_state(State::paused);
-  } else if (name == "resume") {
-    only(cmd, {});
-    if (state_ != State::paused) throw StateError("session is not paused");
-    set_state(State::running);
-  } else if (name == "step") {
-    only(cmd, {"n"});
-    long n = 1;
-    if (cmd.contains("n")) {
-      const json& v = cmd["n"];
-      // Steps of a command run back to back on the shared stepper: bounded, so that one
-      // request cannot stall every other session for long.
-      if (!v.is_number_integer() || v.get<long>() < 1 || v.get<long>() > 1000)
-        throw ScenarioError("n", "must be an integer from 1 to 1000");
-      n = v.get<long>();
-    }
-    if (state_ != State::paused && pace_.kind != Pace::manual)
-      throw StateError("steps are explicit only when paused or at pace \"manual\"");
-    if (pending_steps_ > 0) throw StateError("a step command is still running");
-    // The steps themselves are run by whoever steps the session (run_pending_step), one at a
-    // time and interleaved with other sessions; the caller answers when pending_steps() is 0.
-    pending_steps_ = n;
-    step_k0_ = k();
-    step_log_ = log_.size();
-    step_open_ = true;
-    answer["steps"] = n;
-  } else if (name == "pace") {
-    only(cmd, {"pace"});
-    pace_ = parse_pace(need(cmd, "pace"), "pace");
-    answer["pace"] = pace_json(pace_);
-  } else if (name == "ack_alarm") {
-    only(cmd, {});
-    answer["acknowledged"] = unacknowledged_;
-    unacknowledged_ = 0;
-  } else {
-    throw ScenarioError("cmd", "unknown command \"" + safe_excerpt(name) +
-                                   "\" (attack, stop_attack, set, pause, resume, step, pace, "
-                                   "ack_alarm)");
+  const auto* c = std::find_if(std::begin(commands), std::end(commands),
+                               [&](const auto& row) { return name == row.name; });
+  if (c == std::end(commands)) {
+    std::string known;
+    for (const auto& row : commands) known += (known.empty() ? "" : ", ") + std::string(row.name);
+    throw ScenarioError("cmd", "unknown command \"" + safe_excerpt(name) + "\" (" + known + ")");
   }
+  json answer = {{"cmd", name}, {"k", k()}, {"t", t()}};
+  (this->*c->handler)(cmd, answer);
   answer["seq"] = log_.size();
   log_.push_back({{"seq", log_.size()},
                   {"k", answer["k"]},
@@ -379,20 +289,126 @@ json LiveSession::command(const json& cmd) {
   return answer;
 }
 
+void LiveSession::attack_command(const json& cmd, json& answer) {
+  only(cmd, {"channel", "index", "profile", "start", "duration"});
+  const json a = attack_object(cmd, t());
+  engine::AttackConfig config = parse_attack(a, "", session_.plant().nx(), session_.plant().nu());
+  admit(config);
+  const std::size_t values = series_values(config);
+  const std::size_t id = session_.add_attack(std::move(config));
+  series_values_ += values;
+  const double start = a["start"].get<double>();
+  answer["id"] = id;
+  answer["k"] = engine::first_step_at(start, dt());
+  answer["t"] = engine::step_time(answer["k"].get<long>(), dt());
+  answer["start"] = start;
+  answer["end"] = a.contains("end") ? a["end"] : json(nullptr);
+}
+
+void LiveSession::admit(const engine::AttackConfig& config) const {
+  if (session_.attacks().size() >= options_.max_attacks)
+    throw LimitError(
+        "", "a session holds at most " + std::to_string(options_.max_attacks) + " attacks");
+  const std::size_t values = series_values(config);
+  if (series_values_ + values > options_.max_series_values)
+    throw LimitError("profile.values", "the series attacks of a session hold at most " +
+                                           std::to_string(options_.max_series_values) +
+                                           " values together; this one would make " +
+                                           std::to_string(series_values_ + values));
+  if (const auto* r = std::get_if<engine::Replay>(&config.profile)) {
+    const double oldest = engine::step_time(session_.history_first_step(), dt());
+    if (r->record_start < oldest - engine::kTimeTolerance)
+      throw ScenarioError("profile.record_start", "must be >= " + json(oldest).dump() +
+                                                      " (older clean values are no longer kept)");
+  }
+}
+
+void LiveSession::stop_attack_command(const json& cmd, json& answer) {
+  only(cmd, {"id"});
+  const json& id = need(cmd, "id");
+  if (!id.is_number_integer() || id.get<long>() < 0 ||
+      id.get<std::size_t>() >= session_.attacks().size())
+    throw ScenarioError("id", "no such attack");
+  session_.stop_attack(id.get<std::size_t>());
+  answer["id"] = id;
+}
+
+void LiveSession::set_command(const json& cmd, json& answer) {
+  only(cmd, {"params"});
+  const json& params = need(cmd, "params");
+  if (!params.is_object() || params.empty())
+    throw ScenarioError("params", "must be a non-empty object of parameter: value");
+  std::vector<engine::Setting> settings;
+  for (const auto& [key, value] : params.items())
+    settings.push_back(
+        parse_setting(key, value, "params." + safe_excerpt(key), session_.plant().nx()));
+  for (const auto& s : settings) session_.apply(s);  // all or nothing
+  answer["params"] = params;
+}
+
+void LiveSession::pause_command(const json& cmd, json&) {
+  only(cmd, {});
+  if (state_ != State::running) throw StateError("session is not running");
+  set_state(State::paused);
+}
+
+void LiveSession::resume_command(const json& cmd, json&) {
+  only(cmd, {});
+  if (state_ != State::paused) throw StateError("session is not paused");
+  set_state(State::running);
+}
+
+void LiveSession::step_command(const json& cmd, json& answer) {
+  only(cmd, {"n"});
+  long n = 1;
+  if (cmd.contains("n")) {
+    const json& v = cmd["n"];
+    // Steps of a command run back to back on the shared stepper: bounded, so that one
+    // request cannot stall every other session for long.
+    if (!v.is_number_integer() || v.get<long>() < 1 || v.get<long>() > 1000)
+      throw ScenarioError("n", "must be an integer from 1 to 1000");
+    n = v.get<long>();
+  }
+  if (state_ != State::paused && pace_.kind != Pace::manual)
+    throw StateError("steps are explicit only when paused or at pace \"manual\"");
+  if (pending_steps_ > 0) throw StateError("a step command is still running");
+  // The steps themselves are run by whoever steps the session (run_pending_step), one at a
+  // time and interleaved with other sessions; the caller answers when pending_steps() is 0.
+  pending_steps_ = n;
+  step_k0_ = k();
+  step_log_ = log_.size();
+  step_open_ = true;
+  answer["steps"] = n;
+}
+
+void LiveSession::pace_command(const json& cmd, json& answer) {
+  only(cmd, {"pace"});
+  pace_ = parse_pace(need(cmd, "pace"), "pace");
+  answer["pace"] = pace_json(pace_);
+}
+
+void LiveSession::ack_alarm_command(const json& cmd, json& answer) {
+  only(cmd, {});
+  answer["acknowledged"] = unacknowledged_;
+  unacknowledged_ = 0;
+}
+
 json LiveSession::describe() const {
   const auto& c = session_.config();
   const std::string self = "/v1/sessions/" + id_;
-  json params = {
-      {"controller.tube.radius", c.controller.tube.radius},
-      {"controller.tube.enabled", c.controller.tube.enabled},
-      {"controller.setpoint",
-       std::vector<double>(c.controller.setpoint.begin(), c.controller.setpoint.end())},
-      {"controller.terminal_weight", c.controller.terminal_weight},
-      {"detector.delta", c.detector.delta},
-      {"detector.threshold", c.detector.threshold},
-      {"noise.sensor_std",
-       std::vector<double>(c.noise.sensor_std.begin(), c.noise.sensor_std.end())},
-  };
+  json params = json::object();
+  for (const engine::ParamSpec& p : engine::settable_params) {
+    json& v = params[p.name];
+    if (const auto value = p.get(c))
+      std::visit(
+          [&](const auto& x) {
+            if constexpr (std::is_same_v<std::decay_t<decltype(x)>, engine::Vec>)
+              v = std::vector<double>(x.begin(), x.end());
+            else
+              v = x;
+          },
+          *value);
+  }
   json d = {{"id", id_},
             {"name", scenario_.name},
             {"state", state_name(state_)},
@@ -424,29 +440,33 @@ json LiveSession::alarms() const {
   return out;
 }
 
-json LiveSession::sample_json(const engine::Sample& s) const {
-  auto v = [](const engine::Vec& x) { return std::vector<double>(x.begin(), x.end()); };
-  return {{"k", s.k},
-          {"t", s.t},
-          {"x", v(s.x)},
-          {"y", v(s.y)},
-          {"u", v(s.u)},
-          {"u_applied", v(s.u_applied)},
-          {"ref", v(s.ref)},
-          {"residual", s.residual},
-          {"cusum", s.cusum},
-          {"alarm", s.alarm},
-          {"slack", s.slack},
-          {"ya", v(s.sensor_attack)},
-          {"ua", v(s.actuator_attack)},
-          {"solver_status", engine::Nmpc::status_name(s.solver_status)},
-          {"iterations", s.iterations},
-          {"attacks", s.attacks_active},
-          {"tube", s.tube_enabled},
-          {"radius", s.radius},
-          {"delta", s.delta},
-          {"threshold", s.threshold},
-          {"setpoint", v(s.setpoint)}};
+json sample_json(const engine::Sample& s) {
+  json out = json::object();
+  for (const engine::SampleField& f : engine::sample_fields) {
+    if (!f.in_json()) continue;
+    json& v = out[std::string(f.name)];
+    if (f.vector()) {
+      v = json::array();
+      for (int i = 0, n = f.size(s); i < n; ++i) v.push_back(f.get(s, i));
+      continue;
+    }
+    const double d = f.get(s);
+    switch (f.kind()) {
+      case engine::Kind::real:
+        v = d;
+        break;
+      case engine::Kind::integer:
+        v = static_cast<long>(d);
+        break;
+      case engine::Kind::flag:
+        v = d != 0.0;
+        break;
+      case engine::Kind::status:
+        v = engine::Nmpc::status_name(static_cast<int>(d));
+        break;
+    }
+  }
+  return out;
 }
 
 Trace LiveSession::trace(double from, double to) const {

@@ -13,6 +13,7 @@
 #include <string>
 #include <vector>
 
+#include "api/error.hpp"
 #include "api/result.hpp"
 #include "api/scenario.hpp"
 #include "api/trace.hpp"
@@ -21,21 +22,17 @@
 namespace tubeguard::api {
 
 // A command that the session's state does not allow (HTTP 409).
-class StateError : public std::runtime_error {
+class StateError : public Error {
  public:
-  using std::runtime_error::runtime_error;
+  explicit StateError(const std::string& message) : Error(ErrorKind::state, "", message, message) {}
 };
 
 // A bound of LiveOptions that a command (or the document) would exceed (HTTP 409 "limit").
 // what() is the message alone; path() names the field, e.g. "profile.values", or is "".
-class LimitError : public std::runtime_error {
+class LimitError : public Error {
  public:
   LimitError(std::string path, const std::string& message)
-      : std::runtime_error(message), path_(std::move(path)) {}
-  const std::string& path() const { return path_; }
-
- private:
-  std::string path_;
+      : Error(ErrorKind::limit, std::move(path), message, message) {}
 };
 
 // The last `capacity` samples, packed as doubles (about 230 bytes a step for the tanks), so that
@@ -57,6 +54,10 @@ class SampleStore {
   long dropped_ = 0;
   std::vector<double> data_;
 };
+
+// One sample as the samples endpoint and the stream show it: the JSON fields of
+// engine::sample_fields, keyed by name.
+nlohmann::json sample_json(const engine::Sample& s);
 
 enum class State { running, paused, finished, failed };
 const char* state_name(State s);
@@ -128,7 +129,18 @@ class LiveSession {
   std::function<void(const char* event, const nlohmann::json& data)> on_event;
 
  private:
-  nlohmann::json sample_json(const engine::Sample& s) const;
+  // The commands, one handler each (the table is in command()): each checks its keys, acts, and
+  // completes the answer; one that throws has changed nothing.
+  void attack_command(const nlohmann::json& cmd, nlohmann::json& answer);
+  void stop_attack_command(const nlohmann::json& cmd, nlohmann::json& answer);
+  void set_command(const nlohmann::json& cmd, nlohmann::json& answer);
+  void pause_command(const nlohmann::json& cmd, nlohmann::json& answer);
+  void resume_command(const nlohmann::json& cmd, nlohmann::json& answer);
+  void step_command(const nlohmann::json& cmd, nlohmann::json& answer);
+  void pace_command(const nlohmann::json& cmd, nlohmann::json& answer);
+  void ack_alarm_command(const nlohmann::json& cmd, nlohmann::json& answer);
+  // Refuses an attack the session has no room for, or one that replays values no longer kept.
+  void admit(const engine::AttackConfig& attack) const;
   void set_state(State s);
   void close_step_answer();
   template <typename F>

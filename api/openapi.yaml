@@ -11,7 +11,7 @@ info:
     `POST /v1/runs` runs a scenario to completion and answers with its result.
 
     Documents are scenario files as specified in the project's scenario contract
-    (`shared/contract/scenario.md`); the server accepts two extensions of the contract:
+    (`api/CONTRACT.md`); the server accepts two extensions of the contract:
     a top-level `pace` (sessions only) and `controller.solver`, and the result check
     `expect.max_residual`.
 
@@ -948,7 +948,7 @@ components:
     Scenario:
       type: object
       description: |
-        A scenario document as in the contract (`shared/contract/scenario.md`). Unknown keys
+        A scenario document as in the contract (`api/CONTRACT.md`). Unknown keys
         at the top level and inside every section are an error. Every section may be left
         out; the defaults are the contract's.
       required: [name, duration]
@@ -1485,6 +1485,7 @@ components:
             - controller.tube.enabled
             - controller.setpoint
             - controller.terminal_weight
+            - controller.tube.soft_penalty
             - detector.delta
             - detector.threshold
             - noise.sensor_std
@@ -1500,6 +1501,10 @@ components:
                 type: number
             controller.terminal_weight:
               type: number
+            controller.tube.soft_penalty:
+              type: number
+              nullable: true
+              description: null while the tube is a hard constraint
             detector.delta:
               type: number
             detector.threshold:

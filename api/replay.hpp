@@ -8,6 +8,7 @@
 #include <stdexcept>
 #include <vector>
 
+#include "api/error.hpp"
 #include "api/live.hpp"
 
 namespace tubeguard::api {
@@ -22,9 +23,10 @@ struct LoggedCommand {
 
 // The log does not fit the session: a gap in seq, a step that goes back or lies beyond the
 // end of the run, or a command the session now refuses (a document or engine that changed).
-class ReplayError : public std::runtime_error {
+class ReplayError : public Error {
  public:
-  using std::runtime_error::runtime_error;
+  explicit ReplayError(const std::string& message)
+      : Error(ErrorKind::mismatch, "", message, message) {}
 };
 
 struct ReplayStats {

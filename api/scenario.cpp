@@ -493,28 +493,33 @@ void add_warnings(Scenario& s, int nx) {
                          fmt(edge) + "): false alarms are certain whenever the tube binds");
 }
 
+using NumberCheck = double (*)(const json&, const std::string&);
+
+// The check of a number of domain d (a flag is no number: null).
+NumberCheck number_check(eng::Domain d) {
+  // In the order of eng::Domain.
+  static constexpr NumberCheck checks[] = {
+      nullptr, radius, magnitude, nonnegative_magnitude, weight, positive_weight};
+  return checks[static_cast<int>(d)];
+}
+
 }  // namespace
 
 std::vector<std::string> settable_parameters() {
-  return {"controller.tube.radius",       "controller.tube.enabled",
-          "controller.setpoint",          "controller.terminal_weight",
-          "controller.tube.soft_penalty", "detector.delta",
-          "detector.threshold",           "noise.sensor_std"};
+  std::vector<std::string> names;
+  for (const eng::ParamSpec& p : eng::settable_params) names.emplace_back(p.name);
+  return names;
 }
 
 eng::Setting parse_setting(const std::string& name, const json& value, const std::string& path,
                            int nx) {
-  using P = eng::Param;
-  if (name == "controller.tube.radius") return {P::tube_radius, radius(value, path)};
-  if (name == "controller.tube.enabled") return {P::tube_enabled, boolean(value, path)};
-  if (name == "controller.setpoint") return {P::setpoint, vec(value, path, nx, magnitude)};
-  if (name == "controller.terminal_weight") return {P::terminal_weight, weight(value, path)};
-  if (name == "controller.tube.soft_penalty")
-    return {P::tube_soft_penalty, positive_weight(value, path)};
-  if (name == "detector.delta") return {P::detector_delta, nonnegative_magnitude(value, path)};
-  if (name == "detector.threshold") return {P::detector_threshold, positive_weight(value, path)};
-  if (name == "noise.sensor_std")
-    return {P::noise_sensor_std, vec(value, path, nx, nonnegative_magnitude)};
+  for (const eng::ParamSpec& p : eng::settable_params) {
+    if (name != p.name) continue;
+    const NumberCheck check = number_check(p.domain);
+    if (!check) return {p.param, boolean(value, path)};
+    if (p.per_output) return {p.param, vec(value, path, nx, check)};
+    return {p.param, check(value, path)};
+  }
   std::string known;
   for (const auto& p : settable_parameters()) known += (known.empty() ? "" : ", ") + p;
   fail(path, "unknown parameter (settable: " + known + ")");

@@ -1,4 +1,4 @@
-// The scenario document of the contract (shared/contract/scenario.md) as engine types.
+// The scenario document of the contract (api/CONTRACT.md) as engine types.
 //
 // Parsing validates everything once; an invalid document raises ScenarioError, whose path
 // names the offending field in JSON terms ("controller.horizon", "attacks[0].profile.slope").
@@ -12,22 +12,17 @@
 #include <utility>
 #include <vector>
 
+#include "api/error.hpp"
 #include "engine/config.hpp"
 #include "engine/plant.hpp"
 
 namespace tubeguard::api {
 
-class ScenarioError : public std::runtime_error {
+// what() is "path: message" (the message alone when the path is empty).
+class ScenarioError : public Error {
  public:
-  ScenarioError(std::string path, std::string message)
-      : std::runtime_error(path.empty() ? message : path + ": " + message),
-        path_(std::move(path)),
-        message_(std::move(message)) {}
-  const std::string& path() const { return path_; }
-  const std::string& message() const { return message_; }
-
- private:
-  std::string path_, message_;
+  ScenarioError(const std::string& path, const std::string& message)
+      : Error(ErrorKind::invalid, path, message, path.empty() ? message : path + ": " + message) {}
 };
 
 struct TrackingExpect {

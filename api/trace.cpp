@@ -1,15 +1,148 @@
 #include "api/trace.hpp"
 
+#include <array>
 #include <charconv>
 #include <cmath>
+#include <iterator>
 #include <map>
+#include <variant>
 
 namespace tubeguard::api {
 namespace {
 
-void push(std::vector<Trace::Column>& cols, const engine::Vec& v) {
-  cols.resize(v.size());
-  for (int i = 0; i < v.size(); ++i) cols[i].push_back(v[i]);
+using engine::sample_fields;
+using engine::SampleField;
+using Column = Trace::Column;
+
+struct Binding {
+  std::string_view field;  // its name in engine::sample_fields
+  std::variant<Column Trace::*, std::vector<Column> Trace::*> member;
+};
+
+// The sample fields a trace keeps (what plots read).
+constexpr Binding kept[] = {
+    {"t", &Trace::t},
+    {"x", &Trace::x},
+    {"y", &Trace::y},
+    {"u", &Trace::u},
+    {"u_applied", &Trace::u_applied},
+    {"ref", &Trace::ref},
+    {"residual", &Trace::residual},
+    {"cusum", &Trace::cusum},
+    {"alarm", &Trace::alarm},
+    {"slack", &Trace::slack},
+    {"ya", &Trace::ya},
+    {"ua", &Trace::ua},
+    {"attacks", &Trace::attacks},
+    {"tube", &Trace::tube},
+    {"radius", &Trace::radius},
+    {"delta", &Trace::delta},
+    {"threshold", &Trace::threshold},
+    {"setpoint", &Trace::setpoint},
+};
+
+constexpr const SampleField* sample_field(std::string_view name) {
+  for (const SampleField& f : sample_fields)
+    if (f.name == name) return &f;
+  return nullptr;
+}
+
+constexpr bool all_kept_are_csv_fields() {
+  for (const Binding& b : kept)
+    if (!sample_field(b.field) || !sample_field(b.field)->in_csv()) return false;
+  return true;
+}
+static_assert(all_kept_are_csv_fields(), "a trace keeps only fields of the samples CSV");
+
+// The binding of each of engine::sample_fields, or null.
+constexpr auto bindings = [] {
+  std::array<const Binding*, std::size(sample_fields)> out{};
+  for (std::size_t f = 0; f < out.size(); ++f)
+    for (const Binding& b : kept)
+      if (b.field == sample_fields[f].name) out[f] = &b;
+  return out;
+}();
+
+// The n columns of a kept field (a scalar has one).
+Column* columns(Trace& tr, const Binding& b, int n) {
+  if (const auto* m = std::get_if<Column Trace::*>(&b.member)) return &(tr.**m);
+  std::vector<Column>& family = tr.*std::get<std::vector<Column> Trace::*>(b.member);
+  family.resize(static_cast<std::size_t>(n));
+  return family.data();
+}
+
+// Lines of a text, numbered from 1, without their \n or \r\n.
+class Lines {
+ public:
+  explicit Lines(std::string_view text) : text_(text) {}
+  bool next(std::string_view& out) {
+    if (pos_ >= text_.size()) return false;
+    std::size_t end = text_.find('\n', pos_);
+    if (end == std::string_view::npos) end = text_.size();
+    out = text_.substr(pos_, end - pos_);
+    if (!out.empty() && out.back() == '\r') out.remove_suffix(1);
+    pos_ = end + 1;
+    ++line_;
+    return true;
+  }
+  // "line N: ", to begin a message about the last line read.
+  std::string at() const { return "line " + std::to_string(line_) + ": "; }
+
+ private:
+  std::string_view text_;
+  std::size_t pos_ = 0;
+  long line_ = 0;
+};
+
+template <typename F>
+void for_each_cell(std::string_view row, F&& f) {
+  for (std::size_t b = 0;;) {
+    const std::size_t e = row.find(',', b);
+    f(row.substr(b, e == std::string_view::npos ? std::string_view::npos : e - b));
+    if (e == std::string_view::npos) return;
+    b = e + 1;
+  }
+}
+
+double number(std::string_view cell, const std::string& column, const Lines& lines) {
+  double v = 0;
+  const auto r = std::from_chars(cell.data(), cell.data() + cell.size(), v);
+  if (!cell.empty() && r.ec == std::errc() && r.ptr == cell.data() + cell.size()) return v;
+  if (cell == "nan" || cell == "NaN") return std::nan("");
+  throw CsvError(lines.at() + "column '" + column + "': not a number: '" +
+                 std::string(cell.substr(0, 40)) + "'");
+}
+
+// Components of a field in a header: per output x1, x2, ...; per input u alone, or u1, u2, ...
+int count(const SampleField& f, const std::map<std::string, std::size_t>& index) {
+  const std::string stem(f.name);
+  if (f.extent == engine::Extent::inputs && index.count(stem)) return 1;
+  int n = 0;
+  while (n < engine::kMaxDim && index.count(stem + std::to_string(n + 1))) ++n;
+  return n;
+}
+
+// Where each column of the header goes: a column of tr, or null (a column no trace keeps). The
+// first per-output and per-input fields (x and u) decide nx and nu.
+std::vector<Column*> bind_columns(const std::vector<std::string>& names, Trace& tr) {
+  std::map<std::string, std::size_t> index;
+  for (std::size_t i = 0; i < names.size(); ++i) index.emplace(names[i], i);
+  if (!index.count("t")) throw CsvError("line 1: no column 't'");
+  tr.nx = tr.nu = -1;
+  for (const SampleField& f : sample_fields) {
+    if (f.extent == engine::Extent::outputs && tr.nx < 0) tr.nx = count(f, index);
+    if (f.extent == engine::Extent::inputs && tr.nu < 0) tr.nu = count(f, index);
+  }
+  std::vector<Column*> by_index(names.size(), nullptr);
+  for (std::size_t k = 0; k < std::size(sample_fields); ++k) {
+    if (!bindings[k]) continue;
+    const int n = sample_fields[k].width(tr.nx, tr.nu);
+    Column* cols = columns(tr, *bindings[k], n);
+    for (int i = 0; i < n; ++i)
+      if (auto it = index.find(sample_fields[k].column(i, n)); it != index.end())
+        by_index[it->second] = &cols[i];
+  }
+  return by_index;
 }
 
 }  // namespace
@@ -17,130 +150,53 @@ void push(std::vector<Trace::Column>& cols, const engine::Vec& v) {
 void Trace::add(const engine::Sample& s) {
   nx = static_cast<int>(s.x.size());
   nu = static_cast<int>(s.u.size());
-  t.push_back(s.t);
-  residual.push_back(s.residual);
-  cusum.push_back(s.cusum);
-  alarm.push_back(s.alarm ? 1.0 : 0.0);
-  slack.push_back(s.slack);
-  push(x, s.x);
-  push(y, s.y);
-  push(ref, s.ref);
-  push(ya, s.sensor_attack);
-  push(u, s.u);
-  push(u_applied, s.u_applied);
-  push(ua, s.actuator_attack);
-  attacks.push_back(s.attacks_active);
-  tube.push_back(s.tube_enabled ? 1.0 : 0.0);
-  radius.push_back(s.radius);
-  delta.push_back(s.delta);
-  threshold.push_back(s.threshold);
-  push(setpoint, s.setpoint);
+  for (std::size_t k = 0; k < std::size(sample_fields); ++k) {
+    if (!bindings[k]) continue;
+    const SampleField& f = sample_fields[k];
+    const int n = f.size(s);
+    Column* cols = columns(*this, *bindings[k], n);
+    for (int i = 0; i < n; ++i) cols[i].push_back(f.get(s, i));
+  }
+}
+
+const Trace::Column* Trace::column(std::string_view field, int i) const {
+  for (const Binding& b : kept) {
+    if (b.field != field) continue;
+    if (const auto* m = std::get_if<Column Trace::*>(&b.member))
+      return i == 0 ? &(this->**m) : nullptr;
+    const auto& family = this->*std::get<std::vector<Column> Trace::*>(b.member);
+    return i >= 0 && i < static_cast<int>(family.size()) ? &family[i] : nullptr;
+  }
+  return nullptr;
 }
 
 Trace parse_samples_csv(std::string_view text) {
-  std::size_t pos = 0;
-  long line = 0;
-  auto next_line = [&](std::string_view& out) {
-    if (pos >= text.size()) return false;
-    std::size_t end = text.find('\n', pos);
-    if (end == std::string_view::npos) end = text.size();
-    out = text.substr(pos, end - pos);
-    if (!out.empty() && out.back() == '\r') out.remove_suffix(1);
-    pos = end + 1;
-    ++line;
-    return true;
-  };
+  Lines lines(text);
   std::string_view header;
-  if (!next_line(header) || header.empty()) throw CsvError("line 1: no header row");
-
+  if (!lines.next(header) || header.empty()) throw CsvError("line 1: no header row");
   std::vector<std::string> names;
-  for (std::size_t b = 0;;) {
-    const std::size_t e = header.find(',', b);
-    names.emplace_back(
-        header.substr(b, e == std::string_view::npos ? std::string_view::npos : e - b));
-    if (e == std::string_view::npos) break;
-    b = e + 1;
-  }
-  std::map<std::string, std::size_t> index;
-  for (std::size_t i = 0; i < names.size(); ++i) index.emplace(names[i], i);
-  if (!index.count("t")) throw CsvError("line 1: no column 't'");
-
+  for_each_cell(header, [&](std::string_view name) { names.emplace_back(name); });
   Trace tr;
-  // Column targets: (column index, destination); status columns hold names, not numbers.
-  std::vector<std::pair<std::size_t, Trace::Column*>> targets;
-  auto bind = [&](const std::string& name, Trace::Column& col) {
-    if (auto it = index.find(name); it != index.end()) targets.emplace_back(it->second, &col);
-  };
-  auto family = [&](const std::string& stem, int n, std::vector<Trace::Column>& cols,
-                    bool suffix_single) {
-    cols.assign(n, {});
-    for (int i = 0; i < n; ++i)
-      bind(n > 1 || suffix_single ? stem + std::to_string(i + 1) : stem, cols[i]);
-  };
-  auto count = [&](const std::string& stem, bool suffix_single) {
-    if (!suffix_single && index.count(stem)) return 1;
-    int n = 0;
-    while (n < 8 && index.count(stem + std::to_string(n + 1))) ++n;
-    return n;
-  };
-  tr.nx = count("x", true);
-  tr.nu = count("u", false);
-  bind("t", tr.t);
-  bind("residual", tr.residual);
-  bind("cusum", tr.cusum);
-  bind("alarm", tr.alarm);
-  bind("slack", tr.slack);
-  bind("attacks", tr.attacks);
-  bind("tube", tr.tube);
-  bind("radius", tr.radius);
-  bind("delta", tr.delta);
-  bind("threshold", tr.threshold);
-  family("x", tr.nx, tr.x, true);
-  family("y", tr.nx, tr.y, true);
-  family("ref", tr.nx, tr.ref, true);
-  family("ya", tr.nx, tr.ya, true);
-  family("setpoint", tr.nx, tr.setpoint, true);
-  family("u", tr.nu, tr.u, false);
-  family("u_applied", tr.nu, tr.u_applied, false);
-  family("ua", tr.nu, tr.ua, false);
+  const std::vector<Column*> by_index = bind_columns(names, tr);
 
-  std::vector<Trace::Column*> by_index(names.size(), nullptr);
-  for (const auto& [i, col] : targets) by_index[i] = col;
   std::string_view row;
-  while (next_line(row)) {
+  while (lines.next(row)) {
     if (row.empty()) continue;
-    std::size_t field = 0, b = 0;
-    for (;; ++field) {
-      const std::size_t e = row.find(',', b);
-      const std::string_view cell =
-          row.substr(b, e == std::string_view::npos ? std::string_view::npos : e - b);
-      if (field >= names.size())
-        throw CsvError("line " + std::to_string(line) + ": more fields than the header's " +
+    std::size_t fields = 0;
+    for_each_cell(row, [&](std::string_view cell) {
+      if (fields >= names.size())
+        throw CsvError(lines.at() + "more fields than the header's " +
                        std::to_string(names.size()));
-      if (Trace::Column* col = by_index[field]) {
-        double v = 0;
-        const auto r = std::from_chars(cell.data(), cell.data() + cell.size(), v);
-        if (cell.empty() || r.ec != std::errc() || r.ptr != cell.data() + cell.size()) {
-          if (cell == "nan" || cell == "NaN") {
-            v = std::nan("");
-          } else {
-            throw CsvError("line " + std::to_string(line) + ": column '" + names[field] +
-                           "': not a number: '" + std::string(cell.substr(0, 40)) + "'");
-          }
-        }
-        col->push_back(v);
-      }
-      if (e == std::string_view::npos) break;
-      b = e + 1;
-    }
-    if (field + 1 != names.size())
-      throw CsvError("line " + std::to_string(line) + ": " + std::to_string(field + 1) +
-                     " fields, the header has " + std::to_string(names.size()));
+      if (Column* col = by_index[fields]) col->push_back(number(cell, names[fields], lines));
+      ++fields;
+    });
+    if (fields != names.size())
+      throw CsvError(lines.at() + std::to_string(fields) + " fields, the header has " +
+                     std::to_string(names.size()));
     const std::size_t n = tr.t.size();
     if (!std::isfinite(tr.t[n - 1]))
-      throw CsvError("line " + std::to_string(line) + ": column 't': must be a finite time");
-    if (n >= 2 && !(tr.t[n - 1] > tr.t[n - 2]))
-      throw CsvError("line " + std::to_string(line) + ": t must increase");
+      throw CsvError(lines.at() + "column 't': must be a finite time");
+    if (n >= 2 && !(tr.t[n - 1] > tr.t[n - 2])) throw CsvError(lines.at() + "t must increase");
   }
   return tr;
 }

@@ -1,5 +1,6 @@
 // A run's samples as columns: what plots and reports read, filled sample by sample from a run
-// or a live session, or parsed back from a samples CSV (api/csv.hpp).
+// or a live session, or parsed back from a samples CSV (api/csv.hpp). Both go by the fields of
+// engine::sample_fields; api/trace.cpp binds those a trace keeps to its columns.
 #pragma once
 
 #include <stdexcept>
@@ -7,14 +8,15 @@
 #include <string_view>
 #include <vector>
 
-#include "engine/session.hpp"
+#include "api/error.hpp"
+#include "engine/sample.hpp"
 
 namespace tubeguard::api {
 
 // A samples CSV that cannot be read; the message names the line and the column.
-class CsvError : public std::runtime_error {
+class CsvError : public Error {
  public:
-  using std::runtime_error::runtime_error;
+  explicit CsvError(const std::string& message) : Error(ErrorKind::invalid, "", message, message) {}
 };
 
 struct Trace {
@@ -27,11 +29,15 @@ struct Trace {
   std::vector<Column> setpoint;
 
   std::size_t size() const { return t.size(); }
+  // Appends every field of s that a trace keeps.
   void add(const engine::Sample& s);
+  // The column of value i of a sample field (named as in engine::sample_fields), or null for a
+  // field a trace does not keep (k, solver_status, iterations, ...) or a component it lacks.
+  const Column* column(std::string_view field, int i = 0) const;
 };
 
 // Reads the header and rows of a samples CSV. Columns are found by name, so extra or
-// reordered columns are fine; t is required, and the x/y/u families decide nx and nu.
+// reordered columns are fine; t is required, and the x and u families decide nx and nu.
 Trace parse_samples_csv(std::string_view text);
 
 }  // namespace tubeguard::api

@@ -7,6 +7,7 @@ add_library(engine STATIC
   noise.cpp
   plant.cpp
   session.cpp
+  tube.cpp
   ${TUBEGUARD_PLANT_SOURCES})
 target_include_directories(engine PUBLIC ${PROJECT_SOURCE_DIR})
 target_link_libraries(engine PUBLIC Eigen3::Eigen PRIVATE PkgConfig::IPOPT)

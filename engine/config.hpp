@@ -5,6 +5,7 @@
 
 #include <cstdint>
 #include <optional>
+#include <stdexcept>
 #include <string>
 #include <variant>
 #include <vector>
@@ -97,7 +98,8 @@ struct AttackConfig {
   Profile profile;
 };
 
-// Parameters that can change during a run (events, and the live API).
+// Parameters that can change during a run (events, and the live API); settable_params below
+// describes each.
 enum class Param {
   tube_radius,
   tube_enabled,
@@ -109,9 +111,11 @@ enum class Param {
   tube_soft_penalty,
 };
 
+using ParamValue = std::variant<double, bool, Vec>;
+
 struct Setting {
   Param param;
-  std::variant<double, bool, Vec> value;
+  ParamValue value;
 };
 
 struct EventConfig {
@@ -130,5 +134,58 @@ struct RunConfig {
   std::vector<AttackConfig> attacks;
   std::vector<EventConfig> events;
 };
+
+// The values a parameter takes; api/ holds each to the limits of that name (api/scenario.hpp).
+enum class Domain { flag, radius, magnitude, nonnegative_magnitude, weight, positive_weight };
+
+// One settable parameter: its name in the scenario document, its values, and its place in a
+// RunConfig.
+struct ParamSpec {
+  Param param;
+  const char* name;
+  Domain domain;
+  bool per_output;  // one value per output (a Vec); else a number, or a bool for a flag
+  std::optional<ParamValue> (*get)(const RunConfig&);  // nullopt: unset (a hard constraint)
+  void (*set)(RunConfig&, const ParamValue&);
+};
+
+// Every settable parameter, in the order they are listed to users.
+inline constexpr ParamSpec settable_params[] = {
+    {Param::tube_radius, "controller.tube.radius", Domain::radius, false,
+     [](const RunConfig& c) -> std::optional<ParamValue> { return c.controller.tube.radius; },
+     [](RunConfig& c, const ParamValue& v) { c.controller.tube.radius = std::get<double>(v); }},
+    {Param::tube_enabled, "controller.tube.enabled", Domain::flag, false,
+     [](const RunConfig& c) -> std::optional<ParamValue> { return c.controller.tube.enabled; },
+     [](RunConfig& c, const ParamValue& v) { c.controller.tube.enabled = std::get<bool>(v); }},
+    {Param::setpoint, "controller.setpoint", Domain::magnitude, true,
+     [](const RunConfig& c) -> std::optional<ParamValue> { return c.controller.setpoint; },
+     [](RunConfig& c, const ParamValue& v) { c.controller.setpoint = std::get<Vec>(v); }},
+    {Param::terminal_weight, "controller.terminal_weight", Domain::weight, false,
+     [](const RunConfig& c) -> std::optional<ParamValue> { return c.controller.terminal_weight; },
+     [](RunConfig& c, const ParamValue& v) { c.controller.terminal_weight = std::get<double>(v); }},
+    {Param::tube_soft_penalty, "controller.tube.soft_penalty", Domain::positive_weight, false,
+     [](const RunConfig& c) -> std::optional<ParamValue> {
+       if (!c.controller.tube.soft_penalty) return std::nullopt;
+       return *c.controller.tube.soft_penalty;
+     },
+     [](RunConfig& c, const ParamValue& v) {
+       c.controller.tube.soft_penalty = std::get<double>(v);
+     }},
+    {Param::detector_delta, "detector.delta", Domain::nonnegative_magnitude, false,
+     [](const RunConfig& c) -> std::optional<ParamValue> { return c.detector.delta; },
+     [](RunConfig& c, const ParamValue& v) { c.detector.delta = std::get<double>(v); }},
+    {Param::detector_threshold, "detector.threshold", Domain::positive_weight, false,
+     [](const RunConfig& c) -> std::optional<ParamValue> { return c.detector.threshold; },
+     [](RunConfig& c, const ParamValue& v) { c.detector.threshold = std::get<double>(v); }},
+    {Param::noise_sensor_std, "noise.sensor_std", Domain::nonnegative_magnitude, true,
+     [](const RunConfig& c) -> std::optional<ParamValue> { return c.noise.sensor_std; },
+     [](RunConfig& c, const ParamValue& v) { c.noise.sensor_std = std::get<Vec>(v); }},
+};
+
+inline const ParamSpec& param_spec(Param p) {
+  for (const ParamSpec& s : settable_params)
+    if (s.param == p) return s;
+  throw std::logic_error("a Param without a row in engine::settable_params");
+}
 
 }  // namespace tubeguard::engine

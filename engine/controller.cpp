@@ -1,14 +1,18 @@
 #include "engine/controller.hpp"
 
 #include <IpIpoptApplication.hpp>
+#include <IpJournalist.hpp>
 #include <IpSolveStatistics.hpp>
 #include <IpTNLP.hpp>
 
 #include <algorithm>
 #include <cmath>
 #include <cstring>
+#include <sstream>
 #include <stdexcept>
 #include <string>
+
+#include "engine/tube.hpp"
 
 namespace tubeguard::engine {
 
@@ -17,7 +21,24 @@ using Ipopt::Number;
 
 namespace {
 
-constexpr double kInf = 1e20;  // beyond Ipopt's nlp_{lower,upper}_bound_inf
+constexpr double kInf = Tube::kInf;
+
+// Ipopt answers a value it refuses with false (and a message to no one): refuse the controller
+// instead of solving with a default the configuration did not ask for.
+void check_option(bool ok, const char* name) {
+  if (!ok) throw std::runtime_error(std::string("Ipopt refused the value of option ") + name);
+}
+void set_option(Ipopt::OptionsList& o, const char* name, int v) {
+  check_option(o.SetIntegerValue(name, v), name);
+}
+void set_option(Ipopt::OptionsList& o, const char* name, double v) {
+  check_option(o.SetNumericValue(name, v), name);
+}
+void set_option(Ipopt::OptionsList& o, const char* name, const char* v) {
+  check_option(o.SetStringValue(name, v), name);
+}
+
+}  // namespace
 
 // Where every quantity of the NLP lives: the one place that knows the variable and row order.
 //
@@ -25,18 +46,15 @@ constexpr double kInf = 1e20;  // beyond Ipopt's nlp_{lower,upper}_bound_inf
 //   u_{j}      j = 0..N-1        nu each
 //   x_{j}      j = 1..N          nx each
 //   s^y_{j,i}  j = 1..N          (lo, hi) pair per output, if the output bounds are soft
-//   s^t_{j}    j = 1..N-1        one per stage (l2) or a (lo, hi) pair per output (linf), if
-//                                the tube is active and soft
+//   s^t_{j}    j = 1..N-1        tube.slacks() each, if the tube is active
 // Rows:
 //   dyn_{j,i}  j = 0..N-1        x_{j+1} - f(x_j, u_j) = 0
 //   ybox_{j,i} j = 1..N          lo <= x_{j,i} + s^y_lo - s^y_hi <= hi      (soft bounds only)
-//   tube_{j}   j = 1..N-1        l2:   (|x_j - ref|^2 - eps^2) / (2 eps) - s^t <= 0
-//              (tube_{j,i})      linf: ref_i - eps <= x_{j,i} + s^t_lo - s^t_hi <= ref_i + eps
-// The l2 row is scaled by 1/(2 eps) so that near the tube's edge it reads like |x - ref| - eps,
-// which keeps the slack (and the exact-penalty weight) in units of the output.
-struct Layout {
+//   tube_{j}   j = 1..N-1        tube.rows() each, if the tube is active (engine/tube.hpp)
+struct Nmpc::Layout {
   int N = 0, nx = 0, nu = 0;
-  bool y_soft = false, tube = false, tube_l2 = true, tube_soft = false;
+  bool y_soft = false, has_tube = false;
+  Tube tube;
   int n = 0, m = 0;
   int base_x = 0, base_sy = 0, base_st = 0;
   int row_y = 0, row_tube = 0;
@@ -45,30 +63,28 @@ struct Layout {
     base_x = N * nu;
     base_sy = base_x + N * nx;
     base_st = base_sy + (y_soft ? 2 * N * nx : 0);
-    n = base_st + (tube && tube_soft ? (N - 1) * (tube_l2 ? 1 : 2 * nx) : 0);
+    n = base_st + (has_tube ? (N - 1) * tube.slacks() : 0);
     row_y = N * nx;
     row_tube = row_y + (y_soft ? N * nx : 0);
-    m = row_tube + (tube ? (N - 1) * (tube_l2 ? 1 : nx) : 0);
+    m = row_tube + (has_tube ? (N - 1) * tube.rows() : 0);
   }
   bool same_shape(const Layout& o) const {
-    return N == o.N && nx == o.nx && nu == o.nu && y_soft == o.y_soft && tube == o.tube &&
-           tube_l2 == o.tube_l2 && tube_soft == o.tube_soft;
+    return N == o.N && nx == o.nx && nu == o.nu && y_soft == o.y_soft && has_tube == o.has_tube &&
+           tube.same_shape(o.tube);
   }
 
   int u(int j, int c) const { return j * nu + c; }
   int x(int j, int i) const { return base_x + (j - 1) * nx + i; }
   int sy(int j, int i, int hi) const { return base_sy + 2 * ((j - 1) * nx + i) + hi; }
-  int st(int j) const { return base_st + (j - 1); }
-  int st(int j, int i, int hi) const { return base_st + 2 * ((j - 1) * nx + i) + hi; }
+  int st(int j) const { return base_st + (j - 1) * tube.slacks(); }  // stage j's first
   int dyn(int j, int i) const { return j * nx + i; }
   int ybox(int j, int i) const { return row_y + (j - 1) * nx + i; }
-  int tube_row(int j) const { return row_tube + (j - 1); }
-  int tube_row(int j, int i) const { return row_tube + (j - 1) * nx + i; }
+  int tube_row(int j) const { return row_tube + (j - 1) * tube.rows(); }  // stage j's first
 
   int nnz_jac() const {
     int nnz = nx * (1 + nu) + (N - 1) * nx * (1 + nx + nu);
     if (y_soft) nnz += N * nx * 3;
-    if (tube) nnz += (N - 1) * (tube_l2 ? nx + (tube_soft ? 1 : 0) : nx * (tube_soft ? 3 : 1));
+    if (has_tube) nnz += (N - 1) * tube.nnz_jac();
     return nnz;
   }
   int nnz_hess() const {
@@ -76,8 +92,6 @@ struct Layout {
     return nu * (nu + 1) / 2 + (N - 1) * z * (z + 1) / 2 + nx * (nx + 1) / 2;
   }
 };
-
-}  // namespace
 
 // The NLP in the order Ipopt calls it (as Ipopt's hs071 example).
 class Nmpc::Nlp final : public Ipopt::TNLP {
@@ -90,8 +104,8 @@ class Nmpc::Nlp final : public Ipopt::TNLP {
   const double* refs = nullptr;  // (N-1) x nx, when the tube is active
   // Starting point and, on output, the solution (primal, bound and constraint multipliers).
   std::vector<double> z, z_l, z_u, lambda;
-  bool warm = false;  // start from z, z_l, z_u, lambda as given
   bool finite = false;
+  const std::atomic<bool>* interrupt = nullptr;  // see Nmpc::set_interrupt
 
   void prepare(const Layout& l) {
     layout = l;
@@ -137,21 +151,8 @@ class Nmpc::Nlp final : public Ipopt::TNLP {
         for (int i = 0; i < L.nx; ++i)
           g_l[L.ybox(j, i)] = config_.y_bounds[i].lo, g_u[L.ybox(j, i)] = config_.y_bounds[i].hi;
     }
-    if (L.tube) {
-      const double eps = config_.tube.radius;
-      for (int j = 1; j < L.N; ++j) {
-        if (L.tube_l2) {
-          g_l[L.tube_row(j)] = -kInf;
-          g_u[L.tube_row(j)] = 0.0;
-        } else {
-          for (int i = 0; i < L.nx; ++i) {
-            const double r = refs[(j - 1) * L.nx + i];
-            g_l[L.tube_row(j, i)] = r - eps;
-            g_u[L.tube_row(j, i)] = r + eps;
-          }
-        }
-      }
-    }
+    for (int j = 1; j < L.N && L.has_tube; ++j)
+      L.tube.bounds(refs + (j - 1) * L.nx, g_l + L.tube_row(j), g_u + L.tube_row(j));
     return true;
   }
 
@@ -183,7 +184,7 @@ class Nmpc::Nlp final : public Ipopt::TNLP {
       for (Index i = L.base_sy; i < L.base_st; ++i) s += v[i];
       f += *c.y_bounds_penalty * s;
     }
-    if (L.tube && L.tube_soft) {
+    if (L.has_tube && L.tube.soft()) {
       double s = 0.0;
       for (Index i = L.base_st; i < L.n; ++i) s += v[i];
       f += *c.tube.soft_penalty * s;
@@ -218,24 +219,8 @@ class Nmpc::Nlp final : public Ipopt::TNLP {
         for (int i = 0; i < L.nx; ++i)
           g[L.ybox(j, i)] = v[L.x(j, i)] + v[L.sy(j, i, 0)] - v[L.sy(j, i, 1)];
     }
-    if (L.tube) {
-      const double eps = config_.tube.radius;
-      for (int j = 1; j < L.N; ++j) {
-        const double* r = refs + (j - 1) * L.nx;
-        if (L.tube_l2) {
-          double d2 = 0.0;
-          for (int i = 0; i < L.nx; ++i) {
-            const double d = v[L.x(j, i)] - r[i];
-            d2 += d * d;
-          }
-          g[L.tube_row(j)] = (d2 - eps * eps) / (2.0 * eps) - (L.tube_soft ? v[L.st(j)] : 0.0);
-        } else {
-          for (int i = 0; i < L.nx; ++i)
-            g[L.tube_row(j, i)] =
-                v[L.x(j, i)] + (L.tube_soft ? v[L.st(j, i, 0)] - v[L.st(j, i, 1)] : 0.0);
-        }
-      }
-    }
+    for (int j = 1; j < L.N && L.has_tube; ++j)
+      L.tube.values(v + L.x(j, 0), v + L.st(j), refs + (j - 1) * L.nx, g + L.tube_row(j));
     return true;
   }
 
@@ -276,25 +261,11 @@ class Nmpc::Nlp final : public Ipopt::TNLP {
           put(r, L.sy(j, i, 1), -1.0);
         }
     }
-    if (L.tube) {
-      const double eps = config_.tube.radius;
-      for (int j = 1; j < L.N; ++j) {
-        if (L.tube_l2) {
-          const Index r = L.tube_row(j);
-          for (int c = 0; c < nx; ++c)
-            put(r, L.x(j, c), val ? (v[L.x(j, c)] - refs[(j - 1) * nx + c]) / eps : 0.0);
-          if (L.tube_soft) put(r, L.st(j), -1.0);
-        } else {
-          for (int i = 0; i < nx; ++i) {
-            const Index r = L.tube_row(j, i);
-            put(r, L.x(j, i), 1.0);
-            if (L.tube_soft) {
-              put(r, L.st(j, i, 0), 1.0);
-              put(r, L.st(j, i, 1), -1.0);
-            }
-          }
-        }
-      }
+    for (int j = 1; j < L.N && L.has_tube; ++j) {
+      const Index r0 = L.tube_row(j), xc = L.x(j, 0), sc = L.st(j);
+      L.tube.jacobian(val ? v + xc : nullptr, refs + (j - 1) * nx, [&](int r, int var, double d) {
+        put(r0 + r, var < nx ? xc + var : sc + (var - nx), d);
+      });
     }
     return e == nele;
   }
@@ -330,7 +301,7 @@ class Nmpc::Nlp final : public Ipopt::TNLP {
         for (int a = 0; a < nu; ++a) hl_[(nx + a) * nz + nx + a] += 2.0 * sigma * c.R[a];
         if (j > 0) {
           double diag = 0.0;
-          if (L.tube && L.tube_l2) diag = lam[L.tube_row(j)] / c.tube.radius;
+          if (L.has_tube) diag = L.tube.hessian_diagonal(lam + L.tube_row(j));
           for (int i = 0; i < nx; ++i) hl_[i * nz + i] += 2.0 * sigma * c.Q[i] + diag;
         }
       }
@@ -354,8 +325,6 @@ class Nmpc::Nlp final : public Ipopt::TNLP {
                              Ipopt::IpoptCalculatedQuantities*) override {
     return !(interrupt && interrupt->load(std::memory_order_relaxed));
   }
-
-  const std::atomic<bool>* interrupt = nullptr;
 
   void finalize_solution(Ipopt::SolverReturn, Index n, const Number* x, const Number* zl,
                          const Number* zu, Index m, const Number*, const Number* lam, Number,
@@ -381,6 +350,9 @@ struct Nmpc::Impl {
   Ipopt::SmartPtr<Nlp> nlp;
   Layout last;  // shape of the previous successful solve
   bool have_last = false;
+  // check_derivatives' journal, silent outside a check; Ipopt keeps it as long as the app.
+  Ipopt::SmartPtr<Ipopt::StreamJournal> check_journal;
+  std::ostringstream check_report;
 };
 
 Nmpc::Nmpc(const Plant& plant, ControllerConfig config)
@@ -395,48 +367,38 @@ Nmpc::Nmpc(const Plant& plant, ControllerConfig config)
   config_changed();
   // No console journalist: nothing of Ipopt may reach stdout, which carries results.
   impl_->app = new Ipopt::IpoptApplication(false);
-  auto opts = impl_->app->Options();
-  // Ipopt answers a value it refuses with false (and a message to no one): refuse the
-  // controller instead of solving with a default the configuration did not ask for.
-  auto check = [](bool ok, const char* name) {
-    if (!ok) throw std::runtime_error(std::string("Ipopt refused the value of option ") + name);
-  };
-  auto set_int = [&](const char* name, int v) { check(opts->SetIntegerValue(name, v), name); };
-  auto set_num = [&](const char* name, double v) { check(opts->SetNumericValue(name, v), name); };
-  auto set_str = [&](const char* name, const char* v) {
-    check(opts->SetStringValue(name, v), name);
-  };
-  set_int("print_level", 0);
-  set_str("sb", "yes");
-  set_str("hessian_approximation", "exact");
-  set_str("linear_solver", "mumps");
-  set_int("max_iter", config_.solver.max_iter);
-  set_num("tol", config_.solver.tol);
-  set_num("max_cpu_time", config_.solver.max_cpu_time);
+  Ipopt::OptionsList& opts = *impl_->app->Options();
+  set_option(opts, "print_level", 0);
+  set_option(opts, "sb", "yes");
+  set_option(opts, "hessian_approximation", "exact");
+  set_option(opts, "linear_solver", "mumps");
+  set_option(opts, "max_iter", config_.solver.max_iter);
+  set_option(opts, "tol", config_.solver.tol);
+  set_option(opts, "max_cpu_time", config_.solver.max_cpu_time);
   // Read only when warm_start_init_point is yes: the shifted plan is trusted up to its bounds.
-  set_num("warm_start_bound_push", 1e-9);
-  set_num("warm_start_mult_bound_push", 1e-9);
-  set_num("warm_start_slack_bound_push", 1e-9);
+  set_option(opts, "warm_start_bound_push", 1e-9);
+  set_option(opts, "warm_start_mult_bound_push", 1e-9);
+  set_option(opts, "warm_start_slack_bound_push", 1e-9);
   // With tol as loose as 1e-6, still hold the tube and the dynamics to 1e-6 in the output's
   // units (the default, 1e-4, is 1% of the radius).
-  set_num("constr_viol_tol", 1e-6);
+  set_option(opts, "constr_viol_tol", 1e-6);
   // A warm start at a fixed small mu (monotone) takes 1 iteration at steady state but jams
   // when soft bounds change activity under attack (max_iter failures); the adaptive update
   // converged at every step of the paper's scenarios.
-  set_str("mu_strategy", "adaptive");
+  set_option(opts, "mu_strategy", "adaptive");
   // One MUMPS solve per iteration instead of two; refinement still runs whenever the residual
   // test asks for it (-27% instructions per iteration).
-  set_int("min_refinement_steps", 0);
+  set_option(opts, "min_refinement_steps", 0);
   // The KKT matrix is small and well scaled by Ipopt's gradient scaling: MUMPS' own
   // permutation and scaling only cost time (-11% instructions per iteration).
-  set_int("mumps_permuting_scaling", 0);
-  set_int("mumps_scaling", 0);
+  set_option(opts, "mumps_permuting_scaling", 0);
+  set_option(opts, "mumps_scaling", 0);
   // MUMPS reserves 10x its workspace estimate by default; 5% extra suffices here (Ipopt grows it
   // on demand) and halves a step under ASan, where every large block is fresh mmap'ed pages.
-  set_int("mumps_mem_percent", 5);
+  set_option(opts, "mumps_mem_percent", 5);
   // The per-solve options, once here so that a refused value shows now, not at a solve.
-  set_str("warm_start_init_point", "no");
-  set_num("mu_init", config_.solver.mu_init);
+  set_option(opts, "warm_start_init_point", "no");
+  set_option(opts, "mu_init", config_.solver.mu_init);
   // Initialize("") skips reading ./ipopt.opt, which would silently override these options.
   const Ipopt::ApplicationReturnStatus init = impl_->app->Initialize("");
   if (init != Ipopt::Solve_Succeeded)
@@ -473,27 +435,45 @@ void Nmpc::fallback_plan(const double* x0) {
 }
 
 SolveStats Nmpc::solve(const double* x0, const double* refs) {
-  const int N = config_.horizon;
+  const Layout L = layout(refs != nullptr);
   Nlp& nlp = *impl_->nlp;
-  Layout L;
-  L.N = N;
-  L.nx = nx_;
-  L.nu = nu_;
-  L.y_soft = config_.y_bounds_penalty.has_value();
-  L.tube = refs != nullptr;
-  L.tube_l2 = config_.tube.norm == TubeNorm::l2;
-  L.tube_soft = config_.tube.soft_penalty.has_value();
-  L.build();
-
   const bool warm = config_.solver.warm_start && impl_->have_last && L.same_shape(impl_->last);
-  std::vector<double>& z = nlp.z;
   if (!warm) nlp.prepare(L);
   nlp.layout = L;
   nlp.x0 = x0;
   nlp.refs = refs;
+  start_primal(L, x0, refs);
+  if (warm) start_dual(L);
 
-  // Primal start: the shifted previous plan (or u_ss), rolled out from x0 so that the
-  // dynamics hold at the start; slacks at their smallest feasible value.
+  const SolveStats stats = run_ipopt(warm);
+  if (!stats.ok) {
+    impl_->have_last = false;
+    fallback_plan(x0);
+    return stats;
+  }
+  impl_->last = L;
+  impl_->have_last = true;
+  read_plan(L, x0);
+  return stats;
+}
+
+Nmpc::Layout Nmpc::layout(bool tube) const {
+  Layout L;
+  L.N = config_.horizon;
+  L.nx = nx_;
+  L.nu = nu_;
+  L.y_soft = config_.y_bounds_penalty.has_value();
+  L.has_tube = tube;
+  L.tube = Tube(config_.tube, nx_);
+  L.build();
+  return L;
+}
+
+// The shifted previous plan (or u_ss), rolled out from x0 so that the dynamics hold at the
+// start; slacks at their smallest feasible value.
+void Nmpc::start_primal(const Layout& L, const double* x0, const double* refs) {
+  const int N = L.N;
+  std::vector<double>& z = impl_->nlp->z;
   if (has_plan_) {
     for (int j = 0; j < N; ++j)
       for (int c = 0; c < nu_; ++c) z[L.u(j, c)] = plan_u_[std::min(j + 1, N - 1) * nu_ + c];
@@ -502,13 +482,11 @@ SolveStats Nmpc::solve(const double* x0, const double* refs) {
       for (int c = 0; c < nu_; ++c)
         z[L.u(j, c)] = std::clamp(u_ss_[c], config_.u_bounds[c].lo, config_.u_bounds[c].hi);
   }
-  {
-    double xs[(kMaxDim)], xn[kMaxDim];
-    std::copy_n(x0, nx_, xs);
-    for (int j = 0; j < N; ++j) {
-      plant_.f(xs, &z[L.u(j, 0)], xn);
-      for (int i = 0; i < nx_; ++i) z[L.x(j + 1, i)] = xs[i] = xn[i];
-    }
+  double xs[kMaxDim], xn[kMaxDim];
+  std::copy_n(x0, nx_, xs);
+  for (int j = 0; j < N; ++j) {
+    plant_.f(xs, &z[L.u(j, 0)], xn);
+    for (int i = 0; i < nx_; ++i) z[L.x(j + 1, i)] = xs[i] = xn[i];
   }
   for (int j = 1; j <= N && L.y_soft; ++j)
     for (int i = 0; i < nx_; ++i) {
@@ -516,48 +494,38 @@ SolveStats Nmpc::solve(const double* x0, const double* refs) {
       z[L.sy(j, i, 0)] = std::max(0.0, config_.y_bounds[i].lo - v);
       z[L.sy(j, i, 1)] = std::max(0.0, v - config_.y_bounds[i].hi);
     }
-  if (L.tube && L.tube_soft) {
-    const double eps = config_.tube.radius;
-    for (int j = 1; j < N; ++j) {
-      const double* r = refs + (j - 1) * nx_;
-      if (L.tube_l2) {
-        double d2 = 0.0;
-        for (int i = 0; i < nx_; ++i) d2 += (z[L.x(j, i)] - r[i]) * (z[L.x(j, i)] - r[i]);
-        z[L.st(j)] = std::max(0.0, (d2 - eps * eps) / (2.0 * eps));
-      } else {
-        for (int i = 0; i < nx_; ++i) {
-          const double d = z[L.x(j, i)] - r[i];
-          z[L.st(j, i, 0)] = std::max(0.0, -d - eps);
-          z[L.st(j, i, 1)] = std::max(0.0, d - eps);
-        }
-      }
-    }
-  }
-  if (warm) {
-    // Dual start: multipliers shifted by one stage, like the primal plan (stage j+1 of a
-    // block moves to stage j; the last stage keeps its value).
-    auto shift = [&](std::vector<double>& w, int base, int stages, int width) {
-      for (int j = 0; j + 1 < stages; ++j)
-        std::copy_n(&w[base + (j + 1) * width], width, &w[base + j * width]);
-    };
-    auto shift_vars = [&](std::vector<double>& w) {
-      shift(w, 0, N, nu_);
-      shift(w, L.base_x, N, nx_);
-      if (L.y_soft) shift(w, L.base_sy, N, 2 * nx_);
-      if (L.tube && L.tube_soft) shift(w, L.base_st, N - 1, L.tube_l2 ? 1 : 2 * nx_);
-    };
-    shift_vars(nlp.z_l);
-    shift_vars(nlp.z_u);
-    shift(nlp.lambda, 0, N, nx_);
-    if (L.y_soft) shift(nlp.lambda, L.row_y, N, nx_);
-    if (L.tube) shift(nlp.lambda, L.row_tube, N - 1, L.tube_l2 ? 1 : nx_);
-  }
+  for (int j = 1; j < N && L.has_tube && L.tube.soft(); ++j)
+    L.tube.slack_start(&z[L.x(j, 0)], refs + (j - 1) * nx_, &z[L.st(j)]);
+}
 
-  auto opts = impl_->app->Options();
+// Multipliers shifted by one stage, like the primal plan (stage j+1 of a block moves to stage
+// j; the last stage keeps its value).
+void Nmpc::start_dual(const Layout& L) {
+  const int N = L.N;
+  auto shift = [&](std::vector<double>& w, int base, int stages, int width) {
+    for (int j = 0; j + 1 < stages; ++j)
+      std::copy_n(&w[base + (j + 1) * width], width, &w[base + j * width]);
+  };
+  auto shift_vars = [&](std::vector<double>& w) {
+    shift(w, 0, N, nu_);
+    shift(w, L.base_x, N, nx_);
+    if (L.y_soft) shift(w, L.base_sy, N, 2 * nx_);
+    if (L.has_tube && L.tube.soft()) shift(w, L.base_st, N - 1, L.tube.slacks());
+  };
+  Nlp& nlp = *impl_->nlp;
+  shift_vars(nlp.z_l);
+  shift_vars(nlp.z_u);
+  shift(nlp.lambda, 0, N, nx_);
+  if (L.y_soft) shift(nlp.lambda, L.row_y, N, nx_);
+  if (L.has_tube) shift(nlp.lambda, L.row_tube, N - 1, L.tube.rows());
+}
+
+SolveStats Nmpc::run_ipopt(bool warm) {
+  Nlp& nlp = *impl_->nlp;
+  Ipopt::OptionsList& opts = *impl_->app->Options();
   // Both values were accepted by the constructor; a refusal now is a broken Ipopt.
-  if (!opts->SetStringValue("warm_start_init_point", warm ? "yes" : "no") ||
-      !opts->SetNumericValue("mu_init", warm ? config_.solver.mu_init : 0.1))
-    throw std::runtime_error("Ipopt refused a per-solve option");
+  set_option(opts, "warm_start_init_point", warm ? "yes" : "no");
+  set_option(opts, "mu_init", warm ? config_.solver.mu_init : 0.1);
 
   nlp.finite = false;
   const Ipopt::ApplicationReturnStatus status =
@@ -570,22 +538,53 @@ SolveStats Nmpc::solve(const double* x0, const double* refs) {
   stats.iterations = Ipopt::IsValid(s) ? s->IterationCount() : 0;
   stats.ok = nlp.finite &&
              (status == Ipopt::Solve_Succeeded || status == Ipopt::Solved_To_Acceptable_Level);
-  if (!stats.ok) {
-    impl_->have_last = false;
-    fallback_plan(x0);
-    return stats;
-  }
-  impl_->last = L;
-  impl_->have_last = true;
-  for (int j = 0; j < N; ++j)
+  return stats;
+}
+
+// The solution as the plan; inputs clamped to their bounds, which Ipopt may overstep by its
+// bound relaxation.
+void Nmpc::read_plan(const Layout& L, const double* x0) {
+  const std::vector<double>& z = impl_->nlp->z;
+  for (int j = 0; j < L.N; ++j)
     for (int c = 0; c < nu_; ++c)
       plan_u_[j * nu_ + c] =
           std::clamp(z[L.u(j, c)], config_.u_bounds[c].lo, config_.u_bounds[c].hi);
   std::copy_n(x0, nx_, plan_x_.data());
-  for (int j = 1; j <= N; ++j)
+  for (int j = 1; j <= L.N; ++j)
     for (int i = 0; i < nx_; ++i) plan_x_[j * nx_ + i] = z[L.x(j, i)];
   has_plan_ = true;
-  return stats;
+}
+
+std::string Nmpc::check_derivatives(const double* x0, const double* refs) {
+  Impl& im = *impl_;
+  if (Ipopt::IsNull(im.check_journal)) {
+    im.check_journal = new Ipopt::StreamJournal("derivative_check", Ipopt::J_NONE);
+    im.check_journal->SetOutputStream(&im.check_report);
+    if (!im.app->Jnlst()->AddJournal(Ipopt::GetRawPtr(im.check_journal)))
+      throw std::runtime_error("Ipopt refused the derivative checker's journal");
+  }
+  im.check_report.str("");
+  Ipopt::OptionsList& opts = *im.app->Options();
+  // The checker prints its findings at J_WARNING and its verdict at J_SUMMARY, both as J_NLP.
+  auto silence = [&] {
+    im.check_journal->SetAllPrintLevels(Ipopt::J_NONE);
+    set_option(opts, "derivative_test", "none");
+    set_option(opts, "point_perturbation_radius", 10.0);  // Ipopt's default
+  };
+  im.check_journal->SetPrintLevel(Ipopt::J_NLP, Ipopt::J_WARNING);
+  set_option(opts, "derivative_test", "second-order");
+  // At the start itself: by default the checker moves up to 10 away from it, which takes the
+  // unbounded states out of a model's domain (negative levels) and the objective beyond what
+  // its forward differences resolve.
+  set_option(opts, "point_perturbation_radius", 0.0);
+  try {
+    solve(x0, refs);
+  } catch (...) {
+    silence();
+    throw;
+  }
+  silence();
+  return im.check_report.str();
 }
 
 bool Nmpc::timed_out(int status) {
@@ -593,46 +592,30 @@ bool Nmpc::timed_out(int status) {
 }
 
 const char* Nmpc::status_name(int status) {
+  // A switch, so that a status this list misses shows as a -Wswitch warning.
+  // clang-format off
   switch (static_cast<Ipopt::ApplicationReturnStatus>(status)) {
-    case Ipopt::Solve_Succeeded:
-      return "solved";
-    case Ipopt::Solved_To_Acceptable_Level:
-      return "acceptable";
-    case Ipopt::Infeasible_Problem_Detected:
-      return "infeasible";
-    case Ipopt::Search_Direction_Becomes_Too_Small:
-      return "direction_too_small";
-    case Ipopt::Diverging_Iterates:
-      return "diverging";
-    case Ipopt::User_Requested_Stop:
-      return "user_stop";
-    case Ipopt::Feasible_Point_Found:
-      return "feasible_point";
-    case Ipopt::Maximum_Iterations_Exceeded:
-      return "max_iter";
-    case Ipopt::Restoration_Failed:
-      return "restoration_failed";
-    case Ipopt::Error_In_Step_Computation:
-      return "step_error";
-    case Ipopt::Maximum_CpuTime_Exceeded:
-      return "max_cpu_time";
-    case Ipopt::Not_Enough_Degrees_Of_Freedom:
-      return "too_few_dof";
-    case Ipopt::Invalid_Problem_Definition:
-      return "invalid_problem";
-    case Ipopt::Invalid_Option:
-      return "invalid_option";
-    case Ipopt::Invalid_Number_Detected:
-      return "invalid_number";
-    case Ipopt::Unrecoverable_Exception:
-      return "unrecoverable";
-    case Ipopt::NonIpopt_Exception_Thrown:
-      return "non_ipopt_exception";
-    case Ipopt::Insufficient_Memory:
-      return "insufficient_memory";
-    case Ipopt::Internal_Error:
-      return "internal_error";
+    case Ipopt::Solve_Succeeded:                     return "solved";
+    case Ipopt::Solved_To_Acceptable_Level:          return "acceptable";
+    case Ipopt::Infeasible_Problem_Detected:         return "infeasible";
+    case Ipopt::Search_Direction_Becomes_Too_Small:  return "direction_too_small";
+    case Ipopt::Diverging_Iterates:                  return "diverging";
+    case Ipopt::User_Requested_Stop:                 return "user_stop";
+    case Ipopt::Feasible_Point_Found:                return "feasible_point";
+    case Ipopt::Maximum_Iterations_Exceeded:         return "max_iter";
+    case Ipopt::Restoration_Failed:                  return "restoration_failed";
+    case Ipopt::Error_In_Step_Computation:           return "step_error";
+    case Ipopt::Maximum_CpuTime_Exceeded:            return "max_cpu_time";
+    case Ipopt::Not_Enough_Degrees_Of_Freedom:       return "too_few_dof";
+    case Ipopt::Invalid_Problem_Definition:          return "invalid_problem";
+    case Ipopt::Invalid_Option:                      return "invalid_option";
+    case Ipopt::Invalid_Number_Detected:             return "invalid_number";
+    case Ipopt::Unrecoverable_Exception:             return "unrecoverable";
+    case Ipopt::NonIpopt_Exception_Thrown:           return "non_ipopt_exception";
+    case Ipopt::Insufficient_Memory:                 return "insufficient_memory";
+    case Ipopt::Internal_Error:                      return "internal_error";
   }
+  // clang-format on
   return "unknown";
 }
 

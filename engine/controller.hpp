@@ -7,6 +7,7 @@
 #include <atomic>
 #include <exception>
 #include <memory>
+#include <string>
 #include <vector>
 
 #include "engine/config.hpp"
@@ -39,6 +40,12 @@ class Nmpc {
   // plan becomes the plan, so plan() is always finite and within the input bounds.
   SolveStats solve(const double* x0, const double* refs);
 
+  // solve(x0, refs) preceded by Ipopt's own derivative checker (first and second order) on the
+  // same NLP at the point the solve starts from. Returns the checker's report: the suspect
+  // entries, one a line, then "No errors detected by derivative checker." or "Derivative
+  // checker detected n error(s).". For tests: the check costs a finite-difference pass.
+  std::string check_derivatives(const double* x0, const double* refs);
+
   // While *flag is true, a solve stops at its next Ipopt iteration and throws Interrupted
   // (the plan is then unspecified). The flag is read, never written; null: no interrupt.
   void set_interrupt(const std::atomic<bool>* flag);
@@ -60,6 +67,13 @@ class Nmpc {
 
  private:
   class Nlp;
+  struct Layout;
+  // The phases of solve().
+  Layout layout(bool tube) const;
+  void start_primal(const Layout& L, const double* x0, const double* refs);
+  void start_dual(const Layout& L);
+  SolveStats run_ipopt(bool warm);
+  void read_plan(const Layout& L, const double* x0);
   void fallback_plan(const double* x0);
   void rollout(const double* x0, const double* u, double* x) const;
 

@@ -6,6 +6,8 @@
 #include <stdexcept>
 #include <string>
 
+#include "engine/tube.hpp"
+
 namespace tubeguard::engine {
 
 std::unique_ptr<Plant> make_plant(const PlantConfig& config) {
@@ -15,15 +17,6 @@ std::unique_ptr<Plant> make_plant(const PlantConfig& config) {
 }
 
 namespace {
-
-double tube_distance(const double* a, const double* b, int n, TubeNorm norm) {
-  double acc = 0.0;
-  for (int i = 0; i < n; ++i) {
-    const double d = a[i] - b[i];
-    acc = norm == TubeNorm::l2 ? acc + d * d : std::max(acc, std::abs(d));
-  }
-  return norm == TubeNorm::l2 ? std::sqrt(acc) : acc;
-}
 
 bool finite(const Vec& v) { return v.allFinite(); }
 
@@ -71,36 +64,12 @@ Session::Session(RunConfig config, Clock clock)
 }
 
 void Session::apply(const Setting& s) {
-  ControllerConfig& c = nmpc_.mutable_config();
-  switch (s.param) {
-    case Param::tube_radius:
-      c.tube.radius = std::get<double>(s.value);
-      break;
-    case Param::tube_enabled:
-      c.tube.enabled = std::get<bool>(s.value);
-      break;
-    case Param::setpoint:
-      c.setpoint = std::get<Vec>(s.value);
-      break;
-    case Param::terminal_weight:
-      c.terminal_weight = std::get<double>(s.value);
-      break;
-    case Param::tube_soft_penalty:
-      c.tube.soft_penalty = std::get<double>(s.value);
-      break;
-    case Param::detector_delta:
-      cusum_.config().delta = std::get<double>(s.value);
-      break;
-    case Param::detector_threshold:
-      cusum_.config().threshold = std::get<double>(s.value);
-      break;
-    case Param::noise_sensor_std:
-      config_.noise.sensor_std = std::get<Vec>(s.value);
-      break;
-  }
+  // config_ holds the values in force; the controller and the detector work on copies of its
+  // parts, refreshed here.
+  param_spec(s.param).set(config_, s.value);
+  nmpc_.mutable_config() = config_.controller;
   nmpc_.config_changed();
-  config_.controller = c;
-  config_.detector = cusum_.config();
+  cusum_.config() = config_.detector;
 }
 
 std::size_t Session::add_attack(AttackConfig attack) {
@@ -120,19 +89,41 @@ void Session::stop_attack(std::size_t index) {
 }
 
 const Sample& Session::step() {
-  const double dt = config_.plant.dt;
-  const int nx = plant_->nx(), nu = plant_->nu(), N = nmpc_.horizon();
-  const double t = step_time(k_, dt);
-  Sample& s = sample_;
+  const double t = step_time(k_, config_.plant.dt);
+  apply_events(t);
+  measure(t);
+  detect();
+  solve();
+  commit_reference();
+  double xn[kMaxDim];
+  actuate(xn);
+  trim_history();
+  // No inf or NaN leaves the engine: they would print as null (JSON) or inf (CSV) where a
+  // number is promised. The state it came from is finite, so this step is the one to refuse.
+  const int nx = plant_->nx();
+  if (const char* what = non_finite(sample_, xn, nx)) {
+    std::ostringstream why;
+    why << what << " became non-finite at step " << k_ << " (t = " << t << " s)";
+    throw NonFinite(why.str());
+  }
+  for (int i = 0; i < nx; ++i) x_[i] = xn[i];
+  ++k_;
+  return sample_;
+}
 
+void Session::apply_events(double t) {
   while (next_event_ < config_.events.size() &&
          t >= config_.events[next_event_].at - kTimeTolerance) {
     for (const Setting& setting : config_.events[next_event_].set) apply(setting);
     ++next_event_;
   }
+}
 
-  // Measure: y = x + noise + y^a. Noise is drawn every step, whatever its size, so that
-  // changing the standard deviation mid-run does not shift the sequence.
+// y = x + noise + y^a. Noise is drawn every step, whatever its size, so that changing the
+// standard deviation mid-run does not shift the sequence.
+void Session::measure(double t) {
+  const int nx = plant_->nx();
+  Sample& s = sample_;
   s.k = k_;
   s.t = t;
   s.x = x_;
@@ -149,13 +140,16 @@ const Sample& Session::step() {
           a.value(k_, clean_y_[c.index].back(), clean_y_[c.index], history_k0_);
   }
   s.y += s.sensor_attack;
+}
 
-  // Detect: r_k = |y_k - ref[k]|, CUSUM.
+// r_k = |y_k - ref[k]|, then CUSUM.
+void Session::detect() {
+  Sample& s = sample_;
   if (k_ == 0) {
     s.ref = s.y;
     s.residual = 0.0;
   } else {
-    s.ref = Eigen::Map<const Eigen::VectorXd>(refs_.get(k_), nx);
+    s.ref = Eigen::Map<const Eigen::VectorXd>(refs_.get(k_), plant_->nx());
     s.residual = (s.y - s.ref).norm();
   }
   const Cusum::Update detection = cusum_.update(s.residual);
@@ -163,8 +157,13 @@ const Sample& Session::step() {
   s.alarm = detection.alarm;
   s.delta = cusum_.config().delta;
   s.threshold = cusum_.config().threshold;
+}
 
-  // Solve: the tube holds from k = 1 on, against references fixed by earlier solves.
+// The tube holds from k = 1 on, against references fixed by earlier solves. The slack is the
+// plan's excursion beyond the tube.
+void Session::solve() {
+  const int nx = plant_->nx(), N = nmpc_.horizon();
+  Sample& s = sample_;
   const ControllerConfig& cc = nmpc_.config();
   double x0[kMaxDim];
   for (int i = 0; i < nx; ++i) x0[i] = s.y[i];
@@ -182,18 +181,26 @@ const Sample& Session::step() {
   s.solver_status = stats.status;
   s.iterations = stats.iterations;
 
-  // Commit: ref[k+N] := y*_{N|k}; the first solve lays down ref[1..N].
-  for (int j = (k_ == 0 ? 1 : N); j <= N; ++j) refs_.set(k_ + j, nmpc_.x(j));
-
   s.slack = 0.0;
   if (s.tube_active) {
+    const Tube tube(cc.tube, nx);
     for (int j = 1; j < N; ++j)
       s.slack +=
-          std::max(0.0, tube_distance(nmpc_.x(j), &tube_refs_[(j - 1) * nx], nx, cc.tube.norm) -
-                            cc.tube.radius);
+          std::max(0.0, tube.distance(nmpc_.x(j), &tube_refs_[(j - 1) * nx]) - cc.tube.radius);
   }
+}
 
-  // Apply: u_k + u^a_k, saturated by the actuator.
+// ref[k+N] := y*_{N|k}; the first solve lays down ref[1..N].
+void Session::commit_reference() {
+  const int N = nmpc_.horizon();
+  for (int j = (k_ == 0 ? 1 : N); j <= N; ++j) refs_.set(k_ + j, nmpc_.x(j));
+}
+
+// u_k + u^a_k, saturated by the actuator, drives the true plant from x_k to xn.
+void Session::actuate(double* xn) {
+  const int nu = plant_->nu();
+  Sample& s = sample_;
+  const ControllerConfig& cc = nmpc_.config();
   s.u = Eigen::Map<const Eigen::VectorXd>(nmpc_.u(0), nu);
   for (int c = 0; c < nu; ++c) clean_u_[c].push_back(s.u[c]);
   s.actuator_attack = Vec::Zero(nu);
@@ -207,8 +214,11 @@ const Sample& Session::step() {
     s.u_applied[c] =
         std::clamp(s.u[c] + s.actuator_attack[c], cc.u_bounds[c].lo, cc.u_bounds[c].hi);
   s.setpoint = cc.setpoint;
+  plant_->true_step(x_.data(), s.u_applied.data(), xn);
+}
 
-  // Bounded history: drop the oldest half at a time, so the cost per step stays constant.
+// Drops the oldest half at a time, so that the cost per step stays constant.
+void Session::trim_history() {
   const long limit = config_.history_limit;
   if (limit > 0 && static_cast<long>(clean_y_[0].size()) >= 2 * limit) {
     const long drop = static_cast<long>(clean_y_[0].size()) - limit;
@@ -216,19 +226,6 @@ const Sample& Session::step() {
       for (auto& v : *h) v.erase(v.begin(), v.begin() + drop);
     history_k0_ += drop;
   }
-
-  double xn[kMaxDim];
-  plant_->true_step(x_.data(), s.u_applied.data(), xn);
-  // No inf or NaN leaves the engine: they would print as null (JSON) or inf (CSV) where a
-  // number is promised. The state it came from is finite, so this step is the one to refuse.
-  if (const char* what = non_finite(s, xn, nx)) {
-    std::ostringstream why;
-    why << what << " became non-finite at step " << k_ << " (t = " << t << " s)";
-    throw NonFinite(why.str());
-  }
-  for (int i = 0; i < nx; ++i) x_[i] = xn[i];
-  ++k_;
-  return s;
 }
 
 }  // namespace tubeguard::engine

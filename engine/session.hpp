@@ -16,38 +16,9 @@
 #include "engine/noise.hpp"
 #include "engine/plant.hpp"
 #include "engine/reference.hpp"
+#include "engine/sample.hpp"
 
 namespace tubeguard::engine {
-
-// Everything one step k records (the samples CSV is a projection of this).
-struct Sample {
-  long k = 0;
-  double t = 0.0;
-  Vec x;                  // true state x_k
-  Vec y;                  // measurement y_k = x_k + noise_k + y^a_k
-  Vec u;                  // controller's input u*_{0|k}
-  Vec u_applied;          // saturated u_k + u^a_k
-  Vec ref;                // ref[k] (y_0 at k = 0, where no reference exists yet)
-  Vec setpoint;           // setpoint in force at k
-  Vec sensor_attack;      // y^a_k
-  Vec actuator_attack;    // u^a_k
-  double residual = 0.0;  // |y_k - ref[k]|_2, 0 at k = 0
-  double cusum = 0.0;     // S_{k+1} before any reset
-  bool alarm = false;
-  double slack = 0.0;  // sum_j max(0, |y*_{j|k} - ref[k+j]| - radius) of the applied plan
-  bool tube_active = false;
-  bool solver_ok = false;
-  int solver_status = 0;
-  int iterations = 0;
-  double solve_ms = 0.0;  // 0 unless the session was given a clock
-  // The parameters in force at k (events and live commands change them), so that a sample
-  // stream is self-describing for plots and reports.
-  int attacks_active = 0;  // attacks injecting on either channel at k
-  bool tube_enabled = false;
-  double radius = 0.0;     // epsilon
-  double delta = 0.0;      // CUSUM drift
-  double threshold = 0.0;  // gamma
-};
 
 // A step whose numbers became non-finite (an overflow the configuration made possible). The
 // message names the quantity, the step and the time; the session is not to be stepped again.
@@ -88,6 +59,15 @@ class Session {
   long history_first_step() const { return history_k0_; }
 
  private:
+  // The phases of step(), in order.
+  void apply_events(double t);
+  void measure(double t);
+  void detect();
+  void solve();
+  void commit_reference();
+  void actuate(double* next_x);
+  void trim_history();
+
   RunConfig config_;
   Clock clock_;
   std::unique_ptr<Plant> plant_;

@@ -1,4 +1,4 @@
-// Tests of the scenario contract (shared/contract/scenario.md) as implemented by api/scenario:
+// Tests of the scenario contract (api/CONTRACT.md) as implemented by api/scenario:
 // the contract's own example, the defaults, and one table row per validation rule.
 #include "api/scenario.hpp"
 

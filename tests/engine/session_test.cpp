@@ -40,36 +40,20 @@ bool same_bits(const Vec& a, const Vec& b) {
          std::memcmp(a.data(), b.data(), sizeof(double) * static_cast<std::size_t>(a.size())) == 0;
 }
 
-// Every field of two samples, bit for bit; the message names the first field that differs.
+// Every field of two samples (engine::sample_fields), bit for bit; the message names each field
+// that differs.
 ::testing::AssertionResult identical(const Sample& a, const Sample& b) {
   std::ostringstream why;
-  auto vec_field = [&](const char* name, const Vec& x, const Vec& y) {
-    if (!same_bits(x, y)) why << name << ": expected " << str(x) << ", got " << str(y) << "; ";
-  };
-  auto num_field = [&](const char* name, double x, double y) {
-    if (!same_bits(x, y)) why << name << ": expected " << x << ", got " << y << "; ";
-  };
-  if (a.k != b.k) why << "k: expected " << a.k << ", got " << b.k << "; ";
-  num_field("t", a.t, b.t);
-  vec_field("x", a.x, b.x);
-  vec_field("y", a.y, b.y);
-  vec_field("u", a.u, b.u);
-  vec_field("u_applied", a.u_applied, b.u_applied);
-  vec_field("ref", a.ref, b.ref);
-  vec_field("setpoint", a.setpoint, b.setpoint);
-  vec_field("sensor_attack", a.sensor_attack, b.sensor_attack);
-  vec_field("actuator_attack", a.actuator_attack, b.actuator_attack);
-  num_field("residual", a.residual, b.residual);
-  num_field("cusum", a.cusum, b.cusum);
-  if (a.alarm != b.alarm) why << "alarm differs; ";
-  num_field("slack", a.slack, b.slack);
-  if (a.tube_active != b.tube_active) why << "tube_active differs; ";
-  if (a.solver_ok != b.solver_ok) why << "solver_ok differs; ";
-  if (a.solver_status != b.solver_status)
-    why << "solver_status: expected " << a.solver_status << ", got " << b.solver_status << "; ";
-  if (a.iterations != b.iterations)
-    why << "iterations: expected " << a.iterations << ", got " << b.iterations << "; ";
-  num_field("solve_ms", a.solve_ms, b.solve_ms);
+  for (const SampleField& f : sample_fields) {
+    if (f.size(a) != f.size(b)) {
+      why << f.name << ": expected " << f.size(a) << " values, got " << f.size(b) << "; ";
+      continue;
+    }
+    for (int i = 0; i < f.size(a); ++i)
+      if (!same_bits(f.get(a, i), f.get(b, i)))
+        why << f.name << (f.vector() ? "[" + std::to_string(i) + "]" : "") << ": expected "
+            << f.get(a, i) << ", got " << f.get(b, i) << "; ";
+  }
   if (why.str().empty()) return ::testing::AssertionSuccess();
   return ::testing::AssertionFailure() << why.str();
 }

@@ -1,0 +1,155 @@
+// What one step records, and the one table of its fields that every form of a sample is written
+// from: the packed store, the samples CSV, the JSON samples, the plot columns and the engine's
+// own comparisons. A new field is one member and one row.
+#pragma once
+
+#include <cstddef>
+#include <string>
+#include <string_view>
+#include <type_traits>
+#include <variant>
+
+#include "engine/types.hpp"
+
+namespace tubeguard::engine {
+
+// Everything one step k records.
+struct Sample {
+  long k = 0;
+  double t = 0.0;
+  Vec x;                  // true state x_k
+  Vec y;                  // measurement y_k = x_k + noise_k + y^a_k
+  Vec u;                  // controller's input u*_{0|k}
+  Vec u_applied;          // saturated u_k + u^a_k
+  Vec ref;                // ref[k] (y_0 at k = 0, where no reference exists yet)
+  Vec setpoint;           // setpoint in force at k
+  Vec sensor_attack;      // y^a_k
+  Vec actuator_attack;    // u^a_k
+  double residual = 0.0;  // |y_k - ref[k]|_2, 0 at k = 0
+  double cusum = 0.0;     // S_{k+1} before any reset
+  bool alarm = false;
+  double slack = 0.0;  // sum_j max(0, |y*_{j|k} - ref[k+j]| - radius) of the applied plan
+  bool tube_active = false;
+  bool solver_ok = false;
+  int solver_status = 0;
+  int iterations = 0;
+  double solve_ms = 0.0;  // 0 unless the session was given a clock
+  // The parameters in force at k (events and live commands change them), so that a sample
+  // stream is self-describing for plots and reports.
+  int attacks_active = 0;  // attacks injecting on either channel at k
+  bool tube_enabled = false;
+  double radius = 0.0;     // epsilon
+  double delta = 0.0;      // CUSUM drift
+  double threshold = 0.0;  // gamma
+};
+
+// How many values a field holds: one, one per output (nx) or one per input (nu).
+enum class Extent { one, outputs, inputs };
+// Where a field appears besides the store, which keeps every field.
+enum class Forms { store, json, csv_json };
+// How each value of a field is written: a number, an integer, 0/1 (CSV) or true/false (JSON), or
+// an Ipopt status (a name in CSV and JSON, its code in the store).
+enum class Kind { real, integer, flag, status };
+
+struct SampleField {
+  using Member =
+      std::variant<long Sample::*, int Sample::*, double Sample::*, bool Sample::*, Vec Sample::*>;
+  std::string_view name;  // the JSON key, and the CSV column or stem of its columns
+  Member member;
+  Extent extent = Extent::one;
+  Forms forms = Forms::csv_json;
+  bool status = false;  // an int holding an Ipopt status
+
+  constexpr bool in_csv() const { return forms == Forms::csv_json; }
+  constexpr bool in_json() const { return forms != Forms::store; }
+  constexpr bool vector() const { return std::holds_alternative<Vec Sample::*>(member); }
+  constexpr Kind kind() const {
+    if (status) return Kind::status;
+    if (std::holds_alternative<bool Sample::*>(member)) return Kind::flag;
+    if (std::holds_alternative<long Sample::*>(member) ||
+        std::holds_alternative<int Sample::*>(member))
+      return Kind::integer;
+    return Kind::real;
+  }
+  constexpr int width(int nx, int nu) const {
+    return extent == Extent::outputs ? nx : extent == Extent::inputs ? nu : 1;
+  }
+  // Values the field holds in s (a vector's size, else 1).
+  int size(const Sample& s) const {
+    const auto* v = std::get_if<Vec Sample::*>(&member);
+    return v ? static_cast<int>((s.**v).size()) : 1;
+  }
+  // Value i as a double: integers exactly, flags as 0 or 1.
+  double get(const Sample& s, int i = 0) const {
+    return std::visit(
+        [&](auto m) -> double {
+          if constexpr (std::is_same_v<decltype(m), Vec Sample::*>)
+            return (s.*m)[i];
+          else
+            return static_cast<double>(s.*m);
+        },
+        member);
+  }
+  // Sets value i from a double of get(); a vector must already have its size (resize()).
+  void set(Sample& s, int i, double value) const {
+    std::visit(
+        [&](auto m) {
+          using T = std::remove_reference_t<decltype(s.*m)>;
+          if constexpr (std::is_same_v<T, Vec>)
+            (s.*m)[i] = value;
+          else if constexpr (std::is_same_v<T, bool>)
+            s.*m = value != 0.0;
+          else
+            s.*m = static_cast<T>(value);
+        },
+        member);
+  }
+  void resize(Sample& s, int nx, int nu) const {
+    if (const auto* v = std::get_if<Vec Sample::*>(&member)) (s.**v).resize(width(nx, nu));
+  }
+  // The CSV column of value i of n: per output always numbered from 1 (x1, x2), per input
+  // numbered only when there are several (u, or u1, u2).
+  std::string column(int i, int n) const {
+    std::string c(name);
+    if (extent == Extent::outputs || n > 1) c += std::to_string(i + 1);
+    return c;
+  }
+};
+
+// Every field, in the order of the samples CSV's columns; the store keeps k first.
+inline constexpr SampleField sample_fields[] = {
+    {"k", &Sample::k, Extent::one, Forms::json},
+    {"t", &Sample::t},
+    {"x", &Sample::x, Extent::outputs},
+    {"y", &Sample::y, Extent::outputs},
+    {"u", &Sample::u, Extent::inputs},
+    {"u_applied", &Sample::u_applied, Extent::inputs},
+    {"ref", &Sample::ref, Extent::outputs},
+    {"residual", &Sample::residual},
+    {"cusum", &Sample::cusum},
+    {"alarm", &Sample::alarm},
+    {"slack", &Sample::slack},
+    {"ya", &Sample::sensor_attack, Extent::outputs},
+    {"ua", &Sample::actuator_attack, Extent::inputs},
+    {"solver_status", &Sample::solver_status, Extent::one, Forms::csv_json, true},
+    {"iterations", &Sample::iterations},
+    {"attacks", &Sample::attacks_active},
+    {"tube", &Sample::tube_enabled},
+    {"radius", &Sample::radius},
+    {"delta", &Sample::delta},
+    {"threshold", &Sample::threshold},
+    {"setpoint", &Sample::setpoint, Extent::outputs},
+    {"tube_active", &Sample::tube_active, Extent::one, Forms::store},
+    {"solver_ok", &Sample::solver_ok, Extent::one, Forms::store},
+    {"solve_ms", &Sample::solve_ms, Extent::one, Forms::store},
+};
+static_assert(sample_fields[0].name == "k", "the store finds a row's step in its first value");
+
+// Values of every field of a sample of nx outputs and nu inputs.
+inline int sample_width(int nx, int nu) {
+  int w = 0;
+  for (const SampleField& f : sample_fields) w += f.width(nx, nu);
+  return w;
+}
+
+}  // namespace tubeguard::engine

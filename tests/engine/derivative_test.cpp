@@ -1,0 +1,108 @@
+// Ipopt's own derivative checker (first and second order) on the NLP the controller assembles,
+// for every shape it builds: {l2, linf} tube x {soft, hard} tube x {soft, hard} output bounds.
+// A wrong entry of the Jacobian or of the Hessian of any row shows as a checker error.
+#include <gtest/gtest.h>
+
+#include <memory>
+#include <ostream>
+#include <string>
+#include <vector>
+
+#include "engine/controller.hpp"
+#include "engine/session.hpp"
+#include "tests/engine/fixtures.hpp"
+
+namespace tubeguard::engine {
+namespace {
+
+using testing::tanks_config;
+
+constexpr const char* kNoErrors = "No errors detected by derivative checker.";
+
+struct Shape {
+  TubeNorm norm;
+  bool soft_tube;
+  bool soft_bounds;
+};
+
+std::string name(const Shape& s) {
+  return std::string(s.norm == TubeNorm::l2 ? "l2" : "linf") +
+         (s.soft_tube ? "_soft_tube" : "_hard_tube") +
+         (s.soft_bounds ? "_soft_bounds" : "_hard_bounds");
+}
+std::string param_name(const ::testing::TestParamInfo<Shape>& info) { return name(info.param); }
+void PrintTo(const Shape& s, std::ostream* os) { *os << name(s); }
+
+ControllerConfig controller(const Shape& s) {
+  ControllerConfig c = tanks_config().controller;
+  c.horizon = 5;
+  c.tube.norm = s.norm;
+  c.tube.radius = 0.05;
+  if (!s.soft_tube) c.tube.soft_penalty.reset();  // else the paper's penalties, 1e4
+  if (!s.soft_bounds) c.y_bounds_penalty.reset();
+  c.solver.max_iter = 0;  // the check runs before the first iteration; no solve is needed
+  return c;
+}
+
+// A start inside the output bounds and away from empty tanks (where the model's square root
+// bends sharply), with references off its rollout in both outputs: every tube row, and each of
+// its derivatives, is away from zero, and a soft tube's slacks start positive.
+std::string check(const Plant& plant, const ControllerConfig& c) {
+  Nmpc nmpc(plant, c);
+  const double x0[] = {0.5, 0.4};
+  std::vector<double> refs;
+  for (int j = 1; j < c.horizon; ++j) refs.insert(refs.end(), {0.58, 0.34 - 0.01 * j});
+  return nmpc.check_derivatives(x0, refs.data());
+}
+
+class DerivativeCheck : public ::testing::TestWithParam<Shape> {};
+
+TEST_P(DerivativeCheck, FindsNoErrorInTheAssembledNlp) {
+  const auto plant = make_plant(tanks_config().plant);
+  const std::string report = check(*plant, controller(GetParam()));
+  EXPECT_NE(report.find(kNoErrors), std::string::npos) << report;
+}
+
+INSTANTIATE_TEST_SUITE_P(
+    EveryShape, DerivativeCheck,
+    ::testing::Values(Shape{TubeNorm::l2, true, true}, Shape{TubeNorm::l2, true, false},
+                      Shape{TubeNorm::l2, false, true}, Shape{TubeNorm::l2, false, false},
+                      Shape{TubeNorm::linf, true, true}, Shape{TubeNorm::linf, true, false},
+                      Shape{TubeNorm::linf, false, true}, Shape{TubeNorm::linf, false, false}),
+    param_name);
+
+// The coupled tanks with one entry of the model's Jacobian off by 10%.
+class WrongJacobianPlant final : public Plant {
+ public:
+  explicit WrongJacobianPlant(std::unique_ptr<Plant> inner) : inner_(std::move(inner)) {}
+  int nx() const override { return inner_->nx(); }
+  int nu() const override { return inner_->nu(); }
+  void f(const double* x, const double* u, double* xn) const override { inner_->f(x, u, xn); }
+  void jacobian(const double* x, const double* u, double* fx, double* fu) const override {
+    inner_->jacobian(x, u, fx, fu);
+    fx[1] *= 1.1;
+  }
+  void hessian(const double* x, const double* u, const double* l, double* h) const override {
+    inner_->hessian(x, u, l, h);
+  }
+  void true_step(const double* x, const double* u, double* xn) const override {
+    inner_->true_step(x, u, xn);
+  }
+  void steady_input(const double* sp, double* u) const override { inner_->steady_input(sp, u); }
+  void project(double* x) const override { inner_->project(x); }
+  double safety_limit(int i) const override { return inner_->safety_limit(i); }
+
+ private:
+  std::unique_ptr<Plant> inner_;
+};
+
+TEST(DerivativeCheckSelfTest, ReportsAWrongJacobianEntry) {
+  const WrongJacobianPlant plant(make_plant(tanks_config().plant));
+  const std::string report = check(plant, controller({TubeNorm::l2, true, true}));
+  EXPECT_EQ(report.find(kNoErrors), std::string::npos) << report;
+  EXPECT_NE(report.find("Derivative checker detected"), std::string::npos) << report;
+  EXPECT_NE(report.find("* jac_g"), std::string::npos) << report;
+}
+
+}  // namespace
+}  // namespace tubeguard::engine
