@@ -15,6 +15,7 @@
 #include <thread>
 
 #include "api/live.hpp"
+#include "server/errors.hpp"
 #include "server/http.hpp"
 #include "server/render_worker.hpp"
 #include "server/state.hpp"
@@ -62,14 +63,25 @@ class Service {
  private:
   struct Entry;
   struct Metrics;
-  struct Call;    // one request on its way through the route table
-  struct Routes;  // the handlers, one per row of the table
+  struct Call;      // one request on its way through the route table
+  struct Routes;    // the table and its handlers, one per row (service_parts.hpp)
+  struct Recovery;  // what recover() brought back
   using Task = std::function<void()>;
 
   void post(Task task);  // runs on the stepper thread
   // Logs the session events worth a line (not samples); called on the stepper thread.
   static void log_event(Entry& e, const char* event, const nlohmann::json& data);
+  static void log_command(Entry& e, const nlohmann::json& data);
   void stepper();
+  // One round's tasks, their commands stored in one transaction and answered once committed.
+  void run_tasks(std::deque<Task>& tasks);
+  bool stopping();
+  // Steps every session that is due; false when a solve was interrupted (shutting down).
+  bool step_sessions(const std::vector<std::shared_ptr<Entry>>& entries, double now, double& wake);
+  // Whether `e` steps in this round; moves `wake` to when it is next due.
+  bool due(Entry& e, double now, double& wake);
+  bool step_one(Entry& e);  // false when interrupted
+  void after_step(Entry& e);
   void step_entry(Entry& e);
   std::shared_ptr<Entry> find(const std::string& id);
   void route(Call& call);
@@ -78,13 +90,19 @@ class Service {
   void reply_error(const Reply& reply, int status, const char* code, const std::string& message,
                    const std::string& path, const std::string& route,
                    const std::string& session = "");
+  void reply_error(const Reply& reply, const HttpError& error, const std::string& route,
+                   const std::string& session = "");
   // Sends the result of a finished run to its waiting client.
   void answer_run(Entry& e);
   std::shared_ptr<Entry> make_entry(const std::string& id, const nlohmann::json& doc, bool run);
   static void watch(Entry& e);  // publishes and logs its events from now on
+  void make_room();             // under registry_m_: finished runs give their place, oldest first
 
   // The state database (state.hpp), used under store_m_, innermost of all locks.
   void recover();
+  std::shared_ptr<Entry> recover_ended(const StoredSession& s);
+  std::shared_ptr<Entry> recover_running(const StoredSession& s, Recovery& r);
+  void store_session(Entry& e, const nlohmann::json& doc, bool run);
   void keep_command(Entry& e, long seq, long k, const nlohmann::json& cmd);
   void keep_end(Entry& e);  // once a session has finished or failed
   void keep_progress(const std::vector<std::shared_ptr<Entry>>& entries);

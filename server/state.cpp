@@ -136,7 +136,7 @@ std::unique_ptr<StateStore> StateStore::open(const std::filesystem::path& dir) {
   std::unique_ptr<StateStore> s(new StateStore());
   s->path_ = dir / kFileName;
   check_header(s->path_);
-  int rc =
+  const int rc =
       sqlite3_open_v2(s->path_.c_str(), &s->db_,
                       SQLITE_OPEN_READWRITE | SQLITE_OPEN_CREATE | SQLITE_OPEN_NOMUTEX, nullptr);
   if (rc != SQLITE_OK) s->fail("cannot open it", rc);
@@ -146,72 +146,77 @@ std::unique_ptr<StateStore> StateStore::open(const std::filesystem::path& dir) {
   // keep its index in memory rather than in a -shm file.
   s->exec("PRAGMA locking_mode = EXCLUSIVE");
   s->exec("BEGIN IMMEDIATE", "cannot read it");
+  s->check_schema();
+  s->exec("COMMIT");
+  s->use_wal();
+  s->prepare_statements();
+  return s;
+}
 
-  auto pragma_int = [&](const char* sql) {
-    sqlite3_stmt* st = nullptr;
-    int r = sqlite3_prepare_v2(s->db_, sql, -1, &st, nullptr);
-    if (r == SQLITE_OK) r = sqlite3_step(st);
-    const long v = r == SQLITE_ROW ? sqlite3_column_int64(st, 0) : 0;
-    sqlite3_finalize(st);
-    if (r != SQLITE_ROW) s->fail(std::string("cannot read it (") + sql + ")", r);
-    return v;
-  };
-  const long app = pragma_int("PRAGMA application_id");
-  const long version = pragma_int("PRAGMA user_version");
-  const long objects = pragma_int("SELECT count(*) FROM sqlite_schema");
+long StateStore::query_int(const char* sql) {
+  sqlite3_stmt* st = nullptr;
+  int r = sqlite3_prepare_v2(db_, sql, -1, &st, nullptr);
+  if (r == SQLITE_OK) r = sqlite3_step(st);
+  const long v = r == SQLITE_ROW ? sqlite3_column_int64(st, 0) : 0;
+  sqlite3_finalize(st);
+  if (r != SQLITE_ROW) fail(std::string("cannot read it (") + sql + ")", r);
+  return v;
+}
+
+std::string StateStore::query_text(const char* sql, const char* what) {
+  sqlite3_stmt* st = nullptr;
+  int rc = sqlite3_prepare_v2(db_, sql, -1, &st, nullptr);
+  std::string out;
+  if (rc == SQLITE_OK && (rc = sqlite3_step(st)) == SQLITE_ROW) out = text(st, 0);
+  sqlite3_finalize(st);
+  if (rc != SQLITE_ROW) fail(what, rc);
+  return out;
+}
+
+void StateStore::check_schema() {
+  const long app = query_int("PRAGMA application_id");
+  const long version = query_int("PRAGMA user_version");
+  const long objects = query_int("SELECT count(*) FROM sqlite_schema");
   if (app == 0 && objects == 0) {
-    s->exec(kSchema);
-    s->exec(("PRAGMA application_id = " + std::to_string(kApplicationId)).c_str());
-    s->exec(("PRAGMA user_version = " + std::to_string(kSchemaVersion)).c_str());
+    exec(kSchema);
+    exec(("PRAGMA application_id = " + std::to_string(kApplicationId)).c_str());
+    exec(("PRAGMA user_version = " + std::to_string(kSchemaVersion)).c_str());
   } else if (app != kApplicationId) {
-    throw foreign(s->path_, static_cast<std::uint32_t>(app));
+    throw foreign(path_, static_cast<std::uint32_t>(app));
   } else if (version != kSchemaVersion) {
-    throw UnusableStore("state database " + s->path_.string() + ": schema version " +
+    throw UnusableStore("state database " + path_.string() + ": schema version " +
                         std::to_string(version) + ", this tubeguard reads version " +
                         std::to_string(kSchemaVersion));
   }
-  {
-    sqlite3_stmt* st = nullptr;
-    rc = sqlite3_prepare_v2(s->db_, "PRAGMA quick_check", -1, &st, nullptr);
-    std::string verdict;
-    if (rc == SQLITE_OK && (rc = sqlite3_step(st)) == SQLITE_ROW) verdict = text(st, 0);
-    sqlite3_finalize(st);
-    if (rc != SQLITE_ROW) s->fail("cannot check it", rc);
-    if (verdict != "ok")
-      throw UnusableStore("state database " + s->path_.string() + ": damaged: " + verdict);
-  }
-  s->exec("COMMIT");
+  const std::string verdict = query_text("PRAGMA quick_check", "cannot check it");
+  if (verdict != "ok")
+    throw UnusableStore("state database " + path_.string() + ": damaged: " + verdict);
+}
 
-  {
-    sqlite3_stmt* st = nullptr;
-    rc = sqlite3_prepare_v2(s->db_, "PRAGMA journal_mode = WAL", -1, &st, nullptr);
-    std::string mode;
-    if (rc == SQLITE_OK && (rc = sqlite3_step(st)) == SQLITE_ROW) mode = text(st, 0);
-    sqlite3_finalize(st);
-    if (rc != SQLITE_ROW) s->fail("cannot switch to WAL", rc);
-    if (mode != "wal")
-      throw StoreError("state database " + s->path_.string() + ": journal mode is " + mode +
-                       ", not wal");
-  }
+void StateStore::use_wal() {
+  const std::string mode = query_text("PRAGMA journal_mode = WAL", "cannot switch to WAL");
+  if (mode != "wal")
+    throw StoreError("state database " + path_.string() + ": journal mode is " + mode +
+                     ", not wal");
   // FULL syncs the WAL at every commit: an acknowledged command survives a power cut as well
   // as a killed process (NORMAL would only survive the latter). Commands come at the pace of
   // people and scripts, and progress is written in batches, so the sync costs little.
-  s->exec("PRAGMA synchronous = FULL");
+  exec("PRAGMA synchronous = FULL");
+}
 
-  s->put_session_ = s->prepare(
+void StateStore::prepare_statements() {
+  put_session_ = prepare(
       "INSERT INTO sessions (id, name, document, pace, created, run) VALUES (?, ?, ?, ?, ?, ?)");
-  s->append_command_ =
-      s->prepare("INSERT INTO commands (session, seq, k, command) VALUES (?, ?, ?, ?)");
-  s->set_progress_ = s->prepare("UPDATE sessions SET progress = ? WHERE id = ?");
-  s->put_result_ = s->prepare(
+  append_command_ = prepare("INSERT INTO commands (session, seq, k, command) VALUES (?, ?, ?, ?)");
+  set_progress_ = prepare("UPDATE sessions SET progress = ? WHERE id = ?");
+  put_result_ = prepare(
       "UPDATE sessions SET result = ?, description = ?, log = ?, state = ?, progress = ? "
       "WHERE id = ?");
-  s->delete_commands_ = s->prepare("DELETE FROM commands WHERE session = ?");
-  s->delete_session_ = s->prepare("DELETE FROM sessions WHERE id = ?");
-  s->begin_ = s->prepare("BEGIN");
-  s->commit_ = s->prepare("COMMIT");
-  s->rollback_ = s->prepare("ROLLBACK");
-  return s;
+  delete_commands_ = prepare("DELETE FROM commands WHERE session = ?");
+  delete_session_ = prepare("DELETE FROM sessions WHERE id = ?");
+  begin_ = prepare("BEGIN");
+  commit_ = prepare("COMMIT");
+  rollback_ = prepare("ROLLBACK");
 }
 
 StateStore::~StateStore() {
@@ -319,6 +324,11 @@ void StateStore::rollback() {
     sqlite3_step(rollback_);
     sqlite3_reset(rollback_);
   }
+}
+
+api::State StoredSession::stored_state() const {
+  if (state == "running") return api::State::running;
+  return state == "finished" ? api::State::finished : api::State::failed;
 }
 
 std::vector<StoredSession> StateStore::load() {

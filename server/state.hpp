@@ -13,6 +13,8 @@
 #include <string>
 #include <vector>
 
+#include "api/live.hpp"
+
 struct sqlite3;
 struct sqlite3_stmt;
 
@@ -46,6 +48,9 @@ struct StoredSession {
   bool run = false;      // made by POST /v1/runs
   long progress = 0;     // the last step known to have been reached
   std::string state;     // "running" (also paused), "finished" or "failed"
+  // The state column typed: running (paused too: replaying the log says which) until it has
+  // ended; a word this version does not know reads as failed.
+  api::State stored_state() const;
   // Once it ended, as JSON text (empty before): what the API showed of it then, so that an
   // ended session comes back without being run again.
   std::string result;
@@ -102,6 +107,13 @@ class StateStore {
   void exec(const char* sql, const char* what = nullptr);
   [[noreturn]] void fail(const std::string& what, int rc) const;
   void run(sqlite3_stmt* st, const char* what);
+  // The first column of the only row of `sql` (fails with a message naming the query, or `what`).
+  long query_int(const char* sql);
+  std::string query_text(const char* sql, const char* what);
+  // Steps of open(): the schema made or checked (in the open transaction), WAL, the statements.
+  void check_schema();
+  void use_wal();
+  void prepare_statements();
 
   std::filesystem::path path_;
   sqlite3* db_ = nullptr;

@@ -15,12 +15,12 @@ target_compile_definitions(server_tests PRIVATE
   TUBEGUARD_CI_RUN="${PROJECT_SOURCE_DIR}/tests/client/ci-run.sh")
 add_dependencies(server_tests tubeguard)
 # Each test starts its own server, so the tests are independent and may run in parallel.
-gtest_discover_tests(server_tests DISCOVERY_TIMEOUT 60 PROPERTIES TIMEOUT 120)
+tubeguard_gtests(server_tests LABELS server)
 
 # The state database on real files (server/state.cpp).
 add_executable(state_tests state_test.cpp)
 target_link_libraries(state_tests PRIVATE server_lib GTest::gtest_main)
-gtest_discover_tests(state_tests DISCOVERY_TIMEOUT 60)
+tubeguard_gtests(state_tests LABELS server)
 
 # Sessions surviving a killed server: the real binary, restarted on the same --state-dir, against
 # `tubeguard run` of the same documents.
@@ -30,4 +30,4 @@ target_link_libraries(recovery_tests PRIVATE
   GTest::gtest_main nlohmann_json::nlohmann_json Threads::Threads Boost::boost SQLite::SQLite3)
 target_compile_definitions(recovery_tests PRIVATE TUBEGUARD_BIN="$<TARGET_FILE:tubeguard>")
 add_dependencies(recovery_tests tubeguard)
-gtest_discover_tests(recovery_tests DISCOVERY_TIMEOUT 60 PROPERTIES TIMEOUT 600)
+tubeguard_gtests(recovery_tests TIMEOUT 600 LABELS server)
