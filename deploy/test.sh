@@ -1,8 +1,8 @@
 #!/usr/bin/env bash
 # All tests, as CI runs them (.ci/run): the clang-format check; a normal build (gcc) and its
-# tests; clang-tidy over every layer; one clang build under AddressSanitizer + UBSan that runs
+# tests; one clang build under AddressSanitizer + UBSan that runs
 # the same tests and the fuzz targets (libFuzzer) for a bounded time each; and the server and
-# its tests under ThreadSanitizer. Each phase prints its start time.
+# its tests under ThreadSanitizer; clang-tidy over every layer. Each phase prints its start time.
 set -euo pipefail
 root=$(cd "$(dirname "$0")/.." && pwd)
 jobs=$(nproc)
@@ -17,9 +17,6 @@ phase "normal build"
 "$root/deploy/build.sh" "$root/build"
 phase "normal tests"
 (cd "$root/build" && ctest --output-on-failure -j"$jobs")
-
-phase "clang-tidy"
-JOBS=$jobs "$root/deploy/tidy.sh" "$root/build"
 
 # -O1 and line tables only: these builds are for finding faults, and compile far faster than
 # -O2 -g.
@@ -55,4 +52,7 @@ if compgen -G "$tsan_logs/report*" >/dev/null; then
   echo "ThreadSanitizer reported the races above" >&2
   exit 1
 fi
+# Last: it reads the normal build's compile commands, and finds style, not faults.
+phase "clang-tidy"
+JOBS=$jobs "$root/deploy/tidy.sh" "$root/build"
 phase "done"
