@@ -15,6 +15,7 @@
 namespace tubeguard::engine {
 namespace {
 
+using testing::ForwardingPlant;
 using testing::tanks_config;
 
 constexpr const char* kNoErrors = "No errors detected by derivative checker.";
@@ -72,28 +73,13 @@ INSTANTIATE_TEST_SUITE_P(
     param_name);
 
 // The coupled tanks with one entry of the model's Jacobian off by 10%.
-class WrongJacobianPlant final : public Plant {
+class WrongJacobianPlant final : public ForwardingPlant {
  public:
-  explicit WrongJacobianPlant(std::unique_ptr<Plant> inner) : inner_(std::move(inner)) {}
-  int nx() const override { return inner_->nx(); }
-  int nu() const override { return inner_->nu(); }
-  void f(const double* x, const double* u, double* xn) const override { inner_->f(x, u, xn); }
+  using ForwardingPlant::ForwardingPlant;
   void jacobian(const double* x, const double* u, double* fx, double* fu) const override {
-    inner_->jacobian(x, u, fx, fu);
+    ForwardingPlant::jacobian(x, u, fx, fu);
     fx[1] *= 1.1;
   }
-  void hessian(const double* x, const double* u, const double* l, double* h) const override {
-    inner_->hessian(x, u, l, h);
-  }
-  void true_step(const double* x, const double* u, double* xn) const override {
-    inner_->true_step(x, u, xn);
-  }
-  void steady_input(const double* sp, double* u) const override { inner_->steady_input(sp, u); }
-  void project(double* x) const override { inner_->project(x); }
-  double safety_limit(int i) const override { return inner_->safety_limit(i); }
-
- private:
-  std::unique_ptr<Plant> inner_;
 };
 
 TEST(DerivativeCheckSelfTest, ReportsAWrongJacobianEntry) {

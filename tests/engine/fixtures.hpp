@@ -2,13 +2,39 @@
 #pragma once
 
 #include <initializer_list>
+#include <memory>
 #include <string>
 #include <vector>
 
 #include "engine/config.hpp"
+#include "engine/plant.hpp"
 #include "engine/types.hpp"
 
 namespace tubeguard::engine::testing {
+
+// A plant that forwards everything to another; a test overrides the one call it alters.
+class ForwardingPlant : public Plant {
+ public:
+  explicit ForwardingPlant(std::unique_ptr<Plant> inner) : inner_(std::move(inner)) {}
+  int nx() const override { return inner_->nx(); }
+  int nu() const override { return inner_->nu(); }
+  void f(const double* x, const double* u, double* xn) const override { inner_->f(x, u, xn); }
+  void jacobian(const double* x, const double* u, double* fx, double* fu) const override {
+    inner_->jacobian(x, u, fx, fu);
+  }
+  void hessian(const double* x, const double* u, const double* l, double* h) const override {
+    inner_->hessian(x, u, l, h);
+  }
+  void true_step(const double* x, const double* u, double* xn) const override {
+    inner_->true_step(x, u, xn);
+  }
+  void steady_input(const double* sp, double* u) const override { inner_->steady_input(sp, u); }
+  void project(double* x) const override { inner_->project(x); }
+  double safety_limit(int i) const override { return inner_->safety_limit(i); }
+
+ private:
+  std::unique_ptr<Plant> inner_;
+};
 
 inline Vec vec(std::initializer_list<double> values) {
   Vec v(static_cast<Eigen::Index>(values.size()));

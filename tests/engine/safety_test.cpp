@@ -16,6 +16,7 @@ namespace tubeguard::engine {
 namespace {
 
 using testing::attack;
+using testing::ForwardingPlant;
 using testing::tanks_config;
 
 std::string ConstructionError(ControllerConfig c) {
@@ -30,33 +31,20 @@ std::string ConstructionError(ControllerConfig c) {
 
 // The coupled tanks, counting the Hessian evaluations (one per Ipopt iteration; the controller
 // evaluates none of its own) and raising a flag at the first.
-class CountingPlant final : public Plant {
+class CountingPlant final : public ForwardingPlant {
  public:
   CountingPlant(std::unique_ptr<Plant> inner, std::atomic<bool>* raise_at_first_hessian)
-      : inner_(std::move(inner)), flag_(raise_at_first_hessian) {}
-  int nx() const override { return inner_->nx(); }
-  int nu() const override { return inner_->nu(); }
-  void f(const double* x, const double* u, double* xn) const override { inner_->f(x, u, xn); }
-  void jacobian(const double* x, const double* u, double* fx, double* fu) const override {
-    inner_->jacobian(x, u, fx, fu);
-  }
+      : ForwardingPlant(std::move(inner)), flag_(raise_at_first_hessian) {}
   void hessian(const double* x, const double* u, const double* l, double* h) const override {
     if (hessians_ == 0 && flag_) *flag_ = true;
     ++hessians_;
-    inner_->hessian(x, u, l, h);
+    ForwardingPlant::hessian(x, u, l, h);
   }
-  void true_step(const double* x, const double* u, double* xn) const override {
-    inner_->true_step(x, u, xn);
-  }
-  void steady_input(const double* sp, double* u) const override { inner_->steady_input(sp, u); }
-  void project(double* x) const override { inner_->project(x); }
-  double safety_limit(int i) const override { return inner_->safety_limit(i); }
 
   // Stage Hessians per Ipopt iteration: one per stage of the horizon.
   mutable int hessians_ = 0;
 
  private:
-  std::unique_ptr<Plant> inner_;
   std::atomic<bool>* flag_;
 };
 
