@@ -31,6 +31,11 @@ double percentile(std::vector<double> v, double q) {
   return v[lo] + (pos - static_cast<double>(lo)) * (v[hi] - v[lo]);
 }
 
+// One check of the result's "expectations".
+void check(json& out, const char* name, bool ok, std::string detail) {
+  out.push_back({{"check", name}, {"ok", ok}, {"detail", std::move(detail)}});
+}
+
 }  // namespace
 
 ResultBuilder::ResultBuilder(const Scenario& scenario, const engine::Plant& plant)
@@ -70,16 +75,25 @@ void ResultBuilder::fail(const std::string& why) {
 
 json ResultBuilder::expectations() const {
   json out = json::array();
+  check_alarms(out);
+  check_extremes(out);
+  // A run without one solved step shows nothing of the controller, whatever it expected.
+  if (steps_ > 0 && failures_ == steps_)
+    check(
+        out, "solver", false,
+        "every solve failed (" + std::to_string(failures_) + " of " + std::to_string(steps_) + ")");
+  if (failure_) check(out, "run", false, *failure_);
+  return out;
+}
+
+void ResultBuilder::check_alarms(json& out) const {
   const Expect& e = scenario_.expect;
-  auto check = [&](const char* name, bool ok, std::string detail) {
-    out.push_back({{"check", name}, {"ok", ok}, {"detail", std::move(detail)}});
-  };
   const std::string first =
       alarms_.empty() ? "no alarm" : "first alarm at " + num(alarms_.front().t) + " s";
   if (e.no_alarm_before) {
     const double t = *e.no_alarm_before;
     const bool ok = alarms_.empty() || alarms_.front().t >= t - kTimeTolerance;
-    check("no_alarm_before", ok, first + ", expected none before " + num(t) + " s");
+    check(out, "no_alarm_before", ok, first + ", expected none before " + num(t) + " s");
   }
   if (e.alarm_between) {
     const auto [t0, t1] = *e.alarm_between;
@@ -88,19 +102,23 @@ json ResultBuilder::expectations() const {
       return a.t >= t0 - kTimeTolerance && a.t <= t1 + kTimeTolerance;
     });
     const bool ok = in != alarms_.end();
-    check("alarm_between", ok,
+    check(out, "alarm_between", ok,
           (ok ? "alarm at " + num(in->t) + " s" : "no alarm") + " in [" + num(t0) + ", " + num(t1) +
               "] s");
   }
   if (e.no_alarm) {
     const bool ok = alarms_.empty() == *e.no_alarm;
-    check("no_alarm", ok,
+    check(out, "no_alarm", ok,
           std::to_string(alarms_.size()) + " alarm(s); " + first +
               (*e.no_alarm ? ", expected none" : ", expected at least one"));
   }
+}
+
+void ResultBuilder::check_extremes(json& out) const {
+  const Expect& e = scenario_.expect;
   if (e.max_true_level) {
     const double m = steps_ == 0 ? 0.0 : *std::max_element(max_level_.begin(), max_level_.end());
-    check("max_true_level", m <= *e.max_true_level,
+    check(out, "max_true_level", m <= *e.max_true_level,
           "highest true level " + num(m) + ", limit " + num(*e.max_true_level));
   }
   if (e.overflow) {
@@ -108,30 +126,23 @@ json ResultBuilder::expectations() const {
     std::string d = happened ? "tank " + std::to_string(overflow_->component + 1) +
                                    " overflowed at " + num(overflow_->t) + " s"
                              : "no overflow";
-    check("overflow", happened == *e.overflow,
+    check(out, "overflow", happened == *e.overflow,
           d + (*e.overflow ? ", expected an overflow" : ", expected none"));
   }
   if (const auto& m = e.max_tracking_error) {
     const bool ok = tracking_error_ <= m->value;
-    check("max_tracking_error", ok,
+    check(out, "max_tracking_error", ok,
           tracking_seen_
               ? "largest |h" + std::to_string(m->component + 1) + " - setpoint| after " +
                     num(m->after) + " s is " + num(tracking_error_) + ", limit " + num(m->value)
               : "no step after " + num(m->after) + " s");
   }
   if (const auto& m = e.max_residual) {
-    check("max_residual", max_residual_ <= m->second,
+    check(out, "max_residual", max_residual_ <= m->second,
           "largest residual after " + num(m->first) + " s is " + num(max_residual_) +
               (max_residual_t_ ? " (at " + num(*max_residual_t_) + " s)" : "") + ", limit " +
               num(m->second));
   }
-  // A run without one solved step shows nothing of the controller, whatever it expected.
-  if (steps_ > 0 && failures_ == steps_)
-    check(
-        "solver", false,
-        "every solve failed (" + std::to_string(failures_) + " of " + std::to_string(steps_) + ")");
-  if (failure_) check("run", false, *failure_);
-  return out;
 }
 
 bool ResultBuilder::ok() const {

@@ -43,6 +43,10 @@ class ResultBuilder {
   bool ok() const;
 
  private:
+  // The expectations on the alarms, then on the largest values seen (in expectations' order).
+  void check_alarms(nlohmann::json& out) const;
+  void check_extremes(nlohmann::json& out) const;
+
   const Scenario& scenario_;
   std::optional<double> first_attack_;
   long steps_ = 0;

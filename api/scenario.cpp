@@ -5,6 +5,7 @@
 #include <nlohmann/json.hpp>
 #include <set>
 #include <sstream>
+#include <utility>
 
 #include "api/json_text.hpp"
 
@@ -72,6 +73,12 @@ const json& object(const json& v, const std::string& path,
 const json* field(const json& obj, const char* key) {
   auto it = obj.find(key);
   return it == obj.end() ? nullptr : &*it;
+}
+
+const json& required(const json& obj, const std::string& path, const char* key) {
+  const json* x = field(obj, key);
+  if (!x) fail(join(path, key), "is required");
+  return *x;
 }
 
 double number(const json& v, const std::string& path) {
@@ -173,6 +180,7 @@ std::vector<eng::Interval> intervals(const json& v, const std::string& path, int
   if (!v.is_array() || static_cast<int>(v.size()) != n)
     fail(path, "must be " + std::to_string(n) + " pairs [lo, hi]");
   std::vector<eng::Interval> out;
+  out.reserve(static_cast<std::size_t>(n));
   for (int i = 0; i < n; ++i) out.push_back(interval(v[i], at(path, i)));
   return out;
 }
@@ -187,31 +195,40 @@ double time_point(const json& v, const std::string& path) {
   return at_most(nonnegative(v, path), path, limits::max_time, "1e9");
 }
 
+// The descriptor of `model`; an unknown model is an error that lists the known ones.
+const eng::PlantDescriptor& plant_model(const std::string& model) {
+  const eng::PlantDescriptor* desc = eng::find_plant(model);
+  if (desc) return *desc;
+  std::string known;
+  for (const auto* d : eng::all_plants()) known += (known.empty() ? "" : ", ") + d->name;
+  fail("plant.model", "unknown model " + in_quotes(model) + " (known: " + known + ")");
+}
+
+// Every parameter of the model: its default, or the value `params` gives it.
+std::vector<double> plant_params(const json* params, const eng::PlantDescriptor& desc) {
+  std::vector<double> out;
+  out.reserve(desc.params.size());
+  for (const auto& spec : desc.params) out.push_back(spec.default_value);
+  if (!params) return out;
+  if (!params->is_object())
+    fail("plant.params", std::string("must be an object, not ") + type_name(*params));
+  for (const auto& [key, value] : params->items()) {
+    std::size_t i = 0;
+    while (i < desc.params.size() && desc.params[i].name != key) ++i;
+    const std::string path = "plant.params." + echo(key);
+    if (i == desc.params.size()) fail(path, "unknown key");
+    out[i] = desc.params[i].positive ? positive_magnitude(value, path) : magnitude(value, path);
+  }
+  return out;
+}
+
 void parse_plant(const json* v, Scenario& s, const eng::PlantDescriptor*& desc) {
   eng::PlantConfig& p = s.run.plant;
   static const json empty = json::object();
   const json& o = object(v ? *v : empty, "plant", {"model", "params", "dt", "x0"});
   if (const json* m = field(o, "model")) p.model = string(*m, "plant.model");
-  desc = eng::find_plant(p.model);
-  if (!desc) {
-    std::string known;
-    for (const auto* d : eng::all_plants()) known += (known.empty() ? "" : ", ") + d->name;
-    fail("plant.model", "unknown model " + in_quotes(p.model) + " (known: " + known + ")");
-  }
-  p.params.clear();
-  for (const auto& spec : desc->params) p.params.push_back(spec.default_value);
-  if (const json* params = field(o, "params")) {
-    if (!params->is_object())
-      fail("plant.params", std::string("must be an object, not ") + type_name(*params));
-    for (const auto& [key, value] : params->items()) {
-      std::size_t i = 0;
-      while (i < desc->params.size() && desc->params[i].name != key) ++i;
-      const std::string path = "plant.params." + echo(key);
-      if (i == desc->params.size()) fail(path, "unknown key");
-      p.params[i] =
-          desc->params[i].positive ? positive_magnitude(value, path) : magnitude(value, path);
-    }
-  }
+  desc = &plant_model(p.model);
+  p.params = plant_params(field(o, "params"), *desc);
   if (const json* dt = field(o, "dt")) p.dt = positive(*dt, "plant.dt");
   if (p.dt < 1e-6 || p.dt > 3600.0) fail("plant.dt", "must be between 1e-6 and 3600");
   p.x0 = eng::Vec::Map(desc->x0.data(), desc->nx);
@@ -311,68 +328,74 @@ void parse_noise(const json* v, Scenario& s, int nx) {
   }
 }
 
+// One parser per profile type; `v` is an object and `start` the attack's start.
+eng::Profile parse_bias(const json& v, const std::string& path, double /*start*/) {
+  object(v, path, {"type", "value"});
+  return eng::Bias{magnitude(required(v, path, "value"), join(path, "value"))};
+}
+
+eng::Profile parse_ramp(const json& v, const std::string& path, double /*start*/) {
+  object(v, path, {"type", "slope", "limit"});
+  eng::Ramp r{magnitude(required(v, path, "slope"), join(path, "slope")), std::nullopt};
+  if (const json* l = field(v, "limit"); l && !l->is_null()) {
+    r.limit = magnitude(*l, join(path, "limit"));
+    if (!(*r.limit * r.slope > 0.0)) fail(join(path, "limit"), "must have the sign of the slope");
+  }
+  return r;
+}
+
+eng::Profile parse_sine(const json& v, const std::string& path, double /*start*/) {
+  object(v, path, {"type", "amplitude", "period", "phase"});
+  const std::string pp = join(path, "period");
+  eng::Sine s{magnitude(required(v, path, "amplitude"), join(path, "amplitude")),
+              positive(required(v, path, "period"), pp), 0.0};
+  if (s.period < limits::min_period || s.period > limits::max_period)
+    fail(pp, "must be between 1e-6 and 1e9");
+  if (const json* p = field(v, "phase")) s.phase = magnitude(*p, join(path, "phase"));
+  return s;
+}
+
+eng::Profile parse_scale(const json& v, const std::string& path, double /*start*/) {
+  object(v, path, {"type", "factor"});
+  const std::string fp = join(path, "factor");
+  const double factor = number(required(v, path, "factor"), fp);
+  if (std::abs(factor) > limits::max_factor) fail(fp, "must be between -1e3 and 1e3");
+  return eng::Scale{factor};
+}
+
+eng::Profile parse_replay(const json& v, const std::string& path, double start) {
+  object(v, path, {"type", "record_start", "record_end"});
+  eng::Replay r{time_point(required(v, path, "record_start"), join(path, "record_start")),
+                time_point(required(v, path, "record_end"), join(path, "record_end"))};
+  if (!(r.record_end > r.record_start)) fail(join(path, "record_end"), "must be > record_start");
+  if (r.record_end > start + engine::kTimeTolerance)
+    fail(join(path, "record_end"),
+         "must be <= the attack's start (" + fmt(start) + "): only the past can be replayed");
+  return r;
+}
+
+eng::Profile parse_series(const json& v, const std::string& path, double /*start*/) {
+  object(v, path, {"type", "values", "hold"});
+  const json& values = required(v, path, "values");
+  const std::string vp = join(path, "values");
+  if (!values.is_array() || values.empty()) fail(vp, "must be a non-empty array of numbers");
+  eng::Series s;
+  s.values.reserve(values.size());
+  for (std::size_t i = 0; i < values.size(); ++i)
+    s.values.push_back(magnitude(values[i], at(vp, i)));
+  if (const json* h = field(v, "hold")) s.hold = boolean(*h, join(path, "hold"));
+  return s;
+}
+
 eng::Profile parse_profile(const json& v, const std::string& path, double start) {
   if (!v.is_object()) fail(path, std::string("must be an object, not ") + type_name(v));
-  const json* t = field(v, "type");
-  if (!t) fail(join(path, "type"), "is required");
-  const std::string type = string(*t, join(path, "type"));
-  auto need = [&](const char* key) -> const json& {
-    const json* x = field(v, key);
-    if (!x) fail(join(path, key), "is required");
-    return *x;
-  };
-  if (type == "bias") {
-    object(v, path, {"type", "value"});
-    return eng::Bias{magnitude(need("value"), join(path, "value"))};
-  }
-  if (type == "ramp") {
-    object(v, path, {"type", "slope", "limit"});
-    eng::Ramp r{magnitude(need("slope"), join(path, "slope")), std::nullopt};
-    if (const json* l = field(v, "limit"); l && !l->is_null()) {
-      r.limit = magnitude(*l, join(path, "limit"));
-      if (!(*r.limit * r.slope > 0.0)) fail(join(path, "limit"), "must have the sign of the slope");
-    }
-    return r;
-  }
-  if (type == "sine") {
-    object(v, path, {"type", "amplitude", "period", "phase"});
-    const std::string pp = join(path, "period");
-    eng::Sine s{magnitude(need("amplitude"), join(path, "amplitude")), positive(need("period"), pp),
-                0.0};
-    if (s.period < limits::min_period || s.period > limits::max_period)
-      fail(pp, "must be between 1e-6 and 1e9");
-    if (const json* p = field(v, "phase")) s.phase = magnitude(*p, join(path, "phase"));
-    return s;
-  }
-  if (type == "scale") {
-    object(v, path, {"type", "factor"});
-    const std::string fp = join(path, "factor");
-    const double factor = number(need("factor"), fp);
-    if (std::abs(factor) > limits::max_factor) fail(fp, "must be between -1e3 and 1e3");
-    return eng::Scale{factor};
-  }
-  if (type == "replay") {
-    object(v, path, {"type", "record_start", "record_end"});
-    eng::Replay r{time_point(need("record_start"), join(path, "record_start")),
-                  time_point(need("record_end"), join(path, "record_end"))};
-    if (!(r.record_end > r.record_start)) fail(join(path, "record_end"), "must be > record_start");
-    if (r.record_end > start + engine::kTimeTolerance)
-      fail(join(path, "record_end"),
-           "must be <= the attack's start (" + fmt(start) + "): only the past can be replayed");
-    return r;
-  }
-  if (type == "series") {
-    object(v, path, {"type", "values", "hold"});
-    const json& values = need("values");
-    const std::string vp = join(path, "values");
-    if (!values.is_array() || values.empty()) fail(vp, "must be a non-empty array of numbers");
-    eng::Series s;
-    s.values.reserve(values.size());
-    for (std::size_t i = 0; i < values.size(); ++i)
-      s.values.push_back(magnitude(values[i], at(vp, i)));
-    if (const json* h = field(v, "hold")) s.hold = boolean(*h, join(path, "hold"));
-    return s;
-  }
+  const std::string type = string(required(v, path, "type"), join(path, "type"));
+  using Parse = eng::Profile (*)(const json&, const std::string&, double);
+  static constexpr std::pair<const char*, Parse> kTypes[] = {
+      {"bias", parse_bias},   {"ramp", parse_ramp},     {"sine", parse_sine},
+      {"scale", parse_scale}, {"replay", parse_replay}, {"series", parse_series}};
+  for (const auto& [name, parse] : kTypes)
+    if (type == name) return parse(v, path, start);
   fail(join(path, "type"),
        "must be one of bias, ramp, sine, scale, replay, series, not " + in_quotes(type));
 }
@@ -382,9 +405,7 @@ eng::Profile parse_profile(const json& v, const std::string& path, double start)
 eng::AttackConfig parse_attack(const json& v, const std::string& path, int nx, int nu) {
   const json& o = object(v, path, {"channel", "index", "start", "end", "profile"});
   eng::AttackConfig a;
-  const json* ch = field(o, "channel");
-  if (!ch) fail(join(path, "channel"), "is required");
-  const std::string channel = string(*ch, join(path, "channel"));
+  const std::string channel = string(required(o, path, "channel"), join(path, "channel"));
   if (channel == "sensor") {
     a.channel = eng::Channel::sensor;
   } else if (channel == "actuator") {
@@ -395,16 +416,12 @@ eng::AttackConfig parse_attack(const json& v, const std::string& path, int nx, i
   const int size = a.channel == eng::Channel::sensor ? nx : nu;
   if (const json* x = field(o, "index"))
     a.index = static_cast<int>(integer(*x, join(path, "index"), 0, size - 1));
-  const json* start = field(o, "start");
-  if (!start) fail(join(path, "start"), "is required");
-  a.start = time_point(*start, join(path, "start"));
+  a.start = time_point(required(o, path, "start"), join(path, "start"));
   if (const json* e = field(o, "end"); e && !e->is_null()) {
     a.end = time_point(*e, join(path, "end"));
     if (!(*a.end > a.start)) fail(join(path, "end"), "must be > start");
   }
-  const json* p = field(o, "profile");
-  if (!p) fail(join(path, "profile"), "is required");
-  a.profile = parse_profile(*p, join(path, "profile"), a.start);
+  a.profile = parse_profile(required(o, path, "profile"), join(path, "profile"), a.start);
   return a;
 }
 
@@ -424,14 +441,11 @@ void parse_events(const json* v, Scenario& s, int nx) {
     const std::string path = at("events", i);
     const json& o = object((*v)[i], path, {"at", "set"});
     eng::EventConfig e;
-    const json* t = field(o, "at");
-    if (!t) fail(join(path, "at"), "is required");
-    e.at = time_point(*t, join(path, "at"));
-    const json* set = field(o, "set");
-    if (!set) fail(join(path, "set"), "is required");
-    if (!set->is_object() || set->empty())
+    e.at = time_point(required(o, path, "at"), join(path, "at"));
+    const json& set = required(o, path, "set");
+    if (!set.is_object() || set.empty())
       fail(join(path, "set"), "must be a non-empty object of parameter: value");
-    for (const auto& [key, value] : set->items())
+    for (const auto& [key, value] : set.items())
       e.set.push_back(parse_setting(key, value, join(join(path, "set"), echo(key)), nx));
     s.run.events.push_back(std::move(e));
   }
@@ -531,9 +545,7 @@ Scenario parse_scenario(const json& doc, const ParseOptions& options) {
                           "attacks", "events", "duration", "expect", "pace"});
   if (o.contains("pace") && !options.allow_pace) fail("pace", "unknown key");
   Scenario s;
-  const json* name = field(o, "name");
-  if (!name) fail("name", "is required");
-  s.name = string(*name, "name");
+  s.name = string(required(o, "", "name"), "name");
   if (s.name.empty()) fail("name", "must not be empty");
   if (s.name.size() > 200) fail("name", "must be at most 200 characters");
   if (const json* d = field(o, "description")) s.description = string(*d, "description");

@@ -95,110 +95,153 @@ ReportOptions with_scenario(ReportOptions plot, const api::Scenario& scenario) {
   return plot;
 }
 
-}  // namespace
-
-int cli_run(int argc, char** argv) {
+struct RunArgs {
   std::string file, samples_path, result_path, png_path;
   bool quiet = false, plot_flags = false;
   ReportOptions plot;
+};
+
+// One argument that is no plot flag: the reason it is wrong, if it is.
+std::optional<std::string> take_arg(int argc, char** argv, int& i, RunArgs& r) {
+  const std::string a = argv[i];
+  if (a == "--samples" || a == "--result" || a == "--png") {
+    if (i + 1 >= argc) return a + " needs a file name";
+    (a == "--samples" ? r.samples_path : a == "--result" ? r.result_path : r.png_path) = argv[++i];
+  } else if (a == "--quiet" || a == "-q") {
+    r.quiet = true;
+  } else if (a.size() > 1 && a[0] == '-') {
+    return "unknown option " + a;
+  } else if (r.file.empty()) {
+    r.file = a;
+  } else {
+    return "only one scenario file may be given";
+  }
+  return std::nullopt;
+}
+
+// The reason the command line is wrong, if it is.
+std::optional<std::string> parse_args(int argc, char** argv, RunArgs& r) {
   for (int i = 1; i < argc; ++i) {
-    const std::string a = argv[i];
     try {
-      if (take_plot_flag(argc, argv, i, plot)) {
-        plot_flags = true;
+      if (take_plot_flag(argc, argv, i, r.plot)) {
+        r.plot_flags = true;
         continue;
       }
     } catch (const render::RenderError& e) {
-      return usage(e.what());
+      return e.what();
     }
-    if (a == "--samples" || a == "--result" || a == "--png") {
-      if (i + 1 >= argc) return usage((a + " needs a file name").c_str());
-      (a == "--samples" ? samples_path : a == "--result" ? result_path : png_path) = argv[++i];
-    } else if (a == "--quiet" || a == "-q") {
-      quiet = true;
-    } else if (a.size() > 1 && a[0] == '-') {
-      return usage(("unknown option " + a).c_str());
-    } else if (file.empty()) {
-      file = a;
-    } else {
-      return usage("only one scenario file may be given");
-    }
+    if (auto error = take_arg(argc, argv, i, r)) return error;
   }
-  if (file.empty()) return usage("no scenario file given");
-  if (plot_flags && png_path.empty()) return usage("plot options need --png FIG.png");
+  if (r.file.empty()) return "no scenario file given";
+  if (r.plot_flags && r.png_path.empty()) return "plot options need --png FIG.png";
+  return std::nullopt;
+}
 
+// The scenario in `file`, or nothing once the reason is on stderr.
+std::optional<api::Scenario> load_scenario(const std::string& file) {
   std::string error;
   const auto text = read_document(file, error);
   if (!text) {
     std::fprintf(stderr, "tubeguard: %s\n", error.c_str());
-    return 2;
+    return std::nullopt;
   }
-  api::Scenario scenario;
+  std::optional<api::Scenario> scenario;
   try {
     scenario = api::parse_scenario_text(*text);
   } catch (const api::ScenarioError& e) {
     std::fprintf(stderr, "tubeguard: %s: %s\n", file.c_str(), e.what());
-    return 2;
+    return std::nullopt;
   }
-  for (const auto& w : scenario.warnings)
+  for (const auto& w : scenario->warnings)
     std::fprintf(stderr, "tubeguard: warning: %s\n", w.c_str());
+  return scenario;
+}
 
-  std::ofstream samples;
-  std::string row;
-  if (!samples_path.empty()) {
-    samples.open(samples_path, std::ios::binary | std::ios::trunc);
-    if (!samples) {
-      std::fprintf(stderr, "tubeguard: cannot write %s\n", samples_path.c_str());
-      return 2;
+// Where the samples go during the run: the CSV file, and the trace the figure is drawn from.
+class SampleSink {
+ public:
+  explicit SampleSink(bool keep_trace) : keep_trace_(keep_trace) {}
+  bool open(const std::string& path) {
+    csv_.open(path, std::ios::binary | std::ios::trunc);
+    return static_cast<bool>(csv_);
+  }
+  bool wanted() const { return csv_.is_open() || keep_trace_; }
+  void add(const engine::Sample& s) {
+    if (keep_trace_) trace_.add(s);
+    if (!csv_.is_open()) return;
+    if (!header_) {
+      csv_ << api::csv_header(static_cast<int>(s.x.size()), static_cast<int>(s.u.size()));
+      header_ = true;
+    }
+    row_.clear();
+    api::csv_row(s, row_);
+    csv_ << row_;
+  }
+  // False if the CSV file was not written in full.
+  bool close() {
+    if (!csv_.is_open()) return true;
+    csv_.close();
+    return static_cast<bool>(csv_);
+  }
+  const api::Trace& trace() const { return trace_; }
+
+ private:
+  bool keep_trace_;
+  std::ofstream csv_;
+  std::string row_;
+  bool header_ = false;
+  api::Trace trace_;
+};
+
+// The files written after the run: false once a failure is on stderr.
+bool write_files(const RunArgs& args, SampleSink& sink, const std::string& result,
+                 const api::Scenario& scenario) {
+  if (!sink.close()) {
+    std::fprintf(stderr, "tubeguard: writing %s failed\n", args.samples_path.c_str());
+    return false;
+  }
+  if (!args.result_path.empty()) {
+    std::ofstream r(args.result_path, std::ios::binary | std::ios::trunc);
+    r << result;
+    if (!r) {
+      std::fprintf(stderr, "tubeguard: cannot write %s\n", args.result_path.c_str());
+      return false;
     }
   }
+  if (!args.png_path.empty()) {
+    const std::string error =
+        write_plot(sink.trace(), with_scenario(args.plot, scenario), args.png_path);
+    if (!error.empty()) {
+      std::fprintf(stderr, "tubeguard: %s\n", error.c_str());
+      return false;
+    }
+  }
+  return true;
+}
 
-  Progress progress(!quiet && isatty(STDERR_FILENO));
+}  // namespace
+
+int cli_run(int argc, char** argv) {
+  RunArgs args;
+  if (const auto message = parse_args(argc, argv, args)) return usage(message->c_str());
+  const std::optional<api::Scenario> scenario = load_scenario(args.file);
+  if (!scenario) return 2;
+  SampleSink sink(!args.png_path.empty());
+  if (!args.samples_path.empty() && !sink.open(args.samples_path)) {
+    std::fprintf(stderr, "tubeguard: cannot write %s\n", args.samples_path.c_str());
+    return 2;
+  }
+
+  Progress progress(!args.quiet && isatty(STDERR_FILENO));
   api::RunHooks hooks;
   hooks.clock = now_ms;
   hooks.progress = [&](long done, long total) { progress.update(done, total); };
-  bool header = false;
-  api::Trace trace;
-  if (samples.is_open() || !png_path.empty()) {
-    hooks.sample = [&](const engine::Sample& s) {
-      if (!png_path.empty()) trace.add(s);
-      if (!samples.is_open()) return;
-      if (!header) {
-        samples << api::csv_header(static_cast<int>(s.x.size()), static_cast<int>(s.u.size()));
-        header = true;
-      }
-      row.clear();
-      api::csv_row(s, row);
-      samples << row;
-    };
-  }
-  const nlohmann::json result = api::run_scenario(scenario, hooks);
+  if (sink.wanted()) hooks.sample = [&](const engine::Sample& s) { sink.add(s); };
+  const nlohmann::json result = api::run_scenario(*scenario, hooks);
   const std::string out = result.dump(2) + "\n";
   std::fwrite(out.data(), 1, out.size(), stdout);
   std::fflush(stdout);
-
-  if (samples.is_open()) {
-    samples.close();
-    if (!samples) {
-      std::fprintf(stderr, "tubeguard: writing %s failed\n", samples_path.c_str());
-      return 2;
-    }
-  }
-  if (!result_path.empty()) {
-    std::ofstream r(result_path, std::ios::binary | std::ios::trunc);
-    r << out;
-    if (!r) {
-      std::fprintf(stderr, "tubeguard: cannot write %s\n", result_path.c_str());
-      return 2;
-    }
-  }
-  if (!png_path.empty()) {
-    if (const std::string error = write_plot(trace, with_scenario(plot, scenario), png_path);
-        !error.empty()) {
-      std::fprintf(stderr, "tubeguard: %s\n", error.c_str());
-      return 2;
-    }
-  }
+  if (!write_files(args, sink, out, *scenario)) return 2;
   return result["ok"].get<bool>() ? 0 : 1;
 }
 

@@ -216,66 +216,91 @@ std::vector<Assignment> parse_file(const std::string& path) {
   return out;
 }
 
-}  // namespace
+// The option --NAME sets, or the flag that --no-NAME clears (negated).
+const Option* cli_option(const std::string& name, bool& negated) {
+  negated = false;
+  if (const Option* o = find_option(name)) return o;
+  if (name.compare(0, 3, "no-") != 0) return nullptr;
+  negated = true;
+  const Option* o = find_option(name.substr(3));
+  return o && o->flag ? o : nullptr;
+}
 
-ServeConfig parse_serve_config(int argc, const char* const* argv) {
-  ServeConfig c;
+// One --NAME or --NAME=VALUE argument.
+struct CliArg {
+  std::string name, value;
+  bool has_value = false;
+};
+
+CliArg split_arg(const std::string& a) {
+  if (a.size() < 3 || a.compare(0, 2, "--") != 0)
+    throw ConfigError("unexpected argument '" + a + "'");
+  CliArg r{a.substr(2), "", false};
+  if (const auto eq = r.name.find('='); eq != std::string::npos) {
+    r.value = r.name.substr(eq + 1);
+    r.name.resize(eq);
+    r.has_value = true;
+  }
+  return r;
+}
+
+// The value of `arg`: after its '=', else the next argument (taken: i moves on).
+std::string value_of(const CliArg& arg, int argc, const char* const* argv, int& i) {
+  if (arg.has_value) return arg.value;
+  if (i + 1 >= argc) throw ConfigError("--" + arg.name + " needs a value");
+  return argv[++i];
+}
+
+// The command line's assignments; --config goes to config_file instead.
+std::vector<Assignment> parse_cli(int argc, const char* const* argv, std::string& config_file) {
   std::vector<Assignment> cli;
   for (int i = 1; i < argc; ++i) {
-    const std::string a = argv[i];
-    if (a.size() < 3 || a.compare(0, 2, "--") != 0)
-      throw ConfigError("unexpected argument '" + a + "'");
-    std::string name = a.substr(2), value;
-    bool has_value = false;
-    if (const auto eq = name.find('='); eq != std::string::npos) {
-      value = name.substr(eq + 1);
-      name.resize(eq);
-      has_value = true;
-    }
-    auto next = [&]() -> std::string {
-      if (has_value) return value;
-      if (i + 1 >= argc) throw ConfigError("--" + name + " needs a value");
-      return argv[++i];
-    };
-    if (name == "config") {
-      if (!c.config_file.empty()) throw ConfigError("--config: given twice");
-      c.config_file = next();
-      if (c.config_file.empty()) throw ConfigError("--config: needs a file");
+    const CliArg arg = split_arg(argv[i]);
+    if (arg.name == "config") {
+      if (!config_file.empty()) throw ConfigError("--config: given twice");
+      config_file = value_of(arg, argc, argv, i);
+      if (config_file.empty()) throw ConfigError("--config: needs a file");
       continue;
     }
-    const Option* o = find_option(name);
     bool negated = false;
-    if (!o && name.compare(0, 3, "no-") == 0) {
-      o = find_option(name.substr(3));
-      negated = true;
-      if (o && !o->flag) o = nullptr;
-    }
-    if (!o) throw ConfigError("unknown option --" + name);
+    const Option* o = cli_option(arg.name, negated);
+    if (!o) throw ConfigError("unknown option --" + arg.name);
+    std::string value = arg.value;
     if (o->flag) {
-      if (negated && has_value) throw ConfigError("--" + name + " takes no value");
-      if (!has_value) value = negated ? "false" : "true";
+      if (negated && arg.has_value) throw ConfigError("--" + arg.name + " takes no value");
+      if (!arg.has_value) value = negated ? "false" : "true";
     } else {
-      value = next();
+      value = value_of(arg, argc, argv, i);
     }
     cli.push_back({o, value, "--" + std::string(o->name)});
   }
+  return cli;
+}
 
-  // The file first, then the command line over it.
-  std::vector<Assignment> all =
-      c.config_file.empty() ? std::vector<Assignment>{} : parse_file(c.config_file);
-  const std::string base =
-      c.config_file.empty() ? "" : std::filesystem::path(c.config_file).parent_path().string();
-  std::map<std::string, std::string> where;
-  for (const auto& as : all) {
+// Sets every assignment in order; `where` keeps the place of each option's last one.
+void apply(ServeConfig& c, const std::vector<Assignment>& assignments, const std::string& base,
+           std::map<std::string, std::string>& where) {
+  for (const auto& as : assignments) {
     if (std::string err = as.option->set(c, as.value, base); !err.empty())
       throw ConfigError(as.where + ": " + err);
     where[as.option->name] = as.where;
   }
-  for (const auto& as : cli) {
-    if (std::string err = as.option->set(c, as.value, ""); !err.empty())
-      throw ConfigError(as.where + ": " + err);
-    where[as.option->name] = as.where;
-  }
+}
+
+}  // namespace
+
+ServeConfig parse_serve_config(int argc, const char* const* argv) {
+  ServeConfig c;
+  const std::vector<Assignment> cli = parse_cli(argc, argv, c.config_file);
+
+  // The file first, then the command line over it.
+  const std::vector<Assignment> file =
+      c.config_file.empty() ? std::vector<Assignment>{} : parse_file(c.config_file);
+  const std::string base =
+      c.config_file.empty() ? "" : std::filesystem::path(c.config_file).parent_path().string();
+  std::map<std::string, std::string> where;
+  apply(c, file, base, where);
+  apply(c, cli, "", where);
 
   if (!c.token_file.empty()) {
     const std::string at = where["token-file"] + ": ";

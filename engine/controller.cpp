@@ -7,6 +7,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <cstddef>
 #include <cstring>
 #include <sstream>
 #include <stdexcept>
@@ -37,6 +38,36 @@ void set_option(Ipopt::OptionsList& o, const char* name, double v) {
 void set_option(Ipopt::OptionsList& o, const char* name, const char* v) {
   check_option(o.SetStringValue(name, v), name);
 }
+
+// rows x cols entries, multiplied in the containers' size type.
+std::size_t entries(int rows, int cols) {
+  return static_cast<std::size_t>(rows) * static_cast<std::size_t>(cols);
+}
+
+// A sparse matrix as Ipopt takes it: structure (val null) or values, written by the same walk
+// so that the two cannot drift apart.
+struct Triplets {
+  Index* row;
+  Index* col;
+  Number* val;
+  Index e = 0;
+
+  void put(Index r, Index c, double value) {
+    if (val) {
+      val[e] = value;
+    } else {
+      row[e] = r;
+      col[e] = c;
+    }
+    ++e;
+  }
+  // Lower triangle of one dense symmetric block over the given global indices.
+  void block(const int* idx, int dim, const double* h, int ld) {
+    for (int a = 0; a < dim; ++a)
+      for (int b = 0; b <= a; ++b)
+        put(std::max(idx[a], idx[b]), std::min(idx[a], idx[b]), val ? h[b * ld + a] : 0.0);
+  }
+};
 
 }  // namespace
 
@@ -80,6 +111,8 @@ struct Nmpc::Layout {
   int dyn(int j, int i) const { return j * nx + i; }
   int ybox(int j, int i) const { return row_y + (j - 1) * nx + i; }
   int tube_row(int j) const { return row_tube + (j - 1) * tube.rows(); }  // stage j's first
+  // Stage j's tube reference in refs, (N-1) x nx from stage 1.
+  const double* ref(const double* refs, int j) const { return refs + std::ptrdiff_t{j - 1} * nx; }
 
   int nnz_jac() const {
     int nnz = nx * (1 + nu) + (N - 1) * nx * (1 + nx + nu);
@@ -114,10 +147,10 @@ class Nmpc::Nlp final : public Ipopt::TNLP {
     z_l.resize(l.n);
     z_u.resize(l.n);
     lambda.resize(l.m);
-    fx_.resize(plant_.nx() * plant_.nx());
-    fu_.resize(plant_.nx() * plant_.nu());
-    hz_.resize(nz * nz);
-    hl_.resize(nz * nz);
+    fx_.resize(entries(plant_.nx(), plant_.nx()));
+    fu_.resize(entries(plant_.nx(), plant_.nu()));
+    hz_.resize(entries(nz, nz));
+    hl_.resize(entries(nz, nz));
     tmp_.resize(plant_.nx());
   }
 
@@ -152,7 +185,7 @@ class Nmpc::Nlp final : public Ipopt::TNLP {
           g_l[L.ybox(j, i)] = config_.y_bounds[i].lo, g_u[L.ybox(j, i)] = config_.y_bounds[i].hi;
     }
     for (int j = 1; j < L.N && L.has_tube; ++j)
-      L.tube.bounds(refs + (j - 1) * L.nx, g_l + L.tube_row(j), g_u + L.tube_row(j));
+      L.tube.bounds(L.ref(refs, j), g_l + L.tube_row(j), g_u + L.tube_row(j));
     return true;
   }
 
@@ -220,54 +253,32 @@ class Nmpc::Nlp final : public Ipopt::TNLP {
           g[L.ybox(j, i)] = v[L.x(j, i)] + v[L.sy(j, i, 0)] - v[L.sy(j, i, 1)];
     }
     for (int j = 1; j < L.N && L.has_tube; ++j)
-      L.tube.values(v + L.x(j, 0), v + L.st(j), refs + (j - 1) * L.nx, g + L.tube_row(j));
+      L.tube.values(v + L.x(j, 0), v + L.st(j), L.ref(refs, j), g + L.tube_row(j));
     return true;
   }
 
   bool eval_jac_g(Index, const Number* v, bool, Index, Index nele, Index* row, Index* col,
                   Number* val) override {
     const Layout& L = layout;
-    const int nx = L.nx, nu = L.nu;
-    Index e = 0;
-    // Structure and values are written by the same walk, so they cannot drift apart.
-    auto put = [&](Index r, Index c, double value) {
-      if (val) {
-        val[e] = value;
-      } else {
-        row[e] = r;
-        col[e] = c;
-      }
-      ++e;
-    };
-    for (int j = 0; j < L.N; ++j) {
-      if (val) {
-        const double* xj = (j == 0) ? x0 : v + L.x(j, 0);
-        plant_.jacobian(xj, v + L.u(j, 0), fx_.data(), fu_.data());
-      }
-      for (int i = 0; i < nx; ++i) {
-        const Index r = L.dyn(j, i);
-        put(r, L.x(j + 1, i), 1.0);
-        if (j > 0)
-          for (int c = 0; c < nx; ++c) put(r, L.x(j, c), val ? -fx_[c * nx + i] : 0.0);
-        for (int c = 0; c < nu; ++c) put(r, L.u(j, c), val ? -fu_[c * nx + i] : 0.0);
-      }
-    }
+    const int nx = L.nx;
+    Triplets t{row, col, val};
+    jacobian_dynamics(v, t);
     if (L.y_soft) {
       for (int j = 1; j <= L.N; ++j)
         for (int i = 0; i < nx; ++i) {
           const Index r = L.ybox(j, i);
-          put(r, L.x(j, i), 1.0);
-          put(r, L.sy(j, i, 0), 1.0);
-          put(r, L.sy(j, i, 1), -1.0);
+          t.put(r, L.x(j, i), 1.0);
+          t.put(r, L.sy(j, i, 0), 1.0);
+          t.put(r, L.sy(j, i, 1), -1.0);
         }
     }
     for (int j = 1; j < L.N && L.has_tube; ++j) {
       const Index r0 = L.tube_row(j), xc = L.x(j, 0), sc = L.st(j);
-      L.tube.jacobian(val ? v + xc : nullptr, refs + (j - 1) * nx, [&](int r, int var, double d) {
-        put(r0 + r, var < nx ? xc + var : sc + (var - nx), d);
+      L.tube.jacobian(val ? v + xc : nullptr, L.ref(refs, j), [&](int r, int var, double d) {
+        t.put(r0 + r, var < nx ? xc + var : sc + (var - nx), d);
       });
     }
-    return e == nele;
+    return t.e == nele;
   }
 
   bool eval_h(Index, const Number* v, bool, Number sigma, Index, const Number* lam, bool,
@@ -275,48 +286,25 @@ class Nmpc::Nlp final : public Ipopt::TNLP {
     const Layout& L = layout;
     const auto& c = config_;
     const int nx = L.nx, nu = L.nu, nz = nx + nu;
-    Index e = 0;
-    // Lower triangle of one dense symmetric block over the given global indices.
-    auto block = [&](const int* idx, int dim, const double* h, int ld) {
-      for (int a = 0; a < dim; ++a)
-        for (int b = 0; b <= a; ++b) {
-          if (val) {
-            val[e] = h[b * ld + a];
-          } else {
-            row[e] = std::max(idx[a], idx[b]);
-            col[e] = std::min(idx[a], idx[b]);
-          }
-          ++e;
-        }
-    };
+    Triplets t{row, col, val};
     int idx[2 * kMaxDim];
     for (int j = 0; j < L.N; ++j) {
       // Stage j couples (x_j, u_j); at j = 0 only u_0 is a variable.
       for (int i = 0; i < nx; ++i) idx[i] = (j == 0) ? -1 : L.x(j, i);
       for (int a = 0; a < nu; ++a) idx[nx + a] = L.u(j, a);
-      if (val) {
-        const double* xj = (j == 0) ? x0 : v + L.x(j, 0);
-        plant_.hessian(xj, v + L.u(j, 0), lam + L.dyn(j, 0), hz_.data());
-        for (int q = 0; q < nz * nz; ++q) hl_[q] = -hz_[q];
-        for (int a = 0; a < nu; ++a) hl_[(nx + a) * nz + nx + a] += 2.0 * sigma * c.R[a];
-        if (j > 0) {
-          double diag = 0.0;
-          if (L.has_tube) diag = L.tube.hessian_diagonal(lam + L.tube_row(j));
-          for (int i = 0; i < nx; ++i) hl_[i * nz + i] += 2.0 * sigma * c.Q[i] + diag;
-        }
-      }
+      if (val) stage_hessian(j, v, sigma, lam);
       if (j == 0)
-        block(idx + nx, nu, hl_.data() + nx * nz + nx, nz);
+        t.block(idx + nx, nu, hl_.data() + std::ptrdiff_t{nx} * nz + nx, nz);
       else
-        block(idx, nz, hl_.data(), nz);
+        t.block(idx, nz, hl_.data(), nz);
     }
     for (int i = 0; i < nx; ++i) idx[i] = L.x(L.N, i);
     if (val) {
       std::fill(hl_.begin(), hl_.end(), 0.0);
       for (int i = 0; i < nx; ++i) hl_[i * nz + i] = 2.0 * sigma * c.terminal_weight * c.Q[i];
     }
-    block(idx, nx, hl_.data(), nz);
-    return e == nele;
+    t.block(idx, nx, hl_.data(), nz);
+    return t.e == nele;
   }
 
   // Called by Ipopt once per iteration (and before the first): false stops the solve.
@@ -339,6 +327,41 @@ class Nmpc::Nlp final : public Ipopt::TNLP {
   }
 
  private:
+  void jacobian_dynamics(const Number* v, Triplets& t) {
+    const Layout& L = layout;
+    const int nx = L.nx, nu = L.nu;
+    const bool values = t.val != nullptr;
+    for (int j = 0; j < L.N; ++j) {
+      if (values) {
+        const double* xj = (j == 0) ? x0 : v + L.x(j, 0);
+        plant_.jacobian(xj, v + L.u(j, 0), fx_.data(), fu_.data());
+      }
+      for (int i = 0; i < nx; ++i) {
+        const Index r = L.dyn(j, i);
+        t.put(r, L.x(j + 1, i), 1.0);
+        if (j > 0)
+          for (int c = 0; c < nx; ++c) t.put(r, L.x(j, c), values ? -fx_[c * nx + i] : 0.0);
+        for (int c = 0; c < nu; ++c) t.put(r, L.u(j, c), values ? -fu_[c * nx + i] : 0.0);
+      }
+    }
+  }
+
+  // hl_ := the Lagrangian's Hessian over stage j's (x_j, u_j), row-major nz x nz.
+  void stage_hessian(int j, const Number* v, Number sigma, const Number* lam) {
+    const Layout& L = layout;
+    const auto& c = config_;
+    const int nx = L.nx, nu = L.nu, nz = nx + nu;
+    const double* xj = (j == 0) ? x0 : v + L.x(j, 0);
+    plant_.hessian(xj, v + L.u(j, 0), lam + L.dyn(j, 0), hz_.data());
+    for (int q = 0; q < nz * nz; ++q) hl_[q] = -hz_[q];
+    for (int a = 0; a < nu; ++a) hl_[(nx + a) * nz + nx + a] += 2.0 * sigma * c.R[a];
+    if (j > 0) {
+      double diag = 0.0;
+      if (L.has_tube) diag = L.tube.hessian_diagonal(lam + L.tube_row(j));
+      for (int i = 0; i < nx; ++i) hl_[i * nz + i] += 2.0 * sigma * c.Q[i] + diag;
+    }
+  }
+
   const Plant& plant_;
   const ControllerConfig& config_;
   const std::vector<double>& u_ss_;
@@ -361,8 +384,8 @@ Nmpc::Nmpc(const Plant& plant, ControllerConfig config)
       nx_(plant.nx()),
       nu_(plant.nu()),
       u_ss_(nu_),
-      plan_u_(config_.horizon * nu_),
-      plan_x_((config_.horizon + 1) * nx_),
+      plan_u_(entries(config_.horizon, nu_)),
+      plan_x_(entries(config_.horizon + 1, nx_)),
       impl_(std::make_unique<Impl>()) {
   config_changed();
   // No console journalist: nothing of Ipopt may reach stdout, which carries results.
@@ -417,7 +440,8 @@ void Nmpc::config_changed() {
 
 void Nmpc::rollout(const double* x0, const double* u, double* x) const {
   std::copy_n(x0, nx_, x);
-  for (int j = 0; j < config_.horizon; ++j) plant_.f(x + j * nx_, u + j * nu_, x + (j + 1) * nx_);
+  for (std::ptrdiff_t j = 0; j < config_.horizon; ++j)
+    plant_.f(x + j * nx_, u + j * nu_, x + (j + 1) * nx_);
 }
 
 void Nmpc::fallback_plan(const double* x0) {
@@ -495,7 +519,7 @@ void Nmpc::start_primal(const Layout& L, const double* x0, const double* refs) {
       z[L.sy(j, i, 1)] = std::max(0.0, v - config_.y_bounds[i].hi);
     }
   for (int j = 1; j < N && L.has_tube && L.tube.soft(); ++j)
-    L.tube.slack_start(&z[L.x(j, 0)], refs + (j - 1) * nx_, &z[L.st(j)]);
+    L.tube.slack_start(&z[L.x(j, 0)], L.ref(refs, j), &z[L.st(j)]);
 }
 
 // Multipliers shifted by one stage, like the primal plan (stage j+1 of a block moves to stage

@@ -5,6 +5,7 @@
 #pragma once
 
 #include <atomic>
+#include <cstddef>
 #include <exception>
 #include <memory>
 #include <string>
@@ -51,8 +52,8 @@ class Nmpc {
   void set_interrupt(const std::atomic<bool>* flag);
 
   // The plan of the last solve: u_{j|k} for j = 0..N-1 and x_{j|k} for j = 0..N.
-  const double* u(int j) const { return plan_u_.data() + j * nu_; }
-  const double* x(int j) const { return plan_x_.data() + j * nx_; }
+  const double* u(int j) const { return plan_u_.data() + std::ptrdiff_t{j} * nu_; }
+  const double* x(int j) const { return plan_x_.data() + std::ptrdiff_t{j} * nx_; }
 
   int horizon() const { return config_.horizon; }
   const ControllerConfig& config() const { return config_; }

@@ -2,6 +2,7 @@
 // back by the tube constraint and by the residual. A ring of N+1 slots holds ref[k..k+N].
 #pragma once
 
+#include <cstddef>
 #include <vector>
 
 #include "engine/types.hpp"
@@ -10,7 +11,8 @@ namespace tubeguard::engine {
 
 class ReferenceBuffer {
  public:
-  ReferenceBuffer(int horizon, int ny) : slots_(horizon + 1), ny_(ny), data_((horizon + 1) * ny) {}
+  ReferenceBuffer(int horizon, int ny)
+      : slots_(horizon + 1), ny_(ny), data_(static_cast<std::size_t>(horizon + 1) * ny) {}
 
   void set(long k, const double* y) {
     double* dst = slot(k);

@@ -2,6 +2,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <cstddef>
 #include <sstream>
 #include <stdexcept>
 #include <string>
@@ -57,7 +58,7 @@ Session::Session(RunConfig config, Clock clock)
       x_(config_.plant.x0),
       clean_y_(plant_->nx()),
       clean_u_(plant_->nu()),
-      tube_refs_((config_.controller.horizon - 1) * plant_->nx()) {
+      tube_refs_(static_cast<std::size_t>(config_.controller.horizon - 1) * plant_->nx()) {
   for (const auto& a : config_.attacks) attacks_.emplace_back(a, config_.plant.dt);
   if (config_.noise.sensor_std.size() != plant_->nx())
     config_.noise.sensor_std = Vec::Zero(plant_->nx());
@@ -165,6 +166,8 @@ void Session::solve() {
   const int nx = plant_->nx(), N = nmpc_.horizon();
   Sample& s = sample_;
   const ControllerConfig& cc = nmpc_.config();
+  // Stage j's reference in tube_refs_, (N-1) x nx from stage 1.
+  auto tube_ref = [&](int j) { return &tube_refs_[static_cast<std::size_t>(j - 1) * nx]; };
   double x0[kMaxDim];
   for (int i = 0; i < nx; ++i) x0[i] = s.y[i];
   plant_->project(x0);
@@ -172,7 +175,7 @@ void Session::solve() {
   s.tube_enabled = cc.tube.enabled;
   s.radius = cc.tube.radius;
   if (s.tube_active) {
-    for (int j = 1; j < N; ++j) std::copy_n(refs_.get(k_ + j), nx, &tube_refs_[(j - 1) * nx]);
+    for (int j = 1; j < N; ++j) std::copy_n(refs_.get(k_ + j), nx, tube_ref(j));
   }
   const double t0 = clock_ ? clock_() : 0.0;
   const SolveStats stats = nmpc_.solve(x0, s.tube_active ? tube_refs_.data() : nullptr);
@@ -185,8 +188,7 @@ void Session::solve() {
   if (s.tube_active) {
     const Tube tube(cc.tube, nx);
     for (int j = 1; j < N; ++j)
-      s.slack +=
-          std::max(0.0, tube.distance(nmpc_.x(j), &tube_refs_[(j - 1) * nx]) - cc.tube.radius);
+      s.slack += std::max(0.0, tube.distance(nmpc_.x(j), tube_ref(j)) - cc.tube.radius);
   }
 }
 

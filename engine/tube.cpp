@@ -2,6 +2,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <cstddef>
 
 namespace tubeguard::engine {
 
@@ -27,7 +28,7 @@ void Tube::values(const double* x, const double* s, const double* r, double* g) 
     g[0] = (d2 - eps_ * eps_) / (2.0 * eps_) - (soft_ ? s[0] : 0.0);
     return;
   }
-  for (int i = 0; i < nx_; ++i) g[i] = x[i] + (soft_ ? s[2 * i] - s[2 * i + 1] : 0.0);
+  for (std::ptrdiff_t i = 0; i < nx_; ++i) g[i] = x[i] + (soft_ ? s[2 * i] - s[2 * i + 1] : 0.0);
 }
 
 void Tube::slack_start(const double* x, const double* r, double* s) const {
@@ -37,7 +38,7 @@ void Tube::slack_start(const double* x, const double* r, double* s) const {
     s[0] = std::max(0.0, (d2 - eps_ * eps_) / (2.0 * eps_));
     return;
   }
-  for (int i = 0; i < nx_; ++i) {
+  for (std::ptrdiff_t i = 0; i < nx_; ++i) {
     const double d = x[i] - r[i];
     s[2 * i] = std::max(0.0, -d - eps_);
     s[2 * i + 1] = std::max(0.0, d - eps_);

@@ -2,7 +2,6 @@
 
 #include <algorithm>
 #include <cmath>
-#include <cstring>
 #include <string>
 
 namespace tubeguard::render {
@@ -147,7 +146,7 @@ void Canvas::glyph_quad(Point a, Point b, Point c, Point d, float u0, float v0, 
 void Canvas::push(const Vertex& v) {
   const bool glyph = v.u >= 0;
   if (batches_.empty() || batches_.back().clipped != clipped_ || batches_.back().glyph != glyph ||
-      (clipped_ && std::memcmp(&batches_.back().clip, &clip_, sizeof clip_) != 0))
+      (clipped_ && batches_.back().clip != clip_))
     batches_.push_back({clipped_, glyph, clip_, vertices_.size(), 0});
   vertices_.push_back(v);
   ++batches_.back().count;

@@ -17,6 +17,7 @@ struct Rect {
   float w() const { return x1 - x0; }
   float h() const { return y1 - y0; }
   bool intersects(const Rect& o) const { return x0 < o.x1 && o.x0 < x1 && y0 < o.y1 && o.y0 < y1; }
+  bool operator==(const Rect&) const = default;
 };
 
 struct Vertex {

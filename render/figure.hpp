@@ -30,6 +30,7 @@ class RenderError : public std::runtime_error {
 
 struct Color {
   float r = 0, g = 0, b = 0, a = 1;
+  bool operator==(const Color&) const = default;
 };
 
 enum class Theme { light, dark };

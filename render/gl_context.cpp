@@ -110,6 +110,12 @@ GLuint framebuffer(GLuint rb, const char* what) {
   return fbo;
 }
 
+// A byte offset into the bound vertex buffer, as the pointer glVertexAttribPointer takes.
+const void* buffer_offset(std::size_t bytes) {
+  // NOLINTNEXTLINE(performance-no-int-to-ptr): GL passes buffer offsets as pointers.
+  return reinterpret_cast<const void*>(bytes);
+}
+
 }  // namespace
 
 GlContext::GlContext() {
@@ -172,9 +178,9 @@ void GlContext::setup() {
   glBindBuffer(GL_ARRAY_BUFFER, vbo_);
   glVertexAttribPointer(0, 2, GL_FLOAT, GL_FALSE, sizeof(Vertex), nullptr);
   glVertexAttribPointer(1, 2, GL_FLOAT, GL_FALSE, sizeof(Vertex),
-                        reinterpret_cast<void*>(offsetof(Vertex, u)));
+                        buffer_offset(offsetof(Vertex, u)));
   glVertexAttribPointer(2, 4, GL_FLOAT, GL_FALSE, sizeof(Vertex),
-                        reinterpret_cast<void*>(offsetof(Vertex, r)));
+                        buffer_offset(offsetof(Vertex, r)));
   for (GLuint i = 0; i < 3; ++i) glEnableVertexAttribArray(i);
 
   glGenTextures(1, &texture_);

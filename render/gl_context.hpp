@@ -3,6 +3,7 @@
 // Internal to render/; GL types appear here as the plain integers they are.
 #pragma once
 
+#include <cstddef>
 #include <cstdint>
 #include <vector>
 
@@ -37,7 +38,7 @@ class GlContext {
   void batches(const Canvas& canvas, int h);
 
   osmesa_context* ctx_ = nullptr;
-  std::vector<std::uint8_t> dummy_ = std::vector<std::uint8_t>(64 * 64 * 4);
+  std::vector<std::uint8_t> dummy_ = std::vector<std::uint8_t>(std::size_t{64} * 64 * 4);
   unsigned solid_ = 0, glyph_ = 0, vao_ = 0, vbo_ = 0, texture_ = 0;
   unsigned msaa_fbo_ = 0, msaa_rb_ = 0, out_fbo_ = 0, out_rb_ = 0;
   int fb_w_ = 0, fb_h_ = 0, samples_ = 4;

@@ -52,6 +52,55 @@ Span window(const std::vector<double>& x, std::size_t n, double x0, double x1) {
   return w;
 }
 
+// Per pixel column of a sorted run: its first, lowest, highest and last sample, written to
+// the run's points in sample order when the column ends.
+class ColumnPicks {
+ public:
+  ColumnPicks(Runs& out, const std::vector<double>& x, double ax, double bx)
+      : out_(out), x_(x), ax_(ax), bx_(bx) {}
+
+  void add(std::size_t i, long column, float py) {
+    if (have_ && column == column_) {
+      if (py < mn_.py) mn_ = {i, py};
+      if (py > mx_.py) mx_ = {i, py};
+      last_ = {i, py};
+    } else {
+      flush();
+      column_ = column;
+      first_ = mn_ = mx_ = last_ = {i, py};
+      have_ = true;
+    }
+  }
+
+  void flush() {
+    if (!have_) return;
+    const float px = static_cast<float>(ax_ * x_[first_.i] + bx_);
+    Pick picks[4] = {first_, mn_, mx_, last_};
+    std::sort(picks + 1, picks + 3, [](const Pick& a, const Pick& b) { return a.i < b.i; });
+    std::size_t prev = static_cast<std::size_t>(-1);
+    for (const Pick& p : picks) {
+      if (p.i == prev) continue;
+      prev = p.i;
+      // Points inside one column keep their own x: near-vertical strokes stay where they are.
+      const float qx = p.i == first_.i ? px : static_cast<float>(ax_ * x_[p.i] + bx_);
+      out_.points.push_back({qx, p.py});
+    }
+    have_ = false;
+  }
+
+ private:
+  struct Pick {
+    std::size_t i;
+    float py;
+  };
+  Runs& out_;
+  const std::vector<double>& x_;
+  double ax_, bx_;
+  long column_ = 0;
+  Pick first_{}, mn_{}, mx_{}, last_{};
+  bool have_ = false;
+};
+
 }  // namespace
 
 Runs envelope(const std::vector<double>& x, const std::vector<double>& y, double x0, double x1,
@@ -62,33 +111,12 @@ Runs envelope(const std::vector<double>& x, const std::vector<double>& y, double
   const auto [lo, hi, inside] = window(x, n, x0, x1);
   const bool sorted = std::is_sorted(x.begin() + lo, x.begin() + hi);
 
+  ColumnPicks picks(out, x, ax, bx);
   bool in_run = false;
-  long column = 0;
-  struct Pick {
-    std::size_t i;
-    float py;
-  };
-  Pick first{}, mn{}, mx{}, last{};
-  bool have = false;
-  auto flush = [&] {
-    if (!have) return;
-    const float px = static_cast<float>(ax * x[first.i] + bx);
-    Pick picks[4] = {first, mn, mx, last};
-    std::sort(picks + 1, picks + 3, [](const Pick& a, const Pick& b) { return a.i < b.i; });
-    std::size_t prev = static_cast<std::size_t>(-1);
-    for (const Pick& p : picks) {
-      if (p.i == prev) continue;
-      prev = p.i;
-      // Points inside one column keep their own x: near-vertical strokes stay where they are.
-      const float qx = p.i == first.i ? px : static_cast<float>(ax * x[p.i] + bx);
-      out.points.push_back({qx, p.py});
-    }
-    have = false;
-  };
   for (std::size_t i = lo; i < hi; ++i) {
     const double xi = x[i], yi = y[i];
     if (!std::isfinite(xi) || !std::isfinite(yi)) {
-      flush();
+      picks.flush();
       in_run = false;
       continue;
     }
@@ -96,27 +124,17 @@ Runs envelope(const std::vector<double>& x, const std::vector<double>& y, double
     const float py = static_cast<float>(std::clamp(ay * yi + by, -1e6, 1e6));
     const long c = static_cast<long>(std::floor(std::clamp(pxd, -1e7, 1e7)));
     if (!in_run) {
-      flush();
+      picks.flush();
       out.starts.push_back(out.points.size());
       in_run = true;
-      have = false;
     }
     if (!sorted) {
       out.points.push_back({static_cast<float>(pxd), py});
       continue;
     }
-    if (have && c == column) {
-      if (py < mn.py) mn = {i, py};
-      if (py > mx.py) mx = {i, py};
-      last = {i, py};
-    } else {
-      flush();
-      column = c;
-      first = mn = mx = last = {i, py};
-      have = true;
-    }
+    picks.add(i, c, py);
   }
-  flush();
+  picks.flush();
   return out;
 }
 

@@ -2,7 +2,6 @@
 
 #include <algorithm>
 #include <cmath>
-#include <cstring>
 #include <limits>
 
 namespace tubeguard::render {
@@ -163,7 +162,7 @@ Plotter::Layout Plotter::layout() {
 void Plotter::panel(const Panel& p, const Rect& a, const Axis& xa, const Axis& ya, const Ticks& xt,
                     const Ticks& yt, bool bottom, bool top) {
   const float s = st_.s, fw = std::max(1.0f, std::round(1.0f * s));
-  if (std::memcmp(&pal_.plot, &pal_.background, sizeof(Color)) != 0) c_.rect(a, pal_.plot);
+  if (pal_.plot != pal_.background) c_.rect(a, pal_.plot);
   c_.clip(a);
   spans(a, xa, x0_, x1_);
   grid(a, xa, ya, xt, yt, fw);

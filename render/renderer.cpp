@@ -19,9 +19,11 @@ double now_ms() {
       .count();
 }
 
-}  // namespace
+bool finite_range(double lo, double hi) {
+  return std::isfinite(lo) && std::isfinite(hi) && lo < hi;
+}
 
-void validate(const Figure& f) {
+void validate_size(const Figure& f) {
   auto side = [](const char* field, int v) {
     if (v < kMinSide || v > kMaxSide)
       throw RenderError(field, "must be from " + std::to_string(kMinSide) + " to " +
@@ -34,31 +36,39 @@ void validate(const Figure& f) {
                       "width x height must be at most " + std::to_string(kMaxPixels) + " pixels");
   if (!(f.scale >= kMinScale && f.scale <= kMaxScale))
     throw RenderError("scale", "must be from 0.5 to 4");
+}
+
+void validate_panels(const Figure& f) {
   if (f.panels.empty()) throw RenderError("panels", "at least one panel is needed");
   if (f.panels.size() > 12) throw RenderError("panels", "at most 12 panels");
   if (f.height / f.scale < 60.0 * f.panels.size())
     throw RenderError("height", "too small for " + std::to_string(f.panels.size()) + " panels");
-  if (f.xlim && !(std::isfinite(f.xlim->first) && std::isfinite(f.xlim->second) &&
-                  f.xlim->first < f.xlim->second))
+  if (f.xlim && !finite_range(f.xlim->first, f.xlim->second))
     throw RenderError("from", "the time window must be finite with from < to");
   for (std::size_t i = 0; i < f.panels.size(); ++i) {
     const Panel& p = f.panels[i];
-    if (p.ylim && !(std::isfinite(p.ylim->first) && std::isfinite(p.ylim->second) &&
-                    p.ylim->first < p.ylim->second))
+    if (p.ylim && !finite_range(p.ylim->first, p.ylim->second))
       throw RenderError("panels[" + std::to_string(i) + "].ylim", "must be finite, lo < hi");
     for (const Series& s : p.series)
       if (s.x.size() != s.y.size())
         throw RenderError("panels[" + std::to_string(i) + "].series", "x and y differ in length");
   }
-  if (f.inset) {
-    const Inset& in = *f.inset;
-    if (!(std::isfinite(in.x0) && std::isfinite(in.x1) && in.x0 < in.x1))
-      throw RenderError("inset", "the window must be finite with t0 < t1");
-    const int n = static_cast<int>(f.panels.size());
-    if (in.host < 0 || in.host >= n) throw RenderError("inset", "host panel out of range");
-    for (int i : in.panels)
-      if (i < 0 || i >= n) throw RenderError("inset", "panel out of range");
-  }
+}
+
+void validate_inset(const Inset& in, int n_panels) {
+  if (!finite_range(in.x0, in.x1))
+    throw RenderError("inset", "the window must be finite with t0 < t1");
+  if (in.host < 0 || in.host >= n_panels) throw RenderError("inset", "host panel out of range");
+  for (int i : in.panels)
+    if (i < 0 || i >= n_panels) throw RenderError("inset", "panel out of range");
+}
+
+}  // namespace
+
+void validate(const Figure& f) {
+  validate_size(f);
+  validate_panels(f);
+  if (f.inset) validate_inset(*f.inset, static_cast<int>(f.panels.size()));
 }
 
 struct Renderer::Impl {

@@ -4,31 +4,53 @@
 #include FT_FREETYPE_H
 
 #include <algorithm>
+#include <cstddef>
 #include <cstdlib>
 #include <stdexcept>
 
 namespace tubeguard::render {
 
+namespace {
+
+// The number of continuation bytes after lead byte c; -1: c cannot start a sequence.
+int continuation_bytes(unsigned char c) {
+  if (c < 0x80) return 0;
+  if ((c >> 5) == 6) return 1;
+  if ((c >> 4) == 14) return 2;
+  if ((c >> 3) == 30) return 3;
+  return -1;
+}
+
+struct Decoded {
+  char32_t cp;
+  std::size_t size;
+};
+
+// The code point of the sequence at s[i], or U+FFFD over one byte if it is malformed.
+Decoded decode_at(std::string_view s, std::size_t i) {
+  static constexpr unsigned char kLeadBits[] = {0xff, 0x1f, 0x0f, 0x07};
+  const auto c = static_cast<unsigned char>(s[i]);
+  const int n = continuation_bytes(c);
+  if (n < 0 || i + n >= s.size()) return {0xFFFD, 1};
+  char32_t cp = c & kLeadBits[n];
+  for (int j = 1; j <= n; ++j) {
+    const auto d = static_cast<unsigned char>(s[i + j]);
+    if ((d >> 6) != 2) return {0xFFFD, 1};
+    cp = (cp << 6) | (d & 0x3f);
+  }
+  if (cp > 0x10FFFF) return {0xFFFD, 1};
+  return {cp, static_cast<std::size_t>(n) + 1};
+}
+
+}  // namespace
+
 std::u32string decode_utf8(std::string_view s) {
   std::u32string out;
   out.reserve(s.size());
   for (std::size_t i = 0; i < s.size();) {
-    const auto c = static_cast<unsigned char>(s[i]);
-    int n = c < 0x80 ? 0 : (c >> 5) == 6 ? 1 : (c >> 4) == 14 ? 2 : (c >> 3) == 30 ? 3 : -1;
-    char32_t cp = n == 0 ? c : n == 1 ? (c & 0x1f) : n == 2 ? (c & 0x0f) : (c & 0x07);
-    bool ok = n >= 0 && i + n < s.size();
-    for (int j = 1; ok && j <= n; ++j) {
-      const auto d = static_cast<unsigned char>(s[i + j]);
-      if ((d >> 6) != 2) ok = false;
-      cp = (cp << 6) | (d & 0x3f);
-    }
-    if (!ok || cp > 0x10FFFF) {
-      out.push_back(0xFFFD);
-      ++i;
-    } else {
-      out.push_back(cp);
-      i += n + 1;
-    }
+    const Decoded d = decode_at(s, i);
+    out.push_back(d.cp);
+    i += d.size;
   }
   return out;
 }
@@ -38,7 +60,7 @@ std::string default_font_file() {
   return "/usr/share/fonts/truetype/dejavu/DejaVuSans.ttf";
 }
 
-GlyphAtlas::GlyphAtlas(const std::string& font_file) : pixels_(kSize * kSize, 0) {
+GlyphAtlas::GlyphAtlas(const std::string& font_file) : pixels_(std::size_t{kSize} * kSize, 0) {
   FT_Library lib = nullptr;
   if (FT_Init_FreeType(&lib)) throw std::runtime_error("freetype: cannot initialise");
   library_ = lib;

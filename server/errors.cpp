@@ -13,7 +13,7 @@ namespace tubeguard::server {
 
 using nlohmann::json;
 
-HttpError http_error(std::exception_ptr error) {
+HttpError http_error(const std::exception_ptr& error) {
   try {
     std::rethrow_exception(error);
   } catch (const HttpError& e) {

@@ -22,6 +22,6 @@ struct HttpError {
 // HttpError as thrown; api::Error by its kind (invalid 422, limit 409, state 409 "conflict",
 // a stored log that no longer fits 500); render::RenderError 422 at its field; anything else
 // 500 "internal" with what().
-HttpError http_error(std::exception_ptr error);
+HttpError http_error(const std::exception_ptr& error);
 
 }  // namespace tubeguard::server

@@ -46,7 +46,7 @@ void Service::Routes::plot(Service& s, Call& c) {
     const api::LiveSession& live = *c.entry->live;
     // What the scenario says, as `tubeguard run --png` draws it; the query chose the rest.
     report::ReportOptions drawn = report::options_for(live.scenario());
-    options.title = drawn.title.empty() ? live.id() : std::move(drawn.title);
+    options.title = drawn.title.empty() ? live.id() : drawn.title;
     options.u_bounds = std::move(drawn.u_bounds);
     options.brim = drawn.brim;
     trace = live.trace(options.from.value_or(-INFINITY), options.to.value_or(INFINITY));

@@ -134,7 +134,7 @@ void Service::make_room() {
 
 std::string Service::create(const json& doc, std::optional<Reply> run_reply, bool keep) {
   const bool run = run_reply.has_value();
-  const std::string id = new_id();
+  std::string id = new_id();
   auto e = make_entry(id, doc, run);
   watch(*e);
   e->run_reply = std::move(run_reply);

@@ -234,7 +234,7 @@ std::filesystem::path StateStore::move_aside(const std::filesystem::path& dir) {
   gmtime_r(&now, &tm);
   std::strftime(stamp, sizeof stamp, "%Y%m%dT%H%M%SZ", &tm);
   const std::filesystem::path db = dir / kFileName;
-  const std::filesystem::path aside = dir / (std::string(kFileName) + ".unusable-" + stamp);
+  std::filesystem::path aside = dir / (std::string(kFileName) + ".unusable-" + stamp);
   std::error_code ec;
   std::filesystem::rename(db, aside, ec);
   if (ec)
