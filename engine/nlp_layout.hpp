@@ -1,0 +1,106 @@
+// The NLP's layout and its sparse-matrix writer, private to the controller (controller.cpp);
+// a header of their own so that the callbacks and the solve phases read against one place.
+#pragma once
+
+#include <IpTNLP.hpp>
+
+#include <algorithm>
+#include <cstddef>
+
+#include "engine/controller.hpp"
+#include "engine/tube.hpp"
+
+namespace tubeguard::engine {
+namespace nlp {
+
+using Ipopt::Index;
+using Ipopt::Number;
+
+// rows x cols entries, multiplied in the containers' size type.
+inline std::size_t entries(int rows, int cols) {
+  return static_cast<std::size_t>(rows) * static_cast<std::size_t>(cols);
+}
+
+// A sparse matrix as Ipopt takes it: structure (val null) or values, written by the same walk
+// so that the two cannot drift apart.
+struct Triplets {
+  Index* row;
+  Index* col;
+  Number* val;
+  Index e = 0;
+
+  void put(Index r, Index c, double value) {
+    if (val) {
+      val[e] = value;
+    } else {
+      row[e] = r;
+      col[e] = c;
+    }
+    ++e;
+  }
+  // Lower triangle of one dense symmetric block over the given global indices.
+  void block(const int* idx, int dim, const double* h, int ld) {
+    for (int a = 0; a < dim; ++a)
+      for (int b = 0; b <= a; ++b)
+        put(std::max(idx[a], idx[b]), std::min(idx[a], idx[b]), val ? h[b * ld + a] : 0.0);
+  }
+};
+
+}  // namespace nlp
+
+// Where every quantity of the NLP lives: the one place that knows the variable and row order.
+//
+// Variables (multiple shooting, x_{0|k} is data, not a variable):
+//   u_{j}      j = 0..N-1        nu each
+//   x_{j}      j = 1..N          nx each
+//   s^y_{j,i}  j = 1..N          (lo, hi) pair per output, if the output bounds are soft
+//   s^t_{j}    j = 1..N-1        tube.slacks() each, if the tube is active
+// Rows:
+//   dyn_{j,i}  j = 0..N-1        x_{j+1} - f(x_j, u_j) = 0
+//   ybox_{j,i} j = 1..N          lo <= x_{j,i} + s^y_lo - s^y_hi <= hi      (soft bounds only)
+//   tube_{j}   j = 1..N-1        tube.rows() each, if the tube is active (engine/tube.hpp)
+struct Nmpc::Layout {
+  int N = 0, nx = 0, nu = 0;
+  bool y_soft = false, has_tube = false;
+  Tube tube;
+  int n = 0, m = 0;
+  int base_x = 0, base_sy = 0, base_st = 0;
+  int row_y = 0, row_tube = 0;
+
+  void build() {
+    base_x = N * nu;
+    base_sy = base_x + N * nx;
+    base_st = base_sy + (y_soft ? 2 * N * nx : 0);
+    n = base_st + (has_tube ? (N - 1) * tube.slacks() : 0);
+    row_y = N * nx;
+    row_tube = row_y + (y_soft ? N * nx : 0);
+    m = row_tube + (has_tube ? (N - 1) * tube.rows() : 0);
+  }
+  bool same_shape(const Layout& o) const {
+    return N == o.N && nx == o.nx && nu == o.nu && y_soft == o.y_soft && has_tube == o.has_tube &&
+           tube.same_shape(o.tube);
+  }
+
+  int u(int j, int c) const { return j * nu + c; }
+  int x(int j, int i) const { return base_x + (j - 1) * nx + i; }
+  int sy(int j, int i, int hi) const { return base_sy + 2 * ((j - 1) * nx + i) + hi; }
+  int st(int j) const { return base_st + (j - 1) * tube.slacks(); }  // stage j's first
+  int dyn(int j, int i) const { return j * nx + i; }
+  int ybox(int j, int i) const { return row_y + (j - 1) * nx + i; }
+  int tube_row(int j) const { return row_tube + (j - 1) * tube.rows(); }  // stage j's first
+  // Stage j's tube reference in refs, (N-1) x nx from stage 1.
+  const double* ref(const double* refs, int j) const { return refs + std::ptrdiff_t{j - 1} * nx; }
+
+  int nnz_jac() const {
+    int nnz = nx * (1 + nu) + (N - 1) * nx * (1 + nx + nu);
+    if (y_soft) nnz += N * nx * 3;
+    if (has_tube) nnz += (N - 1) * tube.nnz_jac();
+    return nnz;
+  }
+  int nnz_hess() const {
+    const int z = nx + nu;
+    return nu * (nu + 1) / 2 + (N - 1) * z * (z + 1) / 2 + nx * (nx + 1) / 2;
+  }
+};
+
+}  // namespace tubeguard::engine
