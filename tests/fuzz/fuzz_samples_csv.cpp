@@ -56,7 +56,7 @@ extern "C" int LLVMFuzzerTestOneInput(const std::uint8_t* data, std::size_t size
   family(tr, tr.ua, tr.nu, "ua");
 
   report::ReportOptions options;
-  options.panels = server::report_panels();
+  options.panels = report::report_panels();
   try {
     (void)report::report_figure(tr, options);
   } catch (const render::RenderError&) {
