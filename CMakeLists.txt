@@ -35,8 +35,11 @@ if(TUBEGUARD_FUZZ)
   if(NOT CMAKE_CXX_COMPILER_ID STREQUAL "Clang")
     message(FATAL_ERROR "TUBEGUARD_FUZZ needs clang: configure with CC=clang CXX=clang++")
   endif()
-  add_compile_options(-fsanitize=fuzzer-no-link,address,undefined -fno-omit-frame-pointer
-    -fno-sanitize-recover=undefined)
+  # Not vptr: under clang it calls the control block of Asio's strand_impl shared_ptr invalid
+  # when a failed accept (EMFILE) drops its peer socket, where ASan sees no bad access and gcc's
+  # vptr check, in the normal sanitizer build of earlier releases, saw nothing.
+  add_compile_options(-fsanitize=fuzzer-no-link,address,undefined -fno-sanitize=vptr
+    -fno-omit-frame-pointer -fno-sanitize-recover=undefined)
   add_link_options(-fsanitize=address,undefined)
 endif()
 
