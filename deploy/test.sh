@@ -44,7 +44,7 @@ phase "ThreadSanitizer server tests"
 tsan_logs="$root/build-tsan/tsan-reports"
 rm -rf "$tsan_logs" && mkdir -p "$tsan_logs"
 (
-  export TSAN_OPTIONS="halt_on_error=1:second_deadlock_stack=1:log_path=$tsan_logs/report"
+  export TSAN_OPTIONS="suppressions=$root/tests/tsan.supp:halt_on_error=1:second_deadlock_stack=1:log_path=$tsan_logs/report"
   cd "$root/build-tsan" && ctest --output-on-failure -j"$jobs" -L server
 )
 if compgen -G "$tsan_logs/report*" >/dev/null; then

@@ -81,7 +81,8 @@ class Service {
   // Whether `e` steps in this round; moves `wake` to when it is next due.
   bool due(Entry& e, double now, double& wake);
   bool step_one(Entry& e);  // false when interrupted
-  void after_step(Entry& e);
+  // `lock` holds e.m; it is let go while a session's end is stored.
+  void after_step(Entry& e, std::unique_lock<std::mutex>& lock);
   void step_entry(Entry& e);
   std::shared_ptr<Entry> find(const std::string& id);
   void route(Call& call);
@@ -98,13 +99,20 @@ class Service {
   static void watch(Entry& e);  // publishes and logs its events from now on
   void make_room();             // under registry_m_: finished runs give their place, oldest first
 
-  // The state database (state.hpp), used under store_m_, innermost of all locks.
+  // The state database (state.hpp), used under store_m_. It is taken before an entry's lock,
+  // never under one: the stepper holds it across a round's commands, which lock their entry.
   void recover();
   std::shared_ptr<Entry> recover_ended(const StoredSession& s);
   std::shared_ptr<Entry> recover_running(const StoredSession& s, Recovery& r);
   void store_session(Entry& e, const nlohmann::json& doc, bool run);
   void keep_command(Entry& e, long seq, long k, const nlohmann::json& cmd);
-  void keep_end(Entry& e);  // once a session has finished or failed
+  // A session's end, read under its entry's lock and stored after that lock is released.
+  struct EndRecord {
+    std::string id, state, result, description, commands;
+    long k = 0;
+  };
+  static std::optional<EndRecord> end_record(Entry& e);  // once, when it has finished or failed
+  void keep_end(const EndRecord& r);
   void keep_progress(const std::vector<std::shared_ptr<Entry>>& entries);
   bool forget(const std::string& id);  // false (and logged) if it could not be deleted
 

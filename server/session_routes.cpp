@@ -163,8 +163,9 @@ bool Service::Routes::keep_command(Service& s, Entry& e, std::unique_lock<std::m
     log::error("cannot store a command", {{"session", e.id}, {"error", ex.what()}});
     e.live->fail(std::string("a command could not be stored: ") + ex.what());
     e.refresh();
-    s.keep_end(e);
+    auto end = s.end_record(e);
     lock.unlock();
+    if (end) s.keep_end(*end);
     s.reply_error(reply, 503, "unavailable",
                   "the command could not be stored; the session has stopped", "", label, e.id);
     return false;
@@ -185,8 +186,9 @@ Service::Uncommitted Service::Routes::answer_on_commit(Service& s, const std::sh
             e->live->fail("a command could not be stored: " + why);
             e->refresh();
             e->step_reply.reset();
-            s.keep_end(*e);
+            auto end = s.end_record(*e);
             l.unlock();
+            if (end) s.keep_end(*end);
             s.reply_error(reply, 503, "unavailable",
                           "the command could not be stored; the session has stopped", "", label,
                           e->live->id());

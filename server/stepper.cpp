@@ -99,7 +99,7 @@ bool Service::step_sessions(const std::vector<std::shared_ptr<Entry>>& entries, 
     std::unique_lock lock(e.m);
     if (!due(e, now, wake)) continue;
     if (!step_one(e)) return false;
-    after_step(e);
+    after_step(e, lock);
     now = now_s();
   }
   return true;
@@ -155,7 +155,7 @@ void Service::step_entry(Entry& e) {
   metrics_->solve(s.solve_ms / 1000.0);
 }
 
-void Service::after_step(Entry& e) {
+void Service::after_step(Entry& e, std::unique_lock<std::mutex>& lock) {
   api::LiveSession& live = *e.live;
   try {
     e.refresh();
@@ -167,7 +167,13 @@ void Service::after_step(Entry& e) {
       e.step_reply.reset();
     }
     if (live.state() == api::State::finished || live.state() == api::State::failed) {
-      keep_end(e);  // before a run's answer: a result given out is a result kept
+      // Kept before a run's answer (a result given out is a result kept), with the entry
+      // unlocked: the store's lock is never taken under an entry's.
+      if (auto end = end_record(e)) {
+        lock.unlock();
+        keep_end(*end);
+        lock.lock();
+      }
       if (e.run_reply) answer_run(e);
       e.close_streams();  // the final state event went out: nothing more will come
     }

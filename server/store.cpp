@@ -39,17 +39,25 @@ void Service::keep_command(Entry& e, long seq, long k, const json& cmd) {
   store_->append_command(e.live->id(), seq, k, text(cmd));
 }
 
-void Service::keep_end(Entry& e) {
-  if (!e.kept || e.end_kept || !e.live) return;
+std::optional<Service::EndRecord> Service::end_record(Entry& e) {
+  if (!e.kept || e.end_kept || !e.live) return std::nullopt;
   e.end_kept = true;
   const api::LiveSession& live = *e.live;
+  return EndRecord{live.id(),
+                   api::state_name(live.state()),
+                   text(live.result()),
+                   text(live.describe()),
+                   text(live.commands()),
+                   live.k()};
+}
+
+void Service::keep_end(const EndRecord& r) {
   try {
     std::lock_guard l(store_m_);
-    store_->put_result(live.id(), api::state_name(live.state()), live.k(), text(live.result()),
-                       text(live.describe()), text(live.commands()));
+    store_->put_result(r.id, r.state, r.k, r.result, r.description, r.commands);
   } catch (const StoreError& ex) {
     // It is still replayed after a restart, from its document and commands, to the same end.
-    log::error("cannot store the end of a session", {{"session", live.id()}, {"error", ex.what()}});
+    log::error("cannot store the end of a session", {{"session", r.id}, {"error", ex.what()}});
   }
 }
 
@@ -171,7 +179,7 @@ std::shared_ptr<Service::Entry> Service::recover_running(const StoredSession& s,
   const auto st = e->live->state();
   if (st == api::State::finished || st == api::State::failed) {
     e->kept = true;
-    keep_end(*e);
+    if (auto end = end_record(*e)) keep_end(*end);
     ++r.ended;
   } else {
     ++r.running;

@@ -64,7 +64,7 @@ TEST(ParseJsonText, NestingOf64LevelsIsAccepted) {
 
 TEST(ParseJsonText, ByteOrderMarkIsRefused) {
   // nlohmann skips it silently.
-  ASSERT_NO_THROW((void)json::parse("\xEF\xBB\xBF{}"));
+  EXPECT_TRUE(json::parse("\xEF\xBB\xBF{}").is_object());
   const ScenarioError e = ErrorOf("\xEF\xBB\xBF{}");
   EXPECT_EQ(e.path(), "");
   EXPECT_EQ(e.message(),
@@ -74,7 +74,7 @@ TEST(ParseJsonText, ByteOrderMarkIsRefused) {
 TEST(ParseJsonText, NulByteAfterTheDocumentIsRefused) {
   // nlohmann reads a NUL as the end of the input, so what follows it would pass unread.
   const std::string text = "{}\0{\"hidden\": 1}"s;
-  ASSERT_NO_THROW((void)json::parse(text));
+  EXPECT_TRUE(json::parse(text).is_object());
   const ScenarioError e = ErrorOf(text);
   EXPECT_EQ(e.path(), "");
   EXPECT_EQ(e.message(), "invalid JSON at line 1, column 3 (byte 3): NUL byte");

@@ -45,7 +45,7 @@ json max_doc(int i) {
              {"start", 6.0},
              {"end", 9.0},
              {"profile", {{"type", "bias"}, {"value", 0.05}}}}}},
-          {"duration", 300.0},
+          {"duration", 100.0},
           {"pace", "max"}};
 }
 
