@@ -14,7 +14,8 @@ phase "clang-format"
 "$root/deploy/format-check.sh"
 
 phase "normal build"
-"$root/deploy/build.sh" "$root/build"
+# -g1: line tables and function names, enough for a backtrace; full -g costs a third more time.
+"$root/deploy/build.sh" "$root/build" "-DCMAKE_CXX_FLAGS_RELWITHDEBINFO=-O2 -g1 -DNDEBUG"
 phase "normal tests"
 (cd "$root/build" && ctest --output-on-failure -j"$jobs")
 
