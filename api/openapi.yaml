@@ -1167,6 +1167,13 @@ components:
         warm_start:
           type: boolean
           default: true
+        linear_solver:
+          type: string
+          enum: [ldl, mumps]
+          default: ldl
+          description: |
+            the KKT solver inside Ipopt: tubeguard's sparse LDL^T (reentrant, so sessions step
+            on every core) or MUMPS, kept for comparison
     Detector:
       type: object
       additionalProperties: false

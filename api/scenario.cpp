@@ -255,7 +255,8 @@ void parse_tube(const json& v, eng::TubeConfig& t) {
 
 void parse_solver(const json& v, eng::SolverConfig& c) {
   const json& o =
-      object(v, "controller.solver", {"max_iter", "tol", "max_cpu_time", "mu_init", "warm_start"});
+      object(v, "controller.solver",
+             {"max_iter", "tol", "max_cpu_time", "mu_init", "warm_start", "linear_solver"});
   if (const json* x = field(o, "max_iter"))
     c.max_iter = static_cast<int>(integer(*x, "controller.solver.max_iter", 1, 10000));
   if (const json* x = field(o, "tol"))
@@ -270,6 +271,14 @@ void parse_solver(const json& v, eng::SolverConfig& c) {
                         limits::max_mu_init, "1e3");
   if (const json* x = field(o, "warm_start"))
     c.warm_start = boolean(*x, "controller.solver.warm_start");
+  if (const json* x = field(o, "linear_solver")) {
+    const std::string name = string(*x, "controller.solver.linear_solver");
+    if (name != "ldl" && name != "mumps")
+      fail("controller.solver.linear_solver",
+           "must be \"ldl\" or \"mumps\", not " + in_quotes(name));
+    c.linear_solver =
+        name == "ldl" ? eng::SolverConfig::Linear::ldl : eng::SolverConfig::Linear::mumps;
+  }
 }
 
 void parse_controller(const json* v, Scenario& s, const eng::PlantDescriptor& d,

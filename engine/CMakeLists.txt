@@ -1,4 +1,13 @@
 # The mathematics: pure and deterministic (no I/O, no threads, no clocks).
+
+# The KKT solver Ipopt calls through its MA27 interface (kkt/ldl.hpp says what it implements).
+find_path(CAMD_INCLUDE_DIR camd.h PATH_SUFFIXES suitesparse REQUIRED)
+find_library(CAMD_LIBRARY camd REQUIRED)
+add_library(kkt STATIC kkt/ldl.cpp)
+target_include_directories(kkt PUBLIC ${PROJECT_SOURCE_DIR} PRIVATE ${CAMD_INCLUDE_DIR})
+target_link_libraries(kkt PUBLIC PkgConfig::IPOPT PRIVATE Eigen3::Eigen ${CAMD_LIBRARY})
+add_library(tubeguard::kkt ALIAS kkt)
+
 file(GLOB TUBEGUARD_PLANT_SOURCES CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/plants/*.cpp)
 add_library(engine STATIC
   attack.cpp
@@ -10,10 +19,10 @@ add_library(engine STATIC
   tube.cpp
   ${TUBEGUARD_PLANT_SOURCES})
 target_include_directories(engine PUBLIC ${PROJECT_SOURCE_DIR})
-target_link_libraries(engine PUBLIC Eigen3::Eigen PRIVATE PkgConfig::IPOPT)
+target_link_libraries(engine PUBLIC Eigen3::Eigen PRIVATE PkgConfig::IPOPT kkt)
 
 # Plants register themselves from their own file; the whole archive is linked so that
 # no registration is dropped by the linker.
 add_library(engine_all INTERFACE)
-target_link_libraries(engine_all INTERFACE "$<LINK_LIBRARY:WHOLE_ARCHIVE,engine>" Eigen3::Eigen PkgConfig::IPOPT)
+target_link_libraries(engine_all INTERFACE "$<LINK_LIBRARY:WHOLE_ARCHIVE,engine>" kkt Eigen3::Eigen PkgConfig::IPOPT)
 add_library(tubeguard::engine ALIAS engine_all)

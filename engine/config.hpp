@@ -41,6 +41,9 @@ struct SolverConfig {
   double max_cpu_time = 10.0;  // a safety net only: a solve that hits it is a failure
   double mu_init = 1e-5;       // first barrier parameter of a warm start (then adaptive)
   bool warm_start = true;
+  // The KKT solver inside Ipopt: this project's sparse LDLᵀ (engine/kkt) or Debian's MUMPS, kept
+  // for comparison. Same closed loop either way, to the solver tolerance.
+  enum class Linear { ldl, mumps } linear_solver = Linear::ldl;
 };
 
 struct ControllerConfig {

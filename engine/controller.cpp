@@ -13,6 +13,7 @@
 #include <stdexcept>
 #include <string>
 
+#include "engine/kkt/ldl.hpp"
 #include "engine/nlp_layout.hpp"
 #include "engine/tube.hpp"
 
@@ -40,6 +41,27 @@ void set_option(Ipopt::OptionsList& o, const char* name, double v) {
 }
 void set_option(Ipopt::OptionsList& o, const char* name, const char* v) {
   check_option(o.SetStringValue(name, v), name);
+}
+
+void set_linear_solver(Ipopt::OptionsList& opts, SolverConfig::Linear which) {
+  if (which == SolverConfig::Linear::ldl) {
+    kkt::install();  // Ipopt's MA27 interface, calling engine/kkt
+    set_option(opts, "linear_solver", "ma27");
+    // Its workspace sizes are exact, not estimates: no need for MA27's fivefold reserve.
+    set_option(opts, "ma27_liw_init_factor", 1.0);
+    set_option(opts, "ma27_la_init_factor", 1.0);
+    // MC19 is HSL code, which is not there.
+    set_option(opts, "linear_system_scaling", "none");
+    return;
+  }
+  set_option(opts, "linear_solver", "mumps");
+  // The KKT matrix is small and well scaled by Ipopt's gradient scaling: MUMPS' own
+  // permutation and scaling only cost time (-11% instructions per iteration).
+  set_option(opts, "mumps_permuting_scaling", 0);
+  set_option(opts, "mumps_scaling", 0);
+  // MUMPS reserves 10x its workspace estimate by default; 5% extra suffices here (Ipopt grows it
+  // on demand) and halves a step under ASan, where every large block is fresh mmap'ed pages.
+  set_option(opts, "mumps_mem_percent", 5);
 }
 
 }  // namespace
@@ -312,7 +334,7 @@ Nmpc::Nmpc(const Plant& plant, ControllerConfig config)
   set_option(opts, "print_level", 0);
   set_option(opts, "sb", "yes");
   set_option(opts, "hessian_approximation", "exact");
-  set_option(opts, "linear_solver", "mumps");
+  set_linear_solver(opts, config_.solver.linear_solver);
   set_option(opts, "max_iter", config_.solver.max_iter);
   set_option(opts, "tol", config_.solver.tol);
   set_option(opts, "max_cpu_time", config_.solver.max_cpu_time);
@@ -330,13 +352,6 @@ Nmpc::Nmpc(const Plant& plant, ControllerConfig config)
   // One MUMPS solve per iteration instead of two; refinement still runs whenever the residual
   // test asks for it (-27% instructions per iteration).
   set_option(opts, "min_refinement_steps", 0);
-  // The KKT matrix is small and well scaled by Ipopt's gradient scaling: MUMPS' own
-  // permutation and scaling only cost time (-11% instructions per iteration).
-  set_option(opts, "mumps_permuting_scaling", 0);
-  set_option(opts, "mumps_scaling", 0);
-  // MUMPS reserves 10x its workspace estimate by default; 5% extra suffices here (Ipopt grows it
-  // on demand) and halves a step under ASan, where every large block is fresh mmap'ed pages.
-  set_option(opts, "mumps_mem_percent", 5);
   // The per-solve options, once here so that a refused value shows now, not at a solve.
   set_option(opts, "warm_start_init_point", "no");
   set_option(opts, "mu_init", config_.solver.mu_init);

@@ -39,6 +39,9 @@ if(API_TEST_SOURCES)
   target_compile_definitions(api_tests PRIVATE
     TUBEGUARD_SCENARIO_DIR="${CMAKE_CURRENT_SOURCE_DIR}/scenarios"
     TUBEGUARD_OPENAPI="${PROJECT_SOURCE_DIR}/api/openapi.yaml")
+  if(TUBEGUARD_SANITIZE)
+    target_compile_definitions(api_tests PRIVATE TUBEGUARD_SANITIZED)
+  endif()
   tubeguard_gtests(api_tests)
 endif()
 

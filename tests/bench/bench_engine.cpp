@@ -2,8 +2,9 @@
 // tube of radius 0.01 (soft, penalty 1e4), ramp attack on sensor 1 from t = 50 s, 1000 steps
 // of dt = 0.1 s. Depends on engine/ only.
 //
-//   bench_engine [--steps N] [--no-tube] [--noise STD] [--trace FILE]
+//   bench_engine [--steps N] [--no-tube] [--noise STD] [--solver ldl|mumps|both] [--trace FILE]
 //
+// Both KKT solvers run by default, one after the other, and print side by side.
 // --trace writes one line per step (k, t, x, y, u, residual, cusum, alarm, iterations, status), to
 // check that a solver change leaves the closed loop as it was.
 #include <algorithm>
@@ -11,6 +12,8 @@
 #include <cstdio>
 #include <cstdlib>
 #include <cstring>
+#include <string>
+#include <utility>
 #include <vector>
 
 #include "app/process_tuning.hpp"
@@ -54,8 +57,39 @@ double quantile(std::vector<double> v, double q) {
   return v[i];
 }
 
+struct Figures {
+  std::vector<double> ms;
+  long iterations = 0, failures = 0;
+  double first_alarm = -1.0, overflow = -1.0, wall = 0.0;
+};
+
+Figures run(const RunConfig& config, long steps, FILE* trace) {
+  Figures f;
+  const double wall0 = now_ms();
+  Session session(config, now_ms);
+  f.ms.reserve(static_cast<std::size_t>(std::max(steps, 0L)));
+  for (long k = 0; k < steps; ++k) {
+    const Sample& s = session.step();
+    f.ms.push_back(s.solve_ms);
+    f.iterations += s.iterations;
+    f.failures += !s.solver_ok;
+    if (s.alarm && f.first_alarm < 0.0) f.first_alarm = s.t;
+    for (int i = 0; i < s.x.size() && f.overflow < 0.0; ++i)
+      if (s.x[i] > session.plant().safety_limit(i)) f.overflow = s.t;
+    if (trace)
+      std::fprintf(trace, "%ld %.1f %.9f %.9f %.9f %.9f %.9f %.9f %.9f %d %d %d\n", s.k, s.t,
+                   s.x[0], s.x[1], s.y[0], s.y[1], s.u[0], s.residual, s.cusum, s.alarm,
+                   s.iterations, s.solver_status);
+  }
+  f.wall = now_ms() - wall0;
+  return f;
+}
+
 int usage(const char* argv0) {
-  std::fprintf(stderr, "usage: %s [--steps N] [--no-tube] [--noise STD] [--trace FILE]\n", argv0);
+  std::fprintf(stderr,
+               "usage: %s [--steps N] [--no-tube] [--noise STD] [--solver ldl|mumps|both] "
+               "[--trace FILE]\n",
+               argv0);
   return 2;
 }
 
@@ -66,6 +100,7 @@ int main(int argc, char** argv) {
   long steps = 1000;
   bool tube = true;
   double noise_std = 0.0;
+  std::string solver = "both";
   const char* trace_path = nullptr;
   for (int i = 1; i < argc; ++i) {
     const bool has_value = i + 1 < argc;
@@ -75,6 +110,9 @@ int main(int argc, char** argv) {
       tube = false;
     } else if (!std::strcmp(argv[i], "--noise") && has_value) {
       noise_std = std::atof(argv[++i]);
+    } else if (!std::strcmp(argv[i], "--solver") && has_value) {
+      solver = argv[++i];
+      if (solver != "ldl" && solver != "mumps" && solver != "both") return usage(argv[0]);
     } else if (!std::strcmp(argv[i], "--trace") && has_value) {
       trace_path = argv[++i];
     } else {
@@ -86,44 +124,40 @@ int main(int argc, char** argv) {
     std::perror(trace_path);
     return 1;
   }
-
-  const double wall0 = now_ms();
-  Session session(paper_scenario(tube, noise_std), now_ms);
-  std::vector<double> ms;
-  ms.reserve(static_cast<std::size_t>(std::max(steps, 0L)));
-  long iterations = 0, failures = 0;
-  double first_alarm = -1.0, overflow = -1.0;
-  for (long k = 0; k < steps; ++k) {
-    const Sample& s = session.step();
-    ms.push_back(s.solve_ms);
-    iterations += s.iterations;
-    failures += !s.solver_ok;
-    if (s.alarm && first_alarm < 0.0) first_alarm = s.t;
-    for (int i = 0; i < s.x.size() && overflow < 0.0; ++i)
-      if (s.x[i] > session.plant().safety_limit(i)) overflow = s.t;
-    if (trace)
-      std::fprintf(trace, "%ld %.1f %.9f %.9f %.9f %.9f %.9f %.9f %.9f %d %d %d\n", s.k, s.t,
-                   s.x[0], s.x[1], s.y[0], s.y[1], s.u[0], s.residual, s.cusum, s.alarm,
-                   s.iterations, s.solver_status);
+  std::vector<std::pair<const char*, SolverConfig::Linear>> solvers;
+  if (solver != "mumps") solvers.emplace_back("ldl", SolverConfig::Linear::ldl);
+  if (solver != "ldl") solvers.emplace_back("mumps", SolverConfig::Linear::mumps);
+  std::vector<Figures> figures;
+  for (const auto& [name, which] : solvers) {
+    RunConfig c = paper_scenario(tube, noise_std);
+    c.controller.solver.linear_solver = which;
+    figures.push_back(run(c, steps, figures.empty() ? trace : nullptr));
   }
-  const double wall = now_ms() - wall0;
   if (trace) std::fclose(trace);
   if (steps <= 0) return 0;
 
   const double n = static_cast<double>(steps);
-  const double dt_ms = session.config().plant.dt * 1e3;
-  double solve_total = 0.0;
-  for (double v : ms) solve_total += v;
+  const double dt_ms = 100.0;
   std::printf("scenario        paper sensor attack, N=20, %s, %ld steps\n",
               tube ? "tube" : "no tube", steps);
-  std::printf("solve ms        median %.3f  p90 %.3f  max %.3f  mean %.3f\n", quantile(ms, 0.5),
-              quantile(ms, 0.9), *std::max_element(ms.begin(), ms.end()), solve_total / n);
-  std::printf("iterations      mean %.2f\n", static_cast<double>(iterations) / n);
-  std::printf("solver failures %ld\n", failures);
-  std::printf("steps/s         %.0f  (%.0fx faster than real time)\n", n / (wall * 1e-3),
-              n * dt_ms / wall);
-  std::printf("wall            %.1f ms\n", wall);
-  std::printf("first alarm     %s%.1f s\n", first_alarm < 0 ? "none " : "", first_alarm);
-  std::printf("overflow        %s%.1f s\n", overflow < 0 ? "none " : "", overflow);
+  std::printf("%-16s", "linear solver");
+  for (const auto& s : solvers) std::printf("%16s", s.first);
+  std::printf("\n");
+  auto row = [&](const char* label, auto value) {
+    std::printf("%-16s", label);
+    for (const Figures& f : figures) std::printf("%16.3f", static_cast<double>(value(f)));
+    std::printf("\n");
+  };
+  row("median solve ms", [](const Figures& f) { return quantile(f.ms, 0.5); });
+  row("p90 solve ms", [](const Figures& f) { return quantile(f.ms, 0.9); });
+  row("max solve ms", [](const Figures& f) { return *std::max_element(f.ms.begin(), f.ms.end()); });
+  row("mean iterations", [&](const Figures& f) { return static_cast<double>(f.iterations) / n; });
+  row("solver failures", [](const Figures& f) { return f.failures; });
+  row("steps/s", [&](const Figures& f) { return n / (f.wall * 1e-3); });
+  row("x real time", [&](const Figures& f) { return n * dt_ms / f.wall; });
+  row("wall ms", [](const Figures& f) { return f.wall; });
+  row("first alarm s", [](const Figures& f) { return f.first_alarm; });
+  row("overflow s", [](const Figures& f) { return f.overflow; });
+  std::printf("(first alarm / overflow -1: none)\n");
   return 0;
 }

@@ -2,6 +2,7 @@
 # Instructions per closed-loop step of bench_engine, counted by callgrind (repeatable, unlike
 # wall time). Start-up is removed by subtracting a 1-step run.
 #   tests/bench/instructions.sh [BENCH_BINARY] [STEPS] [extra bench_engine args, e.g. --no-tube]
+# One KKT solver at a time: --solver ldl (the default here) or --solver mumps.
 set -euo pipefail
 bench=${1:-build/tests/bench/bench_engine}
 steps=${2:-60}
@@ -17,6 +18,7 @@ count() {  # count STEPS [ARGS...] -> total Ir
   grep -o 'Collected : [0-9]*' "$tmp/err.txt" | awk '{print $3}'
 }
 
+case " $* " in *" --solver "*) ;; *) set -- "$@" --solver ldl ;; esac
 total=$(count "$steps" "$@")
 grep -E 'iterations|failures' "$tmp/out.txt"
 base=$(count 1 "$@")

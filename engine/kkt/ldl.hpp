@@ -1,0 +1,56 @@
+// tubeguard's KKT solver: a sparse symmetric indefinite LDLᵀ for the systems Ipopt solves at every
+// interior-point iteration, given to Ipopt in-process through the calling convention of HSL's
+// MA27 (Ipopt's Ma27TSolverInterface, installed by HSLLoader's LSL_setMA27). No HSL code is used.
+//
+// What it implements:
+// - Ordering, once per sparsity pattern (ma27ad): CAMD, SuiteSparse's constrained approximate
+//   minimum degree, with the multipliers constrained to come after the primal variables. Ipopt's
+//   augmented system is [W + Σ + δw, Jᵀ; J, -δc], and its multipliers are the longest trailing
+//   run of indices with no entry among themselves, so they are found from the pattern alone.
+//   Eliminating the primal block first keeps the 1×1 pivots of an interior-point KKT matrix
+//   (W + Σ is positive on the bounded variables) away from its zero diagonal; within each set
+//   CAMD minimises fill (for the controller's stage-wise NLP, a banded Schur complement).
+// - Numeric factorization (ma27bd): up-looking LDLᵀ in that fixed order, with static pivoting.
+//   A pivot smaller than pivtol (Ipopt's ma27_pivtol, in CNTL(1)) times the largest entry of its
+//   row is replaced by ±that entry. The factored matrix is then Ã = A + UΔUᵀ, a change of rank p
+//   (at most kMaxPerturbed), which every solve undoes exactly by Woodbury's formula with the
+//   p × p matrix C = Δ⁻¹ − UᵀÃ⁻¹U. The inertia reported is that of A itself, by Haynsworth's
+//   theorem: In(A) = In(Ã) + In(C) − In(Δ). A that is singular (C singular, or more than
+//   kMaxPerturbed pivots replaced) is reported as MA27 reports it (INFO(1) = 3), so that Ipopt
+//   regularizes.
+// - Solve (ma27cd): the two triangular solves, the diagonal, and the rank-p correction.
+//
+// All state lives in the arrays Ipopt hands over (IKEEP after the analysis; IW and A after the
+// factorization): no globals, so any number of threads may factor and solve at once.
+#pragma once
+
+namespace tubeguard::kkt {
+
+// Most pivots one factorization replaces; a matrix that needs more is reported singular.
+inline constexpr int kMaxPerturbed = 16;
+// MA27's control array sizes, as Ipopt allocates them.
+inline constexpr int kIcntl = 30, kCntl = 5, kInfo = 20;
+
+extern "C" {
+// MA27's four routines, as far as Ipopt 3.11 uses them. Indices are 1-based (Fortran).
+void tubeguard_ma27id(int* icntl, double* cntl);
+// Analysis: fills IKEEP (3N) and NSTEPS; INFO(5)/INFO(6) are the real/integer workspace the
+// factorization needs.
+void tubeguard_ma27ad(int* n, int* nz, const int* irn, const int* icn, int* iw, int* liw,
+                      int* ikeep, int* iw1, int* nsteps, int* iflag, int* icntl, double* cntl,
+                      int* info, double* ops);
+// Factorization of the values in A(1..NZ): INFO(1) is 0, 3 (singular; INFO(2) the rank found),
+// -3 / -4 (LIW / LA too small; INFO(2) the size needed); INFO(15) the negative eigenvalues.
+void tubeguard_ma27bd(int* n, int* nz, const int* irn, const int* icn, double* a, int* la, int* iw,
+                      int* liw, int* ikeep, int* nsteps, int* maxfrt, int* iw1, int* icntl,
+                      double* cntl, int* info);
+// Solves in place for one right-hand side; W holds MAXFRT (= N) doubles of workspace.
+void tubeguard_ma27cd(int* n, double* a, int* la, int* iw, int* liw, double* w, int* maxfrt,
+                      double* rhs, int* iw1, int* nsteps, int* icntl, double* cntl);
+}
+
+// Makes Ipopt's "ma27" linear solver this one, for every IpoptApplication of the process. Call
+// before the first Initialize; calling it again does nothing.
+void install();
+
+}  // namespace tubeguard::kkt
