@@ -7,6 +7,7 @@
 #include <cmath>
 #include <cstring>
 #include <sstream>
+#include <thread>
 #include <vector>
 
 #include "engine/controller.hpp"
@@ -76,6 +77,31 @@ TEST(Session, SameConfigGivesBitIdenticalSamples) {
   EXPECT_NE(a[30].y[1], a[30].x[1]) << "expected sensor noise on y";
   EXPECT_LT(a[120].sensor_attack[0], 0.0) << "expected the ramp active at k=120";
   EXPECT_NE(a[120].actuator_attack[0], 0.0) << "expected the sine active at k=120";
+}
+
+// Ipopt applications with the reentrant KKT solver share nothing mutable: sessions stepped on
+// four threads at once give, bit for bit, the samples of their solo runs.
+TEST(Session, SessionsSteppedOnSeveralThreadsMatchTheirSoloRuns) {
+  std::vector<RunConfig> configs;
+  for (int i = 0; i < 4; ++i) {
+    RunConfig c = tanks_config(0.002, 30 + i);
+    c.controller.solver.linear_solver = SolverConfig::Linear::ldl;
+    c.attacks.push_back(
+        attack(i % 2 ? Channel::sensor : Channel::actuator, 0, 3.0 + i, Bias{i % 2 ? -0.05 : 0.1}));
+    configs.push_back(c);
+  }
+  constexpr int kSteps = 120;
+  std::vector<std::vector<Sample>> solo, threaded(configs.size());
+  for (const RunConfig& c : configs) solo.push_back(run(c, kSteps));
+  std::vector<std::thread> threads;
+  for (std::size_t i = 0; i < configs.size(); ++i)
+    threads.emplace_back([&, i] { threaded[i] = run(configs[i], kSteps); });
+  for (auto& t : threads) t.join();
+  for (std::size_t i = 0; i < configs.size(); ++i) {
+    ASSERT_EQ(threaded[i].size(), solo[i].size());
+    for (std::size_t k = 0; k < solo[i].size(); ++k)
+      ASSERT_TRUE(identical(solo[i][k], threaded[i][k])) << "session " << i << ", step " << k;
+  }
 }
 
 TEST(Session, DifferentNoiseSeedsGiveDifferentRuns) {
