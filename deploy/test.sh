@@ -34,11 +34,13 @@ phase "ASan + UBSan tests and fuzzing"
   cd "$root/build-asan" && ctest --output-on-failure -j"$jobs"
 )
 
-# The server is where the threads are: it and the programs that test it, nothing else.
+# The server is where the threads are: it and the programs that test it, and the engine's
+# test of sessions stepped on several threads.
 phase "ThreadSanitizer build"
 cmake -S "$root" -B "$root/build-tsan" -DCMAKE_BUILD_TYPE=RelWithDebInfo "${sanitized[@]}" \
   -DTUBEGUARD_TSAN=ON >/dev/null
-cmake --build "$root/build-tsan" -j"$jobs" --target tubeguard server_tests state_tests recovery_tests
+cmake --build "$root/build-tsan" -j"$jobs" --target tubeguard server_tests state_tests recovery_tests \
+  engine_tests
 phase "ThreadSanitizer server tests"
 # Every report goes to a file as well, so that a race in a server process fails the run even
 # when the test that drove it passed.
@@ -47,6 +49,9 @@ rm -rf "$tsan_logs" && mkdir -p "$tsan_logs"
 (
   export TSAN_OPTIONS="suppressions=$root/tests/tsan.supp:halt_on_error=1:second_deadlock_stack=1:log_path=$tsan_logs/report"
   cd "$root/build-tsan" && ctest --output-on-failure -j"$jobs" -L server
+  # The engine's threaded test (sessions on four threads against their solo runs): Ipopt itself
+  # is not instrumented, everything of ours around it (the KKT solver included) is.
+  tests/engine_tests --gtest_filter='*SeveralThreads*' --gtest_brief=1
 )
 if compgen -G "$tsan_logs/report*" >/dev/null; then
   cat "$tsan_logs"/report* >&2
