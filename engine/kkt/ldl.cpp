@@ -70,25 +70,13 @@ void ldl_solve(long n, const int* lp, const int* li, const double* lx, const dou
   }
 }
 
-// The primal/multiplier split: the multipliers are the indices above the largest smaller end of
-// an off-diagonal entry (no entry joins two of them).
-std::vector<int> constraint_sets(int n, int nz, const int* irn, const int* icn) {
-  int last = -1;
-  for (int e = 0; e < nz; ++e) {
-    const int i = irn[e] - 1, j = icn[e] - 1;
-    if (i < 0 || j < 0 || i >= n || j >= n || i == j) continue;
-    last = std::max(last, std::min(i, j));
-  }
-  std::vector<int> c(static_cast<std::size_t>(n), 0);
-  for (int i = last + 1; i < n; ++i) c[static_cast<std::size_t>(i)] = 1;
-  return c;
-}
-
 bool in_range(int i, int j, int n) { return i >= 0 && j >= 0 && i < n && j < n; }
 
 // The symmetric pattern without its diagonal, by columns (both triangles), as CAMD takes it.
+// Also the primal/multiplier split for CAMD: the multipliers are the indices above the largest
+// smaller end of an off-diagonal entry (no entry joins two of them); sets[i] is 1 for them.
 struct Graph {
-  std::vector<int> ap, ai;
+  std::vector<int> ap, ai, sets;
   bool out_of_range = false;
 };
 
@@ -96,13 +84,17 @@ Graph graph(int n, int nz, const int* irn, const int* icn) {
   const auto un = static_cast<std::size_t>(n);
   Graph g;
   g.ap.assign(un + 1, 0);
+  int last = -1;
   for (int e = 0; e < nz; ++e) {
     const int i = irn[e] - 1, j = icn[e] - 1;
     if (!in_range(i, j, n)) g.out_of_range = true;
     if (!in_range(i, j, n) || i == j) continue;
     ++g.ap[static_cast<std::size_t>(i) + 1];
     ++g.ap[static_cast<std::size_t>(j) + 1];
+    last = std::max(last, std::min(i, j));
   }
+  g.sets.assign(un, 0);
+  for (int i = last + 1; i < n; ++i) g.sets[static_cast<std::size_t>(i)] = 1;
   for (std::size_t i = 0; i < un; ++i) g.ap[i + 1] += g.ap[i];
   g.ai.resize(static_cast<std::size_t>(std::max(g.ap[un], 1)));  // CAMD refuses a null Ai
   std::vector<int> next(g.ap.begin(), g.ap.end() - 1);
@@ -144,10 +136,9 @@ long elimination_tree(int n, const Graph& g, const int* perm, int* parent, int* 
 // ma27ad's work: ordering, elimination tree and column counts of L into IKEEP.
 int analyse(int n, int nz, const int* irn, const int* icn, int* ikeep, int* info) {
   const Graph g = graph(n, nz, irn, icn);
-  const std::vector<int> sets = constraint_sets(n, nz, irn, icn);
   double control[CAMD_CONTROL], stats[CAMD_INFO];
   camd_defaults(control);
-  const int status = camd_order(n, g.ap.data(), g.ai.data(), ikeep, control, stats, sets.data());
+  const int status = camd_order(n, g.ap.data(), g.ai.data(), ikeep, control, stats, g.sets.data());
   if (status == CAMD_OUT_OF_MEMORY) return kNoMemory;
   if (status != CAMD_OK && status != CAMD_OK_BUT_JUMBLED) return kBadNz;
   const long nnz_l = elimination_tree(n, g, ikeep, ikeep + n, ikeep + 2L * n);

@@ -137,7 +137,7 @@ int main(int argc, char** argv) {
   if (steps <= 0) return 0;
 
   const double n = static_cast<double>(steps);
-  const double dt_ms = 100.0;
+  const double dt_ms = paper_scenario(tube, noise_std).plant.dt * 1e3;
   std::printf("scenario        paper sensor attack, N=20, %s, %ld steps\n",
               tube ? "tube" : "no tube", steps);
   std::printf("%-16s", "linear solver");
