@@ -15,8 +15,10 @@ info:
     a top-level `pace` (sessions only) and `controller.solver`, and the result check
     `expect.max_residual`.
 
-    **Stepping.** All engine work (every NMPC solve, every command) runs on one stepper
-    thread, in turn over all sessions; HTTP requests are served by `--threads` I/O threads
+    **Stepping.** All engine work (every NMPC solve, every command) runs on a pool of
+    stepper threads (`--steppers`, one per core by default); each session is pinned to one
+    stepper for its life and takes its turn there with the others pinned to it, so its
+    samples are those of its solo run. HTTP requests are served by `--threads` I/O threads
     and read snapshots, so reads never wait on a solve. A real-time step that starts more
     than one period late is counted in `tubeguard_missed_steps_total` (see `/metrics`);
     a session more than 1 s behind restarts its schedule from now instead of catching up.
@@ -108,6 +110,8 @@ paths:
         `tubeguard_solve_seconds` (histogram of NMPC solve times, buckets le 0.0005, 0.001,
         0.002, 0.005, 0.01, 0.02, 0.05, 0.1, 0.5, +Inf; with `_sum` and `_count`),
         `tubeguard_streams` (gauge, open event streams),
+        `tubeguard_stepper_sessions{stepper}` (gauge, unfinished sessions pinned to each
+        stepper thread, numbered from 0),
         `tubeguard_http_requests_total{route,status}` (counter; route is the path template
         of the route table such as `/v1/sessions/{id}`, or `unknown` for any path that
         matches none, or `unauthorized`: no text of a request becomes a label).

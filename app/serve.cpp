@@ -106,6 +106,7 @@ int cli_serve(int argc, char** argv) {
   options.max_run_work = static_cast<double>(config.max_run_work);
   options.solve_time_limit = config.solve_time_limit;
   options.solve_iteration_limit = static_cast<int>(config.solve_iteration_limit);
+  options.steppers = static_cast<int>(config.steppers);
   options.token = config.token;
   if (!config.no_state) {
     options.state_dir = config.state_dir;
@@ -161,6 +162,7 @@ int cli_serve(int argc, char** argv) {
   log::info("listening on " + url,
             {{"version", TUBEGUARD_VERSION},
              {"threads", config.threads},
+             {"steppers", service.steppers()},
              {"demo", config.demo},
              {"state_dir", options.state_dir.empty() ? nlohmann::json(nullptr)
                                                      : nlohmann::json(options.state_dir)},

@@ -116,6 +116,10 @@ const Option kOptions[] = {
      [](ServeConfig& c, const std::string& v, const std::string&) {
        return count(v, 1, 64, c.threads);
      }},
+    {"steppers", false,
+     [](ServeConfig& c, const std::string& v, const std::string&) {
+       return count(v, 1, 64, c.steppers);
+     }},
     {"demo", true,
      [](ServeConfig& c, const std::string& v, const std::string&) -> std::string {
        if (v == "true" || v == "yes" || v == "on" || v == "1") {

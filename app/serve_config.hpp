@@ -2,11 +2,11 @@
 //
 // The file (--config FILE) holds `key = value` lines; the keys are the long option names
 // (listen, token-file, state-dir, no-state, max-sessions, max-samples, max-connections,
-// max-horizon, max-run-work, solve-time-limit, solve-iteration-limit, threads, demo, log-format,
-// log-level), '#' starts a comment, and a relative token-file or state-dir is taken relative to
-// the file's directory. Options
-// on the command line win over the file whatever their order; the file's values are checked
-// all the same, so that a broken file shows up before the override is dropped.
+// max-horizon, max-run-work, solve-time-limit, solve-iteration-limit, threads, steppers, demo,
+// log-format, log-level), '#' starts a comment, and a relative token-file or state-dir is taken
+// relative to the file's directory. Options on the command line win over the file whatever their
+// order; the file's values are checked all the same, so that a broken file shows up before the
+// override is dropped.
 #pragma once
 
 #include <boost/asio/ip/address.hpp>
@@ -26,6 +26,7 @@ struct ServeConfig {
   long max_sessions = 256;
   long max_samples = 36'000;
   long threads = 2;
+  long steppers = 0;  // stepper threads; 0: one per core
   // What one client can make the server hold or do (README "Limits").
   long max_connections = 1024;        // open HTTP connections; past it the oldest idle one goes
   long max_horizon = 100;             // controller.horizon of a session or run

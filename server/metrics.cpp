@@ -1,4 +1,4 @@
-// GET /metrics: the Prometheus text of the counters the stepper and the replies keep.
+// GET /metrics: the Prometheus text of the counters the steppers and the replies keep.
 #include <sstream>
 
 #include "server/service.hpp"
@@ -44,13 +44,22 @@ void write_counters(std::ostream& m, const std::map<std::string, long>& by_state
 void Service::Routes::metrics(Service& s, Call& c) {
   std::map<std::string, long> by_state = {
       {"running", 0}, {"paused", 0}, {"finished", 0}, {"failed", 0}};
+  std::vector<long> pinned(s.steppers_.size(), 0);
   {
     std::shared_lock lock(s.registry_m_);
-    for (auto& [id, e] : s.sessions_) ++by_state[api::state_name(e->current_state())];
+    for (auto& [id, e] : s.sessions_) {
+      const api::State st = e->current_state();
+      ++by_state[api::state_name(st)];
+      if (e->live && st != api::State::finished && st != api::State::failed) ++pinned[e->stepper];
+    }
   }
   Metrics& mt = *s.metrics_;
   std::ostringstream m;
   write_counters(m, by_state, mt.steps, mt.alarms, mt.missed, s.streams_->load());
+  m << "# HELP tubeguard_stepper_sessions Unfinished sessions pinned to each stepper thread.\n"
+    << "# TYPE tubeguard_stepper_sessions gauge\n";
+  for (std::size_t i = 0; i < pinned.size(); ++i)
+    m << "tubeguard_stepper_sessions{stepper=\"" << i << "\"} " << pinned[i] << "\n";
   {
     std::lock_guard lock(mt.m);
     m << "# HELP tubeguard_solve_seconds Time of one NMPC solve.\n"

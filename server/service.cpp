@@ -29,6 +29,12 @@ std::string new_id() {
 
 Service::Service(ServiceOptions options)
     : options_(std::move(options)), metrics_(std::make_unique<Metrics>()) {
+  if (options_.steppers <= 0)
+    options_.steppers = static_cast<int>(std::max(1U, std::thread::hardware_concurrency()));
+  for (int i = 0; i < options_.steppers; ++i) {
+    steppers_.push_back(std::make_unique<Stepper>());
+    steppers_.back()->index = i;
+  }
   if (!options_.state_dir.empty()) {
     try {
       store_ = StateStore::open(options_.state_dir);
@@ -40,22 +46,28 @@ Service::Service(ServiceOptions options)
                  {{"error", e.what()}, {"moved_to", aside.string()}});
       store_ = StateStore::open(options_.state_dir);
     }
-    recover();  // before the stepper starts: the replays are the only engine work
+    recover();  // before the steppers start: the replays are the only engine work
   }
-  thread_ = std::thread([this] { stepper(); });
+  for (auto& st : steppers_) st->thread = std::thread([this, s = st.get()] { stepper(*s); });
 }
 
 Service::~Service() { shutdown(); }
 
 void Service::shutdown() {
-  {
-    std::lock_guard lock(tasks_m_);
-    if (stopping_ && !thread_.joinable()) return;
+  std::call_once(shut_down_, [this] { stop_steppers(); });
+}
+
+void Service::stop_steppers() {
+  for (auto& st : steppers_) {
+    // Under the stepper's lock, so that one about to wait cannot miss it.
+    std::lock_guard lock(st->m);
     stopping_ = true;
   }
   interrupt_ = true;
-  tasks_cv_.notify_all();
-  if (thread_.joinable()) thread_.join();
+  for (auto& st : steppers_) {
+    st->cv.notify_all();
+    if (st->thread.joinable()) st->thread.join();
+  }
   renderer_.stop();
   std::vector<std::shared_ptr<Entry>> all;
   {
@@ -68,12 +80,26 @@ void Service::shutdown() {
   keep_progress(all);  // a clean stop resumes exactly where it was
 }
 
-void Service::post(Task task) {
+Service::Stepper& Service::stepper_of(const Entry& e) { return *steppers_[e.stepper]; }
+
+void Service::post(const Entry& e, Task task) {
+  Stepper& st = stepper_of(e);
   {
-    std::lock_guard lock(tasks_m_);
-    tasks_.push_back(std::move(task));
+    std::lock_guard lock(st.m);
+    st.tasks.push_back(std::move(task));
   }
-  tasks_cv_.notify_one();
+  st.cv.notify_one();
+}
+
+int Service::pick_stepper(const api::LiveSession& live) {
+  if (live.scenario().run.controller.solver.linear_solver == engine::SolverConfig::Linear::mumps)
+    return 0;
+  std::vector<long> load(steppers_.size(), 0);
+  for (auto& [id, e] : sessions_) {
+    const api::State st = e->current_state();
+    if (e->live && st != api::State::finished && st != api::State::failed) ++load[e->stepper];
+  }
+  return static_cast<int>(std::min_element(load.begin(), load.end()) - load.begin());
 }
 
 // ---- The registry -----------------------------------------------------------------------------
@@ -149,10 +175,11 @@ std::string Service::create(const json& doc, std::optional<Reply> run_reply, boo
   if (e->live->scenario().steps > 0) fields["steps"] = e->live->scenario().steps;
   if (store_ && keep) store_session(*e, doc, run);
   log::info(run ? "run started" : "session created", fields);
+  e->stepper = pick_stepper(*e->live);
   sessions_[id] = e;
   if (run) runs_.push_back(id);
   lock.unlock();
-  post([] {});  // wake the stepper
+  post(*e, [] {});  // wake its stepper
   return id;
 }
 

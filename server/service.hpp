@@ -1,6 +1,7 @@
-// The detection service: a registry of live sessions, one stepper thread that runs every
-// engine solve, and the /v1 routes. Ipopt 3.11 with MUMPS is not thread-safe, so all engine
-// work happens on the stepper; the I/O threads only parse, look up and serialize.
+// The detection service: a registry of live sessions, a pool of stepper threads that run every
+// engine solve, and the /v1 routes. Each session is pinned to one stepper for its life, so its
+// steps and commands run in one order on one thread, as in a solo run; the I/O threads only
+// parse, look up and serialize.
 #pragma once
 
 #include <atomic>
@@ -34,6 +35,7 @@ struct ServiceOptions {
   double max_run_work = 4e6;              // horizon x steps of one run
   double solve_time_limit = 5.0;          // seconds per solve, whatever the document asks
   int solve_iteration_limit = 1000;       // Ipopt iterations per solve, likewise
+  int steppers = 0;                       // stepper threads; 0: one per core
   std::string token;                      // empty: no authentication
   // Where sessions are kept across restarts (a SQLite database in it); empty: nowhere.
   std::string state_dir;
@@ -57,8 +59,9 @@ class Service {
   // `keep` false it is not stored (the demo: every start makes its own).
   std::string create(const nlohmann::json& doc, std::optional<Reply> run_reply = std::nullopt,
                      bool keep = true);
-  // Finishes the current steps, closes every stream and stops the stepper.
+  // Finishes the current steps, closes every stream and stops the steppers.
   void shutdown();
+  int steppers() const { return static_cast<int>(steppers_.size()); }
 
  private:
   struct Entry;
@@ -66,16 +69,23 @@ class Service {
   struct Call;      // one request on its way through the route table
   struct Routes;    // the table and its handlers, one per row (service_parts.hpp)
   struct Recovery;  // what recover() brought back
+  struct Stepper;   // one thread of the pool and its queue (service_parts.hpp)
   using Task = std::function<void()>;
 
-  void post(Task task);  // runs on the stepper thread
+  // Runs on the stepper that `e` is pinned to.
+  void post(const Entry& e, Task task);
+  Stepper& stepper_of(const Entry& e);
+  // The stepper a new session goes to: the one with the fewest live sessions. MUMPS (Ipopt's
+  // interface to it) is not thread-safe, so every session that asks for it goes to the first.
+  int pick_stepper(const api::LiveSession& live);
   // Logs the session events worth a line (not samples); called on the stepper thread.
   static void log_event(Entry& e, const char* event, const nlohmann::json& data);
   static void log_command(Entry& e, const nlohmann::json& data);
-  void stepper();
+  void stepper(Stepper& st);
+  void stop_steppers();
   // One round's tasks, their commands stored in one transaction and answered once committed.
-  void run_tasks(std::deque<Task>& tasks);
-  bool stopping();
+  void run_tasks(Stepper& st, std::deque<Task>& tasks);
+  bool stopping() const { return stopping_; }
   // Steps every session that is due; false when a solve was interrupted (shutting down).
   bool step_sessions(const std::vector<std::shared_ptr<Entry>>& entries, double now, double& wake);
   // Whether `e` steps in this round; moves `wake` to when it is next due.
@@ -114,6 +124,8 @@ class Service {
   static std::optional<EndRecord> end_record(Entry& e);  // once, when it has finished or failed
   void keep_end(const EndRecord& r);
   void keep_progress(const std::vector<std::shared_ptr<Entry>>& entries);
+  // Sessions a stepper owns (all of them with null), as of now.
+  std::vector<std::shared_ptr<Entry>> entries_of(const Stepper* st);
   bool forget(const std::string& id);  // false (and logged) if it could not be deleted
 
   ServiceOptions options_;
@@ -121,10 +133,9 @@ class Service {
   std::shared_mutex registry_m_;
   std::map<std::string, std::shared_ptr<Entry>> sessions_;
   std::deque<std::string> runs_;  // ids made by POST /v1/runs, oldest first: evicted when full
-  std::mutex tasks_m_;
-  std::condition_variable tasks_cv_;
-  std::deque<Task> tasks_;
-  bool stopping_ = false;
+  std::vector<std::unique_ptr<Stepper>> steppers_;
+  std::atomic<bool> stopping_{false};
+  std::once_flag shut_down_;
   // Set by shutdown(): the solve under way stops at its next iteration.
   std::atomic<bool> interrupt_{false};
   // Open streams; shared with each stream's close callback, which may run after the service
@@ -135,15 +146,12 @@ class Service {
   // for all of them) and the commands' own calls take it again.
   std::recursive_mutex store_m_;
   std::unique_ptr<StateStore> store_;
-  // Commands applied in this round and stored, answered once the round's transaction commits
-  // (answer) or refused if it does not (refuse); stepper only.
+  // A command applied in a round and stored, answered once the round's transaction commits
+  // (answer) or refused if it does not (refuse).
   struct Uncommitted {
     std::function<void()> answer;
     std::function<void(const std::string& why)> refuse;
   };
-  std::vector<Uncommitted> uncommitted_;
-  double progress_kept_ = 0.0;  // when the steps reached were last stored (stepper only)
-  std::thread thread_;
   RenderWorker renderer_;
 };
 

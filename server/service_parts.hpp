@@ -4,6 +4,8 @@
 #pragma once
 
 #include <chrono>
+#include <condition_variable>
+#include <deque>
 #include <initializer_list>
 #include <iterator>
 #include <map>
@@ -13,6 +15,7 @@
 #include <optional>
 #include <string>
 #include <string_view>
+#include <thread>
 #include <utility>
 #include <vector>
 
@@ -60,9 +63,21 @@ struct Service::Metrics {
   void request(const std::string& route, int status);
 };
 
+struct Service::Stepper {
+  int index = 0;
+  std::mutex m;  // guards tasks
+  std::condition_variable cv;
+  std::deque<Task> tasks;
+  // This stepper's round only; it alone touches these.
+  std::vector<Uncommitted> uncommitted;
+  double progress_kept = 0.0;  // when the steps reached were last stored
+  std::thread thread;
+};
+
 struct Service::Entry {
   std::string id;
-  std::mutex m;  // guards live
+  int stepper = 0;  // the one that runs it, for its whole life
+  std::mutex m;     // guards live
   std::unique_ptr<api::LiveSession> live;
   double next_due = 0.0;
   std::mutex snap_m;     // guards snapshot and state

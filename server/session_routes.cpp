@@ -1,5 +1,5 @@
 // The handlers of sessions and runs: creating, listing, reading and deleting them, and their
-// commands, which run on the stepper between two steps.
+// commands, which run on the session's stepper between two steps.
 #include "server/log.hpp"
 #include "server/service.hpp"
 #include "server/service_parts.hpp"
@@ -60,7 +60,7 @@ void Service::Routes::delete_session(Service& s, Call& c) {
   }
   e->close_streams();
   log::info("session deleted", {{"session", id}});
-  s.post([e] {
+  s.post(*e, [e] {
     std::lock_guard lock(e->m);
     if (e->run_reply) {
       Response r;
@@ -109,7 +109,7 @@ void Service::Routes::alarms(Service& s, Call& c) {
 void Service::Routes::command(Service& s, Call& c) {
   json cmd = parse_body(c.req);
   // Commands run on the stepper between two steps: the answer's k is where it took effect.
-  s.post([&s, e = c.entry, cmd = std::move(cmd), reply = c.reply, label = c.label] {
+  s.post(*c.entry, [&s, e = c.entry, cmd = std::move(cmd), reply = c.reply, label = c.label] {
     run_command(s, e, cmd, reply, label);
   });
 }
@@ -140,7 +140,8 @@ void Service::Routes::apply_command(Service& s, const std::shared_ptr<Entry>& e,
   if (name == "resume" || name == "pace") e->next_due = 0.0;
   e->refresh();
   if (e->kept)
-    s.uncommitted_.push_back(answer_on_commit(s, e, reply, answer, label, name == "step"));
+    s.stepper_of(*e).uncommitted.push_back(
+        answer_on_commit(s, e, reply, answer, label, name == "step"));
   if (name == "step") {
     // Answered by the stepper once the steps are done (see after_step()).
     e->step_reply = std::move(reply);

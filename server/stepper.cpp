@@ -1,4 +1,5 @@
-// The stepper thread: every engine solve of every session, and the commands between them.
+// The stepper threads: every engine solve of the sessions pinned to each, and the commands
+// between them.
 #include <algorithm>
 #include <chrono>
 
@@ -10,46 +11,46 @@ namespace tubeguard::server {
 
 using nlohmann::json;
 
-bool Service::stopping() {
-  std::lock_guard lock(tasks_m_);
-  return stopping_;
+std::vector<std::shared_ptr<Service::Entry>> Service::entries_of(const Stepper* st) {
+  std::vector<std::shared_ptr<Entry>> entries;
+  std::shared_lock lock(registry_m_);
+  for (auto& [id, e] : sessions_)
+    if (!st || e->stepper == st->index) entries.push_back(e);
+  return entries;
 }
 
-void Service::stepper() {
+void Service::stepper(Stepper& st) {
   std::vector<std::shared_ptr<Entry>> entries;
   for (;;) {
     std::deque<Task> tasks;
     {
-      std::lock_guard lock(tasks_m_);
-      tasks.swap(tasks_);
+      std::lock_guard lock(st.m);
+      tasks.swap(st.tasks);
       if (tasks.empty() && stopping_) break;
     }
-    run_tasks(tasks);
+    run_tasks(st, tasks);
     if (stopping()) break;
     const double now = now_s();
     double wake = now + 0.25;
-    {
-      std::shared_lock lock(registry_m_);
-      entries.clear();
-      for (auto& [id, e] : sessions_) entries.push_back(e);
-    }
+    entries = entries_of(&st);
     if (!step_sessions(entries, now, wake)) break;
     // The steps reached, once a second: a restart replays to there (and any command fixes
     // its own step), so this only spares a session re-running its last second.
-    if (store_ && now_s() - progress_kept_ >= 1.0) {
+    if (store_ && now_s() - st.progress_kept >= 1.0) {
       keep_progress(entries);
-      progress_kept_ = now_s();
+      st.progress_kept = now_s();
     }
-    std::unique_lock lock(tasks_m_);
-    if (!tasks_.empty() || stopping_) continue;
+    entries.clear();  // a deleted session's engine is freed now, not a round later
+    std::unique_lock lock(st.m);
+    if (!st.tasks.empty() || stopping_) continue;
     const double delay = wake - now_s();
     if (delay > 0)
-      tasks_cv_.wait_for(lock, std::chrono::duration<double>(delay),
-                         [this] { return !tasks_.empty() || stopping_; });
+      st.cv.wait_for(lock, std::chrono::duration<double>(delay),
+                     [this, &st] { return !st.tasks.empty() || stopping_; });
   }
 }
 
-void Service::run_tasks(std::deque<Task>& tasks) {
+void Service::run_tasks(Stepper& st, std::deque<Task>& tasks) {
   // The round's commands go to the state database in one transaction: one disk sync for
   // all of them, and each is answered once it is committed.
   std::unique_lock<std::recursive_mutex> batch;
@@ -80,14 +81,14 @@ void Service::run_tasks(std::deque<Task>& tasks) {
     failure = ex.what();
   }
   batch.unlock();
-  for (auto& u : uncommitted_) {
+  for (auto& u : st.uncommitted) {
     try {
       failure.empty() ? u.answer() : u.refuse(failure);
     } catch (const std::exception& ex) {
       log::error("cannot answer a command", {{"error", ex.what()}});
     }
   }
-  uncommitted_.clear();
+  st.uncommitted.clear();
 }
 
 bool Service::step_sessions(const std::vector<std::shared_ptr<Entry>>& entries, double now,

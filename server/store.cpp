@@ -120,6 +120,7 @@ void Service::recover() {
       ++r.lost;
       continue;
     }
+    if (e->live) e->stepper = pick_stepper(*e->live);
     sessions_[s.id] = e;
     if (e->run) runs_.push_back(s.id);
   }

@@ -57,6 +57,7 @@ TEST_F(ServeConfigTest, DefaultsWithoutOptions) {
   EXPECT_EQ(c.max_sessions, 256);
   EXPECT_EQ(c.max_samples, 36'000);
   EXPECT_EQ(c.threads, 2);
+  EXPECT_EQ(c.steppers, 0) << "0: one per core";
   EXPECT_FALSE(c.demo);
   EXPECT_EQ(c.log_format, log::Format::text);
   EXPECT_EQ(c.log_level, log::Level::info);
@@ -73,6 +74,7 @@ TEST_F(ServeConfigTest, GoodFileSetsEveryKey) {
                                  "max-sessions = 7\r\n"
                                  "max-samples = 1000\n"
                                  "threads = 3\n"
+                                 "steppers = 5\n"
                                  "demo = yes\n"
                                  "log-format = json\n"
                                  "log-level = warning\n");
@@ -85,6 +87,7 @@ TEST_F(ServeConfigTest, GoodFileSetsEveryKey) {
   EXPECT_EQ(c.max_sessions, 7);
   EXPECT_EQ(c.max_samples, 1000);
   EXPECT_EQ(c.threads, 3);
+  EXPECT_EQ(c.steppers, 5);
   EXPECT_TRUE(c.demo);
   EXPECT_EQ(c.log_format, log::Format::json);
   EXPECT_EQ(c.log_level, log::Level::warning);
@@ -117,6 +120,8 @@ TEST_F(ServeConfigTest, BadValuesNameFileLineAndKey) {
       {"max-sessions = 0", "max-sessions: must be a number from 1 to 100000"},
       {"max-samples = 12k", "max-samples: must be a number from 1 to 10000000"},
       {"threads = 65", "threads: must be a number from 1 to 64"},
+      {"steppers = 0", "steppers: must be a number from 1 to 64"},
+      {"steppers = 65", "steppers: must be a number from 1 to 64"},
       {"listen = localhost", "listen: must be HOST:PORT, e.g. 127.0.0.1:8080"},
       {"listen = nohost:80", "listen: cannot parse address 'nohost'"},
       {"demo = maybe", "demo: must be true or false"},

@@ -98,7 +98,13 @@ std::string first_difference(const std::string& a, const std::string& b) {
 
 class ServerTest : public ::testing::Test {
  protected:
-  virtual std::vector<std::string> server_args() { return {"--listen", "127.0.0.1:0"}; }
+  // Two steppers whatever the machine, so that sessions share a stepper or do not as a test
+  // arranges: a new session goes to the stepper with the fewest unfinished sessions, ties to
+  // the first.
+  static constexpr int kSteppers = 2;
+  virtual std::vector<std::string> server_args() {
+    return {"--listen", "127.0.0.1:0", "--steppers", std::to_string(kSteppers)};
+  }
   virtual std::string token() { return ""; }
 
   void SetUp() override {
@@ -163,16 +169,28 @@ class ServerTest : public ::testing::Test {
         timeout);
   }
 
-  // Runs a 30-step session at pace "max" to its end and deletes it. The stepper gives every
-  // session a turn per round, so the others had 30 chances to step meanwhile, however fast
-  // or slow this machine is: a count to wait for instead of a sleep.
-  void let_the_stepper_go_round() {
-    const std::string id = create(
-        {{"name", "witness"}, {"plant", {{"x0", {0.8, 0.8}}}}, {"pace", "max"}, {"duration", 3.0}});
-    const json d = wait_finished(id, 120s);
-    EXPECT_EQ(d.value("state", ""), "finished") << "the witness session: " << d.dump();
-    EXPECT_EQ(d.value("k", -1L), 30) << d.dump();
-    EXPECT_EQ(client().del("/v1/sessions/" + id).status, 200);
+  // Makes 30 explicit steps in a witness session on every stepper, then deletes them. A
+  // stepper gives each of its sessions a turn per round and runs one explicit step per round,
+  // so every other session had 30 chances to step meanwhile, however fast or slow this machine
+  // is: a count to wait for instead of a sleep. With at most one other unfinished session, the
+  // witnesses land one on each stepper (fewest sessions first), as /metrics shows.
+  void let_the_steppers_go_round() {
+    std::vector<std::string> ids;
+    for (int i = 0; i < kSteppers; ++i)
+      ids.push_back(create({{"name", "witness"},
+                            {"plant", {{"x0", {0.8, 0.8}}}},
+                            {"pace", "manual"},
+                            {"duration", 3.0}}));
+    const std::string metrics = client().get("/metrics").body;
+    for (int i = 0; i < kSteppers; ++i)
+      EXPECT_EQ(metrics.find("tubeguard_stepper_sessions{stepper=\"" + std::to_string(i) + "\"} 0"),
+                std::string::npos)
+          << "expected a witness on every stepper:\n"
+          << metrics;
+    for (const auto& id : ids) {
+      EXPECT_EQ(command_ok(id, {{"cmd", "step"}, {"n", 30}}).value("k_end", -1L), 30);
+      EXPECT_EQ(client().del("/v1/sessions/" + id).status, 200);
+    }
   }
 
   // Expects an error response of the contract's shape, with `status` and (if given) `path`.
@@ -414,7 +432,7 @@ TEST_F(ServerTest, PauseStepResumeAndPaceControlTheClock) {
   EXPECT_EQ(paused.value("state", ""), "paused") << paused.dump();
   const long k0 = paused.value("k", -1L);
   EXPECT_EQ(pause.value("k", -2L), k0) << "pause takes effect at the k it reports";
-  let_the_stepper_go_round();
+  let_the_steppers_go_round();
   EXPECT_EQ(describe(id).value("k", -1L), k0)
       << "a paused session does not step while another one makes 30 steps";
 
@@ -440,7 +458,7 @@ TEST_F(ServerTest, PauseStepResumeAndPaceControlTheClock) {
   EXPECT_EQ(manual.value("pace", json()), "manual") << manual.dump();
   const long km = describe(id).value("k", -1L);
   EXPECT_EQ(km, manual.value("k", -2L)) << "no step after the pace change took effect";
-  let_the_stepper_go_round();
+  let_the_steppers_go_round();
   const json still = describe(id);
   EXPECT_EQ(still.value("k", -1L), km)
       << "at pace manual, no step while another session makes 30; " << still.dump();
@@ -562,6 +580,54 @@ TEST_F(ServerTest, ConcurrentSessionsAtMaxPaceMatchTheCommandLine) {
   }
 }
 
+// Sessions on different steppers step at once on different threads; each still gives exactly
+// the samples of its solo `tubeguard run`, and so do runs posted together.
+TEST_F(ServerTest, SessionsSpreadOverTheSteppersMatchTheirSoloRuns) {
+  const std::vector<json> docs = {short_sensor_attack(), short_actuator_attack(),
+                                  short_nominal_noise(), short_sensor_attack()};
+  std::vector<std::string> ids;
+  for (const json& d : docs) ids.push_back(create(with_pace(d, "manual")));
+  const std::string metrics = client().get("/metrics").body;
+  for (int i = 0; i < kSteppers; ++i)
+    EXPECT_NE(metrics.find("tubeguard_stepper_sessions{stepper=\"" + std::to_string(i) + "\"} 2"),
+              std::string::npos)
+        << "expected two sessions on each stepper:\n"
+        << metrics;
+  for (const auto& id : ids) command_ok(id, {{"cmd", "pace"}, {"pace", "max"}});
+
+  std::vector<HttpResponse> runs(2);
+  {
+    std::vector<std::thread> threads;
+    for (std::size_t i = 0; i < runs.size(); ++i)
+      threads.emplace_back([&, i] {
+        HttpClient c(port());
+        runs[i] = c.post("/v1/runs", docs[i + 1], 90s);
+      });
+    for (auto& t : threads) t.join();
+  }
+
+  TempDir dir;
+  std::vector<CliRun> cli;
+  for (std::size_t i = 0; i + 1 < docs.size(); ++i)
+    cli.push_back(run_cli(docs[i], dir, "doc" + std::to_string(i)));
+  for (std::size_t i = 0; i < ids.size(); ++i) {
+    const json d = wait_finished(ids[i], 90s);
+    ASSERT_EQ(d.value("state", ""), "finished") << d.dump();
+    const CliRun& expected = cli[i % cli.size()];
+    const HttpResponse csv = client().get("/v1/sessions/" + ids[i] + "/samples?format=csv");
+    EXPECT_TRUE(csv.body == expected.samples_csv)
+        << "session " << i << ": " << first_difference(expected.samples_csv, csv.body);
+  }
+  for (std::size_t i = 0; i < runs.size(); ++i) {
+    ASSERT_EQ(runs[i].status, 200) << runs[i].describe();
+    const json body = runs[i].json_body();
+    EXPECT_EQ(comparable(body), comparable(cli[i + 1].result)) << "run " << i;
+    const HttpResponse csv = client().get(body["links"]["samples"].get<std::string>());
+    EXPECT_TRUE(csv.body == cli[i + 1].samples_csv)
+        << "run " << i << ": " << first_difference(cli[i + 1].samples_csv, csv.body);
+  }
+}
+
 TEST_F(ServerTest, SamplesCanBeSlicedAndThinned) {
   const std::string id = create(live_doc("manual"));
   command_ok(id, {{"cmd", "step"}, {"n", 20}});
@@ -636,9 +702,17 @@ TEST_F(ServerTest, DeletingARunInProgressAnswersTheRunWith410) {
 // The session list holds every session's k in one response, so polling it shows the order of
 // the steps: what the other sessions did while the command was part-way through.
 TEST_F(ServerTest, ALongStepCommandDoesNotStallOtherSessions) {
-  const std::string realtime = create(live_doc(2.0, "real-time"));  // 20 steps a second
-  const std::string busy = create(live_doc("max", "max"));
+  // All three on the first stepper, each idle filler on the second (fewest sessions first,
+  // ties to the first stepper): the guarantee under test is the turns within one stepper.
+  static_assert(kSteppers == 2);
   const std::string manual = create(live_doc("manual", "manual"));
+  create(live_doc("manual", "filler"));
+  const std::string busy = create(live_doc("max", "max"));
+  create(live_doc("manual", "filler"));
+  const std::string realtime = create(live_doc(2.0, "real-time"));  // 20 steps a second
+  const std::string metrics = client().get("/metrics").body;
+  EXPECT_NE(metrics.find("tubeguard_stepper_sessions{stepper=\"0\"} 3"), std::string::npos)
+      << metrics;
   wait_for(
       realtime, [](const json& d) { return d.value("k", 0) >= 2; }, 30s);
   constexpr long n = 200;
@@ -1027,6 +1101,8 @@ TEST(ServeOptions, BadOptionsExitWith2) {
                                                        {"--listen", "nohost:80"},
                                                        {"--max-sessions", "0"},
                                                        {"--max-sessions", "many"},
+                                                       {"--steppers", "0"},
+                                                       {"--steppers", "65"},
                                                        {"--token-file", dir.file("none")},
                                                        {"--token-file", dir.file("short")},
                                                        {"--bogus"}};

@@ -9,14 +9,15 @@
 #   WRK_SECONDS=20     length of the wrk run
 #   WRK_THREADS=2 WRK_CONNECTIONS=50
 #   SETTLE_SECONDS=5   wait after creating sessions, before measuring
-#   RAMP_START=10 RAMP_STEP=10 RAMP_MAX=150   coarse ramp of session counts
+#   RAMP_START=25 RAMP_STEP=25 RAMP_MAX=400   coarse ramp of session counts
 #   RAMP_SECONDS=20    measuring window of each ramp stage
-#   REFINE_STEP=2      after the coarse ramp, refine between the last good and first bad count
+#   REFINE_STEP=5      after the coarse ramp, refine between the last good and first bad count
 #   RETRIES=1          a stage that misses steps is run again (up to this many times) before it
 #                      counts as failed: other load on the machine must not decide the figure
 #   ATTACK_START=50    start of the paper's sensor ramp attack on tank 1 (plant seconds)
-#   SERVER_THREADS=2   --threads of the server (HTTP I/O threads; engine solves run on one
-#                      stepper thread whatever this is)
+#   SERVER_THREADS=2   --threads of the server (HTTP I/O threads)
+#   STEPPERS=          --steppers of the server (threads that run the solves; default: the
+#                      server's own, one per core)
 #
 # Everything talks to 127.0.0.1 only. The server listens on an ephemeral port and is killed on
 # exit. Every loop is bounded in count and in time.
@@ -29,14 +30,15 @@ WRK_SECONDS=${WRK_SECONDS:-20}
 WRK_THREADS=${WRK_THREADS:-2}
 WRK_CONNECTIONS=${WRK_CONNECTIONS:-50}
 SETTLE_SECONDS=${SETTLE_SECONDS:-5}
-RAMP_START=${RAMP_START:-10}
-RAMP_STEP=${RAMP_STEP:-10}
-RAMP_MAX=${RAMP_MAX:-150}
+RAMP_START=${RAMP_START:-25}
+RAMP_STEP=${RAMP_STEP:-25}
+RAMP_MAX=${RAMP_MAX:-400}
 RAMP_SECONDS=${RAMP_SECONDS:-20}
-REFINE_STEP=${REFINE_STEP:-2}
+REFINE_STEP=${REFINE_STEP:-5}
 RETRIES=${RETRIES:-1}
 ATTACK_START=${ATTACK_START:-50}
 SERVER_THREADS=${SERVER_THREADS:-2}
+STEPPERS=${STEPPERS:-}
 MAX_STAGES=24  # hard bound on ramp + refine stages, whatever the settings
 
 [[ -x $bin ]] || { echo "load.sh: no executable at $bin (build it first)" >&2; exit 2; }
@@ -70,8 +72,10 @@ trap 'exit 130' INT TERM
 
 # (b) The server, on an ephemeral loopback port, read back from its start-up line.
 max_sessions=$(( (RAMP_MAX > SESSIONS ? RAMP_MAX : SESSIONS) + 16 ))
+stepper_args=()
+[[ -n $STEPPERS ]] && stepper_args=(--steppers "$STEPPERS")
 "$bin" serve --listen 127.0.0.1:0 --threads "$SERVER_THREADS" --max-sessions "$max_sessions" \
-  2>"$tmp/server.log" &
+  "${stepper_args[@]}" 2>"$tmp/server.log" &
 server_pid=$!
 port=""
 for _ in $(seq 1 100); do  # at most 10 s
@@ -88,7 +92,8 @@ fi
 base="http://127.0.0.1:$port"
 curl_() { curl -sS --max-time 10 "$@"; }
 curl_ -f "$base/v1/health" >/dev/null
-echo "== server $bin (pid $server_pid) on $base, $SERVER_THREADS HTTP threads, $(nproc) CPUs"
+steppers=$(sed -n 's#.*listening on .* steppers=\([0-9]*\).*#\1#p' "$tmp/server.log")
+echo "== server $bin (pid $server_pid) on $base, $SERVER_THREADS HTTP threads, ${steppers:-?} steppers, $(nproc) CPUs"
 
 # The coupled tanks with their defaults, sensor noise, the paper's sensor attack on tank 1;
 # real time, open-ended (no duration). Each session has its own noise seed.
@@ -229,7 +234,7 @@ cat <<SUMMARY
 
 ==================== tubeguard server load summary ====================
 machine                 $(nproc) CPUs, $(uname -sr)
-server                  $bin, --threads $SERVER_THREADS (one stepper thread runs every solve)
+server                  $bin, --threads $SERVER_THREADS, ${steppers:-?} stepper threads
 scenario                coupled tanks, noise 0.002, sensor ramp on tank 1 from t = ${ATTACK_START} s,
                         pace 1 (dt 0.1 s: 10 steps/s per session), open-ended
 HTTP load               wrk -t$WRK_THREADS -c$WRK_CONNECTIONS -d${WRK_SECONDS}s GET /v1/sessions/{id}
@@ -243,7 +248,7 @@ pace at $SESSIONS sessions
   /metrics totals       tubeguard_missed_steps_total ${missed_total}, tubeguard_steps_total ${steps_total}
   verdict               $( [[ $((pre_missed + wrk_missed)) -eq 0 ]] && echo "no session missed its pace" || echo "sessions missed their pace" )
 real-time capacity      ${good} sessions with no missed step over ${RAMP_SECONDS}s$( [[ -n $bad ]] && echo ", ${bad} missed" || echo " (the largest tried)")
-  stepper throughput    ${saturated:-not reached} steps/s when overloaded$( [[ -n $saturated ]] && awk -v r="$saturated" 'BEGIN { printf " (= %d sessions at 10 steps/s)", r / 10 }')
+  steppers' throughput  ${saturated:-not reached} steps/s when overloaded$( [[ -n $saturated ]] && awk -v r="$saturated" 'BEGIN { printf " (= %d sessions at 10 steps/s)", r / 10 }')
   mean solve by stage   $(for l in "${stage_log[@]}"; do read -r a _ _ _ e <<<"$l"; printf '%s:%sms ' "$a" "$e"; done)
 ========================================================================
 SUMMARY
