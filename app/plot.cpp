@@ -2,7 +2,6 @@
 #include <cstdio>
 #include <filesystem>
 #include <fstream>
-#include <iterator>
 #include <string>
 
 #include "app/cli.hpp"
@@ -112,7 +111,12 @@ int cli_plot(int argc, char** argv) {
     std::fprintf(stderr, "tubeguard: cannot open %s\n", input.c_str());
     return 2;
   }
-  std::string text((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
+  // In 64 KiB blocks: read a character at a time, the file cost half as much as parsing it.
+  std::string text, chunk(std::size_t{1} << 16, '\0');
+  while (in.read(chunk.data(), static_cast<std::streamsize>(chunk.size())) || in.gcount() > 0) {
+    text.append(chunk.data(), static_cast<std::size_t>(in.gcount()));
+    if (text.size() > kMaxCsv) break;
+  }
   if (text.size() > kMaxCsv) {
     std::fprintf(stderr, "tubeguard: %s: larger than 1 GiB\n", input.c_str());
     return 2;

@@ -3,7 +3,10 @@
 cusum) drawn with matplotlib's Agg backend from the same samples CSV, and timed, as the
 reference for bench_render (tests/bench/render/run.sh runs both).
 
-    matplotlib_plot.py SAMPLES.csv [--repeat N] [--out FIG.png] [--title TEXT] [--loc LOC]
+    matplotlib_plot.py SAMPLES.csv [--repeat N] [--out FIG.png] [--title TEXT] [--loc LOC] [--once]
+
+--once draws one image and prints nothing, for timing the whole process (interpreter start,
+imports, CSV read, one figure, PNG file) as tests/bench/render/run.sh does.
 
 Same content as tubeguard's figure: three stacked panels with a shared x axis; levels (h1, h2
 true, y_i measured dashed where sensor i is attacked, the setpoint, the brim at 1.0), residual
@@ -194,11 +197,16 @@ def main():
     ap.add_argument("--out")
     ap.add_argument("--title", default="paper Fig. 4: tube MPC, sensor attack, noise")
     ap.add_argument("--loc", default="best", help="legend placement (matplotlib's default: best)")
+    ap.add_argument("--once", action="store_true",
+                    help="draw one image to --out and print nothing: a whole process to time")
     args = ap.parse_args()
 
     r0 = time.perf_counter()
     cols = read_csv(args.csv)
     read_ms = (time.perf_counter() - r0) * 1e3
+    if args.once:
+        draw(cols, args.title, args.loc).savefig(args.out or io.BytesIO(), format="png", dpi=100)
+        return 0
 
     def once():
         c0 = time.process_time()

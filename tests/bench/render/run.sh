@@ -14,9 +14,16 @@
 # matplotlib-fixedloc-*.png differ only in where the legends sit). The ">= 10x" verdict is
 # against the faster of the two matplotlib variants.
 #
+# Then the whole processes, which is what a user waits for: `tubeguard plot CSV -o FIG.png`
+# against `python3 matplotlib_plot.py CSV --once` (interpreter start, imports, CSV read, one
+# figure, the PNG file), each run PROC_REPEAT times, wall and CPU time (of the child, all its
+# threads) per run, median. Beside them the warm, server-style figure: bench_render's repeated
+# images from one renderer, as the server's render thread draws `plot.png`.
+#
 # Environment: REPEAT (bench_render repeats, 20), MPL_REPEAT (matplotlib, 10k: 10),
-# MPL_REPEAT_1M (matplotlib, 1M: 5), PYTHON (an interpreter with numpy and matplotlib; by
-# default the first of python3 and /usr/bin/python3 that has them).
+# MPL_REPEAT_1M (matplotlib, 1M: 5), PROC_REPEAT (whole processes, 10; matplotlib's 1M process
+# half as often), PYTHON (an interpreter with numpy and matplotlib; by default the first of
+# python3 and /usr/bin/python3 that has them).
 set -euo pipefail
 if [ $# -lt 3 ]; then
   echo "usage: $0 TUBEGUARD BENCH_RENDER OUT_DIR [SAMPLES_10K.csv]" >&2
@@ -32,6 +39,7 @@ scenario_src="$here/../../scenarios/paper-fig4-tube-sensor-attack-noise.json"
 repeat=${REPEAT:-20}
 mpl_repeat=${MPL_REPEAT:-10}
 mpl_repeat_1m=${MPL_REPEAT_1M:-5}
+proc_repeat=${PROC_REPEAT:-10}
 mkdir -p "$out"
 
 python=${PYTHON:-}
@@ -105,9 +113,47 @@ run_set() {  # run_set TAG CSV MPL_REPEAT
   "$python" "$here/matplotlib_plot.py" "$csv" --repeat "$mrep" --loc "upper right" \
     --out "$out/matplotlib-fixedloc-$tag.png" | tee "$out/matplotlib-fixedloc-$tag.txt"
 }
+# cpu=children's CPU seconds so far (user + system), from this shell's `times` (not in a
+# subshell, whose counts start at zero).
+child_cpu() {
+  times >"$out/.times"
+  cpu=$(tail -1 "$out/.times" | tr 'ms' '  ' | awk '{ printf "%.6f", $1 * 60 + $2 + $3 * 60 + $4 }')
+}
+# proc_time FILE N CMD...: CMD run N times; FILE gets "wall_ms cpu_ms" per run.
+proc_time() {
+  local file=$1 n=$2 i t0 t1 c0 c1
+  shift 2
+  : >"$file"
+  for ((i = 0; i < n; i++)); do
+    child_cpu
+    c0=$cpu
+    t0=$(date +%s%N)
+    "$@" >/dev/null
+    t1=$(date +%s%N)
+    child_cpu
+    c1=$cpu
+    awk -v t0="$t0" -v t1="$t1" -v c0="$c0" -v c1="$c1" \
+      'BEGIN { printf "%.1f %.1f\n", (t1 - t0) / 1e6, (c1 - c0) * 1e3 }' >>"$file"
+  done
+}
+median() {  # median FILE COLUMN
+  sort -n -k"$2" "$1" | awk -v c="$2" '{ v[NR] = $c } END { print v[int((NR + 1) / 2)] }'
+}
+title="paper Fig. 4: tube MPC, sensor attack, noise"
+proc_set() {  # proc_set TAG CSV
+  local tag=$1 csv=$2 mrep=$proc_repeat
+  [ "$tag" = 1m ] && mrep=$(( (proc_repeat + 1) / 2 ))
+  echo "== $tag: whole processes ($proc_repeat x tubeguard plot, $mrep x python3 matplotlib --once)"
+  proc_time "$out/proc-tubeguard-$tag.txt" "$proc_repeat" \
+    "$tubeguard" plot "$csv" -o "$out/proc-tubeguard-$tag.png" --title "$title"
+  proc_time "$out/proc-matplotlib-$tag.txt" "$mrep" \
+    "$python" "$here/matplotlib_plot.py" "$csv" --once --out "$out/proc-matplotlib-$tag.png"
+}
 load0=$(cut -d' ' -f1-3 /proc/loadavg)
 run_set 10k "$csv10k" "$mpl_repeat"
 run_set 1m "$csv1m" "$mpl_repeat_1m"
+proc_set 10k "$csv10k"
+proc_set 1m "$csv1m"
 
 # The tables: ms per image end to end (CSV read excluded), warm repeats. Wall time suffers from
 # other load on shared cores; process CPU time (all threads) much less, so both are given.
@@ -142,11 +188,28 @@ for tag in 10k 1m; do
     "$(field "$b" readback_ms)" "$(field "$b" encode_ms)" "$(field "$b" cold_ms)"
 done
 echo
+echo "== whole process vs warm renderer, ms (median): what \`tubeguard plot\` and the server's plot.png cost"
+printf '%-8s %-34s %9s %9s %11s %10s\n' samples program "wall" "cpu" "x tg wall" "x tg cpu"
+for tag in 10k 1m; do
+  t="$out/proc-tubeguard-$tag.txt" m="$out/proc-matplotlib-$tag.txt" b="$out/bench_render-$tag.txt"
+  tw=$(median "$t" 1) tc=$(median "$t" 2) mw=$(median "$m" 1) mc=$(median "$m" 2)
+  printf '%-8s %-34s %9.1f %9.1f\n' "$(field "$b" samples)" "tubeguard plot (process)" "$tw" "$tc"
+  printf '%-8s %-34s %9.1f %9.1f %11s %10s\n' "" "python3 + matplotlib (process)" "$mw" "$mc" \
+    "$(ratio "$mw" "$tw")" "$(ratio "$mc" "$tc")"
+  printf '%-8s %-34s %9.1f %9.1f\n' "" "warm renderer, one image (server)" \
+    "$(field "$b" total_median_ms)" "$(field "$b" cpu_median_ms)"
+done
+echo
+t="$out/proc-tubeguard-10k.txt" m="$out/proc-matplotlib-10k.txt"
+echo "target: tubeguard plot process, 10k, <= 150 ms: $(awk -v a="$(median "$t" 1)" \
+  'BEGIN { print (a <= 150 ? "met" : "MISSED") }') (wall median $(median "$t" 1) ms, cpu $(median "$t" 2) ms)"
+echo "target: >= 10x the python3 + matplotlib process, 10k: $(awk -v a="$(median "$m" 1)" \
+  -v b="$(median "$t" 1)" 'BEGIN { printf "%s (%.1fx)", (a / b >= 10 ? "met" : "MISSED"), a / b }')"
 tg10=$(field "$out/bench_render-10k.txt" total_median_ms)
-echo "target <50 ms for 10k: $(awk -v a="$tg10" 'BEGIN { print (a < 50 ? "met" : "MISSED") }')" \
+echo "target: warm plot.png, 10k, <= 50 ms: $(awk -v a="$tg10" 'BEGIN { print (a <= 50 ? "met" : "MISSED") }')" \
   "(wall median $tg10 ms, cpu $(field "$out/bench_render-10k.txt" cpu_median_ms) ms)"
 for tag in 10k 1m; do
-  echo "target >=10x matplotlib, $tag: $(awk \
+  echo "warm images >= 10x matplotlib's warm images, $tag: $(awk \
     -v a="$(field "$out/matplotlib-$tag.txt" total_median_ms)" \
     -v c="$(field "$out/matplotlib-fixedloc-$tag.txt" total_median_ms)" \
     -v b="$(field "$out/bench_render-$tag.txt" total_median_ms)" \
