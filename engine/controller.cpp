@@ -1,14 +1,18 @@
 #include "engine/controller.hpp"
 
 #include <IpIpoptApplication.hpp>
+#include <IpIpoptData.hpp>
 #include <IpJournalist.hpp>
 #include <IpSolveStatistics.hpp>
 #include <IpTNLP.hpp>
+#include <IpTaggedObject.hpp>
+#include <IpUtils.hpp>
 
 #include <algorithm>
 #include <cmath>
 #include <cstddef>
 #include <cstring>
+#include <limits>
 #include <sstream>
 #include <stdexcept>
 #include <string>
@@ -62,6 +66,67 @@ void set_linear_solver(Ipopt::OptionsList& opts, SolverConfig::Linear which) {
   // MUMPS reserves 10x its workspace estimate by default; 5% extra suffices here (Ipopt grows it
   // on demand) and halves a step under ASan, where every large block is fresh mmap'ed pages.
   set_option(opts, "mumps_mem_percent", 5);
+}
+
+// What Ipopt 3.11 derives from the NLP only when it builds its algorithm objects (OptimizeTNLP)
+// and keeps through every ReOptimizeTNLP with warm_start_same_structure:
+// - which variables are fixed, which bounds are finite and which rows are equalities: the index
+//   maps behind every later bound, multiplier and Jacobian (TNLPAdapter::GetSpaces);
+// - the gradient-based NLP scaling, computed at that solve's starting point
+//   (OrigIpoptNLP::InitializeStructures, GradientScaling::DetermineScalingParametersImpl).
+// Everything else (iterates, barrier parameter, filter, perturbations, the linear solver's pivot
+// tolerance, the CPU-time start aside) is reset by each solve's IpoptAlgorithm::Initialize. A
+// solve reuses the objects only where a fresh build would derive the same, so that its result
+// does not depend on which earlier solve built them.
+struct Derived {
+  std::vector<signed char> var, row;  // see kind()
+  double df = 1.0;                    // objective scaling
+  std::vector<double> dc, dd;         // per equality / inequality row; empty: rows not scaled
+  bool operator==(const Derived&) const = default;
+  // Bounds a build refuses (lower above upper): left to a build, which reports them.
+  bool consistent() const;
+};
+
+// Ipopt's defaults for what Derived mirrors (the constructor leaves them as they are):
+// nlp_{lower,upper}_bound_inf, nlp_scaling_max_gradient, nlp_scaling_min_value.
+constexpr double kBoundInf = 1e19, kMaxGradient = 100.0, kMinScaling = 1e-8;
+constexpr signed char kLower = 1, kUpper = 2, kEqual = 4, kInconsistent = 8;
+
+// A variable's or a row's bounds as TNLPAdapter sorts them: equal (a fixed variable, an equality
+// row), inconsistent (refused when built), or which of the two is finite.
+signed char kind(double lo, double hi) {
+  if (lo == hi) return kEqual;
+  if (lo > hi) return kInconsistent;
+  return static_cast<signed char>((lo > -kBoundInf ? kLower : 0) | (hi < kBoundInf ? kUpper : 0));
+}
+
+bool Derived::consistent() const {
+  auto ok = [](const std::vector<signed char>& v) {
+    return std::find(v.begin(), v.end(), kInconsistent) == v.end();
+  };
+  return ok(var) && ok(row);
+}
+
+// GradientScaling's row factors for one set of rows (its largest entry per row), in its order of
+// operations: none if no row exceeds the cut-off, else min(1, cut-off / largest), at least the
+// minimum.
+std::vector<double> row_scaling(const std::vector<double>& rowmax) {
+  double amax = 0.0;
+  for (double r : rowmax) amax = std::max(amax, r);
+  if (!(amax > kMaxGradient)) return {};
+  std::vector<double> d(rowmax);
+  for (double& v : d) v = std::max(std::min(kMaxGradient * (1.0 / v), 1.0), kMinScaling);
+  return d;
+}
+
+// The tag Ipopt's next changed object gets. Ipopt tells a changed vector or matrix from an
+// unchanged one by its tag alone, and draws tags from a counter per thread (IpTaggedObject.hpp):
+// objects kept from an earlier solve on another thread may hold tags this thread hands out
+// again, so that a new iterate would pass for a cached one (TNLPAdapter's last point,
+// TSymLinearSolver's last factored matrix).
+Ipopt::TaggedObject::Tag next_tag() {
+  const Ipopt::TaggedObject probe;
+  return probe.GetTag() + 1;
 }
 
 }  // namespace
@@ -266,6 +331,50 @@ class Nmpc::Nlp final : public Ipopt::TNLP {
     std::copy_n(lam, m, lambda.data());
   }
 
+  // See Derived: as Ipopt's build would derive it now, from the bounds and at the starting
+  // point z (fixed variables at their value, as TNLPAdapter evaluates them).
+  Derived derive() {
+    const Layout& L = layout;
+    const auto n = static_cast<std::size_t>(L.n), m = static_cast<std::size_t>(L.m);
+    xl_.resize(n), xu_.resize(n), gl_.resize(m), gu_.resize(m), grad_.resize(n);
+    get_bounds_info(L.n, xl_.data(), xu_.data(), L.m, gl_.data(), gu_.data());
+    Derived d;
+    d.var.resize(n);
+    d.row.resize(m);
+    xs_.assign(z.begin(), z.end());
+    double gmax = 0.0;
+    for (std::size_t i = 0; i < n; ++i) {
+      d.var[i] = kind(xl_[i], xu_[i]);
+      if (d.var[i] == kEqual) xs_[i] = xl_[i];
+    }
+    for (std::size_t r = 0; r < m; ++r) d.row[r] = kind(gl_[r], gu_[r]);
+    eval_grad_f(L.n, xs_.data(), true, grad_.data());
+    for (std::size_t i = 0; i < n; ++i)
+      if (d.var[i] != kEqual) gmax = std::max(gmax, std::abs(grad_[i]));
+    d.df = std::max(gmax > kMaxGradient ? kMaxGradient / gmax : 1.0, kMinScaling);
+
+    if (!pattern_.same_shape(L) || jac_row_.empty()) {
+      const auto nnz = static_cast<std::size_t>(L.nnz_jac());
+      jac_row_.resize(nnz), jac_col_.resize(nnz), jac_.resize(nnz);
+      eval_jac_g(L.n, nullptr, true, L.m, L.nnz_jac(), jac_row_.data(), jac_col_.data(), nullptr);
+      pattern_ = L;
+    }
+    eval_jac_g(L.n, xs_.data(), true, L.m, L.nnz_jac(), nullptr, nullptr, jac_.data());
+    rowmax_.assign(m, std::numeric_limits<double>::min());
+    for (std::size_t e = 0; e < jac_.size(); ++e) {
+      const auto r = static_cast<std::size_t>(jac_row_[e]);
+      if (d.var[static_cast<std::size_t>(jac_col_[e])] != kEqual)
+        rowmax_[r] = std::max(rowmax_[r], std::abs(jac_[e]));
+    }
+    for (const bool equality : {true, false}) {
+      std::vector<double> group;
+      for (std::size_t r = 0; r < m; ++r)
+        if ((d.row[r] == kEqual) == equality) group.push_back(rowmax_[r]);
+      (equality ? d.dc : d.dd) = row_scaling(group);
+    }
+    return d;
+  }
+
  private:
   void jacobian_dynamics(const Number* v, Triplets& t) {
     const Layout& L = layout;
@@ -306,6 +415,10 @@ class Nmpc::Nlp final : public Ipopt::TNLP {
   const ControllerConfig& config_;
   const std::vector<double>& u_ss_;
   std::vector<double> fx_, fu_, hz_, hl_, tmp_;
+  // derive()'s scratch, and the Jacobian's structure for the shape of pattern_.
+  std::vector<double> xl_, xu_, gl_, gu_, xs_, grad_, jac_, rowmax_;
+  std::vector<Index> jac_row_, jac_col_;
+  Layout pattern_;
 };
 
 struct Nmpc::Impl {
@@ -313,6 +426,16 @@ struct Nmpc::Impl {
   Ipopt::SmartPtr<Nlp> nlp;
   Layout last;  // shape of the previous successful solve
   bool have_last = false;
+  // Whether app holds algorithm objects that a solve of built_layout's shape may reuse: those
+  // of the last solve, which succeeded, built for built_derived (see Derived).
+  bool built = false;
+  bool reuse_allowed = true;  // set_structure_reuse
+  long builds = 0;
+  Layout built_layout;
+  Derived built_derived;
+  // Above every tag the built objects hold (see next_tag): a solve may reuse them only while
+  // the thread it runs on hands out tags above it.
+  Ipopt::TaggedObject::Tag tag_bound = 0;
   // check_derivatives' journal, silent outside a check; Ipopt keeps it as long as the app.
   Ipopt::SmartPtr<Ipopt::StreamJournal> check_journal;
   std::ostringstream check_report;
@@ -354,6 +477,7 @@ Nmpc::Nmpc(const Plant& plant, ControllerConfig config)
   set_option(opts, "min_refinement_steps", 0);
   // The per-solve options, once here so that a refused value shows now, not at a solve.
   set_option(opts, "warm_start_init_point", "no");
+  set_option(opts, "warm_start_same_structure", "no");
   set_option(opts, "mu_init", config_.solver.mu_init);
   // Initialize("") skips reading ./ipopt.opt, which would silently override these options.
   const Ipopt::ApplicationReturnStatus init = impl_->app->Initialize("");
@@ -363,6 +487,13 @@ Nmpc::Nmpc(const Plant& plant, ControllerConfig config)
 }
 
 void Nmpc::set_interrupt(const std::atomic<bool>* flag) { impl_->nlp->interrupt = flag; }
+
+void Nmpc::set_structure_reuse(bool on) {
+  impl_->reuse_allowed = on;
+  if (!on) impl_->built = false;
+}
+
+long Nmpc::builds() const { return impl_->builds; }
 
 Nmpc::~Nmpc() = default;
 
@@ -402,14 +533,28 @@ SolveStats Nmpc::solve(const double* x0, const double* refs) {
   start_primal(L, x0, refs);
   if (warm) start_dual(L);
 
-  const SolveStats stats = run_ipopt(warm);
+  Impl& im = *impl_;
+  Derived derived = nlp.derive();
+  const bool reuse = im.reuse_allowed && im.built && derived.consistent() &&
+                     L.same_shape(im.built_layout) && derived == im.built_derived &&
+                     next_tag() > im.tag_bound;
+  // Until this solve has succeeded (a failed or interrupted one may leave Ipopt's objects in
+  // any state), nothing is built.
+  im.built = false;
+  const SolveStats stats = run_ipopt(warm, reuse);
   if (!stats.ok) {
-    impl_->have_last = false;
+    im.have_last = false;
     fallback_plan(x0);
     return stats;
   }
-  impl_->last = L;
-  impl_->have_last = true;
+  if (!reuse) {
+    im.built_layout = L;
+    im.built_derived = std::move(derived);
+  }
+  im.built = true;
+  im.tag_bound = next_tag();
+  im.last = L;
+  im.have_last = true;
   read_plan(L, x0);
   return stats;
 }
@@ -477,16 +622,27 @@ void Nmpc::start_dual(const Layout& L) {
   if (L.has_tube) shift(nlp.lambda, L.row_tube, N - 1, L.tube.rows());
 }
 
-SolveStats Nmpc::run_ipopt(bool warm) {
+SolveStats Nmpc::run_ipopt(bool warm, bool reuse) {
   Nlp& nlp = *impl_->nlp;
-  Ipopt::OptionsList& opts = *impl_->app->Options();
-  // Both values were accepted by the constructor; a refusal now is a broken Ipopt.
+  Ipopt::IpoptApplication& app = *impl_->app;
+  Ipopt::OptionsList& opts = *app.Options();
+  // All values were accepted by the constructor; a refusal now is a broken Ipopt.
   set_option(opts, "warm_start_init_point", warm ? "yes" : "no");
   set_option(opts, "mu_init", warm ? config_.solver.mu_init : 0.1);
+  set_option(opts, "warm_start_same_structure", reuse ? "yes" : "no");
+  // Ipopt 3.11 counts max_cpu_time from the CPU time at which its IpoptData was first
+  // initialized, and a reused IpoptData keeps that start: without the offset the limit would
+  // cap the sum of all solves since the build, and fail them once the run is long enough (after
+  // a time that depends on the machine's speed and load).
+  double limit = config_.solver.max_cpu_time;
+  if (reuse) limit += Ipopt::CpuTime() - app.IpoptDataObject()->cpu_time_start();
+  set_option(opts, "max_cpu_time", limit);
 
   nlp.finite = false;
+  if (!reuse) ++impl_->builds;
+  const Ipopt::SmartPtr<Ipopt::TNLP> tnlp(&nlp);
   const Ipopt::ApplicationReturnStatus status =
-      impl_->app->OptimizeTNLP(Ipopt::SmartPtr<Ipopt::TNLP>(&nlp));
+      reuse ? app.ReOptimizeTNLP(tnlp) : app.OptimizeTNLP(tnlp);
   // Only the interrupt flag asks Ipopt to stop.
   if (status == Ipopt::User_Requested_Stop) throw Interrupted();
   SolveStats stats;
@@ -521,6 +677,7 @@ std::string Nmpc::check_derivatives(const double* x0, const double* refs) {
       throw std::runtime_error("Ipopt refused the derivative checker's journal");
   }
   im.check_report.str("");
+  im.built = false;  // the checker runs only when Ipopt builds its objects (TNLPAdapter::GetSpaces)
   Ipopt::OptionsList& opts = *im.app->Options();
   // The checker prints its findings at J_WARNING and its verdict at J_SUMMARY, both as J_NLP.
   auto silence = [&] {

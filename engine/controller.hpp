@@ -1,7 +1,9 @@
 // The nonlinear MPC with the tube (proximity) constraint, solved by Ipopt at every sample.
 //
 // One Nmpc owns one IpoptApplication and one NLP object and reuses both step after step; each
-// solve is warm-started from the shifted previous solution. The Ipopt types stay in the .cpp.
+// solve is warm-started from the shifted previous solution, and reuses the algorithm objects
+// Ipopt built for an earlier solve (its KKT ordering among them) while the NLP's structure and
+// scaling are those they were built for. The Ipopt types stay in the .cpp.
 #pragma once
 
 #include <atomic>
@@ -51,6 +53,13 @@ class Nmpc {
   // (the plan is then unspecified). The flag is read, never written; null: no interrupt.
   void set_interrupt(const std::atomic<bool>* flag);
 
+  // Whether a solve may reuse the Ipopt objects an earlier solve built (the default). Off,
+  // every solve builds them afresh; the plans are the same bit for bit either way (for tests
+  // and benchmarks, which compare the two).
+  void set_structure_reuse(bool on);
+  // How many solves so far built Ipopt's objects; the others reused them.
+  long builds() const;
+
   // The plan of the last solve: u_{j|k} for j = 0..N-1 and x_{j|k} for j = 0..N.
   const double* u(int j) const { return plan_u_.data() + std::ptrdiff_t{j} * nu_; }
   const double* x(int j) const { return plan_x_.data() + std::ptrdiff_t{j} * nx_; }
@@ -73,7 +82,7 @@ class Nmpc {
   Layout layout(bool tube) const;
   void start_primal(const Layout& L, const double* x0, const double* refs);
   void start_dual(const Layout& L);
-  SolveStats run_ipopt(bool warm);
+  SolveStats run_ipopt(bool warm, bool reuse);
   void read_plan(const Layout& L, const double* x0);
   void fallback_plan(const double* x0);
   void rollout(const double* x0, const double* u, double* x) const;

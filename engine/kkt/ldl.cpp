@@ -7,6 +7,7 @@
 #include <algorithm>
 #include <climits>
 #include <cmath>
+#include <cstring>
 #include <new>
 #include <vector>
 
@@ -16,6 +17,7 @@ namespace {
 static_assert(sizeof(ipfint) == sizeof(int), "Ipopt's Fortran integer is not an int");
 
 constexpr int kMagic = 0x6b6b7431;
+constexpr int kSymbolicMagic = 0x6b6b7432;
 constexpr int kP = kMaxPerturbed;
 
 // MA27's answers, as Ipopt reads them.
@@ -26,8 +28,10 @@ constexpr int kMismatch = -8;  // IKEEP, IW or A do not come from this solver's 
 // C's smallest eigenvalue below this fraction of its scale (1/|Δ|) means A is singular.
 constexpr double kSingularC = 1e-12;
 
-// IW after a factorization: a header, then the arrays below in this order.
-enum Header { hMagic, hN, hNz, hNnzL, hPerturbed, hSize };
+// IW after a factorization: a header, then the arrays below in this order. hSymbolic marks the
+// symbolic part (everything up to the numeric values: permutation, structure of L, the
+// entries' places and each row's pattern) as computed for the inputs copied at its end.
+enum Header { hMagic, hSymbolic, hN, hNz, hNnzL, hPerturbed, hSize };
 
 // Where each array lives in IW (ints) and A (doubles), from N, NZ and nnz(L).
 struct Layout {
@@ -42,7 +46,13 @@ struct Layout {
   long colptr() const { return lcnt() + n; }
   long erow() const { return colptr() + n + 1; }
   long eidx() const { return erow() + nz; }
-  long liw() const { return eidx() + nz; }
+  // Row k of L's pattern, in the order the up-looking update visits it, at rowpat[rowptr[k]..).
+  long rowptr() const { return eidx() + nz; }
+  long rowpat() const { return rowptr() + n + 1; }
+  // The inputs the symbolic part was computed for: IRN, ICN and IKEEP.
+  long inputs() const { return rowpat() + nnz_l; }
+  long inputs_size() const { return 2 * nz + 3 * n; }
+  long liw() const { return inputs() + inputs_size(); }
   // A: the values Ipopt writes (left as they are), then what the solves need, then scratch.
   long lx() const { return nz; }
   long d() const { return lx() + nnz_l; }
@@ -209,6 +219,8 @@ struct Work {
         colptr(iw + lay.colptr()),
         erow(iw + lay.erow()),
         eidx(iw + lay.eidx()),
+        rowptr(iw + lay.rowptr()),
+        rowpat(iw + lay.rowpat()),
         flag(iw1),
         pattern(iw1 + lay.n),
         lx(a + lay.lx()),
@@ -218,7 +230,8 @@ struct Work {
   long n;
   const double* a;
   const int *parent, *count;
-  int *perm, *lp, *li, *upos, *pinv, *lcnt, *colptr, *erow, *eidx, *flag, *pattern;
+  int *perm, *lp, *li, *upos, *pinv, *lcnt, *colptr, *erow, *eidx, *rowptr, *rowpat, *flag,
+      *pattern;
   double *lx, *d, *y, *delta;
 };
 
@@ -233,7 +246,6 @@ void prepare(Work& w, const int* perm_in, long nz, const int* irn, const int* ic
     w.lp[k + 1] = w.lp[k] + w.count[k];
     w.lcnt[k] = 0;
     w.colptr[k] = 0;
-    w.y[k] = 0.0;
   }
   w.colptr[n] = 0;
   for (long e = 0; e < nz; ++e) {
@@ -252,17 +264,14 @@ void prepare(Work& w, const int* perm_in, long nz, const int* irn, const int* ic
   std::fill(w.lcnt, w.lcnt + n, 0);
 }
 
-// Scatters column k of the permuted upper triangle into y and puts the nonzero pattern of row k
-// of L, in topological order, at pattern[top..n). Returns top, or -1 if the elimination tree does
-// not lead to k (IKEEP is not this solver's); `rowmax` gets the largest entry scattered.
-long scatter_row(Work& w, long k, double& rowmax) {
+// The nonzero pattern of row k of L, in topological order, at pattern[top..n), from the column
+// k of the permuted upper triangle. Returns top, or -1 if the elimination tree does not lead to
+// k (IKEEP is not this solver's).
+long row_pattern(Work& w, long k) {
   long top = w.n;
   w.flag[k] = static_cast<int>(k);
   for (int q = w.colptr[k]; q < w.colptr[k + 1]; ++q) {
     int i = w.erow[q];
-    const double v = w.a[w.eidx[q]];
-    w.y[i] += v;
-    rowmax = std::max(rowmax, std::abs(v));
     long len = 0;
     for (; i < 0 || w.flag[i] != k; i = w.parent[i]) {
       if (i < 0) return -1;
@@ -274,12 +283,34 @@ long scatter_row(Work& w, long k, double& rowmax) {
   return top;
 }
 
-// Row k of L and the pivot d_k, by the up-looking update.
-double eliminate_row(Work& w, long k, long top, double& rowmax) {
+// The symbolic part of the factorization (see Header): false if IKEEP is not this solver's.
+bool symbolic(Work& w, const int* ikeep, long nz, const int* irn, const int* icn) {
+  prepare(w, ikeep, nz, irn, icn);
+  w.rowptr[0] = 0;
+  for (long k = 0; k < w.n; ++k) {
+    const long top = row_pattern(w, k);
+    if (top < 0) return false;
+    std::copy(w.pattern + top, w.pattern + w.n, w.rowpat + w.rowptr[k]);
+    w.rowptr[k + 1] = w.rowptr[k] + static_cast<int>(w.n - top);
+  }
+  return true;
+}
+
+// Scatters column k of the permuted upper triangle into y; `rowmax` gets the largest entry.
+void scatter_row(Work& w, long k, double& rowmax) {
+  for (int q = w.colptr[k]; q < w.colptr[k + 1]; ++q) {
+    const double v = w.a[w.eidx[q]];
+    w.y[w.erow[q]] += v;
+    rowmax = std::max(rowmax, std::abs(v));
+  }
+}
+
+// Row k of L and the pivot d_k, by the up-looking update over row k's pattern.
+double eliminate_row(Work& w, long k, double& rowmax) {
   double dk = w.y[k];
   w.y[k] = 0.0;
-  for (; top < w.n; ++top) {
-    const int i = w.pattern[top];
+  for (int t = w.rowptr[k]; t < w.rowptr[k + 1]; ++t) {
+    const int i = w.rowpat[t];
     const double yi = w.y[i];
     w.y[i] = 0.0;
     const int end = w.lp[i] + w.lcnt[i];
@@ -294,18 +325,46 @@ double eliminate_row(Work& w, long k, long top, double& rowmax) {
   return dk;
 }
 
+// Whether IW holds the symbolic part for these inputs (see Header), left by an earlier
+// factorization: Ipopt keeps IW, and the pattern, for as long as it keeps its structure, so only
+// the first factorization computes it. The copied inputs decide, not the header alone: an IW that
+// Ipopt reallocated may hold another solver's bytes.
+bool have_symbolic(const Layout& lay, const int* irn, const int* icn, const int* iw,
+                   const int* ikeep) {
+  if (iw[hSymbolic] != kSymbolicMagic || iw[hN] != lay.n || iw[hNz] != lay.nz ||
+      iw[hNnzL] != lay.nnz_l)
+    return false;
+  const int* in = iw + lay.inputs();
+  const auto nz = static_cast<std::size_t>(lay.nz), n = static_cast<std::size_t>(lay.n);
+  return std::memcmp(in, irn, nz * sizeof(int)) == 0 &&
+         std::memcmp(in + nz, icn, nz * sizeof(int)) == 0 &&
+         std::memcmp(in + 2 * nz, ikeep, 3 * n * sizeof(int)) == 0;
+}
+
 // ma27bd's work, once the workspace sizes are known to suffice.
 Factored factor(const Layout& lay, const int* irn, const int* icn, double* a, int* iw,
                 const int* ikeep, int* iw1, double pivtol) {
   Work w(lay, a, iw, ikeep, iw1);
-  prepare(w, ikeep, lay.nz, irn, icn);
+  if (!have_symbolic(lay, irn, icn, iw, ikeep)) {
+    iw[hSymbolic] = 0;
+    if (!symbolic(w, ikeep, lay.nz, irn, icn)) return {kMismatch, 0, 0};
+    int* in = iw + lay.inputs();
+    const auto nz = static_cast<std::size_t>(lay.nz);
+    std::copy(irn, irn + nz, in);
+    std::copy(icn, icn + nz, in + nz);
+    std::copy(ikeep, ikeep + 3 * lay.n, in + 2 * nz);
+    iw[hSymbolic] = kSymbolicMagic;
+  }
+  for (long k = 0; k < w.n; ++k) {
+    w.lcnt[k] = 0;
+    w.y[k] = 0.0;
+  }
   Factored f;
   int p = 0;
   for (long k = 0; k < w.n; ++k) {
     double rowmax = 0.0;
-    const long top = scatter_row(w, k, rowmax);
-    if (top < 0) return {kMismatch, 0, 0};
-    double dk = eliminate_row(w, k, top, rowmax);
+    scatter_row(w, k, rowmax);
+    double dk = eliminate_row(w, k, rowmax);
     if (!std::isfinite(dk)) return {kSingular, static_cast<int>(k), 0};
     if (!(std::abs(dk) > pivtol * rowmax) || dk == 0.0) {
       // Static pivoting: replaced by ±its row's scale, and undone exactly in every solve.
@@ -390,12 +449,12 @@ void tubeguard_ma27bd(int* n, int* nz, const int* irn, const int* icn, double* a
     return;
   }
   iw[hMagic] = 0;  // valid only once this factorization has succeeded
-  iw[hN] = *n;
-  iw[hNz] = *nz;
-  iw[hNnzL] = static_cast<int>(nnz_l);
   iw[hPerturbed] = 0;
   const double pivtol = std::isfinite(cntl[0]) ? std::clamp(cntl[0], 0.0, 0.5) : 1e-8;
   const Factored f = factor(lay, irn, icn, a, iw, ikeep, iw1, pivtol);
+  iw[hN] = *n;
+  iw[hNz] = *nz;
+  iw[hNnzL] = static_cast<int>(nnz_l);
   info[0] = f.flag;
   info[1] = f.rank;
   info[14] = f.negative;

@@ -18,6 +18,9 @@
 //   theorem: In(A) = In(Ã) + In(C) − In(Δ). A that is singular (C singular, or more than
 //   kMaxPerturbed pivots replaced) is reported as MA27 reports it (INFO(1) = 3), so that Ipopt
 //   regularizes.
+//   The symbolic part (each entry's place in the permuted matrix, each row's pattern in L) is
+//   computed by the first factorization of a pattern and kept in IW with a copy of the inputs it
+//   was computed for; later factorizations in that IW reuse it, with the same arithmetic.
 // - Solve (ma27cd): the two triangular solves, the diagonal, and the rank-p correction.
 //
 // All state lives in the arrays Ipopt hands over (IKEEP after the analysis; IW and A after the

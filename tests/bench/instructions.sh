@@ -3,6 +3,9 @@
 # wall time). Start-up is removed by subtracting a 1-step run.
 #   tests/bench/instructions.sh [BENCH_BINARY] [STEPS] [extra bench_engine args, e.g. --no-tube]
 # One KKT solver at a time: --solver ldl (the default here) or --solver mumps.
+# The cost of a step is mostly Ipopt iterations, and they depend on the phase: the default 60
+# steps (the tanks filling, 4.4 iterations a step) and 200 (2.8) end long before the attack
+# (step 500, 15 to 30 iterations a step); the README's attack-run figure is STEPS = 1000.
 set -euo pipefail
 bench=${1:-build/tests/bench/bench_engine}
 steps=${2:-60}

@@ -7,7 +7,9 @@
 #include <Eigen/Dense>
 #include <algorithm>
 #include <cmath>
+#include <cstring>
 #include <random>
+#include <string>
 #include <vector>
 
 #include "engine/kkt/ldl.hpp"
@@ -44,6 +46,12 @@ class Ma27 {
   }
   int analysis() const { return analysis_; }
   int retries() const { return retries_; }
+  // Another solver's workspace as this one's, as Ipopt's reallocated IW may hold stale bytes.
+  void take_workspace(const Ma27& other) {
+    const std::size_t size = std::max(iw_.size(), other.iw_.size());
+    iw_ = other.iw_;
+    iw_.resize(size);
+  }
   void shrink() {  // too little workspace, so that the factorization asks for more
     iw_.resize(4);
     a_.resize(p_.irn.size());
@@ -244,6 +252,48 @@ TEST(KktSolver, AsksForMoreWorkspaceAsMa27DoesAndStillSolves) {
   EXPECT_EQ(negative, negative_eigenvalues(m));
   const VectorXd b = VectorXd::Ones(p.n);
   EXPECT_LE((m * s.solve(b) - b).norm(), 1e-9 * m.norm() * 40);
+}
+
+// Ipopt keeps IW from one factorization to the next, and the symbolic part the first one leaves
+// there serves the others: refactoring in the same workspace gives the bits of a fresh one. A
+// workspace another pattern of the same size left is not taken for this one's.
+TEST(KktSolver, RefactoringInTheSameWorkspaceGivesTheFreshResultBitForBit) {
+  std::mt19937 rng(17);
+  const Pattern p = kkt_pattern(30, 12, 50, 4, rng);
+  auto same = [&](Ma27& a, Ma27& b, const std::vector<double>& v, const std::string& what) {
+    int na = -1, nb = -1;
+    ASSERT_EQ(a.factor(v, na), b.factor(v, nb)) << what;
+    EXPECT_EQ(na, nb) << what;
+    const VectorXd rhs = VectorXd::LinSpaced(p.n, -1.0, 2.0);
+    const VectorXd xa = a.solve(rhs), xb = b.solve(rhs);
+    EXPECT_EQ(std::memcmp(xa.data(), xb.data(), sizeof(double) * rhs.size()), 0) << what;
+  };
+  Ma27 reused(p);
+  for (int t = 0; t < 6; ++t) {
+    const double shift[] = {1.0, 1e-6, -0.5};
+    Ma27 fresh(p);
+    same(reused, fresh, random_values(p, rng, 30, shift[t % 3]),
+         "factorization " + std::to_string(t));
+  }
+  // The same sizes, one coupling moved: another ordering and structure of L.
+  Pattern q = p;
+  for (std::size_t e = 0; e < q.irn.size(); ++e)
+    if (q.irn[e] != q.icn[e] && q.irn[e] <= 30) {
+      q.irn[e] = q.irn[e] == 30 ? 29 : 30;
+      q.icn[e] = q.icn[e] == 1 ? 2 : 1;
+      break;
+    }
+  // The same entries in another order: the same L, but each entry's place in A differs.
+  Pattern r = p;
+  std::swap(r.irn[1], r.irn[r.irn.size() - 2]);
+  std::swap(r.icn[1], r.icn[r.icn.size() - 2]);
+  for (const Pattern* other : {&q, &r}) {
+    const std::vector<double> v = random_values(*other, rng, 30, 1.0);
+    Ma27 stale(*other), fresh(*other);
+    stale.take_workspace(reused);
+    same(stale, fresh, v, other == &q ? "stale workspace, moved entry" : "stale, reordered");
+    EXPECT_EQ(stale.retries(), 0);
+  }
 }
 
 TEST(KktSolver, IndicesOutOfRangeAreReportedNotRead) {
