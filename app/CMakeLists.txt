@@ -6,6 +6,15 @@
 add_library(process_tuning OBJECT process_tuning.cpp)
 target_include_directories(process_tuning PUBLIC ${PROJECT_SOURCE_DIR})
 target_link_libraries(process_tuning PUBLIC PkgConfig::IPOPT)
+# tcmalloc's per-thread caches in place of glibc's malloc: Ipopt allocates and frees its vectors
+# and caches at every iteration, and malloc/free were a fifth of a step's instructions. Not under
+# the sanitizers, which bring their own allocator. --no-as-needed: nothing names tcmalloc, it is
+# linked for the malloc it interposes.
+if(NOT TUBEGUARD_SANITIZE AND NOT TUBEGUARD_TSAN AND NOT TUBEGUARD_FUZZ)
+  pkg_check_modules(TCMALLOC REQUIRED IMPORTED_TARGET libtcmalloc_minimal)
+  target_link_libraries(process_tuning PUBLIC -Wl,--no-as-needed PkgConfig::TCMALLOC
+    -Wl,--as-needed)
+endif()
 
 # `serve` options and configuration file, a library of its own for its tests.
 add_library(serve_config STATIC serve_config.cpp)

@@ -5,7 +5,7 @@ set -euo pipefail
 packages=(
   build-essential cmake pkg-config
   coinor-libipopt-dev libsuitesparse-dev libeigen3-dev nlohmann-json3-dev libboost-dev libsqlite3-dev
-  libosmesa6-dev libfreetype-dev libpng-dev zlib1g-dev fonts-dejavu-core
+  libgoogle-perftools-dev libosmesa6-dev libfreetype-dev libpng-dev zlib1g-dev fonts-dejavu-core
   libgtest-dev valgrind curl clang libclang-rt-14-dev clang-tidy clang-format
   dpkg-dev file adduser systemd lintian
 )

@@ -35,7 +35,10 @@ endif()
 file(GLOB API_TEST_SOURCES CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/api/*.cpp)
 if(API_TEST_SOURCES)
   add_executable(api_tests ${API_TEST_SOURCES})
-  target_link_libraries(api_tests PRIVATE api GTest::gtest_main)
+  # process_tuning as in the executable: Ipopt's CPU clock from the monotonic clock. With
+  # getrusage()'s, whose user time may not move across a short solve, the tests of a 1e-9 s
+  # time limit would pass or fail with the machine's load.
+  target_link_libraries(api_tests PRIVATE api process_tuning GTest::gtest_main)
   target_compile_definitions(api_tests PRIVATE
     TUBEGUARD_SCENARIO_DIR="${CMAKE_CURRENT_SOURCE_DIR}/scenarios"
     TUBEGUARD_OPENAPI="${PROJECT_SOURCE_DIR}/api/openapi.yaml")
