@@ -3,6 +3,8 @@
 #include <array>
 #include <charconv>
 #include <cmath>
+#include <cstdint>
+#include <cstring>
 #include <iterator>
 #include <map>
 #include <variant>
@@ -104,8 +106,40 @@ void for_each_cell(std::string_view row, F&& f) {
   }
 }
 
+// A decimal of at most 15 digits without exponent ("0", "-12.5", "0.01"), about half the cells
+// of a samples file, read exactly and more cheaply than std::from_chars: its digits as an
+// integer are a double exactly, and so is the power of ten, so one division rounds correctly.
+// False for anything else, which from_chars then reads (or refuses).
+bool short_decimal(std::string_view cell, double& out) {
+  static constexpr double kPow10[] = {1e0, 1e1, 1e2,  1e3,  1e4,  1e5,  1e6,  1e7,
+                                      1e8, 1e9, 1e10, 1e11, 1e12, 1e13, 1e14, 1e15};
+  if (cell.size() > 17) return false;  // a sign, 15 digits and a point at most
+  std::size_t i = 0;
+  const bool negative = !cell.empty() && cell[0] == '-';
+  i += negative;
+  std::uint64_t digits = 0;
+  int count = 0, fraction = -1;  // fraction: digits after the point, -1 before it
+  for (; i < cell.size(); ++i) {
+    const char c = cell[i];
+    if (c >= '0' && c <= '9') {
+      digits = digits * 10 + static_cast<unsigned>(c - '0');
+      if (++count > 15) return false;
+      if (fraction >= 0) ++fraction;
+    } else if (c == '.' && fraction < 0 && count > 0) {
+      fraction = 0;
+    } else {
+      return false;
+    }
+  }
+  if (count == 0 || fraction == 0) return false;
+  const double v = static_cast<double>(digits) / kPow10[fraction < 0 ? 0 : fraction];
+  out = negative ? -v : v;
+  return true;
+}
+
 double number(std::string_view cell, const std::string& column, const Lines& lines) {
   double v = 0;
+  if (short_decimal(cell, v)) return v;
   const auto r = std::from_chars(cell.data(), cell.data() + cell.size(), v);
   if (!cell.empty() && r.ec == std::errc() && r.ptr == cell.data() + cell.size()) return v;
   if (cell == "nan" || cell == "NaN") return std::nan("");
@@ -178,6 +212,13 @@ Trace parse_samples_csv(std::string_view text) {
   for_each_cell(header, [&](std::string_view name) { names.emplace_back(name); });
   Trace tr;
   const std::vector<Column*> by_index = bind_columns(names, tr);
+  // Room for every row up front: columns grown by doubling would copy themselves over again.
+  std::size_t rows = 0;
+  const char* const end = text.data() + text.size();
+  const char* p = static_cast<const char*>(std::memchr(text.data(), '\n', text.size()));
+  for (; p; p = static_cast<const char*>(std::memchr(p + 1, '\n', end - p - 1))) ++rows;
+  for (Column* col : by_index)
+    if (col) col->reserve(rows);
 
   std::string_view row;
   while (lines.next(row)) {

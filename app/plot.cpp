@@ -2,7 +2,9 @@
 #include <cstdio>
 #include <filesystem>
 #include <fstream>
+#include <memory>
 #include <string>
+#include <thread>
 
 #include "app/cli.hpp"
 #include "render/render.hpp"
@@ -54,13 +56,18 @@ bool take_plot_flag(int argc, char** argv, int& i, ReportOptions& options) {
   return true;
 }
 
-std::string write_plot(const api::Trace& trace, const ReportOptions& options,
-                       const std::string& path) {
+namespace {
+
+// The figure drawn by `renderer` (made here when null) and written to `path`; an error message,
+// or empty.
+std::string write_plot_with(const api::Trace& trace, const ReportOptions& options,
+                            const std::string& path, render::Renderer* renderer) {
   std::string png;
   try {
     const render::Figure figure = report_figure(trace, options);
-    render::Renderer renderer;
-    png = renderer.png(figure);
+    std::unique_ptr<render::Renderer> own;
+    if (!renderer) renderer = (own = std::make_unique<render::Renderer>()).get();
+    png = renderer->png(figure);
   } catch (const render::RenderError& e) {
     // Name the option as the command line spells it.
     for (const char* f : kPlotFlags)
@@ -74,6 +81,42 @@ std::string write_plot(const api::Trace& trace, const ReportOptions& options,
   out.close();
   if (!out) return "cannot write " + path;
   return {};
+}
+
+// The samples file's text into `text`; false (the message printed) when it cannot be read.
+bool read_samples(const std::string& input, std::string& text) {
+  std::error_code size_error;
+  if (std::filesystem::is_regular_file(input)) {
+    const std::uintmax_t size = std::filesystem::file_size(input, size_error);
+    if (size > kMaxCsv) {  // also when the size cannot be read (-1)
+      std::fprintf(stderr, "tubeguard: %s: larger than 1 GiB\n", input.c_str());
+      return false;
+    }
+    text.reserve(static_cast<std::size_t>(size));  // no copies as it grows
+  }
+  std::ifstream in(input, std::ios::binary);
+  if (!in) {
+    std::fprintf(stderr, "tubeguard: cannot open %s\n", input.c_str());
+    return false;
+  }
+  // In 64 KiB blocks: read a character at a time, the file cost half as much as parsing it.
+  std::string chunk(std::size_t{1} << 16, '\0');
+  while (in.read(chunk.data(), static_cast<std::streamsize>(chunk.size())) || in.gcount() > 0) {
+    text.append(chunk.data(), static_cast<std::size_t>(in.gcount()));
+    if (text.size() > kMaxCsv) break;
+  }
+  if (text.size() > kMaxCsv) {
+    std::fprintf(stderr, "tubeguard: %s: larger than 1 GiB\n", input.c_str());
+    return false;
+  }
+  return true;
+}
+
+}  // namespace
+
+std::string write_plot(const api::Trace& trace, const ReportOptions& options,
+                       const std::string& path) {
+  return write_plot_with(trace, options, path, nullptr);
 }
 
 int cli_plot(int argc, char** argv) {
@@ -100,27 +143,24 @@ int cli_plot(int argc, char** argv) {
   if (input.empty()) return usage("no samples file given");
   if (output.empty()) return usage("no output file given (-o FIG.png)");
 
-  std::error_code size_error;
-  if (std::filesystem::is_regular_file(input) &&
-      std::filesystem::file_size(input, size_error) > kMaxCsv) {
-    std::fprintf(stderr, "tubeguard: %s: larger than 1 GiB\n", input.c_str());
-    return 2;
-  }
-  std::ifstream in(input, std::ios::binary);
-  if (!in) {
-    std::fprintf(stderr, "tubeguard: cannot open %s\n", input.c_str());
-    return 2;
-  }
-  // In 64 KiB blocks: read a character at a time, the file cost half as much as parsing it.
-  std::string text, chunk(std::size_t{1} << 16, '\0');
-  while (in.read(chunk.data(), static_cast<std::streamsize>(chunk.size())) || in.gcount() > 0) {
-    text.append(chunk.data(), static_cast<std::size_t>(in.gcount()));
-    if (text.size() > kMaxCsv) break;
-  }
-  if (text.size() > kMaxCsv) {
-    std::fprintf(stderr, "tubeguard: %s: larger than 1 GiB\n", input.c_str());
-    return 2;
-  }
+  // The renderer (its OpenGL context and compiled shaders) is made on a second thread while
+  // this one reads the samples: on two cores the two take about as long as either.
+  // Should that fail, write_plot_with makes one again, to report it as it always does.
+  std::unique_ptr<render::Renderer> renderer;
+  std::thread maker([&renderer] {
+    try {
+      renderer = std::make_unique<render::Renderer>();
+    } catch (const std::exception&) {
+    }
+  });
+  struct Join {
+    std::thread& t;
+    ~Join() {
+      if (t.joinable()) t.join();
+    }
+  } join{maker};
+  std::string text;
+  if (!read_samples(input, text)) return 2;
   api::Trace trace;
   try {
     trace = api::parse_samples_csv(text);
@@ -128,7 +168,9 @@ int cli_plot(int argc, char** argv) {
     std::fprintf(stderr, "tubeguard: %s: %s\n", input.c_str(), e.what());
     return 2;
   }
-  if (const std::string error = write_plot(trace, options, output); !error.empty()) {
+  maker.join();
+  if (const std::string error = write_plot_with(trace, options, output, renderer.get());
+      !error.empty()) {
     std::fprintf(stderr, "tubeguard: %s\n", error.c_str());
     return 2;
   }

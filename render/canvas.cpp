@@ -5,6 +5,23 @@
 #include <string>
 
 namespace tubeguard::render {
+namespace {
+
+// Half an extent that no pixel comes near: that axis of a box is always fully covered.
+constexpr float kNoEdge = 1e6f;
+// The centre of the atlas's opaque texel.
+constexpr float kSolidUv = (GlyphAtlas::kSolidTexel + 0.5f) / GlyphAtlas::kSize;
+
+std::uint8_t unorm8(float c) {
+  return static_cast<std::uint8_t>(std::lround(std::clamp(c, 0.0f, 1.0f) * 255.0f));
+}
+
+Vertex solid(float x, float y, float bu, float bv, float hu, float hv, Color c) {
+  return {x,        y,        bu,          bv,          hu,          hv,
+          kSolidUv, kSolidUv, unorm8(c.r), unorm8(c.g), unorm8(c.b), unorm8(c.a)};
+}
+
+}  // namespace
 
 void Canvas::polyline(const Point* p, std::size_t n, Color c, float w, Dash dash) {
   if (n == 1) {
@@ -59,12 +76,19 @@ void Canvas::band(const Column* col, std::size_t n, Color c, float w, Dash dash)
   }
   const float on = dash == Dash::dashed ? 4.0f * w + 2.0f : w;
   const float period = on + (dash == Dash::dashed ? 2.5f * w + 1.5f : 1.6f * w + 1.0f);
-  for (std::size_t i = 1; i < n; ++i) {
-    const Column& a = col[i - 1];
-    const Column& b = col[i];
-    if (dash != Dash::solid && std::fmod(a.x - col[0].x, period) >= on) continue;
-    const float ax = i == 1 ? a.x - hw : a.x, bx = i + 1 == n ? b.x + hw : b.x;
-    quad({ax, a.lo - hw}, {bx, b.lo - hw}, {bx, b.hi + hw}, {ax, a.hi + hw}, c);
+  // Two vertices a column, shared by the quads on either side. Coverage falls off vertically
+  // only: pixels are sampled at the column centres, where the extent is the column's own; the
+  // quads between columns abut exactly, without edges of their own.
+  std::uint32_t prev_top = 0, prev_bottom = 0;
+  for (std::size_t i = 0; i < n; ++i) {
+    const Column& k = col[i];
+    const float x = i == 0 ? k.x - hw : i + 1 == n ? k.x + hw : k.x;
+    const float cy = (k.lo + k.hi) / 2, hh = (k.hi - k.lo) / 2 + hw, e = hh + 0.5f;
+    const std::uint32_t top = push(solid(x, cy - e, 0, -e, kNoEdge, hh, c));
+    const std::uint32_t bottom = push(solid(x, cy + e, 0, e, kNoEdge, hh, c));
+    if (i > 0 && (dash == Dash::solid || std::fmod(col[i - 1].x - col[0].x, period) < on))
+      triangles(prev_top, top, bottom, prev_bottom);
+    prev_top = top, prev_bottom = bottom;
   }
 }
 
@@ -116,40 +140,42 @@ void Canvas::put_glyph(const Glyph& g, float pen_x, float pen_y, bool vertical, 
 }
 
 void Canvas::segment(Point a, Point b, float len, Color c, float w, bool caps) {
-  const float ux = (b.x - a.x) / len, uy = (b.y - a.y) / len;
-  const float hw = w / 2, ex = caps ? ux * hw : 0, ey = caps ? uy * hw : 0;
-  const float nx = -uy * hw, ny = ux * hw;
-  quad({a.x - ex + nx, a.y - ey + ny}, {b.x + ex + nx, b.y + ey + ny},
-       {b.x + ex - nx, b.y + ey - ny}, {a.x - ex - nx, a.y - ey - ny}, c);
+  const float hw = w / 2;
+  box({(a.x + b.x) / 2, (a.y + b.y) / 2}, {(b.x - a.x) / len, (b.y - a.y) / len},
+      len / 2 + (caps ? hw : 0.0f), hw, c);
 }
 
-void Canvas::quad(Point a, Point b, Point c, Point d, Color col) {
-  push({a.x, a.y, -1, -1, col.r, col.g, col.b, col.a});
-  push({b.x, b.y, -1, -1, col.r, col.g, col.b, col.a});
-  push({c.x, c.y, -1, -1, col.r, col.g, col.b, col.a});
-  push({a.x, a.y, -1, -1, col.r, col.g, col.b, col.a});
-  push({c.x, c.y, -1, -1, col.r, col.g, col.b, col.a});
-  push({d.x, d.y, -1, -1, col.r, col.g, col.b, col.a});
+// Half a pixel of margin is enough at any angle: coverage is measured in the box's own frame.
+void Canvas::box(Point centre, Point along, float hu, float hv, Color col) {
+  const float eu = hu + 0.5f, ev = hv + 0.5f;
+  const Point across{-along.y, along.x};
+  std::uint32_t corner[4];
+  static constexpr float kSides[4][2] = {{-1, -1}, {1, -1}, {1, 1}, {-1, 1}};
+  for (int i = 0; i < 4; ++i) {
+    const float u = kSides[i][0] * eu, v = kSides[i][1] * ev;
+    corner[i] = push(solid(centre.x + u * along.x + v * across.x,
+                           centre.y + u * along.y + v * across.y, u, v, hu, hv, col));
+  }
+  triangles(corner[0], corner[1], corner[2], corner[3]);
 }
 
 void Canvas::glyph_quad(Point a, Point b, Point c, Point d, float u0, float v0, float u1, float v1,
                         Color col) {
-  push({a.x, a.y, u0, v0, col.r, col.g, col.b, col.a});
-  push({b.x, b.y, u1, v0, col.r, col.g, col.b, col.a});
-  push({c.x, c.y, u1, v1, col.r, col.g, col.b, col.a});
-  push({a.x, a.y, u0, v0, col.r, col.g, col.b, col.a});
-  push({c.x, c.y, u1, v1, col.r, col.g, col.b, col.a});
-  push({d.x, d.y, u0, v1, col.r, col.g, col.b, col.a});
+  const std::uint8_t r = unorm8(col.r), g = unorm8(col.g), bl = unorm8(col.b), al = unorm8(col.a);
+  const std::uint32_t first = push({a.x, a.y, 0, 0, kNoEdge, kNoEdge, u0, v0, r, g, bl, al});
+  push({b.x, b.y, 0, 0, kNoEdge, kNoEdge, u1, v0, r, g, bl, al});
+  push({c.x, c.y, 0, 0, kNoEdge, kNoEdge, u1, v1, r, g, bl, al});
+  push({d.x, d.y, 0, 0, kNoEdge, kNoEdge, u0, v1, r, g, bl, al});
+  triangles(first, first + 1, first + 2, first + 3);
 }
 
-// A new batch whenever the program or the scissor rectangle changes.
-void Canvas::push(const Vertex& v) {
-  const bool glyph = v.u >= 0;
-  if (batches_.empty() || batches_.back().clipped != clipped_ || batches_.back().glyph != glyph ||
+// A new batch whenever the scissor rectangle changes.
+void Canvas::triangles(std::uint32_t a, std::uint32_t b, std::uint32_t c, std::uint32_t d) {
+  if (batches_.empty() || batches_.back().clipped != clipped_ ||
       (clipped_ && batches_.back().clip != clip_))
-    batches_.push_back({clipped_, glyph, clip_, vertices_.size(), 0});
-  vertices_.push_back(v);
-  ++batches_.back().count;
+    batches_.push_back({clipped_, clip_, indices_.size(), 0});
+  for (const std::uint32_t i : {a, b, c, a, c, d}) indices_.push_back(i);
+  batches_.back().count += 6;
 }
 
 }  // namespace tubeguard::render

@@ -1,8 +1,9 @@
-// The CPU side of drawing: every primitive becomes coloured triangles, batched by program
-// (solid or glyph) and scissor rectangle, for the OpenGL side to draw in a few calls.
+// The CPU side of drawing: every primitive becomes indexed, coloured triangles that carry their
+// own edge coverage, batched by scissor rectangle, for the OpenGL side to draw in a few calls.
 #pragma once
 
 #include <cstddef>
+#include <cstdint>
 #include <string_view>
 #include <vector>
 
@@ -20,9 +21,16 @@ struct Rect {
   bool operator==(const Rect&) const = default;
 };
 
+// A shape is a box in a frame of its own (along a stroke and across it, or x and y): bu, bv
+// are the vertex's coordinates from the box's centre in pixels, hu, hv the box's half extents.
+// The pixel's coverage is worked out from them per axis (a one-pixel box filter), so a shape's
+// triangles reach a little past its edges. Glyphs take their coverage from the atlas texels
+// s, t instead; shapes point s, t at the atlas's opaque texel.
 struct Vertex {
-  float x, y, u, v;  // u < 0: solid colour
-  float r, g, b, a;
+  float x, y;  // pixels, y down
+  float bu, bv, hu, hv;
+  float s, t;
+  std::uint8_t r, g, b, a;
 };
 
 enum class Align { left, center, right };
@@ -31,9 +39,9 @@ enum class VAlign { top, middle, baseline, bottom };
 class Canvas {
  public:
   struct Batch {
-    bool clipped, glyph;
+    bool clipped;
     Rect clip;
-    std::size_t first, count;
+    std::size_t first, count;  // in indices()
   };
 
   Canvas(GlyphAtlas& atlas, float scale) : atlas_(atlas), scale_(scale) {}
@@ -42,13 +50,15 @@ class Canvas {
   void unclip() { clipped_ = false; }
 
   void rect(const Rect& r, Color c) {
-    quad({r.x0, r.y0}, {r.x1, r.y0}, {r.x1, r.y1}, {r.x0, r.y1}, c);
+    box({(r.x0 + r.x1) / 2, (r.y0 + r.y1) / 2}, {1, 0}, r.w() / 2, r.h() / 2, c);
   }
+  // The sides overlap at the corners: abutting, their partly covered edge pixels would blend
+  // into a lighter seam.
   void frame(const Rect& r, Color c, float w) {
     rect({r.x0, r.y0, r.x1, r.y0 + w}, c);
     rect({r.x0, r.y1 - w, r.x1, r.y1}, c);
-    rect({r.x0, r.y0 + w, r.x0 + w, r.y1 - w}, c);
-    rect({r.x1 - w, r.y0 + w, r.x1, r.y1 - w}, c);
+    rect({r.x0, r.y0, r.x0 + w, r.y1}, c);
+    rect({r.x1 - w, r.y0, r.x1, r.y1}, c);
   }
 
   // A polyline of width w (pixels) with square caps, which also close the gaps at joints.
@@ -75,6 +85,7 @@ class Canvas {
             VAlign v = VAlign::baseline, bool vertical = false);
 
   const std::vector<Vertex>& vertices() const { return vertices_; }
+  const std::vector<std::uint32_t>& indices() const { return indices_; }
   const std::vector<Batch>& batches() const { return batches_; }
 
  private:
@@ -82,14 +93,22 @@ class Canvas {
   void dashed(Point a, Point b, double len, Color c, float w, float on, float off, double& phase);
   void put_glyph(const Glyph& g, float pen_x, float pen_y, bool vertical, Color c);
   void segment(Point a, Point b, float len, Color c, float w, bool caps);
-  void quad(Point a, Point b, Point c, Point d, Color col);
+  // The box of half extents hu (along the unit vector `along`) and hv (across it) centred on
+  // `centre`; its triangles reach half a pixel further, as far as partly covered pixels go.
+  void box(Point centre, Point along, float hu, float hv, Color col);
   void glyph_quad(Point a, Point b, Point c, Point d, float u0, float v0, float u1, float v1,
                   Color col);
-  void push(const Vertex& v);
+  // Triangles a b c and a c d, in the batch of the current scissor rectangle.
+  void triangles(std::uint32_t a, std::uint32_t b, std::uint32_t c, std::uint32_t d);
+  std::uint32_t push(const Vertex& v) {
+    vertices_.push_back(v);
+    return static_cast<std::uint32_t>(vertices_.size() - 1);
+  }
 
   GlyphAtlas& atlas_;
   float scale_;
   std::vector<Vertex> vertices_;
+  std::vector<std::uint32_t> indices_;
   std::vector<Batch> batches_;
   Rect clip_{};
   bool clipped_ = false;

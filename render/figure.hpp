@@ -102,7 +102,7 @@ struct Figure {
 };
 
 inline constexpr int kMinSide = 64, kMaxSide = 8192;
-inline constexpr long kMaxPixels = 4096L * 4096L;  // bounds memory: 4x MSAA at 4 bytes a sample
+inline constexpr long kMaxPixels = 4096L * 4096L;  // bounds memory: 4 bytes a pixel, twice
 inline constexpr double kMinScale = 0.5, kMaxScale = 4.0;
 
 // Throws RenderError when the figure cannot be drawn as described.

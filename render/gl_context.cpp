@@ -1,5 +1,6 @@
-// Every primitive is a triangle with a colour, so a figure is two draw programs (solid, glyph)
-// and a few scissored batches, whatever its size.
+// A figure is one program, one blend state and a few scissored draws of indexed triangles,
+// whatever its size: llvmpipe then builds one fragment and one setup variant, and anti-aliasing
+// comes from the coverage each fragment computes, not from multisampling.
 #define GL_GLEXT_PROTOTYPES 1
 #include "render/gl_context.hpp"
 
@@ -10,42 +11,42 @@
 #include <algorithm>
 #include <cmath>
 #include <cstddef>
-#include <cstring>
 #include <stdexcept>
 #include <string>
 
 namespace tubeguard::render {
 namespace {
 
+// Image y runs down and so do framebuffer rows here: row 0 is the top, read back as it is.
 const char* kVertex = R"(#version 330 core
 layout(location = 0) in vec2 pos;
-layout(location = 1) in vec2 uv;
-layout(location = 2) in vec4 col;
-uniform vec2 size;
+layout(location = 1) in vec4 box;
+layout(location = 2) in vec2 uv;
+layout(location = 3) in vec4 col;
+uniform vec4 transform;
+out vec4 f_box;
 out vec2 f_uv;
 out vec4 f_col;
 void main() {
+  f_box = box;
   f_uv = uv;
   f_col = col;
-  gl_Position = vec4(pos.x / size.x * 2.0 - 1.0, 1.0 - pos.y / size.y * 2.0, 0.0, 1.0);
+  gl_Position = vec4(pos * transform.xy + transform.zw, 0.0, 1.0);
 }
 )";
 
-// Solid geometry has a program without texturing: llvmpipe would otherwise sample the atlas
-// for every fragment of every fill, which dominated the drawing time.
-const char* kSolidFragment = R"(#version 330 core
-in vec2 f_uv;
-in vec4 f_col;
-out vec4 out_col;
-void main() { out_col = f_col; }
-)";
-
-const char* kGlyphFragment = R"(#version 330 core
+// Coverage of the pixel by the shape's box (Vertex::bu..hv), one axis at a time, times the
+// atlas texel: a glyph's coverage, or the atlas's opaque texel for shapes.
+const char* kFragment = R"(#version 330 core
+in vec4 f_box;
 in vec2 f_uv;
 in vec4 f_col;
 uniform sampler2D atlas;
 out vec4 out_col;
-void main() { out_col = vec4(f_col.rgb, f_col.a * texture(atlas, f_uv).r); }
+void main() {
+  vec2 c = clamp(min(f_box.zw + 0.5 - abs(f_box.xy), 2.0 * f_box.zw), 0.0, 1.0);
+  out_col = vec4(f_col.rgb, f_col.a * c.x * c.y * texture(atlas, f_uv).r);
+}
 )";
 
 GLuint compile(GLenum type, const char* src) {
@@ -87,29 +88,6 @@ GLuint link(const char* vertex, const char* fragment) {
   return program;
 }
 
-GLuint renderbuffer(int samples, int w, int h) {
-  GLuint rb = 0;
-  glGenRenderbuffers(1, &rb);
-  glBindRenderbuffer(GL_RENDERBUFFER, rb);
-  if (samples > 0) {
-    glRenderbufferStorageMultisample(GL_RENDERBUFFER, samples, GL_RGBA8, w, h);
-  } else {
-    glRenderbufferStorage(GL_RENDERBUFFER, GL_RGBA8, w, h);
-  }
-  return rb;
-}
-
-// A framebuffer with `rb` as its colour, left bound.
-GLuint framebuffer(GLuint rb, const char* what) {
-  GLuint fbo = 0;
-  glGenFramebuffers(1, &fbo);
-  glBindFramebuffer(GL_FRAMEBUFFER, fbo);
-  glFramebufferRenderbuffer(GL_FRAMEBUFFER, GL_COLOR_ATTACHMENT0, GL_RENDERBUFFER, rb);
-  if (glCheckFramebufferStatus(GL_FRAMEBUFFER) != GL_FRAMEBUFFER_COMPLETE)
-    throw std::runtime_error(std::string("render: ") + what + " incomplete");
-  return fbo;
-}
-
 // A byte offset into the bound vertex buffer, as the pointer glVertexAttribPointer takes.
 const void* buffer_offset(std::size_t bytes) {
   // NOLINTNEXTLINE(performance-no-int-to-ptr): GL passes buffer offsets as pointers.
@@ -139,10 +117,13 @@ GlContext::GlContext() {
   // A constructor that throws runs no destructor: what was made so far is released here.
   try {
     setup();
+    warm_up();
   } catch (...) {
     release();
     throw;
   }
+  // Not left current: the context may be made on one thread and drawn with on another.
+  OSMesaMakeCurrent(nullptr, nullptr, GL_UNSIGNED_BYTE, 0, 0);
 }
 
 // Must not throw: when the context cannot be made current its objects are not deleted one by
@@ -152,12 +133,12 @@ GlContext::~GlContext() { release(); }
 void GlContext::release() noexcept {
   if (!ctx_) return;
   if (OSMesaMakeCurrent(ctx_, dummy_.data(), GL_UNSIGNED_BYTE, 64, 64)) {
-    delete_framebuffers();
+    delete_framebuffer();
     glDeleteTextures(1, &texture_);
     glDeleteBuffers(1, &vbo_);
+    glDeleteBuffers(1, &ibo_);
     glDeleteVertexArrays(1, &vao_);
-    glDeleteProgram(solid_);
-    glDeleteProgram(glyph_);
+    glDeleteProgram(program_);
     OSMesaMakeCurrent(nullptr, nullptr, GL_UNSIGNED_BYTE, 0, 0);
   }
   OSMesaDestroyContext(ctx_);
@@ -166,35 +147,67 @@ void GlContext::release() noexcept {
 
 void GlContext::setup() {
   make_current();
-  solid_ = link(kVertex, kSolidFragment);
-  glyph_ = link(kVertex, kGlyphFragment);
-  solid_size_ = glGetUniformLocation(solid_, "size");
-  glyph_size_ = glGetUniformLocation(glyph_, "size");
-  glyph_atlas_ = glGetUniformLocation(glyph_, "atlas");
+  program_ = link(kVertex, kFragment);
+  transform_ = glGetUniformLocation(program_, "transform");
+  atlas_ = glGetUniformLocation(program_, "atlas");
+  glUseProgram(program_);
+  glUniform1i(atlas_, 0);
 
   glGenVertexArrays(1, &vao_);
   glBindVertexArray(vao_);
   glGenBuffers(1, &vbo_);
   glBindBuffer(GL_ARRAY_BUFFER, vbo_);
+  glGenBuffers(1, &ibo_);
+  glBindBuffer(GL_ELEMENT_ARRAY_BUFFER, ibo_);  // part of the vertex array's state
   glVertexAttribPointer(0, 2, GL_FLOAT, GL_FALSE, sizeof(Vertex), nullptr);
-  glVertexAttribPointer(1, 2, GL_FLOAT, GL_FALSE, sizeof(Vertex),
-                        buffer_offset(offsetof(Vertex, u)));
-  glVertexAttribPointer(2, 4, GL_FLOAT, GL_FALSE, sizeof(Vertex),
+  glVertexAttribPointer(1, 4, GL_FLOAT, GL_FALSE, sizeof(Vertex),
+                        buffer_offset(offsetof(Vertex, bu)));
+  glVertexAttribPointer(2, 2, GL_FLOAT, GL_FALSE, sizeof(Vertex),
+                        buffer_offset(offsetof(Vertex, s)));
+  glVertexAttribPointer(3, 4, GL_UNSIGNED_BYTE, GL_TRUE, sizeof(Vertex),
                         buffer_offset(offsetof(Vertex, r)));
-  for (GLuint i = 0; i < 3; ++i) glEnableVertexAttribArray(i);
+  for (GLuint i = 0; i < 4; ++i) glEnableVertexAttribArray(i);
 
   glGenTextures(1, &texture_);
+  glActiveTexture(GL_TEXTURE0);
   glBindTexture(GL_TEXTURE_2D, texture_);
   glTexParameteri(GL_TEXTURE_2D, GL_TEXTURE_MIN_FILTER, GL_NEAREST);
   glTexParameteri(GL_TEXTURE_2D, GL_TEXTURE_MAG_FILTER, GL_NEAREST);
   glTexParameteri(GL_TEXTURE_2D, GL_TEXTURE_WRAP_S, GL_CLAMP_TO_EDGE);
   glTexParameteri(GL_TEXTURE_2D, GL_TEXTURE_WRAP_T, GL_CLAMP_TO_EDGE);
   glPixelStorei(GL_UNPACK_ALIGNMENT, 1);
+  glPixelStorei(GL_PACK_ALIGNMENT, 1);
   glTexImage2D(GL_TEXTURE_2D, 0, GL_R8, GlyphAtlas::kSize, GlyphAtlas::kSize, 0, GL_RED,
                GL_UNSIGNED_BYTE, nullptr);
-  GLint max_samples = 0;
-  glGetIntegerv(GL_MAX_SAMPLES, &max_samples);
-  samples_ = std::clamp(max_samples, 1, 4);  // llvmpipe: 8x fails, 4x is the sweet spot
+
+  // The only state there is: everything blends by its coverage, everything is scissored
+  // (to the whole image when unclipped), nothing is tested.
+  glDisable(GL_DEPTH_TEST);
+  glDisable(GL_DITHER);
+  glEnable(GL_BLEND);
+  // Alpha accumulates as coverage so the image stays opaque wherever the background is.
+  glBlendFuncSeparate(GL_SRC_ALPHA, GL_ONE_MINUS_SRC_ALPHA, GL_ONE, GL_ONE_MINUS_SRC_ALPHA);
+  glEnable(GL_SCISSOR_TEST);
+}
+
+// One small triangle drawn in the state every figure is drawn in, so that llvmpipe compiles
+// (or loads from its cache) the shader variants of that state now rather than during the first
+// figure: a caller can make the renderer while it still reads its data.
+void GlContext::warm_up() {
+  constexpr int kSide = 64;
+  begin(kSide, kSide, {1, 1, 1, 1});
+  glBindVertexArray(vao_);
+  glBindBuffer(GL_ARRAY_BUFFER, vbo_);
+  const float solid = (GlyphAtlas::kSolidTexel + 0.5f) / GlyphAtlas::kSize;
+  const Vertex v[3] = {{8, 8, -2, -2, 1, 1, solid, solid, 0, 0, 0, 255},
+                       {12, 8, 2, -2, 1, 1, solid, solid, 0, 0, 0, 255},
+                       {12, 12, 2, 2, 1, 1, solid, solid, 0, 0, 0, 255}};
+  const std::uint32_t ix[3] = {0, 1, 2};
+  glBufferData(GL_ARRAY_BUFFER, sizeof v, v, GL_STREAM_DRAW);
+  glBufferData(GL_ELEMENT_ARRAY_BUFFER, sizeof ix, ix, GL_STREAM_DRAW);
+  glDrawElements(GL_TRIANGLES, 3, GL_UNSIGNED_INT, nullptr);
+  glFinish();
+  if (glGetError() != GL_NO_ERROR) throw std::runtime_error("render: OpenGL error");
 }
 
 void GlContext::make_current() {
@@ -202,24 +215,26 @@ void GlContext::make_current() {
     throw std::runtime_error("render: cannot make the OSMesa context current");
 }
 
-void GlContext::framebuffers(int w, int h) {
+void GlContext::framebuffer(int w, int h) {
   if (w == fb_w_ && h == fb_h_) return;
-  delete_framebuffers();
-  fb_w_ = fb_h_ = 0;  // until both are complete
-  msaa_rb_ = renderbuffer(samples_, w, h);
-  msaa_fbo_ = framebuffer(msaa_rb_, "multisampled framebuffer");
-  out_rb_ = renderbuffer(0, w, h);
-  out_fbo_ = framebuffer(out_rb_, "framebuffer");
+  delete_framebuffer();
+  fb_w_ = fb_h_ = 0;  // until it is complete
+  glGenRenderbuffers(1, &rb_);
+  glBindRenderbuffer(GL_RENDERBUFFER, rb_);
+  glRenderbufferStorage(GL_RENDERBUFFER, GL_RGBA8, w, h);
+  glGenFramebuffers(1, &fbo_);
+  glBindFramebuffer(GL_FRAMEBUFFER, fbo_);
+  glFramebufferRenderbuffer(GL_FRAMEBUFFER, GL_COLOR_ATTACHMENT0, GL_RENDERBUFFER, rb_);
+  if (glCheckFramebufferStatus(GL_FRAMEBUFFER) != GL_FRAMEBUFFER_COMPLETE)
+    throw std::runtime_error("render: framebuffer incomplete");
   fb_w_ = w, fb_h_ = h;
 }
 
 // Deleting the name 0 is ignored, so this is safe before any framebuffer exists.
-void GlContext::delete_framebuffers() noexcept {
-  glDeleteFramebuffers(1, &msaa_fbo_);
-  glDeleteFramebuffers(1, &out_fbo_);
-  glDeleteRenderbuffers(1, &msaa_rb_);
-  glDeleteRenderbuffers(1, &out_rb_);
-  msaa_fbo_ = out_fbo_ = msaa_rb_ = out_rb_ = 0;
+void GlContext::delete_framebuffer() noexcept {
+  glDeleteFramebuffers(1, &fbo_);
+  glDeleteRenderbuffers(1, &rb_);
+  fbo_ = rb_ = 0;
 }
 
 void GlContext::draw(const Canvas& canvas, GlyphAtlas& atlas, int w, int h, Color background) {
@@ -230,27 +245,24 @@ void GlContext::draw(const Canvas& canvas, GlyphAtlas& atlas, int w, int h, Colo
   const auto& v = canvas.vertices();
   glBufferData(GL_ARRAY_BUFFER, static_cast<GLsizeiptr>(v.size() * sizeof(Vertex)), v.data(),
                GL_STREAM_DRAW);
-  batches(canvas, h);
+  const auto& ix = canvas.indices();
+  glBufferData(GL_ELEMENT_ARRAY_BUFFER, static_cast<GLsizeiptr>(ix.size() * sizeof(std::uint32_t)),
+               ix.data(), GL_STREAM_DRAW);
+  batches(canvas, w, h);
   glFinish();
 }
 
-// The context current, the framebuffer w x h and cleared, the programs' uniforms set.
+// The context current, the framebuffer w x h and cleared, the pixel transform set.
 void GlContext::begin(int w, int h, Color background) {
   make_current();
-  framebuffers(w, h);
-  glBindFramebuffer(GL_FRAMEBUFFER, msaa_fbo_);
+  framebuffer(w, h);
+  glBindFramebuffer(GL_FRAMEBUFFER, fbo_);
   glViewport(0, 0, w, h);
-  glDisable(GL_DEPTH_TEST);
-  glDisable(GL_BLEND);  // on for glyph batches only: every fill is opaque
-  // Alpha accumulates as coverage so the resolved image is opaque wherever the background is.
-  glBlendFuncSeparate(GL_SRC_ALPHA, GL_ONE_MINUS_SRC_ALPHA, GL_ONE, GL_ONE_MINUS_SRC_ALPHA);
+  glScissor(0, 0, w, h);
   glClearColor(background.r, background.g, background.b, 1);
   glClear(GL_COLOR_BUFFER_BIT);
-  glUseProgram(glyph_);
-  glUniform2f(glyph_size_, float(w), float(h));
-  glUniform1i(glyph_atlas_, 0);
-  glUseProgram(solid_);
-  glUniform2f(solid_size_, float(w), float(h));
+  glUseProgram(program_);
+  glUniform4f(transform_, 2.0f / float(w), 2.0f / float(h), -1.0f, -1.0f);
 }
 
 // The atlas texture, re-sent only when glyphs were added since.
@@ -263,56 +275,43 @@ void GlContext::upload(GlyphAtlas& atlas) {
   atlas.clear_dirty();
 }
 
-// Starts with the solid program bound (begin()); switches program and blending per batch.
-void GlContext::batches(const Canvas& canvas, int h) {
-  bool glyph_program = false;
+// One draw per scissor rectangle; the scissor is always on, so no batch changes other state.
+void GlContext::batches(const Canvas& canvas, int w, int h) {
   for (const Canvas::Batch& b : canvas.batches()) {
-    if (b.glyph != glyph_program) {
-      glUseProgram(b.glyph ? glyph_ : solid_);
-      if (b.glyph) {
-        glEnable(GL_BLEND);
-      } else {
-        glDisable(GL_BLEND);
-      }
-      glyph_program = b.glyph;
-    }
     if (b.clipped) {
-      glEnable(GL_SCISSOR_TEST);
       const int x0 = static_cast<int>(std::floor(b.clip.x0));
-      const int y1 = static_cast<int>(std::ceil(b.clip.y1));
+      const int y0 = static_cast<int>(std::floor(b.clip.y0));
       const int cw = static_cast<int>(std::ceil(b.clip.x1)) - x0;
-      const int ch = y1 - static_cast<int>(std::floor(b.clip.y0));
-      glScissor(x0, h - y1, std::max(cw, 0), std::max(ch, 0));
+      const int ch = static_cast<int>(std::ceil(b.clip.y1)) - y0;
+      glScissor(x0, y0, std::max(cw, 0), std::max(ch, 0));
     } else {
-      glDisable(GL_SCISSOR_TEST);
+      glScissor(0, 0, w, h);
     }
-    glDrawArrays(GL_TRIANGLES, static_cast<GLint>(b.first), static_cast<GLsizei>(b.count));
+    glDrawElements(GL_TRIANGLES, static_cast<GLsizei>(b.count), GL_UNSIGNED_INT,
+                   buffer_offset(b.first * sizeof(std::uint32_t)));
   }
-  glDisable(GL_SCISSOR_TEST);
 }
 
 Image GlContext::read(int w, int h) {
-  glBindFramebuffer(GL_READ_FRAMEBUFFER, msaa_fbo_);
-  glBindFramebuffer(GL_DRAW_FRAMEBUFFER, out_fbo_);
-  glBlitFramebuffer(0, 0, w, h, 0, 0, w, h, GL_COLOR_BUFFER_BIT, GL_NEAREST);
-  glBindFramebuffer(GL_READ_FRAMEBUFFER, out_fbo_);
-  glPixelStorei(GL_PACK_ALIGNMENT, 1);
-  // Read as RGB straight into the image, then put the rows top down (GL's run bottom up).
+  glBindFramebuffer(GL_READ_FRAMEBUFFER, fbo_);
   Image img;
   img.width = w;
   img.height = h;
   img.rgb.resize(std::size_t(w) * h * 3);
-  glReadPixels(0, 0, w, h, GL_RGB, GL_UNSIGNED_BYTE, img.rgb.data());
-  if (glGetError() != GL_NO_ERROR) throw std::runtime_error("render: OpenGL error");
-  const std::size_t row = std::size_t(w) * 3;
-  row_.resize(row);
-  for (int y = 0; y < h / 2; ++y) {
-    std::uint8_t* a = img.rgb.data() + y * row;
-    std::uint8_t* b = img.rgb.data() + (h - 1 - y) * row;
-    std::memcpy(row_.data(), a, row);
-    std::memcpy(a, b, row);
-    std::memcpy(b, row_.data(), row);
+  // RGBA is the renderbuffer's own layout, which OpenGL copies without converting. A band of
+  // rows at a time through a small buffer, so that the image is the only full-size copy: every
+  // page a process touches first costs it a fault, about as much as the copy itself.
+  const int band = std::max(1, (256 << 10) / (w * 4));
+  band_.resize(std::size_t(w) * band * 4);
+  for (int y0 = 0; y0 < h; y0 += band) {
+    const int rows = std::min(band, h - y0);
+    glReadPixels(0, y0, w, rows, GL_RGBA, GL_UNSIGNED_BYTE, band_.data());
+    const std::uint8_t* src = band_.data();
+    std::uint8_t* dst = img.rgb.data() + std::size_t(y0) * w * 3;
+    for (std::size_t i = 0, n = std::size_t(w) * rows; i < n; ++i, src += 4, dst += 3)
+      dst[0] = src[0], dst[1] = src[1], dst[2] = src[2];
   }
+  if (glGetError() != GL_NO_ERROR) throw std::runtime_error("render: OpenGL error");
   return img;
 }
 

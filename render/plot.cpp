@@ -11,8 +11,8 @@ constexpr Color rgb(unsigned hex, float a = 1.0f) {
   return {((hex >> 16) & 0xff) / 255.0f, ((hex >> 8) & 0xff) / 255.0f, (hex & 0xff) / 255.0f, a};
 }
 
-// `over` composited on `under`: fills are drawn opaque, so that only glyphs need blending
-// (blending doubles llvmpipe's cost per fragment).
+// `over` composited on `under`: fills are opaque, so overlapping ones do not show through
+// each other.
 constexpr Color over(Color c, Color under) {
   return {c.r * c.a + under.r * (1 - c.a), c.g * c.a + under.g * (1 - c.a),
           c.b * c.a + under.b * (1 - c.a), 1.0f};
@@ -107,7 +107,7 @@ Plotter::Plotter(const Figure& f, Canvas& c) : f_(f), c_(c), pal_(palette(f.them
 }
 
 void Plotter::draw() {
-  // The background is the clear colour: a full-image fill costs llvmpipe ~10 ms at 4x.
+  // The background is the clear colour: llvmpipe clears far faster than it fills.
   const Layout l = layout();
   const float W = float(f_.width), H = float(f_.height);
   const int n = static_cast<int>(f_.panels.size());

@@ -50,11 +50,15 @@ std::string encode_png(const Image& image, const std::vector<PngText>& text) {
         static_cast<std::string*>(png_get_io_ptr(p))->append(reinterpret_cast<char*>(data), n);
       },
       nullptr);
-  // Plots are flat colour with thin anti-aliased edges: the Sub filter with run-length
-  // matching compresses them about as well as the defaults at a fraction of the time.
-  png_set_filter(g.png, PNG_FILTER_TYPE_BASE, PNG_FILTER_SUB);
-  png_set_compression_strategy(g.png, Z_RLE);
-  png_set_compression_level(g.png, 6);
+  // Plots are flat colour with thin anti-aliased edges, which zlib's fastest level matches well
+  // unfiltered: repeated pixels three bytes back, repeated rows a row back. Filtering cost more
+  // than it saved. A smaller hash table (memory level 4) matches as well here and is cheaper to
+  // slide along: for a 1600 x 1200 figure, 40 % fewer instructions and a file 40 % smaller
+  // than the Sub filter with run-length matching.
+  png_set_filter(g.png, PNG_FILTER_TYPE_BASE, PNG_FILTER_NONE);
+  png_set_compression_strategy(g.png, Z_DEFAULT_STRATEGY);
+  png_set_compression_level(g.png, 1);
+  png_set_compression_mem_level(g.png, 4);
   png_set_IHDR(g.png, g.info, image.width, image.height, 8, PNG_COLOR_TYPE_RGB, PNG_INTERLACE_NONE,
                PNG_COMPRESSION_TYPE_BASE, PNG_FILTER_TYPE_BASE);
   std::vector<png_text> chunks(text.size());

@@ -1,5 +1,5 @@
-// Off-screen rendering of a Figure through OSMesa (OpenGL core profile, 4x MSAA) and PNG
-// encoding through libpng.
+// Off-screen rendering of a Figure through OSMesa (OpenGL core profile, anti-aliased by
+// coverage computed per fragment) and PNG encoding through libpng.
 #pragma once
 
 #include <cstdint>
@@ -23,8 +23,10 @@ struct RenderTimings {
   double layout_ms = 0, draw_ms = 0, readback_ms = 0, encode_ms = 0;
 };
 
-// One OpenGL context. A Renderer is used by one thread at a time; renderers on different
-// threads are independent and draw identical images for identical figures.
+// One OpenGL context, its shaders compiled when it is made (which is most of the cost of a
+// first figure: a caller can make it while it prepares its data). A Renderer is used by one
+// thread at a time, not necessarily the one that made it; renderers on different threads are
+// independent and draw identical images for identical figures.
 class Renderer {
  public:
   Renderer();  // throws std::runtime_error when no OSMesa context or font is available

@@ -1,5 +1,5 @@
-// Figure -> triangles (CPU, plot.cpp and canvas.cpp) -> OSMesa core-profile context with a 4x
-// multisampled framebuffer (gl_context.cpp) -> resolved RGB pixels.
+// Figure -> triangles with their edge coverage (CPU, plot.cpp and canvas.cpp) -> OSMesa
+// core-profile context (gl_context.cpp) -> RGB pixels.
 #include <chrono>
 #include <cmath>
 #include <string>

@@ -71,6 +71,7 @@ GlyphAtlas::GlyphAtlas(const std::string& font_file) : pixels_(std::size_t{kSize
                              " (install fonts-dejavu-core or set TUBEGUARD_FONT)");
   }
   face_ = face;
+  pixels_[std::size_t{kSolidTexel} * kSize + kSolidTexel] = 255;
 }
 
 GlyphAtlas::~GlyphAtlas() {

@@ -19,6 +19,8 @@ struct Glyph {
 class GlyphAtlas {
  public:
   static constexpr int kSize = 1024;
+  // Texel (0, 0) is full coverage, never a glyph's: shapes are drawn through it.
+  static constexpr int kSolidTexel = 0;
 
   explicit GlyphAtlas(const std::string& font_file);  // throws std::runtime_error
   ~GlyphAtlas();

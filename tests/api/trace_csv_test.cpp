@@ -3,6 +3,7 @@
 // refused with a message naming its line and column.
 #include <gtest/gtest.h>
 
+#include <charconv>
 #include <cmath>
 #include <cstdint>
 #include <cstring>
@@ -151,6 +152,47 @@ TEST(ParseSamplesCsv, NanCellsAreReadAsNan) {
   EXPECT_TRUE(std::isnan(tr.residual[0]));
   EXPECT_TRUE(std::isnan(tr.residual[1]));
   EXPECT_EQ(tr.residual[2], 3.0);
+}
+
+TEST(ParseSamplesCsv, ShortAndLongDecimalsReadAsFromCharsReadsThem) {
+  // Short decimals take a faster path than long ones: both must give from_chars's double, bit
+  // for bit, and what from_chars refuses stays refused.
+  const std::vector<std::string> cells = {"0",
+                                          "-0",
+                                          "1",
+                                          "7",
+                                          "0.1",
+                                          "0.01",
+                                          "-12.5",
+                                          "123.456",
+                                          "0.3",
+                                          "1.7976931",
+                                          "000012.50",
+                                          "999999999999999",
+                                          "0.000000000000001",
+                                          "-99999999999999.9",
+                                          "4503599627370497",
+                                          "0.17499973339985503",
+                                          "1e-3",
+                                          "2.5E+2",
+                                          "1234567890.12345",
+                                          "0.30000000000000004",
+                                          "3.141592653589793",
+                                          "1.",
+                                          ".5"};
+  std::string csv = "t,residual\n";
+  for (std::size_t i = 0; i < cells.size(); ++i) csv += std::to_string(i) + "," + cells[i] + "\n";
+  const Trace tr = parse_samples_csv(csv);
+  ASSERT_EQ(tr.residual.size(), cells.size());
+  for (std::size_t i = 0; i < cells.size(); ++i) {
+    double want = 0;
+    std::from_chars(cells[i].data(), cells[i].data() + cells[i].size(), want);
+    EXPECT_EQ(Bits(tr.residual[i]), Bits(want)) << "cell '" << cells[i] << "'";
+  }
+  for (const char* bad : {"-", "+1", "1.2.3", "--1", "1-", "-.", "1.5x"})
+    EXPECT_NE(ErrorOf(std::string("t,residual\n0,") + bad + "\n").find("not a number"),
+              std::string::npos)
+        << "cell '" << bad << "'";
 }
 
 TEST(ParseSamplesCsv, CrlfLineEndingsBlankLinesAndNoFinalNewlineAreFine) {

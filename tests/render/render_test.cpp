@@ -401,6 +401,103 @@ TEST(Render, SpanLabelIsWrittenInsideTheSpan) {
       << "expected no text in a span without a label";
 }
 
+// ---- anti-aliasing -----------------------------------------------------------------------------
+
+// Per column of the plot: how many pixels are partly covered by the blue line (neither
+// background nor full ink), and the column's summed coverage (the line's vertical thickness).
+struct ColumnInk {
+  int partial = 0;
+  double sum = 0;
+};
+ColumnInk InkInColumn(const Image& img, const Frame& fr, int x) {
+  ColumnInk c;
+  for (int y = fr.top + 1; y < fr.bottom; ++y) {
+    const double cov = Coverage(At(img, x, y), kBlue);
+    c.sum += cov;
+    if (cov > 0.05 && cov < 0.95) ++c.partial;
+  }
+  return c;
+}
+
+TEST(Render, SlantedLineHasPartlyCoveredEdgePixels) {
+  // Sparse (a polyline of strokes): rising by about a pixel every four columns.
+  Figure f = OnePanel();
+  f.panels[0].series.push_back(Line({0.0, 10.0}, {0.3, 0.6}));
+  f.panels[0].series[0].width = 2.0f;
+  const Frame fr = FrameOf(f);
+  ASSERT_TRUE(fr.found()) << fr;
+  const Image img = R().draw(f);
+  int columns = 0, smooth = 0;
+  for (int x = fr.left + 10; x < fr.right - 10; x += 7) {
+    const ColumnInk c = InkInColumn(img, fr, x);
+    ++columns;
+    smooth += c.partial >= 1;
+    EXPECT_NEAR(c.sum, 2.0, 0.3) << "column " << x << ": expected a 2 px line";
+  }
+  EXPECT_GE(smooth, columns * 3 / 4)
+      << "expected partly covered pixels at the line's edges (anti-aliasing) in most columns";
+}
+
+TEST(Render, DenseSeriesHasPartlyCoveredEdgePixels) {
+  // Dense (drawn as a band of columns): a slow slope, so that its edges cross pixel rows.
+  Figure f = OnePanel();
+  const std::vector<double> x = Linspace(0, 10, 20001);
+  std::vector<double> y;
+  for (double t : x) y.push_back(0.3 + 0.03 * t);
+  f.panels[0].series.push_back(Line(x, y));
+  const Frame fr = FrameOf(f);
+  ASSERT_TRUE(fr.found()) << fr;
+  const Image img = R().draw(f);
+  int columns = 0, smooth = 0;
+  for (int c = fr.left + 10; c < fr.right - 10; c += 7) {
+    const ColumnInk ink = InkInColumn(img, fr, c);
+    ++columns;
+    smooth += ink.partial >= 1;
+    EXPECT_NEAR(ink.sum, 3.0, 0.5) << "column " << c << ": expected a 3 px band";
+  }
+  EXPECT_GE(smooth, columns * 3 / 4)
+      << "expected partly covered pixels at the band's edges (anti-aliasing) in most columns";
+}
+
+TEST(Render, GridLinesOnPixelRowsAreSharp) {
+  // Grid lines are 1 px wide and centred on pixel rows: each covers one row, fully, in the grid
+  // colour, with no partly covered neighbours.
+  const Figure f = OnePanel();
+  const Frame fr = FrameOf(f);
+  ASSERT_TRUE(fr.found()) << fr;
+  const Image img = R().draw(f);
+  constexpr Rgb kGrid = Hex(0xE6E6E6);
+  const int x = fr.left + int(fr.width() / 3);
+  int lines = 0;
+  for (int y = fr.top + 2; y < fr.bottom - 1; ++y) {
+    const Rgb p = At(img, x, y);
+    if (p == kWhite) continue;
+    EXPECT_EQ(p, kGrid) << "pixel (" << x << ", " << y << "): expected white or the grid colour";
+    EXPECT_EQ(At(img, x, y - 1), kWhite) << "row " << y - 1 << ": expected a sharp edge";
+    EXPECT_EQ(At(img, x, y + 1), kWhite) << "row " << y + 1 << ": expected a sharp edge";
+    ++lines;
+  }
+  EXPECT_GE(lines, 3) << "expected horizontal grid lines in column " << x;
+}
+
+TEST(Render, TextIsAntiAliased) {
+  Figure f = OnePanel();
+  f.title = "Tank levels";
+  const Frame fr = FrameOf(f);
+  ASSERT_TRUE(fr.found()) << fr;
+  const Image img = R().draw(f);
+  int full = 0, partial = 0;
+  const int cx = img.width / 2;
+  for (int y = 0; y < fr.top - 2; ++y)
+    for (int x = cx - 80; x <= cx + 80; ++x) {
+      const double c = Coverage(At(img, x, y), kText);
+      full += c > 0.95;
+      partial += c > 0.1 && c < 0.9;
+    }
+  EXPECT_GT(full, 10) << "expected solid glyph pixels in the title";
+  EXPECT_GT(partial, 10) << "expected partly covered glyph pixels (grey levels) in the title";
+}
+
 TEST(Render, DoubleScaleDrawsDoubleWidthLines) {
   // The line's width measured as the summed coverage of its colour down one column.
   auto width_at = [](double scale) {

@@ -17,8 +17,10 @@
 # Then the whole processes, which is what a user waits for: `tubeguard plot CSV -o FIG.png`
 # against `python3 matplotlib_plot.py CSV --once` (interpreter start, imports, CSV read, one
 # figure, the PNG file), each run PROC_REPEAT times, wall and CPU time (of the child, all its
-# threads) per run, median. Beside them the warm, server-style figure: bench_render's repeated
-# images from one renderer, as the server's render thread draws `plot.png`.
+# threads) per run, median; tubeguard's with Mesa's shader cache warm (what a second plot has)
+# and cold (a new empty cache each run). Beside them the warm, server-style figure:
+# bench_render's repeated images from one renderer, as the server's render thread draws
+# `plot.png`.
 #
 # Environment: REPEAT (bench_render repeats, 20), MPL_REPEAT (matplotlib, 10k: 10),
 # MPL_REPEAT_1M (matplotlib, 1M: 5), PROC_REPEAT (whole processes, 10; matplotlib's 1M process
@@ -119,16 +121,28 @@ child_cpu() {
   times >"$out/.times"
   cpu=$(tail -1 "$out/.times" | tr 'ms' '  ' | awk '{ printf "%.6f", $1 * 60 + $2 + $3 * 60 + $4 }')
 }
-# proc_time FILE N CMD...: CMD run N times; FILE gets "wall_ms cpu_ms" per run.
+# proc_time FILE N CACHE CMD...: CMD run N times; FILE gets "wall_ms cpu_ms" per run. CACHE is
+# Mesa's shader cache for the runs: "cold" (a new empty one each run), a directory (kept
+# between runs), or "-" (the environment's, for matplotlib, which has none).
 proc_time() {
-  local file=$1 n=$2 i t0 t1 c0 c1
-  shift 2
+  local file=$1 n=$2 cache=$3 i t0 t1 c0 c1 dir
+  shift 3
   : >"$file"
   for ((i = 0; i < n; i++)); do
+    dir=$cache
+    if [ "$cache" = cold ]; then
+      dir="$out/mesa-cache-cold"
+      rm -rf "$dir"
+      mkdir -p "$dir"
+    fi
     child_cpu
     c0=$cpu
     t0=$(date +%s%N)
-    "$@" >/dev/null
+    if [ "$dir" = - ]; then
+      "$@" >/dev/null
+    else
+      MESA_SHADER_CACHE_DIR=$dir "$@" >/dev/null
+    fi
     t1=$(date +%s%N)
     child_cpu
     c1=$cpu
@@ -144,9 +158,17 @@ proc_set() {  # proc_set TAG CSV
   local tag=$1 csv=$2 mrep=$proc_repeat
   [ "$tag" = 1m ] && mrep=$(( (proc_repeat + 1) / 2 ))
   echo "== $tag: whole processes ($proc_repeat x tubeguard plot, $mrep x python3 matplotlib --once)"
-  proc_time "$out/proc-tubeguard-$tag.txt" "$proc_repeat" \
+  # Warm: Mesa's shader cache holds what the first run compiled, as it does for a user's
+  # second plot (~/.cache/mesa_shader_cache) and the service's (CacheDirectory=); cold: empty.
+  local warm="$out/mesa-cache-warm"
+  mkdir -p "$warm"
+  MESA_SHADER_CACHE_DIR=$warm "$tubeguard" plot "$csv" -o "$out/proc-tubeguard-$tag.png" \
+    --title "$title"
+  proc_time "$out/proc-tubeguard-$tag.txt" "$proc_repeat" "$warm" \
     "$tubeguard" plot "$csv" -o "$out/proc-tubeguard-$tag.png" --title "$title"
-  proc_time "$out/proc-matplotlib-$tag.txt" "$mrep" \
+  proc_time "$out/proc-tubeguard-cold-$tag.txt" "$proc_repeat" cold \
+    "$tubeguard" plot "$csv" -o "$out/proc-tubeguard-$tag.png" --title "$title"
+  proc_time "$out/proc-matplotlib-$tag.txt" "$mrep" - \
     "$python" "$here/matplotlib_plot.py" "$csv" --once --out "$out/proc-matplotlib-$tag.png"
 }
 load0=$(cut -d' ' -f1-3 /proc/loadavg)
@@ -192,8 +214,11 @@ echo "== whole process vs warm renderer, ms (median): what \`tubeguard plot\` an
 printf '%-8s %-34s %9s %9s %11s %10s\n' samples program "wall" "cpu" "x tg wall" "x tg cpu"
 for tag in 10k 1m; do
   t="$out/proc-tubeguard-$tag.txt" m="$out/proc-matplotlib-$tag.txt" b="$out/bench_render-$tag.txt"
+  k="$out/proc-tubeguard-cold-$tag.txt"
   tw=$(median "$t" 1) tc=$(median "$t" 2) mw=$(median "$m" 1) mc=$(median "$m" 2)
   printf '%-8s %-34s %9.1f %9.1f\n' "$(field "$b" samples)" "tubeguard plot (process)" "$tw" "$tc"
+  printf '%-8s %-34s %9.1f %9.1f\n' "" "  the same, shader cache cold" "$(median "$k" 1)" \
+    "$(median "$k" 2)"
   printf '%-8s %-34s %9.1f %9.1f %11s %10s\n' "" "python3 + matplotlib (process)" "$mw" "$mc" \
     "$(ratio "$mw" "$tw")" "$(ratio "$mc" "$tc")"
   printf '%-8s %-34s %9.1f %9.1f\n' "" "warm renderer, one image (server)" \
@@ -202,7 +227,8 @@ done
 echo
 t="$out/proc-tubeguard-10k.txt" m="$out/proc-matplotlib-10k.txt"
 echo "target: tubeguard plot process, 10k, <= 150 ms: $(awk -v a="$(median "$t" 1)" \
-  'BEGIN { print (a <= 150 ? "met" : "MISSED") }') (wall median $(median "$t" 1) ms, cpu $(median "$t" 2) ms)"
+  'BEGIN { print (a <= 150 ? "met" : "MISSED") }') (wall median $(median "$t" 1) ms, cpu $(median "$t" 2) ms;" \
+  "shader cache cold: wall $(median "$out/proc-tubeguard-cold-10k.txt" 1) ms)"
 echo "target: >= 10x the python3 + matplotlib process, 10k: $(awk -v a="$(median "$m" 1)" \
   -v b="$(median "$t" 1)" 'BEGIN { printf "%s (%.1fx)", (a / b >= 10 ? "met" : "MISSED"), a / b }')"
 tg10=$(field "$out/bench_render-10k.txt" total_median_ms)
