@@ -15,6 +15,10 @@
 #   RETRIES=1          a stage that misses steps is run again (up to this many times) before it
 #                      counts as failed: other load on the machine must not decide the figure
 #   ATTACK_START=50    start of the paper's sensor ramp attack on tank 1 (plant seconds)
+#   X0="0,0"           the sessions' initial levels: empty tanks (the default) puts every stage
+#                      in the filling transient, 3 to 4 Ipopt iterations a step; "0.8,0.8" starts
+#                      them at the setpoint, the steady state (1 iteration) a long-lived session
+#                      spends most of its life in
 #   SERVER_THREADS=2   --threads of the server (HTTP I/O threads)
 #   STEPPERS=          --steppers of the server (threads that run the solves; default: the
 #                      server's own, one per core)
@@ -37,6 +41,8 @@ RAMP_SECONDS=${RAMP_SECONDS:-20}
 REFINE_STEP=${REFINE_STEP:-5}
 RETRIES=${RETRIES:-1}
 ATTACK_START=${ATTACK_START:-50}
+X0=${X0:-0,0}
+[[ $X0 =~ ^[0-9.]+,[0-9.]+$ ]] || { echo "load.sh: X0 must be two levels, e.g. 0.8,0.8" >&2; exit 2; }
 SERVER_THREADS=${SERVER_THREADS:-2}
 STEPPERS=${STEPPERS:-}
 MAX_STAGES=24  # hard bound on ramp + refine stages, whatever the settings
@@ -99,6 +105,7 @@ echo "== server $bin (pid $server_pid) on $base, $SERVER_THREADS HTTP threads, $
 # real time, open-ended (no duration). Each session has its own noise seed.
 scenario() {
   printf '{"name":"bench-%s","noise":{"sensor_std":[0.002,0.002],"seed":%s},' "$1" "$1"
+  printf '"plant":{"model":"coupled_tanks","x0":[%s]},' "$X0"
   printf '"attacks":[{"channel":"sensor","index":0,"start":%s,"end":null,' "$ATTACK_START"
   printf '"profile":{"type":"ramp","slope":-0.02,"limit":-0.3}}],"pace":1}'
 }
@@ -235,7 +242,7 @@ cat <<SUMMARY
 ==================== tubeguard server load summary ====================
 machine                 $(nproc) CPUs, $(uname -sr)
 server                  $bin, --threads $SERVER_THREADS, ${steppers:-?} stepper threads
-scenario                coupled tanks, noise 0.002, sensor ramp on tank 1 from t = ${ATTACK_START} s,
+scenario                coupled tanks from x0 = (${X0}), noise 0.002, sensor ramp on tank 1 from t = ${ATTACK_START} s,
                         pace 1 (dt 0.1 s: 10 steps/s per session), open-ended
 HTTP load               wrk -t$WRK_THREADS -c$WRK_CONNECTIONS -d${WRK_SECONDS}s GET /v1/sessions/{id}
                         with $SESSIONS sessions live
