@@ -419,6 +419,22 @@ ColumnInk InkInColumn(const Image& img, const Frame& fr, int x) {
   return c;
 }
 
+// Every seventh column of the plot: the blue stroke is `thickness` px thick (within `tol`), and
+// most columns have partly covered pixels at its edges (anti-aliasing).
+void ExpectAntiAliasedColumns(const Image& img, const Frame& fr, double thickness, double tol,
+                              const char* what) {
+  int columns = 0, smooth = 0;
+  for (int x = fr.left + 10; x < fr.right - 10; x += 7) {
+    const ColumnInk c = InkInColumn(img, fr, x);
+    ++columns;
+    smooth += c.partial >= 1;
+    EXPECT_NEAR(c.sum, thickness, tol)
+        << "column " << x << ": expected a " << thickness << " px " << what;
+  }
+  EXPECT_GE(smooth, columns * 3 / 4) << "expected partly covered pixels at the " << what
+                                     << "'s edges (anti-aliasing) in most columns";
+}
+
 TEST(Render, SlantedLineHasPartlyCoveredEdgePixels) {
   // Sparse (a polyline of strokes): rising by about a pixel every four columns.
   Figure f = OnePanel();
@@ -426,16 +442,7 @@ TEST(Render, SlantedLineHasPartlyCoveredEdgePixels) {
   f.panels[0].series[0].width = 2.0f;
   const Frame fr = FrameOf(f);
   ASSERT_TRUE(fr.found()) << fr;
-  const Image img = R().draw(f);
-  int columns = 0, smooth = 0;
-  for (int x = fr.left + 10; x < fr.right - 10; x += 7) {
-    const ColumnInk c = InkInColumn(img, fr, x);
-    ++columns;
-    smooth += c.partial >= 1;
-    EXPECT_NEAR(c.sum, 2.0, 0.3) << "column " << x << ": expected a 2 px line";
-  }
-  EXPECT_GE(smooth, columns * 3 / 4)
-      << "expected partly covered pixels at the line's edges (anti-aliasing) in most columns";
+  ExpectAntiAliasedColumns(R().draw(f), fr, 2.0, 0.3, "line");
 }
 
 TEST(Render, DenseSeriesHasPartlyCoveredEdgePixels) {
@@ -447,16 +454,7 @@ TEST(Render, DenseSeriesHasPartlyCoveredEdgePixels) {
   f.panels[0].series.push_back(Line(x, y));
   const Frame fr = FrameOf(f);
   ASSERT_TRUE(fr.found()) << fr;
-  const Image img = R().draw(f);
-  int columns = 0, smooth = 0;
-  for (int c = fr.left + 10; c < fr.right - 10; c += 7) {
-    const ColumnInk ink = InkInColumn(img, fr, c);
-    ++columns;
-    smooth += ink.partial >= 1;
-    EXPECT_NEAR(ink.sum, 3.0, 0.5) << "column " << c << ": expected a 3 px band";
-  }
-  EXPECT_GE(smooth, columns * 3 / 4)
-      << "expected partly covered pixels at the band's edges (anti-aliasing) in most columns";
+  ExpectAntiAliasedColumns(R().draw(f), fr, 3.0, 0.5, "band");
 }
 
 TEST(Render, GridLinesOnPixelRowsAreSharp) {
