@@ -136,7 +136,8 @@ struct CampaignSummary {
   std::vector<PointSummary> points;
 };
 
-// Adds records in any order of arrival, keeping only what the summary needs.
+// Takes the records in index order (so that every sum is added in one order), keeping only what
+// the summary needs.
 class SummaryBuilder {
  public:
   explicit SummaryBuilder(const Campaign& c);
@@ -145,12 +146,12 @@ class SummaryBuilder {
 
  private:
   const Campaign& c_;
+  long last_ = -1;
   struct Acc {
     long runs = 0, overflows = 0, solver_failures = 0, failed = 0;
-    double iae = 0.0, ise = 0.0;
+    double iae = 0.0, ise = 0.0, free = 0.0;  // summed in index order
     std::vector<std::vector<std::pair<long, double>>> delays;  // per setting: (run, delay)
-    std::vector<long> attacked, false_alarms;
-    std::vector<std::vector<std::pair<long, double>>> free_s;  // per setting: (run, seconds)
+    std::vector<long> attacked, false_alarms;                  // per setting
   };
   std::vector<Acc> acc_;
 };

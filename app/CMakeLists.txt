@@ -25,7 +25,7 @@ configure_file(help.txt ${CMAKE_CURRENT_BINARY_DIR}/generated/help.txt @ONLY)
 file(READ ${CMAKE_CURRENT_BINARY_DIR}/generated/help.txt TUBEGUARD_HELP)
 configure_file(help.cpp.in ${CMAKE_CURRENT_BINARY_DIR}/generated/help.cpp @ONLY)
 
-add_executable(tubeguard main.cpp run.cpp plot.cpp serve.cpp
+add_executable(tubeguard main.cpp run.cpp plot.cpp serve.cpp campaign.cpp
   ${CMAKE_CURRENT_BINARY_DIR}/generated/help.cpp)
 target_link_libraries(tubeguard PRIVATE serve_config server_lib process_tuning)
 # At the top of the build folder (build/tubeguard), where scripts and the README look for it.

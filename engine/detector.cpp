@@ -25,21 +25,25 @@ Statistic::Statistic(const DetectorSpec& spec)
     window_.assign(static_cast<std::size_t>(std::max(spec.window, 1)), 0.0);
 }
 
-Statistic::Update Statistic::update(const Vec& r, const Mat& inverse_covariance) {
+double Statistic::input(const Vec& r, const Mat& inverse_covariance) const {
+  return type_ == DetectorSpec::Type::chi2 ? r.dot(inverse_covariance * r) : r.norm();
+}
+
+Statistic::Update Statistic::update(double input) {
   using Type = DetectorSpec::Type;
   double next = 0.0;
   switch (type_) {
     case Type::cusum:
-      next = std::max(0.0, s_ + r.norm() - delta_);
+      next = std::max(0.0, s_ + input - delta_);
       break;
     case Type::stateless:
-      next = r.norm();
+      next = input;
       break;
     case Type::ewma:
-      next = lambda_ * r.norm() + (1.0 - lambda_) * s_;
+      next = lambda_ * input + (1.0 - lambda_) * s_;
       break;
     case Type::chi2: {
-      window_[next_] = r.dot(inverse_covariance * r);
+      window_[next_] = input;
       next_ = (next_ + 1) % window_.size();
       filled_ = std::min(filled_ + 1, window_.size());
       // Summed afresh each step (a window of at most limits::max_window terms): a running sum
@@ -170,8 +174,9 @@ DetectorReading Detector::observe(long k, const Vec& y, const Vec& ref, const Ve
   }
   x_prev_ = x_hat;
   if (first) return {};
-  const Statistic::Update u = statistic_.update(r_, *inverse);
-  return {u.statistic, u.statistic / spec_.threshold, u.alarm};
+  const double in = statistic_.input(r_, *inverse);
+  const Statistic::Update u = statistic_.update(in);
+  return {u.statistic, u.statistic / spec_.threshold, u.alarm, in};
 }
 
 void Detector::commanded(const Vec& u) {

@@ -64,7 +64,13 @@ class Statistic {
   explicit Statistic(const DetectorSpec& spec);
 
   // r and, for chi2, the inverse of its covariance.
-  Update update(const Vec& r, const Mat& inverse_covariance);
+  Update update(const Vec& r, const Mat& inverse_covariance) {
+    return update(input(r, inverse_covariance));
+  }
+  // What the statistic takes in from r: |r|, or r' Sigma^-1 r for chi2.
+  double input(const Vec& r, const Mat& inverse_covariance) const;
+  // One step on an input of input().
+  Update update(double input);
 
  private:
   DetectorSpec::Type type_;

@@ -19,6 +19,9 @@ struct DetectorReading {
   double statistic = 0.0;
   double level = 0.0;  // statistic / threshold: an alarm is level > 1
   bool alarm = false;
+  // What the statistic took in: |r|, or r' Sigma^-1 r for chi2. Not a column: it lets a
+  // campaign run the same statistic with other parameters on the same stream.
+  double input = 0.0;
 };
 
 // Everything one step k records.

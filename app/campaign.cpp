@@ -1,0 +1,292 @@
+// `tubeguard campaign FILE`: a campaign's runs on the cores here, or one shard of them, into an
+// output folder; `tubeguard campaign merge DIR... --out DIR` puts shards back together.
+#include <unistd.h>
+
+#include <algorithm>
+#include <chrono>
+#include <cstdio>
+#include <filesystem>
+#include <fstream>
+#include <iterator>
+#include <mutex>
+#include <optional>
+#include <string>
+#include <thread>
+
+#include "api/campaign.hpp"
+#include "api/json_text.hpp"
+#include "app/cli.hpp"
+#include "render/render.hpp"
+#include "server/campaign.hpp"
+
+namespace tubeguard::app {
+namespace {
+
+namespace fs = std::filesystem;
+constexpr std::size_t kMaxDocument = 64u << 20;
+
+int usage(const std::string& message) {
+  std::fprintf(stderr,
+               "tubeguard campaign: %s\n"
+               "usage: tubeguard campaign FILE [--out DIR] [--jobs N] [--shard I/N] [--resume]\n"
+               "                              [--quiet] [--print-run K]\n"
+               "       tubeguard campaign merge DIR... --out DIR\n",
+               message.c_str());
+  return 2;
+}
+
+std::optional<std::string> read_text(const fs::path& p, std::string& error) {
+  std::ifstream in(p, std::ios::binary);
+  if (!in) {
+    error = "cannot open " + p.string();
+    return std::nullopt;
+  }
+  std::string text(std::istreambuf_iterator<char>(in), {});
+  if (text.size() > kMaxDocument) {
+    error = p.string() + ": larger than 64 MiB";
+    return std::nullopt;
+  }
+  return text;
+}
+
+// The campaign in `file`, a base given as a path read relative to the file's folder.
+std::optional<api::Campaign> load_campaign(const fs::path& file) {
+  std::string error;
+  const auto text = read_text(file, error);
+  if (!text) {
+    std::fprintf(stderr, "tubeguard: %s\n", error.c_str());
+    return std::nullopt;
+  }
+  api::CampaignOptions options;
+  options.load_base = [&](const std::string& path) {
+    std::string e;
+    const auto base = read_text(file.parent_path() / path, e);
+    if (!base) throw api::ScenarioError("base", e);
+    try {
+      return api::parse_json_text(*base);
+    } catch (const api::ScenarioError& x) {
+      throw api::ScenarioError("base", path + ": " + x.what());
+    }
+  };
+  try {
+    return api::parse_campaign_text(*text, options);
+  } catch (const api::ScenarioError& e) {
+    std::fprintf(stderr, "tubeguard: %s: %s\n", file.string().c_str(), e.what());
+    return std::nullopt;
+  }
+}
+
+double now_s() {
+  return std::chrono::duration<double>(std::chrono::steady_clock::now().time_since_epoch()).count();
+}
+
+// Runs done and time left, on a terminal.
+class Progress {
+ public:
+  explicit Progress(bool enabled) : enabled_(enabled), start_(now_s()) {}
+  void update(long done, long total) {
+    if (!enabled_) return;
+    const std::lock_guard lock(m_);
+    const double t = now_s(), elapsed = t - start_;
+    if (t - last_ < 0.2 && done != total) return;
+    last_ = t;
+    constexpr int kWidth = 30;
+    const int filled = static_cast<int>(kWidth * done / std::max(total, 1L));
+    const double left = done > 0 ? elapsed * static_cast<double>(total - done) / done : 0.0;
+    std::fprintf(stderr, "\r[%.*s%*s] %ld/%ld runs, %ldm%02lds left ", filled,
+                 "##############################", kWidth - filled, "", done, total,
+                 static_cast<long>(left) / 60, static_cast<long>(left) % 60);
+    if (done == total) std::fputc('\n', stderr);
+    std::fflush(stderr);
+  }
+
+ private:
+  bool enabled_;
+  double start_, last_ = 0.0;
+  std::mutex m_;
+};
+
+std::function<std::string(const render::Figure&)> png_writer(
+    std::unique_ptr<render::Renderer>& renderer) {
+  return [&renderer](const render::Figure& f) {
+    if (!renderer) renderer = std::make_unique<render::Renderer>();
+    return renderer->png(f);
+  };
+}
+
+struct Args {
+  std::string file, out;
+  int jobs = 0;
+  std::optional<std::pair<long, long>> shard;
+  bool resume = false, quiet = false;
+  std::optional<long> print_run;
+};
+
+std::optional<long> number(const std::string& s) {
+  char* end = nullptr;
+  const long v = std::strtol(s.c_str(), &end, 10);
+  if (s.empty() || *end != '\0' || v < 0) return std::nullopt;
+  return v;
+}
+
+std::optional<std::string> take(int argc, char** argv, int& i, Args& a) {
+  const std::string x = argv[i];
+  const auto value = [&]() -> std::optional<std::string> {
+    if (i + 1 >= argc) return std::nullopt;
+    return std::string(argv[++i]);
+  };
+  if (x == "--out" || x == "-o") {
+    const auto v = value();
+    if (!v) return x + " needs a folder";
+    a.out = *v;
+  } else if (x == "--jobs" || x == "-j") {
+    const auto v = value();
+    const auto n = v ? number(*v) : std::nullopt;
+    if (!n || *n < 1 || *n > 256) return "--jobs needs a number from 1 to 256";
+    a.jobs = static_cast<int>(*n);
+  } else if (x == "--shard") {
+    const auto v = value();
+    const auto slash = v ? v->find('/') : std::string::npos;
+    const auto i0 = slash != std::string::npos ? number(v->substr(0, slash)) : std::nullopt;
+    const auto n = slash != std::string::npos ? number(v->substr(slash + 1)) : std::nullopt;
+    if (!i0 || !n || *n < 1 || *i0 >= *n || *n > 100000)
+      return "--shard needs I/N with 0 <= I < N (e.g. 0/3)";
+    a.shard = {*i0, *n};
+  } else if (x == "--print-run") {
+    const auto v = value();
+    const auto n = v ? number(*v) : std::nullopt;
+    if (!n) return "--print-run needs a run index";
+    a.print_run = *n;
+  } else if (x == "--resume") {
+    a.resume = true;
+  } else if (x == "--quiet" || x == "-q") {
+    a.quiet = true;
+  } else if (x.size() > 1 && x[0] == '-') {
+    return "unknown option " + x;
+  } else if (a.file.empty()) {
+    a.file = x;
+  } else {
+    return "only one campaign file may be given";
+  }
+  return std::nullopt;
+}
+
+// MUMPS is not thread-safe: a campaign that uses it runs one job.
+bool uses_mumps(const api::Campaign& c) {
+  return c.document.dump().find("\"mumps\"") != std::string::npos;
+}
+
+int run_local(const Args& a, const api::Campaign& c) {
+  const server::CampaignDir dir(a.out);
+  try {
+    dir.prepare(c, a.resume);
+  } catch (const server::CampaignIoError& e) {
+    std::fprintf(stderr, "tubeguard: %s\n", e.what());
+    return 2;
+  }
+  const std::vector<bool> done = dir.done(c.runs());
+  std::vector<long> todo;
+  for (long i = 0; i < c.runs(); ++i)
+    if ((!a.shard || i % a.shard->second == a.shard->first) && !done[static_cast<std::size_t>(i)])
+      todo.push_back(i);
+  server::RunnerOptions options;
+  options.jobs = a.jobs > 0 ? a.jobs : static_cast<int>(std::max(1u, std::thread::hardware_concurrency()));
+  if (uses_mumps(c)) options.jobs = 1;
+  Progress progress(!a.quiet && isatty(STDERR_FILENO) && !todo.empty());
+  options.progress = [&](long n, long total) { progress.update(n, total); };
+  std::unique_ptr<render::Renderer> renderer;
+  try {
+    server::run_campaign(c, todo, dir, options);
+    if (a.shard) return 0;
+    dir.finish(c, png_writer(renderer));
+  } catch (const std::exception& e) {
+    std::fprintf(stderr, "tubeguard: %s\n", e.what());
+    return 2;
+  }
+  long failed = 0;
+  for (long i = 0; i < c.runs(); ++i) failed += dir.read_record(i).failure ? 1 : 0;
+  if (failed > 0) std::fprintf(stderr, "tubeguard: %ld run(s) ended early (see runs.csv)\n", failed);
+  if (!a.quiet)
+    std::fprintf(stderr, "tubeguard: %ld runs in %s\n", c.runs(), a.out.c_str());
+  return failed > 0 ? 1 : 0;
+}
+
+// `campaign merge DIR... --out DIR`.
+int merge(int argc, char** argv) {
+  std::vector<std::string> dirs;
+  std::string out;
+  for (int i = 1; i < argc; ++i) {
+    const std::string x = argv[i];
+    if (x == "--out" || x == "-o") {
+      if (i + 1 >= argc) return usage(x + " needs a folder");
+      out = argv[++i];
+    } else if (x.size() > 1 && x[0] == '-') {
+      return usage("unknown option " + x);
+    } else {
+      dirs.push_back(x);
+    }
+  }
+  if (dirs.empty()) return usage("merge needs the shards' folders");
+  if (out.empty()) return usage("merge needs --out DIR");
+  std::string error, text;
+  for (const std::string& d : dirs) {
+    const auto t = read_text(fs::path(d) / "campaign.json", error);
+    if (!t) {
+      std::fprintf(stderr, "tubeguard: %s\n", error.c_str());
+      return 2;
+    }
+    if (!text.empty() && *t != text) {
+      std::fprintf(stderr, "tubeguard: %s/campaign.json is another campaign than %s's\n",
+                   d.c_str(), dirs.front().c_str());
+      return 2;
+    }
+    text = *t;
+  }
+  std::optional<api::Campaign> c;
+  try {
+    c = api::parse_campaign_text(text);
+  } catch (const api::ScenarioError& e) {
+    std::fprintf(stderr, "tubeguard: %s/campaign.json: %s\n", dirs.front().c_str(), e.what());
+    return 2;
+  }
+  const server::CampaignDir target(out);
+  std::unique_ptr<render::Renderer> renderer;
+  try {
+    target.prepare(*c, true);
+    for (const std::string& d : dirs) {
+      const server::CampaignDir shard(d);
+      const std::vector<bool> have = shard.done(c->runs());
+      for (long i = 0; i < c->runs(); ++i)
+        if (have[static_cast<std::size_t>(i)] && !target.has_record(i))
+          target.write_record(shard.read_record(i));
+    }
+    target.finish(*c, png_writer(renderer));
+  } catch (const std::exception& e) {
+    std::fprintf(stderr, "tubeguard: %s\n", e.what());
+    return 2;
+  }
+  return 0;
+}
+
+}  // namespace
+
+int cli_campaign(int argc, char** argv) {
+  if (argc >= 2 && std::string(argv[1]) == "merge") return merge(argc - 1, argv + 1);
+  Args a;
+  for (int i = 1; i < argc; ++i)
+    if (const auto message = take(argc, argv, i, a)) return usage(*message);
+  if (a.file.empty()) return usage("no campaign file given");
+  const std::optional<api::Campaign> c = load_campaign(a.file);
+  if (!c) return 2;
+  if (a.print_run) {
+    if (*a.print_run >= c->runs())
+      return usage("--print-run: the campaign has " + std::to_string(c->runs()) + " runs");
+    const std::string doc = api::run_document(*c, *a.print_run).dump(2) + "\n";
+    std::fwrite(doc.data(), 1, doc.size(), stdout);
+    return 0;
+  }
+  if (a.out.empty()) return usage("--out DIR is required");
+  return run_local(a, *c);
+}
+
+}  // namespace tubeguard::app
