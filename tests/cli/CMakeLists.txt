@@ -36,6 +36,10 @@ add_test(NAME cli.behaviour
   COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/cli_test.sh $<TARGET_FILE:tubeguard>
     ${PROJECT_SOURCE_DIR}/tests/scenarios)
 
+add_test(NAME cli.campaign
+  COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/campaign_test.sh $<TARGET_FILE:tubeguard>
+    ${PROJECT_SOURCE_DIR}/tests/campaigns/small.json)
+
 add_test(NAME cli.plot
   COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/plot_test.sh $<TARGET_FILE:tubeguard>
     ${PROJECT_SOURCE_DIR}/tests/scenarios ${CMAKE_BINARY_DIR}/artifacts/plot-cli)
