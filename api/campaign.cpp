@@ -465,7 +465,10 @@ std::vector<Sweeper> sweepers(const Campaign& c, const Scenario& s) {
 }  // namespace
 
 RunRecord run_campaign_run(const Campaign& c, long index, const RunHooks& hooks) {
-  const Scenario s = parse_scenario(run_document(c, index));
+  Scenario s = parse_scenario(run_document(c, index));
+  engine::SolverConfig& solver = s.run.controller.solver;
+  if (c.max_solve_seconds > 0.0) solver.max_cpu_time = std::min(solver.max_cpu_time, c.max_solve_seconds);
+  if (c.max_solve_iterations > 0) solver.max_iter = std::min(solver.max_iter, c.max_solve_iterations);
   engine::Session session(s.run, hooks.clock);
   ResultBuilder result(s, session.plant());
   RunRecord r;

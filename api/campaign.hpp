@@ -45,6 +45,9 @@ struct Campaign {
   std::vector<DetectorSetting> settings;  // per detector: as configured, then its sweep
   nlohmann::json document;                // the campaign as run (base inlined)
   long steps_per_run = 0;                 // of the base scenario (the grid may change it)
+  // Caps on each solve over the document's (the service's limits); 0: the document's own.
+  double max_solve_seconds = 0.0;
+  int max_solve_iterations = 0;
   long total_steps = 0;                   // summed over every run
 
   long points() const;  // grid points (1 without a grid)

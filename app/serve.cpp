@@ -107,6 +107,9 @@ int cli_serve(int argc, char** argv) {
   options.solve_time_limit = config.solve_time_limit;
   options.solve_iteration_limit = static_cast<int>(config.solve_iteration_limit);
   options.steppers = static_cast<int>(config.steppers);
+  options.campaigns.max_campaigns = static_cast<std::size_t>(config.max_campaigns);
+  options.campaigns.max_runs = config.max_campaign_runs;
+  options.campaigns.max_steps = config.max_campaign_steps;
   options.token = config.token;
   if (!config.no_state) {
     options.state_dir = config.state_dir;

@@ -112,6 +112,18 @@ const Option kOptions[] = {
      [](ServeConfig& c, const std::string& v, const std::string&) {
        return count(v, 1, 10'000, c.solve_iteration_limit);
      }},
+    {"max-campaigns", false,
+     [](ServeConfig& c, const std::string& v, const std::string&) {
+       return count(v, 1, 1000, c.max_campaigns);
+     }},
+    {"max-campaign-runs", false,
+     [](ServeConfig& c, const std::string& v, const std::string&) {
+       return count(v, 1, 1'000'000, c.max_campaign_runs);
+     }},
+    {"max-campaign-steps", false,
+     [](ServeConfig& c, const std::string& v, const std::string&) {
+       return count(v, 1, 1'000'000'000'000L, c.max_campaign_steps);
+     }},
     {"threads", false,
      [](ServeConfig& c, const std::string& v, const std::string&) {
        return count(v, 1, 64, c.threads);

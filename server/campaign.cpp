@@ -1,6 +1,6 @@
 #include "server/campaign.hpp"
 
-#include <sched.h>
+#include <sys/resource.h>
 #include <unistd.h>
 
 #include <cstdio>
@@ -140,10 +140,10 @@ long run_campaign(const api::Campaign& c, const std::vector<long>& todo, const C
   std::mutex error_mutex;
   std::exception_ptr error;
   const auto worker = [&] {
-    if (options.background) {
-      sched_param none{};
-      sched_setscheduler(0, SCHED_IDLE, &none);  // this thread only (Linux: 0 is the caller)
-    }
+    // Nice 19, this thread only (Linux's setpriority takes a thread id): the live sessions'
+    // steppers, at 0, get ~98% of a contended core. SCHED_IDLE would starve a campaign behind
+    // any other process of the machine, not just the service's sessions.
+    if (options.background) setpriority(PRIO_PROCESS, static_cast<id_t>(gettid()), 19);
     api::RunHooks hooks;
     hooks.progress = [&](long, long) {
       if (stop.load() || (options.cancel && options.cancel->load())) throw Cancelled{};

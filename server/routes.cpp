@@ -38,6 +38,13 @@ const Service::Routes::Row* Service::Routes::table(std::size_t& n) {
       {"GET", "/v1/sessions/{id}/alarms", alarms, false, {}, false},
       {"GET", "/v1/sessions/{id}/stream", stream, false, {"every"}, false},
       {"GET", "/v1/sessions/{id}/plot.png", plot, false, {}, true},
+      {"GET", "/v1/campaigns", list_campaigns, false, {}, false},
+      {"POST", "/v1/campaigns", create_campaign, false, {}, false},
+      {"GET", "/v1/campaigns/{id}", get_campaign, false, {}, false},
+      {"DELETE", "/v1/campaigns/{id}", delete_campaign, false, {}, false},
+      {"GET", "/v1/campaigns/{id}/runs.csv", campaign_runs_csv, false, {}, false},
+      {"GET", "/v1/campaigns/{id}/summary.csv", campaign_summary_csv, false, {}, false},
+      {"GET", "/v1/campaigns/{id}/figure.png", campaign_figure, false, {"name"}, false},
   };
   n = std::size(rows);
   return rows;
@@ -115,7 +122,8 @@ void Service::route(Call& c) {
     throw HttpError{
         405, "method_not_allowed", req.method + " is not allowed here", "", {{"Allow", allow}}};
   Routes::take_query(c, *row);
-  if (std::string_view(row->pattern).find("{id}") != std::string_view::npos) {
+  if (std::string_view(row->pattern).find("{id}") != std::string_view::npos &&
+      c.parts[1] == "sessions") {
     c.entry = find(c.session);
     if (!c.entry) throw HttpError{404, "not_found", "no session " + echo(c.session, 120), "id"};
   }

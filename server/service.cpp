@@ -48,6 +48,21 @@ Service::Service(ServiceOptions options)
     }
     recover();  // before the steppers start: the replays are the only engine work
   }
+  std::filesystem::path campaign_dir = options_.campaign_dir;
+  if (campaign_dir.empty() && !options_.state_dir.empty())
+    campaign_dir = std::filesystem::path(options_.state_dir) / "campaigns";
+  if (campaign_dir.empty())
+    campaign_dir = temp_campaign_dir_ = std::filesystem::temp_directory_path() /
+                                        ("tubeguard-campaigns-" + new_id());
+  CampaignLimits limits = options_.campaigns;
+  if (limits.jobs <= 0) limits.jobs = options_.steppers;
+  limits.max_solve_seconds = options_.solve_time_limit;
+  limits.max_solve_iterations = options_.solve_iteration_limit;
+  api::ParseOptions po;
+  po.max_horizon = options_.max_horizon;
+  po.max_work = options_.max_run_work;
+  campaigns_ = std::make_unique<Campaigns>(campaign_dir, limits, po,
+                                           [this] { return stepping_.load() > 0; });
   for (auto& st : steppers_) st->thread = std::thread([this, s = st.get()] { stepper(*s); });
 }
 
@@ -58,6 +73,11 @@ void Service::shutdown() {
 }
 
 void Service::stop_steppers() {
+  if (campaigns_) campaigns_->stop();
+  if (!temp_campaign_dir_.empty()) {
+    std::error_code ec;
+    std::filesystem::remove_all(temp_campaign_dir_, ec);
+  }
   for (auto& st : steppers_) {
     // Under the stepper's lock, so that one about to wait cannot miss it.
     std::lock_guard lock(st->m);

@@ -16,6 +16,7 @@
 #include <thread>
 
 #include "api/live.hpp"
+#include "server/campaigns.hpp"
 #include "server/errors.hpp"
 #include "server/http.hpp"
 #include "server/render_worker.hpp"
@@ -39,6 +40,10 @@ struct ServiceOptions {
   std::string token;                      // empty: no authentication
   // Where sessions are kept across restarts (a SQLite database in it); empty: nowhere.
   std::string state_dir;
+  // Campaigns (POST /v1/campaigns): their bounds, and their folders' parent (empty: campaigns/
+  // in state_dir, or a temporary folder removed at exit without one). jobs 0: one per stepper.
+  CampaignLimits campaigns{8, 2000, 5'000'000, 0, 5.0, 1000};
+  std::string campaign_dir;
   // Told every few seconds while the kept sessions are replayed at start (systemd's start
   // timeout is extended with it).
   std::function<void(const std::string& status)> on_recovering;
@@ -153,6 +158,10 @@ class Service {
     std::function<void(const std::string& why)> refuse;
   };
   RenderWorker renderer_;
+  // Steppers stepping a session right now: campaign threads wait while any is.
+  std::atomic<int> stepping_{0};
+  std::filesystem::path temp_campaign_dir_;  // removed at exit
+  std::unique_ptr<Campaigns> campaigns_;
 };
 
 }  // namespace tubeguard::server

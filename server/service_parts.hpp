@@ -136,7 +136,7 @@ struct Service::Routes {
   using Handler = void (*)(Service&, Call&);
   struct Row {
     const char* method;
-    const char* pattern;  // segments; {id} is a session id
+    const char* pattern;  // segments; {id} is a session's (or a campaign's) id
     Handler handler;
     bool open;                                // answered without the token (health checks)
     std::initializer_list<const char*> keys;  // query parameters taken
@@ -175,6 +175,14 @@ struct Service::Routes {
                                     const std::string& label);
   // streams.cpp
   static void stream(Service& s, Call& c);
+  // campaign_routes.cpp
+  static void list_campaigns(Service& s, Call& c);
+  static void create_campaign(Service& s, Call& c);
+  static void get_campaign(Service& s, Call& c);
+  static void delete_campaign(Service& s, Call& c);
+  static void campaign_runs_csv(Service& s, Call& c);
+  static void campaign_summary_csv(Service& s, Call& c);
+  static void campaign_figure(Service& s, Call& c);
 
   // A command on the stepper (session_routes.cpp).
   static void run_command(Service& s, const std::shared_ptr<Entry>& e, const nlohmann::json& cmd,

@@ -99,7 +99,10 @@ bool Service::step_sessions(const std::vector<std::shared_ptr<Entry>>& entries, 
     if (!e.live) continue;  // ended before a restart
     std::unique_lock lock(e.m);
     if (!due(e, now, wake)) continue;
-    if (!step_one(e)) return false;
+    ++stepping_;
+    const bool stepped = step_one(e);
+    --stepping_;
+    if (!stepped) return false;
     after_step(e, lock);
     now = now_s();
   }

@@ -1,0 +1,92 @@
+// The handlers of campaigns: each a call into the service's Campaigns, which runs them.
+#include "server/service.hpp"
+#include "server/service_parts.hpp"
+
+namespace tubeguard::server {
+
+using nlohmann::json;
+
+namespace {
+
+HttpError no_campaign(const std::string& id) {
+  return HttpError{404, "not_found", "no campaign " + echo(id, 120), "id"};
+}
+
+}  // namespace
+
+void Service::Routes::list_campaigns(Service& s, Call& c) {
+  s.reply_json(c.reply, 200, s.campaigns_->list(), c.label);
+}
+
+void Service::Routes::create_campaign(Service& s, Call& c) {
+  const json d = s.campaigns_->create(parse_body(c.req));
+  Response r;
+  r.status = 201;
+  r.body = text(d);
+  r.headers.push_back({"Location", "/v1/campaigns/" + d["id"].get<std::string>()});
+  s.metrics_->request(c.label, 201);
+  c.reply(std::move(r));
+}
+
+void Service::Routes::get_campaign(Service& s, Call& c) {
+  const auto d = s.campaigns_->describe(c.parts[2]);
+  if (!d) throw no_campaign(c.parts[2]);
+  s.reply_json(c.reply, 200, *d, c.label);
+}
+
+void Service::Routes::delete_campaign(Service& s, Call& c) {
+  const auto d = s.campaigns_->describe(c.parts[2]);
+  if (!d || !s.campaigns_->remove(c.parts[2])) throw no_campaign(c.parts[2]);
+  json out = {{"id", c.parts[2]}, {"deleted", true}, {"state_before", (*d)["state"]}};
+  s.reply_json(c.reply, 200, out, c.label);
+}
+
+namespace {
+
+// One output file of a finished campaign: 404 when unknown, 409 while it runs.
+void send_file(const std::string& id, Campaigns& campaigns, const std::string& name,
+               std::string& body) {
+  bool ready = false;
+  const auto bytes = campaigns.file(id, name, ready);
+  if (!bytes && !ready) throw no_campaign(id);
+  if (!ready)
+    throw HttpError{409, "conflict", "the campaign has not finished: its outputs come at its end",
+                    ""};
+  if (!bytes) throw HttpError{404, "not_found", "the campaign has no " + echo(name, 80), "name"};
+  body = *bytes;
+}
+
+}  // namespace
+
+void Service::Routes::campaign_runs_csv(Service& s, Call& c) {
+  Response r;
+  send_file(c.parts[2], *s.campaigns_, "runs.csv", r.body);
+  r.content_type = "text/csv";
+  s.metrics_->request(c.label, 200);
+  c.reply(std::move(r));
+}
+
+void Service::Routes::campaign_summary_csv(Service& s, Call& c) {
+  Response r;
+  send_file(c.parts[2], *s.campaigns_, "summary.csv", r.body);
+  r.content_type = "text/csv";
+  s.metrics_->request(c.label, 200);
+  c.reply(std::move(r));
+}
+
+void Service::Routes::campaign_figure(Service& s, Call& c) {
+  const auto it = c.query.find("name");
+  const std::string name = it == c.query.end() ? "tradeoff" : it->second;
+  // Names are the figures' own: nothing else of the folder can be asked for.
+  if (name.empty() || name.size() > 32 ||
+      name.find_first_not_of("abcdefghijklmnopqrstuvwxyz_-0123456789") != std::string::npos)
+    throw HttpError{422, "invalid", "must be a figure's name (GET the campaign for its list)",
+                    "name"};
+  Response r;
+  send_file(c.parts[2], *s.campaigns_, "figures/" + name + ".png", r.body);
+  r.content_type = "image/png";
+  s.metrics_->request(c.label, 200);
+  c.reply(std::move(r));
+}
+
+}  // namespace tubeguard::server

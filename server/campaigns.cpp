@@ -1,0 +1,248 @@
+#include "server/campaigns.hpp"
+
+#include <cstdio>
+#include <fstream>
+#include <iterator>
+#include <random>
+
+#include "api/json_text.hpp"
+#include "api/live.hpp"
+#include "render/render.hpp"
+#include "server/log.hpp"
+
+namespace tubeguard::server {
+
+using nlohmann::json;
+namespace fs = std::filesystem;
+
+struct Campaigns::Job {
+  std::string id;
+  api::Campaign campaign;
+  std::unique_ptr<CampaignDir> dir;
+  std::atomic<long> done{0};
+  std::atomic<bool> cancel{false};
+  std::string state = "queued";  // queued, running, finished, failed, cancelled (under m_)
+  std::string error;
+  std::string summary;  // summary.json, once finished
+};
+
+namespace {
+
+std::string campaign_id() {
+  static std::mutex m;
+  static std::mt19937_64 rng{std::random_device{}()};
+  const std::lock_guard lock(m);
+  char buf[20];
+  std::snprintf(buf, sizeof buf, "c%016llx", static_cast<unsigned long long>(rng()));
+  return buf;
+}
+
+bool ended(const std::string& state) { return state != "queued" && state != "running"; }
+
+}  // namespace
+
+Campaigns::Campaigns(fs::path dir, CampaignLimits limits, api::ParseOptions scenario,
+                     std::function<bool()> busy)
+    : dir_(std::move(dir)),
+      limits_(limits),
+      scenario_(scenario),
+      busy_(std::move(busy)),
+      thread_([this] { run(); }) {}
+
+Campaigns::~Campaigns() { stop(); }
+
+void Campaigns::stop() {
+  {
+    const std::lock_guard lock(m_);
+    if (stopping_ && !thread_.joinable()) return;
+    stopping_ = true;
+    for (auto& [_, j] : jobs_) j->cancel = true;
+  }
+  cv_.notify_all();
+  if (thread_.joinable()) thread_.join();
+}
+
+json Campaigns::create(const json& doc) {
+  api::CampaignOptions o;
+  o.max_runs = limits_.max_runs;
+  o.max_total_steps = limits_.max_steps;
+  o.scenario = scenario_;
+  auto j = std::make_shared<Job>();
+  j->campaign = api::parse_campaign(doc, o);  // ScenarioError: 422 naming the field
+  j->campaign.max_solve_seconds = limits_.max_solve_seconds;
+  j->campaign.max_solve_iterations = limits_.max_solve_iterations;
+  {
+    const std::lock_guard lock(m_);
+    if (jobs_.size() >= limits_.max_campaigns) {
+      // The oldest ended campaign gives its place; unfinished ones are never dropped.
+      auto old = std::find_if(order_.begin(), order_.end(),
+                              [this](const std::string& id) { return ended(jobs_[id]->state); });
+      if (old == order_.end())
+        throw api::LimitError("", "the service holds " + std::to_string(limits_.max_campaigns) +
+                                      " unfinished campaigns: delete one or wait");
+      std::error_code ec;
+      fs::remove_all(jobs_[*old]->dir->path(), ec);
+      jobs_.erase(*old);
+      order_.erase(old);
+    }
+    j->id = campaign_id();
+    j->dir = std::make_unique<CampaignDir>(dir_ / j->id);
+    j->dir->prepare(j->campaign, false);
+    jobs_[j->id] = j;
+    order_.push_back(j->id);
+    queue_.push_back(j);
+  }
+  cv_.notify_all();
+  return *describe(j->id);
+}
+
+std::optional<json> Campaigns::describe(const std::string& id) const {
+  const std::lock_guard lock(m_);
+  const auto it = jobs_.find(id);
+  if (it == jobs_.end()) return std::nullopt;
+  const Job& j = *it->second;
+  const long runs = j.campaign.runs(), done = j.done.load();
+  json d = {{"id", j.id},
+            {"name", j.campaign.name},
+            {"state", j.state},
+            {"runs", runs},
+            {"runs_done", done},
+            {"progress", runs > 0 ? static_cast<double>(done) / static_cast<double>(runs) : 0.0}};
+  if (!j.error.empty()) d["error"] = j.error;
+  if (j.state == "finished") {
+    d["summary"] = json::parse(j.summary);
+    const std::string base = "/v1/campaigns/" + j.id;
+    d["files"] = {{"runs_csv", base + "/runs.csv"},
+                  {"summary_csv", base + "/summary.csv"},
+                  {"figures", json::array()}};
+    std::error_code ec;
+    std::vector<std::string> names;
+    for (const auto& f : fs::directory_iterator(j.dir->path() / "figures", ec))
+      names.push_back(f.path().stem().string());
+    std::sort(names.begin(), names.end());
+    for (const auto& n : names) d["files"]["figures"].push_back(base + "/figure.png?name=" + n);
+  }
+  return d;
+}
+
+json Campaigns::list() const {
+  std::vector<std::string> ids;
+  {
+    const std::lock_guard lock(m_);
+    ids.assign(order_.begin(), order_.end());
+  }
+  json out = json::array();
+  for (const auto& id : ids)
+    if (auto d = describe(id)) {
+      d->erase("summary");
+      out.push_back(std::move(*d));
+    }
+  return {{"campaigns", out}};
+}
+
+bool Campaigns::remove(const std::string& id) {
+  std::shared_ptr<Job> j;
+  {
+    const std::lock_guard lock(m_);
+    const auto it = jobs_.find(id);
+    if (it == jobs_.end()) return false;
+    j = it->second;
+    j->cancel = true;
+    jobs_.erase(it);
+    order_.erase(std::find(order_.begin(), order_.end(), id));
+    queue_.erase(std::remove(queue_.begin(), queue_.end(), j), queue_.end());
+  }
+  // A running campaign's threads stop at their next step; its folder goes once they have (the
+  // campaign thread removes it then, as it holds the last reference).
+  if (j.use_count() == 1) {
+    std::error_code ec;
+    fs::remove_all(j->dir->path(), ec);
+  }
+  return true;
+}
+
+std::optional<std::string> Campaigns::file(const std::string& id, const std::string& name,
+                                           bool& ready) const {
+  fs::path p;
+  {
+    const std::lock_guard lock(m_);
+    const auto it = jobs_.find(id);
+    if (it == jobs_.end()) return std::nullopt;
+    ready = it->second->state == "finished";
+    if (!ready) return std::string();
+    p = it->second->dir->path() / name;
+  }
+  std::ifstream in(p, std::ios::binary);
+  if (!in) return std::nullopt;
+  return std::string(std::istreambuf_iterator<char>(in), {});
+}
+
+void Campaigns::run() {
+  for (;;) {
+    std::shared_ptr<Job> j;
+    {
+      std::unique_lock lock(m_);
+      cv_.wait(lock, [this] { return stopping_ || !queue_.empty(); });
+      if (stopping_) return;
+      j = queue_.front();
+      queue_.pop_front();
+      j->state = "running";
+    }
+    run_one(*j);
+    const std::lock_guard lock(m_);
+    if (!jobs_.count(j->id)) {  // deleted while it ran
+      std::error_code ec;
+      fs::remove_all(j->dir->path(), ec);
+    }
+  }
+}
+
+void Campaigns::run_one(Job& j) {
+  std::vector<long> todo(static_cast<std::size_t>(j.campaign.runs()));
+  for (long i = 0; i < j.campaign.runs(); ++i) todo[static_cast<std::size_t>(i)] = i;
+  RunnerOptions o;
+  o.jobs = limits_.jobs;
+  o.cancel = &j.cancel;
+  o.background = true;
+  o.progress = [&j](long n, long) { j.done = n; };
+  o.yield = [this, &j] {
+    while (busy_ && busy_() && !j.cancel.load())
+      std::this_thread::sleep_for(std::chrono::microseconds(200));
+  };
+  std::string state = "finished", error, summary;
+  try {
+    // In a thread of its own: the campaign thread stays at normal priority for the next one.
+    std::exception_ptr failure;
+    std::thread worker([&] {
+      try {
+        run_campaign(j.campaign, todo, *j.dir, o);
+        if (j.cancel) return;
+        std::unique_ptr<render::Renderer> renderer;
+        j.dir->finish(j.campaign, [&renderer](const render::Figure& f) {
+          if (!renderer) renderer = std::make_unique<render::Renderer>();
+          return renderer->png(f);
+        });
+      } catch (...) {
+        failure = std::current_exception();
+      }
+    });
+    worker.join();
+    if (failure) std::rethrow_exception(failure);
+    if (j.cancel) {
+      state = "cancelled";
+    } else {
+      std::ifstream in(j.dir->path() / "summary.json", std::ios::binary);
+      summary.assign(std::istreambuf_iterator<char>(in), {});
+    }
+  } catch (const std::exception& e) {
+    state = "failed";
+    error = e.what();
+    log::error("campaign failed", {{"campaign", j.id}, {"error", error}});
+  }
+  const std::lock_guard lock(m_);
+  j.state = state;
+  j.error = error;
+  j.summary = std::move(summary);
+}
+
+}  // namespace tubeguard::server

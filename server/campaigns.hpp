@@ -1,0 +1,72 @@
+// The service's campaigns (POST/GET/DELETE /v1/campaigns): a bounded list of them, run one at a
+// time on background threads that take only the CPU the live sessions leave (nice 19, and they
+// wait while a stepper is busy), each into its own folder as `tubeguard campaign` writes.
+#pragma once
+
+#include <atomic>
+#include <condition_variable>
+#include <deque>
+#include <filesystem>
+#include <functional>
+#include <map>
+#include <memory>
+#include <mutex>
+#include <nlohmann/json.hpp>
+#include <optional>
+#include <string>
+#include <thread>
+
+#include "api/campaign.hpp"
+#include "server/campaign.hpp"
+
+namespace tubeguard::server {
+
+struct CampaignLimits {
+  std::size_t max_campaigns = 8;  // kept, finished or not; the oldest ended one makes room
+  long max_runs = 2000;           // per campaign
+  long max_steps = 5'000'000;     // per campaign, summed over its runs
+  int jobs = 1;                   // threads of the running campaign
+  double max_solve_seconds = 5.0;  // per solve, as for sessions
+  int max_solve_iterations = 1000;
+};
+
+class Campaigns {
+ public:
+  // `dir`: where the campaigns' folders go (made when needed). `busy`: true while a live session
+  // is being stepped, when campaign threads wait.
+  Campaigns(std::filesystem::path dir, CampaignLimits limits, api::ParseOptions scenario,
+            std::function<bool()> busy);
+  ~Campaigns();  // cancels the running one and joins
+
+  // Validates and queues; returns the new campaign's description. Throws ScenarioError (422)
+  // and api::LimitError (409) when full of unfinished campaigns.
+  nlohmann::json create(const nlohmann::json& doc);
+  std::optional<nlohmann::json> describe(const std::string& id) const;
+  nlohmann::json list() const;
+  // Cancels (if still running) and deletes the campaign and its folder; false if unknown.
+  bool remove(const std::string& id);
+  // A finished campaign's output file (runs.csv, summary.csv, figures/NAME.png); nullopt when
+  // the campaign is unknown, `ready` false while it is not finished.
+  std::optional<std::string> file(const std::string& id, const std::string& name, bool& ready) const;
+  void stop();
+
+ private:
+  struct Job;
+  void run();  // the campaign thread
+  void run_one(Job& j);
+
+  std::filesystem::path dir_;
+  CampaignLimits limits_;
+  api::ParseOptions scenario_;
+  std::function<bool()> busy_;
+  mutable std::mutex m_;
+  std::condition_variable cv_;
+  std::map<std::string, std::shared_ptr<Job>> jobs_;
+  std::deque<std::string> order_;  // ids, oldest first
+  std::deque<std::shared_ptr<Job>> queue_;
+  long next_id_ = 1;
+  bool stopping_ = false;
+  std::thread thread_;
+};
+
+}  // namespace tubeguard::server
