@@ -92,6 +92,39 @@ void Canvas::band(const Column* col, std::size_t n, Color c, float w, Dash dash)
   }
 }
 
+// One rectangle a pixel row, as wide as the shape at the middle of the part of the row it
+// covers and as tall as that part: the box coverage of each rectangle is then the shape's area
+// coverage in its row, and rows never overlap (no seams, no double blending).
+void Canvas::mark(Point c, float half, Shape shape, Color col) {
+  if (shape == Shape::none || !(half > 0)) return;
+  if (shape == Shape::square) {
+    rect({c.x - half, c.y - half, c.x + half, c.y + half}, col);
+    return;
+  }
+  // The shape's top and bottom (from c, y down) and its half width at a height dy.
+  float top = -half, bottom = half;
+  // The triangle as tall as the others, its centroid (a third up from the base) on c.
+  if (shape == Shape::triangle) top = -4.0f / 3 * half, bottom = 2.0f / 3 * half;
+  const float base = (bottom - top) / std::sqrt(3.0f);  // half the base: equilateral
+  auto half_width = [&](float dy) {
+    switch (shape) {
+      case Shape::circle:
+        return std::sqrt(std::max(0.0f, half * half - dy * dy));
+      case Shape::diamond:
+        return std::max(0.0f, half - std::fabs(dy));
+      default:
+        return base * (dy - top) / (bottom - top);  // the triangle, apex up
+    }
+  };
+  const float y_top = c.y + top, y_bottom = c.y + bottom;
+  for (float row = std::floor(y_top); row < y_bottom; row += 1.0f) {
+    const float y0 = std::max(row, y_top), y1 = std::min(row + 1.0f, y_bottom);
+    if (y1 <= y0) continue;
+    const float hw = half_width((y0 + y1) / 2 - c.y);
+    if (hw > 0) rect({c.x - hw, y0, c.x + hw, y1}, col);
+  }
+}
+
 Rect Canvas::text(float x, float y, std::string_view s, float size, Color c, Align h, VAlign v,
                   bool vertical) {
   const int ps = px(size);

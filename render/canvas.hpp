@@ -67,6 +67,9 @@ class Canvas {
   // measured along x (along the curve, noise would make them vanishingly short).
   void band(const Column* col, std::size_t n, Color c, float w, Dash dash);
 
+  // A filled marker of half size `half` centred on c (Shape::none draws nothing).
+  void mark(Point c, float half, Shape shape, Color col);
+
   void hline(float x0, float x1, float y, Color c, float w, Dash d) {
     const Point p[2] = {{x0, y}, {x1, y}};
     polyline(p, 2, c, w, d);

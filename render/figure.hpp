@@ -1,6 +1,6 @@
-// A figure described as plain data: panels of series sharing one x axis, shaded spans, vertical
-// markers, reference lines and an optional zoomed inset. The renderer turns it into pixels;
-// nothing here knows what the series mean.
+// A figure described as plain data: panels of series sharing one x axis (time or any other
+// quantity, linear or log10), shaded spans, vertical markers, reference lines and an optional
+// zoomed inset. The renderer turns it into pixels; nothing here knows what the series mean.
 #pragma once
 
 #include <optional>
@@ -35,16 +35,27 @@ struct Color {
 
 enum class Theme { light, dark };
 enum class Dash { solid, dashed, dotted };
+// What a series draws at each of its points.
+enum class Shape { none, circle, square, triangle, diamond };
 
 // Colour-blind-safe (Okabe-Ito); series and reference lines pick from it by index.
 inline constexpr int kPaletteSize = 8;
 
 struct Series {
   std::string label;
-  std::vector<double> x, y;  // x ascending (time); NaN in y breaks the line
-  int color = 0;             // palette index
-  float width = 2.0f;        // in points (scaled by Figure::scale)
+  // x ascending when a line is drawn (callers sort); a markers-only series (line = false) may
+  // be in any order. NaN in y breaks the line and leaves the point's marker out.
+  std::vector<double> x, y;
+  int color = 0;       // palette index
+  float width = 2.0f;  // in points (scaled by Figure::scale)
   Dash dash = Dash::solid;
+  Shape marker = Shape::none;  // at every point with finite x and y
+  float marker_size = 7.0f;    // across, in points (scaled by Figure::scale)
+  bool line = true;            // false: markers and error bars only
+  bool step = false;           // post-steps: y[i] holds from x[i] to x[i + 1] (an empirical CDF)
+  // Vertical error bars from y_lo[i] to y_hi[i]: empty for none, else as long as x (NaN at a
+  // point: no bar there).
+  std::vector<double> y_lo, y_hi;
 };
 
 // A horizontal reference line across a panel (threshold, setpoint, brim).
@@ -62,6 +73,7 @@ struct Panel {
   std::vector<HLine> hlines;
   std::optional<std::pair<double, double>> ylim;  // automatic when absent
   bool legend = true;
+  bool ylog = false;  // log10 y axis: its data, limits and reference lines must be positive
 };
 
 // A shaded interval of x in every panel (an attack window).
@@ -94,6 +106,7 @@ struct Figure {
   std::vector<Span> spans;
   std::vector<Marker> markers;
   std::optional<std::pair<double, double>> xlim;  // automatic: the series' extent
+  bool xlog = false;  // log10 x axis in every panel: x data and limits must be positive
   std::optional<Inset> inset;
   int width = 1600, height = 1200;  // pixels of the image
   double scale = 1.0;               // text and line size factor (2 for high-DPI)
@@ -105,7 +118,8 @@ inline constexpr int kMinSide = 64, kMaxSide = 8192;
 inline constexpr long kMaxPixels = 4096L * 4096L;  // bounds memory: 4 bytes a pixel, twice
 inline constexpr double kMinScale = 0.5, kMaxScale = 4.0;
 
-// Throws RenderError when the figure cannot be drawn as described.
+// Throws RenderError when the figure cannot be drawn as described (a log axis with a value
+// that is not positive names the series, reference line or limit holding it).
 void validate(const Figure& figure);
 
 }  // namespace tubeguard::render

@@ -36,6 +36,45 @@ std::string tick_label(double v, int decimals) {
   return s;
 }
 
+Ticks log_ticks(double lo, double hi, int target) {
+  Ticks t;
+  t.log = true;
+  if (!(hi > lo) || !(lo > 0) || !std::isfinite(hi)) return t;
+  target = std::max(target, 2);
+  const double a = std::log10(lo), b = std::log10(hi);
+  const int k0 = static_cast<int>(std::ceil(a - 1e-9)), k1 = static_cast<int>(std::floor(b + 1e-9));
+  if (k1 - k0 + 1 >= 2) {
+    // Every k-th decade, the multiples of k, so that zooming out keeps 1 among the ticks.
+    const int every = std::max(1, (k1 - k0 + target) / target);
+    t.step = every;
+    for (int k = static_cast<int>(std::ceil(double(k0) / every)) * every; k <= k1; k += every)
+      t.values.push_back(std::pow(10.0, k));
+    return t;
+  }
+  for (int k = static_cast<int>(std::floor(a)) - 1; k <= k1 + 1; ++k)
+    for (const double m : {1.0, 2.0, 5.0}) {
+      const double v = m * std::pow(10.0, k);
+      if (v >= lo * (1 - 1e-12) && v <= hi * (1 + 1e-12)) t.values.push_back(v);
+    }
+  if (t.values.size() >= 2) return t;
+  return nice_ticks(lo, hi, target);
+}
+
+std::string log_tick_label(double v) {
+  if (!(v > 0) || !std::isfinite(v)) return tick_label(v, 0);
+  const int k = static_cast<int>(std::floor(std::log10(v) + 1e-9));
+  if (k >= -2 && k <= 2) return tick_label(v, std::max(0, -k));
+  const long m = std::lround(v / std::pow(10.0, k));
+  std::string s = std::to_string(m) + "e";
+  if (k < 0) s += "\u2212";
+  s += std::to_string(std::abs(k));
+  return s;
+}
+
+std::string axis_label(double v, const Ticks& t) {
+  return t.log ? log_tick_label(v) : tick_label(v, t.decimals);
+}
+
 namespace {
 
 // Indices [lo, hi) of the samples with x in [x0, x1], widened by one sample on each side so

@@ -12,10 +12,20 @@ struct Ticks {
   double step = 1.0;
   std::vector<double> values;
   int decimals = 0;
+  bool log = false;  // values are decades (or 1-2-5 of them), labelled by log_tick_label
 };
 Ticks nice_ticks(double lo, double hi, int target);
 // "0.25", "−1.5" (a real minus sign), never "-0".
 std::string tick_label(double v, int decimals);
+
+// Ticks of a log10 axis over [lo, hi] (0 < lo < hi, data units): every decade inside when there
+// are two or more (every k-th when there are many more than `target`), else 1, 2 and 5 of each
+// decade, else (less than a factor of 2.5) nice_ticks' linear ones.
+Ticks log_ticks(double lo, double hi, int target);
+// "0.01", "0.2", "1", "50", "100" from 10^-2 to 10^2, "1e3", "2e−3" beyond.
+std::string log_tick_label(double v);
+// The label of one of `t`'s values, as its kind of ticks writes it.
+std::string axis_label(double v, const Ticks& t);
 
 struct Point {
   float x, y;

@@ -11,7 +11,8 @@ namespace tubeguard::render {
 std::vector<Plotter::Entry> Plotter::entries(const Panel& p) const {
   std::vector<Entry> e;
   for (const Series& s : p.series)
-    if (!s.label.empty()) e.push_back({s.label, color(s.color), s.width, s.dash});
+    if (!s.label.empty())
+      e.push_back({s.label, color(s.color), s.width, s.dash, s.marker, s.marker_size, s.line});
   for (const HLine& h : p.hlines)
     if (!h.label.empty()) e.push_back({h.label, color(h.color), h.width, h.dash});
   return e;
@@ -24,12 +25,19 @@ int Plotter::crowding(const Panel& p, const Rect& box, const Axis& xa, const Axi
   // sparse series and a dense one weigh alike: by how much of their stroke would be hidden.
   constexpr float kStep = 3.0f;
   int count = 0;
-  const double by0 = (box.y1 - ya.b()) / ya.a(), by1 = (box.y0 - ya.b()) / ya.a();
+  const double by0 = ya.inv(box.y1), by1 = ya.inv(box.y0);
   for (const Series& s : p.series) {
     const std::size_t n = std::min(s.x.size(), s.y.size());
     if (n == 0) continue;
+    if (!s.line) {
+      // A marker hidden weighs as much as a few pixels of stroke.
+      const double bx0 = xa.inv(box.x0), bx1 = xa.inv(box.x1);
+      for (std::size_t i = 0; i < n; ++i)
+        if (s.x[i] >= bx0 && s.x[i] <= bx1 && s.y[i] >= by0 && s.y[i] <= by1) count += 4;
+      continue;
+    }
     for (float px = box.x0; px <= box.x1; px += kStep) {
-      const double xv = (px - xa.b()) / xa.a();
+      const double xv = xa.inv(px);
       const std::size_t i = std::lower_bound(s.x.begin(), s.x.begin() + n, xv) - s.x.begin();
       if (i == 0 || i >= n) continue;
       const double x0 = s.x[i - 1], x1 = s.x[i], y0 = s.y[i - 1], y1 = s.y[i];
@@ -72,7 +80,10 @@ void Plotter::legend(const Panel& p, const Rect& a, const Axis& xa, const Axis& 
   c_.frame(box, pal_.grid, std::max(1.0f, std::round(s)));
   for (std::size_t i = 0; i < es.size(); ++i) {
     const float cy = box.y0 + pad + row * (i + 0.5f);
-    c_.hline(box.x0 + pad, box.x0 + pad + sample, cy, es[i].color, es[i].width * s, es[i].dash);
+    if (es[i].line)
+      c_.hline(box.x0 + pad, box.x0 + pad + sample, cy, es[i].color, es[i].width * s, es[i].dash);
+    c_.mark({box.x0 + pad + sample / 2, cy}, 0.5f * es[i].marker_size * s, es[i].marker,
+            es[i].color);
     c_.text(box.x0 + pad * 2 + sample, cy, es[i].label, st_.legend, pal_.text, Align::left,
             VAlign::middle);
   }

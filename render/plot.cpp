@@ -18,11 +18,19 @@ constexpr Color over(Color c, Color under) {
           c.b * c.a + under.b * (1 - c.a), 1.0f};
 }
 
+// A line's x is ascending: its first and last finite values bound it. Markers-only series may
+// be in any order, and on a log axis only positive values count.
 std::pair<double, double> x_extent(const Figure& f) {
   double lo = std::numeric_limits<double>::infinity(), hi = -lo;
   for (const Panel& p : f.panels)
     for (const Series& s : p.series) {
       const std::size_t n = std::min(s.x.size(), s.y.size());
+      if (!s.line || f.xlog) {
+        for (std::size_t i = 0; i < n; ++i)
+          if (std::isfinite(s.x[i]) && (!f.xlog || s.x[i] > 0))
+            lo = std::min(lo, s.x[i]), hi = std::max(hi, s.x[i]);
+        continue;
+      }
       for (std::size_t i = 0; i < n; ++i)
         if (std::isfinite(s.x[i])) {
           lo = std::min(lo, s.x[i]);
@@ -34,9 +42,35 @@ std::pair<double, double> x_extent(const Figure& f) {
           break;
         }
     }
+  if (f.xlog) {
+    if (!std::isfinite(lo)) return {1.0, 10.0};
+    if (hi <= lo) return {lo / 10, hi * 10};
+    return {lo, hi};
+  }
   if (!std::isfinite(lo)) return {0.0, 1.0};
   if (hi <= lo) return {lo - 1.0, hi + 1.0};
   return {lo, hi};
+}
+
+// Calls put(v) for every y value of the panel's series over [x0, x1]: the points, and the ends
+// of their error bars.
+template <class Put>
+void each_y(const Panel& p, double x0, double x1, Put put) {
+  for (const Series& s : p.series) {
+    const std::size_t n = std::min(s.x.size(), s.y.size());
+    const bool bars = s.y_lo.size() == n && s.y_hi.size() == n;
+    auto at = [&](std::size_t i) {
+      put(s.y[i]);
+      if (bars) put(s.y_lo[i]), put(s.y_hi[i]);
+    };
+    if (!s.line) {
+      for (std::size_t i = 0; i < n; ++i)
+        if (s.x[i] >= x0 && s.x[i] <= x1) at(i);
+      continue;
+    }
+    const std::size_t i0 = std::lower_bound(s.x.begin(), s.x.begin() + n, x0) - s.x.begin();
+    for (std::size_t i = i0; i < n && s.x[i] <= x1; ++i) at(i);
+  }
 }
 
 }  // namespace
@@ -77,18 +111,13 @@ std::pair<double, double> data_range(const Panel& panel, const std::vector<int>&
                                      const std::vector<Panel>& panels, double x0, double x1,
                                      bool with_hlines) {
   double lo = std::numeric_limits<double>::infinity(), hi = -lo;
-  auto scan = [&](const Panel& p) {
-    for (const Series& s : p.series) {
-      const std::size_t n = std::min(s.x.size(), s.y.size());
-      const std::size_t i0 = std::lower_bound(s.x.begin(), s.x.begin() + n, x0) - s.x.begin();
-      for (std::size_t i = i0; i < n && s.x[i] <= x1; ++i)
-        if (std::isfinite(s.y[i])) lo = std::min(lo, s.y[i]), hi = std::max(hi, s.y[i]);
-    }
+  auto put = [&](double y) {
+    if (std::isfinite(y)) lo = std::min(lo, y), hi = std::max(hi, y);
   };
   if (sources.empty()) {
-    scan(panel);
+    each_y(panel, x0, x1, put);
   } else {
-    for (int i : sources) scan(panels[i]);
+    for (int i : sources) each_y(panels[i], x0, x1, put);
   }
   if (with_hlines)
     for (const HLine& h : panel.hlines)
@@ -98,6 +127,20 @@ std::pair<double, double> data_range(const Panel& panel, const std::vector<int>&
     const double d = std::max(std::fabs(hi) * 0.1, 0.5);
     return {lo - d, hi + d};
   }
+  const double pad = 0.05 * (hi - lo);
+  return {lo - pad, hi + pad};
+}
+
+std::pair<double, double> log_data_range(const Panel& panel, double x0, double x1) {
+  double lo = std::numeric_limits<double>::infinity(), hi = -lo;
+  auto put = [&](double y) {
+    if (std::isfinite(y) && y > 0)
+      lo = std::min(lo, std::log10(y)), hi = std::max(hi, std::log10(y));
+  };
+  each_y(panel, x0, x1, put);
+  for (const HLine& h : panel.hlines) put(h.y);
+  if (!std::isfinite(lo)) return {0.0, 1.0};
+  if (hi - lo < 1e-9) return {lo - 0.5, hi + 0.5};
   const double pad = 0.05 * (hi - lo);
   return {lo - pad, hi + pad};
 }
@@ -144,18 +187,32 @@ Plotter::Layout Plotter::layout() {
   float label_w = 0;
   for (int i = 0; i < n; ++i) {
     const Panel& p = f_.panels[i];
-    const auto r = p.ylim ? *p.ylim : data_range(p, {}, f_.panels, x0, x1, true);
     const float py0 = top + i * (ph + gap);
-    l.ys[i] = {r.first, r.second, py0 + ph, py0};
-    l.yt[i] = nice_ticks(r.first, r.second, std::clamp(int(ph / (42 * s)), 2, 8));
+    const int target = std::clamp(int(ph / (42 * s)), 2, 8);
+    if (p.ylog) {
+      const auto r = p.ylim ? std::pair{std::log10(p.ylim->first), std::log10(p.ylim->second)}
+                            : log_data_range(p, x0, x1);
+      l.ys[i] = {r.first, r.second, py0 + ph, py0, true};
+      l.yt[i] = log_ticks(std::pow(10.0, r.first), std::pow(10.0, r.second), target);
+    } else {
+      const auto r = p.ylim ? *p.ylim : data_range(p, {}, f_.panels, x0, x1, true);
+      l.ys[i] = {r.first, r.second, py0 + ph, py0};
+      l.yt[i] = nice_ticks(r.first, r.second, target);
+    }
     for (double v : l.yt[i].values)
-      if (v >= r.first - 1e-12 && v <= r.second + 1e-12)
-        label_w = std::max(label_w, c_.text_width(tick_label(v, l.yt[i].decimals), st_.tick));
+      if (l.ys[i].holds(v))
+        label_w = std::max(label_w, c_.text_width(axis_label(v, l.yt[i]), st_.tick));
   }
   const float left = st_.pad() + st_.label * s * 1.6f + label_w + 8 * s;
   const float right = W - 18 * s;
-  l.xa = {x0, x1, left, std::max(left + 8, right)};
-  l.xt = nice_ticks(x0, x1, std::clamp(int((right - left) / (110 * s)), 2, 12));
+  const int target = std::clamp(int((right - left) / (110 * s)), 2, 12);
+  if (f_.xlog) {
+    l.xa = {std::log10(x0), std::log10(x1), left, std::max(left + 8, right), true};
+    l.xt = log_ticks(x0, x1, target);
+  } else {
+    l.xa = {x0, x1, left, std::max(left + 8, right)};
+    l.xt = nice_ticks(x0, x1, target);
+  }
   return l;
 }
 
@@ -228,19 +285,17 @@ void Plotter::tick_labels(const Rect& a, const Axis& xa, const Axis& ya, const T
                           const Ticks& yt, bool bottom, float fw) {
   const float s = st_.s;
   for (double v : yt.values) {
-    if (v < ya.lo - 1e-12 || v > ya.hi + 1e-12) continue;
+    if (!ya.holds(v)) continue;
     const float y = std::round(ya.map(v)) + 0.5f;
     c_.hline(a.x0 - 5 * s, a.x0, y, pal_.frame, fw, Dash::solid);
-    c_.text(a.x0 - 8 * s, y, tick_label(v, yt.decimals), st_.tick, pal_.text, Align::right,
-            VAlign::middle);
+    c_.text(a.x0 - 8 * s, y, axis_label(v, yt), st_.tick, pal_.text, Align::right, VAlign::middle);
   }
   for (double v : xt.values) {
-    if (v < xa.lo - 1e-12 || v > xa.hi + 1e-12) continue;
+    if (!xa.holds(v)) continue;
     const float x = std::round(xa.map(v)) + 0.5f;
     c_.vline(x, a.y1, a.y1 + 5 * s, pal_.frame, fw, Dash::solid);
     if (bottom)
-      c_.text(x, a.y1 + 8 * s, tick_label(v, xt.decimals), st_.tick, pal_.text, Align::center,
-              VAlign::top);
+      c_.text(x, a.y1 + 8 * s, axis_label(v, xt), st_.tick, pal_.text, Align::center, VAlign::top);
   }
 }
 
@@ -282,24 +337,91 @@ void Plotter::marker_labels(const Rect& a, const Axis& xa) {
   }
 }
 
+// The line (stepped and on log axes through copies of its values in the axes' terms), the
+// error bars, then the markers over both.
 void Plotter::series(const Series& se, const Axis& xa, const Axis& ya, float width_factor) {
   const float w = se.width * st_.s * width_factor;
+  if (se.line && !se.step && !xa.log && !ya.log) {
+    line(se.x, se.y, xa, ya, color(se.color), w, se.dash);
+  } else if (se.line) {
+    const std::size_t n = std::min(se.x.size(), se.y.size());
+    std::vector<double> x, y;
+    x.reserve(se.step ? 2 * n : n);
+    y.reserve(x.capacity());
+    for (std::size_t i = 0; i < n; ++i) {
+      x.push_back(xa.t(se.x[i]));
+      y.push_back(ya.t(se.y[i]));
+      if (se.step && i + 1 < n && std::isfinite(se.y[i]))
+        x.push_back(xa.t(se.x[i + 1])), y.push_back(y.back());
+    }
+    const Axis lx{xa.lo, xa.hi, xa.p0, xa.p1}, ly{ya.lo, ya.hi, ya.p0, ya.p1};
+    line(x, y, lx, ly, color(se.color), w, se.dash);
+  }
+  error_bars(se, xa, ya, width_factor);
+  point_markers(se, xa, ya, width_factor);
+}
+
+// A polyline through (x, y) on linear axes, as bands where it is much denser than the pixels.
+void Plotter::line(const std::vector<double>& x, const std::vector<double>& y, const Axis& xa,
+                   const Axis& ya, Color c, float w, Dash dash) {
   // Dense: more than two samples a pixel column, where a band is the same picture for a
   // fraction of the triangles (llvmpipe's cost is per triangle).
-  if (count_in(se.x, xa.lo, xa.hi) > 2 * static_cast<std::size_t>(std::fabs(xa.p1 - xa.p0))) {
-    const Bands b = bands(se.x, se.y, xa.lo, xa.hi, xa.a(), xa.b(), ya.a(), ya.b());
+  if (count_in(x, xa.lo, xa.hi) > 2 * static_cast<std::size_t>(std::fabs(xa.p1 - xa.p0))) {
+    const Bands b = bands(x, y, xa.lo, xa.hi, xa.a(), xa.b(), ya.a(), ya.b());
     for (std::size_t r = 0; r < b.starts.size(); ++r) {
       const std::size_t first = b.starts[r];
       const std::size_t end = r + 1 < b.starts.size() ? b.starts[r + 1] : b.columns.size();
-      c_.band(b.columns.data() + first, end - first, color(se.color), w, se.dash);
+      c_.band(b.columns.data() + first, end - first, c, w, dash);
     }
     return;
   }
-  const Runs runs = envelope(se.x, se.y, xa.lo, xa.hi, xa.a(), xa.b(), ya.a(), ya.b());
+  const Runs runs = envelope(x, y, xa.lo, xa.hi, xa.a(), xa.b(), ya.a(), ya.b());
   for (std::size_t r = 0; r < runs.starts.size(); ++r) {
     const std::size_t b = runs.starts[r];
     const std::size_t e = r + 1 < runs.starts.size() ? runs.starts[r + 1] : runs.points.size();
-    if (e > b) c_.polyline(runs.points.data() + b, e - b, color(se.color), w, se.dash);
+    if (e > b) c_.polyline(runs.points.data() + b, e - b, c, w, dash);
+  }
+}
+
+namespace {
+
+// Whether pixel p is within `margin` of the axis's pixel range: what lies further is never seen.
+bool near_axis(float p, const Axis& a, float margin) {
+  return std::isfinite(p) && p >= std::min(a.p0, a.p1) - margin &&
+         p <= std::max(a.p0, a.p1) + margin;
+}
+
+}  // namespace
+
+// A vertical stroke from y_lo to y_hi at each point, capped at either end as wide as the marker.
+void Plotter::error_bars(const Series& se, const Axis& xa, const Axis& ya, float width_factor) {
+  const std::size_t n = std::min(se.x.size(), se.y.size());
+  if (se.y_lo.size() != n || se.y_hi.size() != n) return;
+  const float s = st_.s * width_factor, w = std::max(1.0f, 0.6f * se.width * s);
+  const float cap = 0.5f * (se.marker == Shape::none ? 7.0f : se.marker_size) * s;
+  const Color c = color(se.color);
+  for (std::size_t i = 0; i < n; ++i) {
+    if (!std::isfinite(se.x[i]) || !std::isfinite(se.y_lo[i]) || !std::isfinite(se.y_hi[i]))
+      continue;
+    const float x = xa.map(se.x[i]);
+    if (!near_axis(x, xa, cap)) continue;
+    const float lo = std::clamp(ya.map(se.y_lo[i]), -1e6f, 1e6f);
+    const float hi = std::clamp(ya.map(se.y_hi[i]), -1e6f, 1e6f);
+    c_.vline(x, lo, hi, c, w, Dash::solid);
+    c_.hline(x - cap, x + cap, lo, c, w, Dash::solid);
+    c_.hline(x - cap, x + cap, hi, c, w, Dash::solid);
+  }
+}
+
+void Plotter::point_markers(const Series& se, const Axis& xa, const Axis& ya, float width_factor) {
+  if (se.marker == Shape::none) return;
+  const float half = 0.5f * se.marker_size * st_.s * width_factor;
+  const Color c = color(se.color);
+  const std::size_t n = std::min(se.x.size(), se.y.size());
+  for (std::size_t i = 0; i < n; ++i) {
+    if (!std::isfinite(se.x[i]) || !std::isfinite(se.y[i])) continue;
+    const Point p{xa.map(se.x[i]), ya.map(se.y[i])};
+    if (near_axis(p.x, xa, half) && near_axis(p.y, ya, half)) c_.mark(p, half, se.marker, c);
   }
 }
 

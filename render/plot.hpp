@@ -4,6 +4,7 @@
 #pragma once
 
 #include <array>
+#include <cmath>
 #include <cstddef>
 #include <optional>
 #include <string>
@@ -22,12 +23,21 @@ struct Palette {
 };
 Palette palette(Theme theme);
 
+// lo and hi are in the axis's own terms: log10 of the data's on a log axis. map() and holds()
+// take data values, inv() gives them.
 struct Axis {
   double lo, hi;
   float p0, p1;  // pixels of lo and hi
+  bool log = false;
   double a() const { return (p1 - p0) / (hi - lo); }
   double b() const { return p0 - a() * lo; }
-  float map(double v) const { return static_cast<float>(a() * v + b()); }
+  double t(double v) const { return log ? std::log10(v) : v; }
+  float map(double v) const { return static_cast<float>(a() * t(v) + b()); }
+  double inv(double px) const {
+    const double u = (px - b()) / a();
+    return log ? std::pow(10.0, u) : u;
+  }
+  bool holds(double v) const { return t(v) >= lo - 1e-12 && t(v) <= hi + 1e-12; }
 };
 
 // The y range that shows a panel's data over [x0, x1], padded; `sources` (when not empty)
@@ -35,6 +45,8 @@ struct Axis {
 std::pair<double, double> data_range(const Panel& panel, const std::vector<int>& sources,
                                      const std::vector<Panel>& panels, double x0, double x1,
                                      bool with_hlines);
+// The same for a log10 y axis, in log10 terms: its positive values and reference lines.
+std::pair<double, double> log_data_range(const Panel& panel, double x0, double x1);
 
 struct Style {
   float s;  // scale
@@ -59,6 +71,9 @@ class Plotter {
     Color color;
     float width;
     Dash dash;
+    Shape marker = Shape::none;
+    float marker_size = 0;
+    bool line = true;
   };
 
   // plot.cpp
@@ -74,6 +89,10 @@ class Plotter {
   std::pair<std::string, float> fit(const std::string& text, float size, float room);
   void marker_labels(const Rect& a, const Axis& xa);
   void series(const Series& se, const Axis& xa, const Axis& ya, float width_factor);
+  void line(const std::vector<double>& x, const std::vector<double>& y, const Axis& xa,
+            const Axis& ya, Color c, float w, Dash dash);
+  void error_bars(const Series& se, const Axis& xa, const Axis& ya, float width_factor);
+  void point_markers(const Series& se, const Axis& xa, const Axis& ya, float width_factor);
   Color color(int index) const;
 
   // overlay.cpp
