@@ -54,8 +54,8 @@ struct Series {
   bool line = true;            // false: markers and error bars only
   bool step = false;           // post-steps: y[i] holds from x[i] to x[i + 1] (an empirical CDF)
   // Vertical error bars from y_lo[i] to y_hi[i]: empty for none, else as long as x (NaN at a
-  // point: no bar there).
-  std::vector<double> y_lo, y_hi;
+  // point: no bar there). Initialised, so that brace initialisers may stop before them.
+  std::vector<double> y_lo = {}, y_hi = {};
 };
 
 // A horizontal reference line across a panel (threshold, setpoint, brim).
@@ -69,6 +69,7 @@ struct HLine {
 
 struct Panel {
   std::string ylabel;  // with unit
+  std::string title;   // boxed in the top-left corner (the legend keeps clear of it)
   std::vector<Series> series;
   std::vector<HLine> hlines;
   std::optional<std::pair<double, double>> ylim;  // automatic when absent
@@ -101,6 +102,7 @@ struct Inset {
 
 struct Figure {
   std::string title;
+  std::string caption;  // a line of small text under the title: how to read the figure
   std::string xlabel = "time [s]";
   std::vector<Panel> panels;
   std::vector<Span> spans;

@@ -18,32 +18,47 @@ std::vector<Plotter::Entry> Plotter::entries(const Panel& p) const {
   return e;
 }
 
+namespace {
+
+// Lines are sampled every few pixels across a box (interpolated between samples), so a sparse
+// series and a dense one weigh alike: by how much of their stroke would be hidden.
+constexpr float kStep = 3.0f;
+
+// The samples of a line's stroke in `box`, whose y runs over [by0, by1] in data terms.
+int hidden_stroke(const Series& s, const Rect& box, const Axis& xa, double by0, double by1) {
+  const std::size_t n = std::min(s.x.size(), s.y.size());
+  int count = 0;
+  for (float px = box.x0; px <= box.x1; px += kStep) {
+    const double xv = xa.inv(px);
+    const std::size_t i = std::lower_bound(s.x.begin(), s.x.begin() + n, xv) - s.x.begin();
+    if (i == 0 || i >= n) continue;
+    const double x0 = s.x[i - 1], x1 = s.x[i], y0 = s.y[i - 1], y1 = s.y[i];
+    const double yv = x1 > x0 ? y0 + (y1 - y0) * (xv - x0) / (x1 - x0) : y1;
+    if (yv >= by0 && yv <= by1) ++count;
+  }
+  return count;
+}
+
+// Markers-only: a marker hidden weighs as much as a few samples of stroke.
+int hidden_points(const Series& s, const Rect& box, const Axis& xa, double by0, double by1) {
+  const std::size_t n = std::min(s.x.size(), s.y.size());
+  const double bx0 = xa.inv(box.x0), bx1 = xa.inv(box.x1);
+  int count = 0;
+  for (std::size_t i = 0; i < n; ++i)
+    if (s.x[i] >= bx0 && s.x[i] <= bx1 && s.y[i] >= by0 && s.y[i] <= by1) count += 4;
+  return count;
+}
+
+}  // namespace
+
 // How much of the panel's data a box would hide: the corner with the least wins, as
 // matplotlib's "best" legend placement does.
 int Plotter::crowding(const Panel& p, const Rect& box, const Axis& xa, const Axis& ya) const {
-  // Lines are sampled every few pixels across the box (interpolated between samples), so a
-  // sparse series and a dense one weigh alike: by how much of their stroke would be hidden.
-  constexpr float kStep = 3.0f;
   int count = 0;
   const double by0 = ya.inv(box.y1), by1 = ya.inv(box.y0);
   for (const Series& s : p.series) {
-    const std::size_t n = std::min(s.x.size(), s.y.size());
-    if (n == 0) continue;
-    if (!s.line) {
-      // A marker hidden weighs as much as a few pixels of stroke.
-      const double bx0 = xa.inv(box.x0), bx1 = xa.inv(box.x1);
-      for (std::size_t i = 0; i < n; ++i)
-        if (s.x[i] >= bx0 && s.x[i] <= bx1 && s.y[i] >= by0 && s.y[i] <= by1) count += 4;
-      continue;
-    }
-    for (float px = box.x0; px <= box.x1; px += kStep) {
-      const double xv = xa.inv(px);
-      const std::size_t i = std::lower_bound(s.x.begin(), s.x.begin() + n, xv) - s.x.begin();
-      if (i == 0 || i >= n) continue;
-      const double x0 = s.x[i - 1], x1 = s.x[i], y0 = s.y[i - 1], y1 = s.y[i];
-      const double yv = x1 > x0 ? y0 + (y1 - y0) * (xv - x0) / (x1 - x0) : y1;
-      if (yv >= by0 && yv <= by1) ++count;
-    }
+    if (std::min(s.x.size(), s.y.size()) == 0) continue;
+    count += s.line ? hidden_stroke(s, box, xa, by0, by1) : hidden_points(s, box, xa, by0, by1);
   }
   for (const HLine& h : p.hlines)
     if (h.y >= by0 && h.y <= by1) count += static_cast<int>(box.w() / kStep);
@@ -59,6 +74,25 @@ std::array<Rect, 4> Plotter::corners(const Rect& a, float w, float h) const {
           Rect{a.x0 + m, a.y1 - m - h, a.x0 + m + w, a.y1 - m}};
 }
 
+// The box of the panel's title in its top-left corner, when it has one that fits.
+std::optional<Rect> Plotter::title_box(const Panel& p, const Rect& a) {
+  if (p.title.empty()) return std::nullopt;
+  const float s = st_.s, pad = 6 * s, m = 8 * s;
+  const float w = c_.text_width(p.title, st_.legend) + 2 * pad, h = st_.legend * s * 1.45f + pad;
+  if (w > a.w() - 2 * m || h > a.h() - 2 * m) return std::nullopt;
+  return Rect{a.x0 + m, a.y0 + m, a.x0 + m + w, a.y0 + m + h};
+}
+
+void Plotter::panel_title(const Panel& p, const Rect& a) {
+  const std::optional<Rect> box = title_box(p, a);
+  if (!box) return;
+  const float s = st_.s;
+  c_.rect(*box, pal_.legend_bg);
+  c_.frame(*box, pal_.grid, std::max(1.0f, std::round(s)));
+  c_.text(box->x0 + 6 * s, (box->y0 + box->y1) / 2, p.title, st_.legend, pal_.text, Align::left,
+          VAlign::middle);
+}
+
 void Plotter::legend(const Panel& p, const Rect& a, const Axis& xa, const Axis& ya) {
   if (!p.legend) return;
   const std::vector<Entry> es = entries(p);
@@ -70,8 +104,10 @@ void Plotter::legend(const Panel& p, const Rect& a, const Axis& xa, const Axis& 
   if (w > a.w() - 16 * s || h > a.h() - 16 * s) return;  // no room: a legend would hide all
   int best = 0, best_count = std::numeric_limits<int>::max();
   const auto cs = corners(a, w, h);
+  const std::optional<Rect> title = title_box(p, a);
   for (int i = 0; i < 4; ++i) {
     if (inset_box_ && cs[i].intersects(*inset_box_)) continue;
+    if (title && cs[i].intersects(*title)) continue;
     const int n = crowding(p, cs[i], xa, ya);
     if (n < best_count) best = i, best_count = n;
   }

@@ -18,30 +18,33 @@ constexpr Color over(Color c, Color under) {
           c.b * c.a + under.b * (1 - c.a), 1.0f};
 }
 
-// A line's x is ascending: its first and last finite values bound it. Markers-only series may
-// be in any order, and on a log axis only positive values count.
+// Widens [lo, hi] to a series' x. A line's x is ascending: its first and last finite values
+// bound it. Markers-only series may be in any order, and on a log axis only positive values
+// count.
+void x_extent_of(const Series& s, bool xlog, double& lo, double& hi) {
+  const std::size_t n = std::min(s.x.size(), s.y.size());
+  if (!s.line || xlog) {
+    for (std::size_t i = 0; i < n; ++i)
+      if (std::isfinite(s.x[i]) && (!xlog || s.x[i] > 0))
+        lo = std::min(lo, s.x[i]), hi = std::max(hi, s.x[i]);
+    return;
+  }
+  for (std::size_t i = 0; i < n; ++i)
+    if (std::isfinite(s.x[i])) {
+      lo = std::min(lo, s.x[i]);
+      break;
+    }
+  for (std::size_t i = n; i-- > 0;)
+    if (std::isfinite(s.x[i])) {
+      hi = std::max(hi, s.x[i]);
+      break;
+    }
+}
+
 std::pair<double, double> x_extent(const Figure& f) {
   double lo = std::numeric_limits<double>::infinity(), hi = -lo;
   for (const Panel& p : f.panels)
-    for (const Series& s : p.series) {
-      const std::size_t n = std::min(s.x.size(), s.y.size());
-      if (!s.line || f.xlog) {
-        for (std::size_t i = 0; i < n; ++i)
-          if (std::isfinite(s.x[i]) && (!f.xlog || s.x[i] > 0))
-            lo = std::min(lo, s.x[i]), hi = std::max(hi, s.x[i]);
-        continue;
-      }
-      for (std::size_t i = 0; i < n; ++i)
-        if (std::isfinite(s.x[i])) {
-          lo = std::min(lo, s.x[i]);
-          break;
-        }
-      for (std::size_t i = n; i-- > 0;)
-        if (std::isfinite(s.x[i])) {
-          hi = std::max(hi, s.x[i]);
-          break;
-        }
-    }
+    for (const Series& s : p.series) x_extent_of(s, f.xlog, lo, hi);
   if (f.xlog) {
     if (!std::isfinite(lo)) return {1.0, 10.0};
     if (hi <= lo) return {lo / 10, hi * 10};
@@ -156,6 +159,11 @@ void Plotter::draw() {
   const int n = static_cast<int>(f_.panels.size());
   if (!f_.title.empty())
     c_.text(W / 2, st_.pad(), f_.title, st_.title, pal_.text, Align::center, VAlign::top);
+  if (!f_.caption.empty()) {
+    const float y = st_.pad() + (f_.title.empty() ? 0 : st_.title * st_.s * 1.5f);
+    const auto [caption, size] = fit(f_.caption, st_.note, W - 2 * st_.pad());
+    c_.text(W / 2, y, caption, size, pal_.muted, Align::center, VAlign::top);
+  }
 
   std::vector<Rect> areas(n);
   for (int i = 0; i < n; ++i) {
@@ -163,7 +171,10 @@ void Plotter::draw() {
     panel(f_.panels[i], areas[i], l.xa, l.ys[i], l.xt, l.yt[i], i == n - 1, i == 0);
   }
   if (f_.inset && f_.inset->host < n) inset(*f_.inset, areas[f_.inset->host], l.xa, l.ys);
-  for (int i = 0; i < n; ++i) legend(f_.panels[i], areas[i], l.xa, l.ys[i]);
+  for (int i = 0; i < n; ++i) {
+    panel_title(f_.panels[i], areas[i]);
+    legend(f_.panels[i], areas[i], l.xa, l.ys[i]);
+  }
   c_.text(l.xa.p0 + (l.xa.p1 - l.xa.p0) / 2, H - st_.pad(), f_.xlabel, st_.label, pal_.text,
           Align::center, VAlign::bottom);
 }
@@ -176,6 +187,7 @@ Plotter::Layout Plotter::layout() {
   x0_ = x0, x1_ = x1;
   const int n = static_cast<int>(f_.panels.size());
   float top = st_.pad() + (f_.title.empty() ? 0 : st_.title * s * 1.5f);
+  if (!f_.caption.empty()) top += st_.note * s * 1.6f;
   const float marker_row = f_.markers.empty() ? 0 : st_.note * s * 1.5f;
   top += marker_row;
   const float bottom = H - st_.pad() - st_.tick * s * 1.5f - st_.label * s * 1.6f;

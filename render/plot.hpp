@@ -99,6 +99,8 @@ class Plotter {
   std::vector<Entry> entries(const Panel& p) const;
   int crowding(const Panel& p, const Rect& box, const Axis& xa, const Axis& ya) const;
   std::array<Rect, 4> corners(const Rect& a, float w, float h) const;
+  std::optional<Rect> title_box(const Panel& p, const Rect& a);
+  void panel_title(const Panel& p, const Rect& a);
   void legend(const Panel& p, const Rect& a, const Axis& xa, const Axis& ya);
   void inset(const Inset& in, const Rect& host, const Axis& xa, const std::vector<Axis>& ys);
   void inset_window(const Rect& host, const Axis& xa, const Axis& hy, const Axis& ix,

@@ -325,6 +325,54 @@ TEST(LogTicks, LessThanTwoDecadesUseOneTwoFive) {
   }
 }
 
+// ---- caption and panel titles -----------------------------------------------------------------
+
+TEST(SeriesStyle, CaptionTakesARowUnderTheTitle) {
+  Figure f = OnePanel();
+  f.title = "Campaign";
+  const Frame without = FrameOf(f);
+  f.caption = "no false alarm: drawn at 0.5 / hours observed";
+  const Frame with = FrameOf(f);
+  ASSERT_TRUE(with.found()) << with;
+  EXPECT_GT(with.top, without.top + 10) << "expected the plots to start lower";
+  const Image img = R().draw(f);
+  EXPECT_GT(Count(img, 0, without.top - 4, img.width - 1, with.top - 2,
+                  [](Rgb p) { return Inked(p, kMuted); }),
+            20)
+      << "expected the caption's text between the title and the plot";
+}
+
+TEST(SeriesStyle, PanelTitleIsBoxedTopLeftAndTheLegendKeepsClear) {
+  Figure f = OnePanel();
+  const Frame fr = FrameOf(f);
+  ASSERT_TRUE(fr.found()) << fr;
+  auto dark_top_left = [&](const Image& img) {
+    return Count(img, fr.left + 10, fr.top + 10, fr.left + 100, fr.top + 26,
+                 [](Rgb p) { return DarkNeutral(p, 120); });
+  };
+  EXPECT_EQ(dark_top_left(R().draw(f)), 0);
+  f.panels[0].title = "radius=0.01";
+  EXPECT_GT(dark_top_left(R().draw(f)), 20) << "expected the title's text in the top-left corner";
+  // The data low in the panel would put the legend top right; a title wide enough that the two
+  // would overlap sends it to the bottom (which it then shares with the data) instead.
+  Figure g = f;
+  g.panels[0].title.clear();
+  Series s;
+  s.label = "a long enough legend entry";
+  s.x = {0, 10};
+  s.y = {0.1, 0.1};
+  g.panels[0].series.push_back(s);
+  auto legend_bottom = [&](const Image& img) {
+    return Count(img, fr.left + 5, int(fr.py(0.3)), fr.right - 5, fr.bottom - 5,
+                 [](Rgb p) { return DarkNeutral(p, 120); });
+  };
+  EXPECT_EQ(legend_bottom(R().draw(g)), 0) << "expected the legend top right without a title";
+  g.panels[0].title = std::string(18, 'W');
+  const Image img = R().draw(g);
+  EXPECT_GT(dark_top_left(img), 20) << "expected the wide title drawn";
+  EXPECT_GT(legend_bottom(img), 20) << "expected the legend moved to a bottom corner";
+}
+
 // ---- validate ---------------------------------------------------------------------------------
 
 std::string Refused(const std::function<void(Figure&)>& change) {

@@ -1,0 +1,36 @@
+// Figures of a campaign's summary (statistics over many runs), as render::Figure values:
+// the co-design trade-off over the first grid axis, detection against false alarms per
+// detector, and the distribution of detection delays. Pure functions of the summary, so the
+// same summary draws the same PNG bytes.
+#pragma once
+
+#include "api/campaign.hpp"
+#include "render/figure.hpp"
+
+namespace tubeguard::report {
+
+// At most this many curves (combinations of the other axes' values) in the trade-off figure,
+// and grid points (panels) in the others; the caption says when some are left out.
+inline constexpr int kMaxCampaignCurves = 8;
+inline constexpr int kMaxCampaignPanels = 6;
+
+// x: the first grid axis's values (numbers). Top: the mean detection delay of the primary
+// detector's setting over the runs it detected, with a bar from the median to the 90th
+// percentile of those delays; bottom: the mean tracking cost (IAE). One curve per combination
+// of the other axes' values. Throws render::RenderError("grid", ...) without a grid or when
+// the first axis is not numeric at every point.
+render::Figure tradeoff_figure(const api::CampaignSummary& summary);
+
+// A panel per grid point: detection probability against false alarms per hour (log x), one
+// curve per detector through its settings (as configured and swept), ordered by false-alarm
+// rate. A setting without a false alarm is drawn at half an alarm over its attack-free hours
+// (the caption says so); one observed without attack-free time is left out. Throws
+// render::RenderError("attack_free_hours", ...) when no setting has any.
+render::Figure roc_figure(const api::CampaignSummary& summary);
+
+// A panel per grid point: the empirical distribution of detection delays of each detector as
+// configured, as the fraction of attacked runs detected within a delay (so each curve tops out
+// at its detection probability).
+render::Figure delay_figure(const api::CampaignSummary& summary);
+
+}  // namespace tubeguard::report
