@@ -11,6 +11,8 @@
 #include <sstream>
 #include <thread>
 
+#include "report/campaign_figure.hpp"
+
 namespace tubeguard::server {
 
 namespace fs = std::filesystem;
@@ -174,8 +176,21 @@ long run_campaign(const api::Campaign& c, const std::vector<long>& todo, const C
   return written.load();
 }
 
-std::vector<std::pair<std::string, render::Figure>> campaign_figures(const api::CampaignSummary&) {
-  return {};
+std::vector<std::pair<std::string, render::Figure>> campaign_figures(
+    const api::CampaignSummary& s) {
+  std::vector<std::pair<std::string, render::Figure>> out;
+  const std::pair<const char*, render::Figure (*)(const api::CampaignSummary&)> kinds[] = {
+      {"tradeoff.png", report::tradeoff_figure},
+      {"roc.png", report::roc_figure},
+      {"delays.png", report::delay_figure}};
+  for (const auto& [name, make] : kinds) {
+    try {
+      out.emplace_back(name, make(s));
+    } catch (const render::RenderError&) {
+      // Not this campaign's figure: a trade-off needs a numeric grid, a ROC attack-free time.
+    }
+  }
+  return out;
 }
 
 }  // namespace tubeguard::server
