@@ -8,6 +8,7 @@ packages=(
   libgoogle-perftools-dev libosmesa6-dev libfreetype-dev libpng-dev zlib1g-dev fonts-dejavu-core
   libgtest-dev valgrind curl clang libclang-rt-14-dev clang-tidy clang-format
   dpkg-dev file adduser systemd lintian
+  slurmctld slurmd slurm-client munge
 )
 
 # The render benchmark compares against matplotlib: deploy/install-deps.sh --bench
