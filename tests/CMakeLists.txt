@@ -54,6 +54,7 @@ add_subdirectory(report)
 add_subdirectory(server)
 add_subdirectory(app)
 add_subdirectory(deploy)
+add_subdirectory(slurm)
 
 if(TUBEGUARD_BUILD_BENCH)
   add_subdirectory(bench)
