@@ -29,12 +29,12 @@ done
 
 work=$(mktemp -d /tmp/tubeguard-slurm.XXXXXX)
 pids=()   # the daemons, in start order
-jobs=()   # the submitted job ids
+submitted=()   # the job ids, until they are done
 passed=0
 stop_all() {
   local status=$? i
-  if [ ${#jobs[@]} -gt 0 ]; then
-    scancel "${jobs[@]}" 2>/dev/null || true
+  if [ ${#submitted[@]} -gt 0 ]; then
+    scancel "${submitted[@]}" 2>/dev/null || true
     # Let slurmd reap the jobs' steps before it goes.
     for ((i = 0; i < 50; i++)); do
       [ -z "$(squeue -h -o %i 2>/dev/null)" ] && break
@@ -149,7 +149,7 @@ cat "$work/submitted"
 array=$(awk '$1 == "array" { print $2 }' "$work/submitted")
 merge=$(awk '$1 == "merge" { print $2 }' "$work/submitted")
 [[ $array =~ ^[0-9]+$ && $merge =~ ^[0-9]+$ ]] || fail "submit.sh printed no job ids"
-jobs=("$array" "$merge")
+submitted=("$array" "$merge")
 
 merge_state=
 for ((polls = 1; polls <= 6000; polls++)); do
@@ -169,7 +169,7 @@ scontrol show job -o "$array" >"$work/array.txt"
 last_end=$(grep -o 'EndTime=[0-9T:-]*' "$work/array.txt" | cut -d= -f2 | sort | tail -n1)
 merge_start=$(scontrol show job -o "$merge" | grep -o 'StartTime=[0-9T:-]*' | cut -d= -f2)
 [[ ! $merge_start < $last_end ]] || fail "merge started at $merge_start, a shard ended at $last_end"
-jobs=()
+submitted=()
 passed=$((passed + 1))
 
 # --- the same campaign locally, and every deterministic byte compared.
