@@ -15,8 +15,7 @@
 # The base scenario must be inline in the document (a "base" path would have to be in the
 # ConfigMap too). The shard count is written twice below: completions and SHARDS must agree.
 # A failed pod is replaced by one of the same index (backoffLimit counts the failures of all
-# indexes), which writes its shard again: a shard's output depends on the campaign and the
-# index alone.
+# indexes); with --resume it keeps the runs its shard already recorded and runs the rest.
 apiVersion: v1
 kind: ConfigMap
 metadata:
@@ -91,6 +90,7 @@ spec:
             - /out/shard-$(JOB_COMPLETION_INDEX)
             - --jobs
             - $(JOBS)
+            - --resume
             - --quiet
           resources:
             requests:

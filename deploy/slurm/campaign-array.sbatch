@@ -4,7 +4,8 @@
 #   sbatch --array=0-3 [--cpus-per-task=C] campaign-array.sbatch CAMPAIGN.json OUT
 # submit.sh submits this and the merge together. The binary is $TUBEGUARD (default: tubeguard on
 # PATH); sbatch passes the submitting shell's environment on. A task's solves run on
-# --cpus-per-task threads (1 without it).
+# --cpus-per-task threads (1 without it). --resume: a task Slurm requeues (node failure,
+# preemption) keeps the runs its shard already recorded, and a fresh shard folder is simply made.
 #SBATCH --job-name=tubeguard-campaign
 #SBATCH --ntasks=1
 set -euo pipefail
@@ -21,4 +22,4 @@ campaign=$1
 out=$2
 exec "${TUBEGUARD:-tubeguard}" campaign "$campaign" \
   --shard "$SLURM_ARRAY_TASK_ID/$SLURM_ARRAY_TASK_COUNT" \
-  --out "$out/shard-$SLURM_ARRAY_TASK_ID" --jobs "${SLURM_CPUS_PER_TASK:-1}" --quiet
+  --out "$out/shard-$SLURM_ARRAY_TASK_ID" --jobs "${SLURM_CPUS_PER_TASK:-1}" --resume --quiet

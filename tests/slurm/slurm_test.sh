@@ -181,9 +181,9 @@ for f in campaign.json runs.csv summary.csv summary.json; do
   passed=$((passed + 1))
 done
 [ -f "$merged/timings.csv" ] || fail "merge wrote no timings.csv"
-(cd "$work/local" && ls figures/*.png) >"$work/figures.local" 2>/dev/null || true
-(cd "$merged" && ls figures/*.png) >"$work/figures.merged" 2>/dev/null || true
-[ -s "$work/figures.local" ] || fail "local run wrote no figures"
+[[ -d $work/local/figures && -d $merged/figures ]] || fail "no figures/ folder"
+(cd "$work/local" && find figures -name '*.png' | sort) >"$work/figures.local"
+(cd "$merged" && find figures -name '*.png' | sort) >"$work/figures.merged"
 cmp "$work/figures.local" "$work/figures.merged" || fail "the figures differ in name"
 while read -r png; do
   cmp "$work/local/$png" "$merged/$png" || fail "$png differs between the local run and the merge"
@@ -202,4 +202,5 @@ cmp "$work/runs.local" "$work/runs.merged" || fail "the merged runs/ differ in n
 cmp "$work/runs.local" "$work/runs.shards" || fail "the shards' runs are not a split of the runs"
 passed=$((passed + 1))
 
-echo "slurm: $passed checks passed ($(grep -c . "$work/runs.local") runs in $tasks shards)"
+echo "slurm: $passed checks passed ($(grep -c . "$work/runs.local") runs in $tasks shards," \
+  "$(grep -c . "$work/figures.local") figures)"
