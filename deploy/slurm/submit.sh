@@ -2,6 +2,9 @@
 # Runs a tubeguard campaign on a Slurm cluster: an array job of TASKS shards (default 4), then the
 # merge, which starts only once every shard has succeeded (afterok; a failed shard cancels it).
 #   deploy/slurm/submit.sh CAMPAIGN.json OUT [TASKS]
+# After a failure, the same command again: the shards resume (--resume), so the runs already
+# recorded are kept and only the missing ones run. (Resubmitting one task by hand with
+# --array=I would make it shard I of 1: keep TASKS and the whole array.)
 # OUT must be on a file system every node sees; the result is OUT/merged, the shards'
 # logs OUT/logs/. Prints "array ID" and "merge ID", one a line (follow them with squeue or
 # scontrol show job ID). Environment: TUBEGUARD, the binary as the nodes find it (default

@@ -4,7 +4,8 @@
 # small campaign goes through submit.sh as a 3-task array job and its dependent merge, and the
 # merged output must be byte-identical to a local `tubeguard campaign` of the same document
 # (campaign.json, runs.csv, summary.csv, summary.json, every figure). The shards must split the
-# runs between them, each run in exactly one. Needs root (slurmd runs the jobs as root here).
+# runs between them, each run in exactly one, and a second submission to the same folder must
+# redo no run and merge the same bytes. Needs root (slurmd runs the jobs as root here).
 #   slurm_test.sh TUBEGUARD [SOURCE_DIR]
 set -euo pipefail
 export LC_ALL=C
@@ -143,52 +144,67 @@ echo "node $host idle after $polls sinfo polls"
 passed=$((passed + 1))
 
 # --- the campaign through submit.sh: the array, then the merge on afterok.
-TUBEGUARD=$bin "$root/deploy/slurm/submit.sh" "$campaign" "$work/out" "$tasks" >"$work/submitted" ||
-  fail "submit.sh failed"
-cat "$work/submitted"
-array=$(awk '$1 == "array" { print $2 }' "$work/submitted")
-merge=$(awk '$1 == "merge" { print $2 }' "$work/submitted")
-[[ $array =~ ^[0-9]+$ && $merge =~ ^[0-9]+$ ]] || fail "submit.sh printed no job ids"
-submitted=("$array" "$merge")
+submit_and_wait() {
+  local array merge merge_state last_end merge_start polls
+  TUBEGUARD=$bin "$root/deploy/slurm/submit.sh" "$campaign" "$work/out" "$tasks" \
+    >"$work/submitted" || fail "submit.sh failed"
+  cat "$work/submitted"
+  array=$(awk '$1 == "array" { print $2 }' "$work/submitted")
+  merge=$(awk '$1 == "merge" { print $2 }' "$work/submitted")
+  [[ $array =~ ^[0-9]+$ && $merge =~ ^[0-9]+$ ]] || fail "submit.sh printed no job ids"
+  submitted=("$array" "$merge")
+  for ((polls = 1; polls <= 6000; polls++)); do
+    merge_state=$(scontrol show job -o "$merge" | grep -o 'JobState=[A-Z_]*' || true)
+    case "$merge_state" in
+      JobState=PENDING | JobState=CONFIGURING | JobState=RUNNING | JobState=COMPLETING) sleep 0.2 ;;
+      *) break ;;
+    esac
+  done
+  echo "merge job $merge: $merge_state after $polls scontrol polls"
+  [ "$merge_state" = JobState=COMPLETED ] || fail "merge job $merge ended $merge_state"
+  scontrol show job -o "$array" >"$work/array.txt"
+  [ "$(grep -c . "$work/array.txt")" = "$tasks" ] || fail "array job $array has not $tasks tasks"
+  [ "$(grep -c 'JobState=COMPLETED .*ExitCode=0:0' "$work/array.txt")" = "$tasks" ] ||
+    fail "not every array task completed with status 0: $(cat "$work/array.txt")"
+  # The dependency held: the merge started no earlier than the last shard ended (ISO times sort).
+  last_end=$(grep -o 'EndTime=[0-9T:-]*' "$work/array.txt" | cut -d= -f2 | sort | tail -n1)
+  merge_start=$(scontrol show job -o "$merge" | grep -o 'StartTime=[0-9T:-]*' | cut -d= -f2)
+  [[ ! $merge_start < $last_end ]] || fail "merge started at $merge_start, a shard ended at $last_end"
+  submitted=()
+  passed=$((passed + 1))
+}
 
-merge_state=
-for ((polls = 1; polls <= 6000; polls++)); do
-  merge_state=$(scontrol show job -o "$merge" | grep -o 'JobState=[A-Z_]*' || true)
-  case "$merge_state" in
-    JobState=PENDING | JobState=CONFIGURING | JobState=RUNNING | JobState=COMPLETING) sleep 0.2 ;;
-    *) break ;;
-  esac
-done
-echo "merge job $merge: $merge_state after $polls scontrol polls"
-[ "$merge_state" = JobState=COMPLETED ] || fail "merge job $merge ended $merge_state"
-scontrol show job -o "$array" >"$work/array.txt"
-[ "$(grep -c . "$work/array.txt")" = "$tasks" ] || fail "array job $array has not $tasks tasks"
-[ "$(grep -c 'JobState=COMPLETED .*ExitCode=0:0' "$work/array.txt")" = "$tasks" ] ||
-  fail "not every array task completed with status 0: $(cat "$work/array.txt")"
-# The dependency held: the merge started no earlier than the last shard ended (ISO times sort).
-last_end=$(grep -o 'EndTime=[0-9T:-]*' "$work/array.txt" | cut -d= -f2 | sort | tail -n1)
-merge_start=$(scontrol show job -o "$merge" | grep -o 'StartTime=[0-9T:-]*' | cut -d= -f2)
-[[ ! $merge_start < $last_end ]] || fail "merge started at $merge_start, a shard ended at $last_end"
-submitted=()
-passed=$((passed + 1))
+same_as_local() {  # every deterministic byte of the merge against the local run
+  local f png
+  for f in campaign.json runs.csv summary.csv summary.json; do
+    [ -s "$work/local/$f" ] || fail "local run wrote no $f"
+    cmp "$work/local/$f" "$merged/$f" || fail "$f differs between the local run and the merge"
+    passed=$((passed + 1))
+  done
+  [ -f "$merged/timings.csv" ] || fail "merge wrote no timings.csv"
+  [[ -d $work/local/figures && -d $merged/figures ]] || fail "no figures/ folder"
+  (cd "$work/local" && find figures -name '*.png' | sort) >"$work/figures.local"
+  (cd "$merged" && find figures -name '*.png' | sort) >"$work/figures.merged"
+  cmp "$work/figures.local" "$work/figures.merged" || fail "the figures differ in name"
+  while read -r png; do
+    cmp "$work/local/$png" "$merged/$png" || fail "$png differs between the local run and the merge"
+    passed=$((passed + 1))
+  done <"$work/figures.local"
+}
 
-# --- the same campaign locally, and every deterministic byte compared.
+submit_and_wait
 "$bin" campaign "$campaign" --out "$work/local" --quiet || fail "local campaign run failed"
 merged=$work/out/merged
-for f in campaign.json runs.csv summary.csv summary.json; do
-  [ -s "$work/local/$f" ] || fail "local run wrote no $f"
-  cmp "$work/local/$f" "$merged/$f" || fail "$f differs between the local run and the merge"
-  passed=$((passed + 1))
-done
-[ -f "$merged/timings.csv" ] || fail "merge wrote no timings.csv"
-[[ -d $work/local/figures && -d $merged/figures ]] || fail "no figures/ folder"
-(cd "$work/local" && find figures -name '*.png' | sort) >"$work/figures.local"
-(cd "$merged" && find figures -name '*.png' | sort) >"$work/figures.merged"
-cmp "$work/figures.local" "$work/figures.merged" || fail "the figures differ in name"
-while read -r png; do
-  cmp "$work/local/$png" "$merged/$png" || fail "$png differs between the local run and the merge"
-  passed=$((passed + 1))
-done <"$work/figures.local"
+same_as_local
+
+# Submitted again to the same folder (what one does after a shard failed): the shards resume,
+# find every run recorded and redo none; the merge writes the same bytes again.
+(cd "$work/out" && cksum shard-*/runs/*.json) >"$work/records.first"
+submit_and_wait
+(cd "$work/out" && cksum shard-*/runs/*.json) >"$work/records.again"
+cmp "$work/records.first" "$work/records.again" || fail "the second submission redid runs"
+passed=$((passed + 1))
+same_as_local
 
 # Every run in exactly one shard, and the merge holding each.
 (cd "$work/local/runs" && ls) >"$work/runs.local"
