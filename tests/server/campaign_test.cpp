@@ -1,0 +1,189 @@
+// /v1/campaigns over real HTTP: a finished campaign serves the bytes `tubeguard campaign` writes
+// for the same document; bad documents are 422 naming the field; outputs of an unfinished one
+// are 409; DELETE cancels; the campaign's threads run at nice 19; the bound on campaigns held.
+#include <dirent.h>
+#include <gtest/gtest.h>
+#include <signal.h>
+
+#include <fstream>
+#include <sstream>
+
+#include "harness.hpp"
+
+namespace tubeguard::test {
+namespace {
+
+using namespace std::chrono_literals;
+
+std::string campaign_path() { return std::string(TUBEGUARD_SCENARIO_DIR) + "/../campaigns/small.json"; }
+json small_campaign() { return json::parse(read_file(campaign_path())); }
+
+// Many runs: it is still running whenever the test looks.
+json long_campaign() {
+  json c = small_campaign();
+  c["seeds"] = {{"from", 1}, {"count", 250}};
+  return c;
+}
+
+// The nice values of the process's threads.
+std::vector<int> thread_nices(pid_t pid) {
+  std::vector<int> out;
+  const std::string dir = "/proc/" + std::to_string(pid) + "/task";
+  DIR* d = opendir(dir.c_str());
+  if (!d) return out;
+  while (dirent* e = readdir(d)) {
+    if (e->d_name[0] == '.') continue;
+    std::ifstream in(dir + "/" + e->d_name + "/stat");
+    std::string stat((std::istreambuf_iterator<char>(in)), {});
+    const auto paren = stat.rfind(')');
+    if (paren == std::string::npos) continue;
+    std::istringstream fields(stat.substr(paren + 2));
+    std::string f;
+    // Fields from the third (state); nice is the 19th.
+    for (int i = 3; i <= 19 && fields >> f; ++i)
+      if (i == 19) out.push_back(std::stoi(f));
+  }
+  closedir(d);
+  return out;
+}
+
+class CampaignServer : public ::testing::Test {
+ protected:
+  virtual std::vector<std::string> args() { return {"--listen", "127.0.0.1:0", "--no-state"}; }
+  void SetUp() override {
+    ::signal(SIGPIPE, SIG_IGN);
+    ASSERT_TRUE(server_.start(args())) << server_.stderr_text();
+    client_ = std::make_unique<HttpClient>(server_.port());
+  }
+  void TearDown() override { server_.stop(); }
+
+  std::string create(const json& doc) {
+    const HttpResponse r = client_->post("/v1/campaigns", doc);
+    EXPECT_EQ(r.status, 201) << r.describe();
+    const std::string id = r.json_body().value("id", "");
+    EXPECT_EQ(r.header("location"), "/v1/campaigns/" + id);
+    return id;
+  }
+  // Polls until the campaign leaves "queued" and "running" (a hang guard, not a time bound).
+  json wait_end(const std::string& id) {
+    json d;
+    for (int i = 0; i < 12000; ++i) {
+      d = client_->get("/v1/campaigns/" + id).json_body();
+      if (d.value("state", "") != "queued" && d.value("state", "") != "running") break;
+      std::this_thread::sleep_for(50ms);
+    }
+    return d;
+  }
+  void expect_error(const HttpResponse& r, int status, const json& path) {
+    EXPECT_EQ(r.status, status) << r.describe();
+    EXPECT_EQ(r.json_body()["error"]["path"], path) << r.body;
+  }
+
+  ServerProcess server_;
+  std::unique_ptr<HttpClient> client_;
+};
+
+TEST_F(CampaignServer, AFinishedCampaignServesTheBytesTheCliWrites) {
+  const std::string id = create(small_campaign());
+  const json d = wait_end(id);
+  ASSERT_EQ(d.value("state", ""), "finished") << d.dump();
+  EXPECT_EQ(d["runs"], 6);
+  EXPECT_EQ(d["runs_done"], 6);
+  EXPECT_EQ(d["progress"], 1.0);
+  EXPECT_EQ(d["summary"]["points"].size(), 2u);
+  ASSERT_EQ(d["files"]["figures"].size(), 3u) << d.dump();
+
+  TempDir dir;
+  ASSERT_EQ(shell(shell_quote(TUBEGUARD_BIN) + " campaign " + shell_quote(campaign_path()) +
+                  " --quiet --out " + shell_quote(dir.file("out"))),
+            0);
+  const HttpResponse runs = client_->get("/v1/campaigns/" + id + "/runs.csv");
+  ASSERT_EQ(runs.status, 200) << runs.describe();
+  EXPECT_EQ(runs.header("content-type"), "text/csv");
+  EXPECT_EQ(runs.body, read_file(dir.file("out/runs.csv")));
+  EXPECT_EQ(client_->get("/v1/campaigns/" + id + "/summary.csv").body,
+            read_file(dir.file("out/summary.csv")));
+  EXPECT_EQ(d["summary"], json::parse(read_file(dir.file("out/summary.json"))));
+  for (const char* name : {"tradeoff", "roc", "delays"}) {
+    const HttpResponse png = client_->get("/v1/campaigns/" + id + "/figure.png?name=" + name);
+    ASSERT_EQ(png.status, 200) << name;
+    EXPECT_EQ(png.header("content-type"), "image/png");
+    EXPECT_EQ(png.body, read_file(dir.file(std::string("out/figures/") + name + ".png"))) << name;
+  }
+  expect_error(client_->get("/v1/campaigns/" + id + "/figure.png?name=nope"), 404, "name");
+  expect_error(client_->get("/v1/campaigns/" + id + "/figure.png?name=..%2Fruns"), 422, "name");
+  const json list = client_->get("/v1/campaigns").json_body();
+  ASSERT_EQ(list["campaigns"].size(), 1u);
+  EXPECT_FALSE(list["campaigns"][0].contains("summary"));
+  EXPECT_EQ(client_->del("/v1/campaigns/" + id).status, 200);
+  expect_error(client_->get("/v1/campaigns/" + id), 404, "id");
+}
+
+TEST_F(CampaignServer, BadDocumentsAre422NamingTheField) {
+  json c = small_campaign();
+  c["seeds"]["count"] = 0;
+  expect_error(client_->post("/v1/campaigns", c), 422, "seeds.count");
+  c = small_campaign();
+  c["base"] = "../scenarios/paper-fig3-tube-sensor-attack.json";  // no files from clients
+  expect_error(client_->post("/v1/campaigns", c), 422, "base");
+  c = small_campaign();
+  c["grid"]["controller.horizon"] = {20, 1000};  // past the server's --max-horizon
+  expect_error(client_->post("/v1/campaigns", c), 422, "grid[\"controller.horizon\"][1]");
+  c = small_campaign();
+  c["base"]["response"] = {{"mode", "model"}};
+  expect_error(client_->post("/v1/campaigns", c), 422, "sweeps.primary");
+  c = small_campaign();
+  c["seeds"]["count"] = 100000;
+  expect_error(client_->post("/v1/campaigns", c), 422, "seeds.count");
+  EXPECT_EQ(client_->post_text("/v1/campaigns", "{\"name\": ").status, 400);
+  expect_error(client_->get("/v1/campaigns/nope"), 404, "id");
+  EXPECT_EQ(client_->get("/v1/campaigns").json_body()["campaigns"].size(), 0u);
+}
+
+TEST_F(CampaignServer, AnUnfinishedCampaignIs409ForItsOutputsRunsAtNice19AndDeleteCancelsIt) {
+  const std::string id = create(long_campaign());
+  expect_error(client_->get("/v1/campaigns/" + id + "/runs.csv"), 409, nullptr);
+  // Its threads show up at nice 19 once it runs (the server's own threads are at 0).
+  bool seen = false;
+  for (int i = 0; i < 6000 && !seen; ++i) {
+    for (int n : thread_nices(server_.pid())) seen = seen || n == 19;
+    if (!seen) std::this_thread::sleep_for(20ms);
+  }
+  EXPECT_TRUE(seen) << "no thread of the server at nice 19";
+  EXPECT_EQ(client_->get("/v1/campaigns/" + id).json_body().value("state", ""), "running");
+  const HttpResponse del = client_->del("/v1/campaigns/" + id);
+  ASSERT_EQ(del.status, 200) << del.describe();
+  EXPECT_EQ(del.json_body()["state_before"], "running");
+  expect_error(client_->get("/v1/campaigns/" + id), 404, "id");
+  // The cancelled campaign's threads end (nothing left at nice 19).
+  bool gone = false;
+  for (int i = 0; i < 6000 && !gone; ++i) {
+    const auto nices = thread_nices(server_.pid());
+    gone = std::none_of(nices.begin(), nices.end(), [](int n) { return n == 19; });
+    if (!gone) std::this_thread::sleep_for(20ms);
+  }
+  EXPECT_TRUE(gone);
+}
+
+class OneCampaignServer : public CampaignServer {
+ protected:
+  std::vector<std::string> args() override {
+    return {"--listen", "127.0.0.1:0", "--no-state", "--max-campaigns", "1",
+            "--max-campaign-runs", "600"};
+  }
+};
+
+TEST_F(OneCampaignServer, AnUnfinishedCampaignKeepsItsPlace) {
+  const std::string id = create(long_campaign());
+  expect_error(client_->post("/v1/campaigns", small_campaign()), 409, nullptr);
+  ASSERT_EQ(client_->del("/v1/campaigns/" + id).status, 200);
+  const std::string next = create(small_campaign());
+  EXPECT_EQ(wait_end(next).value("state", ""), "finished");
+  // A finished one gives its place to the next.
+  const std::string third = create(small_campaign());
+  expect_error(client_->get("/v1/campaigns/" + next), 404, "id");
+  EXPECT_EQ(wait_end(third).value("state", ""), "finished");
+}
+
+}  // namespace
+}  // namespace tubeguard::test
