@@ -77,6 +77,8 @@ tags:
     description: live closed-loop sessions
   - name: runs
     description: scenarios run to completion
+  - name: campaigns
+    description: statistics over many runs (grids, seeds, detector sweeps)
 paths:
   /v1/health:
     get:
@@ -725,6 +727,195 @@ paths:
                 oneOf:
                   - $ref: '#/components/schemas/RunResult'
                   - $ref: '#/components/schemas/Error'
+  /v1/campaigns:
+    get:
+      tags: [campaigns]
+      operationId: listCampaigns
+      summary: The campaigns held, oldest first (without their summaries)
+      responses:
+        '200':
+          description: Every campaign's status.
+          content:
+            application/json:
+              schema:
+                type: object
+                required: [campaigns]
+                properties:
+                  campaigns:
+                    type: array
+                    items:
+                      $ref: '#/components/schemas/CampaignStatus'
+        '401':
+          $ref: '#/components/responses/Unauthorized'
+    post:
+      tags: [campaigns]
+      operationId: createCampaign
+      summary: Queue a campaign (a base scenario over a grid, seeds and detector sweeps)
+      description: |
+        The document is a campaign as for `tubeguard campaign` (api/CONTRACT.md, "Campaigns"),
+        with its `base` inline: a path is 422 at `base`. Every grid point's scenario is
+        validated before the answer (422 naming the field, e.g.
+        `grid["controller.tube.radius"][2]`). Campaigns run one at a time, in the order they
+        were posted, on `--steppers` threads at nice 19 that wait while any live session is
+        being stepped: they take the CPU the sessions leave and never make them late. Bounds:
+        `--max-campaign-runs` runs (default 2000), `--max-campaign-steps` steps over all
+        runs (default 5000000), each run within `--max-run-work` and `--max-horizon`, each
+        solve within `--solve-time-limit` and `--solve-iteration-limit`; `--max-campaigns`
+        held (default 8: the oldest finished one makes room, 409 when none has finished).
+        Campaigns are not kept across restarts.
+      requestBody:
+        required: true
+        content:
+          application/json:
+            schema:
+              $ref: '#/components/schemas/Campaign'
+      responses:
+        '201':
+          description: Queued; `Location` is its URL.
+          headers:
+            Location:
+              schema:
+                type: string
+          content:
+            application/json:
+              schema:
+                $ref: '#/components/schemas/CampaignStatus'
+        '400':
+          $ref: '#/components/responses/BadRequest'
+        '401':
+          $ref: '#/components/responses/Unauthorized'
+        '409':
+          $ref: '#/components/responses/Conflict'
+        '413':
+          $ref: '#/components/responses/PayloadTooLarge'
+        '415':
+          $ref: '#/components/responses/UnsupportedMediaType'
+        '422':
+          $ref: '#/components/responses/Invalid'
+  /v1/campaigns/{id}:
+    parameters:
+      - name: id
+        in: path
+        required: true
+        schema:
+          type: string
+    get:
+      tags: [campaigns]
+      operationId: getCampaign
+      summary: A campaign's progress and, once finished, its summary and output links
+      responses:
+        '200':
+          description: The campaign.
+          content:
+            application/json:
+              schema:
+                $ref: '#/components/schemas/CampaignStatus'
+        '401':
+          $ref: '#/components/responses/Unauthorized'
+        '404':
+          $ref: '#/components/responses/NotFound'
+    delete:
+      tags: [campaigns]
+      operationId: deleteCampaign
+      summary: Cancel a campaign (its runs stop at their next step) and delete its outputs
+      responses:
+        '200':
+          description: Deleted.
+          content:
+            application/json:
+              schema:
+                type: object
+                required: [id, deleted, state_before]
+                properties:
+                  id: {type: string}
+                  deleted: {type: boolean}
+                  state_before: {type: string}
+        '401':
+          $ref: '#/components/responses/Unauthorized'
+        '404':
+          $ref: '#/components/responses/NotFound'
+  /v1/campaigns/{id}/runs.csv:
+    parameters:
+      - name: id
+        in: path
+        required: true
+        schema:
+          type: string
+    get:
+      tags: [campaigns]
+      operationId: getCampaignRuns
+      summary: One row per run (api/CONTRACT.md, "runs.csv"), as `tubeguard campaign` writes it
+      responses:
+        '200':
+          description: The runs CSV.
+          content:
+            text/csv:
+              schema:
+                type: string
+        '401':
+          $ref: '#/components/responses/Unauthorized'
+        '404':
+          $ref: '#/components/responses/NotFound'
+        '409':
+          $ref: '#/components/responses/Conflict'
+  /v1/campaigns/{id}/summary.csv:
+    parameters:
+      - name: id
+        in: path
+        required: true
+        schema:
+          type: string
+    get:
+      tags: [campaigns]
+      operationId: getCampaignSummaryCsv
+      summary: One row per grid point and detector setting (the summary as CSV)
+      responses:
+        '200':
+          description: The summary CSV.
+          content:
+            text/csv:
+              schema:
+                type: string
+        '401':
+          $ref: '#/components/responses/Unauthorized'
+        '404':
+          $ref: '#/components/responses/NotFound'
+        '409':
+          $ref: '#/components/responses/Conflict'
+  /v1/campaigns/{id}/figure.png:
+    parameters:
+      - name: id
+        in: path
+        required: true
+        schema:
+          type: string
+      - name: name
+        in: query
+        required: false
+        description: tradeoff (default), roc or delays; the campaign's `files.figures` lists
+          those it has.
+        schema:
+          type: string
+    get:
+      tags: [campaigns]
+      operationId: getCampaignFigure
+      summary: A figure of a finished campaign (PNG), as `tubeguard campaign` draws it
+      responses:
+        '200':
+          description: The figure.
+          content:
+            image/png:
+              schema:
+                type: string
+                format: binary
+        '401':
+          $ref: '#/components/responses/Unauthorized'
+        '404':
+          $ref: '#/components/responses/NotFound'
+        '409':
+          $ref: '#/components/responses/Conflict'
+        '422':
+          $ref: '#/components/responses/Invalid'
 components:
   securitySchemes:
     bearerAuth:
@@ -859,6 +1050,76 @@ components:
           schema:
             $ref: '#/components/schemas/Error'
   schemas:
+    Campaign:
+      type: object
+      description: api/CONTRACT.md, "Campaigns".
+      required: [name, base]
+      additionalProperties: false
+      properties:
+        name: {type: string, minLength: 1, maxLength: 200}
+        description: {type: string}
+        base:
+          $ref: '#/components/schemas/Scenario'
+        grid:
+          type: object
+          description: |
+            Scenario fields by JSON path ("controller.tube.radius", "attacks[0].profile.slope"),
+            each with a list of 1 to 1000 values; at most 8 axes, taken in the order of their
+            paths, the last varying fastest. Not noise.seed (that is `seeds`) nor name.
+          additionalProperties:
+            type: array
+            minItems: 1
+            maxItems: 1000
+        seeds:
+          description: The noise seeds of each grid point (default one run with seed 0).
+          oneOf:
+            - type: array
+              minItems: 1
+              items: {type: integer, minimum: 0, maximum: 9007199254740992}
+            - type: object
+              required: [from, count]
+              additionalProperties: false
+              properties:
+                from: {type: integer, minimum: 0}
+                count: {type: integer, minimum: 1}
+        sweeps:
+          type: object
+          description: |
+            Per detector ("primary" or a watching detector's name), lists of its parameters
+            (cusum delta and threshold; chi2 threshold and window; ewma lambda and threshold;
+            stateless threshold); every combination is one more setting, labelled NAME#k,
+            evaluated on each run's residual stream without simulating again. Refused for the
+            primary detector when a response follows its alarms or events change it.
+          additionalProperties:
+            type: object
+            additionalProperties:
+              type: array
+              items: {type: number}
+    CampaignStatus:
+      type: object
+      required: [id, name, state, runs, runs_done, progress]
+      properties:
+        id: {type: string}
+        name: {type: string}
+        state:
+          type: string
+          enum: [queued, running, finished, failed, cancelled]
+        runs: {type: integer}
+        runs_done: {type: integer}
+        progress: {type: number, minimum: 0, maximum: 1}
+        error: {type: string}
+        summary:
+          type: object
+          description: summary.json (api/CONTRACT.md), once finished.
+        files:
+          type: object
+          description: Once finished, the URLs of runs.csv, summary.csv and the figures.
+          properties:
+            runs_csv: {type: string}
+            summary_csv: {type: string}
+            figures:
+              type: array
+              items: {type: string}
     Error:
       type: object
       required: [error]
