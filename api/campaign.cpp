@@ -13,8 +13,8 @@
 
 namespace tubeguard::api {
 
-using nlohmann::json;
 using engine::kTimeTolerance;
+using nlohmann::json;
 
 namespace {
 
@@ -62,28 +62,45 @@ std::vector<Step> split_path(const std::string& path, const std::string& where) 
   return steps;
 }
 
+std::string joined(const std::string& a, const char* sep, const std::string& b) {
+  std::string out = a;
+  if (!out.empty()) out += sep;
+  out += b;
+  return out;
+}
+
+// One step of set_path into an object: its member `key`, made when the base leaves out an
+// object on the way ({} means its defaults).
+json* member(json* at, const std::string& key, bool make, std::string& walked,
+             const std::string& where) {
+  if (!at->is_object()) fail(where, (walked.empty() ? "the base" : walked) + " is not an object");
+  walked = joined(walked, ".", key);
+  if (make && !at->contains(key)) (*at)[key] = json::object();
+  return &(*at)[key];
+}
+
 // Sets the field at `steps` of doc to v: every object and array on the way must exist, the last
 // key may be new (a field the base leaves at its default).
 void set_path(json& doc, const std::vector<Step>& steps, const json& v, const std::string& where) {
   json* at = &doc;
   std::string walked;
   for (std::size_t s = 0; s < steps.size(); ++s) {
-    const bool last = s + 1 == steps.size();
     const Step& st = steps[s];
+    const bool last = s + 1 == steps.size();
     if (!st.key.empty()) {
-      if (!at->is_object()) fail(where, (walked.empty() ? "the base" : walked) + " is not an object");
-      walked += (walked.empty() ? "" : ".") + st.key;
-      if (!last && !at->contains(st.key)) {
-        if (steps[s + 1].key.empty()) fail(where, walked + " is not in the base scenario");
-        (*at)[st.key] = json::object();  // an object the base leaves out, as {} means defaults
-      }
-      at = &(*at)[st.key];
-    } else {
-      walked += "[" + std::to_string(st.index) + "]";
-      if (!at->is_array() || st.index >= at->size())
-        fail(where, walked + " is not in the base scenario");
-      at = &(*at)[st.index];
+      // An array on the way must be in the base: its elements' shape is the document's.
+      const bool next_is_index = !last && steps[s + 1].key.empty();
+      if (next_is_index && at->is_object() && !at->contains(st.key))
+        fail(where, joined(walked, ".", st.key) + " is not in the base scenario");
+      at = member(at, st.key, !last, walked, where);
+      continue;
     }
+    walked += "[";
+    walked += std::to_string(st.index);
+    walked += "]";
+    if (!at->is_array() || st.index >= at->size())
+      fail(where, walked + " is not in the base scenario");
+    at = &(*at)[st.index];
   }
   *at = v;
 }
@@ -93,9 +110,11 @@ void set_path(json& doc, const std::vector<Step>& steps, const json& v, const st
 const json& object_of(const json& v, const std::string& path,
                       std::initializer_list<const char*> keys) {
   if (!v.is_object()) fail(path, "must be an object");
-  for (const auto& [k, _] : v.items())
-    if (std::find_if(keys.begin(), keys.end(), [&](const char* x) { return k == x; }) == keys.end())
-      fail(path.empty() ? k : path + "." + k, "unknown key");
+  for (const auto& item : v.items()) {
+    const std::string& k = item.key();
+    if (std::none_of(keys.begin(), keys.end(), [&k](const char* x) { return k == x; }))
+      fail(joined(path, ".", k), "unknown key");
+  }
   return v;
 }
 
@@ -178,8 +197,8 @@ std::vector<SweepKey> sweep_keys(const DetectorSetting& d) {
 }
 
 double sweep_value(const json& v, const SweepKey& k, const std::string& path) {
-  const std::string range = std::string(k.open_lo ? "(" : "[") + std::to_string(k.lo) + ", " +
-                            std::to_string(k.hi) + "]";
+  const std::string range =
+      std::string(k.open_lo ? "(" : "[") + std::to_string(k.lo) + ", " + std::to_string(k.hi) + "]";
   if (!v.is_number()) fail(path, "must be a number in " + range);
   const double x = v.get<double>();
   if (!std::isfinite(x) || x > k.hi || x < k.lo || (k.open_lo && x <= k.lo))
@@ -198,23 +217,22 @@ void apply_param(engine::DetectorSpec& spec, const std::string& key, double v) {
 // The settings of one detector's sweep: the product of its lists, the last key fastest.
 void add_sweep(std::vector<DetectorSetting>& out, const DetectorSetting& base, const json& sweep,
                const std::string& path) {
-  if (!sweep.is_object() || sweep.empty())
-    fail(path, "must be an object of parameter: [values]");
+  if (!sweep.is_object() || sweep.empty()) fail(path, "must be an object of parameter: [values]");
   const std::vector<SweepKey> keys = sweep_keys(base);
   std::vector<std::pair<std::string, std::vector<double>>> lists;
   for (const auto& [key, values] : sweep.items()) {
     const auto k = std::find_if(keys.begin(), keys.end(),
                                 [&key = key](const SweepKey& s) { return key == s.name; });
     std::string allowed;
-    for (const SweepKey& s : keys) allowed += (allowed.empty() ? "" : ", ") + std::string(s.name);
+    for (const SweepKey& s : keys) allowed = joined(allowed, ", ", s.name);
+    const std::string at = joined(path, ".", key);
     if (k == keys.end())
-      fail(path + "." + key,
-           "is not a parameter of this detector (" + allowed + " may be swept)");
+      fail(at, "is not a parameter of this detector (" + allowed + " may be swept)");
     if (!values.is_array() || values.empty() || values.size() > 256)
-      fail(path + "." + key, "must be a list of 1 to 256 numbers");
+      fail(at, "must be a list of 1 to 256 numbers");
     std::vector<double> xs;
     for (std::size_t i = 0; i < values.size(); ++i)
-      xs.push_back(sweep_value(values[i], *k, path + "." + key + "[" + std::to_string(i) + "]"));
+      xs.push_back(sweep_value(values[i], *k, at + "[" + std::to_string(i) + "]"));
     lists.emplace_back(key, std::move(xs));
   }
   std::size_t total = 1;
@@ -271,13 +289,14 @@ std::vector<DetectorSetting> parse_settings(const json* sweeps, const Scenario& 
     s.spec = d;
     configured.push_back(std::move(s));
   }
-  if (sweeps && !sweeps->is_object()) fail("sweeps", "must be an object of detector: {parameter: [values]}");
+  if (sweeps && !sweeps->is_object())
+    fail("sweeps", "must be an object of detector: {parameter: [values]}");
   if (sweeps)
     for (const auto& [name, _] : sweeps->items()) {
-    if (std::none_of(configured.begin(), configured.end(),
-                     [&name = name](const DetectorSetting& s) { return s.detector == name; }))
-      fail("sweeps." + name, "no such detector (\"primary\" or a name of the base's detectors)");
-  }
+      if (std::none_of(configured.begin(), configured.end(),
+                       [&name = name](const DetectorSetting& s) { return s.detector == name; }))
+        fail("sweeps." + name, "no such detector (\"primary\" or a name of the base's detectors)");
+    }
   if (sweeps && sweeps->contains("primary"))
     for (const Scenario& p : points) {
       if (p.run.response.mode != engine::ResponseConfig::Mode::none)
@@ -352,44 +371,38 @@ json run_document(const Campaign& c, long index) {
   return doc;
 }
 
-Campaign parse_campaign(const json& doc, const CampaignOptions& options) {
-  const json& o = object_of(doc, "", {"name", "description", "base", "grid", "seeds", "sweeps"});
-  Campaign c;
-  if (!o.contains("name") || !o["name"].is_string() || o["name"].get<std::string>().empty() ||
-      o["name"].get<std::string>().size() > 200)
-    fail("name", "is required: a string of 1 to 200 characters");
-  c.name = o["name"].get<std::string>();
-  if (!o.contains("base")) fail("base", "is required: a scenario, or the path of one");
-  if (o["base"].is_string()) {
-    if (!options.load_base) fail("base", "must be a scenario object here, not a path");
-    c.base = options.load_base(o["base"].get<std::string>());
-  } else {
-    c.base = o["base"];
-  }
-  if (!c.base.is_object()) fail("base", "must be a scenario object");
-  c.grid = parse_grid(o.contains("grid") ? &o["grid"] : nullptr);
-  c.seeds = parse_seeds(o.contains("seeds") ? &o["seeds"] : nullptr, options.max_runs);
-  double runs = static_cast<double>(c.seeds.size());
-  for (const auto& a : c.grid) runs *= static_cast<double>(a.values.size());
-  if (runs > static_cast<double>(options.max_runs))
-    fail(o.contains("grid") ? "grid" : "seeds",
-         "asks for " + std::to_string(static_cast<long long>(runs)) + " runs, more than " +
-             std::to_string(options.max_runs));
+namespace {
 
-  // Every point's scenario, checked before anything runs (the seeds change nothing but noise).
-  std::vector<Scenario> points;
-  const Scenario base = [&] {
-    try {
-      return parse_scenario(c.base, options.scenario);
-    } catch (const ScenarioError& e) {
-      fail(e.path().empty() ? "base" : "base." + e.path(), e.message());
-    }
-  }();
+json read_base(const json& o, const CampaignOptions& options) {
+  if (!o.contains("base")) fail("base", "is required: a scenario, or the path of one");
+  const json& b = o["base"];
+  if (b.is_string()) {
+    if (!options.load_base) fail("base", "must be a scenario object here, not a path");
+    json loaded = options.load_base(b.get<std::string>());
+    if (!loaded.is_object()) fail("base", "must be a scenario object");
+    return loaded;
+  }
+  if (!b.is_object()) fail("base", "must be a scenario object");
+  return b;
+}
+
+Scenario parse_base(const Campaign& c, const CampaignOptions& options) {
+  try {
+    return parse_scenario(c.base, options.scenario);
+  } catch (const ScenarioError& e) {
+    fail(e.path().empty() ? "base" : "base." + e.path(), e.message());
+  }
+}
+
+// Every point's scenario, checked before anything runs (the seeds change nothing but noise);
+// returns the steps of every run together.
+double check_points(const Campaign& c, const Scenario& base, const CampaignOptions& options,
+                    std::vector<Scenario>& points) {
   double total = 0.0;
   for (long p = 0; p < c.points(); ++p) {
-    json d = point_document(c, p);
+    const json doc = point_document(c, p);  // a path not in the base names its axis
     try {
-      points.push_back(parse_scenario(d, options.scenario));
+      points.push_back(parse_scenario(doc, options.scenario));
     } catch (const ScenarioError& e) {
       point_error(c, p, e);
     }
@@ -402,8 +415,31 @@ Campaign parse_campaign(const json& doc, const CampaignOptions& options) {
   if (options.max_total_steps > 0 && total > static_cast<double>(options.max_total_steps))
     fail("seeds", "asks for " + std::to_string(static_cast<long long>(total)) +
                       " steps in all, more than " + std::to_string(options.max_total_steps));
+  return total;
+}
+
+}  // namespace
+
+Campaign parse_campaign(const json& doc, const CampaignOptions& options) {
+  const json& o = object_of(doc, "", {"name", "description", "base", "grid", "seeds", "sweeps"});
+  Campaign c;
+  if (!o.contains("name") || !o["name"].is_string() || o["name"].get<std::string>().empty() ||
+      o["name"].get<std::string>().size() > 200)
+    fail("name", "is required: a string of 1 to 200 characters");
+  c.name = o["name"].get<std::string>();
+  c.base = read_base(o, options);
+  c.grid = parse_grid(o.contains("grid") ? &o["grid"] : nullptr);
+  c.seeds = parse_seeds(o.contains("seeds") ? &o["seeds"] : nullptr, options.max_runs);
+  double runs = static_cast<double>(c.seeds.size());
+  for (const auto& a : c.grid) runs *= static_cast<double>(a.values.size());
+  if (runs > static_cast<double>(options.max_runs))
+    fail(o.contains("grid") ? "grid" : "seeds",
+         "asks for " + std::to_string(static_cast<long long>(runs)) + " runs, more than " +
+             std::to_string(options.max_runs));
+  const Scenario base = parse_base(c, options);
+  std::vector<Scenario> points;
+  c.total_steps = static_cast<long>(check_points(c, base, options, points));
   c.steps_per_run = base.steps;
-  c.total_steps = static_cast<long>(total);
   c.settings = parse_settings(o.contains("sweeps") ? &o["sweeps"] : nullptr, base, points,
                               options.max_settings);
   c.document = o;
@@ -437,7 +473,7 @@ struct Tally {
 struct Sweeper {
   std::size_t setting;
   int watch;
-  std::optional<engine::Cusum> cusum;       // the primary's
+  std::optional<engine::Cusum> cusum;          // the primary's
   std::optional<engine::Statistic> statistic;  // a watching detector's
 };
 
@@ -464,58 +500,88 @@ std::vector<Sweeper> sweepers(const Campaign& c, const Scenario& s) {
 
 }  // namespace
 
+namespace {
+
+// What a run's record counts, sample by sample: every setting's alarms, the attack-free steps
+// and the tracking cost.
+class Observer {
+ public:
+  Observer(const Campaign& c, const Scenario& s) : sweeps_(sweepers(c, s)), dt_(s.run.plant.dt) {
+    for (const auto& a : s.run.attacks)
+      first_attack_ = first_attack_ ? std::min(*first_attack_, a.start) : a.start;
+    tallies_.assign(c.settings.size(), Tally{first_attack_, {}});
+    for (std::size_t i = 0; i < c.settings.size(); ++i)
+      if (c.settings[i].params.empty()) configured_.push_back(i);
+  }
+
+  void add(const engine::Sample& x) {
+    if (!first_attack_ || x.t < *first_attack_ - kTimeTolerance) ++free_steps_;
+    if (x.alarm) tallies_[configured_[0]].alarm(x.t);
+    for (std::size_t i = 0; i < x.detectors.size(); ++i)
+      if (x.detectors[i].alarm) tallies_[configured_[i + 1]].alarm(x.t);
+    for (Sweeper& w : sweeps_) {
+      const bool alarm =
+          w.cusum ? w.cusum->update(x.residual).alarm
+                  : w.statistic->update(x.detectors[static_cast<std::size_t>(w.watch)].input).alarm;
+      if (alarm) tallies_[w.setting].alarm(x.t);
+    }
+    for (int i = 0; i < x.y.size(); ++i) {
+      const double e = x.y[i] - x.setpoint[i];
+      iae_ += std::abs(e) * dt_;
+      ise_ += e * e * dt_;
+    }
+  }
+
+  void fill(RunRecord& r, long steps) const {
+    for (const Tally& t : tallies_) r.detections.push_back(t.d);
+    r.attack_free_s = static_cast<double>(free_steps_) * dt_;
+    r.attacked =
+        first_attack_ && *first_attack_ < static_cast<double>(steps) * dt_ - kTimeTolerance;
+    r.iae = iae_;
+    r.ise = ise_;
+  }
+
+ private:
+  std::optional<double> first_attack_;
+  std::vector<Tally> tallies_;
+  std::vector<Sweeper> sweeps_;
+  std::vector<std::size_t> configured_;  // the settings of the primary and each watching one
+  double dt_;
+  long free_steps_ = 0;
+  double iae_ = 0.0, ise_ = 0.0;
+};
+
+}  // namespace
+
 RunRecord run_campaign_run(const Campaign& c, long index, const RunHooks& hooks) {
   Scenario s = parse_scenario(run_document(c, index));
   engine::SolverConfig& solver = s.run.controller.solver;
-  if (c.max_solve_seconds > 0.0) solver.max_cpu_time = std::min(solver.max_cpu_time, c.max_solve_seconds);
-  if (c.max_solve_iterations > 0) solver.max_iter = std::min(solver.max_iter, c.max_solve_iterations);
+  if (c.max_solve_seconds > 0.0)
+    solver.max_cpu_time = std::min(solver.max_cpu_time, c.max_solve_seconds);
+  if (c.max_solve_iterations > 0)
+    solver.max_iter = std::min(solver.max_iter, c.max_solve_iterations);
   engine::Session session(s.run, hooks.clock);
   ResultBuilder result(s, session.plant());
+  Observer observer(c, s);
   RunRecord r;
   r.index = index;
   r.seed = c.seed_of(index);
-  std::optional<double> first_attack;
-  for (const auto& a : s.run.attacks)
-    first_attack = first_attack ? std::min(*first_attack, a.start) : a.start;
-  std::vector<Tally> tallies(c.settings.size(), Tally{first_attack, {}});
-  std::vector<Sweeper> sweeps = sweepers(c, s);
-  std::vector<std::size_t> configured;  // setting index of the primary and each watching one
-  for (std::size_t i = 0; i < c.settings.size(); ++i)
-    if (c.settings[i].params.empty()) configured.push_back(i);
-  const double dt = s.run.plant.dt;
-  long free_steps = 0;
   for (long k = 0; k < s.steps; ++k) {
-    const engine::Sample* sp = nullptr;
+    const engine::Sample* x = nullptr;
     try {
-      sp = &session.step();
+      x = &session.step();
     } catch (const engine::NonFinite& e) {
       result.fail(e.what());
       r.failure = e.what();
       break;
     }
-    const engine::Sample& x = *sp;
-    result.add(x);
+    result.add(*x);
+    observer.add(*x);
     if (hooks.progress) hooks.progress(k + 1, s.steps);
-    if (!first_attack || x.t < *first_attack - kTimeTolerance) ++free_steps;
-    if (x.alarm) tallies[configured[0]].alarm(x.t);
-    for (std::size_t i = 0; i < x.detectors.size(); ++i)
-      if (x.detectors[i].alarm) tallies[configured[i + 1]].alarm(x.t);
-    for (Sweeper& w : sweeps) {
-      const bool alarm = w.cusum ? w.cusum->update(x.residual).alarm
-                                 : w.statistic->update(x.detectors[static_cast<std::size_t>(w.watch)].input).alarm;
-      if (alarm) tallies[w.setting].alarm(x.t);
-    }
-    for (int i = 0; i < x.y.size(); ++i) {
-      const double e = x.y[i] - x.setpoint[i];
-      r.iae += std::abs(e) * dt;
-      r.ise += e * e * dt;
-    }
   }
   const json res = result.to_json();
   r.steps = result.steps();
-  for (const Tally& t : tallies) r.detections.push_back(t.d);
-  r.attack_free_s = static_cast<double>(free_steps) * dt;
-  r.attacked = first_attack && *first_attack < static_cast<double>(s.steps) * dt - kTimeTolerance;
+  observer.fill(r, s.steps);
   if (!res["overflow"].is_null()) r.overflow_t = res["overflow"]["t"].get<double>();
   r.max_level = res["max_true_level"].get<std::vector<double>>();
   r.solver_failures = res["solver"]["failures"].get<long>();
@@ -563,7 +629,8 @@ void append_value(std::string& out, const json& v) {
 
 json record_json(const RunRecord& r) {
   json d = json::array();
-  for (const Detection& x : r.detections) d.push_back({opt(x.first_alarm), opt(x.delay), x.false_alarms});
+  for (const Detection& x : r.detections)
+    d.push_back({opt(x.first_alarm), opt(x.delay), x.false_alarms});
   return {{"index", r.index},
           {"seed", r.seed},
           {"steps", r.steps},
@@ -632,7 +699,8 @@ std::string runs_csv_row(const Campaign& c, const RunRecord& r) {
   out += ',';
   // The highest true level of any state: the one number of safety a row can carry whatever the
   // plant's size (summary.json and run files keep each state's).
-  append_num(out, r.max_level.empty() ? 0.0 : *std::max_element(r.max_level.begin(), r.max_level.end()));
+  append_num(out,
+             r.max_level.empty() ? 0.0 : *std::max_element(r.max_level.begin(), r.max_level.end()));
   out += ',';
   append_num(out, r.iae);
   out += ',';

@@ -48,7 +48,7 @@ struct Campaign {
   // Caps on each solve over the document's (the service's limits); 0: the document's own.
   double max_solve_seconds = 0.0;
   int max_solve_iterations = 0;
-  long total_steps = 0;                   // summed over every run
+  long total_steps = 0;  // summed over every run
 
   long points() const;  // grid points (1 without a grid)
   long runs() const { return points() * static_cast<long>(seeds.size()); }
@@ -119,7 +119,7 @@ struct SettingSummary {
   std::vector<double> delays;  // of the detected runs, ascending
   long false_alarms = 0;
   double attack_free_hours = 0.0;
-  double false_alarms_per_hour = 0.0;  // 0 when no attack-free time was observed
+  double false_alarms_per_hour = 0.0;         // 0 when no attack-free time was observed
   double fa_rate_lo = 0.0, fa_rate_hi = 0.0;  // exact (Garwood) 95% Poisson interval, per hour
   std::optional<double> arl0_s;  // attack-free seconds per false alarm (none without one)
 };
@@ -152,7 +152,7 @@ class SummaryBuilder {
   long last_ = -1;
   struct Acc {
     long runs = 0, overflows = 0, solver_failures = 0, failed = 0;
-    double iae = 0.0, ise = 0.0, free = 0.0;  // summed in index order
+    double iae = 0.0, ise = 0.0, free = 0.0;                   // summed in index order
     std::vector<std::vector<std::pair<long, double>>> delays;  // per setting: (run, delay)
     std::vector<long> attacked, false_alarms;                  // per setting
   };

@@ -129,35 +129,40 @@ std::optional<long> number(const std::string& s) {
   return v;
 }
 
-std::optional<std::string> take(int argc, char** argv, int& i, Args& a) {
-  const std::string x = argv[i];
-  const auto value = [&]() -> std::optional<std::string> {
-    if (i + 1 >= argc) return std::nullopt;
-    return std::string(argv[++i]);
-  };
+std::optional<std::pair<long, long>> shard_of(const std::string& v) {
+  const auto slash = v.find('/');
+  if (slash == std::string::npos) return std::nullopt;
+  const auto i = number(v.substr(0, slash)), n = number(v.substr(slash + 1));
+  if (!i || !n || *n < 1 || *i >= *n || *n > 100000) return std::nullopt;
+  return std::pair{*i, *n};
+}
+
+// An option that takes a value: the reason it is wrong, if it is.
+std::optional<std::string> take_value(const std::string& x, const std::string& v, Args& a) {
   if (x == "--out" || x == "-o") {
-    const auto v = value();
-    if (!v) return x + " needs a folder";
-    a.out = *v;
+    a.out = v;
   } else if (x == "--jobs" || x == "-j") {
-    const auto v = value();
-    const auto n = v ? number(*v) : std::nullopt;
+    const auto n = number(v);
     if (!n || *n < 1 || *n > 256) return "--jobs needs a number from 1 to 256";
     a.jobs = static_cast<int>(*n);
   } else if (x == "--shard") {
-    const auto v = value();
-    const auto slash = v ? v->find('/') : std::string::npos;
-    const auto i0 = slash != std::string::npos ? number(v->substr(0, slash)) : std::nullopt;
-    const auto n = slash != std::string::npos ? number(v->substr(slash + 1)) : std::nullopt;
-    if (!i0 || !n || *n < 1 || *i0 >= *n || *n > 100000)
-      return "--shard needs I/N with 0 <= I < N (e.g. 0/3)";
-    a.shard = {*i0, *n};
-  } else if (x == "--print-run") {
-    const auto v = value();
-    const auto n = v ? number(*v) : std::nullopt;
-    if (!n) return "--print-run needs a run index";
-    a.print_run = *n;
-  } else if (x == "--resume") {
+    a.shard = shard_of(v);
+    if (!a.shard) return "--shard needs I/N with 0 <= I < N (e.g. 0/3)";
+  } else {
+    a.print_run = number(v);
+    if (!a.print_run) return "--print-run needs a run index";
+  }
+  return std::nullopt;
+}
+
+std::optional<std::string> take(int argc, char** argv, int& i, Args& a) {
+  const std::string x = argv[i];
+  if (x == "--out" || x == "-o" || x == "--jobs" || x == "-j" || x == "--shard" ||
+      x == "--print-run") {
+    if (i + 1 >= argc) return x + " needs a value";
+    return take_value(x, argv[++i], a);
+  }
+  if (x == "--resume") {
     a.resume = true;
   } else if (x == "--quiet" || x == "-q") {
     a.quiet = true;
@@ -190,7 +195,8 @@ int run_local(const Args& a, const api::Campaign& c) {
     if ((!a.shard || i % a.shard->second == a.shard->first) && !done[static_cast<std::size_t>(i)])
       todo.push_back(i);
   server::RunnerOptions options;
-  options.jobs = a.jobs > 0 ? a.jobs : static_cast<int>(std::max(1u, std::thread::hardware_concurrency()));
+  options.jobs =
+      a.jobs > 0 ? a.jobs : static_cast<int>(std::max(1u, std::thread::hardware_concurrency()));
   if (uses_mumps(c)) options.jobs = 1;
   Progress progress(!a.quiet && isatty(STDERR_FILENO) && !todo.empty());
   options.progress = [&](long n, long total) { progress.update(n, total); };
@@ -205,10 +211,29 @@ int run_local(const Args& a, const api::Campaign& c) {
   }
   long failed = 0;
   for (long i = 0; i < c.runs(); ++i) failed += dir.read_record(i).failure ? 1 : 0;
-  if (failed > 0) std::fprintf(stderr, "tubeguard: %ld run(s) ended early (see runs.csv)\n", failed);
-  if (!a.quiet)
-    std::fprintf(stderr, "tubeguard: %ld runs in %s\n", c.runs(), a.out.c_str());
+  if (failed > 0)
+    std::fprintf(stderr, "tubeguard: %ld run(s) ended early (see runs.csv)\n", failed);
+  if (!a.quiet) std::fprintf(stderr, "tubeguard: %ld runs in %s\n", c.runs(), a.out.c_str());
   return failed > 0 ? 1 : 0;
+}
+
+// The shards' campaign.json, which must be one text; false once the reason is on stderr.
+bool same_campaign(const std::vector<std::string>& dirs, std::string& text) {
+  std::string error;
+  for (const std::string& d : dirs) {
+    const auto t = read_text(fs::path(d) / "campaign.json", error);
+    if (!t) {
+      std::fprintf(stderr, "tubeguard: %s\n", error.c_str());
+      return false;
+    }
+    if (!text.empty() && *t != text) {
+      std::fprintf(stderr, "tubeguard: %s/campaign.json is another campaign than %s's\n", d.c_str(),
+                   dirs.front().c_str());
+      return false;
+    }
+    text = *t;
+  }
+  return true;
 }
 
 // `campaign merge DIR... --out DIR`.
@@ -228,20 +253,8 @@ int merge(int argc, char** argv) {
   }
   if (dirs.empty()) return usage("merge needs the shards' folders");
   if (out.empty()) return usage("merge needs --out DIR");
-  std::string error, text;
-  for (const std::string& d : dirs) {
-    const auto t = read_text(fs::path(d) / "campaign.json", error);
-    if (!t) {
-      std::fprintf(stderr, "tubeguard: %s\n", error.c_str());
-      return 2;
-    }
-    if (!text.empty() && *t != text) {
-      std::fprintf(stderr, "tubeguard: %s/campaign.json is another campaign than %s's\n",
-                   d.c_str(), dirs.front().c_str());
-      return 2;
-    }
-    text = *t;
-  }
+  std::string text;
+  if (!same_campaign(dirs, text)) return 2;
   std::optional<api::Campaign> c;
   try {
     c = api::parse_campaign_text(text);

@@ -8,9 +8,9 @@
 
 namespace tubeguard::app {
 
-int cli_run(int argc, char** argv);    // argv[0] is "run"
-int cli_serve(int argc, char** argv);  // argv[0] is "serve"
-int cli_plot(int argc, char** argv);   // argv[0] is "plot"
+int cli_run(int argc, char** argv);       // argv[0] is "run"
+int cli_serve(int argc, char** argv);     // argv[0] is "serve"
+int cli_plot(int argc, char** argv);      // argv[0] is "plot"
 int cli_campaign(int argc, char** argv);  // argv[0] is "campaign"
 
 // Takes the plot flag at argv[i] (--panels, --from, --to, --inset, --width, --height,

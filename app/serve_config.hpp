@@ -28,13 +28,13 @@ struct ServeConfig {
   long threads = 2;
   long steppers = 0;  // stepper threads; 0: one per core
   // What one client can make the server hold or do (README "Limits").
-  long max_connections = 1024;        // open HTTP connections; past it the oldest idle one goes
-  long max_horizon = 100;             // controller.horizon of a session or run
-  long max_run_work = 4'000'000;      // horizon x steps of one run (N = 20: 200,000 steps)
-  double solve_time_limit = 5.0;      // seconds per NMPC solve, whatever the document asks
-  long solve_iteration_limit = 1000;  // Ipopt iterations per solve, likewise
-  long max_campaigns = 8;             // campaigns held, finished or not
-  long max_campaign_runs = 2000;      // runs of one campaign
+  long max_connections = 1024;          // open HTTP connections; past it the oldest idle one goes
+  long max_horizon = 100;               // controller.horizon of a session or run
+  long max_run_work = 4'000'000;        // horizon x steps of one run (N = 20: 200,000 steps)
+  double solve_time_limit = 5.0;        // seconds per NMPC solve, whatever the document asks
+  long solve_iteration_limit = 1000;    // Ipopt iterations per solve, likewise
+  long max_campaigns = 8;               // campaigns held, finished or not
+  long max_campaign_runs = 2000;        // runs of one campaign
   long max_campaign_steps = 5'000'000;  // steps of one campaign, over all its runs
   std::string token_file;
   std::string token;  // the content of token_file, trailing newline removed

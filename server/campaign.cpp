@@ -99,7 +99,8 @@ api::RunRecord CampaignDir::read_record(long index) const {
   const fs::path p = record_path(index);
   try {
     api::RunRecord r = api::record_from_json(nlohmann::json::parse(read_file(p)));
-    if (r.index != index) throw CampaignIoError(p.string() + " holds run " + std::to_string(r.index));
+    if (r.index != index)
+      throw CampaignIoError(p.string() + " holds run " + std::to_string(r.index));
     return r;
   } catch (const nlohmann::json::exception& e) {
     throw CampaignIoError(p.string() + " is not a run record: " + e.what());
@@ -131,32 +132,46 @@ void CampaignDir::finish(const api::Campaign& c,
   write_atomically(dir_ / "summary.json", api::summary_json(s).dump(2) + "\n");
   if (!png) return;
   make_dirs(dir_ / "figures");
-  for (const auto& [name, figure] : campaign_figures(s)) write_atomically(dir_ / "figures" / name, png(figure));
+  for (const auto& [name, figure] : campaign_figures(s))
+    write_atomically(dir_ / "figures" / name, png(figure));
 }
 
-long run_campaign(const api::Campaign& c, const std::vector<long>& todo, const CampaignDir& dir,
-                  const RunnerOptions& options) {
+namespace {
+
+// The runs of one call of run_campaign, shared by its threads.
+struct Pool {
+  const api::Campaign& c;
+  const std::vector<long>& todo;
+  const CampaignDir& dir;
+  const RunnerOptions& options;
   std::atomic<std::size_t> next{0};
   std::atomic<long> written{0};
   std::atomic<bool> stop{false};
   std::mutex error_mutex;
   std::exception_ptr error;
-  const auto worker = [&] {
+
+  bool cancelled() const { return stop.load() || (options.cancel && options.cancel->load()); }
+
+  void one(std::size_t i, const api::RunHooks& hooks) {
+    const api::RunRecord r = api::run_campaign_run(c, todo[i], hooks);
+    dir.write_record(r);
+    const long n = ++written;
+    if (options.progress) options.progress(n, static_cast<long>(todo.size()));
+  }
+
+  void work() {
     // Nice 19, this thread only (Linux's setpriority takes a thread id): the live sessions'
     // steppers, at 0, get ~98% of a contended core. SCHED_IDLE would starve a campaign behind
     // any other process of the machine, not just the service's sessions.
     if (options.background) setpriority(PRIO_PROCESS, static_cast<id_t>(gettid()), 19);
     api::RunHooks hooks;
-    hooks.progress = [&](long, long) {
-      if (stop.load() || (options.cancel && options.cancel->load())) throw Cancelled{};
+    hooks.progress = [this](long, long) {
+      if (cancelled()) throw Cancelled{};
       if (options.yield) options.yield();
     };
     for (std::size_t i; !stop.load() && (i = next.fetch_add(1)) < todo.size();) {
       try {
-        const api::RunRecord r = api::run_campaign_run(c, todo[i], hooks);
-        dir.write_record(r);
-        const long n = ++written;
-        if (options.progress) options.progress(n, static_cast<long>(todo.size()));
+        one(i, hooks);
       } catch (const Cancelled&) {
         return;
       } catch (...) {
@@ -166,14 +181,21 @@ long run_campaign(const api::Campaign& c, const std::vector<long>& todo, const C
         return;
       }
     }
-  };
+  }
+};
+
+}  // namespace
+
+long run_campaign(const api::Campaign& c, const std::vector<long>& todo, const CampaignDir& dir,
+                  const RunnerOptions& options) {
+  Pool pool{c, todo, dir, options};
   const int jobs = std::max(1, std::min<int>(options.jobs, static_cast<int>(todo.size())));
   std::vector<std::thread> threads;
-  for (int j = 1; j < jobs; ++j) threads.emplace_back(worker);
-  worker();
+  for (int j = 1; j < jobs; ++j) threads.emplace_back([&pool] { pool.work(); });
+  pool.work();
   for (auto& t : threads) t.join();
-  if (error) std::rethrow_exception(error);
-  return written.load();
+  if (pool.error) std::rethrow_exception(pool.error);
+  return pool.written.load();
 }
 
 std::vector<std::pair<std::string, render::Figure>> campaign_figures(

@@ -69,7 +69,6 @@ long run_campaign(const api::Campaign& c, const std::vector<long>& todo, const C
                   const RunnerOptions& options);
 
 // The figure files of a summary: name (e.g. "tradeoff.png") and figure.
-std::vector<std::pair<std::string, render::Figure>> campaign_figures(
-    const api::CampaignSummary& s);
+std::vector<std::pair<std::string, render::Figure>> campaign_figures(const api::CampaignSummary& s);
 
 }  // namespace tubeguard::server

@@ -120,7 +120,12 @@ std::optional<json> Campaigns::describe(const std::string& id) const {
     for (const auto& f : fs::directory_iterator(j.dir->path() / "figures", ec))
       names.push_back(f.path().stem().string());
     std::sort(names.begin(), names.end());
-    for (const auto& n : names) d["files"]["figures"].push_back(base + "/figure.png?name=" + n);
+    for (const auto& n : names) {
+      std::string url = base;
+      url += "/figure.png?name=";
+      url += n;
+      d["files"]["figures"].push_back(url);
+    }
   }
   return d;
 }

@@ -22,10 +22,10 @@
 namespace tubeguard::server {
 
 struct CampaignLimits {
-  std::size_t max_campaigns = 8;  // kept, finished or not; the oldest ended one makes room
-  long max_runs = 2000;           // per campaign
-  long max_steps = 5'000'000;     // per campaign, summed over its runs
-  int jobs = 1;                   // threads of the running campaign
+  std::size_t max_campaigns = 8;   // kept, finished or not; the oldest ended one makes room
+  long max_runs = 2000;            // per campaign
+  long max_steps = 5'000'000;      // per campaign, summed over its runs
+  int jobs = 1;                    // threads of the running campaign
   double max_solve_seconds = 5.0;  // per solve, as for sessions
   int max_solve_iterations = 1000;
 };
@@ -47,7 +47,8 @@ class Campaigns {
   bool remove(const std::string& id);
   // A finished campaign's output file (runs.csv, summary.csv, figures/NAME.png); nullopt when
   // the campaign is unknown, `ready` false while it is not finished.
-  std::optional<std::string> file(const std::string& id, const std::string& name, bool& ready) const;
+  std::optional<std::string> file(const std::string& id, const std::string& name,
+                                  bool& ready) const;
   void stop();
 
  private:

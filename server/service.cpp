@@ -52,8 +52,8 @@ Service::Service(ServiceOptions options)
   if (campaign_dir.empty() && !options_.state_dir.empty())
     campaign_dir = std::filesystem::path(options_.state_dir) / "campaigns";
   if (campaign_dir.empty())
-    campaign_dir = temp_campaign_dir_ = std::filesystem::temp_directory_path() /
-                                        ("tubeguard-campaigns-" + new_id());
+    campaign_dir = temp_campaign_dir_ =
+        std::filesystem::temp_directory_path() / ("tubeguard-campaigns-" + new_id());
   CampaignLimits limits = options_.campaigns;
   if (limits.jobs <= 0) limits.jobs = options_.steppers;
   limits.max_solve_seconds = options_.solve_time_limit;

@@ -37,7 +37,9 @@ json base_scenario() {
 json campaign_doc() {
   json c = {{"name", "test"},
             {"base", base_scenario()},
-            {"grid", {{"controller.tube.radius", {0.01, 0.02}}, {"attacks[0].profile.slope", {-0.05, -0.1, -0.2}}}},
+            {"grid",
+             {{"controller.tube.radius", {0.01, 0.02}},
+              {"attacks[0].profile.slope", {-0.05, -0.1, -0.2}}}},
             {"seeds", {{"from", 5}, {"count", 2}}}};
   return c;
 }
@@ -66,8 +68,9 @@ TEST(Campaign, ExpandsTheGridLastAxisFastestAndSeedsInnermost) {
   EXPECT_EQ(d["controller"]["tube"]["radius"], 0.02);
   EXPECT_EQ(d["noise"]["seed"], 6);
   EXPECT_EQ(d["noise"]["sensor_std"], json({0.002, 0.002}));
-  const json list = parse_campaign(json{{"name", "l"}, {"base", base_scenario()}, {"seeds", {9, 3}}})
-                        .document["seeds"];
+  const json list =
+      parse_campaign(json{{"name", "l"}, {"base", base_scenario()}, {"seeds", {9, 3}}})
+          .document["seeds"];
   EXPECT_EQ(list, json({9, 3}));
 }
 
@@ -89,32 +92,68 @@ TEST(Campaign, EveryBadDocumentNamesItsField) {
       {"unknown key", [](json& d) { d["extra"] = 1; }, "extra"},
       {"no base", [](json& d) { d.erase("base"); }, "base"},
       {"base path without a loader", [](json& d) { d["base"] = "x.json"; }, "base"},
-      {"bad base", [](json& d) { d["base"]["controller"]["horizon"] = 0; }, "base.controller.horizon"},
+      {"bad base", [](json& d) { d["base"]["controller"]["horizon"] = 0; },
+       "base.controller.horizon"},
       {"grid not an object", [](json& d) { d["grid"] = json::array(); }, "grid"},
-      {"path syntax", [](json& d) { d["grid"] = {{"controller..x", {1}}}; },
+      {"path syntax",
+       [](json& d) {
+         d["grid"] = {{"controller..x", {1}}};
+       },
        "grid[\"controller..x\"]"},
-      {"no such element", [](json& d) { d["grid"] = {{"attacks[3].start", {1.0}}}; },
+      {"no such element",
+       [](json& d) {
+         d["grid"] = {{"attacks[3].start", {1.0}}};
+       },
        "grid[\"attacks[3].start\"]"},
       {"empty values", [](json& d) { d["grid"]["controller.tube.radius"] = json::array(); },
        "grid[\"controller.tube.radius\"]"},
-      {"bad value", [](json& d) { d["grid"]["controller.tube.radius"] = {0.01, -1.0}; },
+      {"bad value",
+       [](json& d) {
+         d["grid"]["controller.tube.radius"] = {0.01, -1.0};
+       },
        "grid[\"controller.tube.radius\"][1]"},
-      {"unknown field", [](json& d) { d["grid"] = {{"controller.nope", {1}}}; },
+      {"unknown field",
+       [](json& d) {
+         d["grid"] = {{"controller.nope", {1}}};
+       },
        "grid[\"controller.nope\"][0]"},
-      {"seed in grid", [](json& d) { d["grid"] = {{"noise.seed", {1}}}; }, "grid[\"noise.seed\"]"},
+      {"seed in grid",
+       [](json& d) {
+         d["grid"] = {{"noise.seed", {1}}};
+       },
+       "grid[\"noise.seed\"]"},
       {"seeds count", [](json& d) { d["seeds"]["count"] = 0; }, "seeds.count"},
       {"seeds from", [](json& d) { d["seeds"]["from"] = -1; }, "seeds.from"},
-      {"seed in list", [](json& d) { d["seeds"] = {1, "two"}; }, "seeds[1]"},
+      {"seed in list",
+       [](json& d) {
+         d["seeds"] = {1, "two"};
+       },
+       "seeds[1]"},
       {"seeds key", [](json& d) { d["seeds"]["step"] = 2; }, "seeds.step"},
-      {"sweep of nothing", [](json& d) { d["sweeps"] = {{"nope", {{"threshold", {1}}}}}; },
+      {"sweep of nothing",
+       [](json& d) {
+         d["sweeps"] = {{"nope", {{"threshold", {1}}}}};
+       },
        "sweeps.nope"},
-      {"sweep key", [](json& d) { d["sweeps"] = {{"primary", {{"window", {2}}}}}; },
+      {"sweep key",
+       [](json& d) {
+         d["sweeps"] = {{"primary", {{"window", {2}}}}};
+       },
        "sweeps.primary.window"},
-      {"sweep value", [](json& d) { d["sweeps"] = {{"primary", {{"threshold", {0.1, 0}}}}}; },
+      {"sweep value",
+       [](json& d) {
+         d["sweeps"] = {{"primary", {{"threshold", {0.1, 0}}}}};
+       },
        "sweeps.primary.threshold[1]"},
-      {"sweep window", [](json& d) { d["sweeps"] = {{"chi2", {{"window", {2.5}}}}}; },
+      {"sweep window",
+       [](json& d) {
+         d["sweeps"] = {{"chi2", {{"window", {2.5}}}}};
+       },
        "sweeps.chi2.window[0]"},
-      {"sweep not a list", [](json& d) { d["sweeps"] = {{"ewma", {{"lambda", 0.5}}}}; },
+      {"sweep not a list",
+       [](json& d) {
+         d["sweeps"] = {{"ewma", {{"lambda", 0.5}}}};
+       },
        "sweeps.ewma.lambda"},
       {"sweep of a responding detector",
        [](json& d) {
@@ -241,8 +280,11 @@ TEST(Campaign, PoissonIntervalIsGarwoods) {
   const struct {
     long n;
     double lo, hi;
-  } table[] = {{0, 0.0, 3.68888}, {1, 0.0253178, 5.57164}, {2, 0.242209, 7.22468},
-               {10, 4.79539, 18.3904}, {100, 81.3639, 121.627}};
+  } table[] = {{0, 0.0, 3.68888},
+               {1, 0.0253178, 5.57164},
+               {2, 0.242209, 7.22468},
+               {10, 4.79539, 18.3904},
+               {100, 81.3639, 121.627}};
   for (const auto& t : table) {
     const auto [lo, hi] = poisson_interval(t.n);
     EXPECT_NEAR(lo, t.lo, 1e-4 * std::max(1.0, t.lo)) << t.n;

@@ -15,7 +15,9 @@ namespace {
 
 using namespace std::chrono_literals;
 
-std::string campaign_path() { return std::string(TUBEGUARD_SCENARIO_DIR) + "/../campaigns/small.json"; }
+std::string campaign_path() {
+  return std::string(TUBEGUARD_SCENARIO_DIR) + "/../campaigns/small.json";
+}
 json small_campaign() { return json::parse(read_file(campaign_path())); }
 
 // Many runs: it is still running whenever the test looks.
@@ -168,8 +170,8 @@ TEST_F(CampaignServer, AnUnfinishedCampaignIs409ForItsOutputsRunsAtNice19AndDele
 class OneCampaignServer : public CampaignServer {
  protected:
   std::vector<std::string> args() override {
-    return {"--listen", "127.0.0.1:0", "--no-state", "--max-campaigns", "1",
-            "--max-campaign-runs", "600"};
+    return {"--listen", "127.0.0.1:0",         "--no-state", "--max-campaigns",
+            "1",        "--max-campaign-runs", "600"};
   }
 };
 
