@@ -440,6 +440,7 @@ Campaign parse_campaign(const json& doc, const CampaignOptions& options) {
   std::vector<Scenario> points;
   c.total_steps = static_cast<long>(check_points(c, base, options, points));
   c.steps_per_run = base.steps;
+  c.nx = static_cast<int>(base.run.plant.x0.size());
   c.settings = parse_settings(o.contains("sweeps") ? &o["sweeps"] : nullptr, base, points,
                               options.max_settings);
   c.document = o;
@@ -674,7 +675,8 @@ std::string runs_csv_header(const Campaign& c) {
   for (const auto& s : c.settings)
     for (const char* col : {"_first_alarm", "_delay", "_false_alarms"}) h += "," + s.label + col;
   h += ",attack_free_hours,overflow_t";
-  h += ",max_level,iae,ise,solver_failures,mean_iterations,failed\n";
+  for (int i = 0; i < c.nx; ++i) h += ",max_level" + std::to_string(i + 1);
+  h += ",iae,ise,solver_failures,mean_iterations,failed\n";
   return h;
 }
 
@@ -697,11 +699,11 @@ std::string runs_csv_row(const Campaign& c, const RunRecord& r) {
   out += ',';
   append_opt(out, r.overflow_t);
   out += ',';
-  // The highest true level of any state: the one number of safety a row can carry whatever the
-  // plant's size (summary.json and run files keep each state's).
-  append_num(out,
-             r.max_level.empty() ? 0.0 : *std::max_element(r.max_level.begin(), r.max_level.end()));
-  out += ',';
+  // Each state's highest true level (a run that ended early may have fewer: blank).
+  for (int i = 0; i < c.nx; ++i) {
+    if (static_cast<std::size_t>(i) < r.max_level.size()) append_num(out, r.max_level[i]);
+    out += ',';
+  }
   append_num(out, r.iae);
   out += ',';
   append_num(out, r.ise);

@@ -49,6 +49,7 @@ struct Campaign {
   double max_solve_seconds = 0.0;
   int max_solve_iterations = 0;
   long total_steps = 0;  // summed over every run
+  int nx = 0;            // the plant's states (every grid point keeps the base's plant)
 
   long points() const;  // grid points (1 without a grid)
   long runs() const { return points() * static_cast<long>(seeds.size()); }

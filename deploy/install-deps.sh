@@ -11,8 +11,9 @@ packages=(
   slurmctld slurmd slurm-client munge
 )
 
-# The render benchmark compares against matplotlib: deploy/install-deps.sh --bench
-[ "${1:-}" = "--bench" ] && packages+=(python3-matplotlib python3-numpy)
+# The render benchmark compares against matplotlib, the campaign benchmark measures with time and
+# bc: deploy/install-deps.sh --bench
+[ "${1:-}" = "--bench" ] && packages+=(python3-matplotlib python3-numpy time bc)
 
 missing=()
 for p in "${packages[@]}"; do

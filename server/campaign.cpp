@@ -3,6 +3,7 @@
 #include <sys/resource.h>
 #include <unistd.h>
 
+#include <chrono>
 #include <cstdio>
 #include <exception>
 #include <fstream>
@@ -140,6 +141,9 @@ namespace {
 
 // The runs of one call of run_campaign, shared by its threads.
 struct Pool {
+  Pool(const api::Campaign& c_, const std::vector<long>& todo_, const CampaignDir& dir_,
+       const RunnerOptions& options_)
+      : c(c_), todo(todo_), dir(dir_), options(options_) {}
   const api::Campaign& c;
   const std::vector<long>& todo;
   const CampaignDir& dir;
@@ -165,6 +169,11 @@ struct Pool {
     // any other process of the machine, not just the service's sessions.
     if (options.background) setpriority(PRIO_PROCESS, static_cast<id_t>(gettid()), 19);
     api::RunHooks hooks;
+    hooks.clock = [] {  // the solve times of timings.csv, and nothing else
+      return std::chrono::duration<double, std::milli>(
+                 std::chrono::steady_clock::now().time_since_epoch())
+          .count();
+    };
     hooks.progress = [this](long, long) {
       if (cancelled()) throw Cancelled{};
       if (options.yield) options.yield();
@@ -188,7 +197,7 @@ struct Pool {
 
 long run_campaign(const api::Campaign& c, const std::vector<long>& todo, const CampaignDir& dir,
                   const RunnerOptions& options) {
-  Pool pool{c, todo, dir, options};
+  Pool pool(c, todo, dir, options);
   const int jobs = std::max(1, std::min<int>(options.jobs, static_cast<int>(todo.size())));
   std::vector<std::thread> threads;
   for (int j = 1; j < jobs; ++j) threads.emplace_back([&pool] { pool.work(); });

@@ -88,7 +88,8 @@ k=$((RANDOM % runs))
 row=$(awk -F, -v k="$k" 'NR == k + 2' "$work/j1/runs.csv")
 want_first=$(echo "$row" | cut -d, -f4)
 got_first=$(grep -m1 '^  "first_alarm"' "$work/result.json" | sed 's/.*: *\([^,]*\),*/\1/')
-[ "$want_first" = "$got_first" ] && ok ||
+# As numbers: the result writes 26.0 where the CSV writes 26.
+[ -n "$want_first" ] && awk -v a="$want_first" -v b="$got_first" 'BEGIN { exit !(a + 0 == b + 0) }' && ok ||
   fail "run $k: first alarm $got_first from tubeguard run, $want_first in runs.csv"
 
 # Bad documents name their field; bad folders and options say why.
