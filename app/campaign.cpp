@@ -298,7 +298,11 @@ int cli_campaign(int argc, char** argv) {
     std::fwrite(doc.data(), 1, doc.size(), stdout);
     return 0;
   }
-  if (a.out.empty()) return usage("--out DIR is required");
+  if (a.out.empty()) {
+    // The file's name without .json, in the current folder: tests/campaigns/small.json -> small.
+    const fs::path f(a.file);
+    a.out = f.extension() == ".json" ? f.stem().string() : f.filename().string() + ".out";
+  }
   return run_local(a, *c);
 }
 

@@ -3,8 +3,8 @@
 # for a campaign killed part-way and resumed; a run is what `tubeguard run` runs; bad documents,
 # folders and merges exit 2 with the reason.
 set -u
-bin=$1
-campaign=$2  # tests/campaigns/small.json
+bin=$(cd "$(dirname "$1")" && pwd)/$(basename "$1")
+campaign=$(cd "$(dirname "$2")" && pwd)/$(basename "$2")  # tests/campaigns/small.json
 work=$(mktemp -d)
 trap 'rm -rf "$work"' EXIT
 failures=0
@@ -105,7 +105,11 @@ expect_status "bad grid value" 2 'grid["controller.tube.radius"][0]' -- \
   "$bin" campaign "$work/badgrid.json" --out "$work/b"
 expect_status "bad shard" 2 "--shard needs I/N" -- \
   "$bin" campaign "$campaign" --out "$work/b" --shard 3/3
-expect_status "no --out" 2 "--out DIR is required" -- "$bin" campaign "$campaign"
+# Without --out: the file's name without .json, in the current folder.
+(cd "$work" && "$bin" campaign "$campaign" --quiet --jobs 2) || fail "no --out: exit $?"
+same_outputs "the default folder" "$work/j1" "$work/$(basename "$campaign" .json)"
+expect_status "the default folder again" 2 "--resume" -- \
+  bash -c 'cd "$1" && "$2" campaign "$3" --quiet' _ "$work" "$bin" "$campaign"
 sed -i 's/"small"/"other"/' "$work/j2/campaign.json"
 expect_status "merge of another campaign" 2 "another campaign" -- \
   "$bin" campaign merge "$work/j2" "$work/s0" --out "$work/m3"
