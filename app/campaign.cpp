@@ -23,7 +23,6 @@ namespace tubeguard::app {
 namespace {
 
 namespace fs = std::filesystem;
-constexpr std::size_t kMaxDocument = 64u << 20;
 
 int usage(const std::string& message) {
   std::fprintf(stderr,
@@ -36,17 +35,7 @@ int usage(const std::string& message) {
 }
 
 std::optional<std::string> read_text(const fs::path& p, std::string& error) {
-  std::ifstream in(p, std::ios::binary);
-  if (!in) {
-    error = "cannot open " + p.string();
-    return std::nullopt;
-  }
-  std::string text(std::istreambuf_iterator<char>(in), {});
-  if (text.size() > kMaxDocument) {
-    error = p.string() + ": larger than 64 MiB";
-    return std::nullopt;
-  }
-  return text;
+  return read_document(p.string(), error);
 }
 
 // The campaign in `file`, a base given as a path read relative to the file's folder.

@@ -2,6 +2,7 @@
 // 0 success, 1 an expectation failed, 2 bad usage or a bad document.
 #pragma once
 
+#include <optional>
 #include <string>
 
 #include "report/figure.hpp"
@@ -17,6 +18,10 @@ int cli_campaign(int argc, char** argv);  // argv[0] is "campaign"
 // --scale, --theme, --title) and its value, advancing i. Returns false when argv[i] is not a
 // plot flag; throws render::RenderError (named by flag) for a bad value.
 bool take_plot_flag(int argc, char** argv, int& i, report::ReportOptions& options);
+
+// The text of a document file ('-': standard input), at most 64 MiB; nothing, with the reason
+// in `error`, when it cannot be read.
+std::optional<std::string> read_document(const std::string& file, std::string& error);
 
 // Renders the figure and writes the PNG to `path`; returns an error message, empty on success.
 std::string write_plot(const api::Trace& trace, const report::ReportOptions& options,

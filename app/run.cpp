@@ -22,8 +22,6 @@ namespace tubeguard::app {
 using report::ReportOptions;
 namespace {
 
-constexpr std::size_t kMaxDocument = 64u << 20;
-
 int usage(const char* message) {
   std::fprintf(stderr,
                "tubeguard run: %s\n"
@@ -31,25 +29,6 @@ int usage(const char* message) {
                "         [--quiet] [plot options of tubeguard plot]\n",
                message);
   return 2;
-}
-
-std::optional<std::string> read_document(const std::string& file, std::string& error) {
-  std::string text;
-  if (file == "-") {
-    text.assign(std::istreambuf_iterator<char>(std::cin), std::istreambuf_iterator<char>());
-  } else {
-    std::ifstream in(file, std::ios::binary);
-    if (!in) {
-      error = "cannot open " + file;
-      return std::nullopt;
-    }
-    text.assign(std::istreambuf_iterator<char>(in), std::istreambuf_iterator<char>());
-  }
-  if (text.size() > kMaxDocument) {
-    error = file + ": document larger than 64 MiB";
-    return std::nullopt;
-  }
-  return text;
 }
 
 double now_ms() {
@@ -226,6 +205,26 @@ bool write_files(const RunArgs& args, SampleSink& sink, const std::string& resul
 }
 
 }  // namespace
+
+std::optional<std::string> read_document(const std::string& file, std::string& error) {
+  constexpr std::size_t kMaxDocument = 64u << 20;
+  std::string text;
+  if (file == "-") {
+    text.assign(std::istreambuf_iterator<char>(std::cin), std::istreambuf_iterator<char>());
+  } else {
+    std::ifstream in(file, std::ios::binary);
+    if (!in) {
+      error = "cannot open " + file;
+      return std::nullopt;
+    }
+    text.assign(std::istreambuf_iterator<char>(in), std::istreambuf_iterator<char>());
+  }
+  if (text.size() > kMaxDocument) {
+    error = file + ": document larger than 64 MiB";
+    return std::nullopt;
+  }
+  return text;
+}
 
 int cli_run(int argc, char** argv) {
   RunArgs args;

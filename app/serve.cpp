@@ -110,6 +110,7 @@ int cli_serve(int argc, char** argv) {
   options.campaigns.max_campaigns = static_cast<std::size_t>(config.max_campaigns);
   options.campaigns.max_runs = config.max_campaign_runs;
   options.campaigns.max_steps = config.max_campaign_steps;
+  options.campaigns.nice = static_cast<int>(config.campaign_nice);
   options.token = config.token;
   if (!config.no_state) {
     options.state_dir = config.state_dir;

@@ -124,6 +124,10 @@ const Option kOptions[] = {
      [](ServeConfig& c, const std::string& v, const std::string&) {
        return count(v, 1, 1'000'000'000'000L, c.max_campaign_steps);
      }},
+    {"campaign-nice", false,
+     [](ServeConfig& c, const std::string& v, const std::string&) {
+       return count(v, 0, 19, c.campaign_nice);
+     }},
     {"threads", false,
      [](ServeConfig& c, const std::string& v, const std::string&) {
        return count(v, 1, 64, c.threads);

@@ -36,6 +36,7 @@ struct ServeConfig {
   long max_campaigns = 8;               // campaigns held, finished or not
   long max_campaign_runs = 2000;        // runs of one campaign
   long max_campaign_steps = 5'000'000;  // steps of one campaign, over all its runs
+  long campaign_nice = 19;              // of the campaign threads (0: the sessions' own)
   std::string token_file;
   std::string token;  // the content of token_file, trailing newline removed
   bool demo = false;

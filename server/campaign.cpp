@@ -164,10 +164,10 @@ struct Pool {
   }
 
   void work() {
-    // Nice 19, this thread only (Linux's setpriority takes a thread id): the live sessions'
-    // steppers, at 0, get ~98% of a contended core. SCHED_IDLE would starve a campaign behind
-    // any other process of the machine, not just the service's sessions.
-    if (options.background) setpriority(PRIO_PROCESS, static_cast<id_t>(gettid()), 19);
+    // Nice 19 in the service, this thread only (Linux's setpriority takes a thread id): the live
+    // sessions' steppers, at 0, get ~98% of a contended core. SCHED_IDLE would starve a campaign
+    // behind any other process of the machine, not just the service's sessions.
+    if (options.nice > 0) setpriority(PRIO_PROCESS, static_cast<id_t>(gettid()), options.nice);
     api::RunHooks hooks;
     hooks.clock = [] {  // the solve times of timings.csv, and nothing else
       return std::chrono::duration<double, std::milli>(

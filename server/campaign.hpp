@@ -59,7 +59,7 @@ struct RunnerOptions {
   // Called before every step of every run: where a campaign in the service waits for the live
   // sessions (it may block).
   std::function<void()> yield;
-  bool background = false;  // the threads (the caller's too) run at nice 19
+  int nice = 0;  // the threads (the caller's too) run at this nice value (0: as they are)
 };
 
 // Runs `todo` (run indices) on `jobs` threads, each run's record written as it ends. Returns how

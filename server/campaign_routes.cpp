@@ -44,8 +44,8 @@ void Service::Routes::delete_campaign(Service& s, Call& c) {
 namespace {
 
 // One output file of a finished campaign: 404 when unknown, 409 while it runs.
-void send_file(const std::string& id, Campaigns& campaigns, const std::string& name,
-               std::string& body) {
+Response file_response(const std::string& id, const Campaigns& campaigns, const std::string& name,
+                       const char* content_type) {
   bool ready = false;
   const auto bytes = campaigns.file(id, name, ready);
   if (!bytes && !ready) throw no_campaign(id);
@@ -53,23 +53,22 @@ void send_file(const std::string& id, Campaigns& campaigns, const std::string& n
     throw HttpError{409, "conflict", "the campaign has not finished: its outputs come at its end",
                     ""};
   if (!bytes) throw HttpError{404, "not_found", "the campaign has no " + echo(name, 80), "name"};
-  body = *bytes;
+  Response r;
+  r.body = *bytes;
+  r.content_type = content_type;
+  return r;
 }
 
 }  // namespace
 
 void Service::Routes::campaign_runs_csv(Service& s, Call& c) {
-  Response r;
-  send_file(c.parts[2], *s.campaigns_, "runs.csv", r.body);
-  r.content_type = "text/csv";
+  Response r = file_response(c.parts[2], *s.campaigns_, "runs.csv", "text/csv");
   s.metrics_->request(c.label, 200);
   c.reply(std::move(r));
 }
 
 void Service::Routes::campaign_summary_csv(Service& s, Call& c) {
-  Response r;
-  send_file(c.parts[2], *s.campaigns_, "summary.csv", r.body);
-  r.content_type = "text/csv";
+  Response r = file_response(c.parts[2], *s.campaigns_, "summary.csv", "text/csv");
   s.metrics_->request(c.label, 200);
   c.reply(std::move(r));
 }
@@ -82,9 +81,7 @@ void Service::Routes::campaign_figure(Service& s, Call& c) {
       name.find_first_not_of("abcdefghijklmnopqrstuvwxyz_-0123456789") != std::string::npos)
     throw HttpError{422, "invalid", "must be a figure's name (GET the campaign for its list)",
                     "name"};
-  Response r;
-  send_file(c.parts[2], *s.campaigns_, "figures/" + name + ".png", r.body);
-  r.content_type = "image/png";
+  Response r = file_response(c.parts[2], *s.campaigns_, "figures/" + name + ".png", "image/png");
   s.metrics_->request(c.label, 200);
   c.reply(std::move(r));
 }

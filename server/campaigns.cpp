@@ -208,7 +208,7 @@ void Campaigns::run_one(Job& j) {
   RunnerOptions o;
   o.jobs = limits_.jobs;
   o.cancel = &j.cancel;
-  o.background = true;
+  o.nice = limits_.nice;
   o.progress = [&j](long n, long) { j.done = n; };
   o.yield = [this, &j] {
     while (busy_ && busy_() && !j.cancel.load())

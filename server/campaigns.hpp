@@ -28,6 +28,7 @@ struct CampaignLimits {
   int jobs = 1;                    // threads of the running campaign
   double max_solve_seconds = 5.0;  // per solve, as for sessions
   int max_solve_iterations = 1000;
+  int nice = 19;  // of the campaign's threads
 };
 
 class Campaigns {

@@ -42,7 +42,7 @@ struct ServiceOptions {
   std::string state_dir;
   // Campaigns (POST /v1/campaigns): their bounds, and their folders' parent (empty: campaigns/
   // in state_dir, or a temporary folder removed at exit without one). jobs 0: one per stepper.
-  CampaignLimits campaigns{8, 2000, 5'000'000, 0, 5.0, 1000};
+  CampaignLimits campaigns{8, 2000, 5'000'000, 0, 5.0, 1000, 19};
   std::string campaign_dir;
   // Told every few seconds while the kept sessions are replayed at start (systemd's start
   // timeout is extended with it).

@@ -51,7 +51,11 @@ std::vector<int> thread_nices(pid_t pid) {
 
 class CampaignServer : public ::testing::Test {
  protected:
-  virtual std::vector<std::string> args() { return {"--listen", "127.0.0.1:0", "--no-state"}; }
+  // At nice 0: on a loaded machine (CI runs two tests at once, under sanitizers) nice 19
+  // would leave these campaigns a few percent of a core.
+  virtual std::vector<std::string> args() {
+    return {"--listen", "127.0.0.1:0", "--no-state", "--campaign-nice", "0"};
+  }
   void SetUp() override {
     ::signal(SIGPIPE, SIG_IGN);
     ASSERT_TRUE(server_.start(args())) << server_.stderr_text();
@@ -142,7 +146,13 @@ TEST_F(CampaignServer, BadDocumentsAre422NamingTheField) {
   EXPECT_EQ(client_->get("/v1/campaigns").json_body()["campaigns"].size(), 0u);
 }
 
-TEST_F(CampaignServer, AnUnfinishedCampaignIs409ForItsOutputsRunsAtNice19AndDeleteCancelsIt) {
+// The service's default nice value.
+class NiceCampaignServer : public CampaignServer {
+ protected:
+  std::vector<std::string> args() override { return {"--listen", "127.0.0.1:0", "--no-state"}; }
+};
+
+TEST_F(NiceCampaignServer, AnUnfinishedCampaignIs409ForItsOutputsRunsAtNice19AndDeleteCancelsIt) {
   const std::string id = create(long_campaign());
   expect_error(client_->get("/v1/campaigns/" + id + "/runs.csv"), 409, nullptr);
   // Its threads show up at nice 19 once it runs (the server's own threads are at 0).
@@ -171,7 +181,8 @@ class OneCampaignServer : public CampaignServer {
  protected:
   std::vector<std::string> args() override {
     return {"--listen", "127.0.0.1:0",         "--no-state", "--max-campaigns",
-            "1",        "--max-campaign-runs", "600"};
+            "1",        "--max-campaign-runs", "600",        "--campaign-nice",
+            "0"};
   }
 };
 
