@@ -1,5 +1,8 @@
 #include "server/campaigns.hpp"
 
+#include <pthread.h>
+
+#include <csignal>
 #include <cstdio>
 #include <fstream>
 #include <iterator>
@@ -183,6 +186,15 @@ std::optional<std::string> Campaigns::file(const std::string& id, const std::str
 }
 
 void Campaigns::run() {
+  // Process signals go to the threads that wait for them (the I/O threads', asio's signal_set),
+  // not to this one, which may sleep for hours on its condition variable (under ThreadSanitizer
+  // a signal delivered to a thread blocked there waits until it wakes). The runner threads
+  // inherit the mask.
+  sigset_t async;
+  sigemptyset(&async);
+  for (int sig : {SIGINT, SIGTERM, SIGHUP, SIGQUIT, SIGUSR1, SIGUSR2, SIGALRM, SIGCHLD})
+    sigaddset(&async, sig);
+  pthread_sigmask(SIG_BLOCK, &async, nullptr);
   for (;;) {
     std::shared_ptr<Job> j;
     {
