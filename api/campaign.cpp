@@ -561,27 +561,16 @@ RunRecord run_campaign_run(const Campaign& c, long index, const RunHooks& hooks)
     solver.max_cpu_time = std::min(solver.max_cpu_time, c.max_solve_seconds);
   if (c.max_solve_iterations > 0)
     solver.max_iter = std::min(solver.max_iter, c.max_solve_iterations);
-  engine::Session session(s.run, hooks.clock);
-  ResultBuilder result(s, session.plant());
+  // The loop of `tubeguard run` itself, the record's counts taken from its samples.
   Observer observer(c, s);
+  RunHooks run_hooks = hooks;
+  run_hooks.sample = [&observer](const engine::Sample& x) { observer.add(x); };
+  const json res = run_scenario(s, run_hooks);
   RunRecord r;
   r.index = index;
   r.seed = c.seed_of(index);
-  for (long k = 0; k < s.steps; ++k) {
-    const engine::Sample* x = nullptr;
-    try {
-      x = &session.step();
-    } catch (const engine::NonFinite& e) {
-      result.fail(e.what());
-      r.failure = e.what();
-      break;
-    }
-    result.add(*x);
-    observer.add(*x);
-    if (hooks.progress) hooks.progress(k + 1, s.steps);
-  }
-  const json res = result.to_json();
-  r.steps = result.steps();
+  if (res.contains("failure")) r.failure = res["failure"].get<std::string>();
+  r.steps = res["steps"].get<long>();
   observer.fill(r, s.steps);
   if (!res["overflow"].is_null()) r.overflow_t = res["overflow"]["t"].get<double>();
   r.max_level = res["max_true_level"].get<std::vector<double>>();
