@@ -165,11 +165,6 @@ std::optional<std::string> take(int argc, char** argv, int& i, Args& a) {
   return std::nullopt;
 }
 
-// MUMPS is not thread-safe: a campaign that uses it runs one job.
-bool uses_mumps(const api::Campaign& c) {
-  return c.document.dump().find("\"mumps\"") != std::string::npos;
-}
-
 int run_local(const Args& a, const api::Campaign& c) {
   const server::CampaignDir dir(a.out);
   try {
@@ -186,7 +181,6 @@ int run_local(const Args& a, const api::Campaign& c) {
   server::RunnerOptions options;
   options.jobs =
       a.jobs > 0 ? a.jobs : static_cast<int>(std::max(1u, std::thread::hardware_concurrency()));
-  if (uses_mumps(c)) options.jobs = 1;
   Progress progress(!a.quiet && isatty(STDERR_FILENO) && !todo.empty());
   options.progress = [&](long n, long total) { progress.update(n, total); };
   std::unique_ptr<render::Renderer> renderer;

@@ -4,6 +4,7 @@
 #include <sys/un.h>
 #include <unistd.h>
 
+#include <atomic>
 #include <boost/asio/signal_set.hpp>
 #include <cerrno>
 #include <cstddef>
@@ -27,6 +28,17 @@ namespace tubeguard::app {
 using namespace tubeguard::server;  // NOLINT(google-build-using-namespace)
 
 namespace {
+
+std::atomic<bool> stopped_cleanly{false};
+
+void exit_guard() {
+  if (stopped_cleanly.load()) return;
+  static const char msg[] =
+      "tubeguard: the process was ended from inside (a library's exit), not "
+      "by a shutdown: exit status 70\n";
+  [[maybe_unused]] const auto n = ::write(STDERR_FILENO, msg, sizeof msg - 1);
+  std::_Exit(70);  // EX_SOFTWARE
+}
 
 // Tells systemd (Type=notify) the service state, by the sd_notify datagram protocol; a no-op
 // when not started by systemd. Written out rather than linking libsystemd for one message.
@@ -111,6 +123,7 @@ int cli_serve(int argc, char** argv) {
   options.campaigns.max_runs = config.max_campaign_runs;
   options.campaigns.max_steps = config.max_campaign_steps;
   options.campaigns.nice = static_cast<int>(config.campaign_nice);
+  options.campaigns.max_output_bytes = static_cast<double>(config.max_campaign_output) * 1e6;
   options.token = config.token;
   if (!config.no_state) {
     options.state_dir = config.state_dir;
@@ -150,6 +163,10 @@ int cli_serve(int argc, char** argv) {
     log::error("cannot listen", {{"listen", config.listen}, {"error", e.what()}});
     return 1;
   }
+  // From here on only a finished shutdown exits 0: a library that ends the process from inside a
+  // solve (MUMPS' error stop calls exit(0)) must not look like a clean stop to systemd's
+  // Restart=on-failure.
+  std::atexit(exit_guard);
   // Handled from here on, before the port is announced: a prompt SIGTERM still exits cleanly.
   boost::asio::signal_set signals(ioc, SIGINT, SIGTERM);
   signals.async_wait([&](const boost::system::error_code&, int sig) {
@@ -178,6 +195,7 @@ int cli_serve(int argc, char** argv) {
   ioc.run();
   for (auto& t : pool) t.join();
   log::info("stopped");
+  stopped_cleanly = true;
   return 0;
 }
 

@@ -44,6 +44,10 @@ struct SolverConfig {
   // The KKT solver inside Ipopt: this project's sparse LDLᵀ (engine/kkt) or Debian's MUMPS, kept
   // for comparison. Same closed loop either way, to the solver tolerance.
   enum class Linear { ldl, mumps } linear_solver = Linear::ldl;
+  // Debian's sequential MUMPS keeps process-wide state (its MPI stub, Fortran module data), so
+  // its calls are serialized across the process (engine/controller.cpp). Threads that would only
+  // wait for each other there are better spent elsewhere: callers read this to place such runs.
+  bool process_exclusive() const { return linear_solver == Linear::mumps; }
 };
 
 struct ControllerConfig {

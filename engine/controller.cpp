@@ -13,6 +13,7 @@
 #include <cstddef>
 #include <cstring>
 #include <limits>
+#include <mutex>
 #include <sstream>
 #include <stdexcept>
 #include <string>
@@ -437,6 +438,14 @@ class Nmpc::Nlp final : public Ipopt::TNLP {
   Layout pattern_;
 };
 
+// Every call into MUMPS (its set-up inside the first solve, each solve, its end when the
+// application goes) holds this lock: two at once corrupt its process-wide state and crash the
+// process. The one rule, whichever thread or caller (CLI jobs, steppers, campaign runners).
+std::mutex& mumps_lock() {
+  static std::mutex m;
+  return m;
+}
+
 struct Nmpc::Impl {
   Ipopt::SmartPtr<Ipopt::IpoptApplication> app;
   Ipopt::SmartPtr<Nlp> nlp;
@@ -512,7 +521,11 @@ void Nmpc::set_structure_reuse(bool on) {
 
 long Nmpc::builds() const { return impl_->builds; }
 
-Nmpc::~Nmpc() = default;
+Nmpc::~Nmpc() {
+  if (!config_.solver.process_exclusive()) return;
+  const std::lock_guard lock(mumps_lock());
+  impl_.reset();
+}
 
 void Nmpc::config_changed() {
   std::vector<double> sp(config_.setpoint.data(), config_.setpoint.data() + ny_);
@@ -663,8 +676,11 @@ SolveStats Nmpc::run_ipopt(bool warm, bool reuse) {
   nlp.finite = false;
   if (!reuse) ++impl_->builds;
   const Ipopt::SmartPtr<Ipopt::TNLP> tnlp(&nlp);
+  std::unique_lock<std::mutex> exclusive;
+  if (config_.solver.process_exclusive()) exclusive = std::unique_lock(mumps_lock());
   const Ipopt::ApplicationReturnStatus status =
       reuse ? app.ReOptimizeTNLP(tnlp) : app.OptimizeTNLP(tnlp);
+  if (exclusive) exclusive.unlock();
   // Only the interrupt flag asks Ipopt to stop.
   if (status == Ipopt::User_Requested_Stop) throw Interrupted();
   SolveStats stats;

@@ -112,8 +112,7 @@ void Service::post(const Entry& e, Task task) {
 }
 
 int Service::pick_stepper(const api::LiveSession& live) {
-  if (live.scenario().run.controller.solver.linear_solver == engine::SolverConfig::Linear::mumps)
-    return 0;
+  if (live.scenario().run.controller.solver.process_exclusive()) return 0;
   std::vector<long> load(steppers_.size(), 0);
   for (auto& [id, e] : sessions_) {
     const api::State st = e->current_state();

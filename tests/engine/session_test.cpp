@@ -105,6 +105,34 @@ TEST(Session, SessionsSteppedOnSeveralThreadsMatchTheirSoloRuns) {
   }
 }
 
+// MUMPS is not reentrant: the controller serializes its calls, so MUMPS sessions on several
+// threads neither crash the process nor differ from their solo runs (they did both when two
+// campaign runners solved with MUMPS at once).
+TEST(Session, MumpsSessionsSteppedOnSeveralThreadsMatchTheirSoloRuns) {
+  std::vector<RunConfig> configs;
+  for (int i = 0; i < 3; ++i) {
+    RunConfig c = tanks_config(0.002, 40 + i);
+    c.controller.solver.linear_solver = SolverConfig::Linear::mumps;
+    c.attacks.push_back(attack(Channel::sensor, 0, 2.0 + i, Bias{-0.05}));
+    configs.push_back(c);
+  }
+  constexpr int kSteps = 80;
+  std::vector<std::vector<Sample>> solo, threaded(configs.size());
+  for (const RunConfig& c : configs) solo.push_back(run(c, kSteps));
+  for (int round = 0; round < 3; ++round) {  // sessions made, solved and ended concurrently
+    std::vector<std::thread> threads;
+    for (std::size_t i = 0; i < configs.size(); ++i)
+      threads.emplace_back([&, i] { threaded[i] = run(configs[i], kSteps); });
+    for (auto& t : threads) t.join();
+    for (std::size_t i = 0; i < configs.size(); ++i) {
+      ASSERT_EQ(threaded[i].size(), solo[i].size());
+      for (std::size_t k = 0; k < solo[i].size(); ++k)
+        ASSERT_TRUE(identical(solo[i][k], threaded[i][k]))
+            << "round " << round << ", session " << i << ", step " << k;
+    }
+  }
+}
+
 TEST(Session, DifferentNoiseSeedsGiveDifferentRuns) {
   const std::vector<Sample> a = run(tanks_config(0.002, 1), 5), b = run(tanks_config(0.002, 2), 5);
   EXPECT_NE(a[0].y[0], b[0].y[0]) << "expected different measurement noise at k=0";

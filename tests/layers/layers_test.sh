@@ -25,6 +25,11 @@ tests/app|app server api engine report render tests|^$
 RULES
 )
 
+# The only system headers a layer takes against its rule, file by file, and why:
+# engine/controller.cpp <mutex>: Debian's MUMPS is not reentrant, and the engine promises that
+# sessions may be stepped on any threads at once; the lock around its calls keeps that promise.
+exceptions='engine/controller.cpp:<mutex>'
+
 failed=0
 while IFS='|' read -r folder allowed denied; do
   [ -d "$root/$folder" ] || continue
@@ -45,6 +50,7 @@ while IFS='|' read -r folder allowed denied; do
           ;;
         \<*\>)
           name=${inc#<}
+          [ "$rel:$inc" = "$exceptions" ] && continue
           if [ "$denied" != '^$' ] && grep -Eq "$denied" <<<"$name"; then
             echo "$rel: $inc: not in $folder/ (see ARCHITECTURE.md)" >&2
             failed=1
