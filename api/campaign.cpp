@@ -38,7 +38,7 @@ std::vector<Step> split_path(const std::string& path, const std::string& where) 
   std::vector<Step> steps;
   std::size_t i = 0;
   const auto bad = [&](const char* why) { fail(where, std::string("not a field path: ") + why); };
-  if (path.empty() || path.size() > 200) bad("empty or longer than 200 characters");
+  if (path.empty() || utf8_length(path) > 200) bad("empty or longer than 200 characters");
   while (i < path.size()) {
     std::size_t j = i;
     while (j < path.size() && (std::isalnum(static_cast<unsigned char>(path[j])) || path[j] == '_'))
@@ -165,6 +165,11 @@ std::vector<CampaignAxis> parse_grid(const json* v) {
     if (path == "name") fail(where, "the runs' names are the campaign's");
     if (!values.is_array() || values.empty() || values.size() > 1000)
       fail(where, "must be a list of 1 to 1000 values");
+    // Every value is written into each of its runs' rows and its points' summaries.
+    for (std::size_t i = 0; i < values.size(); ++i)
+      if (values[i].dump().size() > limits::max_grid_value_bytes)
+        fail(where + "[" + std::to_string(i) + "]",
+             "is longer than " + std::to_string(limits::max_grid_value_bytes) + " bytes as JSON");
     grid.push_back({path, std::vector<json>(values.begin(), values.end())});
   }
   return grid;
@@ -265,6 +270,13 @@ DetectorSetting primary_setting(const engine::RunConfig& run) {
   return p;
 }
 
+// What validating every grid point found that the rest of the parse needs.
+struct PointFacts {
+  double total_steps = 0.0;    // of every run
+  bool response = false;       // some point's scenario has a response
+  bool sets_detector = false;  // some point's events change the primary detector
+};
+
 bool sets_detector(const engine::RunConfig& run) {
   for (const auto& e : run.events)
     for (const auto& s : e.set)
@@ -275,8 +287,7 @@ bool sets_detector(const engine::RunConfig& run) {
 
 // The configured detectors, each followed by its sweep's settings.
 std::vector<DetectorSetting> parse_settings(const json* sweeps, const Scenario& base,
-                                            const std::vector<Scenario>& points,
-                                            std::size_t max_settings) {
+                                            const PointFacts& points, std::size_t max_settings) {
   std::vector<DetectorSetting> configured{primary_setting(base.run)};
   for (std::size_t i = 0; i < base.run.detectors.size(); ++i) {
     const engine::DetectorSpec& d = base.run.detectors[i];
@@ -297,15 +308,14 @@ std::vector<DetectorSetting> parse_settings(const json* sweeps, const Scenario& 
                        [&name = name](const DetectorSetting& s) { return s.detector == name; }))
         fail("sweeps." + name, "no such detector (\"primary\" or a name of the base's detectors)");
     }
-  if (sweeps && sweeps->contains("primary"))
-    for (const Scenario& p : points) {
-      if (p.run.response.mode != engine::ResponseConfig::Mode::none)
-        fail("sweeps.primary",
-             "the primary detector drives the response: its alarms feed back into the loop, "
-             "so its parameters cannot be swept on recorded residuals");
-      if (sets_detector(p.run))
-        fail("sweeps.primary", "the scenario's events change the detector's parameters");
-    }
+  if (sweeps && sweeps->contains("primary")) {
+    if (points.response)
+      fail("sweeps.primary",
+           "the primary detector drives the response: its alarms feed back into the loop, "
+           "so its parameters cannot be swept on recorded residuals");
+    if (points.sets_detector)
+      fail("sweeps.primary", "the scenario's events change the detector's parameters");
+  }
   std::vector<DetectorSetting> out;
   for (const DetectorSetting& c : configured) {
     out.push_back(c);
@@ -396,26 +406,40 @@ Scenario parse_base(const Campaign& c, const CampaignOptions& options) {
 
 // Every point's scenario, checked before anything runs (the seeds change nothing but noise);
 // returns the steps of every run together.
-double check_points(const Campaign& c, const Scenario& base, const CampaignOptions& options,
-                    std::vector<Scenario>& points) {
-  double total = 0.0;
+PointFacts check_points(Campaign& c, const Scenario& base, const CampaignOptions& options) {
+  // Each point's scenario is parsed from its own copy of the base: bound that work (and the
+  // memory it passes through) by the base's size, not the points' count alone.
+  const double base_bytes = static_cast<double>(c.base.dump().size());
+  if (options.max_validation_bytes > 0 &&
+      base_bytes * static_cast<double>(c.points()) > options.max_validation_bytes)
+    fail(c.grid.empty() ? "base" : "grid",
+         std::to_string(c.points()) + " grid points over a base of " +
+             std::to_string(static_cast<long long>(base_bytes)) + " bytes: more than " +
+             std::to_string(static_cast<long long>(options.max_validation_bytes)) +
+             " bytes of scenarios to check (fewer points, or a smaller base)");
+  PointFacts facts;
   for (long p = 0; p < c.points(); ++p) {
     const json doc = point_document(c, p);  // a path not in the base names its axis
+    std::optional<Scenario> point;
     try {
-      points.push_back(parse_scenario(doc, options.scenario));
+      point.emplace(parse_scenario(doc, options.scenario));
     } catch (const ScenarioError& e) {
       point_error(c, p, e);
     }
-    total += static_cast<double>(points.back().steps) * static_cast<double>(c.seeds.size());
-    if (points.back().run.plant.model != base.run.plant.model ||
-        points.back().run.detectors.size() != base.run.detectors.size())
+    facts.total_steps += static_cast<double>(point->steps) * static_cast<double>(c.seeds.size());
+    c.process_exclusive |= point->run.controller.solver.process_exclusive();
+    facts.response |= point->run.response.mode != engine::ResponseConfig::Mode::none;
+    facts.sets_detector |= sets_detector(point->run);
+    if (point->run.plant.model != base.run.plant.model ||
+        point->run.detectors.size() != base.run.detectors.size())
       fail(c.grid.empty() ? "grid" : axis_path(c.grid.front().path),
            "every grid point must keep the base's plant and detectors");
   }
-  if (options.max_total_steps > 0 && total > static_cast<double>(options.max_total_steps))
-    fail("seeds", "asks for " + std::to_string(static_cast<long long>(total)) +
+  if (options.max_total_steps > 0 &&
+      facts.total_steps > static_cast<double>(options.max_total_steps))
+    fail("seeds", "asks for " + std::to_string(static_cast<long long>(facts.total_steps)) +
                       " steps in all, more than " + std::to_string(options.max_total_steps));
-  return total;
+  return facts;
 }
 
 }  // namespace
@@ -424,7 +448,7 @@ Campaign parse_campaign(const json& doc, const CampaignOptions& options) {
   const json& o = object_of(doc, "", {"name", "description", "base", "grid", "seeds", "sweeps"});
   Campaign c;
   if (!o.contains("name") || !o["name"].is_string() || o["name"].get<std::string>().empty() ||
-      o["name"].get<std::string>().size() > 200)
+      utf8_length(o["name"].get<std::string>()) > 200)
     fail("name", "is required: a string of 1 to 200 characters");
   c.name = o["name"].get<std::string>();
   c.base = read_base(o, options);
@@ -437,12 +461,20 @@ Campaign parse_campaign(const json& doc, const CampaignOptions& options) {
          "asks for " + std::to_string(static_cast<long long>(runs)) + " runs, more than " +
              std::to_string(options.max_runs));
   const Scenario base = parse_base(c, options);
-  std::vector<Scenario> points;
-  c.total_steps = static_cast<long>(check_points(c, base, options, points));
+  const PointFacts points = check_points(c, base, options);
+  c.total_steps = static_cast<long>(points.total_steps);
   c.steps_per_run = base.steps;
   c.nx = static_cast<int>(base.run.plant.x0.size());
   c.settings = parse_settings(o.contains("sweeps") ? &o["sweeps"] : nullptr, base, points,
                               options.max_settings);
+  if (options.max_output_bytes > 0 && output_bytes(c) > options.max_output_bytes)
+    fail(o.contains("sweeps") ? "sweeps" : (o.contains("grid") ? "grid" : "seeds"),
+         std::to_string(c.runs()) + " runs of " + std::to_string(c.settings.size()) +
+             " detector settings would write up to " +
+             std::to_string(static_cast<long long>(output_bytes(c) / 1e6)) +
+             " MB of outputs, more than " +
+             std::to_string(static_cast<long long>(options.max_output_bytes / 1e6)) +
+             " MB (fewer runs, points or settings)");
   c.document = o;
   c.document["base"] = c.base;
   return c;
@@ -450,6 +482,44 @@ Campaign parse_campaign(const json& doc, const CampaignOptions& options) {
 
 Campaign parse_campaign_text(std::string_view text, const CampaignOptions& options) {
   return parse_campaign(parse_json_text(text), options);
+}
+
+// ---- what a campaign writes -------------------------------------------------------------------
+
+double output_bytes(const Campaign& c) {
+  // Each number as written takes at most kNumber characters with its separator and, in the
+  // indented summary.json, its line's indentation and key; a value in a CSV cell at most twice
+  // its JSON (quotes doubled).
+  constexpr double kNumber = 26.0, kJsonField = 64.0;
+  double values = 0.0, paths = 0.0;
+  for (const auto& a : c.grid) {
+    std::size_t widest = 0;
+    for (const json& v : a.values) widest = std::max(widest, v.dump().size());
+    values += 2.0 * static_cast<double>(widest) + 3.0;
+    paths += static_cast<double>(a.path.size()) + 1.0;
+  }
+  double labels = 0.0, params = 0.0;
+  for (const DetectorSetting& d : c.settings) {
+    labels += static_cast<double>(d.label.size() + d.detector.size());
+    params += static_cast<double>(d.params.size());
+  }
+  const auto runs = static_cast<double>(c.runs()), points = static_cast<double>(c.points());
+  const auto settings = static_cast<double>(c.settings.size());
+  const double nx = c.nx;
+  // runs.csv (header and rows), and each run's record file.
+  const double runs_csv = paths + 3.0 * labels + 48.0 * settings + 16.0 * nx + 200.0 +
+                          runs * (values + (3.0 * settings + nx + 8.0) * kNumber);
+  const double records = runs * ((3.0 * settings + nx + 12.0) * kJsonField);
+  // summary.csv: a row per point and setting; summary.json: each setting's fields, and the
+  // delays of its runs.
+  const double summary_csv =
+      400.0 + paths +
+      points * (settings * (values + 30.0 * kNumber) + 2.0 * labels + params * kJsonField);
+  const double summary_json =
+      200.0 + paths + points * (values + 12.0 * kJsonField) +
+      points * (settings * 24.0 * kJsonField + 2.0 * labels + params * kJsonField) +
+      runs * settings * kJsonField;
+  return runs_csv + records + summary_csv + summary_json;
 }
 
 // ---- one run ----------------------------------------------------------------------------------
@@ -867,41 +937,77 @@ std::string params_text(const std::vector<std::pair<std::string, double>>& param
 
 }  // namespace
 
+namespace {
+
+json point_json(const PointSummary& p) {
+  json settings = json::array();
+  for (const SettingSummary& x : p.settings)
+    settings.push_back({{"label", x.label},
+                        {"detector", x.detector},
+                        {"params", params_json(x.params)},
+                        {"runs", x.runs},
+                        {"attacked", x.attacked},
+                        {"detected", x.detected},
+                        {"detection_probability", x.detection_probability},
+                        {"delay",
+                         {{"mean", opt(x.delay_mean)},
+                          {"median", opt(x.delay_median)},
+                          {"p90", opt(x.delay_p90)},
+                          {"max", opt(x.delay_max)}}},
+                        {"delays", x.delays},
+                        {"false_alarms", x.false_alarms},
+                        {"attack_free_hours", x.attack_free_hours},
+                        {"false_alarms_per_hour", x.false_alarms_per_hour},
+                        {"false_alarms_per_hour_95", {x.fa_rate_lo, x.fa_rate_hi}},
+                        {"arl0_s", opt(x.arl0_s)}});
+  return {{"point", p.point},
+          {"values", p.values},
+          {"runs", p.runs},
+          {"overflows", p.overflows},
+          {"overflow_rate", p.overflow_rate},
+          {"iae_mean", p.iae_mean},
+          {"ise_mean", p.ise_mean},
+          {"solver_failures", p.solver_failures},
+          {"failed_runs", p.failed_runs},
+          {"settings", settings}};
+}
+
+json summary_head(const CampaignSummary& s, json points) {
+  return {{"name", s.name}, {"axes", s.axes}, {"runs", s.runs}, {"points", std::move(points)}};
+}
+
+}  // namespace
+
 json summary_json(const CampaignSummary& s) {
   json points = json::array();
-  for (const PointSummary& p : s.points) {
-    json settings = json::array();
-    for (const SettingSummary& x : p.settings)
-      settings.push_back({{"label", x.label},
-                          {"detector", x.detector},
-                          {"params", params_json(x.params)},
-                          {"runs", x.runs},
-                          {"attacked", x.attacked},
-                          {"detected", x.detected},
-                          {"detection_probability", x.detection_probability},
-                          {"delay",
-                           {{"mean", opt(x.delay_mean)},
-                            {"median", opt(x.delay_median)},
-                            {"p90", opt(x.delay_p90)},
-                            {"max", opt(x.delay_max)}}},
-                          {"delays", x.delays},
-                          {"false_alarms", x.false_alarms},
-                          {"attack_free_hours", x.attack_free_hours},
-                          {"false_alarms_per_hour", x.false_alarms_per_hour},
-                          {"false_alarms_per_hour_95", {x.fa_rate_lo, x.fa_rate_hi}},
-                          {"arl0_s", opt(x.arl0_s)}});
-    points.push_back({{"point", p.point},
-                      {"values", p.values},
-                      {"runs", p.runs},
-                      {"overflows", p.overflows},
-                      {"overflow_rate", p.overflow_rate},
-                      {"iae_mean", p.iae_mean},
-                      {"ise_mean", p.ise_mean},
-                      {"solver_failures", p.solver_failures},
-                      {"failed_runs", p.failed_runs},
-                      {"settings", settings}});
+  for (const PointSummary& p : s.points) points.push_back(point_json(p));
+  return summary_head(s, std::move(points));
+}
+
+std::string summary_json_text(const CampaignSummary& s) {
+  // The head with a stand-in for the points, which are dumped one at a time at their depth: a
+  // dumped string holds no raw newline, so indenting every line is indenting the value.
+  const std::string mark = "\"points\": \"\"";
+  std::string head = summary_head(s, "").dump(2);
+  const std::size_t at = head.find(mark);
+  std::string points = "[]";
+  if (!s.points.empty()) {
+    points = "[\n";
+    for (std::size_t i = 0; i < s.points.size(); ++i) {
+      const std::string one = point_json(s.points[i]).dump(2);
+      std::size_t from = 0;
+      for (std::size_t eol; from <= one.size(); from = eol + 1) {
+        eol = one.find('\n', from);
+        if (eol == std::string::npos) eol = one.size();
+        points += "    ";
+        points.append(one, from, eol - from);
+        if (eol < one.size()) points += '\n';
+      }
+      points += i + 1 < s.points.size() ? ",\n" : "\n  ]";
+    }
   }
-  return {{"name", s.name}, {"axes", s.axes}, {"runs", s.runs}, {"points", points}};
+  head.replace(at + mark.size() - 2, 2, points);
+  return head + "\n";
 }
 
 std::string summary_csv(const CampaignSummary& s) {

@@ -50,6 +50,8 @@ struct Campaign {
   int max_solve_iterations = 0;
   long total_steps = 0;  // summed over every run
   int nx = 0;            // the plant's states (every grid point keeps the base's plant)
+  // Some grid point solves with a process-exclusive solver (MUMPS): its runs go one at a time.
+  bool process_exclusive = false;
 
   long points() const;  // grid points (1 without a grid)
   long runs() const { return points() * static_cast<long>(seeds.size()); }
@@ -63,6 +65,11 @@ struct CampaignOptions {
   long max_runs = 1'000'000;
   long max_total_steps = 0;  // 0: no bound (the CLI); the server bounds the work it accepts
   std::size_t max_settings = 256;
+  // Bytes of scenario text checked in all (the base's size times the grid points); 0: no bound.
+  double max_validation_bytes = 0.0;
+  // Bytes the outputs may take (runs/, runs.csv, summary.csv, summary.json; output_bytes()); 0:
+  // no bound.
+  double max_output_bytes = 0.0;
   ParseOptions scenario;
   // Resolves a "base" given as a path (the CLI: relative to the campaign file); empty: a path is
   // an error (the server takes inline documents only).
@@ -73,6 +80,10 @@ struct CampaignOptions {
 // naming the field ("grid.controller.tube.radius[2]", "seeds.count", "sweeps.primary.delta").
 Campaign parse_campaign(const nlohmann::json& doc, const CampaignOptions& options = {});
 Campaign parse_campaign_text(std::string_view text, const CampaignOptions& options = {});
+
+// An upper bound of the bytes a campaign's records, runs.csv, summary.csv and summary.json take
+// (the figures are of fixed size), from its counts and the length of its values and labels.
+double output_bytes(const Campaign& c);
 
 // The scenario document of run `index`: the base with the point's values and the seed set.
 nlohmann::json run_document(const Campaign& c, long index);
@@ -161,6 +172,9 @@ class SummaryBuilder {
 };
 
 nlohmann::json summary_json(const CampaignSummary& s);
+// summary_json(s).dump(2) and a newline, byte for byte, built a point at a time: what
+// summary.json holds, without the whole document as one JSON tree in memory.
+std::string summary_json_text(const CampaignSummary& s);
 std::string summary_csv(const CampaignSummary& s);
 
 // The exact two-sided 95% interval of a Poisson mean from n events (Garwood): {lo, hi}.

@@ -239,4 +239,10 @@ std::string safe_excerpt(std::string_view s, std::size_t max_bytes) {
   return out;
 }
 
+std::size_t utf8_length(std::string_view s) {
+  std::size_t n = 0;
+  for (const char c : s) n += (static_cast<unsigned char>(c) & 0xC0) != 0x80;
+  return n;
+}
+
 }  // namespace tubeguard::api

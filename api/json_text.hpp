@@ -28,4 +28,8 @@ nlohmann::json parse_json_text(std::string_view text);
 // ended with "…" when longer.
 std::string safe_excerpt(std::string_view s, std::size_t max_bytes = 64);
 
+// Characters (code points) of a string from a parsed document, which is valid UTF-8: what the
+// contract's "N characters" limits count.
+std::size_t utf8_length(std::string_view s);
+
 }  // namespace tubeguard::api

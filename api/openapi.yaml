@@ -761,7 +761,11 @@ paths:
         `--max-campaign-runs` runs (default 2000), `--max-campaign-steps` steps over all
         runs (default 5000000), each run within `--max-run-work` and `--max-horizon`, each
         solve within `--solve-time-limit` and `--solve-iteration-limit`; `--max-campaigns`
-        held (default 8: the oldest finished one makes room, 409 when none has finished).
+        held (default 8: the oldest finished one makes room, 409 when none has finished);
+        outputs within `--max-campaign-output` MB (default 64, bounded from the counts before
+        anything runs), grid values of at most 1024 bytes of JSON each, and at most 64 MB of
+        scenario text checked (the base's size times the grid points). Documents are checked
+        on a thread of their own, four at most waiting (503 with Retry-After past that).
         Campaigns are not kept across restarts.
       requestBody:
         required: true
@@ -792,6 +796,8 @@ paths:
           $ref: '#/components/responses/UnsupportedMediaType'
         '422':
           $ref: '#/components/responses/Invalid'
+        '503':
+          $ref: '#/components/responses/Unavailable'
   /v1/campaigns/{id}:
     parameters:
       - name: id
@@ -876,6 +882,30 @@ paths:
             text/csv:
               schema:
                 type: string
+        '401':
+          $ref: '#/components/responses/Unauthorized'
+        '404':
+          $ref: '#/components/responses/NotFound'
+        '409':
+          $ref: '#/components/responses/Conflict'
+  /v1/campaigns/{id}/summary.json:
+    parameters:
+      - name: id
+        in: path
+        required: true
+        schema:
+          type: string
+    get:
+      tags: [campaigns]
+      operationId: getCampaignSummaryJson
+      summary: The summary (api/CONTRACT.md, "summary.json"), as `tubeguard campaign` writes it
+      responses:
+        '200':
+          description: The summary.
+          content:
+            application/json:
+              schema:
+                type: object
         '401':
           $ref: '#/components/responses/Unauthorized'
         '404':
@@ -1110,13 +1140,16 @@ components:
         error: {type: string}
         summary:
           type: object
-          description: summary.json (api/CONTRACT.md), once finished.
+          description: summary.json (api/CONTRACT.md), once finished, when it is at most 1 MiB;
+            a larger one only at files.summary_json.
         files:
           type: object
-          description: Once finished, the URLs of runs.csv, summary.csv and the figures.
+          description: Once finished, the URLs of runs.csv, summary.csv, summary.json and the
+            figures.
           properties:
             runs_csv: {type: string}
             summary_csv: {type: string}
+            summary_json: {type: string}
             figures:
               type: array
               items: {type: string}

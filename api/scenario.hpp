@@ -107,6 +107,8 @@ inline constexpr std::size_t max_detectors = 16;
 inline constexpr long max_window = 10000;
 // Alarms a result lists per watching detector (all are counted).
 inline constexpr std::size_t max_detector_alarms = 1000;
+// A campaign grid value, as JSON text (each is written into its runs' rows and summaries).
+inline constexpr std::size_t max_grid_value_bytes = 1024;
 }  // namespace limits
 
 // Parses and validates a document; throws ScenarioError.

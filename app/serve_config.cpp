@@ -128,6 +128,10 @@ const Option kOptions[] = {
      [](ServeConfig& c, const std::string& v, const std::string&) {
        return count(v, 0, 19, c.campaign_nice);
      }},
+    {"max-campaign-output", false,
+     [](ServeConfig& c, const std::string& v, const std::string&) {
+       return count(v, 1, 100'000, c.max_campaign_output);
+     }},
     {"threads", false,
      [](ServeConfig& c, const std::string& v, const std::string&) {
        return count(v, 1, 64, c.threads);

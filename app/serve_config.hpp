@@ -37,6 +37,7 @@ struct ServeConfig {
   long max_campaign_runs = 2000;        // runs of one campaign
   long max_campaign_steps = 5'000'000;  // steps of one campaign, over all its runs
   long campaign_nice = 19;              // of the campaign threads (0: the sessions' own)
+  long max_campaign_output = 64;        // MB a campaign's outputs may take
   std::string token_file;
   std::string token;  // the content of token_file, trailing newline removed
   bool demo = false;

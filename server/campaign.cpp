@@ -130,7 +130,7 @@ void CampaignDir::finish(const api::Campaign& c,
   write_atomically(dir_ / "runs.csv", csv);
   write_atomically(dir_ / "timings.csv", timings);
   write_atomically(dir_ / "summary.csv", api::summary_csv(s));
-  write_atomically(dir_ / "summary.json", api::summary_json(s).dump(2) + "\n");
+  write_atomically(dir_ / "summary.json", api::summary_json_text(s));
   if (!png) return;
   make_dirs(dir_ / "figures");
   for (const auto& [name, figure] : campaign_figures(s))
@@ -198,7 +198,10 @@ struct Pool {
 long run_campaign(const api::Campaign& c, const std::vector<long>& todo, const CampaignDir& dir,
                   const RunnerOptions& options) {
   Pool pool(c, todo, dir, options);
-  const int jobs = std::max(1, std::min<int>(options.jobs, static_cast<int>(todo.size())));
+  // Runs whose solves serialize in the engine (MUMPS) would only wait for each other.
+  const int jobs = c.process_exclusive
+                       ? 1
+                       : std::max(1, std::min<int>(options.jobs, static_cast<int>(todo.size())));
   std::vector<std::thread> threads;
   for (int j = 1; j < jobs; ++j) threads.emplace_back([&pool] { pool.work(); });
   pool.work();

@@ -8,6 +8,9 @@ using nlohmann::json;
 
 namespace {
 
+// Bytes of summary.json that GET /v1/campaigns/{id} carries inline.
+constexpr std::size_t kMaxInlineSummary = 1 << 20;
+
 HttpError no_campaign(const std::string& id) {
   return HttpError{404, "not_found", "no campaign " + echo(id, 120), "id"};
 }
@@ -18,20 +21,41 @@ void Service::Routes::list_campaigns(Service& s, Call& c) {
   s.reply_json(c.reply, 200, s.campaigns_->list(), c.label);
 }
 
+// Checked on the campaigns' intake thread: a document of every grid point may take a while.
 void Service::Routes::create_campaign(Service& s, Call& c) {
-  const json d = s.campaigns_->create(parse_body(c.req));
-  Response r;
-  r.status = 201;
-  r.body = text(d);
-  r.headers.push_back({"Location", "/v1/campaigns/" + d["id"].get<std::string>()});
-  s.metrics_->request(c.label, 201);
-  c.reply(std::move(r));
+  s.campaigns_->submit(parse_body(c.req), [&s, reply = c.reply, label = c.label](
+                                              std::exception_ptr error, const json& d) {
+    if (error) {
+      const HttpError e = http_error(error);
+      return s.reply_error(reply, e.status, e.code, echo(e.message),
+                           e.path.empty() ? "" : echo(e.path), label);
+    }
+    Response r;
+    r.status = 201;
+    r.body = text(d);
+    r.headers.push_back({"Location", "/v1/campaigns/" + d["id"].get<std::string>()});
+    s.metrics_->request(label, 201);
+    reply(std::move(r));
+  });
 }
 
 void Service::Routes::get_campaign(Service& s, Call& c) {
   const auto d = s.campaigns_->describe(c.parts[2]);
   if (!d) throw no_campaign(c.parts[2]);
-  s.reply_json(c.reply, 200, *d, c.label);
+  Response r;
+  r.body = text(*d);
+  // The summary as written, spliced in rather than parsed again; past kMaxInlineSummary only at
+  // its own link, so that a description stays small whatever the campaign.
+  bool ready = false;
+  if (const auto summary = s.campaigns_->file(c.parts[2], "summary.json", ready, kMaxInlineSummary);
+      ready && summary && !summary->empty()) {
+    r.body.pop_back();  // the closing brace
+    r.body += ",\"summary\":";
+    r.body.append(*summary, 0, summary->find_last_not_of('\n') + 1);
+    r.body += '}';
+  }
+  s.metrics_->request(c.label, 200);
+  c.reply(std::move(r));
 }
 
 void Service::Routes::delete_campaign(Service& s, Call& c) {
@@ -69,6 +93,12 @@ void Service::Routes::campaign_runs_csv(Service& s, Call& c) {
 
 void Service::Routes::campaign_summary_csv(Service& s, Call& c) {
   Response r = file_response(c.parts[2], *s.campaigns_, "summary.csv", "text/csv");
+  s.metrics_->request(c.label, 200);
+  c.reply(std::move(r));
+}
+
+void Service::Routes::campaign_summary_json(Service& s, Call& c) {
+  Response r = file_response(c.parts[2], *s.campaigns_, "summary.json", "application/json");
   s.metrics_->request(c.label, 200);
   c.reply(std::move(r));
 }

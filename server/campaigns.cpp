@@ -11,6 +11,7 @@
 #include "api/json_text.hpp"
 #include "api/live.hpp"
 #include "render/render.hpp"
+#include "server/errors.hpp"
 #include "server/log.hpp"
 
 namespace tubeguard::server {
@@ -26,7 +27,6 @@ struct Campaigns::Job {
   std::atomic<bool> cancel{false};
   std::string state = "queued";  // queued, running, finished, failed, cancelled (under m_)
   std::string error;
-  std::string summary;  // summary.json, once finished
 };
 
 namespace {
@@ -42,6 +42,17 @@ std::string campaign_id() {
 
 bool ended(const std::string& state) { return state != "queued" && state != "running"; }
 
+// Process signals go to the threads that wait for them (the I/O threads', asio's signal_set),
+// not to this one, which may sleep for hours on its condition variable (under ThreadSanitizer a
+// signal delivered to a thread blocked there waits until it wakes).
+void block_async_signals() {
+  sigset_t async;
+  sigemptyset(&async);
+  for (int sig : {SIGINT, SIGTERM, SIGHUP, SIGQUIT, SIGUSR1, SIGUSR2, SIGALRM, SIGCHLD})
+    sigaddset(&async, sig);
+  pthread_sigmask(SIG_BLOCK, &async, nullptr);
+}
+
 }  // namespace
 
 Campaigns::Campaigns(fs::path dir, CampaignLimits limits, api::ParseOptions scenario,
@@ -50,7 +61,8 @@ Campaigns::Campaigns(fs::path dir, CampaignLimits limits, api::ParseOptions scen
       limits_(limits),
       scenario_(scenario),
       busy_(std::move(busy)),
-      thread_([this] { run(); }) {}
+      thread_([this] { run(); }),
+      intake_([this] { intake(); }) {}
 
 Campaigns::~Campaigns() { stop(); }
 
@@ -63,12 +75,66 @@ void Campaigns::stop() {
   }
   cv_.notify_all();
   if (thread_.joinable()) thread_.join();
+  if (intake_.joinable()) intake_.join();
+}
+
+void Campaigns::submit(json doc, Created done) {
+  {
+    const std::lock_guard lock(m_);
+    if (pending_.size() >= kMaxPendingIntake)
+      throw HttpError{503,
+                      "unavailable",
+                      "campaign documents are being checked: try again shortly",
+                      "",
+                      {{"Retry-After", "1"}}};
+    pending_.emplace_back(std::move(doc), std::move(done));
+  }
+  cv_.notify_all();
+}
+
+void Campaigns::intake() {
+  block_async_signals();
+  for (;;) {
+    std::pair<json, Created> next;
+    {
+      std::unique_lock lock(m_);
+      cv_.wait(lock, [this] { return stopping_ || !pending_.empty(); });
+      if (stopping_) return;  // the waiting requests are answered 503 as their replies go
+      next = std::move(pending_.front());
+      pending_.pop_front();
+    }
+    json created;
+    std::exception_ptr error;
+    try {
+      created = create(next.first);
+    } catch (...) {
+      error = std::current_exception();
+    }
+    next.first = json();  // the document's memory goes before the answer is written
+    next.second(error, created);
+  }
+}
+
+// A folder that cannot be written (a full or read-only state disk) is the service's trouble, as
+// for sessions: 503, and the path only in the log.
+void Campaigns::prepare(const Job& j) const {
+  try {
+    j.dir->prepare(j.campaign, false);
+  } catch (const CampaignIoError& e) {
+    log::error("cannot write a campaign's folder", {{"campaign", j.id}, {"error", e.what()}});
+    std::error_code ec;
+    fs::remove_all(j.dir->path(), ec);
+    throw HttpError{503, "unavailable", "the campaign could not be stored: no room for its outputs",
+                    ""};
+  }
 }
 
 json Campaigns::create(const json& doc) {
   api::CampaignOptions o;
   o.max_runs = limits_.max_runs;
   o.max_total_steps = limits_.max_steps;
+  o.max_output_bytes = limits_.max_output_bytes;
+  o.max_validation_bytes = limits_.max_validation_bytes;
   o.scenario = scenario_;
   auto j = std::make_shared<Job>();
   j->campaign = api::parse_campaign(doc, o);  // ScenarioError: 422 naming the field
@@ -90,7 +156,7 @@ json Campaigns::create(const json& doc) {
     }
     j->id = campaign_id();
     j->dir = std::make_unique<CampaignDir>(dir_ / j->id);
-    j->dir->prepare(j->campaign, false);
+    prepare(*j);
     jobs_[j->id] = j;
     order_.push_back(j->id);
     queue_.push_back(j);
@@ -113,10 +179,10 @@ std::optional<json> Campaigns::describe(const std::string& id) const {
             {"progress", runs > 0 ? static_cast<double>(done) / static_cast<double>(runs) : 0.0}};
   if (!j.error.empty()) d["error"] = j.error;
   if (j.state == "finished") {
-    d["summary"] = json::parse(j.summary);
     const std::string base = "/v1/campaigns/" + j.id;
     d["files"] = {{"runs_csv", base + "/runs.csv"},
                   {"summary_csv", base + "/summary.csv"},
+                  {"summary_json", base + "/summary.json"},
                   {"figures", json::array()}};
     std::error_code ec;
     std::vector<std::string> names;
@@ -170,7 +236,7 @@ bool Campaigns::remove(const std::string& id) {
 }
 
 std::optional<std::string> Campaigns::file(const std::string& id, const std::string& name,
-                                           bool& ready) const {
+                                           bool& ready, std::size_t max_bytes) const {
   fs::path p;
   {
     const std::lock_guard lock(m_);
@@ -180,21 +246,16 @@ std::optional<std::string> Campaigns::file(const std::string& id, const std::str
     if (!ready) return std::string();
     p = it->second->dir->path() / name;
   }
+  std::error_code ec;
+  const auto size = fs::file_size(p, ec);
+  if (ec || size > max_bytes) return std::nullopt;
   std::ifstream in(p, std::ios::binary);
   if (!in) return std::nullopt;
   return std::string(std::istreambuf_iterator<char>(in), {});
 }
 
 void Campaigns::run() {
-  // Process signals go to the threads that wait for them (the I/O threads', asio's signal_set),
-  // not to this one, which may sleep for hours on its condition variable (under ThreadSanitizer
-  // a signal delivered to a thread blocked there waits until it wakes). The runner threads
-  // inherit the mask.
-  sigset_t async;
-  sigemptyset(&async);
-  for (int sig : {SIGINT, SIGTERM, SIGHUP, SIGQUIT, SIGUSR1, SIGUSR2, SIGALRM, SIGCHLD})
-    sigaddset(&async, sig);
-  pthread_sigmask(SIG_BLOCK, &async, nullptr);
+  block_async_signals();  // the runner threads inherit the mask
   for (;;) {
     std::shared_ptr<Job> j;
     {
@@ -226,7 +287,7 @@ void Campaigns::run_one(Job& j) {
     while (busy_ && busy_() && !j.cancel.load())
       std::this_thread::sleep_for(std::chrono::microseconds(200));
   };
-  std::string state = "finished", error, summary;
+  std::string state = "finished", error;
   try {
     // In a thread of its own: the campaign thread stays at normal priority for the next one.
     std::exception_ptr failure;
@@ -245,12 +306,11 @@ void Campaigns::run_one(Job& j) {
     });
     worker.join();
     if (failure) std::rethrow_exception(failure);
-    if (j.cancel) {
-      state = "cancelled";
-    } else {
-      std::ifstream in(j.dir->path() / "summary.json", std::ios::binary);
-      summary.assign(std::istreambuf_iterator<char>(in), {});
-    }
+    if (j.cancel) state = "cancelled";
+  } catch (const CampaignIoError& e) {
+    state = "failed";
+    error = "its outputs could not be written (is the state disk full?)";  // no paths to clients
+    log::error("campaign failed", {{"campaign", j.id}, {"error", e.what()}});
   } catch (const std::exception& e) {
     state = "failed";
     error = e.what();
@@ -259,7 +319,6 @@ void Campaigns::run_one(Job& j) {
   const std::lock_guard lock(m_);
   j.state = state;
   j.error = error;
-  j.summary = std::move(summary);
 }
 
 }  // namespace tubeguard::server

@@ -28,7 +28,9 @@ struct CampaignLimits {
   int jobs = 1;                    // threads of the running campaign
   double max_solve_seconds = 5.0;  // per solve, as for sessions
   int max_solve_iterations = 1000;
-  int nice = 19;  // of the campaign's threads
+  int nice = 19;                       // of the campaign's threads
+  double max_output_bytes = 64e6;      // what its outputs may take (api::output_bytes)
+  double max_validation_bytes = 64e6;  // scenario text checked: the base's size x the points
 };
 
 class Campaigns {
@@ -42,19 +44,28 @@ class Campaigns {
   // Validates and queues; returns the new campaign's description. Throws ScenarioError (422)
   // and api::LimitError (409) when full of unfinished campaigns.
   nlohmann::json create(const nlohmann::json& doc);
+  // create() on the intake thread, so that checking a large document never holds an I/O thread;
+  // `done` gets the description or what create() threw. Throws HttpError 503 when
+  // kMaxPendingIntake documents already wait.
+  using Created = std::function<void(std::exception_ptr error, const nlohmann::json& created)>;
+  void submit(nlohmann::json doc, Created done);
+  static constexpr std::size_t kMaxPendingIntake = 4;
   std::optional<nlohmann::json> describe(const std::string& id) const;
   nlohmann::json list() const;
   // Cancels (if still running) and deletes the campaign and its folder; false if unknown.
   bool remove(const std::string& id);
   // A finished campaign's output file (runs.csv, summary.csv, figures/NAME.png); nullopt when
   // the campaign is unknown, `ready` false while it is not finished.
-  std::optional<std::string> file(const std::string& id, const std::string& name,
-                                  bool& ready) const;
+  // Past `max_bytes`, nullopt (as for a missing file).
+  std::optional<std::string> file(const std::string& id, const std::string& name, bool& ready,
+                                  std::size_t max_bytes = SIZE_MAX) const;
   void stop();
 
  private:
   struct Job;
-  void run();  // the campaign thread
+  void prepare(const Job& j) const;  // its folder, or HttpError 503
+  void run();                        // the campaign thread
+  void intake();                     // the intake thread
   void run_one(Job& j);
 
   std::filesystem::path dir_;
@@ -68,7 +79,8 @@ class Campaigns {
   std::deque<std::shared_ptr<Job>> queue_;
   long next_id_ = 1;
   bool stopping_ = false;
-  std::thread thread_;
+  std::deque<std::pair<nlohmann::json, Created>> pending_;  // for the intake thread
+  std::thread thread_, intake_;
 };
 
 }  // namespace tubeguard::server

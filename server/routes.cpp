@@ -44,6 +44,7 @@ const Service::Routes::Row* Service::Routes::table(std::size_t& n) {
       {"DELETE", "/v1/campaigns/{id}", delete_campaign, false, {}, false},
       {"GET", "/v1/campaigns/{id}/runs.csv", campaign_runs_csv, false, {}, false},
       {"GET", "/v1/campaigns/{id}/summary.csv", campaign_summary_csv, false, {}, false},
+      {"GET", "/v1/campaigns/{id}/summary.json", campaign_summary_json, false, {}, false},
       {"GET", "/v1/campaigns/{id}/figure.png", campaign_figure, false, {"name"}, false},
   };
   n = std::size(rows);

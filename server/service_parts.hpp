@@ -182,6 +182,7 @@ struct Service::Routes {
   static void delete_campaign(Service& s, Call& c);
   static void campaign_runs_csv(Service& s, Call& c);
   static void campaign_summary_csv(Service& s, Call& c);
+  static void campaign_summary_json(Service& s, Call& c);
   static void campaign_figure(Service& s, Call& c);
 
   // A command on the stepper (session_routes.cpp).

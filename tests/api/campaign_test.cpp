@@ -177,6 +177,116 @@ TEST(Campaign, EveryBadDocumentNamesItsField) {
   EXPECT_EQ(error_path(campaign_doc(), small), "seeds");
 }
 
+// The contract counts the name in characters: 200 two-byte "é" are a name, 201 are not.
+TEST(Campaign, NameLimitCountsCharactersNotBytes) {
+  std::string name;
+  for (int i = 0; i < 200; ++i) name += "\u00e9";
+  json doc = {{"name", name}, {"base", base_scenario()}, {"seeds", {1}}};
+  EXPECT_EQ(parse_campaign(doc).name, name);
+  doc["name"] = name + "e";
+  EXPECT_EQ(error_path(doc), "name");
+}
+
+// A grid point that solves with MUMPS makes the campaign process-exclusive (its runs go one at a
+// time), typed from the parsed points rather than read off the document's text.
+TEST(Campaign, AGridPointSolvingWithMumpsMakesTheCampaignExclusive) {
+  json doc = {{"name", "m"}, {"base", base_scenario()}, {"seeds", {1}}};
+  EXPECT_FALSE(parse_campaign(doc).process_exclusive);
+  doc["grid"] = {{"controller.solver.linear_solver", {"ldl", "mumps"}}};
+  EXPECT_TRUE(parse_campaign(doc).process_exclusive);
+  doc["grid"] = {{"controller.solver.linear_solver", {"ldl"}}};
+  doc["description"] = "says \"mumps\" and does not use it";
+  EXPECT_FALSE(parse_campaign(doc).process_exclusive);
+}
+
+// Records with every number at its longest, so that the outputs are as large as they get.
+std::vector<RunRecord> worst_records(const Campaign& c) {
+  std::vector<RunRecord> out;
+  for (long i = 0; i < c.runs(); ++i) {
+    RunRecord r;
+    r.index = i;
+    r.seed = 18'446'744'073'709'551'615ULL;
+    r.steps = 123456789;
+    r.attacked = true;
+    r.attack_free_s = 1234.5678901234567;
+    r.overflow_t = 0.12345678901234567;
+    r.max_level.assign(static_cast<std::size_t>(c.nx), -0.12345678901234567);
+    r.iae = r.ise = -1.2345678901234567e-300;
+    r.solver_failures = 1'000'000'000;
+    r.mean_iterations = 0.12345678901234567;
+    r.detections.resize(c.settings.size());
+    for (Detection& d : r.detections) {
+      d.first_alarm = d.delay = -1.2345678901234567e-300;
+      d.false_alarms = 1'000'000'000'000L;
+    }
+    out.push_back(r);
+  }
+  return out;
+}
+
+json swept_doc() {
+  json doc = campaign_doc();
+  doc["sweeps"] = {{"primary", {{"threshold", {0.05, 0.2, 0.123456789012345}}}},
+                   {"chi2", {{"threshold", {30, 120}}, {"window", {5, 10}}}}};
+  return doc;
+}
+
+// summary.json is written a point at a time: the same bytes as the whole document's dump.
+TEST(Campaign, SummaryTextIsTheIndentedDumpByteForByte) {
+  const Campaign c = parse_campaign(swept_doc());
+  SummaryBuilder b(c);
+  for (const RunRecord& r : worst_records(c)) b.add(r);
+  const CampaignSummary s = b.finish();
+  EXPECT_EQ(summary_json_text(s), summary_json(s).dump(2) + "\n");
+  json one = campaign_doc();
+  one.erase("grid");
+  const Campaign single = parse_campaign(one);
+  SummaryBuilder b1(single);
+  const CampaignSummary s1 = b1.finish();
+  EXPECT_EQ(summary_json_text(s1), summary_json(s1).dump(2) + "\n");
+}
+
+// The service refuses a campaign by output_bytes() before it runs: it must bound what the
+// outputs really take, and not by so much that it refuses reasonable campaigns.
+TEST(Campaign, OutputBoundHoldsTheLargestOutputsWithinAFewTimes) {
+  json doc = swept_doc();
+  doc["grid"]["description"] = {std::string(1000, 'x'), "a, \"quoted\" one"};
+  const Campaign c = parse_campaign(doc);
+  SummaryBuilder b(c);
+  double bytes = static_cast<double>(runs_csv_header(c).size());
+  for (const RunRecord& r : worst_records(c)) {
+    bytes += static_cast<double>(runs_csv_row(c, r).size() + record_json(r).dump().size() + 1);
+    b.add(r);
+  }
+  const CampaignSummary s = b.finish();
+  bytes += static_cast<double>(summary_csv(s).size() + summary_json_text(s).size());
+  EXPECT_LE(bytes, output_bytes(c));
+  EXPECT_GE(bytes * 5.0, output_bytes(c))
+      << "the bound is too loose: " << output_bytes(c) << " for " << bytes << " bytes";
+}
+
+TEST(Campaign, WhatACampaignCostsIsBoundedBeforeItRuns) {
+  CampaignOptions o;
+  o.max_output_bytes = 1e6;
+  json doc = swept_doc();
+  EXPECT_EQ(error_path(doc, o), "(none)");
+  doc["seeds"]["count"] = 400;  // 2400 runs of 8 settings
+  EXPECT_EQ(error_path(doc, o), "sweeps");
+  doc = campaign_doc();
+  doc["grid"]["description"] = {"short", std::string(1100, 'x')};
+  EXPECT_EQ(error_path(doc), "grid[\"description\"][1]");
+  // Checking every point's scenario is bounded by the base's size times the points.
+  o = CampaignOptions{};
+  o.max_validation_bytes = 1e6;
+  doc = campaign_doc();
+  doc["base"]["attacks"][0]["profile"] = {{"type", "series"},
+                                          {"values", std::vector<double>(20000, 0.123456789)}};
+  doc["grid"] = {{"controller.tube.radius", std::vector<double>(100, 0.01)}};
+  EXPECT_EQ(error_path(doc, o), "grid");
+  doc["grid"] = {{"controller.tube.radius", {0.01, 0.02}}};
+  EXPECT_EQ(error_path(doc, o), "(none)");
+}
+
 TEST(Campaign, SweptSettingsAreLabelledAndProductOrdered) {
   json doc = campaign_doc();
   doc["sweeps"] = {{"primary", {{"threshold", {0.05, 0.2}}, {"delta", {0.0, 0.02}}}},

@@ -5,6 +5,7 @@
 #include <gtest/gtest.h>
 #include <signal.h>
 
+#include <filesystem>
 #include <fstream>
 #include <sstream>
 
@@ -110,6 +111,10 @@ TEST_F(CampaignServer, AFinishedCampaignServesTheBytesTheCliWrites) {
   EXPECT_EQ(client_->get("/v1/campaigns/" + id + "/summary.csv").body,
             read_file(dir.file("out/summary.csv")));
   EXPECT_EQ(d["summary"], json::parse(read_file(dir.file("out/summary.json"))));
+  ASSERT_EQ(d["files"]["summary_json"], "/v1/campaigns/" + id + "/summary.json");
+  const HttpResponse summary = client_->get("/v1/campaigns/" + id + "/summary.json");
+  EXPECT_EQ(summary.header("content-type"), "application/json");
+  EXPECT_EQ(summary.body, read_file(dir.file("out/summary.json")));
   for (const char* name : {"tradeoff", "roc", "delays"}) {
     const HttpResponse png = client_->get("/v1/campaigns/" + id + "/figure.png?name=" + name);
     ASSERT_EQ(png.status, 200) << name;
@@ -123,6 +128,71 @@ TEST_F(CampaignServer, AFinishedCampaignServesTheBytesTheCliWrites) {
   EXPECT_FALSE(list["campaigns"][0].contains("summary"));
   EXPECT_EQ(client_->del("/v1/campaigns/" + id).status, 200);
   expect_error(client_->get("/v1/campaigns/" + id), 404, "id");
+}
+
+// MUMPS is not reentrant: a campaign whose runs solve with it, on two steppers and beside a live
+// MUMPS session, ran two MUMPS solves at once and crashed the server. Now the campaign finishes
+// with the CLI's bytes and the session is stepped to its end beside it.
+class MumpsCampaignServer : public CampaignServer {
+ protected:
+  std::vector<std::string> args() override {
+    auto a = CampaignServer::args();
+    a.insert(a.end(), {"--steppers", "2"});
+    return a;
+  }
+};
+
+TEST_F(MumpsCampaignServer, AMumpsCampaignBesideAMumpsSessionFinishesWithTheCliBytes) {
+  json c = small_campaign();
+  c["base"]["controller"]["solver"] = {{"linear_solver", "mumps"}};
+  c["base"]["duration"] = 8.0;  // the attack from 6 s
+  c["seeds"] = {{"from", 1}, {"count", 3}};
+  json session = c["base"];
+  session["pace"] = "max";  // on stepper 0, beside the campaign
+  const HttpResponse made = client_->post("/v1/sessions", session);
+  ASSERT_EQ(made.status, 201) << made.describe();
+  const std::string sid = made.json_body().value("id", "");
+  const std::string id = create(c);
+  const json d = wait_end(id);
+  ASSERT_EQ(d.value("state", ""), "finished") << d.dump() << server_.stderr_text();
+  ASSERT_TRUE(server_.running()) << server_.stderr_text();
+  EXPECT_EQ(client_->get("/v1/health").status, 200);
+  json s;
+  for (int i = 0; i < 12000; ++i) {  // a hang guard, not a time bound
+    s = client_->get("/v1/sessions/" + sid).json_body();
+    if (s.value("state", "") != "running") break;
+    std::this_thread::sleep_for(50ms);
+  }
+  EXPECT_EQ(s.value("state", ""), "finished") << s.dump();
+
+  TempDir dir;
+  std::ofstream(dir.file("mumps.json")) << c.dump();
+  ASSERT_EQ(shell(shell_quote(TUBEGUARD_BIN) + " campaign " + shell_quote(dir.file("mumps.json")) +
+                  " --quiet --jobs 2 --out " + shell_quote(dir.file("out"))),
+            0);
+  EXPECT_EQ(client_->get("/v1/campaigns/" + id + "/runs.csv").body,
+            read_file(dir.file("out/runs.csv")));
+}
+
+// A campaign folder that cannot be made (a full state disk, here a file where the folder goes)
+// is 503 as for sessions, and the message carries no path of the server's.
+class StatefulCampaignServer : public CampaignServer {
+ protected:
+  std::vector<std::string> args() override {
+    return {"--listen", "127.0.0.1:0", "--state-dir", state_.path(), "--campaign-nice", "0"};
+  }
+  TempDir state_;
+};
+
+TEST_F(StatefulCampaignServer, AnUnwritableCampaignFolderIs503WithoutAPath) {
+  std::filesystem::remove_all(state_.file("campaigns"));
+  std::ofstream(state_.file("campaigns")) << "not a folder";
+  const HttpResponse r = client_->post("/v1/campaigns", small_campaign());
+  EXPECT_EQ(r.status, 503) << r.describe();
+  EXPECT_EQ(r.json_body()["error"]["code"], "unavailable") << r.body;
+  EXPECT_EQ(r.body.find(state_.path()), std::string::npos) << r.body;
+  EXPECT_EQ(client_->get("/v1/campaigns").json_body()["campaigns"].size(), 0u);
+  EXPECT_EQ(client_->get("/v1/health").status, 200);
 }
 
 TEST_F(CampaignServer, BadDocumentsAre422NamingTheField) {
