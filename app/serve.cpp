@@ -125,6 +125,7 @@ int cli_serve(int argc, char** argv) {
   };
   HttpLimits limits;
   limits.max_connections = connection_limit(config.max_connections);
+  limits.header_timeout_s = static_cast<int>(config.request_timeout);
 
   // Declared first, destroyed last: replies held by the service own connections whose
   // sockets belong to this io_context.

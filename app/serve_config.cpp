@@ -90,6 +90,10 @@ const Option kOptions[] = {
      [](ServeConfig& c, const std::string& v, const std::string&) {
        return count(v, 1, 1'000'000, c.max_connections);
      }},
+    {"request-timeout", false,
+     [](ServeConfig& c, const std::string& v, const std::string&) {
+       return count(v, 1, 3600, c.request_timeout);
+     }},
     {"max-horizon", false,
      [](ServeConfig& c, const std::string& v, const std::string&) {
        return count(v, 2, 500, c.max_horizon);

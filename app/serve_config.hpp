@@ -2,11 +2,11 @@
 //
 // The file (--config FILE) holds `key = value` lines; the keys are the long option names
 // (listen, token-file, state-dir, no-state, max-sessions, max-samples, max-connections,
-// max-horizon, max-run-work, solve-time-limit, solve-iteration-limit, threads, steppers, demo,
-// log-format, log-level), '#' starts a comment, and a relative token-file or state-dir is taken
-// relative to the file's directory. Options on the command line win over the file whatever their
-// order; the file's values are checked all the same, so that a broken file shows up before the
-// override is dropped.
+// request-timeout, max-horizon, max-run-work, solve-time-limit, solve-iteration-limit, threads,
+// steppers, demo, log-format, log-level), '#' starts a comment, and a relative token-file or
+// state-dir is taken relative to the file's directory. Options on the command line win over the
+// file whatever their order; the file's values are checked all the same, so that a broken file
+// shows up before the override is dropped.
 #pragma once
 
 #include <boost/asio/ip/address.hpp>
@@ -29,6 +29,7 @@ struct ServeConfig {
   long steppers = 0;  // stepper threads; 0: one per core
   // What one client can make the server hold or do (README "Limits").
   long max_connections = 1024;          // open HTTP connections; past it the oldest idle one goes
+  long request_timeout = 10;            // seconds to send a connection's first request
   long max_horizon = 100;               // controller.horizon of a session or run
   long max_run_work = 4'000'000;        // horizon x steps of one run (N = 20: 200,000 steps)
   double solve_time_limit = 5.0;        // seconds per NMPC solve, whatever the document asks

@@ -179,6 +179,15 @@ TEST_F(ServeConfigTest, LimitKeysAreReadAndChecked) {
   EXPECT_NE(error_of({"--max-connections", "0"}).find("from 1"), std::string::npos);
 }
 
+TEST_F(ServeConfigTest, RequestTimeoutIsReadAndChecked) {
+  EXPECT_EQ(parse({}).request_timeout, 10);
+  EXPECT_EQ(parse({"--request-timeout", "3"}).request_timeout, 3);
+  const std::string conf = write("c.conf", "request-timeout = 30\n");
+  EXPECT_EQ(parse({"--config", conf}).request_timeout, 30);
+  EXPECT_EQ(error_of({"--request-timeout", "0"}),
+            "--request-timeout: must be a number from 1 to 3600");
+}
+
 TEST_F(ServeConfigTest, TokenRules) {
   const std::string short_token = write("short", "tooshort\n");
   EXPECT_EQ(error_of({"--token-file", short_token}),
