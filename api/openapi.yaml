@@ -61,9 +61,14 @@ info:
     commands (409 `limit` beyond); at most 64 open event streams per session and 256 in all
     (429), each with at most 256 KiB of events queued for a slow reader (the oldest are
     dropped); at most `--max-connections` open connections (1024): when full, the one idle
-    the longest is closed to make room, or 503 if none is idle. Connections time out after
-    10 s without a complete first request and after 60 s idle; bodies are at most 1 MiB,
-    request heads 16 KiB, targets 8 KiB; at most 8 plots are queued (503 `busy` beyond).
+    the longest is closed to make room, or 503 if none is idle. A request must be sent whole,
+    head and body, within `--request-timeout` seconds (10) of its first byte (the first one
+    of a connection: of the connect), and a connection is closed after 60 s idle between
+    requests; bodies are at most 1 MiB as sent (chunk framing and trailers count; 413),
+    request heads 16 KiB (431), targets 8 KiB (414), each chunk-size line and the last chunk
+    with its trailer 16 KiB (431); `Expect: 100-continue` gets `100 Continue` unless the
+    `Content-Length` is already over the limit (413); at most 8 plots are queued (503 `busy`
+    beyond).
 servers:
   - url: http://127.0.0.1:8080
     description: the default `tubeguard serve --listen 127.0.0.1:8080`

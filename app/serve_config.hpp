@@ -29,7 +29,7 @@ struct ServeConfig {
   long steppers = 0;  // stepper threads; 0: one per core
   // What one client can make the server hold or do (README "Limits").
   long max_connections = 1024;          // open HTTP connections; past it the oldest idle one goes
-  long request_timeout = 10;            // seconds to send a connection's first request
+  long request_timeout = 10;            // seconds to send one request, from its first byte
   long max_horizon = 100;               // controller.horizon of a session or run
   long max_run_work = 4'000'000;        // horizon x steps of one run (N = 20: 200,000 steps)
   double solve_time_limit = 5.0;        // seconds per NMPC solve, whatever the document asks

@@ -103,6 +103,7 @@ class Connection : public std::enable_shared_from_this<Connection> {
  public:
   Connection(tcp::socket socket, const Handler& handler, const HttpLimits& limits)
       : stream_(std::move(socket)),
+        buffer_(limits.max_header),
         handler_(handler),
         limits_(limits),
         ping_(stream_.get_executor()) {}
@@ -134,54 +135,134 @@ class Connection : public std::enable_shared_from_this<Connection> {
   }
 
  private:
+  // A new request. Each one has header_timeout_s for its head and body from its first byte
+  // (the first request of a connection from the connect); waiting for that byte between
+  // requests is the idle timeout.
   void read() {
     parser_.emplace();
     parser_->body_limit(limits_.max_body);
     parser_->header_limit(static_cast<std::uint32_t>(limits_.max_header));
-    // The first request gets the header timeout; later ones on a kept-alive connection the
-    // idle timeout, so an idle client holds nothing for long.
-    stream_.expires_after(
-        std::chrono::seconds(first_ ? limits_.header_timeout_s : limits_.idle_timeout_s));
-    first_ = false;
+    head_bytes_ = body_bytes_ = 0;
     idle_since_ = monotonic_s();
-    http::async_read(
-        stream_, buffer_, *parser_,
-        [self = shared_from_this()](beast::error_code ec, std::size_t) { self->on_read(ec); });
+    const bool started = first_ || buffer_.size() > 0;
+    first_ = false;
+    awaiting_first_byte_ = !started;
+    stream_.expires_after(
+        std::chrono::seconds(started ? limits_.header_timeout_s : limits_.idle_timeout_s));
+    if (started) return parse();
+    read_more();
   }
 
-  // Whether the request line alone (in the bytes read so far) is over the target limit.
+  // Bytes from the socket into buffer_, which holds at most max_header bytes the parser could
+  // not use: a full buffer is a framing line (or trailer section) that does not end.
+  void read_more() {
+    const std::size_t room = beast::read_size(buffer_, 65536);
+    if (room == 0) return on_read(http::error::buffer_overflow);
+    stream_.async_read_some(buffer_.prepare(room),
+                            [self = shared_from_this()](beast::error_code ec, std::size_t n) {
+                              self->buffer_.commit(n);
+                              self->on_bytes(ec);
+                            });
+  }
+
+  void on_bytes(beast::error_code ec) {
+    if (ec == net::error::eof)
+      ec = parser_->got_some() ? beast::error_code(http::error::partial_message)
+                               : beast::error_code(http::error::end_of_stream);
+    if (ec) return on_read(ec);
+    if (awaiting_first_byte_) {
+      awaiting_first_byte_ = false;
+      stream_.expires_after(std::chrono::seconds(limits_.header_timeout_s));
+    }
+    parse();
+  }
+
+  // Feeds the parser what is buffered, counting the bytes it takes: the head's against
+  // max_header however it was split into reads, the body's as sent (chunk framing and trailers
+  // included) against max_body.
+  void parse() {
+    while (buffer_.size() > 0 && !parser_->is_done()) {
+      const bool in_body = parser_->is_header_done();
+      beast::error_code ec;
+      const std::size_t used = parser_->put(buffer_.data(), ec);
+      buffer_.consume(used);
+      (in_body ? body_bytes_ : head_bytes_) += used;
+      if (ec && ec != http::error::need_more) return on_read(ec);
+      if (head_bytes_ > limits_.max_header) return on_read(http::error::header_limit);
+      if (body_bytes_ > limits_.max_body) return on_read(http::error::body_limit);
+      if (ec) break;  // need_more
+      if (!in_body && expects_continue()) return send_continue();
+      if (used == 0) break;
+    }
+    if (parser_->is_done()) return on_read({});
+    if (!parser_->is_header_done() && head_bytes_ + buffer_.size() >= limits_.max_header)
+      return on_read(http::error::header_limit);
+    read_more();
+  }
+
+  // RFC 9110 10.1.1: the client waits for a 100 before it sends the body. A Content-Length
+  // over the limit never gets here: the parser fails the head with body_limit, answered 413.
+  bool expects_continue() const {
+    const auto& req = parser_->get();
+    return parser_->is_header_done() && !parser_->is_done() && req.version() >= 11 &&
+           beast::iequals(req[http::field::expect], "100-continue");
+  }
+
+  void send_continue() {
+    static constexpr std::string_view kContinue = "HTTP/1.1 100 Continue\r\n\r\n";
+    net::async_write(stream_, net::buffer(kContinue.data(), kContinue.size()),
+                     [self = shared_from_this()](beast::error_code ec, std::size_t) {
+                       if (ec) return self->shutdown();
+                       self->parse();
+                     });
+  }
+
+  // Whether the request line alone (parsed, or in the bytes read so far) is over the target
+  // limit.
   bool request_line_too_long() const {
+    const auto target = parser_->get().target();
+    if (!target.empty()) return target.size() > limits_.max_target;
     const auto data = buffer_.cdata();
     const std::string_view bytes(static_cast<const char*>(data.data()), data.size());
     const auto eol = bytes.find('\n');
     return (eol == std::string_view::npos ? bytes.size() : eol) > limits_.max_target;
   }
 
+  // A request that cannot be read: closed, or answered and then closed.
+  void on_read_error(beast::error_code ec) {
+    keep_alive_ = false;
+    if (ec == http::error::end_of_stream || ec == beast::error::timeout ||
+        ec == net::error::operation_aborted || ec == net::error::connection_reset) {
+      return shutdown();
+    }
+    if (ec == http::error::body_limit)
+      return reject(413, error_body("payload_too_large", "request body over the limit"),
+                    kBodyDrain);
+    if (ec == http::error::header_limit && request_line_too_long())
+      return reject(414, error_body("uri_too_long", "request target over the limit"), kHeadDrain);
+    if (ec == http::error::header_limit)
+      return reject(431, error_body("header_fields_too_large", "request header over the limit"),
+                    kHeadDrain);
+    if (ec == http::error::buffer_overflow)
+      return reject(431,
+                    error_body("header_fields_too_large", "a chunk line or trailer over the limit"),
+                    kHeadDrain);
+    reject(400, error_body("bad_request", "malformed HTTP request"), 0);
+  }
+
+  // Answers, then reads (up to `drain` bytes) what the client still sends before closing: a
+  // client still writing its request sees a reset instead of the answer if the server closes
+  // with unread bytes. A body may be large; a head-like line gets what may be in flight.
+  void reject(int status, std::string body, std::size_t drain) {
+    drain_ = drain > 0;
+    drain_limit_ = drain;
+    send_plain(status, std::move(body));
+  }
+
   void on_read(beast::error_code ec) {
     idle_since_ = -1.0;
     head_ = false;
-    if (ec == http::error::end_of_stream || ec == beast::error::timeout ||
-        ec == net::error::operation_aborted || ec == net::error::connection_reset ||
-        ec == net::error::eof) {
-      return shutdown();
-    }
-    if (ec == http::error::body_limit) {
-      keep_alive_ = false;
-      drain_ = true;  // read the rest of the body, or the client sees a reset, not the 413
-      return send_plain(413, error_body("payload_too_large", "request body over the limit"));
-    }
-    if (ec == http::error::header_limit) {
-      keep_alive_ = false;
-      drain_ = true;
-      if (request_line_too_long())
-        return send_plain(414, error_body("uri_too_long", "request target over the limit"));
-      return send_plain(431,
-                        error_body("header_fields_too_large", "request header over the limit"));
-    }
-    if (ec) {
-      keep_alive_ = false;
-      return send_plain(400, error_body("bad_request", "malformed HTTP request"));
-    }
+    if (ec) return on_read_error(ec);
     auto& req = parser_->get();
     keep_alive_ = req.keep_alive();
     head_ = req.method() == http::verb::head;
@@ -324,7 +405,8 @@ class Connection : public std::enable_shared_from_this<Connection> {
     stream_.async_read_some(net::buffer(*drain_buf_),
                             [self = shared_from_this()](beast::error_code ec, std::size_t n) {
                               self->drained_ += n;
-                              if (ec || self->drained_ > (16u << 20)) return self->shutdown();
+                              if (ec || self->drained_ > self->drain_limit_)
+                                return self->shutdown();
                               self->drain_more();
                             });
   }
@@ -337,8 +419,10 @@ class Connection : public std::enable_shared_from_this<Connection> {
   }
 
   beast::tcp_stream stream_;
-  beast::flat_buffer buffer_;
+  beast::flat_buffer buffer_;  // bytes read and not yet parsed: at most max_header
   std::optional<http::request_parser<http::string_body>> parser_;
+  std::size_t head_bytes_ = 0, body_bytes_ = 0;  // of the request being read, as sent
+  bool awaiting_first_byte_ = false;
   const Handler& handler_;
   const HttpLimits& limits_;
   bool keep_alive_ = true;
@@ -349,7 +433,8 @@ class Connection : public std::enable_shared_from_this<Connection> {
   std::string pending_;
   bool writing_ = false, done_ = false;
   bool drain_ = false;
-  std::size_t drained_ = 0;
+  std::size_t drained_ = 0, drain_limit_ = 0;
+  static constexpr std::size_t kBodyDrain = 16 << 20, kHeadDrain = 64 << 10;
   std::shared_ptr<std::array<char, 65536>> drain_buf_;
   net::steady_timer ping_;
 };

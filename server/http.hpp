@@ -68,12 +68,14 @@ using Handler = std::function<void(Request, Reply)>;
 
 // What one client can make the HTTP layer hold (README "Limits").
 struct HttpLimits {
-  std::size_t max_body = 1 << 20;
-  std::size_t max_header = 16 << 10;   // request line and fields together: 431 past it
+  std::size_t max_body = 1 << 20;      // as sent, chunk framing and trailers included: 413 past it
+  std::size_t max_header = 16 << 10;   // request line and fields together: 431 past it; also
+                                       // each chunk line, and the last chunk with its trailer
   std::size_t max_target = 8 << 10;    // the request target: 414 past it
   std::size_t max_connections = 1024;  // past it the oldest idle connection is closed, or 503
-  int header_timeout_s = 10;
-  int idle_timeout_s = 60;
+  int header_timeout_s = 10;  // to send one request, head and body, from its first byte (the
+                              // first request of a connection: from the connect)
+  int idle_timeout_s = 60;    // between requests, for the next one's first byte
 };
 
 class HttpServer {

@@ -11,6 +11,7 @@
 #include <sys/wait.h>
 #include <unistd.h>
 
+#include <cerrno>
 #include <fstream>
 #include <set>
 #include <sstream>
@@ -40,6 +41,109 @@ std::string raw_body(const std::string& raw) {
   const auto p = raw.find("\r\n\r\n");
   return p == std::string::npos ? "" : raw.substr(p + 4);
 }
+
+// What a client that never stops sending got back.
+struct Flood {
+  std::string answer;    // all the server sent
+  std::size_t sent = 0;  // bytes the client could send, the head included
+  bool closed = false;   // the server closed (EOF or reset) before the client stopped
+};
+
+// Sends `head`, then `filler` without end (at most `cap` bytes in all), reading as it goes,
+// until the server closes the connection. The send buffer is small and fixed, so that what the
+// client could send is what the server read, give or take the socket buffers.
+Flood flood(unsigned short port, const std::string& head, char filler,
+            std::size_t cap = 64u << 20) {
+  Flood f;
+  const int fd = connect_loopback(port);
+  if (fd < 0) return f;
+  const int sndbuf = 64 << 10;
+  ::setsockopt(fd, SOL_SOCKET, SO_SNDBUF, &sndbuf, sizeof sndbuf);
+  const std::string block(64 << 10, filler);
+  std::string out = head;
+  const auto deadline = Clock::now() + 60s;
+  char buf[65536];
+  while (!f.closed && Clock::now() < deadline) {
+    if (out.empty() && f.sent < cap) out = block.substr(0, std::min(block.size(), cap - f.sent));
+    pollfd p{fd, static_cast<short>(POLLIN | (out.empty() ? 0 : POLLOUT)), 0};
+    if (::poll(&p, 1, 1000) <= 0) continue;
+    if (p.revents & (POLLIN | POLLHUP | POLLERR)) {
+      const ssize_t n = ::recv(fd, buf, sizeof buf, MSG_DONTWAIT);
+      if (n > 0) f.answer.append(buf, static_cast<std::size_t>(n));
+      f.closed = n == 0 || (n < 0 && errno != EAGAIN);
+    } else if (p.revents & POLLOUT) {
+      const ssize_t n = ::send(fd, out.data(), out.size(), MSG_NOSIGNAL | MSG_DONTWAIT);
+      if (n > 0) {
+        f.sent += static_cast<std::size_t>(n);
+        out.erase(0, static_cast<std::size_t>(n));
+      } else if (n < 0 && errno != EAGAIN) {
+        f.closed = true;  // EPIPE or ECONNRESET; what was sent before is still to be read
+      }
+    }
+  }
+  for (ssize_t n; (n = ::recv(fd, buf, sizeof buf, MSG_DONTWAIT)) > 0;)
+    f.answer.append(buf, static_cast<std::size_t>(n));
+  ::close(fd);
+  return f;
+}
+
+// Reads one response head (and its Content-Length body) into `out`; false on EOF or timeout.
+bool read_response(int fd, std::string& out, std::chrono::milliseconds timeout) {
+  const auto deadline = Clock::now() + timeout;
+  out.clear();
+  char buf[4096];
+  for (;;) {
+    const auto end = out.find("\r\n\r\n");
+    if (end != std::string::npos) {
+      const auto cl = out.find("Content-Length: ");
+      const std::size_t length =
+          cl < end ? std::stoul(out.substr(cl + 16, out.find('\r', cl) - cl - 16)) : 0;
+      if (out.size() >= end + 4 + length) return true;
+    }
+    const auto left =
+        std::chrono::duration_cast<std::chrono::milliseconds>(deadline - Clock::now());
+    pollfd p{fd, POLLIN, 0};
+    if (left.count() <= 0 || ::poll(&p, 1, static_cast<int>(left.count())) <= 0) return false;
+    const ssize_t n = ::recv(fd, buf, sizeof buf, 0);
+    if (n <= 0) return false;
+    out.append(buf, static_cast<std::size_t>(n));
+  }
+}
+
+// Sends `bytes` one at a time, `gap` apart, for at most `how_long`, stopping early when the
+// server sends anything or closes. Returns how many were sent.
+std::size_t dribble(int fd, const std::string& bytes, std::chrono::milliseconds gap,
+                    std::chrono::milliseconds how_long) {
+  const auto end = Clock::now() + how_long;
+  std::size_t i = 0;
+  while (i < bytes.size() && Clock::now() < end) {
+    if (::send(fd, bytes.data() + i, 1, MSG_NOSIGNAL) != 1) break;
+    ++i;
+    pollfd p{fd, POLLIN, 0};
+    if (::poll(&p, 1, static_cast<int>(gap.count())) > 0) break;
+  }
+  return i;
+}
+
+// Reads until the server closes `fd` (EOF or reset), for at most `timeout`; what it sent
+// meanwhile goes to `got`. False if it kept the connection open.
+bool wait_close(int fd, std::chrono::milliseconds timeout, std::string& got) {
+  const auto deadline = Clock::now() + timeout;
+  char buf[4096];
+  for (;;) {
+    const auto left =
+        std::chrono::duration_cast<std::chrono::milliseconds>(deadline - Clock::now());
+    pollfd p{fd, POLLIN, 0};
+    if (left.count() <= 0 || ::poll(&p, 1, static_cast<int>(left.count())) <= 0) return false;
+    const ssize_t n = ::recv(fd, buf, sizeof buf, 0);
+    if (n <= 0) return true;
+    got.append(buf, static_cast<std::size_t>(n));
+  }
+}
+
+const std::string kChunkedPost =
+    "POST /v1/sessions HTTP/1.1\r\nHost: x\r\nContent-Type: application/json\r\n"
+    "Transfer-Encoding: chunked\r\n\r\n";
 
 class HostileTest : public ::testing::Test {
  protected:
@@ -240,6 +344,122 @@ TEST_F(HostileTest, UnknownQueryParametersAre422NamingThem) {
   expect_error(client().get(s + "/stream?evry=2"), 422, "evry", "stream?evry");
   expect_error(client().get(s + "/result?x=1"), 422, "x", "result?x");
   expect_error(client().get(s + "/samples?every=1&every=2"), 400, "every", "a repeated key");
+}
+
+// ---- Chunked framing --------------------------------------------------------------------------
+
+// Each framing line is read like a head: one that never ends is cut at the head limit (16 KiB),
+// answered and closed, instead of the server buffering whatever comes.
+void expect_flood_cut(const Flood& f, const std::string& what) {
+  const int status = raw_status(f.answer);
+  EXPECT_TRUE(status == 431 || status == 400) << what << ": " << f.answer.substr(0, 300);
+  EXPECT_TRUE(f.closed) << what << ": the server kept reading";
+  EXPECT_LT(f.sent, 2u << 20) << what << ": the server read " << f.sent << " bytes";
+}
+
+TEST_F(HostileTest, AChunkSizeLineThatNeverEndsIs431AndClosed) {
+  expect_flood_cut(flood(port(), kChunkedPost, '1'), "an endless chunk-size line");
+}
+
+TEST_F(HostileTest, AChunkExtensionALastChunkExtensionOrATrailerThatNeverEndsIs431AndClosed) {
+  expect_flood_cut(flood(port(), kChunkedPost + "1;", 'e'), "an endless chunk extension");
+  expect_flood_cut(flood(port(), kChunkedPost + "1\r\nx\r\n0;", 'e'),
+                   "an endless last-chunk extension");
+  expect_flood_cut(flood(port(), kChunkedPost + "0\r\nX-Trailer: ", 'a'),
+                   "an endless trailer field");
+}
+
+TEST_F(HostileTest, ChunkFramingCountsTowardsTheBodyLimit) {
+  // A valid document of 200 bytes sent one byte a chunk; the chunk extensions make it 1.6 MB.
+  const std::string doc = std::string(130, ' ') + live_manual("framed").dump();
+  auto chunked = [&](std::size_t ext) {
+    std::string req = kChunkedPost;
+    for (char c : doc) req += "1;" + std::string(ext, 'e') + "\r\n" + c + "\r\n";
+    return req + "0\r\n\r\n";
+  };
+  const std::string big = chunked(8000);
+  ASSERT_GT(big.size(), (1u << 20) + (256u << 10));
+  const std::string raw = raw_exchange(port(), big, 30s);
+  EXPECT_EQ(raw_status(raw), 413) << raw.substr(0, 300);
+  EXPECT_NE(raw.find("payload_too_large"), std::string::npos) << raw.substr(0, 300);
+  // The same with short extensions is served.
+  const std::string small = raw_exchange(port(), chunked(100));
+  EXPECT_EQ(raw_status(small), 201) << small.substr(0, 300);
+}
+
+// ---- Time to send a request -------------------------------------------------------------------
+
+// A request timeout of 1 s, so that a slow client is cut quickly; the idle timeout between
+// requests stays at 60 s, longer than any of these tests wait.
+class RequestTimeoutTest : public HostileTest {
+  std::vector<std::string> server_args() override {
+    return {"--listen", "127.0.0.1:0", "--request-timeout", "1"};
+  }
+
+ protected:
+  // A connection that has had one request answered.
+  int kept_alive() {
+    const int fd = connect_loopback(port());
+    std::string first;
+    if (fd < 0 || ::send(fd, kGet.data(), kGet.size(), MSG_NOSIGNAL) < 0 ||
+        !read_response(fd, first, 10s) || raw_status(first) != 200) {
+      ADD_FAILURE() << "the first request failed: " << first;
+      if (fd >= 0) ::close(fd);
+      return -1;
+    }
+    return fd;
+  }
+  // The server closes a connection whose request is too slow, with a 408 or nothing.
+  void expect_cut(int fd, const std::string& what) {
+    std::string got;
+    EXPECT_TRUE(wait_close(fd, 30s, got)) << what << ": the connection stayed open";
+    EXPECT_TRUE(got.empty() || raw_status(got) == 408) << what << ": " << got;
+    ::close(fd);
+  }
+  const std::string kGet = "GET /v1/health HTTP/1.1\r\nHost: x\r\n\r\n";
+};
+
+TEST_F(RequestTimeoutTest, SlowlorisOnTheSecondRequestOfAConnectionIsCut) {
+  const int fd = kept_alive();
+  ASSERT_GE(fd, 0);
+  // The head, a byte every 100 ms for 3 s: never complete, and three times the timeout.
+  dribble(fd, "GET /v1/health HTTP/1.1\r\nHost: x\r\nX-Slow: aaaaaaaaaaaaaaaaaaaa", 100ms, 3s);
+  expect_cut(fd, "a slow second head");
+}
+
+TEST_F(RequestTimeoutTest, AOneBytePerSecondBodyOnTheSecondRequestIsCut) {
+  const int fd = kept_alive();
+  ASSERT_GE(fd, 0);
+  const std::string head =
+      "POST /v1/sessions HTTP/1.1\r\nHost: x\r\nContent-Type: application/json\r\n"
+      "Content-Length: 100\r\n\r\n";
+  ASSERT_EQ(::send(fd, head.data(), head.size(), MSG_NOSIGNAL), static_cast<ssize_t>(head.size()));
+  dribble(fd, std::string(100, ' '), 1000ms, 4s);
+  expect_cut(fd, "a body at 1 byte/s");
+}
+
+// ---- Expect: 100-continue ---------------------------------------------------------------------
+
+TEST_F(HostileTest, ExpectContinueGets100BeforeTheBodyAndOverTheLimit413Without) {
+  const std::string doc = live_manual("continued").dump();
+  const std::string head =
+      "POST /v1/sessions HTTP/1.1\r\nHost: x\r\nContent-Type: application/json\r\n"
+      "Expect: 100-continue\r\nContent-Length: ";
+  const int fd = connect_loopback(port());
+  ASSERT_GE(fd, 0);
+  const std::string h = head + std::to_string(doc.size()) + "\r\n\r\n";
+  ASSERT_EQ(::send(fd, h.data(), h.size(), MSG_NOSIGNAL), static_cast<ssize_t>(h.size()));
+  std::string interim, final_answer;
+  EXPECT_TRUE(read_response(fd, interim, 10s)) << "no answer before the body: " << interim;
+  EXPECT_EQ(interim, "HTTP/1.1 100 Continue\r\n\r\n");
+  ASSERT_EQ(::send(fd, doc.data(), doc.size(), MSG_NOSIGNAL), static_cast<ssize_t>(doc.size()));
+  EXPECT_TRUE(read_response(fd, final_answer, 10s)) << final_answer;
+  EXPECT_EQ(raw_status(final_answer), 201) << final_answer;
+  ::close(fd);
+  // Over the body limit: the 413 at once, no 100.
+  const std::string raw = raw_exchange(port(), head + std::to_string(2 << 20) + "\r\n\r\n");
+  EXPECT_EQ(raw_status(raw), 413) << raw;
+  EXPECT_EQ(raw.find(" 100 "), std::string::npos) << raw;
 }
 
 // ---- Bounds -----------------------------------------------------------------------------------
