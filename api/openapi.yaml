@@ -771,7 +771,8 @@ paths:
         anything runs), grid values of at most 1024 bytes of JSON each, and at most 64 MB of
         scenario text checked (the base's size times the grid points). Documents are checked
         on a thread of their own, four at most waiting (503 with Retry-After past that).
-        Campaigns are not kept across restarts.
+        With a state folder, campaigns outlive the process: finished ones are listed again,
+        unfinished ones resume from their records (README, "State and recovery").
       requestBody:
         required: true
         content:

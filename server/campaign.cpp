@@ -74,6 +74,17 @@ void CampaignDir::prepare(const api::Campaign& c, bool resume) const {
   if (!fs::exists(dir_ / "campaign.json", ec)) write_atomically(dir_ / "campaign.json", text);
 }
 
+void CampaignDir::write_text(const std::string& name, const std::string& bytes) const {
+  write_atomically(dir_ / name, bytes);
+}
+
+std::string CampaignDir::read_text(const std::string& name) const { return read_file(dir_ / name); }
+
+bool CampaignDir::has_file(const std::string& name) const {
+  std::error_code ec;
+  return fs::exists(dir_ / name, ec);
+}
+
 bool CampaignDir::has_record(long index) const {
   std::error_code ec;
   return fs::exists(record_path(index), ec);

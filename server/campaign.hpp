@@ -43,6 +43,10 @@ class CampaignDir {
   void finish(const api::Campaign& c,
               const std::function<std::string(const render::Figure&)>& png) const;
   const std::filesystem::path& path() const { return dir_; }
+  // A file of the folder's own (the service's status.json), written atomically; read whole.
+  void write_text(const std::string& name, const std::string& bytes) const;
+  std::string read_text(const std::string& name) const;  // CampaignIoError if unreadable
+  bool has_file(const std::string& name) const;
 
  private:
   std::filesystem::path dir_;

@@ -2,6 +2,7 @@
 
 #include <pthread.h>
 
+#include <algorithm>
 #include <csignal>
 #include <cstdio>
 #include <fstream>
@@ -27,6 +28,8 @@ struct Campaigns::Job {
   std::atomic<bool> cancel{false};
   std::string state = "queued";  // queued, running, finished, failed, cancelled (under m_)
   std::string error;
+  long seq = 0;      // the order campaigns were made in, kept across restarts
+  long resumed = 0;  // runs whose records were there when it (re)started
 };
 
 namespace {
@@ -56,13 +59,94 @@ void block_async_signals() {
 }  // namespace
 
 Campaigns::Campaigns(fs::path dir, CampaignLimits limits, api::ParseOptions scenario,
-                     std::function<bool()> busy)
-    : dir_(std::move(dir)),
-      limits_(limits),
-      scenario_(scenario),
-      busy_(std::move(busy)),
-      thread_([this] { run(); }),
-      intake_([this] { intake(); }) {}
+                     std::function<bool()> busy, bool durable)
+    : dir_(std::move(dir)), limits_(limits), scenario_(scenario), busy_(std::move(busy)) {
+  if (durable) recover();
+  thread_ = std::thread([this] { run(); });
+  intake_ = std::thread([this] { intake(); });
+}
+
+// ---- Durability: each campaign's folder is its record -------------------------------------------
+//
+// campaign.json is the document (what `tubeguard campaign --resume` compares), runs/ the records
+// of the runs done, and status.json the service's word on it (its order and state), written at
+// every change of state. At start every folder is taken back: a finished campaign is listed
+// again with its outputs, an unfinished one resumes from its records, a cancelled one or a
+// folder a crash left half made is removed.
+
+void Campaigns::keep_status(const Job& j) const {
+  if (!durable_) return;
+  json st = {{"seq", j.seq}, {"state", j.state}};
+  if (!j.error.empty()) st["error"] = j.error;
+  try {
+    j.dir->write_text("status.json", st.dump() + "\n");
+  } catch (const CampaignIoError& e) {
+    log::error("cannot keep a campaign's state", {{"campaign", j.id}, {"error", e.what()}});
+  }
+}
+
+std::shared_ptr<Campaigns::Job> Campaigns::recover_one(const fs::path& folder) {
+  auto j = std::make_shared<Job>();
+  j->id = folder.filename().string();
+  j->dir = std::make_unique<CampaignDir>(folder);
+  const json st = api::parse_json_text(j->dir->read_text("status.json"));
+  j->seq = st.at("seq").get<long>();
+  j->state = st.at("state").get<std::string>();
+  if (j->state == "cancelled") return nullptr;
+  // Taken back as it was accepted; one still to run must also be within today's limits.
+  const std::string text = j->dir->read_text("campaign.json");
+  j->campaign = api::parse_campaign_text(text);
+  j->campaign.max_solve_seconds = limits_.max_solve_seconds;
+  j->campaign.max_solve_iterations = limits_.max_solve_iterations;
+  if (j->state == "finished" && !j->dir->has_file("summary.json")) j->state = "queued";
+  if (j->state == "failed") j->error = st.value("error", "");
+  if (!ended(j->state)) {
+    j->state = "queued";
+    try {
+      api::parse_campaign_text(text, options());
+    } catch (const api::ScenarioError& e) {
+      j->state = "failed";
+      j->error = std::string("not resumed: past this server's limits: ") + e.what();
+    }
+  }
+  const std::vector<bool> have = j->dir->done(j->campaign.runs());
+  j->resumed = std::count(have.begin(), have.end(), true);
+  j->done = j->resumed;
+  return j;
+}
+
+void Campaigns::recover() {
+  durable_ = true;
+  std::error_code ec;
+  std::vector<std::shared_ptr<Job>> found;
+  for (const auto& e : fs::directory_iterator(dir_, ec)) {
+    if (!e.is_directory(ec)) continue;
+    std::shared_ptr<Job> j;
+    try {
+      j = recover_one(e.path());
+    } catch (const std::exception& ex) {
+      log::warning("campaign folder removed: it holds no campaign that can be taken back",
+                   {{"campaign", e.path().filename().string()}, {"error", ex.what()}});
+    }
+    if (!j) {
+      fs::remove_all(e.path(), ec);
+      continue;
+    }
+    found.push_back(j);
+  }
+  std::sort(found.begin(), found.end(),
+            [](const auto& a, const auto& b) { return a->seq < b->seq; });
+  for (const auto& j : found) {
+    next_id_ = std::max(next_id_, j->seq + 1);
+    jobs_[j->id] = j;
+    order_.push_back(j->id);
+    if (j->state == "queued") queue_.push_back(j);
+    log::info("campaign recovered", {{"campaign", j->id},
+                                     {"state", j->state},
+                                     {"runs_done", j->done.load()},
+                                     {"runs", j->campaign.runs()}});
+  }
+}
 
 Campaigns::~Campaigns() { stop(); }
 
@@ -129,15 +213,19 @@ void Campaigns::prepare(const Job& j) const {
   }
 }
 
-json Campaigns::create(const json& doc) {
+api::CampaignOptions Campaigns::options() const {
   api::CampaignOptions o;
   o.max_runs = limits_.max_runs;
   o.max_total_steps = limits_.max_steps;
   o.max_output_bytes = limits_.max_output_bytes;
   o.max_validation_bytes = limits_.max_validation_bytes;
   o.scenario = scenario_;
+  return o;
+}
+
+json Campaigns::create(const json& doc) {
   auto j = std::make_shared<Job>();
-  j->campaign = api::parse_campaign(doc, o);  // ScenarioError: 422 naming the field
+  j->campaign = api::parse_campaign(doc, options());  // ScenarioError: 422 naming the field
   j->campaign.max_solve_seconds = limits_.max_solve_seconds;
   j->campaign.max_solve_iterations = limits_.max_solve_iterations;
   {
@@ -155,8 +243,10 @@ json Campaigns::create(const json& doc) {
       order_.erase(old);
     }
     j->id = campaign_id();
+    j->seq = next_id_++;
     j->dir = std::make_unique<CampaignDir>(dir_ / j->id);
     prepare(*j);
+    keep_status(*j);
     jobs_[j->id] = j;
     order_.push_back(j->id);
     queue_.push_back(j);
@@ -222,6 +312,8 @@ bool Campaigns::remove(const std::string& id) {
     if (it == jobs_.end()) return false;
     j = it->second;
     j->cancel = true;
+    j->state = "cancelled";
+    keep_status(*j);  // should the process die before the folder goes, a restart removes it
     jobs_.erase(it);
     order_.erase(std::find(order_.begin(), order_.end(), id));
     queue_.erase(std::remove(queue_.begin(), queue_.end(), j), queue_.end());
@@ -265,6 +357,7 @@ void Campaigns::run() {
       j = queue_.front();
       queue_.pop_front();
       j->state = "running";
+      keep_status(*j);
     }
     run_one(*j);
     const std::lock_guard lock(m_);
@@ -276,13 +369,16 @@ void Campaigns::run() {
 }
 
 void Campaigns::run_one(Job& j) {
-  std::vector<long> todo(static_cast<std::size_t>(j.campaign.runs()));
-  for (long i = 0; i < j.campaign.runs(); ++i) todo[static_cast<std::size_t>(i)] = i;
+  // The runs without a record: all of them, or what a restart left to do.
+  std::vector<long> todo;
+  const std::vector<bool> have = j.dir->done(j.campaign.runs());
+  for (long i = 0; i < j.campaign.runs(); ++i)
+    if (!have[static_cast<std::size_t>(i)]) todo.push_back(i);
   RunnerOptions o;
   o.jobs = limits_.jobs;
   o.cancel = &j.cancel;
   o.nice = limits_.nice;
-  o.progress = [&j](long n, long) { j.done = n; };
+  o.progress = [&j](long n, long) { j.done = j.resumed + n; };
   o.yield = [this, &j] {
     while (busy_ && busy_() && !j.cancel.load())
       std::this_thread::sleep_for(std::chrono::microseconds(200));
@@ -317,8 +413,12 @@ void Campaigns::run_one(Job& j) {
     log::error("campaign failed", {{"campaign", j.id}, {"error", error}});
   }
   const std::lock_guard lock(m_);
+  // Stopped by the service's shutdown, not by DELETE: it stays running, to resume at the start.
+  if (stopping_ && state == "cancelled" && j.state != "cancelled") return;
+  if (j.state == "cancelled") return;  // deleted meanwhile
   j.state = state;
   j.error = error;
+  keep_status(j);
 }
 
 }  // namespace tubeguard::server

@@ -36,9 +36,11 @@ struct CampaignLimits {
 class Campaigns {
  public:
   // `dir`: where the campaigns' folders go (made when needed). `busy`: true while a live session
-  // is being stepped, when campaign threads wait.
+  // is being stepped, when campaign threads wait. `durable`: the folders outlive the process
+  // (a state folder): those there are taken back first, finished ones listed and unfinished
+  // ones resumed from their records.
   Campaigns(std::filesystem::path dir, CampaignLimits limits, api::ParseOptions scenario,
-            std::function<bool()> busy);
+            std::function<bool()> busy, bool durable = false);
   ~Campaigns();  // cancels the running one and joins
 
   // Validates and queues; returns the new campaign's description. Throws ScenarioError (422)
@@ -64,8 +66,12 @@ class Campaigns {
  private:
   struct Job;
   void prepare(const Job& j) const;  // its folder, or HttpError 503
-  void run();                        // the campaign thread
-  void intake();                     // the intake thread
+  api::CampaignOptions options() const;
+  void recover();
+  std::shared_ptr<Job> recover_one(const std::filesystem::path& folder);  // null: cancelled
+  void keep_status(const Job& j) const;
+  void run();     // the campaign thread
+  void intake();  // the intake thread
   void run_one(Job& j);
 
   std::filesystem::path dir_;
@@ -79,6 +85,7 @@ class Campaigns {
   std::deque<std::shared_ptr<Job>> queue_;
   long next_id_ = 1;
   bool stopping_ = false;
+  bool durable_ = false;
   std::deque<std::pair<nlohmann::json, Created>> pending_;  // for the intake thread
   std::thread thread_, intake_;
 };

@@ -5,6 +5,7 @@
 #include <gtest/gtest.h>
 #include <signal.h>
 
+#include <algorithm>
 #include <filesystem>
 #include <fstream>
 #include <sstream>
@@ -193,6 +194,56 @@ TEST_F(StatefulCampaignServer, AnUnwritableCampaignFolderIs503WithoutAPath) {
   EXPECT_EQ(r.body.find(state_.path()), std::string::npos) << r.body;
   EXPECT_EQ(client_->get("/v1/campaigns").json_body()["campaigns"].size(), 0u);
   EXPECT_EQ(client_->get("/v1/health").status, 200);
+}
+
+// Campaigns live in the state folder: after a kill -9 a finished one is listed again with its
+// outputs, an unfinished one resumes from its records to the bytes of an uninterrupted run,
+// and a deleted one's folder is gone; no folder is left behind.
+TEST_F(StatefulCampaignServer, CampaignsOutliveAKilledServer) {
+  json a = small_campaign();
+  a["seeds"] = {{"from", 1}, {"count", 1}};
+  const std::string done = create(a);
+  ASSERT_EQ(wait_end(done).value("state", ""), "finished");
+  const std::string runs_before = client_->get("/v1/campaigns/" + done + "/runs.csv").body;
+  const std::string gone = create(a);
+  ASSERT_EQ(client_->del("/v1/campaigns/" + gone).status, 200);
+  const std::string resumed = create(small_campaign());
+  long before = 0;
+  for (int i = 0; i < 12000 && before < 1; ++i) {  // a hang guard, not a time bound
+    before = client_->get("/v1/campaigns/" + resumed).json_body().value("runs_done", 0L);
+    std::this_thread::sleep_for(20ms);
+  }
+  ASSERT_GE(before, 1);
+  ASSERT_TRUE(server_.signal_and_wait(SIGKILL, 10s));
+
+  ServerProcess again;
+  ASSERT_TRUE(again.start(args())) << again.stderr_text();
+  client_ = std::make_unique<HttpClient>(again.port());
+  const json list = client_->get("/v1/campaigns").json_body();
+  ASSERT_EQ(list["campaigns"].size(), 2u) << list.dump();
+  EXPECT_EQ(list["campaigns"][0]["id"], done);
+  EXPECT_EQ(list["campaigns"][0]["state"], "finished");
+  EXPECT_EQ(list["campaigns"][1]["id"], resumed);
+  EXPECT_GE(list["campaigns"][1]["runs_done"].get<long>(), before);
+  EXPECT_EQ(client_->get("/v1/campaigns/" + done + "/runs.csv").body, runs_before);
+  ASSERT_EQ(wait_end(resumed).value("state", ""), "finished") << again.stderr_text();
+
+  TempDir dir;
+  ASSERT_EQ(shell(shell_quote(TUBEGUARD_BIN) + " campaign " + shell_quote(campaign_path()) +
+                  " --quiet --out " + shell_quote(dir.file("out"))),
+            0);
+  EXPECT_EQ(client_->get("/v1/campaigns/" + resumed + "/runs.csv").body,
+            read_file(dir.file("out/runs.csv")));
+  EXPECT_EQ(client_->get("/v1/campaigns/" + resumed + "/summary.json").body,
+            read_file(dir.file("out/summary.json")));
+  std::vector<std::string> folders;
+  for (const auto& e : std::filesystem::directory_iterator(state_.file("campaigns")))
+    folders.push_back(e.path().filename().string());
+  std::sort(folders.begin(), folders.end());
+  std::vector<std::string> expected{done, resumed};
+  std::sort(expected.begin(), expected.end());
+  EXPECT_EQ(folders, expected);
+  again.stop();
 }
 
 TEST_F(CampaignServer, BadDocumentsAre422NamingTheField) {
