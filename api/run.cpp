@@ -6,6 +6,7 @@ namespace tubeguard::api {
 
 nlohmann::json run_scenario(const Scenario& scenario, const RunHooks& hooks) {
   engine::Session session(scenario.run, hooks.clock);
+  if (hooks.between_iterations) session.set_between_iterations(hooks.between_iterations);
   ResultBuilder result(scenario, session.plant());
   for (long k = 0; k < scenario.steps; ++k) {
     const engine::Sample* s = nullptr;

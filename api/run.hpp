@@ -14,6 +14,7 @@ struct RunHooks {
   engine::Session::Clock clock;                       // times solves, if given
   std::function<void(const engine::Sample&)> sample;  // every sample, in order
   std::function<void(long done, long total)> progress;
+  std::function<void()> between_iterations;  // of every solve (Nmpc::set_between_iterations)
 };
 
 // Returns the contract's result document. A step whose numbers become non-finite ends the run

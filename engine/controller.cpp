@@ -12,6 +12,7 @@
 #include <cmath>
 #include <cstddef>
 #include <cstring>
+#include <functional>
 #include <limits>
 #include <mutex>
 #include <sstream>
@@ -150,6 +151,7 @@ class Nmpc::Nlp final : public Ipopt::TNLP {
   std::vector<double> z, z_l, z_u, lambda;
   bool finite = false;
   const std::atomic<bool>* interrupt = nullptr;  // see Nmpc::set_interrupt
+  std::function<void()> between_iterations;       // see Nmpc::set_between_iterations
 
   void prepare(const Layout& l) {
     layout = l;
@@ -329,6 +331,7 @@ class Nmpc::Nlp final : public Ipopt::TNLP {
   bool intermediate_callback(Ipopt::AlgorithmMode, Index, Number, Number, Number, Number, Number,
                              Number, Number, Number, Index, const Ipopt::IpoptData*,
                              Ipopt::IpoptCalculatedQuantities*) override {
+    if (between_iterations) between_iterations();
     return !(interrupt && interrupt->load(std::memory_order_relaxed));
   }
 
@@ -513,6 +516,10 @@ Nmpc::Nmpc(const Plant& plant, ControllerConfig config)
 }
 
 void Nmpc::set_interrupt(const std::atomic<bool>* flag) { impl_->nlp->interrupt = flag; }
+
+void Nmpc::set_between_iterations(std::function<void()> f) {
+  impl_->nlp->between_iterations = std::move(f);
+}
 
 void Nmpc::set_structure_reuse(bool on) {
   impl_->reuse_allowed = on;

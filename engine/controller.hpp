@@ -9,6 +9,7 @@
 #include <atomic>
 #include <cstddef>
 #include <exception>
+#include <functional>
 #include <memory>
 #include <string>
 #include <vector>
@@ -54,6 +55,9 @@ class Nmpc {
   // While *flag is true, a solve stops at its next Ipopt iteration and throws Interrupted
   // (the plan is then unspecified). The flag is read, never written; null: no interrupt.
   void set_interrupt(const std::atomic<bool>* flag);
+  // Called between two Ipopt iterations of every solve (and before the first); it may block,
+  // which changes nothing of the solve but when it ends: where a background run gives way.
+  void set_between_iterations(std::function<void()> f);
 
   // Whether a solve may reuse the Ipopt objects an earlier solve built (the default). Off,
   // every solve builds them afresh; the plans are the same bit for bit either way (for tests

@@ -42,6 +42,10 @@ class Session {
 
   // See Nmpc::set_interrupt.
   void set_interrupt(const std::atomic<bool>* flag) { nmpc_.set_interrupt(flag); }
+  // See Nmpc::set_between_iterations.
+  void set_between_iterations(std::function<void()> f) {
+    nmpc_.set_between_iterations(std::move(f));
+  }
 
   // Changes a parameter from the next step on.
   void apply(const Setting& setting);

@@ -189,6 +189,7 @@ struct Pool {
       if (cancelled()) throw Cancelled{};
       if (options.yield) options.yield();
     };
+    hooks.between_iterations = options.between_iterations;
     for (std::size_t i; !stop.load() && (i = next.fetch_add(1)) < todo.size();) {
       try {
         one(i, hooks);

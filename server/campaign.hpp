@@ -63,6 +63,9 @@ struct RunnerOptions {
   // Called before every step of every run: where a campaign in the service waits for the live
   // sessions (it may block).
   std::function<void()> yield;
+  // Called between two Ipopt iterations of every solve (it may block): where a campaign in the
+  // service gives way to a stepper that starts mid-solve.
+  std::function<void()> between_iterations;
   int nice = 0;  // the threads (the caller's too) run at this nice value (0: as they are)
 };
 

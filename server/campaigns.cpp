@@ -368,6 +368,22 @@ void Campaigns::run() {
   }
 }
 
+double& Campaigns::waited_in_step() {
+  thread_local double waited = 0.0;
+  return waited;
+}
+
+void Campaigns::give_way(const Job& j, double budget_s) const {
+  if (!busy_ || !busy_()) return;
+  const auto t0 = std::chrono::steady_clock::now();
+  double waited = 0.0;
+  while (busy_() && !j.cancel.load() && waited_in_step() + waited < budget_s) {
+    std::this_thread::sleep_for(std::chrono::microseconds(100));
+    waited = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+  }
+  waited_in_step() += waited;
+}
+
 void Campaigns::run_one(Job& j) {
   // The runs without a record: all of them, or what a restart left to do.
   std::vector<long> todo;
@@ -379,10 +395,16 @@ void Campaigns::run_one(Job& j) {
   o.cancel = &j.cancel;
   o.nice = limits_.nice;
   o.progress = [&j](long n, long) { j.done = j.resumed + n; };
+  // Nice 19 does not keep a runner off the core (or the hyperthread sibling) a stepper needs:
+  // so a runner waits while any stepper is stepping, before each step and between the Ipopt
+  // iterations of its solve, which gives way within an iteration (~0.2 ms). Waiting changes no
+  // number of the run; but Ipopt's CPU-time limit counts the whole process's CPU, so the waits
+  // of one step are capped (kMaxWaitPerStep) to leave a solve its limit.
   o.yield = [this, &j] {
-    while (busy_ && busy_() && !j.cancel.load())
-      std::this_thread::sleep_for(std::chrono::microseconds(200));
+    give_way(j, 1e9);  // no solve is under way: as long as the steppers step
+    waited_in_step() = 0.0;
   };
+  o.between_iterations = [this, &j] { give_way(j, kMaxWaitPerStep); };
   std::string state = "finished", error;
   try {
     // In a thread of its own: the campaign thread stays at normal priority for the next one.

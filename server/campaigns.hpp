@@ -70,6 +70,11 @@ class Campaigns {
   void recover();
   std::shared_ptr<Job> recover_one(const std::filesystem::path& folder);  // null: cancelled
   void keep_status(const Job& j) const;
+  // Waits while a stepper is stepping, at most budget_s less what this thread waited in the
+  // current step.
+  void give_way(const Job& j, double budget_s) const;
+  static double& waited_in_step();  // the calling runner thread's
+  static constexpr double kMaxWaitPerStep = 0.25;  // s: at most 0.5 s of a 2-core process's CPU
   void run();     // the campaign thread
   void intake();  // the intake thread
   void run_one(Job& j);

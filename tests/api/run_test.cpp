@@ -139,8 +139,9 @@ TEST(RunScenario, QuadrupleTankResultWatchesEveryTankAndTracksAMeasuredOne) {
     "expect": {"overflow": true, "max_tracking_error": {"after": 0, "value": 0.05, "component": 1}}
   })"));
   std::vector<engine::Sample> samples;
-  const json r =
-      run_scenario(scenario, {{}, [&](const engine::Sample& s) { samples.push_back(s); }, {}});
+  RunHooks hooks;
+  hooks.sample = [&](const engine::Sample& s) { samples.push_back(s); };
+  const json r = run_scenario(scenario, hooks);
   ASSERT_EQ(samples.size(), 4u);
   EXPECT_EQ(samples[0].x.size(), 4);
   EXPECT_EQ(samples[0].y.size(), 2);

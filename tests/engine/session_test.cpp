@@ -4,6 +4,7 @@
 #include <gtest/gtest.h>
 
 #include <array>
+#include <chrono>
 #include <cmath>
 #include <cstring>
 #include <sstream>
@@ -131,6 +132,23 @@ TEST(Session, MumpsSessionsSteppedOnSeveralThreadsMatchTheirSoloRuns) {
             << "round " << round << ", session " << i << ", step " << k;
     }
   }
+}
+
+// A campaign runner gives way between Ipopt iterations: the hook is called in every solve,
+// and what it does (here it counts and sleeps) changes no number of the run.
+TEST(Session, BetweenIterationsHookIsCalledInEverySolveAndChangesNothing) {
+  RunConfig c = tanks_config(0.002, 11);
+  c.attacks.push_back(attack(Channel::sensor, 0, 2.0, Bias{-0.05}));
+  constexpr int kSteps = 40;
+  const std::vector<Sample> plain = run(c, kSteps);
+  Session s(c);
+  long calls = 0;
+  s.set_between_iterations([&calls] {
+    ++calls;
+    std::this_thread::sleep_for(std::chrono::microseconds(50));
+  });
+  for (int k = 0; k < kSteps; ++k) ASSERT_TRUE(identical(plain[k], s.step())) << "step " << k;
+  EXPECT_GE(calls, kSteps) << "expected a call at least before every solve's first iteration";
 }
 
 TEST(Session, DifferentNoiseSeedsGiveDifferentRuns) {
