@@ -459,6 +459,7 @@ json LiveSession::describe() const {
               {"alarms", self + "/alarms"},
               {"stream", self + "/stream"}}}};
   if (!failure_.empty()) d["failure"] = failure_;
+  if (!recovery_.is_null()) d["recovery"] = recovery_;
   return d;
 }
 

@@ -114,6 +114,10 @@ class LiveSession {
   // engine::Interrupted (a prompt shutdown). The flag must outlive the session; null: none.
   void set_interrupt(const std::atomic<bool>* flag) { session_.set_interrupt(flag); }
 
+  // What a restart did to bring it back, shown as describe()'s "recovery": {"replayed_steps",
+  // "commands_replayed", "lost": [...]} (the server's; null, the default: not shown).
+  void set_recovery(nlohmann::json recovery) { recovery_ = std::move(recovery); }
+
   nlohmann::json describe() const;
   nlohmann::json result() const { return result_.to_json(); }
   nlohmann::json alarms() const;
@@ -167,6 +171,7 @@ class LiveSession {
   std::size_t step_log_ = 0;
   bool step_open_ = false;  // a step command's answer is still to be completed
   std::size_t series_values_ = 0;
+  nlohmann::json recovery_;
 };
 
 }  // namespace tubeguard::api

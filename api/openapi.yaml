@@ -1995,6 +1995,48 @@ components:
         failure:
           type: string
           description: why the session failed (state `failed` only)
+        recovery:
+          $ref: '#/components/schemas/Recovery'
+    Recovery:
+      type: object
+      description: >-
+        how a restart brought the session back (only on a session that was running when the
+        server stopped): the steps and commands replayed, and what of its stored state could not
+        be brought back. A loss other than `progress` fails the session.
+      required: [replayed_steps, commands_replayed, lost]
+      additionalProperties: false
+      properties:
+        replayed_steps:
+          type: integer
+          format: int64
+        commands_replayed:
+          type: integer
+        lost:
+          type: array
+          items:
+            type: object
+            required: [what, reason]
+            additionalProperties: false
+            properties:
+              what:
+                type: string
+                enum: [progress, commands, session]
+                description: >-
+                  the step it had reached (out of bounds, or stored after a damaged WAL frame),
+                  logged commands (out of bounds or order, not JSON, refused, or stored after a
+                  damaged WAL frame), or the session itself (stored only after a damaged WAL
+                  frame; its document was read back from the WAL)
+              reason:
+                type: string
+              k:
+                type: integer
+                format: int64
+                description: progress only, the stored value
+              seq:
+                type: array
+                description: commands only, their numbers
+                items:
+                  type: integer
     SessionState:
       type: string
       enum: [running, paused, finished, failed]

@@ -14,7 +14,7 @@ configure_file(openapi.cpp.in ${CMAKE_CURRENT_BINARY_DIR}/generated/openapi.cpp 
 set_source_files_properties(${CMAKE_CURRENT_BINARY_DIR}/generated/openapi.cpp PROPERTIES
   COMPILE_OPTIONS -Wno-overlength-strings)
 
-add_library(server_lib STATIC http.cpp uri.cpp render_worker.cpp log.cpp state.cpp
+add_library(server_lib STATIC http.cpp uri.cpp render_worker.cpp log.cpp state.cpp wal.cpp
   service.cpp stepper.cpp store.cpp errors.cpp routes.cpp session_routes.cpp output_routes.cpp
   streams.cpp metrics.cpp campaign.cpp campaigns.cpp campaign_routes.cpp ${CMAKE_CURRENT_BINARY_DIR}/generated/openapi.cpp)
 target_include_directories(server_lib PUBLIC ${PROJECT_SOURCE_DIR})

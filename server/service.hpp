@@ -116,9 +116,15 @@ class Service {
 
   // The state database (state.hpp), used under store_m_. It is taken before an entry's lock,
   // never under one: the stepper holds it across a round's commands, which lock their entry.
+  // Every stored row is checked against the run's bounds before it is replayed: a session whose
+  // rows do not fit, or that a damaged WAL took commands from, comes back failed, with why
+  // (its description's "recovery"), and an error line.
   void recover();
+  void log_wal_damage(const std::vector<StoredSession>& stored);
   std::shared_ptr<Entry> recover_ended(const StoredSession& s);
   std::shared_ptr<Entry> recover_running(const StoredSession& s, Recovery& r);
+  std::shared_ptr<Entry> recover_vanished(const StoredSession& s, Recovery& r);
+  std::shared_ptr<Entry> settle(const std::shared_ptr<Entry>& e, Recovery& r);
   void store_session(Entry& e, const nlohmann::json& doc, bool run);
   void keep_command(Entry& e, long seq, long k, const nlohmann::json& cmd);
   // A session's end, read under its entry's lock and stored after that lock is released.

@@ -2,6 +2,7 @@
 
 #include <sqlite3.h>
 
+#include <algorithm>
 #include <cstdint>
 #include <cstdio>
 #include <cstring>
@@ -82,8 +83,11 @@ UnusableStore foreign(const std::filesystem::path& path, std::uint32_t app) {
 }
 
 // Looks at the header before SQLite does: opening a file lets SQLite recover, and so rewrite,
-// a -wal beside it, and a file that is not ours must be left exactly as it was.
-void check_header(const std::filesystem::path& path) {
+// a -wal beside it, and a file that is not ours must be left exactly as it was. Gives the page
+// size and the bytes reserved at the end of each page (0 when there is no file yet).
+void check_header(const std::filesystem::path& path, std::size_t& page, int& reserved) {
+  page = 0;
+  reserved = 0;
   std::ifstream in(path, std::ios::binary);
   if (!in) return;  // none yet (or unreadable: sqlite3_open says why)
   char h[100];
@@ -97,6 +101,60 @@ void check_header(const std::filesystem::path& path) {
                             (std::uint32_t{u[70]} << 8) | u[71];
   if (app != 0 && app != static_cast<std::uint32_t>(StateStore::kApplicationId))
     throw foreign(path, app);
+  page = (std::size_t{u[16]} << 8) | u[17];
+  if (page == 1) page = 65536;
+  reserved = u[20];
+}
+
+// Now in UTC, for file names: 20240131T235959Z.
+std::string stamp() {
+  char out[32];
+  const std::time_t now = std::time(nullptr);
+  std::tm tm{};
+  gmtime_r(&now, &tm);
+  std::strftime(out, sizeof out, "%Y%m%dT%H%M%SZ", &tm);
+  return out;
+}
+
+bool is_text(const wal::Record& r, std::size_t i) {
+  return i < r.size() && r[i].type == wal::Value::text;
+}
+
+bool is_int(const wal::Record& r, std::size_t i) {
+  return i < r.size() && r[i].type == wal::Value::integer;
+}
+
+// A row of the sessions table, as far as it lies on its page (columns in kSchema's order).
+std::optional<StoredSession> session_row(const wal::Record& r) {
+  if (r.size() < 11 || !is_text(r, 0)) return std::nullopt;
+  StoredSession s;
+  s.id = r[0].bytes;
+  if (is_text(r, 1)) s.name = r[1].bytes;
+  if (is_text(r, 2)) s.document = r[2].bytes;
+  if (is_text(r, 3)) s.pace = r[3].bytes;
+  s.created =
+      r[4].type == wal::Value::real ? r[4].real_value : static_cast<double>(r[4].integer_value);
+  s.run = is_int(r, 5) && r[5].integer_value != 0;
+  s.progress = is_int(r, 6) ? r[6].integer_value : -1;
+  s.state = is_text(r, 7) ? r[7].bytes : "running";
+  return s;
+}
+
+bool has_seq(const std::vector<StoredCommand>& commands, long seq) {
+  return std::any_of(commands.begin(), commands.end(),
+                     [seq](const StoredCommand& c) { return c.seq == seq; });
+}
+
+// A row of the commands table, if `r` is one, among the lost commands of its session.
+void add_lost_command(const wal::Record& r, const std::map<std::string, std::size_t>& index,
+                      std::vector<StoredSession>& out) {
+  if (r.size() < 4 || !is_text(r, 0) || !is_int(r, 1) || !is_int(r, 2)) return;
+  const auto it = index.find(r[0].bytes);
+  if (it == index.end()) return;
+  StoredSession& s = out[it->second];
+  const long seq = r[1].integer_value;
+  if (has_seq(s.commands, seq) || has_seq(s.lost_commands, seq)) return;
+  s.lost_commands.push_back({seq, r[2].integer_value, is_text(r, 3) ? r[3].bytes : ""});
 }
 
 }  // namespace
@@ -135,7 +193,10 @@ std::unique_ptr<StateStore> StateStore::open(const std::filesystem::path& dir) {
   if (ec) throw StoreError("state folder " + dir.string() + ": cannot create it: " + ec.message());
   std::unique_ptr<StateStore> s(new StateStore());
   s->path_ = dir / kFileName;
-  check_header(s->path_);
+  std::size_t page = 0;
+  int reserved = 0;
+  check_header(s->path_, page, reserved);
+  s->inspect_wal(page, reserved);
   const int rc =
       sqlite3_open_v2(s->path_.c_str(), &s->db_,
                       SQLITE_OPEN_READWRITE | SQLITE_OPEN_CREATE | SQLITE_OPEN_NOMUTEX, nullptr);
@@ -227,14 +288,20 @@ StateStore::~StateStore() {
   sqlite3_close_v2(db_);
 }
 
+void StateStore::inspect_wal(std::size_t page, int reserved) {
+  const std::filesystem::path wal = path_.string() + "-wal";
+  wal_damage_ = wal::inspect(wal, page, reserved);
+  if (!wal_damage_) return;
+  // Kept as it was: SQLite writes over the dropped frames.
+  const std::filesystem::path copy = path_.string() + "-wal.damaged-" + stamp();
+  std::error_code ec;
+  if (std::filesystem::copy_file(wal, copy, std::filesystem::copy_options::overwrite_existing, ec))
+    wal_copy_ = copy;
+}
+
 std::filesystem::path StateStore::move_aside(const std::filesystem::path& dir) {
-  char stamp[32];
-  const std::time_t now = std::time(nullptr);
-  std::tm tm{};
-  gmtime_r(&now, &tm);
-  std::strftime(stamp, sizeof stamp, "%Y%m%dT%H%M%SZ", &tm);
   const std::filesystem::path db = dir / kFileName;
-  std::filesystem::path aside = dir / (std::string(kFileName) + ".unusable-" + stamp);
+  std::filesystem::path aside = dir / (std::string(kFileName) + ".unusable-" + stamp());
   std::error_code ec;
   std::filesystem::rename(db, aside, ec);
   if (ec)
@@ -365,7 +432,35 @@ std::vector<StoredSession> StateStore::load() {
   }
   sqlite3_finalize(st);
   if (rc != SQLITE_DONE) fail("cannot read commands", rc);
+  add_wal_losses(out);
   return out;
+}
+
+void StateStore::add_wal_losses(std::vector<StoredSession>& out) const {
+  if (!wal_damage_) return;
+  std::map<std::string, std::size_t> index;
+  for (std::size_t i = 0; i < out.size(); ++i) index[out[i].id] = i;
+  for (const wal::Record& r : wal_damage_->table_rows) {
+    std::optional<StoredSession> row = session_row(r);
+    if (!row) continue;
+    const auto it = index.find(row->id);
+    if (it == index.end()) {
+      row->vanished = true;
+      index[row->id] = out.size();
+      out.push_back(std::move(*row));
+      continue;
+    }
+    StoredSession& s = out[it->second];
+    if (s.vanished) {
+      s.progress = std::max(s.progress, row->progress);
+    } else if (row->progress > s.progress) {
+      s.lost_progress = std::max(s.lost_progress, row->progress);
+    }
+  }
+  for (const wal::Record& r : wal_damage_->index_rows) add_lost_command(r, index, out);
+  for (StoredSession& s : out)
+    std::sort(s.lost_commands.begin(), s.lost_commands.end(),
+              [](const StoredCommand& a, const StoredCommand& b) { return a.seq < b.seq; });
 }
 
 }  // namespace tubeguard::server

@@ -14,6 +14,7 @@
 #include <vector>
 
 #include "api/live.hpp"
+#include "server/wal.hpp"
 
 struct sqlite3;
 struct sqlite3_stmt;
@@ -57,6 +58,13 @@ struct StoredSession {
   std::string description;
   std::string log;                      // the command log with answers
   std::vector<StoredCommand> commands;  // by seq
+  // What a damaged WAL took (StateStore::wal_damage()): its commands committed after the
+  // damaged frame, by seq, which SQLite dropped; a later step reached stored there (-1: none);
+  // `vanished`: the session itself was stored only there (its fields come from the dropped
+  // frames; `document` is empty where it spilled beyond them).
+  std::vector<StoredCommand> lost_commands;
+  long lost_progress = -1;
+  bool vanished = false;
 };
 
 class StateStore {
@@ -91,8 +99,14 @@ class StateStore {
                   const std::string& result, const std::string& description,
                   const std::string& log);
   void delete_session(const std::string& id);
-  // Every session, oldest first, each with its commands by seq.
+  // Every session, oldest first, each with its commands by seq; after them, those that a
+  // damaged WAL took whole (`vanished`).
   std::vector<StoredSession> load();
+  // Found before SQLite opened the file: transactions committed in the WAL after a damaged
+  // frame, which SQLite drops without a word (it stops reading at the first bad checksum). The
+  // WAL as it was is copied to wal_copy() (empty if it could not be).
+  const std::optional<wal::Damage>& wal_damage() const { return wal_damage_; }
+  const std::filesystem::path& wal_copy() const { return wal_copy_; }
 
   // Groups the calls until commit() into one transaction (one disk sync), e.g. the progress of
   // every session. A StateStore destroyed with a transaction open rolls it back.
@@ -114,8 +128,13 @@ class StateStore {
   void check_schema();
   void use_wal();
   void prepare_statements();
+  void inspect_wal(std::size_t page, int reserved);
+  // Marks in `out` what the damaged WAL's dropped frames held that the database does not.
+  void add_wal_losses(std::vector<StoredSession>& out) const;
 
   std::filesystem::path path_;
+  std::optional<wal::Damage> wal_damage_;
+  std::filesystem::path wal_copy_;
   sqlite3* db_ = nullptr;
   bool in_transaction_ = false;
   sqlite3_stmt* put_session_ = nullptr;

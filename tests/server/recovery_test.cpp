@@ -11,9 +11,15 @@
 #include <algorithm>
 #include <atomic>
 #include <cmath>
+#include <cstdint>
 #include <filesystem>
+#include <fstream>
 #include <iostream>
+#include <map>
+#include <random>
 #include <regex>
+#include <set>
+#include <sstream>
 
 #include "harness.hpp"
 
@@ -147,8 +153,14 @@ class RecoveryTest : public ::testing::Test {
   void SetUp() override { ::signal(SIGPIPE, SIG_IGN); }
 
   std::string state() const { return dir_.file("state"); }
+  std::string db() const { return state() + "/tubeguard.db"; }
   std::vector<std::string> args() const {
     return {"--listen", "127.0.0.1:0", "--state-dir", state()};
+  }
+  std::vector<std::string> json_args() const {
+    std::vector<std::string> a = args();
+    a.insert(a.end(), {"--log-format", "json"});
+    return a;
   }
   void start(ServerProcess& p) {
     ASSERT_TRUE(p.start(args(), 300s)) << "the server did not start; stderr:\n" << p.stderr_text();
@@ -321,6 +333,243 @@ TEST_F(RecoveryTest, AfterSigkillEveryAcknowledgedCommandIsBackAndSamplesEqualAS
             << " recovered, restart took " << restart_s << " s"
             << (found ? ", " + m[2].str() + " steps replayed in " + m[1].str() + " ms" : "")
             << "\n";
+}
+
+// ---- Damaged rows ---------------------------------------------------------------------------
+
+// Runs SQL on the state database with SQLite itself (the server stopped), as a damaged disk or
+// another program would leave it.
+void run_sql(const std::string& db, const std::string& sql) {
+  sqlite3* h = nullptr;
+  ASSERT_EQ(sqlite3_open(db.c_str(), &h), SQLITE_OK);
+  char* err = nullptr;
+  const int rc = sqlite3_exec(h, sql.c_str(), nullptr, nullptr, &err);
+  const std::string msg = err ? err : "";
+  sqlite3_free(err);
+  sqlite3_close(h);
+  ASSERT_EQ(rc, SQLITE_OK) << msg;
+}
+
+// The lines of a server's --log-format json log.
+std::vector<json> log_lines(const std::string& text) {
+  std::vector<json> out;
+  std::istringstream in(text);
+  for (std::string line; std::getline(in, line);) {
+    json j = json::parse(line, nullptr, false);
+    if (j.is_object()) out.push_back(std::move(j));
+  }
+  return out;
+}
+
+// The error lines that name `session`.
+std::vector<json> errors_of(const std::vector<json>& lines, const std::string& session) {
+  std::vector<json> out;
+  for (const json& l : lines)
+    if (l.value("level", "") == "error" && l.value("session", "") == session) out.push_back(l);
+  return out;
+}
+
+// What a client sees of a session that must survive a restart unchanged.
+struct Seen {
+  json description, commands;
+  std::string csv;
+};
+
+Seen seen(HttpClient& c, const std::string& id) {
+  json d = c.get("/v1/sessions/" + id).json_body();
+  if (d.is_object()) d.erase("recovery");
+  return {d, c.get("/v1/sessions/" + id + "/commands").json_body(),
+          c.get("/v1/sessions/" + id + "/samples?format=csv").body};
+}
+
+// Three manual sessions, each stepped 20 steps, set, and stepped 5 more (k = 25, 3 commands).
+const json kThreeCommands[] = {{{"cmd", "step"}, {"n", 20}},
+                               {{"cmd", "set"}, {"params", {{"detector.threshold", 0.2}}}},
+                               {{"cmd", "step"}, {"n", 5}}};
+
+TEST_F(RecoveryTest, StoredProgressOrCommandsOutOfBoundsFailOnlyTheirSessionWithTheReason) {
+  json open = manual_doc(1);
+  open.erase("duration");  // open-ended: bounded by --max-run-work
+  const std::vector<std::pair<std::string, json>> docs = {
+      {"far", open}, {"negative", manual_doc(2)}, {"late", open}, {"intact", manual_doc(3)}};
+  std::map<std::string, std::string> id;
+  Seen intact;
+  {
+    ServerProcess server;
+    start(server);
+    HttpClient c(server.port());
+    for (const auto& [role, doc] : docs) {
+      const HttpResponse r = c.post("/v1/sessions", doc);
+      ASSERT_EQ(r.status, 201) << r.describe();
+      id[role] = r.json_body()["id"];
+      for (const json& cmd : kThreeCommands) {
+        const HttpResponse a = c.post("/v1/sessions/" + id[role] + "/commands", cmd);
+        ASSERT_EQ(a.status, 200) << a.describe();
+      }
+    }
+    intact = seen(c, id["intact"]);
+    ASSERT_EQ(intact.description.value("k", 0L), 25);
+    server.stop();
+  }
+  run_sql(db(), "UPDATE sessions SET progress = 100000000 WHERE id = '" + id["far"] +
+                    "'; UPDATE sessions SET progress = -5 WHERE id = '" + id["negative"] +
+                    "'; INSERT INTO commands (session, seq, k, command) VALUES ('" + id["late"] +
+                    "', 3, 999999, '{\"cmd\":\"ack_alarm\"}')");
+
+  ServerProcess server;
+  // The guard is only against a hang: what is left to replay is a hundred steps.
+  ASSERT_TRUE(server.start(json_args(), 120s)) << "not listening; stderr:\n"
+                                               << server.stderr_text().substr(0, 4000);
+  HttpClient c(server.port());
+  EXPECT_EQ(c.get("/v1/health").status, 200);
+  const std::vector<json> lines = log_lines(server.stderr_text());
+
+  // role: the number its failure names, and the step it is replayed to: the commands that fit
+  // and, when none is missing, the steps of the last (a step command's 5).
+  const std::map<std::string, std::pair<std::string, long>> named = {
+      {"far", {"100000000", 25}}, {"negative", {"-5", 25}}, {"late", {"999999", 20}}};
+  for (const auto& [role, expected] : named) {
+    const auto& [number, k] = expected;
+    const json d = c.get("/v1/sessions/" + id[role]).json_body();
+    EXPECT_EQ(d.value("state", ""), "failed") << role << ": " << d.dump();
+    EXPECT_NE(d.value("failure", "").find(number), std::string::npos) << role << ": " << d.dump();
+    EXPECT_EQ(d.value("k", -1L), k) << role;
+    ASSERT_TRUE(d.contains("recovery")) << role << ": " << d.dump();
+    const json& lost = d["recovery"]["lost"];
+    ASSERT_EQ(lost.size(), 1u) << role << ": " << d.dump();
+    EXPECT_NE(lost[0].value("reason", "").find(number), std::string::npos) << lost.dump();
+    EXPECT_EQ(d["recovery"].value("commands_replayed", -1L), 3) << role;
+    EXPECT_EQ(d["recovery"].value("replayed_steps", -1L), k) << role;
+    EXPECT_EQ(errors_of(lines, id[role]).size(), 1u) << role << ":\n" << server.stderr_text();
+  }
+  const json far = c.get("/v1/sessions/" + id["far"]).json_body();
+  EXPECT_EQ(far["recovery"]["lost"][0].value("what", ""), "progress");
+  EXPECT_EQ(far["recovery"]["lost"][0].value("k", 0L), 100000000);
+  EXPECT_NE(far.value("failure", "").find("--max-run-work"), std::string::npos) << far.dump();
+  const json late = c.get("/v1/sessions/" + id["late"]).json_body();
+  EXPECT_EQ(late["recovery"]["lost"][0].value("what", ""), "commands");
+  EXPECT_EQ(late["recovery"]["lost"][0]["seq"], json::array({3}));
+  EXPECT_EQ(c.get("/v1/sessions/" + id["late"] + "/commands").json_body()["commands"].size(), 3u);
+
+  // The sound session comes back as it was, byte for byte, and says how.
+  const Seen after = seen(c, id["intact"]);
+  EXPECT_EQ(after.description, intact.description);
+  EXPECT_EQ(after.commands, intact.commands);
+  EXPECT_TRUE(after.csv == intact.csv) << first_difference(intact.csv, after.csv);
+  const json r = c.get("/v1/sessions/" + id["intact"]).json_body().value("recovery", json());
+  EXPECT_EQ(r, json({{"replayed_steps", 25}, {"commands_replayed", 3}, {"lost", json::array()}}));
+  EXPECT_TRUE(errors_of(lines, id["intact"]).empty()) << server.stderr_text();
+
+  // Failed stays failed, with its reason, after another restart.
+  server.stop();
+  ServerProcess again;
+  ASSERT_TRUE(again.start(json_args(), 120s)) << again.stderr_text();
+  HttpClient c2(again.port());
+  const json far2 = c2.get("/v1/sessions/" + id["far"]).json_body();
+  EXPECT_EQ(far2.value("state", ""), "failed");
+  EXPECT_EQ(far2.value("failure", ""), far.value("failure", ""));
+  EXPECT_EQ(far2.value("recovery", json()), far.value("recovery", json()));
+  EXPECT_TRUE(seen(c2, id["intact"]).csv == intact.csv);
+}
+
+// ---- A damaged WAL ----------------------------------------------------------------------------
+
+std::uint32_t be32(const std::string& b, std::size_t at) {
+  const auto* u = reinterpret_cast<const unsigned char*>(b.data() + at);
+  return (std::uint32_t{u[0]} << 24) | (std::uint32_t{u[1]} << 16) | (std::uint32_t{u[2]} << 8) |
+         u[3];
+}
+
+// Random bytes over the middle of the page of the first WAL frame that starts at or after byte
+// `from`, as a bad disk or a stray write would leave them; the frame's index (from 0).
+long damage_wal_frame_after(const std::string& wal, std::uintmax_t from) {
+  std::string bytes = read_file(wal);
+  const std::size_t page = be32(bytes, 8), frame = 24 + page;
+  const std::size_t index = (static_cast<std::size_t>(from) - 32 + frame - 1) / frame;
+  const std::size_t at = 32 + index * frame + 24 + page / 2;
+  std::mt19937 rng(7);
+  for (std::size_t i = 0; i < 64; ++i) bytes[at + i] = static_cast<char>(rng());
+  std::ofstream(wal, std::ios::binary | std::ios::trunc) << bytes;
+  return static_cast<long>(index);
+}
+
+TEST_F(RecoveryTest, CommitsLostToADamagedWalAreNamedPerSessionInTheLogAndTheSession) {
+  const std::string wal = db() + "-wal";
+  std::string a, b, late;
+  long damaged = 0;
+  {
+    ServerProcess server;
+    start(server);
+    HttpClient c(server.port());
+    auto command = [&](const std::string& id, const json& cmd) {
+      const HttpResponse r = c.post("/v1/sessions/" + id + "/commands", cmd);
+      ASSERT_EQ(r.status, 200) << r.describe();
+    };
+    for (std::string* id : {&a, &b}) {
+      const HttpResponse r = c.post("/v1/sessions", manual_doc(id == &a ? 0 : 1));
+      ASSERT_EQ(r.status, 201) << r.describe();
+      *id = r.json_body()["id"];
+      command(*id, {{"cmd", "step"}, {"n", 3}});
+      command(*id, {{"cmd", "set"}, {"params", {{"detector.threshold", 0.3}}}});
+    }
+    std::this_thread::sleep_for(1500ms);  // the steps reached stored too
+    // Everything committed from here on lies after the frame damaged below.
+    const std::uintmax_t mark = fs::file_size(wal);
+    const HttpResponse r = c.post("/v1/sessions", manual_doc(2));
+    ASSERT_EQ(r.status, 201) << r.describe();
+    late = r.json_body()["id"];
+    command(a, {{"cmd", "set"}, {"params", {{"detector.threshold", 0.4}}}});  // seq 2
+    command(a, {{"cmd", "step"}, {"n", 2}});                                  // seq 3
+    command(b, {{"cmd", "ack_alarm"}});                                       // seq 2
+    command(late, {{"cmd", "step"}, {"n", 4}});                               // seq 0
+    std::this_thread::sleep_for(1500ms);  // and their steps: the last commits rewrite every page
+    const auto status = server.signal_and_wait(SIGKILL, 10s);
+    ASSERT_TRUE(status && WIFSIGNALED(*status));
+    damaged = damage_wal_frame_after(wal, mark);
+    ASSERT_GT(fs::file_size(wal),
+              32 + static_cast<std::uintmax_t>(damaged + 2) * (24 + be32(read_file(wal), 8)))
+        << "the damaged frame is the last: nothing after it to lose";
+  }
+
+  ServerProcess server;
+  ASSERT_TRUE(server.start(json_args(), 120s)) << server.stderr_text();
+  HttpClient c(server.port());
+  EXPECT_EQ(c.get("/v1/health").status, 200);
+  const std::vector<json> lines = log_lines(server.stderr_text());
+  bool said = false;
+  for (const json& l : lines)
+    if (l.value("level", "") == "error" && l.value("msg", "").find("WAL") != std::string::npos) {
+      said = true;
+      EXPECT_EQ(l.value("first_bad_frame", 0L), damaged + 1) << l.dump();
+      EXPECT_GE(l.value("lost_commits", 0L), 1) << l.dump();
+    }
+  EXPECT_TRUE(said) << "no error line about the WAL:\n" << server.stderr_text();
+
+  // Each session says which of its commands were lost, and fails: it no longer matches what its
+  // clients were answered.
+  const std::map<std::string, json> lost_seqs = {{a, {2, 3}}, {b, {2}}};
+  for (const auto& [id, seqs] : lost_seqs) {
+    const json d = c.get("/v1/sessions/" + id).json_body();
+    EXPECT_EQ(d.value("state", ""), "failed") << d.dump();
+    EXPECT_NE(d.value("failure", "").find("lost"), std::string::npos) << d.dump();
+    bool found = false;
+    for (const json& l : d.value("recovery", json::object()).value("lost", json::array()))
+      found = found || (l.value("what", "") == "commands" && l["seq"] == seqs);
+    EXPECT_TRUE(found) << "no lost commands " << seqs.dump() << " in " << d.dump();
+    EXPECT_EQ(c.get("/v1/sessions/" + id + "/commands").json_body()["commands"].size(), 2u);
+    EXPECT_FALSE(errors_of(lines, id).empty()) << id << ":\n" << server.stderr_text();
+  }
+  // The session created after the damage is listed again, failed, with what was lost.
+  const json d = c.get("/v1/sessions/" + late).json_body();
+  EXPECT_EQ(d.value("state", ""), "failed") << d.dump();
+  EXPECT_EQ(d.value("name", ""), "manual-2") << d.dump();
+  std::set<std::string> what;
+  for (const json& l : d.value("recovery", json::object()).value("lost", json::array()))
+    what.insert(l.value("what", ""));
+  EXPECT_TRUE(what.count("session")) << d.dump();
+  EXPECT_TRUE(what.count("commands")) << d.dump();
+  EXPECT_FALSE(errors_of(lines, late).empty()) << server.stderr_text();
+  EXPECT_EQ(c.get("/v1/sessions").json_body()["sessions"].size(), 3u);
 }
 
 // ---- An unusable database ---------------------------------------------------------------------

@@ -203,6 +203,8 @@ TEST_F(StateStoreTest, EveryCommandCommittedBeforeTheWriterIsKilledComesBack) {
   ASSERT_TRUE(WIFSIGNALED(status));
 
   auto s = StateStore::open(dir_);  // also: the killed writer's lock went with it
+  EXPECT_FALSE(s->wal_damage()) << "a kill is not damage: a transaction it cut off was never "
+                                   "committed";
   const auto all = s->load();
   ASSERT_EQ(all.size(), 1u);
   const auto& cmds = all[0].commands;
@@ -212,6 +214,113 @@ TEST_F(StateStoreTest, EveryCommandCommittedBeforeTheWriterIsKilledComesBack) {
     EXPECT_EQ(cmds[i].k, static_cast<long>(i) * 3);
   }
   EXPECT_LE(all[0].progress, static_cast<long>(cmds.size() - 1) * 3);
+}
+
+// A writer that ends without closing (as a killed server does), leaving its WAL: session "a"
+// with commands 0..4, then (after the WAL size it sends through `mark`) session "b" with
+// commands 0..2 and a's 5..9, and a's progress.
+void write_and_vanish(const fs::path& dir, int mark) {
+  auto s = StateStore::open(dir);
+  s->put_session("a", "first", R"({"name":"first"})", "\"manual\"", 1.0);
+  for (long seq = 0; seq < 5; ++seq) s->append_command("a", seq, seq, R"({"cmd":"ack_alarm"})");
+  const auto size = static_cast<long>(fs::file_size(dir / "tubeguard.db-wal"));
+  if (write(mark, &size, sizeof size) != sizeof size) _exit(1);
+  s->put_session("b", "second", R"({"name":"second","pace":"manual"})", "\"manual\"", 2.0);
+  for (long seq = 0; seq < 3; ++seq) s->append_command("b", seq, 10 + seq, R"({"cmd":"pause"})");
+  for (long seq = 5; seq < 10; ++seq) s->append_command("a", seq, seq, R"({"cmd":"ack_alarm"})");
+  s->set_progress("a", 9);
+  _exit(0);
+}
+
+// Bytes of `file` from `at` replaced by `n` others.
+void overwrite(const fs::path& file, std::uintmax_t at, std::size_t n) {
+  std::fstream f(file, std::ios::in | std::ios::out | std::ios::binary);
+  f.seekp(static_cast<std::streamoff>(at));
+  const std::string junk(n, '\x5a');
+  f.write(junk.data(), static_cast<std::streamsize>(n));
+}
+
+TEST_F(StateStoreTest, AWalFrameDamagedInTheMiddleNamesWhatSqliteDropsAfterIt) {
+  int mark[2];
+  ASSERT_EQ(pipe(mark), 0);
+  const pid_t child = fork();
+  ASSERT_GE(child, 0);
+  if (child == 0) write_and_vanish(dir_, mark[1]);
+  long size = 0;
+  ASSERT_EQ(read(mark[0], &size, sizeof size), static_cast<ssize_t>(sizeof size));
+  int status = 0;
+  waitpid(child, &status, 0);
+  ASSERT_TRUE(WIFEXITED(status) && WEXITSTATUS(status) == 0);
+  const fs::path wal = db().string() + "-wal";
+  const std::uintmax_t frame = 24 + 4096;
+  ASSERT_EQ((fs::file_size(wal) - 32) % frame, 0u) << "not 4096-byte pages";
+  const std::uintmax_t first = (static_cast<std::uintmax_t>(size) - 32) / frame;  // from 0
+  ASSERT_GT((fs::file_size(wal) - 32) / frame, first + 3) << "nothing after the mark";
+  overwrite(wal, 32 + first * frame + 24 + 1000, 16);
+  const std::string damaged = bytes(wal);
+
+  auto s = StateStore::open(dir_);
+  ASSERT_TRUE(s->wal_damage());
+  const wal::Damage& d = *s->wal_damage();
+  EXPECT_EQ(d.first_bad_frame, static_cast<long>(first) + 1);
+  EXPECT_EQ(d.lost_commits, 1 + 3 + 5 + 1);  // b, its commands, a's, a's progress
+  EXPECT_EQ(d.unreadable, 1);
+  ASSERT_FALSE(s->wal_copy().empty());
+  EXPECT_EQ(bytes(s->wal_copy()), damaged);
+
+  const auto all = s->load();
+  ASSERT_EQ(all.size(), 2u);
+  EXPECT_EQ(all[0].id, "a");
+  EXPECT_FALSE(all[0].vanished);
+  EXPECT_EQ(all[0].commands.size(), 5u);  // what SQLite kept
+  ASSERT_EQ(all[0].lost_commands.size(), 5u);
+  for (long i = 0; i < 5; ++i) {
+    EXPECT_EQ(all[0].lost_commands[i].seq, 5 + i);
+    EXPECT_EQ(all[0].lost_commands[i].k, 5 + i);
+    EXPECT_EQ(all[0].lost_commands[i].command, R"({"cmd":"ack_alarm"})");
+  }
+  EXPECT_EQ(all[0].progress, 0);
+  EXPECT_EQ(all[0].lost_progress, 9);
+  EXPECT_EQ(all[1].id, "b");
+  EXPECT_TRUE(all[1].vanished);
+  EXPECT_EQ(all[1].name, "second");
+  EXPECT_EQ(all[1].document, R"({"name":"second","pace":"manual"})");
+  EXPECT_EQ(all[1].pace, "\"manual\"");
+  EXPECT_DOUBLE_EQ(all[1].created, 2.0);
+  ASSERT_EQ(all[1].lost_commands.size(), 3u);
+  EXPECT_EQ(all[1].lost_commands[2].k, 12);
+}
+
+TEST_F(StateStoreTest, AWalWhoseLastFrameIsCutOrDamagedHasLostNothingCommitted) {
+  // The last frame is the commit of the last transaction: cut off or damaged, it is what a
+  // crash during that write leaves, and that transaction was never acknowledged.
+  for (const bool cut : {true, false}) {
+    int mark[2];
+    ASSERT_EQ(pipe(mark), 0);
+    const pid_t child = fork();
+    ASSERT_GE(child, 0);
+    if (child == 0) write_and_vanish(dir_, mark[1]);
+    int status = 0;
+    waitpid(child, &status, 0);
+    close(mark[0]);
+    close(mark[1]);
+    const fs::path wal = db().string() + "-wal";
+    const std::uintmax_t size = fs::file_size(wal);
+    if (cut) {
+      fs::resize_file(wal, size - 1000);
+    } else {
+      overwrite(wal, size - 1000, 16);
+    }
+    auto s = StateStore::open(dir_);
+    EXPECT_FALSE(s->wal_damage()) << (cut ? "cut" : "damaged");
+    const auto all = s->load();
+    ASSERT_EQ(all.size(), 2u);
+    EXPECT_EQ(all[0].commands.size(), 10u);
+    EXPECT_EQ(all[0].progress, 0);  // the one transaction that was cut off
+    EXPECT_TRUE(all[0].lost_commands.empty());
+    s.reset();
+    fs::remove(db());
+  }
 }
 
 TEST_F(StateStoreTest, ASecondServerOnTheSameFolderIsRefusedWhileTheFirstHoldsIt) {
