@@ -330,6 +330,13 @@ paths:
         or nothing: a rejected one changes nothing and is not logged.
         Finished and failed sessions take no commands (409). `pause` needs a running
         session, `resume` a paused one, `step` a paused one or pace `manual` (409 otherwise).
+
+        With an `Idempotency-Key`, a command can be retried safely: a repeat with the key of a
+        command the session applied (before a restart too) applies nothing and is answered with
+        that command's answer, the same status and body; for a `step` command still running, 409.
+        The same key with another command is 422. A rejected command leaves no key behind.
+      parameters:
+        - $ref: '#/components/parameters/IdempotencyKey'
       requestBody:
         required: true
         content:
@@ -925,6 +932,19 @@ components:
         Only when the server runs with `--token-file F` (a token of at least 16 characters);
         `GET /v1/health` never needs it.
   parameters:
+    IdempotencyKey:
+      name: Idempotency-Key
+      in: header
+      required: false
+      description: >-
+        the client's name for this command, 1 to 255 visible ASCII characters (400 otherwise);
+        the session keeps the newest 1,000 keys (with its commands, across restarts) for as long
+        as it exists
+      schema:
+        type: string
+        minLength: 1
+        maxLength: 255
+        pattern: '^[!-~]+$'
     SessionId:
       name: id
       in: path

@@ -202,6 +202,7 @@ class Connection : public std::enable_shared_from_this<Connection> {
     if (q != std::string_view::npos) r.query = std::string(target.substr(q + 1));
     r.authorization = std::string(req[http::field::authorization]);
     r.content_type = std::string(req[http::field::content_type]);
+    r.idempotency_key = std::string(req["Idempotency-Key"]);
     r.body = std::move(req.body());
     stream_.expires_never();
     auto self = shared_from_this();

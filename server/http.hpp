@@ -23,6 +23,7 @@ struct Request {
   std::string query;   // after '?', undecoded
   std::string authorization;
   std::string content_type;
+  std::string idempotency_key;  // the Idempotency-Key header, if any
   std::string body;
 };
 

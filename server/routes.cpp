@@ -184,6 +184,16 @@ void Service::Routes::take_query(Call& c, const Row& row) {
 
 // ---- What the handlers share ------------------------------------------------------------------
 
+std::string idempotency_key(const Request& req) {
+  const std::string& k = req.idempotency_key;
+  const bool visible =
+      std::all_of(k.begin(), k.end(), [](unsigned char c) { return c > 0x20 && c < 0x7f; });
+  if (k.size() > 255 || !visible)
+    throw HttpError{400, "bad_request", "Idempotency-Key must be 1 to 255 visible ASCII characters",
+                    ""};
+  return k;
+}
+
 json parse_body(const Request& req) {
   std::string ct = req.content_type.substr(0, req.content_type.find(';'));
   while (!ct.empty() && ct.back() == ' ') ct.pop_back();

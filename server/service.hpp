@@ -37,7 +37,9 @@ struct ServiceOptions {
   double solve_time_limit = 5.0;          // seconds per solve, whatever the document asks
   int solve_iteration_limit = 1000;       // Ipopt iterations per solve, likewise
   int steppers = 0;                       // stepper threads; 0: one per core
-  std::string token;                      // empty: no authentication
+  // Idempotency-Key values remembered per session, the newest (each with its command).
+  std::size_t max_idempotency_keys = 1000;
+  std::string token;  // empty: no authentication
   // Where sessions are kept across restarts (a SQLite database in it); empty: nowhere.
   std::string state_dir;
   // Campaigns (POST /v1/campaigns): their bounds, and their folders' parent (empty: campaigns/
@@ -126,7 +128,7 @@ class Service {
   std::shared_ptr<Entry> recover_vanished(const StoredSession& s, Recovery& r);
   std::shared_ptr<Entry> settle(const std::shared_ptr<Entry>& e, Recovery& r);
   void store_session(Entry& e, const nlohmann::json& doc, bool run);
-  void keep_command(Entry& e, long seq, long k, const nlohmann::json& cmd);
+  void keep_command(Entry& e, long seq, long k, const nlohmann::json& cmd, const std::string& key);
   // A session's end, read under its entry's lock and stored after that lock is released.
   struct EndRecord {
     std::string id, state, result, description, commands;

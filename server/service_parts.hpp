@@ -92,6 +92,17 @@ struct Service::Entry {
   bool kept = false;                // in the state database
   bool end_kept = false;            // its end too
   long kept_k = 0;                  // the step reached, as last stored
+  // Idempotency-Key -> the seq of the command it applied, the newest `bound` of them (under m).
+  std::map<std::string, long> keys;
+  std::deque<std::string> key_order;
+  void remember(const std::string& key, long seq, std::size_t bound) {
+    if (key.empty() || !keys.emplace(key, seq).second) return;
+    key_order.push_back(key);
+    while (key_order.size() > bound) {
+      keys.erase(key_order.front());
+      key_order.pop_front();
+    }
+  }
   // A session that had ended before the server restarted comes back as it was shown then,
   // without being run again: `live` is null, `snapshot` is its description, and its samples
   // are not kept.
@@ -185,19 +196,26 @@ struct Service::Routes {
   static void campaign_figure(Service& s, Call& c);
 
   // A command on the stepper (session_routes.cpp).
+  // `key`: its Idempotency-Key, or empty.
   static void run_command(Service& s, const std::shared_ptr<Entry>& e, const nlohmann::json& cmd,
-                          Reply reply, const std::string& label);
+                          const std::string& key, Reply reply, const std::string& label);
   static void apply_command(Service& s, const std::shared_ptr<Entry>& e,
                             std::unique_lock<std::mutex>& lock, const nlohmann::json& cmd,
-                            Reply& reply, const std::string& label);
+                            const std::string& key, Reply& reply, const std::string& label);
   static bool keep_command(Service& s, Entry& e, std::unique_lock<std::mutex>& lock,
                            const nlohmann::json& answer, long k, const nlohmann::json& cmd,
-                           const Reply& reply, const std::string& label);
+                           const std::string& key, const Reply& reply, const std::string& label);
+  // Answers a command whose key applied one before with that one's answer, once committed;
+  // false if the key is not known. Under e->m.
+  static bool repeat(Service& s, const std::shared_ptr<Entry>& e, const nlohmann::json& cmd,
+                     const std::string& key, const Reply& reply, const std::string& label);
   static Uncommitted answer_on_commit(Service& s, const std::shared_ptr<Entry>& e,
                                       const Reply& reply, const nlohmann::json& answer,
                                       const std::string& label, bool step);
 };
 
+// The request's Idempotency-Key: empty, or 1 to 255 visible ASCII characters (400 otherwise).
+std::string idempotency_key(const Request& req);
 // The request body as JSON: application/json and not empty (HttpError otherwise); a syntax
 // error is 400, a duplicate key 422 at its path (routes.cpp).
 nlohmann::json parse_body(const Request& req);

@@ -108,34 +108,68 @@ void Service::Routes::alarms(Service& s, Call& c) {
 
 void Service::Routes::command(Service& s, Call& c) {
   json cmd = parse_body(c.req);
+  std::string key = idempotency_key(c.req);
   // Commands run on the stepper between two steps: the answer's k is where it took effect.
-  s.post(*c.entry, [&s, e = c.entry, cmd = std::move(cmd), reply = c.reply, label = c.label] {
-    run_command(s, e, cmd, reply, label);
-  });
+  s.post(*c.entry, [&s, e = c.entry, cmd = std::move(cmd), key = std::move(key), reply = c.reply,
+                    label = c.label] { run_command(s, e, cmd, key, reply, label); });
 }
 
 void Service::Routes::run_command(Service& s, const std::shared_ptr<Entry>& e, const json& cmd,
-                                  Reply reply, const std::string& label) {
+                                  const std::string& key, Reply reply, const std::string& label) {
   std::unique_lock lock(e->m);
-  if (!e->live)
-    return s.reply_error(
-        reply, 409, "conflict",
-        std::string("session is ") + api::state_name(e->current_state()) + "; it takes no commands",
-        "", label, e->id);
   try {
-    apply_command(s, e, lock, cmd, reply, label);
+    if (!key.empty() && repeat(s, e, cmd, key, reply, label)) return;
+    if (!e->live)
+      throw HttpError{409, "conflict",
+                      std::string("session is ") + api::state_name(e->current_state()) +
+                          "; it takes no commands",
+                      ""};
+    apply_command(s, e, lock, cmd, key, reply, label);
   } catch (...) {
     if (lock.owns_lock()) lock.unlock();
     s.reply_error(reply, http_error(std::current_exception()), label, e->id);
   }
 }
 
+bool Service::Routes::repeat(Service& s, const std::shared_ptr<Entry>& e, const json& cmd,
+                             const std::string& key, const Reply& reply, const std::string& label) {
+  const auto it = e->keys.find(key);
+  if (it == e->keys.end()) return false;
+  const json log = e->live ? e->live->commands() : e->ended->log;
+  const json& first = log.at(static_cast<std::size_t>(it->second));
+  if (first["command"] != cmd)
+    throw HttpError{
+        422, "invalid",
+        "this Idempotency-Key came with another command (seq " + std::to_string(it->second) + ")",
+        ""};
+  if (first["command"].value("cmd", "") == "step" && !first["answer"].contains("k_end"))
+    throw HttpError{409, "conflict",
+                    "the step command of this Idempotency-Key is still running; repeat it once "
+                    "it has been answered",
+                    ""};
+  const json& answer = first["answer"];
+  if (!s.store_) {
+    s.reply_json(reply, 200, answer, label);
+    return true;
+  }
+  // Once the round commits: the first may have been applied in this round.
+  s.stepper_of(*e).uncommitted.push_back(
+      {[&s, reply, answer, label] { s.reply_json(reply, 200, answer, label); },
+       [&s, reply, label, id = e->id](const std::string&) {
+         s.reply_error(reply, 503, "unavailable", "the state database could not be written", "",
+                       label, id);
+       }});
+  return true;
+}
+
 void Service::Routes::apply_command(Service& s, const std::shared_ptr<Entry>& e,
                                     std::unique_lock<std::mutex>& lock, const json& cmd,
-                                    Reply& reply, const std::string& label) {
+                                    const std::string& key, Reply& reply,
+                                    const std::string& label) {
   const long k = e->live->k();
   const json answer = e->live->command(cmd);
-  if (e->kept && !keep_command(s, *e, lock, answer, k, cmd, reply, label)) return;
+  if (e->kept && !keep_command(s, *e, lock, answer, k, cmd, key, reply, label)) return;
+  e->remember(key, answer["seq"].get<long>(), s.options_.max_idempotency_keys);
   const std::string name = cmd.value("cmd", "");
   if (name == "resume" || name == "pace") e->next_due = 0.0;
   e->refresh();
@@ -155,10 +189,11 @@ void Service::Routes::apply_command(Service& s, const std::shared_ptr<Entry>& e,
 // Stores an applied command; if it cannot be, the session now differs from what a restart would
 // replay, so it stops there and the command is refused.
 bool Service::Routes::keep_command(Service& s, Entry& e, std::unique_lock<std::mutex>& lock,
-                                   const json& answer, long k, const json& cmd, const Reply& reply,
+                                   const json& answer, long k, const json& cmd,
+                                   const std::string& key, const Reply& reply,
                                    const std::string& label) {
   try {
-    s.keep_command(e, answer["seq"].get<long>(), k, cmd);
+    s.keep_command(e, answer["seq"].get<long>(), k, cmd, key);
     return true;
   } catch (const StoreError& ex) {
     log::error("cannot store a command", {{"session", e.id}, {"error", ex.what()}});

@@ -34,6 +34,7 @@ CREATE TABLE commands (
   seq INTEGER NOT NULL,
   k INTEGER NOT NULL,
   command TEXT NOT NULL,
+  idempotency_key TEXT,
   PRIMARY KEY (session, seq)
 ) WITHOUT ROWID;
 )sql";
@@ -67,6 +68,10 @@ class Bound {
   }
   Bound& operator()(double v) {
     sqlite3_bind_double(st_, ++i_, v);
+    return *this;
+  }
+  Bound& null() {
+    sqlite3_bind_null(st_, ++i_);
     return *this;
   }
 
@@ -154,7 +159,8 @@ void add_lost_command(const wal::Record& r, const std::map<std::string, std::siz
   StoredSession& s = out[it->second];
   const long seq = r[1].integer_value;
   if (has_seq(s.commands, seq) || has_seq(s.lost_commands, seq)) return;
-  s.lost_commands.push_back({seq, r[2].integer_value, is_text(r, 3) ? r[3].bytes : ""});
+  s.lost_commands.push_back(
+      {seq, r[2].integer_value, is_text(r, 3) ? r[3].bytes : "", is_text(r, 4) ? r[4].bytes : ""});
 }
 
 }  // namespace
@@ -249,9 +255,20 @@ void StateStore::check_schema() {
                         std::to_string(version) + ", this tubeguard reads version " +
                         std::to_string(kSchemaVersion));
   }
+  add_key_column();
   const std::string verdict = query_text("PRAGMA quick_check", "cannot check it");
   if (verdict != "ok")
     throw UnusableStore("state database " + path_.string() + ": damaged: " + verdict);
+}
+
+// commands.idempotency_key (a command's Idempotency-Key) came after the first files of schema
+// version 1: it is added to those. A version without it reads and writes such a file as before
+// (the key NULL).
+void StateStore::add_key_column() {
+  if (query_int(
+          "SELECT count(*) FROM pragma_table_info('commands') WHERE name = 'idempotency_key'") == 0)
+    exec("ALTER TABLE commands ADD COLUMN idempotency_key TEXT",
+         "cannot add commands.idempotency_key");
 }
 
 void StateStore::use_wal() {
@@ -268,7 +285,8 @@ void StateStore::use_wal() {
 void StateStore::prepare_statements() {
   put_session_ = prepare(
       "INSERT INTO sessions (id, name, document, pace, created, run) VALUES (?, ?, ?, ?, ?, ?)");
-  append_command_ = prepare("INSERT INTO commands (session, seq, k, command) VALUES (?, ?, ?, ?)");
+  append_command_ = prepare(
+      "INSERT INTO commands (session, seq, k, command, idempotency_key) VALUES (?, ?, ?, ?, ?)");
   set_progress_ = prepare("UPDATE sessions SET progress = ? WHERE id = ?");
   put_result_ = prepare(
       "UPDATE sessions SET result = ?, description = ?, log = ?, state = ?, progress = ? "
@@ -322,10 +340,15 @@ void StateStore::put_session(const std::string& id, const std::string& name,
   run(put_session_, "cannot store session");
 }
 
-void StateStore::append_command(const std::string& id, long seq, long k,
-                                const std::string& command) {
+void StateStore::append_command(const std::string& id, long seq, long k, const std::string& command,
+                                const std::string& key) {
   Bound b(append_command_);
   b(id)(seq)(k)(command);
+  if (key.empty()) {
+    b.null();
+  } else {
+    b(key);
+  }
   run(append_command_, "cannot store command");
 }
 
@@ -423,12 +446,13 @@ std::vector<StoredSession> StateStore::load() {
   }
   sqlite3_finalize(st);
   if (rc != SQLITE_DONE) fail("cannot read sessions", rc);
-  st = prepare("SELECT session, seq, k, command FROM commands ORDER BY session, seq");
+  st = prepare(
+      "SELECT session, seq, k, command, idempotency_key FROM commands ORDER BY session, seq");
   while ((rc = sqlite3_step(st)) == SQLITE_ROW) {
     auto it = index.find(text(st, 0));
     if (it == index.end()) continue;  // left by a delete that did not finish: harmless
     out[it->second].commands.push_back(
-        {sqlite3_column_int64(st, 1), sqlite3_column_int64(st, 2), text(st, 3)});
+        {sqlite3_column_int64(st, 1), sqlite3_column_int64(st, 2), text(st, 3), text(st, 4)});
   }
   sqlite3_finalize(st);
   if (rc != SQLITE_DONE) fail("cannot read commands", rc);

@@ -38,6 +38,7 @@ struct StoredCommand {
   long seq = 0;
   long k = 0;           // the step at which it took effect (the session's k when applied)
   std::string command;  // the command object as JSON text
+  std::string key;      // the Idempotency-Key it came with, or empty
 };
 
 struct StoredSession {
@@ -92,7 +93,9 @@ class StateStore {
   // made between begin() and commit().
   void put_session(const std::string& id, const std::string& name, const std::string& document,
                    const std::string& pace, double created, bool is_run = false);
-  void append_command(const std::string& id, long seq, long k, const std::string& command);
+  // `key`: the command's Idempotency-Key (empty: none).
+  void append_command(const std::string& id, long seq, long k, const std::string& command,
+                      const std::string& key = "");
   void set_progress(const std::string& id, long k);
   // state: "finished" or "failed"; k: the step it ended at; the rest as StoredSession's.
   void put_result(const std::string& id, const std::string& state, long k,
@@ -126,6 +129,7 @@ class StateStore {
   std::string query_text(const char* sql, const char* what);
   // Steps of open(): the schema made or checked (in the open transaction), WAL, the statements.
   void check_schema();
+  void add_key_column();
   void use_wal();
   void prepare_statements();
   void inspect_wal(std::size_t page, int reserved);

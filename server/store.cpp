@@ -36,9 +36,9 @@ void Service::store_session(Entry& e, const json& doc, bool run) {
   e.kept = true;
 }
 
-void Service::keep_command(Entry& e, long seq, long k, const json& cmd) {
+void Service::keep_command(Entry& e, long seq, long k, const json& cmd, const std::string& key) {
   std::lock_guard l(store_m_);
-  store_->append_command(e.live->id(), seq, k, text(cmd));
+  store_->append_command(e.live->id(), seq, k, text(cmd), key);
 }
 
 std::optional<Service::EndRecord> Service::end_record(Entry& e) {
@@ -298,6 +298,8 @@ std::shared_ptr<Service::Entry> Service::recover_ended(const StoredSession& s) {
   e->snapshot = text(d);
   e->state = s.stored_state();
   e->end_kept = true;
+  for (const StoredCommand& c : s.commands)
+    e->remember(c.key, c.seq, options_.max_idempotency_keys);
   return e;
 }
 
@@ -332,11 +334,13 @@ std::shared_ptr<Service::Entry> Service::recover_running(const StoredSession& s,
   api::LiveSession& live = *e->live;
   Plan p = plan(s, step_limit(live.scenario(), options_.max_run_work));
   replay_plan(live, s, p, options_.on_recovering, r.told);
+  const std::size_t replayed = live.commands().size();
+  for (std::size_t i = 0; i < replayed && i < s.commands.size(); ++i)
+    e->remember(s.commands[i].key, s.commands[i].seq, options_.max_idempotency_keys);
   r.steps += live.k();
-  r.commands += static_cast<long>(live.commands().size());
-  live.set_recovery({{"replayed_steps", live.k()},
-                     {"commands_replayed", live.commands().size()},
-                     {"lost", p.lost}});
+  r.commands += static_cast<long>(replayed);
+  live.set_recovery(
+      {{"replayed_steps", live.k()}, {"commands_replayed", replayed}, {"lost", p.lost}});
   if (!p.failure.empty()) {
     // Shown as failed where it stopped, so that it can be looked at and deleted.
     ++r.damaged;

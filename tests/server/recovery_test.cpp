@@ -572,6 +572,78 @@ TEST_F(RecoveryTest, CommitsLostToADamagedWalAreNamedPerSessionInTheLogAndTheSes
   EXPECT_EQ(c.get("/v1/sessions").json_body()["sessions"].size(), 3u);
 }
 
+// ---- Retries ----------------------------------------------------------------------------------
+
+HttpResponse post_keyed(HttpClient& c, const std::string& target, const json& body,
+                        const std::string& key,
+                        std::chrono::milliseconds timeout = std::chrono::seconds(30)) {
+  return c.request("POST", target, body.dump(), "application/json", {{"Idempotency-Key", key}},
+                   timeout);
+}
+
+TEST_F(RecoveryTest, ACommandRetriedWithItsIdempotencyKeyAfterAKillIsAppliedOnce) {
+  json doc = manual_doc(4);
+  doc.erase("duration");  // open-ended: the 1000 steps all run
+  const json step = {{"cmd", "step"}, {"n", 1000}};
+  const json set = {{"cmd", "set"}, {"params", {{"detector.threshold", 0.25}}}};
+  std::string commands;
+  HttpResponse first_set;
+  {
+    ServerProcess server;
+    start(server);
+    HttpClient c(server.port());
+    const HttpResponse r = c.post("/v1/sessions", doc);
+    ASSERT_EQ(r.status, 201) << r.describe();
+    const std::string id = r.json_body()["id"];
+    commands = "/v1/sessions/" + id + "/commands";
+    first_set = post_keyed(c, commands, set, "set-1");
+    ASSERT_EQ(first_set.status, 200) << first_set.describe();
+    // The step's client waits on a connection of its own; the kill comes while its steps run
+    // (stored, not yet answered).
+    int step_status = -1;
+    std::thread waiting([&] {
+      HttpClient w(server.port());
+      step_status = post_keyed(w, commands, step, "step-1", 120s).status;
+    });
+    const auto deadline = Clock::now() + 60s;
+    while (c.get("/v1/sessions/" + id).json_body().value("k", 0L) < 10 && Clock::now() < deadline)
+      std::this_thread::sleep_for(5ms);
+    const auto status = server.signal_and_wait(SIGKILL, 10s);
+    waiting.join();
+    ASSERT_TRUE(status && WIFSIGNALED(*status));
+    ASSERT_EQ(step_status, 0) << "the step was answered before the kill: the test proves little";
+  }
+
+  ServerProcess server;
+  start(server);
+  HttpClient c(server.port());
+  const std::string session = commands.substr(0, commands.size() - std::string("/commands").size());
+  // The retry gets the step's answer, and the session stays where the one step took it.
+  const HttpResponse again = post_keyed(c, commands, step, "step-1");
+  ASSERT_EQ(again.status, 200) << again.describe();
+  const json a = again.json_body();
+  EXPECT_EQ(a.value("seq", -1L), 1) << a.dump();
+  EXPECT_EQ(a.value("k", -1L), 0) << a.dump();
+  EXPECT_EQ(a.value("k_end", -1L), 1000) << a.dump();
+  EXPECT_EQ(a.value("steps", -1L), 1000) << a.dump();
+  EXPECT_EQ(c.get(session).json_body().value("k", -1L), 1000);
+  // So does any command: the same status and body as its first answer, before the restart.
+  const HttpResponse set_again = post_keyed(c, commands, set, "set-1");
+  EXPECT_EQ(set_again.status, first_set.status);
+  EXPECT_EQ(set_again.body, first_set.body);
+  EXPECT_EQ(c.get(commands).json_body()["commands"].size(), 2u);
+  // A key is one command's: another command with it is refused, and applies nothing.
+  const HttpResponse other = post_keyed(c, commands, {{"cmd", "ack_alarm"}}, "set-1");
+  EXPECT_EQ(other.status, 422) << other.describe();
+  // A new key is a new command, and its repeat is answered without applying it again.
+  const HttpResponse fresh = post_keyed(c, commands, set, "set-2");
+  ASSERT_EQ(fresh.status, 200) << fresh.describe();
+  EXPECT_EQ(fresh.json_body().value("seq", -1L), 2);
+  EXPECT_EQ(post_keyed(c, commands, set, "set-2").body, fresh.body);
+  EXPECT_EQ(c.get(commands).json_body()["commands"].size(), 3u);
+  EXPECT_EQ(post_keyed(c, commands, set, std::string(256, 'k')).status, 400);
+}
+
 // ---- An unusable database ---------------------------------------------------------------------
 
 TEST_F(RecoveryTest, ADamagedDatabaseIsMovedAsideWithAnErrorAndTheServerStartsAfresh) {

@@ -323,6 +323,35 @@ TEST_F(StateStoreTest, AWalWhoseLastFrameIsCutOrDamagedHasLostNothingCommitted) 
   }
 }
 
+TEST_F(StateStoreTest, ACommandsIdempotencyKeyComesBackAndAnOlderFileGetsItsColumn) {
+  // A file as the first servers of schema version 1 left it: commands without a key.
+  raw("CREATE TABLE sessions (id TEXT PRIMARY KEY, name TEXT NOT NULL, document TEXT NOT NULL, "
+      "pace TEXT NOT NULL, created REAL NOT NULL, run INTEGER NOT NULL DEFAULT 0, progress "
+      "INTEGER NOT NULL DEFAULT 0, state TEXT NOT NULL DEFAULT 'running', result TEXT, "
+      "description TEXT, log TEXT); CREATE TABLE commands (session TEXT NOT NULL, seq INTEGER NOT "
+      "NULL, k INTEGER NOT NULL, command TEXT NOT NULL, PRIMARY KEY (session, seq)) WITHOUT ROWID; "
+      "INSERT INTO sessions (id, name, document, pace, created) VALUES ('a', '', '{}', "
+      "'\"max\"', 1.0); INSERT INTO commands VALUES ('a', 0, 0, '{\"cmd\":\"pause\"}'); "
+      "PRAGMA application_id = " +
+      std::to_string(StateStore::kApplicationId) + "; PRAGMA user_version = 1");
+  {
+    auto s = StateStore::open(dir_);
+    s->append_command("a", 1, 0, R"({"cmd":"resume"})", "retry-7");
+    s->append_command("a", 2, 0, R"({"cmd":"ack_alarm"})");
+  }
+  auto s = StateStore::open(dir_);
+  const auto all = s->load();
+  ASSERT_EQ(all.size(), 1u);
+  ASSERT_EQ(all[0].commands.size(), 3u);
+  EXPECT_EQ(all[0].commands[0].key, "");
+  EXPECT_EQ(all[0].commands[1].key, "retry-7");
+  EXPECT_EQ(all[0].commands[1].command, R"({"cmd":"resume"})");
+  EXPECT_EQ(all[0].commands[2].key, "");
+  s.reset();
+  EXPECT_EQ(raw_int("SELECT count(*) FROM commands WHERE idempotency_key IS NULL"), 2);
+  EXPECT_EQ(raw_int("PRAGMA user_version"), 1);
+}
+
 TEST_F(StateStoreTest, ASecondServerOnTheSameFolderIsRefusedWhileTheFirstHoldsIt) {
   auto first = StateStore::open(dir_);
   first->put_session("a", "", "{}", "\"max\"", 1.0);
