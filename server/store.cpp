@@ -3,6 +3,7 @@
 #include <algorithm>
 #include <chrono>
 #include <cmath>
+#include <limits>
 #include <stdexcept>
 
 #include "api/replay.hpp"
@@ -109,6 +110,7 @@ struct Limit {
 
 Limit step_limit(const api::Scenario& sc, double max_work) {
   if (sc.steps > 0) return {sc.steps, "the run's " + std::to_string(sc.steps) + " steps"};
+  if (max_work <= 0.0) return {std::numeric_limits<long>::max(), "any bound"};  // none set
   const int horizon = std::max(1, sc.run.controller.horizon);
   const long steps = static_cast<long>(max_work / horizon);
   return {steps, "the " + std::to_string(steps) +
@@ -147,6 +149,7 @@ std::string misfit(const StoredCommand& c, std::size_t i, long previous_k, const
   if (c.seq != static_cast<long>(i))
     return "command " + std::to_string(i) + " is missing (the next stored is seq " +
            std::to_string(c.seq) + ")";
+  if (c.k < 0) return at + ", before the start";
   if (c.k < previous_k)
     return at + ", before the k = " + std::to_string(previous_k) + " of the one before it";
   if (c.k > limit.steps) return at + ", beyond " + limit.said;

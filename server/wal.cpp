@@ -64,12 +64,9 @@ struct File {
 
 bool power_of_two_page(std::size_t n) { return n >= 512 && n <= 65536 && (n & (n - 1)) == 0; }
 
-// The file, with its page size (the database's when the header is damaged); false when there is
-// nothing to read.
-bool read(const std::filesystem::path& path, std::size_t db_page, File& f) {
-  std::ifstream in(path, std::ios::binary);
-  if (!in) return false;
-  f.bytes.assign(std::istreambuf_iterator<char>(in), {});
+// The file's header read, with its page size (the database's when the header is damaged); false
+// when there is nothing to read.
+bool read_header(File& f, std::size_t db_page) {
   if (f.bytes.size() < kHeader) return false;
   const std::uint32_t magic = be32(f.at(0));
   f.big_endian = (magic & 1) != 0;
@@ -223,8 +220,16 @@ void page_rows(const unsigned char* page, std::size_t usable, Damage& d) {
 
 std::optional<Damage> inspect(const std::filesystem::path& path, std::size_t db_page,
                               int reserved) {
+  std::ifstream in(path, std::ios::binary);
+  if (!in) return std::nullopt;
+  return inspect_bytes({std::istreambuf_iterator<char>(in), {}}, db_page, reserved);
+}
+
+std::optional<Damage> inspect_bytes(std::string bytes, std::size_t db_page, int reserved) {
   File f;
-  if (!read(path, db_page, f)) return std::nullopt;
+  f.bytes = std::move(bytes);
+  if (reserved < 0 || !read_header(f, db_page) || static_cast<std::size_t>(reserved) > f.page / 2)
+    return std::nullopt;
   const unsigned char* salts = f.header_ok ? f.at(16) : f.frame(1) + 8;
   const Scan s = scan(f, salts);
   if (s.first_bad < 0) return std::nullopt;

@@ -48,5 +48,7 @@ struct Damage {
 // header is damaged.
 std::optional<Damage> inspect(const std::filesystem::path& wal, std::size_t db_page = 0,
                               int reserved = 0);
+// The same of the file's bytes.
+std::optional<Damage> inspect_bytes(std::string bytes, std::size_t db_page = 0, int reserved = 0);
 
 }  // namespace tubeguard::server::wal

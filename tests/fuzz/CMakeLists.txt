@@ -62,6 +62,10 @@ endfunction()
 add_library(fuzz_uri_lib OBJECT ${PROJECT_SOURCE_DIR}/server/uri.cpp)
 target_include_directories(fuzz_uri_lib PUBLIC ${PROJECT_SOURCE_DIR})
 
+# The WAL reader of server/state.cpp on its own (it needs no SQLite).
+add_library(fuzz_wal_lib OBJECT ${PROJECT_SOURCE_DIR}/server/wal.cpp)
+target_include_directories(fuzz_wal_lib PUBLIC ${PROJECT_SOURCE_DIR})
+
 tubeguard_fuzzer(fuzz_scenario api fuzz_uri_lib)
 tubeguard_fuzzer(fuzz_command api fuzz_uri_lib process_tuning)
 tubeguard_fuzzer(fuzz_campaign api fuzz_uri_lib)
@@ -69,3 +73,4 @@ tubeguard_fuzzer(fuzz_samples_csv api report fuzz_uri_lib)
 tubeguard_fuzzer(fuzz_uri fuzz_uri_lib)
 tubeguard_fuzzer(fuzz_http server_lib process_tuning)
 tubeguard_fuzzer(fuzz_png render)
+tubeguard_fuzzer(fuzz_wal fuzz_wal_lib)
