@@ -522,7 +522,11 @@ TEST_F(RecoveryTest, CommitsLostToADamagedWalAreNamedPerSessionInTheLogAndTheSes
     command(a, {{"cmd", "step"}, {"n", 2}});                                  // seq 3
     command(b, {{"cmd", "ack_alarm"}});                                       // seq 2
     command(late, {{"cmd", "step"}, {"n", 4}});                               // seq 0
-    std::this_thread::sleep_for(1500ms);  // and their steps: the last commits rewrite every page
+    // One more session: its creation rewrites the sessions' page after the damaged frame, so
+    // that `late`'s row is there whatever the progress writes did.
+    const HttpResponse last = c.post("/v1/sessions", manual_doc(3));
+    ASSERT_EQ(last.status, 201) << last.describe();
+    std::this_thread::sleep_for(1500ms);  // and the steps reached
     const auto status = server.signal_and_wait(SIGKILL, 10s);
     ASSERT_TRUE(status && WIFSIGNALED(*status));
     damaged = damage_wal_frame_after(wal, mark);
@@ -569,7 +573,7 @@ TEST_F(RecoveryTest, CommitsLostToADamagedWalAreNamedPerSessionInTheLogAndTheSes
   EXPECT_TRUE(what.count("session")) << d.dump();
   EXPECT_TRUE(what.count("commands")) << d.dump();
   EXPECT_FALSE(errors_of(lines, late).empty()) << server.stderr_text();
-  EXPECT_EQ(c.get("/v1/sessions").json_body()["sessions"].size(), 3u);
+  EXPECT_EQ(c.get("/v1/sessions").json_body()["sessions"].size(), 4u);
 }
 
 // ---- Retries ----------------------------------------------------------------------------------
