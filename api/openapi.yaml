@@ -335,6 +335,13 @@ paths:
         or nothing: a rejected one changes nothing and is not logged.
         Finished and failed sessions take no commands (409). `pause` needs a running
         session, `resume` a paused one, `step` a paused one or pace `manual` (409 otherwise).
+
+        With an `Idempotency-Key`, a command can be retried safely: a repeat with the key of a
+        command the session applied (before a restart too) applies nothing and is answered with
+        that command's answer, the same status and body; for a `step` command still running, 409.
+        The same key with another command is 422. A rejected command leaves no key behind.
+      parameters:
+        - $ref: '#/components/parameters/IdempotencyKey'
       requestBody:
         required: true
         content:
@@ -961,6 +968,19 @@ components:
         Only when the server runs with `--token-file F` (a token of at least 16 characters);
         `GET /v1/health` never needs it.
   parameters:
+    IdempotencyKey:
+      name: Idempotency-Key
+      in: header
+      required: false
+      description: >-
+        the client's name for this command, 1 to 255 visible ASCII characters (400 otherwise);
+        the session keeps the newest 1,000 keys (with its commands, across restarts) for as long
+        as it exists
+      schema:
+        type: string
+        minLength: 1
+        maxLength: 255
+        pattern: '^[!-~]+$'
     SessionId:
       name: id
       in: path
@@ -2034,6 +2054,48 @@ components:
         failure:
           type: string
           description: why the session failed (state `failed` only)
+        recovery:
+          $ref: '#/components/schemas/Recovery'
+    Recovery:
+      type: object
+      description: >-
+        how a restart brought the session back (only on a session that was running when the
+        server stopped): the steps and commands replayed, and what of its stored state could not
+        be brought back. A loss other than `progress` fails the session.
+      required: [replayed_steps, commands_replayed, lost]
+      additionalProperties: false
+      properties:
+        replayed_steps:
+          type: integer
+          format: int64
+        commands_replayed:
+          type: integer
+        lost:
+          type: array
+          items:
+            type: object
+            required: [what, reason]
+            additionalProperties: false
+            properties:
+              what:
+                type: string
+                enum: [progress, commands, session]
+                description: >-
+                  the step it had reached (out of bounds, or stored after a damaged WAL frame),
+                  logged commands (out of bounds or order, not JSON, refused, or stored after a
+                  damaged WAL frame), or the session itself (stored only after a damaged WAL
+                  frame; its document was read back from the WAL)
+              reason:
+                type: string
+              k:
+                type: integer
+                format: int64
+                description: progress only, the stored value
+              seq:
+                type: array
+                description: commands only, their numbers
+                items:
+                  type: integer
     SessionState:
       type: string
       enum: [running, paused, finished, failed]
