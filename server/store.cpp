@@ -101,18 +101,21 @@ bool Service::forget(const std::string& id) {
 
 namespace {
 
-// The furthest a stored session can have gone: its document's steps or, open-ended, the most
-// steps a document may ask for (a live session is not held to --max-run-work, which bounds runs
-// to completion); `said` names it for a message.
+// The furthest a stored session can have gone: its document's steps or, open-ended, what
+// --max-run-work allows a run at its horizon; `said` names it for a message.
 struct Limit {
   long steps = 0;
   std::string said;
 };
 
-Limit step_limit(const api::Scenario& sc) {
+Limit step_limit(const api::Scenario& sc, double max_work) {
   if (sc.steps > 0) return {sc.steps, "the run's " + std::to_string(sc.steps) + " steps"};
-  const long steps = api::ParseOptions{}.max_steps;
-  return {steps, "the " + std::to_string(steps) + " steps an open-ended session may reach"};
+  if (max_work <= 0.0) return {std::numeric_limits<long>::max(), "any bound"};  // none set
+  const int horizon = std::max(1, sc.run.controller.horizon);
+  const long steps = static_cast<long>(max_work / horizon);
+  return {steps, "the " + std::to_string(steps) +
+                     " steps that --max-run-work allows an open-ended session at horizon " +
+                     std::to_string(horizon)};
 }
 
 // What of a stored session is replayed: the commands that fit, from the first, to `target`;
@@ -332,7 +335,7 @@ void replay_plan(api::LiveSession& live, const StoredSession& s, Plan& p,
 std::shared_ptr<Service::Entry> Service::recover_running(const StoredSession& s, Recovery& r) {
   auto e = make_entry(s.id, json::parse(s.document), false);
   api::LiveSession& live = *e->live;
-  Plan p = plan(s, step_limit(live.scenario()));
+  Plan p = plan(s, step_limit(live.scenario(), options_.max_run_work));
   replay_plan(live, s, p, options_.on_recovering, r.told);
   const std::size_t replayed = live.commands().size();
   for (std::size_t i = 0; i < replayed && i < s.commands.size(); ++i)
