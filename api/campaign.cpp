@@ -578,6 +578,8 @@ namespace {
 class Observer {
  public:
   Observer(const Campaign& c, const Scenario& s) : sweeps_(sweepers(c, s)), dt_(s.run.plant.dt) {
+    const std::unique_ptr<engine::Plant> plant = engine::make_plant(s.run.plant);
+    for (int i = 0; i < plant->ny(); ++i) measured_.push_back(plant->measured(i));
     for (const auto& a : s.run.attacks)
       first_attack_ = first_attack_ ? std::min(*first_attack_, a.start) : a.start;
     tallies_.assign(c.settings.size(), Tally{first_attack_, {}});
@@ -596,8 +598,9 @@ class Observer {
                   : w.statistic->update(x.detectors[static_cast<std::size_t>(w.watch)].input).alarm;
       if (alarm) tallies_[w.setting].alarm(x.t);
     }
-    for (int i = 0; i < x.y.size(); ++i) {
-      const double e = x.y[i] - x.setpoint[i];
+    // What the plant did, not what the (attacked) sensors said.
+    for (std::size_t i = 0; i < measured_.size(); ++i) {
+      const double e = x.x[measured_[i]] - x.setpoint[static_cast<int>(i)];
       iae_ += std::abs(e) * dt_;
       ise_ += e * e * dt_;
     }
@@ -617,6 +620,7 @@ class Observer {
   std::vector<Tally> tallies_;
   std::vector<Sweeper> sweeps_;
   std::vector<std::size_t> configured_;  // the settings of the primary and each watching one
+  std::vector<int> measured_;            // the state each output measures
   double dt_;
   long free_steps_ = 0;
   double iae_ = 0.0, ise_ = 0.0;

@@ -51,6 +51,7 @@ struct Series {
   Dash dash = Dash::solid;
   Shape marker = Shape::none;  // at every point with finite x and y
   float marker_size = 7.0f;    // across, in points (scaled by Figure::scale)
+  bool hollow = false;         // open markers: a bound or an estimate, not a measured point
   bool line = true;            // false: markers and error bars only
   bool step = false;           // post-steps: y[i] holds from x[i] to x[i + 1] (an empirical CDF)
   // Vertical error bars from y_lo[i] to y_hi[i]: empty for none, else as long as x (NaN at a

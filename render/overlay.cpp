@@ -12,7 +12,8 @@ std::vector<Plotter::Entry> Plotter::entries(const Panel& p) const {
   std::vector<Entry> e;
   for (const Series& s : p.series)
     if (!s.label.empty())
-      e.push_back({s.label, color(s.color), s.width, s.dash, s.marker, s.marker_size, s.line});
+      e.push_back(
+          {s.label, color(s.color), s.width, s.dash, s.marker, s.marker_size, s.line, s.hollow});
   for (const HLine& h : p.hlines)
     if (!h.label.empty()) e.push_back({h.label, color(h.color), h.width, h.dash});
   return e;
@@ -118,8 +119,9 @@ void Plotter::legend(const Panel& p, const Rect& a, const Axis& xa, const Axis& 
     const float cy = box.y0 + pad + row * (i + 0.5f);
     if (es[i].line)
       c_.hline(box.x0 + pad, box.x0 + pad + sample, cy, es[i].color, es[i].width * s, es[i].dash);
-    c_.mark({box.x0 + pad + sample / 2, cy}, 0.5f * es[i].marker_size * s, es[i].marker,
-            es[i].color);
+    const Point at{box.x0 + pad + sample / 2, cy};
+    c_.mark(at, 0.5f * es[i].marker_size * s, es[i].marker, es[i].color);
+    if (es[i].hollow) c_.mark(at, 0.275f * es[i].marker_size * s, es[i].marker, pal_.legend_bg);
     c_.text(box.x0 + pad * 2 + sample, cy, es[i].label, st_.legend, pal_.text, Align::left,
             VAlign::middle);
   }

@@ -433,7 +433,9 @@ void Plotter::point_markers(const Series& se, const Axis& xa, const Axis& ya, fl
   for (std::size_t i = 0; i < n; ++i) {
     if (!std::isfinite(se.x[i]) || !std::isfinite(se.y[i])) continue;
     const Point p{xa.map(se.x[i]), ya.map(se.y[i])};
-    if (near_axis(p.x, xa, half) && near_axis(p.y, ya, half)) c_.mark(p, half, se.marker, c);
+    if (!near_axis(p.x, xa, half) || !near_axis(p.y, ya, half)) continue;
+    c_.mark(p, half, se.marker, c);
+    if (se.hollow) c_.mark(p, 0.55f * half, se.marker, pal_.plot);
   }
 }
 

@@ -74,6 +74,7 @@ class Plotter {
     Shape marker = Shape::none;
     float marker_size = 0;
     bool line = true;
+    bool hollow = false;
   };
 
   // plot.cpp

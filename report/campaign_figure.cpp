@@ -2,6 +2,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <cstdio>
 #include <limits>
 #include <string>
 #include <utility>
@@ -83,11 +84,37 @@ std::pair<double, double> padded_log(double lo, double hi) {
 
 // ---- trade-off --------------------------------------------------------------------------------
 
-// The setting the trade-off shows: the primary detector as configured, else the first.
-const SettingSummary* primary_setting(const PointSummary& p) {
+// The detector the trade-off shows: the primary one, else the first setting's.
+std::string shown_detector(const PointSummary& p) {
   for (const SettingSummary& s : p.settings)
-    if (s.label == "primary") return &s;
-  return p.settings.empty() ? nullptr : &p.settings.front();
+    if (s.detector == "primary") return "primary";
+  return p.settings.empty() ? "" : p.settings.front().detector;
+}
+
+// The setting the trade-off shows at a point: of that detector's settings (as configured and
+// swept) within kTradeoffFalseAlarms an hour, the one with the shortest mean delay (the first
+// of equals); null when none qualifies or none detected. A delay compared at whatever rate of
+// false alarms a setting pays would make the widest tube look fastest.
+const SettingSummary* matched_setting(const PointSummary& p, const std::string& detector) {
+  const SettingSummary* best = nullptr;
+  for (const SettingSummary& s : p.settings) {
+    if (s.detector != detector || !s.delay_mean) continue;
+    if (s.false_alarms_per_hour > kTradeoffFalseAlarms) continue;
+    if (!best || *s.delay_mean < *best->delay_mean) best = &s;
+  }
+  return best;
+}
+
+// From 0 (a delay and a cost are never shown on a cut axis) to the largest value, padded.
+std::pair<double, double> from_zero(const render::Panel& p) {
+  double hi = 0.0;
+  for (const render::Series& se : p.series) {
+    for (double v : se.y)
+      if (std::isfinite(v)) hi = std::max(hi, v);
+    for (double v : se.y_hi)
+      if (std::isfinite(v)) hi = std::max(hi, v);
+  }
+  return {0.0, hi > 0.0 ? hi * 1.08 : 1.0};
 }
 
 // The points of one combination of the other axes' values, by the first axis's value.
@@ -145,7 +172,7 @@ render::Figure tradeoff_figure(const CampaignSummary& s) {
   cost.ylabel = "tracking cost: mean IAE";
   cost.legend = false;
   double lo = std::numeric_limits<double>::infinity(), hi = -lo;
-  std::string label;
+  const std::string detector = shown_detector(s.points.front());
   for (std::size_t k = 0; k < shown; ++k) {
     const int i = static_cast<int>(k);
     render::Series d = curve_series(point_label(s, *all[k].points.front(), 1), i);
@@ -153,8 +180,7 @@ render::Figure tradeoff_figure(const CampaignSummary& s) {
     for (const PointSummary* p : all[k].points) {
       const double x = p->values[0].get<double>();
       lo = std::min(lo, x), hi = std::max(hi, x);
-      const SettingSummary* set = primary_setting(*p);
-      if (set && label.empty()) label = set->label;
+      const SettingSummary* set = matched_setting(*p, detector);
       d.x.push_back(x);
       d.y.push_back(set && set->delay_mean ? *set->delay_mean : kNan);
       d.y_lo.push_back(set && set->delay_median ? *set->delay_median : kNan);
@@ -165,11 +191,17 @@ render::Figure tradeoff_figure(const CampaignSummary& s) {
     delay.series.push_back(std::move(d));
     cost.series.push_back(std::move(c));
   }
+  delay.ylim = from_zero(delay);
+  cost.ylim = from_zero(cost);
   f.panels = {std::move(delay), std::move(cost)};
   f.xlim = padded(lo, hi);
-  std::string note = "markers: mean delay of the detected runs (";
-  note.append(label.empty() ? "no detector" : label)
-      .append("); bars: median to 90th percentile; a gap: no run detected");
+  char rate[32];
+  std::snprintf(rate, sizeof rate, "%g", kTradeoffFalseAlarms);
+  std::string note = "markers: mean delay of the detected runs of the ";
+  note.append(detector.empty() ? "no detector" : detector)
+      .append(" setting with the shortest one at most ")
+      .append(rate)
+      .append(" false alarm an hour; bars: median to 90th percentile; a gap: no such setting");
   f.caption = note;
   if (shown < all.size()) add_note(f.caption, cap_note(shown, all.size(), "combinations"));
   return f;
@@ -218,6 +250,21 @@ render::Series roc_series(const PointSummary& p, const std::string& detector, in
   return s;
 }
 
+// Open markers over a detector's settings without a false alarm: their x is a bound (half an
+// alarm over the hours observed), not a rate that was measured.
+render::Series bound_series(const PointSummary& p, const std::string& detector, int index) {
+  render::Series s = curve_series("", index);
+  s.line = false;
+  s.hollow = true;
+  for (const SettingSummary& set : p.settings)
+    if (set.detector == detector && set.attack_free_hours > 0 && set.attacked > 0 &&
+        set.false_alarms == 0) {
+      s.x.push_back(0.5 / set.attack_free_hours);
+      s.y.push_back(set.detection_probability);
+    }
+  return s;
+}
+
 void need_points(const CampaignSummary& s) {
   if (s.points.empty()) throw RenderError("points", "the summary has no grid points");
 }
@@ -240,6 +287,9 @@ render::Figure roc_figure(const CampaignSummary& s) {
     p.legend = i == 0;
     for (std::size_t d = 0; d < names.size(); ++d)
       p.series.push_back(roc_series(s.points[i], names[d], static_cast<int>(d), n));
+    for (std::size_t d = 0; d < names.size(); ++d)
+      if (render::Series b = bound_series(s.points[i], names[d], static_cast<int>(d)); !b.x.empty())
+        p.series.push_back(std::move(b));
     f.panels.push_back(std::move(p));
   }
   if (!(n.hi >= n.lo))
@@ -250,7 +300,7 @@ render::Figure roc_figure(const CampaignSummary& s) {
     std::string note = "no false alarm (";
     note.append(std::to_string(n.zeros))
         .append(n.zeros == 1 ? " setting" : " settings")
-        .append("): drawn at 0.5 / attack-free hours observed");
+        .append("): drawn open at 0.5 / attack-free hours observed, a bound");
     add_note(f.caption, note);
   }
   if (n.skipped > 0)

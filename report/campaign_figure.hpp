@@ -13,18 +13,23 @@ namespace tubeguard::report {
 // and grid points (panels) in the others; the caption says when some are left out.
 inline constexpr int kMaxCampaignCurves = 8;
 inline constexpr int kMaxCampaignPanels = 6;
+// The trade-off compares detection delays at this many false alarms an hour at most.
+inline constexpr double kTradeoffFalseAlarms = 1.0;
 
-// x: the first grid axis's values (numbers). Top: the mean detection delay of the primary
-// detector's setting over the runs it detected, with a bar from the median to the 90th
-// percentile of those delays; bottom: the mean tracking cost (IAE). One curve per combination
-// of the other axes' values. Throws render::RenderError("grid", ...) without a grid or when
-// the first axis is not numeric at every point.
+// x: the first grid axis's values (numbers). Top: the mean detection delay over the runs it
+// detected of the primary detector's setting (as configured or swept) with the shortest one
+// among those with at most kTradeoffFalseAlarms false alarms an hour, with a bar from the
+// median to the 90th percentile of those delays; bottom: the mean tracking cost (IAE). Both
+// axes from 0. One curve per combination of the other axes' values. Throws
+// render::RenderError("grid", ...) without a grid or when the first axis is not numeric at every
+// point.
 render::Figure tradeoff_figure(const api::CampaignSummary& summary);
 
 // A panel per grid point: detection probability against false alarms per hour (log x), one
 // curve per detector through its settings (as configured and swept), ordered by false-alarm
-// rate. A setting without a false alarm is drawn at half an alarm over its attack-free hours
-// (the caption says so); one observed without attack-free time is left out. Throws
+// rate. A setting without a false alarm is drawn at half an alarm over its attack-free hours,
+// with an open marker over it (a series of its own after the detectors', unlabelled) as its x
+// is a bound; the caption says so. One observed without attack-free time is left out. Throws
 // render::RenderError("attack_free_hours", ...) when no setting has any.
 render::Figure roc_figure(const api::CampaignSummary& summary);
 

@@ -353,14 +353,20 @@ TEST(Campaign, ARunIsTheScenarioItsDocumentDescribes) {
     EXPECT_EQ(r.mean_iterations, result["solver"]["mean_iterations"].get<double>());
     EXPECT_DOUBLE_EQ(r.attack_free_s, 4.0);
     EXPECT_TRUE(r.attacked);
-    // The tracking cost, from nothing but the scenario's samples.
-    double iae = 0.0;
+    // The tracking cost, from nothing but the scenario's samples: of the true levels (both
+    // measured here), not of what the attacked sensors read, which the attack holds near the
+    // setpoint.
+    double iae = 0.0, iae_measured = 0.0;
     RunHooks hooks;
     hooks.sample = [&](const engine::Sample& s) {
-      for (int k = 0; k < s.y.size(); ++k) iae += std::abs(s.y[k] - s.setpoint[k]) * 0.1;
+      for (int k = 0; k < s.y.size(); ++k) {
+        iae += std::abs(s.x[k] - s.setpoint[k]) * 0.1;
+        iae_measured += std::abs(s.y[k] - s.setpoint[k]) * 0.1;
+      }
     };
     run_scenario(parse_scenario(run_document(c, i)), hooks);
     EXPECT_EQ(r.iae, iae);
+    EXPECT_NE(r.iae, iae_measured);
   }
 }
 

@@ -58,6 +58,28 @@ double InkedArea(const Image& img, double cx, double cy, int r) {
 
 // ---- markers ----------------------------------------------------------------------------------
 
+// An open marker (a bound, not a measured point) is a ring: its centre is the plot's own
+// colour, its edge the series'.
+TEST(SeriesStyle, HollowMarkersAreRingsAroundThePlotColour) {
+  Figure f = OnePanel();
+  Series open = Points({5}, {0.5}, Shape::circle, 20.0f);
+  open.hollow = true;
+  f.panels[0].series.push_back(open);
+  const Frame fr = FrameOf(f);
+  ASSERT_TRUE(fr.found()) << fr;
+  const Image img = R().draw(f);
+  const int px = int(fr.px(5)), py = int(fr.py(0.5));
+  EXPECT_EQ(Count(img, px - 2, py - 2, px + 2, py + 2,
+                  [](Rgb p) { return Inked(p, kBlue, kWhite, 0.05); }),
+            0)
+      << "expected the centre of an open marker unpainted";
+  const double ring = InkedArea(img, px, py, 14);
+  f.panels[0].series[0].hollow = false;
+  const double disc = InkedArea(R().draw(f), px, py, 14);
+  EXPECT_GT(ring, 0.4 * disc) << "expected the ring inked";
+  EXPECT_LT(ring, 0.85 * disc) << "expected the ring to leave its middle out";
+}
+
 TEST(SeriesStyle, MarkersAreDrawnAtTheirPointsAndNothingBetween) {
   Figure f = OnePanel();
   f.panels[0].series.push_back(Points({2, 8, 5}, {0.3, 0.8, 0.5}));

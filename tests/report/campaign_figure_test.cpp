@@ -121,9 +121,33 @@ TEST(TradeoffFigure, DelayOfThePrimarySettingWithBarsFromMedianToP90) {
   EXPECT_EQ(se.y_lo[0], *primary.delay_median);
   EXPECT_EQ(se.y_hi[0], *primary.delay_p90);
   EXPECT_EQ(f.panels[1].series[1].y[0], s.points[3].iae_mean);
-  EXPECT_TRUE(Contains(f.caption, "mean delay of the detected runs (primary)")) << f.caption;
+  EXPECT_TRUE(Contains(f.caption,
+                       "mean delay of the detected runs of the primary setting with "
+                       "the shortest one at most 1 false alarm an hour"))
+      << f.caption;
   EXPECT_TRUE(Contains(f.caption, "median to 90th percentile")) << f.caption;
   EXPECT_FALSE(f.panels[1].legend) << "expected one legend, on the top panel";
+}
+
+// The trade-off compares delays at a matched false-alarm rate: of the primary detector's
+// settings, the fastest within 1 false alarm an hour, so a setting that is fast because it
+// alarms all the time is not the one shown; axes start at 0.
+TEST(TradeoffFigure, ShowsTheFastestSettingWithinTheFalseAlarmRateOnAxesFromZero) {
+  CampaignSummary s = Summary();
+  SettingSummary& swept = s.points[3].settings[1];  // primary#1: 3 alarms in 2 h
+  swept.delay_mean = 0.5;
+  const render::Figure f = tradeoff_figure(s);
+  EXPECT_EQ(f.panels[0].series[1].y[0], *s.points[3].settings[0].delay_mean)
+      << "expected the configured setting: the faster one has 1.5 false alarms an hour";
+  swept.false_alarms = 2, swept.false_alarms_per_hour = 1.0;
+  EXPECT_EQ(tradeoff_figure(s).panels[0].series[1].y[0], 0.5);
+  for (const render::Panel& p : f.panels) {
+    ASSERT_TRUE(p.ylim);
+    EXPECT_EQ(p.ylim->first, 0.0);
+  }
+  for (SettingSummary& set : s.points[3].settings) set.false_alarms_per_hour = 5.0;
+  EXPECT_TRUE(std::isnan(tradeoff_figure(s).panels[0].series[1].y[0]))
+      << "expected a gap where no setting is within the rate";
 }
 
 TEST(TradeoffFigure, APointWithoutDetectionsIsAGap) {
@@ -190,10 +214,14 @@ TEST(RocFigure, OnePanelPerPointOneCurvePerDetector) {
     ASSERT_TRUE(p.ylim);
     EXPECT_LE(p.ylim->first, 0.0);
     EXPECT_GE(p.ylim->second, 1.0);
-    ASSERT_EQ(p.series.size(), 2u);
+    // A curve per detector, then the open markers of each one's settings without false alarms.
+    ASSERT_EQ(p.series.size(), 4u);
     EXPECT_EQ(p.series[0].label, "primary");
     EXPECT_EQ(p.series[1].label, "chi2");
-    for (const render::Series& se : p.series) {
+    EXPECT_TRUE(p.series[2].hollow && p.series[3].hollow);
+    for (std::size_t k = 0; k < 2; ++k) {
+      const render::Series& se = p.series[k];
+      EXPECT_FALSE(se.hollow);
       EXPECT_EQ(se.x.size(), 3u) << "expected the configured and both swept settings";
       EXPECT_TRUE(std::is_sorted(se.x.begin(), se.x.end())) << "expected points by x";
       EXPECT_NE(se.marker, render::Shape::none);
@@ -217,8 +245,16 @@ TEST(RocFigure, ZeroFalseAlarmsAreDrawnAtHalfAnAlarmOverTheHoursObserved) {
   EXPECT_DOUBLE_EQ(primary.x[2], 3.0);
   EXPECT_DOUBLE_EQ(primary.y[0], 1.0);
   EXPECT_DOUBLE_EQ(primary.y[2], 6.0 / 8.0);
-  EXPECT_TRUE(Contains(f.caption, "no false alarm (12 settings): drawn at 0.5 / attack-free hours"))
+  EXPECT_TRUE(
+      Contains(f.caption, "no false alarm (12 settings): drawn open at 0.5 / attack-free hours"))
       << f.caption;
+  // Over the configured setting's point, an open marker: its x is a bound.
+  const render::Series& bound = f.panels[0].series[2];
+  EXPECT_TRUE(bound.hollow);
+  EXPECT_FALSE(bound.line);
+  EXPECT_EQ(bound.label, "");
+  EXPECT_EQ(bound.x, (std::vector<double>{0.125}));
+  EXPECT_EQ(bound.y, (std::vector<double>{1.0}));
   ASSERT_TRUE(f.xlim);
   EXPECT_GT(f.xlim->first, 0.0);
   EXPECT_LT(f.xlim->first, 0.125);
