@@ -5,6 +5,7 @@
 #include <cmath>
 #include <limits>
 #include <map>
+#include <set>
 
 #include "api/json_text.hpp"
 #include "api/result.hpp"
@@ -272,10 +273,19 @@ DetectorSetting primary_setting(const engine::RunConfig& run) {
 
 // What validating every grid point found that the rest of the parse needs.
 struct PointFacts {
-  double total_steps = 0.0;    // of every run
-  bool response = false;       // some point's scenario has a response
+  double total_steps = 0.0;  // of every run
+  // The detectors whose alarms some point's response follows: "primary" (the scenario's own)
+  // or a watching detector's name.
+  std::set<std::string> triggers;
   bool sets_detector = false;  // some point's events change the primary detector
 };
+
+void add_triggers(const engine::RunConfig& run, std::set<std::string>& out) {
+  if (run.response.mode == engine::ResponseConfig::Mode::none) return;
+  if (run.response.trigger_primary) out.insert("primary");
+  for (int i : run.response.trigger_detectors)
+    out.insert(run.detectors[static_cast<std::size_t>(i)].name);
+}
 
 bool sets_detector(const engine::RunConfig& run) {
   for (const auto& e : run.events)
@@ -308,14 +318,15 @@ std::vector<DetectorSetting> parse_settings(const json* sweeps, const Scenario& 
                        [&name = name](const DetectorSetting& s) { return s.detector == name; }))
         fail("sweeps." + name, "no such detector (\"primary\" or a name of the base's detectors)");
     }
-  if (sweeps && sweeps->contains("primary")) {
-    if (points.response)
-      fail("sweeps.primary",
-           "the primary detector drives the response: its alarms feed back into the loop, "
-           "so its parameters cannot be swept on recorded residuals");
-    if (points.sets_detector)
-      fail("sweeps.primary", "the scenario's events change the detector's parameters");
-  }
+  if (sweeps)
+    for (const auto& [name, _] : sweeps->items())
+      if (points.triggers.count(name))
+        fail("sweeps." + name,
+             (name == "primary" ? std::string("the primary detector") : "the detector " + name) +
+                 " drives the response (response.trigger): its alarms feed back into the loop, "
+                 "so its parameters cannot be swept on recorded residuals");
+  if (sweeps && sweeps->contains("primary") && points.sets_detector)
+    fail("sweeps.primary", "the scenario's events change the detector's parameters");
   std::vector<DetectorSetting> out;
   for (const DetectorSetting& c : configured) {
     out.push_back(c);
@@ -428,7 +439,7 @@ PointFacts check_points(Campaign& c, const Scenario& base, const CampaignOptions
     }
     facts.total_steps += static_cast<double>(point->steps) * static_cast<double>(c.seeds.size());
     c.process_exclusive |= point->run.controller.solver.process_exclusive();
-    facts.response |= point->run.response.mode != engine::ResponseConfig::Mode::none;
+    add_triggers(point->run, facts.triggers);
     facts.sets_detector |= sets_detector(point->run);
     if (point->run.plant.model != base.run.plant.model ||
         point->run.detectors.size() != base.run.detectors.size())

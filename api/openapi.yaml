@@ -1118,8 +1118,9 @@ components:
             Per detector ("primary" or a watching detector's name), lists of its parameters
             (cusum delta and threshold; chi2 threshold and window; ewma lambda and threshold;
             stateless threshold); every combination is one more setting, labelled NAME#k,
-            evaluated on each run's residual stream without simulating again. Refused for the
-            primary detector when a response follows its alarms or events change it.
+            evaluated on each run's residual stream without simulating again. Refused for a
+            detector whose alarms a response follows (`response.trigger`), and for the primary
+            one when events change it.
           additionalProperties:
             type: object
             additionalProperties:
@@ -1623,16 +1624,31 @@ components:
       type: object
       additionalProperties: false
       description: |
-        What the loop does after the primary detector's alarm. `model`: the controller stops
-        trusting the sensors and starts each solve from its own model, propagated with its
-        commanded inputs from the last state it trusted (the last step at which the CUSUM
-        statistic was 0). `auto` release: back to the sensors once |y - x_model| <= tolerance
-        for `hold` seconds in a row without an alarm.
+        What the loop does after an alarm of one of its `trigger` detectors (the primary one by
+        default). `model`: the controller stops trusting the sensors and starts each solve from
+        its own model, propagated with its commanded inputs from the last state it trusted: the
+        last step, before the response engaged, at which every trigger was at rest (a CUSUM's
+        statistic 0, any other statistic at most its threshold). `auto` release: back to the
+        sensors once |y - x_model| <= tolerance for `hold` seconds in a row without a trigger's
+        alarm.
       properties:
         mode:
           type: string
           enum: [none, model]
           default: none
+        trigger:
+          type: array
+          minItems: 1
+          uniqueItems: true
+          items:
+            type: string
+            description: "`primary` (the scenario's `detector`) or a watching detector's name"
+          default: [primary]
+          description: |
+            The detectors whose alarms engage the response (any one of them) and whose
+            statistics anchor its model (all of them at rest). A name that is neither is a 422
+            naming its index (`response.trigger[1]`); `primary` is refused beside a watching
+            detector of that name.
         release:
           type: string
           enum: [auto, manual]

@@ -1,5 +1,6 @@
 #include "api/scenario.hpp"
 
+#include <algorithm>
 #include <cmath>
 #include <limits>
 #include <nlohmann/json.hpp>
@@ -440,10 +441,40 @@ void parse_detectors(const json* v, Scenario& s, int nx, int ny) {
   }
 }
 
+// response.trigger: names of detectors, "primary" (the scenario's `detector`) or watching ones.
+void parse_trigger(const json& v, Scenario& s) {
+  const std::string path = "response.trigger";
+  if (!v.is_array() || v.empty())
+    fail(path, std::string("must be a non-empty array of detector names, not ") +
+                   (v.is_array() ? "an empty array" : type_name(v)));
+  eng::ResponseConfig& r = s.run.response;
+  r.trigger_primary = false;
+  std::set<std::string> seen;
+  for (std::size_t i = 0; i < v.size(); ++i) {
+    const std::string p = at(path, i);
+    const std::string name = string(v[i], p);
+    if (!seen.insert(name).second) fail(p, "repeats " + in_quotes(name));
+    const auto& ds = s.run.detectors;
+    const auto it =
+        std::find_if(ds.begin(), ds.end(), [&](const Spec& d) { return d.name == name; });
+    if (name == "primary" && it != ds.end())
+      fail(p, "\"primary\" names both the scenario's detector and a watching detector");
+    if (name == "primary") {
+      r.trigger_primary = true;
+    } else if (it != ds.end()) {
+      r.trigger_detectors.push_back(static_cast<int>(it - ds.begin()));
+    } else {
+      fail(p, "no such detector: " + in_quotes(name) +
+                  " (\"primary\" or the name of one of \"detectors\")");
+    }
+  }
+}
+
 void parse_response(const json* v, Scenario& s) {
   if (!v) return;
-  const json& o = object(*v, "response", {"mode", "release", "tolerance", "hold"});
+  const json& o = object(*v, "response", {"mode", "trigger", "release", "tolerance", "hold"});
   eng::ResponseConfig& r = s.run.response;
+  if (const json* x = field(o, "trigger")) parse_trigger(*x, s);
   if (const json* x = field(o, "mode")) {
     const std::string mode = string(*x, "response.mode");
     if (mode == "none") {

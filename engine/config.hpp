@@ -85,16 +85,20 @@ struct DetectorSpec {
   Vec sensor_std;          // observer: per-output measurement noise (empty: the noise's)
 };
 
-// What the loop does after the primary detector's alarm. `model`: stop trusting the sensors;
-// the controller starts each solve from its own model, propagated with its commanded inputs
-// from the last state it trusted (the last step at which the CUSUM statistic was 0, where the
-// change began). Auto release: back to the sensors once |y - x_model| <= tolerance for `hold`
-// seconds without a break.
+// What the loop does after a trigger detector's alarm. `model`: stop trusting the sensors; the
+// controller starts each solve from its own model, propagated with its commanded inputs from
+// the last state it trusted (the last step, before the response, at which every trigger was at
+// rest: a CUSUM's statistic 0, any other statistic at most its threshold). Auto release: back to
+// the sensors once |y - x_model| <= tolerance for `hold` seconds without a break.
 struct ResponseConfig {
   enum class Mode { none, model } mode = Mode::none;
   bool auto_release = true;
   std::optional<double> tolerance;  // nullopt: the primary detector's delta
   double hold = 10.0;
+  // The triggers: the primary detector, and watching ones by their index in
+  // RunConfig::detectors. Any one's alarm engages; the model is anchored while all are at rest.
+  bool trigger_primary = true;
+  std::vector<int> trigger_detectors;
 };
 
 struct NoiseConfig {

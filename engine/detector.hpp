@@ -2,11 +2,13 @@
 //
 // The primary detector is the paper's: the non-parametric CUSUM on r_k = |y_k - ref[k]|,
 // S <- max(0, S + r - delta), alarm when S > threshold, then S restarts at 0 (the run goes on).
-// It alone acts (alarms, expectations, the response).
+// It alone raises the result's alarms and their expectations, and the response follows it by
+// default.
 //
 // Any number of further detectors watch the same run side by side, each a residual generator
 // and a statistic, so that the tube's co-design can be compared with the detectors people
-// already use on the same samples. They only read the loop: nothing they compute feeds back.
+// already use on the same samples. They only read the loop: nothing they compute feeds back,
+// unless the response names them as its triggers (ResponseConfig).
 //   residuals  tube      y_k - ref[k] (with the tube off: the plain MPC's N-step prediction error)
 //              one_step  y_k - h(f(x^_{k-1}, u_{k-1})), the model's one-step prediction from the
 //                        previous measurement (x^: the controller's estimate, its measured states

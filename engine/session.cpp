@@ -59,6 +59,9 @@ std::unique_ptr<Plant> checked(std::unique_ptr<Plant> plant, const RunConfig& c)
   for (const AttackConfig& a : c.attacks)
     need(a.index >= 0 && a.index < (a.channel == Channel::sensor ? d.ny : d.nu),
          "an attack's index is not a component of its channel");
+  for (int i : c.response.trigger_detectors)
+    need(i >= 0 && static_cast<std::size_t>(i) < c.detectors.size(),
+         "response.trigger_detectors names no watching detector");
   return plant;
 }
 
@@ -217,18 +220,41 @@ void Session::estimate(double* x) const {
   for (int i = 0; i < plant_->ny(); ++i) x[plant_->measured(i)] = sample_.y[i];
 }
 
-// The model's state follows the loop: anchored to the measurement while the CUSUM statistic is
-// 0 (nothing has changed), else propagated (actuate()). An alarm engages a `model` response;
-// the auto release needs the sensors to agree with the model for `hold` seconds.
+// Whether one of the response's triggers alarms at this step.
+bool Session::trigger_alarm() const {
+  const ResponseConfig& r = config_.response;
+  bool alarm = r.trigger_primary && sample_.alarm;
+  for (int i : r.trigger_detectors) alarm = alarm || sample_.detectors[i].alarm;
+  return alarm;
+}
+
+// Whether every trigger is at rest, seeing no change: a CUSUM's statistic is 0 (the primary's
+// S_{k+1}, before the restart an alarm causes), any other statistic at most its threshold.
+bool Session::triggers_at_rest() const {
+  const ResponseConfig& r = config_.response;
+  bool rest = !r.trigger_primary || sample_.cusum == 0.0;
+  for (int i : r.trigger_detectors) {
+    const DetectorReading& d = sample_.detectors[i];
+    rest = rest &&
+           (detectors_[i].spec().type == DetectorSpec::Type::cusum ? d.statistic == 0.0 : !d.alarm);
+  }
+  return rest;
+}
+
+// The model's state follows the loop: anchored to the measurement while every trigger is at rest
+// (nothing has changed) and the response is off, else propagated (actuate()). A trigger's alarm
+// engages a `model` response; the auto release needs the sensors to agree with the model for
+// `hold` seconds.
 void Session::respond() {
   Sample& s = sample_;
   const ResponseConfig& r = config_.response;
-  if (!responding_ && (k_ == 0 || s.cusum == 0.0)) {
+  if (!responding_ && (k_ == 0 || triggers_at_rest())) {
     estimate(x_model_.data());
     plant_->project(x_model_.data());
   }
-  if (!responding_ && s.alarm && r.mode == ResponseConfig::Mode::model) engage_response();
-  if (responding_ && r.auto_release && !s.alarm) {
+  const bool alarm = trigger_alarm();
+  if (!responding_ && alarm && r.mode == ResponseConfig::Mode::model) engage_response();
+  if (responding_ && r.auto_release && !alarm) {
     const double tolerance = r.tolerance.value_or(cusum_.config().delta);
     double y_model[kMaxDim];
     plant_->output(x_model_.data(), y_model);

@@ -71,6 +71,8 @@ class Session {
   void measure(double t);
   void detect();
   void estimate(double* x) const;
+  bool trigger_alarm() const;
+  bool triggers_at_rest() const;
   void respond();
   void solve();
   void commit_reference();

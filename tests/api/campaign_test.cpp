@@ -161,6 +161,19 @@ TEST(Campaign, EveryBadDocumentNamesItsField) {
          d["sweeps"] = {{"primary", {{"threshold", {0.2}}}}};
        },
        "sweeps.primary"},
+      {"sweep of a watching detector the response follows",
+       [](json& d) {
+         d["base"]["response"] = {{"mode", "model"}, {"trigger", {"ewma", "chi2"}}};
+         d["sweeps"] = {{"ewma", {{"lambda", {0.5}}}}, {"chi2", {{"threshold", {30}}}}};
+       },
+       "sweeps.chi2"},
+      {"sweep of a detector a grid point's response follows",
+       [](json& d) {
+         d["grid"] = {{"response.trigger", {json::array({"primary"}), json::array({"ewma"})}}};
+         d["base"]["response"] = {{"mode", "model"}};
+         d["sweeps"] = {{"ewma", {{"lambda", {0.5}}}}};
+       },
+       "sweeps.ewma"},
       {"detector named primary", [](json& d) { d["base"]["detectors"][0]["name"] = "primary"; },
        "base.detectors[0].name"},
   };
@@ -175,6 +188,18 @@ TEST(Campaign, EveryBadDocumentNamesItsField) {
   small.max_runs = 100;
   small.max_total_steps = 100;
   EXPECT_EQ(error_path(campaign_doc(), small), "seeds");
+}
+
+// A response that follows only watching detectors leaves the primary's alarms out of the loop,
+// so its parameters may be swept; with mode none no trigger feeds back.
+TEST(Campaign, SweepsTheDetectorsNoResponseFollows) {
+  json doc = campaign_doc();
+  doc["base"]["response"] = {{"mode", "model"}, {"trigger", {"chi2"}}};
+  doc["sweeps"] = {{"primary", {{"threshold", {0.2}}}}, {"ewma", {{"lambda", {0.5}}}}};
+  EXPECT_EQ(error_path(doc), "(none)");
+  doc["base"]["response"]["mode"] = "none";
+  doc["sweeps"]["chi2"] = {{"threshold", {30}}};
+  EXPECT_EQ(error_path(doc), "(none)");
 }
 
 // The contract counts the name in characters: 200 two-byte "é" are a name, 201 are not.

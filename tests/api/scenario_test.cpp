@@ -660,7 +660,30 @@ std::vector<InvalidCase> WatchingDetectorCases() {
 }
 
 std::vector<InvalidCase> ResponseCases() {
+  const Mutation watching =
+      Set("/detectors",
+          R"([{"name": "obs", "type": "chi2", "residual": "observer", "threshold": 30}])");
+  auto trigger = [&](const std::string& names) {
+    return Both(watching, Set("/response", R"({"mode": "model", "trigger": )" + names + "}"));
+  };
   return {
+      {"TriggerMustBeAnArray", trigger(R"("obs")"), "response.trigger",
+       "must be a non-empty array of detector names, not a string"},
+      {"EmptyTriggerIsRejected", trigger("[]"), "response.trigger",
+       "must be a non-empty array of detector names, not an empty array"},
+      {"TriggerNamesAreStrings", trigger("[1]"), "response.trigger[0]",
+       "must be a string, not a number"},
+      {"TriggerOfAnUnknownDetectorIsNamedByIndex", trigger(R"(["obs", "kalman"])"),
+       "response.trigger[1]", "no such detector: \"kalman\""},
+      {"TriggerWithoutWatchingDetectorsKnowsOnlyThePrimary",
+       Set("/response", R"({"trigger": ["obs"]})"), "response.trigger[0]",
+       "no such detector: \"obs\""},
+      {"RepeatedTriggerIsRejected", trigger(R"(["primary", "obs", "primary"])"),
+       "response.trigger[2]", "repeats \"primary\""},
+      {"PrimaryTriggerIsAmbiguousBesideAWatchingDetectorOfThatName",
+       Both(Set("/detectors", R"([{"name": "primary", "type": "cusum"}])"),
+            Set("/response", R"({"trigger": ["primary"]})")),
+       "response.trigger[0]", "names both the scenario's detector and a watching detector"},
       {"ResponseMustBeAnObject", Set("/response", "true"), "response", "must be an object"},
       {"UnknownResponseModeIsListed", Set("/response", R"({"mode": "shutdown"})"), "response.mode",
        "must be \"none\" or \"model\", not \"shutdown\""},
@@ -1388,6 +1411,38 @@ TEST(ScenarioParse, ResponseDefaultsToNoneWithAnAutoReleaseAfterTenSeconds) {
   EXPECT_TRUE(s.run.response.auto_release);
   EXPECT_EQ(s.run.response.hold, 10.0);
   EXPECT_FALSE(s.run.response.tolerance.has_value()) << "default: the detector's delta";
+  EXPECT_TRUE(s.run.response.trigger_primary) << "default trigger: the primary detector";
+  EXPECT_TRUE(s.run.response.trigger_detectors.empty());
+}
+
+TEST(ScenarioParse, ResponseTriggerNamesThePrimaryAndWatchingDetectorsByName) {
+  auto parse = [](const json& trigger) {
+    return ParseEdited([&](json& d) {
+             d["detectors"] = {
+                 {{"name", "cusum_a"}, {"type", "cusum"}},
+                 {{"name", "obs"}, {"type", "chi2"}, {"residual", "observer"}, {"threshold", 30}}};
+             d["response"] = {{"mode", "model"}, {"trigger", trigger}};
+           })
+        .run.response;
+  };
+  const eng::ResponseConfig watching = parse({"obs"});
+  EXPECT_FALSE(watching.trigger_primary) << "a trigger list replaces the default";
+  EXPECT_EQ(watching.trigger_detectors, std::vector<int>{1});
+  const eng::ResponseConfig both = parse({"obs", "primary", "cusum_a"});
+  EXPECT_TRUE(both.trigger_primary);
+  EXPECT_EQ(both.trigger_detectors, (std::vector<int>{1, 0})) << "in the order given";
+  const eng::ResponseConfig primary = parse({"primary"});
+  EXPECT_TRUE(primary.trigger_primary);
+  EXPECT_TRUE(primary.trigger_detectors.empty());
+  // Like tolerance and hold, a trigger is accepted with mode none (a live command may engage
+  // the response, and a campaign may sweep the mode): it is read only by a model response.
+  const Scenario none = ParseEdited([](json& d) {
+    d["detectors"] = {
+        {{"name", "obs"}, {"type", "chi2"}, {"residual", "observer"}, {"threshold", 30}}};
+    d["response"] = {{"trigger", {"obs"}}};
+  });
+  EXPECT_EQ(none.run.response.mode, eng::ResponseConfig::Mode::none);
+  EXPECT_EQ(none.run.response.trigger_detectors, std::vector<int>{0});
 }
 
 }  // namespace

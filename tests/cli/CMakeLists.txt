@@ -17,6 +17,8 @@ foreach(scenario ${SCENARIOS})
     set(plot_args --inset 0:5.6)  # the paper's Fig. 3 inset: the tube holds before the attack
   elseif(name MATCHES "^compare-")
     set(plot_args --panels levels,residual,cusum,detectors)  # the detectors side by side
+  elseif(name MATCHES "^response-trigger-")
+    set(plot_args --panels levels,cusum,detectors)  # the primary and the watching trigger
   endif()
   add_test(NAME scenario.${name}
     COMMAND tubeguard run ${scenario} --quiet
