@@ -41,7 +41,8 @@ if(API_TEST_SOURCES)
   target_link_libraries(api_tests PRIVATE api process_tuning GTest::gtest_main)
   target_compile_definitions(api_tests PRIVATE
     TUBEGUARD_SCENARIO_DIR="${CMAKE_CURRENT_SOURCE_DIR}/scenarios"
-    TUBEGUARD_OPENAPI="${PROJECT_SOURCE_DIR}/api/openapi.yaml")
+    TUBEGUARD_OPENAPI="${PROJECT_SOURCE_DIR}/api/openapi.yaml"
+    TUBEGUARD_CONTRACT="${PROJECT_SOURCE_DIR}/api/CONTRACT.md")
   if(TUBEGUARD_SANITIZE)
     target_compile_definitions(api_tests PRIVATE TUBEGUARD_SANITIZED)
   endif()

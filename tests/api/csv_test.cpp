@@ -8,9 +8,11 @@
 #include <cstdint>
 #include <cstdlib>
 #include <cstring>
+#include <fstream>
 #include <initializer_list>
 #include <limits>
 #include <map>
+#include <set>
 #include <string>
 #include <vector>
 
@@ -124,6 +126,39 @@ TEST(CsvHeader, StatesOutputsAndInputsEachHaveTheirOwnCount) {
             "t,x1,x2,x3,x4,y1,y2,u1,u2,u_applied1,u_applied2,ref1,ref2,residual,cusum,alarm,slack,"
             "ya1,ya2,ua1,ua2,solver_status,iterations,attacks,tube,radius,delta,threshold,"
             "setpoint1,setpoint2,response\n");
+}
+
+std::string Trimmed(const std::string& line) {
+  const std::size_t begin = line.find_first_not_of(' ');
+  return begin == std::string::npos ? std::string() : line.substr(begin);
+}
+
+// Every header row the documents show (CONTRACT.md, openapi.yaml) is the code's for the coupled
+// tanks or the quadruple tank, and an example row under one has as many fields.
+TEST(CsvHeader, TheDocumentsShowTheHeadersOfTheCode) {
+  std::string tanks = csv_header({2, 2, 1}), quadruple = csv_header({4, 2, 2});
+  tanks.pop_back();
+  quadruple.pop_back();
+  for (const char* path : {TUBEGUARD_CONTRACT, TUBEGUARD_OPENAPI}) {
+    std::ifstream in(path);
+    ASSERT_TRUE(in) << "cannot read " << path;
+    std::vector<std::string> lines;
+    for (std::string line; std::getline(in, line);) lines.push_back(Trimmed(line));
+    std::set<std::string> shown;
+    for (std::size_t i = 0; i < lines.size(); ++i) {
+      if (lines[i].rfind("t,x1,", 0) != 0) continue;
+      shown.insert(lines[i]);
+      EXPECT_TRUE(lines[i] == tanks || lines[i] == quadruple)
+          << path << ":" << i + 1 << " shows " << lines[i] << "\nthe code writes " << tanks
+          << "\nand for the quadruple tank " << quadruple;
+      const std::string next = i + 1 < lines.size() ? lines[i + 1] : "";
+      if (!next.empty() && next[0] >= '0' && next[0] <= '9') {
+        EXPECT_EQ(Split(next).size(), Split(lines[i]).size())
+            << path << ":" << i + 2 << ": " << next;
+      }
+    }
+    EXPECT_TRUE(shown.count(tanks)) << path << " shows no coupled tanks' header";
+  }
 }
 
 TEST(CsvRow, HasAsManyFieldsAsTheHeader) {

@@ -3,6 +3,7 @@
 // and every registered descriptor against the plant it makes.
 #include <gtest/gtest.h>
 
+#include <Eigen/Dense>
 #include <algorithm>
 #include <array>
 #include <cmath>
@@ -15,6 +16,7 @@
 #include <vector>
 
 #include "engine/plant.hpp"
+#include "engine/plants/smooth_sqrt.hpp"
 #include "engine/session.hpp"
 #include "tests/engine/fixtures.hpp"
 
@@ -554,6 +556,75 @@ TEST(QuadrupleTankPlant, SteadyInputStaysFiniteWhereTheLevelsCannotBeSetApart) {
   double u[2];
   p->steady_input(sp, u);
   EXPECT_TRUE(std::isfinite(u[0]) && std::isfinite(u[1])) << u[0] << ", " << u[1];
+}
+
+// At gamma1 + gamma2 = 1 the steady state of the lower tanks, M u = (o1 sqrt(h1), o2 sqrt(h2)),
+// has a singular M: u_ss is the least-squares input of least norm, M+ r, computed here from
+// Johansson's equations (M = [g1 q1/A1, (1-g2) q2/A1; (1-g1) q1/A2, g2 q2/A2], q = k v_max/height).
+TEST(QuadrupleTankPlant, SteadyInputWhereTheLevelsCannotBeSetApartIsTheLeastNormLeastSquares) {
+  const double root = std::sqrt(2 * 981.0 / 20), q1 = 3.33 * 10 / 20, q2 = 3.35 * 10 / 20;
+  for (const auto& [g1, g2] : {std::pair{0.5, 0.5}, std::pair{0.7, 0.3}, std::pair{0.43, 0.57}}) {
+    const auto p = quadruple("quadruple_tank", 0.5, {{"gamma1", g1}, {"gamma2", g2}});
+    Eigen::Matrix2d M;
+    M << g1 * q1 / 28, (1 - g2) * q2 / 28, (1 - g1) * q1 / 32, g2 * q2 / 32;
+    for (const auto& [s1, s2] : {std::pair{0.6, 0.6}, std::pair{0.6, 0.4}, std::pair{0.1, 0.9}}) {
+      const Eigen::Vector2d r(0.071 / 28 * root * std::sqrt(s1), 0.057 / 32 * root * std::sqrt(s2));
+      const Eigen::Vector2d expected = M.completeOrthogonalDecomposition().solve(r);
+      const double sp[2] = {s1, s2};
+      double u[2];
+      p->steady_input(sp, u);
+      for (int i = 0; i < 2; ++i)
+        EXPECT_NEAR(u[i], expected[i], 1e-9 * expected.norm())
+            << "gamma " << g1 << " + " << g2 << ", setpoint (" << s1 << ", " << s2 << ") u"
+            << i + 1;
+    }
+  }
+}
+
+// The closed loop at gamma1 + gamma2 = 1 runs on: u_ss is finite, every number of every step.
+TEST(QuadrupleTankPlant, AClosedLoopWhereTheLevelsCannotBeSetApartRunsOn) {
+  RunConfig c = testing::quadruple_config();
+  c.plant.params[0] = 0.5;
+  c.plant.params[1] = 0.5;
+  c.controller.setpoint = testing::vec({0.6, 0.4});
+  Session s(c);
+  for (int k = 0; k < 20; ++k) EXPECT_NO_THROW(s.step()) << "step " << k;
+}
+
+// The models' root s(h) = sqrt(max(h, 0) + 1e-9) is continuous, its slope is not: 0 at and
+// below empty (the slope of max from below), 1 / (2 sqrt(h + 1e-9)) above, ~15811 just above 0.
+// The controller's derivatives and the observer's F take s' as it is here.
+TEST(SmoothRoot, HasSlopeZeroAtAndBelowEmptyAndTheRootsSlopeAbove) {
+  using plants::smooth_sqrt;
+  for (double h : {0.0, -0.0, -1e-12, -3.0}) {
+    const plants::Root r = smooth_sqrt(h);
+    EXPECT_EQ(r.s, std::sqrt(1e-9)) << "h " << h;
+    EXPECT_EQ(r.ds, 0.0) << "h " << h;
+    EXPECT_EQ(r.d2s, 0.0) << "h " << h;
+  }
+  for (double h : {1e-300, 1e-12, 0.5}) {
+    const plants::Root r = smooth_sqrt(h);
+    EXPECT_EQ(r.s, std::sqrt(h + 1e-9)) << "h " << h;
+    EXPECT_EQ(r.ds, 0.5 / std::sqrt(h + 1e-9)) << "h " << h;
+  }
+  EXPECT_GT(smooth_sqrt(1e-300).ds, 15000.0);
+  // In the coupled tanks' Jacobian: d h1+ / d h1 = 1 - dt alpha2 s'(h1).
+  auto p = tanks();
+  const double empty[2] = {0.0, 0.5}, u[1] = {0.3};
+  double fx[4], fu[2];
+  p->jacobian(empty, u, fx, fu);
+  EXPECT_EQ(fx[0], 1.0) << "no outflow slope at an empty tank";
+  EXPECT_EQ(fx[1], 0.0) << "nor inflow slope into tank 2";
+  const double barely[2] = {1e-12, 0.5};
+  p->jacobian(barely, u, fx, fu);
+  EXPECT_LT(fx[0], -200.0) << "1 - 0.01544 * 15803";
+  // And in the quadruple tank's, for each of the four tanks.
+  const auto q = quadruple();
+  const double none[4] = {0.0, 0.0, 0.0, 0.0}, v[2] = {0.3, 0.3};
+  double qx[16], qu[8];
+  q->jacobian(none, v, qx, qu);
+  for (int i = 0; i < 4; ++i)
+    for (int c = 0; c < 4; ++c) EXPECT_EQ(qx[c * 4 + i], i == c ? 1.0 : 0.0) << i << ", " << c;
 }
 
 TEST(QuadrupleTankPlant, OutputsAreTheLowerTanks) {

@@ -4,10 +4,12 @@
 
 #include <Eigen/Dense>
 #include <cmath>
+#include <memory>
 #include <vector>
 
 #include "engine/detector.hpp"
 #include "engine/session.hpp"
+#include "fixtures.hpp"
 
 namespace tubeguard::engine {
 namespace {
@@ -178,6 +180,66 @@ TEST(ObserverResidual, IsTheInnovationOfATextbookKalmanFilterOnALinearPlant) {
     // chi2 with window 1: the statistic is the normalised innovation's square.
     ASSERT_NEAR(r.statistic, q, 1e-9 * (1.0 + q)) << "step " << k;
   }
+}
+
+// The filter's start with unmeasured states: the estimate it is given, and a diagonal P0 with
+// the sensor's variance on the measured states and the model's (process_std^2) on the others.
+TEST(ObserverStart, PutsTheSensorsVarianceOnMeasuredStatesAndTheModelsOnTheOthers) {
+  const std::unique_ptr<Plant> plant =
+      make_plant({"quadruple_tank",
+                  {0.7, 0.6, 28, 32, 28, 32, 0.071, 0.057, 0.071, 0.057, 3.33, 3.35, 981, 20, 10},
+                  0.5,
+                  Vec::Zero(4)});
+  Vec process(4), sensor = vec2(0.02, 0.03), x(4);
+  process << 0.1, 0.2, 0.3, 0.4;
+  x << 0.6, 0.5, 0.07, 0.08;
+  Ekf e(*plant, process, sensor);
+  e.start(x);
+  EXPECT_EQ(e.estimate(), x);
+  Mat P0 = Mat::Zero(4, 4);
+  P0.diagonal() << 0.02 * 0.02, 0.03 * 0.03, 0.3 * 0.3, 0.4 * 0.4;
+  EXPECT_EQ(e.covariance(), P0);
+  EXPECT_EQ(e.innovation_covariance(), Mat(sensor.array().square().matrix().asDiagonal()));
+}
+
+// In a session the observer starts from the controller's estimate at step 0, clipped at 0:
+// max(y_0, 0) on the measured states (not y_0), plant.x0 on the others. Step 1's innovation and
+// chi2 statistic are recomputed here from that start (tank 1 read at -0.4: x^_0 = 0 there, where
+// the model's root has slope 0).
+TEST(ObserverStart, IsTheControllersClippedEstimateInASession) {
+  RunConfig c = testing::quadruple_config();
+  c.attacks.push_back(testing::attack(Channel::sensor, 0, 0.0, Bias{-1.0}));
+  DetectorSpec norm = spec(DetectorSpec::Type::stateless, 1e9);
+  norm.name = "norm";
+  norm.residual = DetectorSpec::Residual::observer;
+  norm.sensor_std = vec2(0.002, 0.003);
+  DetectorSpec chi2 = norm;
+  chi2.name = "chi2";
+  chi2.type = DetectorSpec::Type::chi2;
+  c.detectors = {norm, chi2};
+  Session s(c);
+  const Sample first = s.step();
+  ASSERT_LT(first.y[0], 0.0);
+  Vec x0 = c.plant.x0;
+  x0[0] = 0.0;  // max(y_0[0], 0)
+  x0[1] = first.y[1];
+  const Sample second = s.step();
+
+  const Plant& p = s.plant();
+  double next[4], fx[16], fu[8];
+  p.f(x0.data(), first.u.data(), next);
+  p.jacobian(x0.data(), first.u.data(), fx, fu);
+  const Eigen::Map<const Eigen::Matrix4d> F(fx);
+  Eigen::Matrix4d P0 = Eigen::Vector4d(4e-6, 9e-6, 1e-6, 1e-6).asDiagonal();
+  const Eigen::Matrix4d P =
+      F * P0 * F.transpose() + Eigen::Matrix4d(Eigen::Vector4d::Constant(1e-6).asDiagonal());
+  const Eigen::Matrix2d S =
+      P.topLeftCorner<2, 2>() + Eigen::Matrix2d(Eigen::Vector2d(4e-6, 9e-6).asDiagonal());
+  const Eigen::Vector2d innovation(second.y[0] - next[0], second.y[1] - next[1]);
+  EXPECT_NEAR(second.detectors[0].statistic, innovation.norm(), 1e-15);
+  const double q = innovation.dot(S.inverse() * innovation);
+  EXPECT_NEAR(second.detectors[1].statistic, q, 1e-9 * q);
+  EXPECT_EQ(fx[0], 1.0) << "tank 1 at 0: the root's slope is 0 there";
 }
 
 TEST(OneStepResidual, IsTheMeasurementMinusTheModelsPredictionFromTheLastMeasurement) {
