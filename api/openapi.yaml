@@ -439,13 +439,16 @@ paths:
                 type: string
                 description: |
                   A header row, then one row per sample. For the coupled tanks the columns are
-                  t,x1,x2,y1,y2,u,u_applied,ref1,ref2,residual,cusum,alarm,slack,ya1,ya2,ua,solver_status,iterations,attacks,tube,radius,delta,threshold,setpoint1,setpoint2
-                  (alarm is 0 or 1; solver_status as in `Sample`); the first thirteen are the
-                  contract's `--samples` columns. Other plants have their own x, y, u, ref, ya
-                  and ua columns (a single input is `u`, several are `u1`, `u2`, ...).
+                  t,x1,x2,y1,y2,u,u_applied,ref1,ref2,residual,cusum,alarm,slack,ya1,ya2,ua,solver_status,iterations,attacks,tube,radius,delta,threshold,setpoint1,setpoint2,response
+                  (alarm, tube and response are 0 or 1; solver_status as in `Sample`), then
+                  NAME_stat, NAME_level and NAME_alarm for each watching detector: the same
+                  bytes as `tubeguard run --samples` (CONTRACT.md, "The samples CSV"). Other
+                  plants have their own x, y, u, u_applied, ref, ya, ua and setpoint columns (a
+                  single input is `u`, several are `u1`, `u2`, ...); for the quadruple tank
+                  t,x1,x2,x3,x4,y1,y2,u1,u2,u_applied1,u_applied2,ref1,ref2,residual,cusum,alarm,slack,ya1,ya2,ua1,ua2,solver_status,iterations,attacks,tube,radius,delta,threshold,setpoint1,setpoint2,response
               example: |
-                t,x1,x2,y1,y2,u,u_applied,ref1,ref2,residual,cusum,alarm,slack,ya1,ya2,ua,solver_status,iterations,attacks,tube,radius,delta,threshold,setpoint1,setpoint2
-                0,0,0,0.0012,-0.0007,1,1,0,0,0,0,0,0,0,0,0,solved,9
+                t,x1,x2,y1,y2,u,u_applied,ref1,ref2,residual,cusum,alarm,slack,ya1,ya2,ua,solver_status,iterations,attacks,tube,radius,delta,threshold,setpoint1,setpoint2,response
+                0,0,0,-0.0003031454909542271,0.0016597941759385138,0.9999984765706001,0.9999984765706001,-0.0003031454909542271,0.0016597941759385138,0,0,0,0,0,0,0,solved,10,0,1,0.01,0.01,0.1,0.8,0.8,0
         '401':
           $ref: '#/components/responses/Unauthorized'
         '404':
@@ -1144,8 +1147,9 @@ components:
             Per detector ("primary" or a watching detector's name), lists of its parameters
             (cusum delta and threshold; chi2 threshold and window; ewma lambda and threshold;
             stateless threshold); every combination is one more setting, labelled NAME#k,
-            evaluated on each run's residual stream without simulating again. Refused for the
-            primary detector when a response follows its alarms or events change it.
+            evaluated on each run's residual stream without simulating again. Refused for a
+            detector whose alarms a response follows (`response.trigger`), and for the primary
+            one when events change it.
           additionalProperties:
             type: object
             additionalProperties:
@@ -1649,16 +1653,31 @@ components:
       type: object
       additionalProperties: false
       description: |
-        What the loop does after the primary detector's alarm. `model`: the controller stops
-        trusting the sensors and starts each solve from its own model, propagated with its
-        commanded inputs from the last state it trusted (the last step at which the CUSUM
-        statistic was 0). `auto` release: back to the sensors once |y - x_model| <= tolerance
-        for `hold` seconds in a row without an alarm.
+        What the loop does after an alarm of one of its `trigger` detectors (the primary one by
+        default). `model`: the controller stops trusting the sensors and starts each solve from
+        its own model, propagated with its commanded inputs from the last state it trusted: the
+        last step, before the response engaged, at which every trigger was at rest (a CUSUM's
+        statistic 0, any other statistic at most its threshold). `auto` release: back to the
+        sensors once |y - x_model| <= tolerance for `hold` seconds in a row without a trigger's
+        alarm.
       properties:
         mode:
           type: string
           enum: [none, model]
           default: none
+        trigger:
+          type: array
+          minItems: 1
+          uniqueItems: true
+          items:
+            type: string
+            description: "`primary` (the scenario's `detector`) or a watching detector's name"
+          default: [primary]
+          description: |
+            The detectors whose alarms engage the response (any one of them) and whose
+            statistics anchor its model (all of them at rest). A name that is neither is a 422
+            naming its index (`response.trigger[1]`); `primary` is refused beside a watching
+            detector of that name.
         release:
           type: string
           enum: [auto, manual]
