@@ -24,7 +24,7 @@ void Service::Routes::list_campaigns(Service& s, Call& c) {
 // Checked on the campaigns' intake thread: a document of every grid point may take a while.
 void Service::Routes::create_campaign(Service& s, Call& c) {
   s.campaigns_->submit(parse_body(c.req), [&s, reply = c.reply, label = c.label](
-                                              std::exception_ptr error, const json& d) {
+                                              const std::exception_ptr& error, const json& d) {
     if (error) {
       const HttpError e = http_error(error);
       return s.reply_error(reply, e.status, e.code, echo(e.message),

@@ -49,7 +49,8 @@ class Campaigns {
   // create() on the intake thread, so that checking a large document never holds an I/O thread;
   // `done` gets the description or what create() threw. Throws HttpError 503 when
   // kMaxPendingIntake documents already wait.
-  using Created = std::function<void(std::exception_ptr error, const nlohmann::json& created)>;
+  using Created =
+      std::function<void(const std::exception_ptr& error, const nlohmann::json& created)>;
   void submit(nlohmann::json doc, Created done);
   static constexpr std::size_t kMaxPendingIntake = 4;
   std::optional<nlohmann::json> describe(const std::string& id) const;
@@ -73,10 +74,10 @@ class Campaigns {
   // Waits while a stepper is stepping, at most budget_s less what this thread waited in the
   // current step.
   void give_way(const Job& j, double budget_s) const;
-  static double& waited_in_step();  // the calling runner thread's
+  static double& waited_in_step();                 // the calling runner thread's
   static constexpr double kMaxWaitPerStep = 0.25;  // s: at most 0.5 s of a 2-core process's CPU
-  void run();     // the campaign thread
-  void intake();  // the intake thread
+  void run();                                      // the campaign thread
+  void intake();                                   // the intake thread
   void run_one(Job& j);
 
   std::filesystem::path dir_;
