@@ -81,6 +81,26 @@ TEST(Session, SameConfigGivesBitIdenticalSamples) {
   EXPECT_NE(a[120].actuator_attack[0], 0.0) << "expected the sine active at k=120";
 }
 
+// Runs each config on a thread of its own, all at once, `rounds` times (sessions made, solved
+// and ended concurrently), against their solo runs, bit for bit.
+void expect_threaded_runs_match_solo(const std::vector<RunConfig>& configs, int steps,
+                                     int rounds = 1) {
+  std::vector<std::vector<Sample>> solo, threaded(configs.size());
+  for (const RunConfig& c : configs) solo.push_back(run(c, steps));
+  for (int round = 0; round < rounds; ++round) {
+    std::vector<std::thread> threads;
+    for (std::size_t i = 0; i < configs.size(); ++i)
+      threads.emplace_back([&, i] { threaded[i] = run(configs[i], steps); });
+    for (auto& t : threads) t.join();
+    for (std::size_t i = 0; i < configs.size(); ++i) {
+      ASSERT_EQ(threaded[i].size(), solo[i].size());
+      for (std::size_t k = 0; k < solo[i].size(); ++k)
+        ASSERT_TRUE(identical(solo[i][k], threaded[i][k]))
+            << "round " << round << ", session " << i << ", step " << k;
+    }
+  }
+}
+
 // Ipopt applications with the reentrant KKT solver share nothing mutable: sessions stepped on
 // four threads at once give, bit for bit, the samples of their solo runs.
 TEST(Session, SessionsSteppedOnSeveralThreadsMatchTheirSoloRuns) {
@@ -92,18 +112,7 @@ TEST(Session, SessionsSteppedOnSeveralThreadsMatchTheirSoloRuns) {
         attack(i % 2 ? Channel::sensor : Channel::actuator, 0, 3.0 + i, Bias{i % 2 ? -0.05 : 0.1}));
     configs.push_back(c);
   }
-  constexpr int kSteps = 120;
-  std::vector<std::vector<Sample>> solo, threaded(configs.size());
-  for (const RunConfig& c : configs) solo.push_back(run(c, kSteps));
-  std::vector<std::thread> threads;
-  for (std::size_t i = 0; i < configs.size(); ++i)
-    threads.emplace_back([&, i] { threaded[i] = run(configs[i], kSteps); });
-  for (auto& t : threads) t.join();
-  for (std::size_t i = 0; i < configs.size(); ++i) {
-    ASSERT_EQ(threaded[i].size(), solo[i].size());
-    for (std::size_t k = 0; k < solo[i].size(); ++k)
-      ASSERT_TRUE(identical(solo[i][k], threaded[i][k])) << "session " << i << ", step " << k;
-  }
+  expect_threaded_runs_match_solo(configs, 120);
 }
 
 // MUMPS is not reentrant: the controller serializes its calls, so MUMPS sessions on several
@@ -117,21 +126,7 @@ TEST(Session, MumpsSessionsSteppedOnSeveralThreadsMatchTheirSoloRuns) {
     c.attacks.push_back(attack(Channel::sensor, 0, 2.0 + i, Bias{-0.05}));
     configs.push_back(c);
   }
-  constexpr int kSteps = 80;
-  std::vector<std::vector<Sample>> solo, threaded(configs.size());
-  for (const RunConfig& c : configs) solo.push_back(run(c, kSteps));
-  for (int round = 0; round < 3; ++round) {  // sessions made, solved and ended concurrently
-    std::vector<std::thread> threads;
-    for (std::size_t i = 0; i < configs.size(); ++i)
-      threads.emplace_back([&, i] { threaded[i] = run(configs[i], kSteps); });
-    for (auto& t : threads) t.join();
-    for (std::size_t i = 0; i < configs.size(); ++i) {
-      ASSERT_EQ(threaded[i].size(), solo[i].size());
-      for (std::size_t k = 0; k < solo[i].size(); ++k)
-        ASSERT_TRUE(identical(solo[i][k], threaded[i][k]))
-            << "round " << round << ", session " << i << ", step " << k;
-    }
-  }
+  expect_threaded_runs_match_solo(configs, 80, 3);
 }
 
 // A campaign runner gives way between Ipopt iterations: the hook is called in every solve,

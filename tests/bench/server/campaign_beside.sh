@@ -17,25 +17,9 @@ SLOW=${SLOW:-20}
 WINDOWS=${WINDOWS:-2}
 [[ -x $bin ]] || { echo "campaign_beside.sh: no executable at $bin" >&2; exit 2; }
 
-tmp=$(mktemp -d)
-server_pid=""
-cleanup() {
-  [[ -n $server_pid ]] && kill -KILL "$server_pid" 2>/dev/null || true
-  wait 2>/dev/null || true
-  rm -rf "$tmp"
-}
-trap cleanup EXIT
-
-"$bin" serve --listen 127.0.0.1:0 --no-state 2>"$tmp/server.log" &
-server_pid=$!
-port=""
-for _ in $(seq 1 100); do
-  port=$(sed -n 's#.*listening on http://127\.0\.0\.1:\([0-9]*\).*#\1#p' "$tmp/server.log")
-  [[ -n $port ]] && break
-  sleep 0.1
-done
-[[ -n $port ]] || { cat "$tmp/server.log" >&2; exit 1; }
-base="http://127.0.0.1:$port"
+# shellcheck source=serve.sh
+source "$root/tests/bench/server/serve.sh"
+start_server "$bin" --no-state
 post() { curl -sS --max-time 30 -H 'Content-Type: application/json' --data "$2" "$base$1"; }
 missed() { curl -sS --max-time 10 "$base/metrics" | awk '/^tubeguard_missed_steps_total/ {print $2}'; }
 

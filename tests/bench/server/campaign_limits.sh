@@ -13,25 +13,9 @@ root=$(cd "$(dirname "${BASH_SOURCE[0]}")/../../.." && pwd)
 bin=${1:-$root/build/tubeguard}
 [[ -x $bin ]] || { echo "campaign_limits.sh: no executable at $bin" >&2; exit 2; }
 
-tmp=$(mktemp -d)
-server_pid=""
-cleanup() {
-  [[ -n $server_pid ]] && kill -KILL "$server_pid" 2>/dev/null || true
-  wait 2>/dev/null || true
-  rm -rf "$tmp"
-}
-trap cleanup EXIT
-
-"$bin" serve --listen 127.0.0.1:0 --state-dir "$tmp/state" --campaign-nice 0 2>"$tmp/server.log" &
-server_pid=$!
-port=""
-for _ in $(seq 1 100); do
-  port=$(sed -n 's#.*listening on http://127\.0\.0\.1:\([0-9]*\).*#\1#p' "$tmp/server.log")
-  [[ -n $port ]] && break
-  sleep 0.1
-done
-[[ -n $port ]] || { cat "$tmp/server.log" >&2; exit 1; }
-base="http://127.0.0.1:$port"
+# shellcheck source=serve.sh
+source "$root/tests/bench/server/serve.sh"
+start_server "$bin" --state-dir "$tmp/state" --campaign-nice 0
 hwm() { awk '/VmHWM/ {printf "%.0f MB", $2 / 1024}' "/proc/$server_pid/status"; }
 rss() { awk '/VmRSS/ {printf "%.0f MB", $2 / 1024}' "/proc/$server_pid/status"; }
 
