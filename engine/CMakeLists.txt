@@ -11,11 +11,13 @@ add_library(tubeguard::kkt ALIAS kkt)
 file(GLOB TUBEGUARD_PLANT_SOURCES CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/plants/*.cpp)
 add_library(engine STATIC
   attack.cpp
+  checkpoint.cpp
   controller.cpp
   detector.cpp
   noise.cpp
   plant.cpp
   session.cpp
+  session_checkpoint.cpp
   tube.cpp
   ${TUBEGUARD_PLANT_SOURCES})
 target_include_directories(engine PUBLIC ${PROJECT_SOURCE_DIR})

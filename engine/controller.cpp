@@ -528,6 +528,46 @@ void Nmpc::set_structure_reuse(bool on) {
 
 long Nmpc::builds() const { return impl_->builds; }
 
+void Nmpc::save(ByteWriter& w) const {
+  w.flag(has_plan_);
+  w.doubles(plan_u_);
+  w.doubles(plan_x_);
+  const Impl& im = *impl_;
+  w.flag(im.have_last);
+  if (!im.have_last) return;
+  const Layout& L = im.last;
+  w.flag(L.has_tube);
+  w.flag(L.y_soft);
+  w.flag(L.tube.l2());
+  w.flag(L.tube.soft());
+  const Nlp& nlp = *im.nlp;
+  for (const std::vector<double>* v : {&nlp.z, &nlp.z_l, &nlp.z_u, &nlp.lambda}) w.doubles(*v);
+}
+
+void Nmpc::restore(ByteReader& r) {
+  has_plan_ = r.flag();
+  r.doubles_into(plan_u_.data(), plan_u_.size());
+  r.doubles_into(plan_x_.data(), plan_x_.size());
+  Impl& im = *impl_;
+  im.built = false;
+  im.have_last = false;
+  if (!r.flag()) return;
+  // The last solve's shape: what its warm start is laid out in.
+  Layout L = layout(r.flag());
+  L.y_soft = r.flag();
+  TubeConfig shape = config_.tube;
+  shape.norm = r.flag() ? TubeNorm::l2 : TubeNorm::linf;
+  shape.soft_penalty = r.flag() ? std::optional<double>(1.0) : std::nullopt;
+  L.tube = Tube(shape, ny_);
+  L.build();
+  Nlp& nlp = *im.nlp;
+  nlp.prepare(L);
+  for (std::vector<double>* v : {&nlp.z, &nlp.z_l, &nlp.z_u, &nlp.lambda})
+    r.doubles_into(v->data(), v->size());
+  im.last = L;
+  im.have_last = true;
+}
+
 Nmpc::~Nmpc() {
   if (!config_.solver.process_exclusive()) return;
   const std::lock_guard lock(mumps_lock());

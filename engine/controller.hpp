@@ -14,6 +14,7 @@
 #include <string>
 #include <vector>
 
+#include "engine/checkpoint.hpp"
 #include "engine/config.hpp"
 #include "engine/plant.hpp"
 
@@ -65,6 +66,14 @@ class Nmpc {
   void set_structure_reuse(bool on);
   // How many solves so far built Ipopt's objects; the others reused them.
   long builds() const;
+
+  // What one solve hands the next: the plan, and the warm start (the last solution's primal and
+  // dual values, and the shape it was solved in). Ipopt's own objects are not part of it: the
+  // first solve after restore() builds them, which gives what reusing them would have given
+  // (tests/engine/structure_reuse_test.cpp). restore() is for an Nmpc of the same plant and
+  // configuration that has not solved yet; it throws CheckpointError on bytes that do not fit.
+  void save(ByteWriter& w) const;
+  void restore(ByteReader& r);
 
   // The plan of the last solve: u_{j|k} for j = 0..N-1 and x_{j|k} for j = 0..N.
   const double* u(int j) const { return plan_u_.data() + std::ptrdiff_t{j} * nu_; }

@@ -62,6 +62,22 @@ Statistic::Update Statistic::update(double input) {
   return {next, alarm};
 }
 
+void Statistic::save(ByteWriter& w) const {
+  w.f64(s_);
+  w.doubles(window_);
+  w.u64(next_);
+  w.u64(filled_);
+}
+
+void Statistic::restore(ByteReader& r) {
+  s_ = r.f64();
+  r.doubles_into(window_.data(), window_.size());
+  const auto size = static_cast<long>(window_.size());
+  next_ =
+      static_cast<std::size_t>(r.bounded(0, std::max(size - 1, 0L), "a chi2 window's next slot"));
+  filled_ = static_cast<std::size_t>(r.bounded(0, size, "a chi2 window's count"));
+}
+
 // ---- Ekf --------------------------------------------------------------------------------------
 
 Ekf::Ekf(const Plant& plant, const Vec& process_std, const Vec& sensor_std) : plant_(plant) {
@@ -106,6 +122,23 @@ void Ekf::predict(const double* u) {
   const Eigen::Map<const Eigen::MatrixXd> F(fx, nx, nx);
   for (int i = 0; i < nx; ++i) x_[i] = next[i];
   P_ = F * P_ * F.transpose() + W_;
+}
+
+void Ekf::save(ByteWriter& w) const {
+  w.vec(x_);
+  w.vec(nu_);
+  w.doubles(std::span<const double>(P_.data(), static_cast<std::size_t>(P_.size())));
+  w.doubles(std::span<const double>(S_.data(), static_cast<std::size_t>(S_.size())));
+}
+
+void Ekf::restore(ByteReader& r) {
+  const int nx = plant_.nx(), ny = plant_.ny();
+  x_ = r.vec(nx);
+  nu_ = r.vec(ny);
+  P_.resize(nx, nx);
+  S_.resize(ny, ny);
+  r.doubles_into(P_.data(), static_cast<std::size_t>(P_.size()));
+  r.doubles_into(S_.data(), static_cast<std::size_t>(S_.size()));
 }
 
 // ---- Detector ---------------------------------------------------------------------------------
@@ -177,6 +210,22 @@ DetectorReading Detector::observe(long k, const Vec& y, const Vec& ref, const Ve
   const double in = statistic_.input(r_, *inverse);
   const Statistic::Update u = statistic_.update(in);
   return {u.statistic, u.statistic / spec_.threshold, u.alarm, in};
+}
+
+void Detector::save(ByteWriter& w) const {
+  statistic_.save(w);
+  ekf_.save(w);
+  w.vec(x_prev_);
+  w.vec(u_prev_);
+  w.vec(r_);
+}
+
+void Detector::restore(ByteReader& r) {
+  statistic_.restore(r);
+  ekf_.restore(r);
+  x_prev_ = r.vec(plant_.nx());
+  u_prev_ = r.vec(plant_.nu());
+  r_ = r.vec(plant_.ny());
 }
 
 void Detector::commanded(const Vec& u) {

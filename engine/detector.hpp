@@ -25,6 +25,7 @@
 #include <string>
 #include <vector>
 
+#include "engine/checkpoint.hpp"
 #include "engine/config.hpp"
 #include "engine/plant.hpp"
 #include "engine/sample.hpp"
@@ -45,6 +46,9 @@ class Cusum {
   double statistic() const { return s_; }
   DetectorConfig& config() { return config_; }
   const DetectorConfig& config() const { return config_; }
+  // The statistic (the configuration is the session's).
+  void save(ByteWriter& w) const { w.f64(s_); }
+  void restore(ByteReader& r) { s_ = r.f64(); }
 
  private:
   DetectorConfig config_;
@@ -71,6 +75,8 @@ class Statistic {
   double input(const Vec& r, const Mat& inverse_covariance) const;
   // One step on an input of input().
   Update update(double input);
+  void save(ByteWriter& w) const;
+  void restore(ByteReader& r);
 
  private:
   DetectorSpec::Type type_;
@@ -100,6 +106,8 @@ class Ekf {
   const Vec& estimate() const { return x_; }
   const Mat& covariance() const { return P_; }
   const Mat& innovation_covariance() const { return S_; }
+  void save(ByteWriter& w) const;
+  void restore(ByteReader& r);
 
  private:
   const Plant& plant_;
@@ -123,6 +131,9 @@ class Detector {
   const DetectorSpec& spec() const { return spec_; }
   // The residual of the last observe() (zero at step 0).
   const Vec& residual() const { return r_; }
+  // What changes from step to step: the statistic, the filter, the last estimate and input.
+  void save(ByteWriter& w) const;
+  void restore(ByteReader& r);
 
  private:
   DetectorSpec spec_;

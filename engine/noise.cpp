@@ -48,4 +48,24 @@ double Gaussian::next() {
   return r * std::cos(theta);
 }
 
+void Rng::save(ByteWriter& w) const {
+  for (std::uint64_t s : s_) w.u64(s);
+}
+
+void Rng::restore(ByteReader& r) {
+  for (std::uint64_t& s : s_) s = r.u64();
+}
+
+void Gaussian::save(ByteWriter& w) const {
+  rng_.save(w);
+  w.f64(spare_);
+  w.flag(has_spare_);
+}
+
+void Gaussian::restore(ByteReader& r) {
+  rng_.restore(r);
+  spare_ = r.f64();
+  has_spare_ = r.flag();
+}
+
 }  // namespace tubeguard::engine

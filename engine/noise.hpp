@@ -5,6 +5,8 @@
 
 #include <cstdint>
 
+#include "engine/checkpoint.hpp"
+
 namespace tubeguard::engine {
 
 // xoshiro256** seeded through splitmix64.
@@ -14,6 +16,8 @@ class Rng {
   std::uint64_t next();
   // Uniform in (0, 1): never 0, so log() is safe.
   double uniform();
+  void save(ByteWriter& w) const;
+  void restore(ByteReader& r);
 
  private:
   std::uint64_t s_[4];
@@ -24,6 +28,8 @@ class Gaussian {
  public:
   explicit Gaussian(std::uint64_t seed) : rng_(seed) {}
   double next();
+  void save(ByteWriter& w) const;
+  void restore(ByteReader& r);
 
  private:
   Rng rng_;

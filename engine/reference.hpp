@@ -5,6 +5,7 @@
 #include <cstddef>
 #include <vector>
 
+#include "engine/checkpoint.hpp"
 #include "engine/types.hpp"
 
 namespace tubeguard::engine {
@@ -19,6 +20,8 @@ class ReferenceBuffer {
     for (int i = 0; i < ny_; ++i) dst[i] = y[i];
   }
   const double* get(long k) const { return const_cast<ReferenceBuffer*>(this)->slot(k); }
+  void save(ByteWriter& w) const { w.doubles(data_); }
+  void restore(ByteReader& r) { r.doubles_into(data_.data(), data_.size()); }
 
  private:
   double* slot(long k) { return data_.data() + (k % slots_) * ny_; }

@@ -3,6 +3,7 @@
 // stepping it from the same RunConfig always gives the same samples, bit for bit.
 #pragma once
 
+#include <array>
 #include <atomic>
 #include <functional>
 #include <memory>
@@ -10,6 +11,7 @@
 #include <vector>
 
 #include "engine/attack.hpp"
+#include "engine/checkpoint.hpp"
 #include "engine/config.hpp"
 #include "engine/controller.hpp"
 #include "engine/detector.hpp"
@@ -69,6 +71,27 @@ class Session {
   // Oldest step whose clean channel values are still kept (what a replay can record from).
   long history_first_step() const { return history_k0_; }
 
+  // A checkpoint: every value the samples from k() on depend on (the true state, the
+  // controller's plan and warm start, the reference buffer, every detector, the noise
+  // generator, the attacks, the response, the parameters in force, the counters), in the byte
+  // format of engine/checkpoint.hpp, but for the clean channel history, which history_rows()
+  // gives (it is the bulk, and a store keeps it in blocks beside the checkpoints).
+  std::vector<unsigned char> save() const;
+  // Takes back a checkpoint of a session made from the same RunConfig, and the history rows of
+  // its steps [history_first_step(), k()) (history_width() values each, as history_rows()
+  // wrote them): from then on it steps as the saved one would have, bit for bit
+  // (tests/engine/checkpoint_test.cpp). For a session that has not stepped; throws
+  // CheckpointError on bytes that do not fit it, after which it is not to be used.
+  void restore(std::span<const unsigned char> checkpoint, std::span<const double> history);
+  // The step and history_first_step() a checkpoint was saved at (CheckpointError if damaged).
+  static void checkpoint_steps(std::span<const unsigned char> checkpoint, long& k,
+                               long& history_first);
+  // The clean channel values of the steps from max(from, history_first_step()) to k(), one row
+  // of history_width() values a step (the outputs, then the inputs), appended to out; returns
+  // the first row's step.
+  long history_rows(long from, std::vector<double>& out) const;
+  int history_width() const { return plant_->ny() + plant_->nu(); }
+
  private:
   // The phases of step(), in order.
   void apply_events(double t);
@@ -80,6 +103,14 @@ class Session {
   void commit_reference();
   void actuate(double* next_x);
   void trim_history();
+  // Parts of save() and restore().
+  std::array<long, 7> shape() const;
+  void check_shape(ByteReader& r) const;
+  void save_params(ByteWriter& w) const;
+  void restore_params(ByteReader& r);
+  void save_attacks(ByteWriter& w) const;
+  void restore_attacks(ByteReader& r);
+  void restore_history(std::span<const double> history);
 
   RunConfig config_;
   Clock clock_;
