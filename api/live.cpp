@@ -67,6 +67,23 @@ std::size_t SampleStore::lower_bound(long k0) const {
   return std::min(size_, static_cast<std::size_t>(k0 - first));  // rows are consecutive steps
 }
 
+long SampleStore::rows(long from, std::vector<double>& out) const {
+  const std::size_t first = lower_bound(from);
+  for (std::size_t i = first; i < size_; ++i) {
+    const double* r = data_.data() + ((head_ + i) % capacity_) * width_;
+    out.insert(out.end(), r, r + width_);
+  }
+  return first < size_ ? static_cast<long>(data_[((head_ + first) % capacity_) * width_]) : from;
+}
+
+void SampleStore::restore(std::span<const double> rows, long dropped) {
+  const std::size_t n = rows.size() / static_cast<std::size_t>(width_);
+  data_.assign(rows.begin(), rows.begin() + static_cast<std::ptrdiff_t>(n * width_));
+  head_ = 0;
+  size_ = std::min(n, capacity_);
+  dropped_ = dropped;
+}
+
 // ---- LiveSession ----------------------------------------------------------------------------
 
 const char* state_name(State s) {
@@ -163,6 +180,9 @@ const engine::Sample& LiveSession::step() {
     next = &session_.step();
   } catch (const engine::NonFinite& e) {
     fail(e.what());
+    throw;
+  } catch (const engine::Interrupted&) {
+    interrupted_ = true;
     throw;
   }
   const engine::Sample& s = *next;

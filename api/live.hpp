@@ -9,6 +9,7 @@
 #include <functional>
 #include <memory>
 #include <nlohmann/json.hpp>
+#include <span>
 #include <stdexcept>
 #include <string>
 #include <vector>
@@ -48,6 +49,14 @@ class SampleStore {
   engine::Sample at(std::size_t i) const;
   // Index of the first retained sample with k >= k0.
   std::size_t lower_bound(long k0) const;
+  // Values a row holds (engine::sample_fields in order, k first, then three per detector).
+  int width() const { return width_; }
+  // The retained rows with k >= from, oldest first, appended to out (width() values each);
+  // returns the first one's k (from when there is none).
+  long rows(long from, std::vector<double>& out) const;
+  // Holds `rows` (whole rows of consecutive steps, at most the capacity) and no other, after
+  // `dropped` that are not kept.
+  void restore(std::span<const double> rows, long dropped);
 
  private:
   engine::Dims dims_;
@@ -118,6 +127,34 @@ class LiveSession {
   // "commands_replayed", "lost": [...]} (the server's; null, the default: not shown).
   void set_recovery(nlohmann::json recovery) { recovery_ = std::move(recovery); }
 
+  // ---- Checkpoints (kept by server/store.cpp) ----
+  // The step, the engine's first history step and the commands applied, of a checkpoint.
+  struct CheckpointInfo {
+    long k = 0, history_from = 0, commands = 0;
+  };
+  // Everything the session's future depends on (engine::Session::save, the command log, the
+  // state, pace and step command under way, the result so far) but its retained samples and
+  // the engine's clean history, which sample_rows() and history_rows() give as rows to keep
+  // beside it. Empty when there is nothing to carry on: a session that ended, or whose step
+  // was interrupted.
+  std::vector<unsigned char> checkpoint() const;
+  // What checkpoint() wrote at its start; throws engine::CheckpointError if damaged.
+  static CheckpointInfo checkpoint_info(std::span<const unsigned char> bytes);
+  long sample_rows(long from, std::vector<double>& out) const { return samples_.rows(from, out); }
+  long history_rows(long from, std::vector<double>& out) const {
+    return session_.history_rows(from, out);
+  }
+  int sample_width() const { return samples_.width(); }
+  int history_width() const { return session_.history_width(); }
+  // Takes back a checkpoint of a session made from the same scenario and options, with the
+  // retained sample rows that end at its step (the last min(k, max_samples), or fewer: the ones
+  // before count as dropped) and the history rows of its steps [history_from, k): it then goes
+  // on as the checkpointed one would have, its samples, commands and result the same (but for
+  // the result's solve times, which count from here). For a session just made; throws
+  // engine::CheckpointError on bytes that do not fit, after which it is not to be used.
+  void restore(std::span<const unsigned char> bytes, std::span<const double> samples,
+               std::span<const double> history);
+
   nlohmann::json describe() const;
   nlohmann::json result() const { return result_.to_json(); }
   nlohmann::json alarms() const;
@@ -151,6 +188,8 @@ class LiveSession {
   void admit(const engine::AttackConfig& attack) const;
   void set_state(State s);
   void close_step_answer();
+  void restore_state(engine::ByteReader& r);
+  void restore_samples(std::span<const double> rows);
   template <typename F>
   void for_samples(long from, long to, long every, F&& f) const;
 
@@ -172,6 +211,7 @@ class LiveSession {
   bool step_open_ = false;  // a step command's answer is still to be completed
   std::size_t series_values_ = 0;
   nlohmann::json recovery_;
+  bool interrupted_ = false;  // a step stopped midway: the engine's state is not to be saved
 };
 
 }  // namespace tubeguard::api

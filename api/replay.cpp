@@ -21,6 +21,8 @@ void advance(LiveSession& live, long k, ReplayStats& stats,
       } else {
         live.step();
       }
+    } catch (const engine::Interrupted&) {
+      throw;  // shutting down: the replay is abandoned, not the session failed
     } catch (const std::exception& e) {
       live.fail(e.what());
       return;

@@ -34,13 +34,15 @@ struct ReplayStats {
   long commands = 0;  // commands applied
 };
 
-// Brings `live`, freshly made from its scenario (k = 0, no commands), to step `target`:
-// steps up to each command's k, applies it, and steps on to `target` (or to the end of the run,
-// whichever comes first). Steps asked for by a step command are run as the server runs them
-// (run_pending_step), so their answer in the log is the same; any left at `target` stay
-// pending for the caller to run. A paused session is stepped too: the steps it had reached were
-// explicit ones. What the commands leave (pace, pause, acknowledged alarms) is the session's
-// state afterwards. A step that throws fails the session, as in the server. Uses only
+// Brings `live`, freshly made from its scenario (k = 0, no commands) or restored from a
+// checkpoint, to step `target`: steps up to each command's k, applies it, and steps on to
+// `target` (or to the end of the run, whichever comes first). Steps asked for by a step command are
+// run as the server runs them (run_pending_step), so their answer in the log is the same; any left
+// at `target` stay pending for the caller to run. A paused session is stepped too: the steps it had
+// reached were explicit ones. What the commands leave (pace, pause, acknowledged alarms) is the
+// session's state afterwards. A step that throws fails the session, as in the server, but for an
+// interrupted solve (engine::Interrupted, a shutdown), which is thrown on. It starts from where
+// `live` is: one restored from a checkpoint takes the commands after it. Uses only
 // LiveSession's public interface; on_event, if set, sees every replayed event. `progress`, if
 // given, is called with k every 1000 steps (a long replay can say that it is alive).
 ReplayStats replay(LiveSession& live, const std::vector<LoggedCommand>& log, long target,

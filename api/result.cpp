@@ -286,4 +286,113 @@ json ResultBuilder::to_json() const {
   return r;
 }
 
+// ---- Checkpoints ------------------------------------------------------------------------------
+
+namespace {
+
+void save_alarm(engine::ByteWriter& w, const Alarm& a) {
+  w.f64(a.t);
+  w.i64(a.k);
+  w.f64(a.statistic);
+}
+
+Alarm restore_alarm(engine::ByteReader& r) {
+  Alarm a{};
+  a.t = r.f64();
+  a.k = r.i64();
+  a.statistic = r.f64();
+  return a;
+}
+
+void save_alarms(engine::ByteWriter& w, const std::vector<Alarm>& alarms) {
+  w.u64(alarms.size());
+  for (const Alarm& a : alarms) save_alarm(w, a);
+}
+
+std::vector<Alarm> restore_alarms(engine::ByteReader& r, std::size_t max) {
+  std::vector<Alarm> out(r.length(max, 24));
+  for (Alarm& a : out) a = restore_alarm(r);
+  return out;
+}
+
+void save_optional(engine::ByteWriter& w, const std::optional<double>& v) {
+  w.flag(v.has_value());
+  w.f64(v.value_or(0.0));
+}
+
+std::optional<double> restore_optional(engine::ByteReader& r) {
+  const bool has = r.flag();
+  const double v = r.f64();
+  return has ? std::optional<double>(v) : std::nullopt;
+}
+
+}  // namespace
+
+void ResultBuilder::save(engine::ByteWriter& w) const {
+  w.i64(steps_);
+  save_alarms(w, alarms_);
+  w.doubles(max_level_);
+  w.flag(overflow_.has_value());
+  const Overflow o = overflow_.value_or(Overflow{});
+  w.f64(o.t);
+  w.i64(o.k);
+  w.i64(o.component);
+  w.f64(o.level);
+  for (long v : {iterations_, failures_, slack_active_}) w.i64(v);
+  w.f64(tracking_error_);
+  w.flag(tracking_seen_);
+  w.f64(max_residual_);
+  save_optional(w, max_residual_t_);
+  w.flag(failure_.has_value());
+  w.text(failure_.value_or(""));
+  for (const Watch& x : watch_) {
+    save_alarms(w, x.alarms);
+    w.i64(x.count);
+    w.i64(x.false_alarms);
+    w.flag(x.first.has_value());
+    save_alarm(w, x.first.value_or(Alarm{}));
+    save_optional(w, x.first_after_attack);
+  }
+  w.i64(response_steps_);
+  w.i64(response_episodes_);
+  w.flag(last_response_);
+  save_optional(w, first_response_);
+}
+
+void ResultBuilder::restore(engine::ByteReader& r) {
+  steps_ = r.bounded(0, 1L << 50, "the steps of the result");
+  alarms_ = restore_alarms(r, static_cast<std::size_t>(steps_));
+  r.doubles_into(max_level_.data(), max_level_.size());
+  const bool overflowed = r.flag();
+  Overflow o{};
+  o.t = r.f64();
+  o.k = r.i64();
+  o.component =
+      static_cast<int>(r.bounded(0, static_cast<long>(max_level_.size()) - 1, "a component"));
+  o.level = r.f64();
+  overflow_ = overflowed ? std::optional<Overflow>(o) : std::nullopt;
+  for (long* v : {&iterations_, &failures_, &slack_active_}) *v = r.i64();
+  tracking_error_ = r.f64();
+  tracking_seen_ = r.flag();
+  max_residual_ = r.f64();
+  max_residual_t_ = restore_optional(r);
+  const bool failed = r.flag();
+  const std::string why = r.text();
+  failure_ = failed ? std::optional<std::string>(why) : std::nullopt;
+  for (Watch& x : watch_) {
+    x.alarms = restore_alarms(r, limits::max_detector_alarms);
+    x.count = r.i64();
+    x.false_alarms = r.i64();
+    const bool first = r.flag();
+    const Alarm a = restore_alarm(r);
+    x.first = first ? std::optional<Alarm>(a) : std::nullopt;
+    x.first_after_attack = restore_optional(r);
+  }
+  response_steps_ = r.i64();
+  response_episodes_ = r.i64();
+  last_response_ = r.flag();
+  first_response_ = restore_optional(r);
+  solve_ms_.clear();
+}
+
 }  // namespace tubeguard::api

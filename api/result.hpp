@@ -42,6 +42,12 @@ class ResultBuilder {
   nlohmann::json to_json() const;
   bool ok() const;
 
+  // Everything added so far but the solve times (wall-clock numbers, not a function of the
+  // document): a builder restored from it goes on as the saved one would, but its solver
+  // median_ms, p90_ms and max_ms count only the solves added after restore().
+  void save(engine::ByteWriter& w) const;
+  void restore(engine::ByteReader& r);
+
  private:
   // The expectations on the alarms, then on the largest values seen (in expectations' order).
   void check_alarms(nlohmann::json& out) const;

@@ -30,10 +30,11 @@ json Document(double duration) {
   return doc;
 }
 
-std::unique_ptr<LiveSession> Fresh(const json& doc) {
+std::unique_ptr<LiveSession> Fresh(const json& doc, LiveOptions options = {}) {
   ParseOptions po;
   po.allow_pace = true;
-  return std::make_unique<LiveSession>("s", parse_scenario(doc, po), engine::Session::Clock{});
+  return std::make_unique<LiveSession>("s", parse_scenario(doc, po), engine::Session::Clock{},
+                                       options);
 }
 
 // The original session, driven as the server drives it, writing down each command with the
@@ -42,7 +43,7 @@ struct Recorded {
   std::unique_ptr<LiveSession> live;
   std::vector<LoggedCommand> log;
 
-  explicit Recorded(const json& doc) : live(Fresh(doc)) {}
+  explicit Recorded(const json& doc, LiveOptions options = {}) : live(Fresh(doc, options)) {}
   json command(const json& cmd) {
     const long k = live->k();
     json answer = live->command(cmd);
@@ -119,6 +120,86 @@ TEST(Replay, ReplayingTheCommandLogToTheStepReachedGivesTheSameSessionByteForByt
   original.step_to(260);
   for (int i = 0; i < 100; ++i) replayed->step();
   ExpectSame(*original.live, *replayed);
+}
+
+// A checkpoint as the server keeps it: the bytes, the retained sample rows and the engine's
+// clean history rows.
+struct Kept {
+  std::vector<unsigned char> bytes;
+  std::vector<double> samples, history;
+  LiveSession::CheckpointInfo info;
+};
+
+Kept keep(const LiveSession& s) {
+  Kept c;
+  c.bytes = s.checkpoint();
+  c.info = LiveSession::checkpoint_info(c.bytes);
+  s.sample_rows(0, c.samples);
+  s.history_rows(c.info.history_from, c.history);
+  return c;
+}
+
+TEST(Replay, ARestoredCheckpointAndTheCommandsAfterItGiveTheSameSessionByteForByte) {
+  const json doc = Document(100.0);
+  LiveOptions small;
+  small.max_samples = 30;  // the window and the clean history both trimmed before the checkpoint
+  Recorded original(doc, small);
+  original.step_to(50);
+  original.command({{"cmd", "set"}, {"params", {{"detector.threshold", 0.05}}}});
+  original.command({{"cmd", "attack"},
+                    {"channel", "sensor"},
+                    {"start", 5.5},
+                    {"duration", 4.0},
+                    {"profile", {{"type", "bias"}, {"value", -0.1}}}});
+  original.step_to(60);
+  original.command({{"cmd", "pause"}});
+  original.command({{"cmd", "step"}, {"n", 15}});
+  original.step_to(66);
+  const Kept cp = keep(*original.live);  // paused, with a step command under way
+  EXPECT_EQ(cp.info.k, 66);
+  EXPECT_EQ(cp.info.commands, 4);
+  EXPECT_EQ(cp.samples.size(), 30u * static_cast<std::size_t>(original.live->sample_width()));
+  EXPECT_GT(cp.info.history_from, 0);
+  original.step_to(75);
+  original.command({{"cmd", "resume"}});
+  original.step_to(90);
+  original.command({{"cmd", "attack"},
+                    {"channel", "sensor"},
+                    {"index", 1},
+                    {"profile", {{"type", "replay"}, {"record_start", 6.0}, {"record_end", 8.0}}}});
+  original.command({{"cmd", "ack_alarm"}});
+  original.step_to(160);
+  ASSERT_GT(original.live->alarms().size(), 0u);
+
+  auto restored = Fresh(doc, small);
+  restored->restore(cp.bytes, cp.samples, cp.history);
+  EXPECT_EQ(restored->state(), State::paused);
+  EXPECT_EQ(restored->pending_steps(), 9);
+  const std::vector<LoggedCommand> after(original.log.begin() + cp.info.commands,
+                                         original.log.end());
+  const ReplayStats stats = replay(*restored, after, 160);
+  EXPECT_EQ(stats.steps, 160 - 66);
+  EXPECT_EQ(stats.commands, 3);
+  ExpectSame(*original.live, *restored);
+  original.step_to(260);
+  for (int i = 0; i < 100; ++i) restored->step();
+  ExpectSame(*original.live, *restored);
+  EXPECT_TRUE(keep(*restored).bytes == keep(*original.live).bytes);
+
+  // What does not fit is refused: damaged bytes, samples that are not the steps before it.
+  std::vector<unsigned char> bad = cp.bytes;
+  bad[bad.size() / 2] ^= 1;
+  EXPECT_THROW(Fresh(doc, small)->restore(bad, cp.samples, cp.history), engine::CheckpointError);
+  std::vector<double> shifted(cp.samples.begin() + original.live->sample_width(), cp.samples.end());
+  shifted.insert(shifted.end(), cp.samples.end() - original.live->sample_width(), cp.samples.end());
+  EXPECT_THROW(Fresh(doc, small)->restore(cp.bytes, shifted, cp.history), engine::CheckpointError);
+}
+
+TEST(Replay, AnEndedSessionHasNoCheckpoint) {
+  Recorded s(Document(1.0));
+  s.step_to(10);
+  EXPECT_EQ(s.live->state(), State::finished);
+  EXPECT_TRUE(s.live->checkpoint().empty());
 }
 
 TEST(Replay, StepsOfAStepCommandNotYetRunAtTheTargetAreLeftPendingAndRunAlike) {
