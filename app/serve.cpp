@@ -114,6 +114,7 @@ int cli_serve(int argc, char** argv) {
   ServiceOptions options;
   options.max_sessions = static_cast<std::size_t>(config.max_sessions);
   options.max_samples = static_cast<std::size_t>(config.max_samples);
+  options.checkpoint_steps = config.checkpoint_steps;
   options.max_horizon = static_cast<int>(config.max_horizon);
   options.max_run_work = static_cast<double>(config.max_run_work);
   options.solve_time_limit = config.solve_time_limit;
@@ -132,10 +133,8 @@ int cli_serve(int argc, char** argv) {
     if (options.state_dir.empty() && sd && *sd)
       options.state_dir = std::string(sd).substr(0, std::string(sd).find(':'));
   }
-  // Replaying kept sessions may outlast systemd's start timeout: each word of progress buys 30 s.
-  options.on_recovering = [](const std::string& status) {
-    notify_systemd("EXTEND_TIMEOUT_USEC=30000000\nSTATUS=" + status);
-  };
+  // The kept sessions are brought back after the server listens: their progress is the status.
+  options.on_recovering = [](const std::string& status) { notify_systemd("STATUS=" + status); };
   HttpLimits limits;
   limits.max_connections = connection_limit(config.max_connections);
   limits.header_timeout_s = static_cast<int>(config.request_timeout);
@@ -147,7 +146,7 @@ int cli_serve(int argc, char** argv) {
   try {
     if (!options.state_dir.empty())
       notify_systemd("STATUS=recovering the sessions kept in " + options.state_dir);
-    service_slot.emplace(options);  // recovers the kept sessions before anything listens
+    service_slot.emplace(options);  // reads the kept sessions; the steppers bring them back
   } catch (const StoreError& e) {
     log::error("cannot use the state folder",
                {{"state_dir", options.state_dir}, {"error", e.what()}});

@@ -78,6 +78,10 @@ const Option kOptions[] = {
        }
        return "";
      }},
+    {"checkpoint-steps", false,
+     [](ServeConfig& c, const std::string& v, const std::string&) {
+       return count(v, 1, 10'000'000, c.checkpoint_steps);
+     }},
     {"max-sessions", false,
      [](ServeConfig& c, const std::string& v, const std::string&) {
        return count(v, 1, 100'000, c.max_sessions);

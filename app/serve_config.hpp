@@ -1,7 +1,8 @@
 // Options of `tubeguard serve`, from the command line and an optional configuration file.
 //
 // The file (--config FILE) holds `key = value` lines; the keys are the long option names
-// (listen, token-file, state-dir, no-state, max-sessions, max-samples, max-connections,
+// (listen, token-file, state-dir, no-state, checkpoint-steps, max-sessions, max-samples,
+// max-connections,
 // request-timeout, max-horizon, max-run-work, solve-time-limit, solve-iteration-limit, threads,
 // steppers, demo, log-format, log-level), '#' starts a comment, and a relative token-file or
 // state-dir is taken relative to the file's directory. Options on the command line win over the
@@ -25,6 +26,7 @@ struct ServeConfig {
   unsigned short port = 8080;                                                     // of listen
   long max_sessions = 256;
   long max_samples = 36'000;
+  long checkpoint_steps = 200;  // steps between a running session's stored checkpoints
   long threads = 2;
   long steppers = 0;  // stepper threads; 0: one per core
   // What one client can make the server hold or do (README "Limits").

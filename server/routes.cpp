@@ -127,6 +127,13 @@ void Service::route(Call& c) {
       c.parts[1] == "sessions") {
     c.entry = find(c.session);
     if (!c.entry) throw HttpError{404, "not_found", "no session " + echo(c.session, 120), "id"};
+    // Only its description is there until it is back (from its checkpoint, replayed).
+    if (c.entry->recovering && row->handler != Routes::get_session)
+      throw HttpError{503,
+                      "recovering",
+                      "the session is being brought back after a restart; try again shortly",
+                      "",
+                      {{"Retry-After", "1"}}};
   }
   row->handler(*this, c);
 }
@@ -236,12 +243,17 @@ HttpError not_kept() {
 // ---- Handlers of the service itself -----------------------------------------------------------
 
 void Service::Routes::health(Service& s, Call& c) {
-  std::size_t n;
+  std::size_t n, recovering = 0;
   {
     std::shared_lock lock(s.registry_m_);
     n = s.sessions_.size();
+    for (const auto& [id, e] : s.sessions_) recovering += e->recovering ? 1 : 0;
   }
-  s.reply_json(c.reply, 200, {{"status", "ok"}, {"version", TUBEGUARD_VERSION}, {"sessions", n}},
+  s.reply_json(c.reply, 200,
+               {{"status", "ok"},
+                {"version", TUBEGUARD_VERSION},
+                {"sessions", n},
+                {"recovering", recovering}},
                c.label);
 }
 

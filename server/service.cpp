@@ -46,7 +46,7 @@ Service::Service(ServiceOptions options)
                  {{"error", e.what()}, {"moved_to", aside.string()}});
       store_ = StateStore::open(options_.state_dir);
     }
-    recover();  // before the steppers start: the replays are the only engine work
+    recover();  // before the steppers start, which then replay the running sessions
   }
   std::filesystem::path campaign_dir = options_.campaign_dir;
   if (campaign_dir.empty() && !options_.state_dir.empty())
@@ -99,7 +99,7 @@ void Service::stop_steppers() {
       all.push_back(e);
     }
   }
-  keep_progress(all);  // a clean stop resumes exactly where it was
+  keep_progress(all, true);  // a clean stop resumes exactly where it was, from a checkpoint
 }
 
 Service::Stepper& Service::stepper_of(const Entry& e) { return *steppers_[e.stepper]; }
@@ -131,8 +131,8 @@ std::shared_ptr<Service::Entry> Service::find(const std::string& id) {
   return it == sessions_.end() ? nullptr : it->second;
 }
 
-std::shared_ptr<Service::Entry> Service::make_entry(const std::string& id, const json& doc,
-                                                    bool run) {
+std::unique_ptr<api::LiveSession> Service::make_live(const std::string& id, const json& doc,
+                                                     bool run) {
   api::ParseOptions po;
   po.require_duration = run;
   po.allow_pace = !run;
@@ -140,16 +140,22 @@ std::shared_ptr<Service::Entry> Service::make_entry(const std::string& id, const
   if (run) po.max_work = options_.max_run_work;
   api::Scenario scenario = api::parse_scenario(doc, po);
   if (run) scenario.pace = {api::Pace::max, 0.0};
-  auto e = std::make_shared<Entry>();
   api::LiveOptions lo;
   // A run keeps its samples (up to a bound), so that they can be fetched afterwards.
   lo.max_samples = run ? std::clamp<std::size_t>(scenario.steps, 1, options_.max_run_samples)
                        : options_.max_samples;
   lo.solver_max_seconds = options_.solve_time_limit;
   lo.solver_max_iter = options_.solve_iteration_limit;
+  auto live = std::make_unique<api::LiveSession>(id, std::move(scenario), now_ms, lo);
+  live->set_interrupt(&interrupt_);
+  return live;
+}
+
+std::shared_ptr<Service::Entry> Service::make_entry(const std::string& id, const json& doc,
+                                                    bool run) {
+  auto e = std::make_shared<Entry>();
   e->id = id;
-  e->live = std::make_unique<api::LiveSession>(id, std::move(scenario), now_ms, lo);
-  e->live->set_interrupt(&interrupt_);
+  e->live = make_live(id, doc, run);
   e->run = run;
   return e;
 }

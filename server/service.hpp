@@ -46,17 +46,22 @@ struct ServiceOptions {
   // in state_dir, or a temporary folder removed at exit without one). jobs 0: one per stepper.
   CampaignLimits campaigns{8, 2000, 5'000'000, 0, 5.0, 1000, 19};
   std::string campaign_dir;
-  // Told every few seconds while the kept sessions are replayed at start (systemd's start
-  // timeout is extended with it).
+  // Told every few seconds while the kept sessions are replayed after a start.
   std::function<void(const std::string& status)> on_recovering;
+  // A running session's checkpoint is stored with the progress once it has gone this many
+  // steps past its last one (and at a clean stop): a restart replays at most this many steps
+  // and the second it had not stored. One larger than max_checkpoint_bytes is not stored.
+  long checkpoint_steps = 200;
+  std::size_t max_checkpoint_bytes = 16u << 20;
 };
 
 class Service {
  public:
-  // With a state_dir, opens its database and brings back the sessions kept there before it
-  // returns (running ones replayed to the step they had reached). A damaged or foreign
-  // database is moved aside with an error line; a folder that cannot be used throws
-  // StoreError.
+  // With a state_dir, opens its database and brings back the sessions kept there: ended ones
+  // before it returns, running ones on their steppers from then on (each restored from its
+  // newest checkpoint and replayed to the step it had reached; state "recovering" until then).
+  // A damaged or foreign database is moved aside with an error line; a folder that cannot be
+  // used throws StoreError.
   explicit Service(ServiceOptions options);
   ~Service();
 
@@ -73,10 +78,12 @@ class Service {
  private:
   struct Entry;
   struct Metrics;
-  struct Call;      // one request on its way through the route table
-  struct Routes;    // the table and its handlers, one per row (service_parts.hpp)
-  struct Recovery;  // what recover() brought back
-  struct Stepper;   // one thread of the pool and its queue (service_parts.hpp)
+  struct Call;        // one request on its way through the route table
+  struct Routes;      // the table and its handlers, one per row (service_parts.hpp)
+  struct Recovery;    // what recover() brought back
+  struct Recovering;  // a running session still to bring back, with its stored rows
+  struct Progress;    // what keep_progress stores of one session
+  struct Stepper;     // one thread of the pool and its queue (service_parts.hpp)
   using Task = std::function<void()>;
 
   // Runs on the stepper that `e` is pinned to.
@@ -113,6 +120,8 @@ class Service {
   // Sends the result of a finished run to its waiting client.
   void answer_run(Entry& e);
   std::shared_ptr<Entry> make_entry(const std::string& id, const nlohmann::json& doc, bool run);
+  std::unique_ptr<api::LiveSession> make_live(const std::string& id, const nlohmann::json& doc,
+                                              bool run);
   static void watch(Entry& e);  // publishes and logs its events from now on
   void make_room();             // under registry_m_: finished runs give their place, oldest first
 
@@ -124,7 +133,17 @@ class Service {
   void recover();
   void log_wal_damage(const std::vector<StoredSession>& stored);
   std::shared_ptr<Entry> recover_ended(const StoredSession& s);
-  std::shared_ptr<Entry> recover_running(const StoredSession& s, Recovery& r);
+  // A running session is made (state "recovering") on the main thread, and brought back on its
+  // stepper: restored from its newest checkpoint that fits, then replayed.
+  std::shared_ptr<Entry> recover_running(const StoredSession& s, Recovery& r,
+                                         std::shared_ptr<Recovering>& rec);
+  void recover_next(Stepper& st);  // the stepper's next session to bring back
+  void bring_back(Entry& e, Recovering& rec);
+  // The number of commands of the checkpoint restored into e.live (0: none, from the start).
+  std::size_t restore_newest(Entry& e, Recovering& rec);
+  bool restore_from(Entry& e, const StoredSession& s, const StoredCheckpoint& c, std::string& why);
+  void recovered(const std::shared_ptr<Entry>& e, Recovering& rec);
+  void log_recovered();
   std::shared_ptr<Entry> recover_vanished(const StoredSession& s, Recovery& r);
   std::shared_ptr<Entry> settle(const std::shared_ptr<Entry>& e, Recovery& r);
   void store_session(Entry& e, const nlohmann::json& doc, bool run);
@@ -136,7 +155,12 @@ class Service {
   };
   static std::optional<EndRecord> end_record(Entry& e);  // once, when it has finished or failed
   void keep_end(const EndRecord& r);
-  void keep_progress(const std::vector<std::shared_ptr<Entry>>& entries);
+  // The steps reached, the rows of samples and history not yet stored and, when due (or at a
+  // clean stop, `final`), a checkpoint, of every session in one transaction.
+  void keep_progress(const std::vector<std::shared_ptr<Entry>>& entries, bool final = false);
+  std::optional<Progress> progress_of(Entry& e, bool final);
+  void store_progress(const Progress& p);
+  void kept_progress(const Progress& p);
   // Sessions a stepper owns (all of them with null), as of now.
   std::vector<std::shared_ptr<Entry>> entries_of(const Stepper* st);
   bool forget(const std::string& id);  // false (and logged) if it could not be deleted
@@ -159,6 +183,7 @@ class Service {
   // for all of them) and the commands' own calls take it again.
   std::recursive_mutex store_m_;
   std::unique_ptr<StateStore> store_;
+  std::shared_ptr<Recovery> recovery_;  // since the start; its totals logged once all are back
   // A command applied in a round and stored, answered once the round's transaction commits
   // (answer) or refused if it does not (refuse).
   struct Uncommitted {

@@ -3,6 +3,7 @@
 // session_routes.cpp, output_routes.cpp, streams.cpp and metrics.cpp. Not an interface.
 #pragma once
 
+#include <atomic>
 #include <chrono>
 #include <condition_variable>
 #include <deque>
@@ -71,6 +72,9 @@ struct Service::Stepper {
   // This stepper's round only; it alone touches these.
   std::vector<Uncommitted> uncommitted;
   double progress_kept = 0.0;  // when the steps reached were last stored
+  // The sessions pinned to it still to bring back after a start, one a round (only it touches
+  // this once it runs).
+  std::deque<std::pair<std::shared_ptr<Entry>, std::shared_ptr<Recovering>>> recovering;
   std::thread thread;
 };
 
@@ -92,6 +96,14 @@ struct Service::Entry {
   bool kept = false;                // in the state database
   bool end_kept = false;            // its end too
   long kept_k = 0;                  // the step reached, as last stored
+  // Being brought back after a start (Service::recover_next): not stepped or stored, and only
+  // its description is served (state "recovering").
+  std::atomic<bool> recovering{false};
+  // What the state database holds of it (the stepper's alone): samples and history rows up to
+  // these steps, and its last two checkpoints (k -1: none).
+  long rows_kept = 0, history_kept = 0;
+  StoredCheckpoint newest{-1, 0, 0}, previous{-1, 0, 0};
+  bool checkpoint_refused = false;  // one was too large: said once
   // Idempotency-Key -> the seq of the command it applied, the newest `bound` of them (under m).
   std::map<std::string, long> keys;
   std::deque<std::string> key_order;

@@ -3,6 +3,7 @@
 #include <sqlite3.h>
 
 #include <algorithm>
+#include <bit>
 #include <cstdint>
 #include <cstdio>
 #include <cstring>
@@ -39,6 +40,45 @@ CREATE TABLE commands (
 ) WITHOUT ROWID;
 )sql";
 
+// Added to schema version 1 after its first files (add_checkpoint_tables): a version without
+// them reads and writes such a file as before, and replays its sessions from the start.
+constexpr const char* kCheckpointSchema = R"sql(
+CREATE TABLE IF NOT EXISTS checkpoints (
+  session TEXT NOT NULL,
+  k INTEGER NOT NULL,
+  commands INTEGER NOT NULL,
+  history_from INTEGER NOT NULL,
+  data BLOB NOT NULL,
+  PRIMARY KEY (session, k)
+);
+CREATE TABLE IF NOT EXISTS blocks (
+  session TEXT NOT NULL,
+  kind INTEGER NOT NULL,
+  k0 INTEGER NOT NULL,
+  n INTEGER NOT NULL,
+  data BLOB NOT NULL,
+  PRIMARY KEY (session, kind, k0)
+);
+)sql";
+
+// Rows as little-endian doubles (their 64-bit patterns).
+std::vector<unsigned char> encode_values(std::span<const double> values) {
+  std::vector<unsigned char> out(values.size() * 8);
+  for (std::size_t i = 0; i < values.size(); ++i) {
+    const auto bits = std::bit_cast<std::uint64_t>(values[i]);
+    for (int b = 0; b < 8; ++b) out[i * 8 + b] = static_cast<unsigned char>(bits >> (8 * b));
+  }
+  return out;
+}
+
+void decode_values(const unsigned char* p, std::size_t n, std::vector<double>& out) {
+  for (std::size_t i = 0; i < n; ++i, p += 8) {
+    std::uint64_t bits = 0;
+    for (int b = 7; b >= 0; --b) bits = (bits << 8) | p[b];
+    out.push_back(std::bit_cast<double>(bits));
+  }
+}
+
 bool unusable(int rc) {
   const int primary = rc & 0xff;
   return primary == SQLITE_CORRUPT || primary == SQLITE_NOTADB;
@@ -68,6 +108,10 @@ class Bound {
   }
   Bound& operator()(double v) {
     sqlite3_bind_double(st_, ++i_, v);
+    return *this;
+  }
+  Bound& operator()(std::span<const unsigned char> b) {
+    sqlite3_bind_blob64(st_, ++i_, b.data(), b.size(), SQLITE_TRANSIENT);
     return *this;
   }
   Bound& null() {
@@ -153,7 +197,8 @@ bool has_seq(const std::vector<StoredCommand>& commands, long seq) {
 // A row of the commands table, if `r` is one, among the lost commands of its session.
 void add_lost_command(const wal::Record& r, const std::map<std::string, std::size_t>& index,
                       std::vector<StoredSession>& out) {
-  if (r.size() < 4 || !is_text(r, 0) || !is_int(r, 1) || !is_int(r, 2)) return;
+  // (A blocks key, session, kind, k0 and rowid, is four columns too, its fourth not text.)
+  if (r.size() < 4 || !is_text(r, 0) || !is_int(r, 1) || !is_int(r, 2) || !is_text(r, 3)) return;
   const auto it = index.find(r[0].bytes);
   if (it == index.end()) return;
   StoredSession& s = out[it->second];
@@ -256,6 +301,7 @@ void StateStore::check_schema() {
                         std::to_string(kSchemaVersion));
   }
   add_key_column();
+  add_checkpoint_tables();
   const std::string verdict = query_text("PRAGMA quick_check", "cannot check it");
   if (verdict != "ok")
     throw UnusableStore("state database " + path_.string() + ": damaged: " + verdict);
@@ -270,6 +316,8 @@ void StateStore::add_key_column() {
     exec("ALTER TABLE commands ADD COLUMN idempotency_key TEXT",
          "cannot add commands.idempotency_key");
 }
+
+void StateStore::add_checkpoint_tables() { exec(kCheckpointSchema, "cannot add the checkpoints"); }
 
 void StateStore::use_wal() {
   const std::string mode = query_text("PRAGMA journal_mode = WAL", "cannot switch to WAL");
@@ -293,6 +341,19 @@ void StateStore::prepare_statements() {
       "WHERE id = ?");
   delete_commands_ = prepare("DELETE FROM commands WHERE session = ?");
   delete_session_ = prepare("DELETE FROM sessions WHERE id = ?");
+  append_rows_ =
+      prepare("INSERT OR REPLACE INTO blocks (session, kind, k0, n, data) VALUES (?, ?, ?, ?, ?)");
+  put_checkpoint_ = prepare(
+      "INSERT OR REPLACE INTO checkpoints (session, k, commands, history_from, data) "
+      "VALUES (?, ?, ?, ?, ?)");
+  read_checkpoint_ = prepare("SELECT data FROM checkpoints WHERE session = ? AND k = ?");
+  read_rows_ = prepare(
+      "SELECT k0, n, data FROM blocks WHERE session = ? AND kind = ? AND k0 < ? AND k0 + n > ? "
+      "ORDER BY k0 DESC");
+  prune_checkpoints_ = prepare("DELETE FROM checkpoints WHERE session = ? AND k < ?");
+  prune_rows_ = prepare("DELETE FROM blocks WHERE session = ? AND kind = ? AND k0 + n <= ?");
+  delete_checkpoints_ = prepare("DELETE FROM checkpoints WHERE session = ?");
+  delete_rows_ = prepare("DELETE FROM blocks WHERE session = ?");
   begin_ = prepare("BEGIN");
   commit_ = prepare("COMMIT");
   rollback_ = prepare("ROLLBACK");
@@ -301,7 +362,9 @@ void StateStore::prepare_statements() {
 StateStore::~StateStore() {
   if (in_transaction_) sqlite3_step(rollback_);
   for (sqlite3_stmt* st : {put_session_, append_command_, set_progress_, put_result_,
-                           delete_commands_, delete_session_, begin_, commit_, rollback_})
+                           delete_commands_, delete_session_, append_rows_, put_checkpoint_,
+                           read_checkpoint_, read_rows_, prune_checkpoints_, prune_rows_,
+                           delete_checkpoints_, delete_rows_, begin_, commit_, rollback_})
     sqlite3_finalize(st);
   sqlite3_close_v2(db_);
 }
@@ -361,9 +424,97 @@ void StateStore::set_progress(const std::string& id, long k) {
 void StateStore::put_result(const std::string& id, const std::string& state, long k,
                             const std::string& result, const std::string& description,
                             const std::string& log) {
-  Bound b(put_result_);
-  b(result)(description)(log)(state)(k)(id);
-  run(put_result_, "cannot store result");
+  const bool own = !in_transaction_;
+  if (own) begin();
+  try {
+    {
+      Bound b(put_result_);
+      b(result)(description)(log)(state)(k)(id);
+      run(put_result_, "cannot store result");
+    }
+    delete_kept(id);  // an ended session's samples are not kept
+  } catch (...) {
+    if (own) rollback();
+    throw;
+  }
+  if (own) commit();
+}
+
+void StateStore::delete_kept(const std::string& id) {
+  for (sqlite3_stmt* st : {delete_checkpoints_, delete_rows_}) {
+    Bound b(st);
+    b(id);
+    run(st, "cannot delete checkpoints");
+  }
+}
+
+void StateStore::append_rows(const std::string& id, RowKind kind, long k0, long n,
+                             std::span<const double> values) {
+  Bound b(append_rows_);
+  b(id)(static_cast<long>(kind))(k0)(n)(std::span<const unsigned char>(encode_values(values)));
+  run(append_rows_, "cannot store samples");
+}
+
+void StateStore::put_checkpoint(const std::string& id, const StoredCheckpoint& c,
+                                std::span<const unsigned char> bytes) {
+  Bound b(put_checkpoint_);
+  b(id)(c.k)(c.commands)(c.history_from)(bytes);
+  run(put_checkpoint_, "cannot store checkpoint");
+}
+
+void StateStore::prune(const std::string& id, long checkpoints_before, long samples_before,
+                       long history_before) {
+  {
+    Bound b(prune_checkpoints_);
+    b(id)(checkpoints_before);
+    run(prune_checkpoints_, "cannot prune checkpoints");
+  }
+  const std::pair<RowKind, long> rows[] = {{RowKind::samples, samples_before},
+                                           {RowKind::history, history_before}};
+  for (const auto& [kind, before] : rows) {
+    Bound b(prune_rows_);
+    b(id)(static_cast<long>(kind))(before);
+    run(prune_rows_, "cannot prune samples");
+  }
+}
+
+std::vector<unsigned char> StateStore::read_checkpoint(const std::string& id, long k) {
+  Bound b(read_checkpoint_);
+  b(id)(k);
+  const int rc = sqlite3_step(read_checkpoint_);
+  if (rc != SQLITE_ROW && rc != SQLITE_DONE) fail("cannot read a checkpoint", rc);
+  if (rc == SQLITE_DONE) return {};
+  const auto* p = static_cast<const unsigned char*>(sqlite3_column_blob(read_checkpoint_, 0));
+  return {p, p + sqlite3_column_bytes(read_checkpoint_, 0)};
+}
+
+std::vector<double> StateStore::read_rows(const std::string& id, RowKind kind, long from, long to,
+                                          std::size_t width, long& first) {
+  // Newest first, back from `to` until a gap or `from`; then put in order.
+  std::vector<std::vector<double>> pieces;
+  first = to;
+  Bound b(read_rows_);
+  b(id)(static_cast<long>(kind))(to)(from);
+  int rc;
+  while ((rc = sqlite3_step(read_rows_)) == SQLITE_ROW && first > from) {
+    const long k0 = sqlite3_column_int64(read_rows_, 0), n = sqlite3_column_int64(read_rows_, 1);
+    const auto bytes = static_cast<std::size_t>(sqlite3_column_bytes(read_rows_, 2));
+    if (n <= 0 || k0 + n < first || width == 0 || width > kMaxRowWidth ||
+        bytes != static_cast<std::size_t>(n) * width * 8)
+      break;  // a gap, or a block that is not what it says
+    const long lo = std::max(k0, from), hi = std::min(k0 + n, first);
+    const auto* p = static_cast<const unsigned char*>(sqlite3_column_blob(read_rows_, 2));
+    std::vector<double> piece;
+    decode_values(p + static_cast<std::size_t>(lo - k0) * width * 8,
+                  static_cast<std::size_t>(hi - lo) * width, piece);
+    pieces.push_back(std::move(piece));
+    first = lo;
+  }
+  if (rc != SQLITE_ROW && rc != SQLITE_DONE) fail("cannot read samples", rc);
+  std::vector<double> out;
+  for (auto it = pieces.rbegin(); it != pieces.rend(); ++it)
+    out.insert(out.end(), it->begin(), it->end());
+  return out;
 }
 
 void StateStore::delete_session(const std::string& id) {
@@ -375,9 +526,12 @@ void StateStore::delete_session(const std::string& id) {
       b(id);
       run(delete_commands_, "cannot delete commands");
     }
-    Bound b(delete_session_);
-    b(id);
-    run(delete_session_, "cannot delete session");
+    {
+      Bound b(delete_session_);
+      b(id);
+      run(delete_session_, "cannot delete session");
+    }
+    delete_kept(id);
   } catch (...) {
     if (own) rollback();
     throw;
@@ -456,8 +610,34 @@ std::vector<StoredSession> StateStore::load() {
   }
   sqlite3_finalize(st);
   if (rc != SQLITE_DONE) fail("cannot read commands", rc);
+  load_checkpoints(out, index);
   add_wal_losses(out);
   return out;
+}
+
+void StateStore::load_checkpoints(std::vector<StoredSession>& out,
+                                  const std::map<std::string, std::size_t>& index) {
+  sqlite3_stmt* st = prepare(
+      "SELECT session, k, commands, history_from FROM checkpoints ORDER BY session, k DESC");
+  int rc;
+  while ((rc = sqlite3_step(st)) == SQLITE_ROW) {
+    auto it = index.find(text(st, 0));
+    if (it == index.end()) continue;
+    out[it->second].checkpoints.push_back(
+        {sqlite3_column_int64(st, 1), sqlite3_column_int64(st, 2), sqlite3_column_int64(st, 3)});
+  }
+  sqlite3_finalize(st);
+  if (rc != SQLITE_DONE) fail("cannot read checkpoints", rc);
+  st = prepare("SELECT session, kind, max(k0 + n) FROM blocks GROUP BY session, kind");
+  while ((rc = sqlite3_step(st)) == SQLITE_ROW) {
+    auto it = index.find(text(st, 0));
+    if (it == index.end()) continue;
+    const long kind = sqlite3_column_int64(st, 1), end = sqlite3_column_int64(st, 2);
+    StoredSession& s = out[it->second];
+    (kind == static_cast<long>(RowKind::samples) ? s.samples_end : s.history_end) = end;
+  }
+  sqlite3_finalize(st);
+  if (rc != SQLITE_DONE) fail("cannot read the samples kept", rc);
 }
 
 void StateStore::add_wal_losses(std::vector<StoredSession>& out) const {

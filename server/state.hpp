@@ -1,14 +1,18 @@
 // The service's durable state: one SQLite database in the state folder that holds, per session,
 // its scenario document, pace and command log (with the step at which each command took effect)
 // and, once it ends, its result. A session comes back after a restart by replaying its document
-// and log (api/replay.hpp), so nothing else about a running session needs to be stored.
+// and log (api/replay.hpp); so that it need not replay from the start, a running session also
+// has checkpoints (api::LiveSession::checkpoint, the newest two) and its retained samples and
+// the engine's clean history in blocks of rows, from which the one replay starts is restored.
 //
 // Single-threaded: the service calls it from its stepper thread only.
 #pragma once
 
 #include <filesystem>
+#include <map>
 #include <memory>
 #include <optional>
+#include <span>
 #include <stdexcept>
 #include <string>
 #include <vector>
@@ -41,6 +45,17 @@ struct StoredCommand {
   std::string key;      // the Idempotency-Key it came with, or empty
 };
 
+// A checkpoint's row, without its bytes (StateStore::read_checkpoint).
+struct StoredCheckpoint {
+  long k = 0;             // the step it was taken at
+  long commands = 0;      // the commands applied by then
+  long history_from = 0;  // the first step of the engine's clean history it needs
+};
+
+// The kinds of rows kept in blocks: a session's retained samples (api::SampleStore's rows) and
+// the engine's clean channel history (engine::Session::history_rows).
+enum class RowKind { samples = 0, history = 1 };
+
 struct StoredSession {
   std::string id;
   std::string name;
@@ -57,8 +72,10 @@ struct StoredSession {
   // ended session comes back without being run again.
   std::string result;
   std::string description;
-  std::string log;                      // the command log with answers
-  std::vector<StoredCommand> commands;  // by seq
+  std::string log;                            // the command log with answers
+  std::vector<StoredCommand> commands;        // by seq
+  std::vector<StoredCheckpoint> checkpoints;  // newest first
+  long samples_end = 0, history_end = 0;      // the step after the last row kept of each kind
   // What a damaged WAL took (StateStore::wal_damage()): its commands committed after the
   // damaged frame, by seq, which SQLite dropped; a later step reached stored there (-1: none);
   // `vanished`: the session itself was stored only there (its fields come from the dropped
@@ -74,6 +91,8 @@ class StateStore {
   // PRAGMA application_id: "TGRD", so that another program's SQLite file is recognised.
   static constexpr int kApplicationId = 0x54475244;
   static constexpr int kSchemaVersion = 1;
+  // Every row of a block is this many values at most: a longer one is refused as damaged.
+  static constexpr std::size_t kMaxRowWidth = 4096;
 
   // Opens DIR/tubeguard.db, creating the folder and an empty database if need be. Throws
   // UnusableStore for a file that is corrupt or not ours, StoreError for anything else (no
@@ -101,6 +120,20 @@ class StateStore {
   void put_result(const std::string& id, const std::string& state, long k,
                   const std::string& result, const std::string& description,
                   const std::string& log);
+  // The rows of steps [k0, k0 + n) of one kind, `width` values each (n * width values).
+  void append_rows(const std::string& id, RowKind kind, long k0, long n,
+                   std::span<const double> values);
+  void put_checkpoint(const std::string& id, const StoredCheckpoint& c,
+                      std::span<const unsigned char> bytes);
+  // Deletes the checkpoints before step `checkpoints_before`, and the rows of steps before
+  // `samples_before` and `history_before` of each kind.
+  void prune(const std::string& id, long checkpoints_before, long samples_before,
+             long history_before);
+  std::vector<unsigned char> read_checkpoint(const std::string& id, long k);
+  // The rows of steps [from, to) of one kind, `width` values each, as far back from `to` as
+  // they are kept without a gap: the first step read in `first` (to when none is).
+  std::vector<double> read_rows(const std::string& id, RowKind kind, long from, long to,
+                                std::size_t width, long& first);
   void delete_session(const std::string& id);
   // Every session, oldest first, each with its commands by seq; after them, those that a
   // damaged WAL took whole (`vanished`).
@@ -130,6 +163,10 @@ class StateStore {
   // Steps of open(): the schema made or checked (in the open transaction), WAL, the statements.
   void check_schema();
   void add_key_column();
+  void add_checkpoint_tables();
+  void delete_kept(const std::string& id);  // its checkpoints and blocks
+  void load_checkpoints(std::vector<StoredSession>& out,
+                        const std::map<std::string, std::size_t>& index);
   void use_wal();
   void prepare_statements();
   void inspect_wal(std::size_t page, int reserved);
@@ -147,6 +184,14 @@ class StateStore {
   sqlite3_stmt* put_result_ = nullptr;
   sqlite3_stmt* delete_commands_ = nullptr;
   sqlite3_stmt* delete_session_ = nullptr;
+  sqlite3_stmt* append_rows_ = nullptr;
+  sqlite3_stmt* put_checkpoint_ = nullptr;
+  sqlite3_stmt* read_checkpoint_ = nullptr;
+  sqlite3_stmt* read_rows_ = nullptr;
+  sqlite3_stmt* prune_checkpoints_ = nullptr;
+  sqlite3_stmt* prune_rows_ = nullptr;
+  sqlite3_stmt* delete_checkpoints_ = nullptr;
+  sqlite3_stmt* delete_rows_ = nullptr;
   sqlite3_stmt* begin_ = nullptr;
   sqlite3_stmt* commit_ = nullptr;
   sqlite3_stmt* rollback_ = nullptr;

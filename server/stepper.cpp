@@ -22,6 +22,8 @@ std::vector<std::shared_ptr<Service::Entry>> Service::entries_of(const Stepper* 
 void Service::stepper(Stepper& st) {
   std::vector<std::shared_ptr<Entry>> entries;
   for (;;) {
+    // One session brought back a round, so that those already back keep their pace.
+    if (!st.recovering.empty() && !stopping()) recover_next(st);
     std::deque<Task> tasks;
     {
       std::lock_guard lock(st.m);
@@ -42,7 +44,7 @@ void Service::stepper(Stepper& st) {
     }
     entries.clear();  // a deleted session's engine is freed now, not a round later
     std::unique_lock lock(st.m);
-    if (!st.tasks.empty() || stopping_) continue;
+    if (!st.tasks.empty() || stopping_ || !st.recovering.empty()) continue;
     const double delay = wake - now_s();
     if (delay > 0)
       st.cv.wait_for(lock, std::chrono::duration<double>(delay),
@@ -96,7 +98,7 @@ bool Service::step_sessions(const std::vector<std::shared_ptr<Entry>>& entries, 
   for (const auto& ep : entries) {
     if (stopping()) break;
     Entry& e = *ep;
-    if (!e.live) continue;  // ended before a restart
+    if (!e.live || e.recovering) continue;  // ended before a restart, or not yet back
     std::unique_lock lock(e.m);
     if (!due(e, now, wake)) continue;
     ++stepping_;

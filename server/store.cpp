@@ -4,6 +4,7 @@
 #include <chrono>
 #include <cmath>
 #include <limits>
+#include <mutex>
 #include <stdexcept>
 
 #include "api/replay.hpp"
@@ -15,10 +16,14 @@ namespace tubeguard::server {
 
 using nlohmann::json;
 
+// The totals of a start's recovery, added to by the steppers as they bring sessions back.
 struct Service::Recovery {
+  std::mutex m;
   double t0 = now_s();
   double told = t0;  // when on_recovering was last called
   long running = 0, ended = 0, dropped = 0, lost = 0, damaged = 0, steps = 0, commands = 0;
+  long from_checkpoints = 0;  // restored from a checkpoint rather than replayed from the start
+  long pending = 0;           // still to bring back
 };
 
 void Service::store_session(Entry& e, const json& doc, bool run) {
@@ -64,26 +69,99 @@ void Service::keep_end(const EndRecord& r) {
   }
 }
 
-void Service::keep_progress(const std::vector<std::shared_ptr<Entry>>& entries) {
+// What keep_progress stores of one session, read under its lock.
+struct Service::Progress {
+  Entry* e = nullptr;
+  std::string id;
+  long k = 0;
+  long samples_k0 = 0, history_k0 = 0;  // the first step of the rows below
+  std::vector<double> samples, history;
+  long sample_width = 1, history_width = 1;
+  std::vector<unsigned char> checkpoint;  // empty: none this time
+  StoredCheckpoint taken;
+};
+
+std::optional<Service::Progress> Service::progress_of(Entry& e, bool final) {
+  const api::LiveSession& live = *e.live;
+  Progress p;
+  p.e = &e;
+  p.id = live.id();
+  p.k = live.k();
+  if (!e.run) {  // a run is not taken back after a restart
+    p.sample_width = live.sample_width();
+    p.history_width = live.history_width();
+    p.samples_k0 = live.sample_rows(e.rows_kept, p.samples);
+    p.history_k0 = live.history_rows(e.history_kept, p.history);
+    if (p.k > e.newest.k && (final || p.k - std::max(e.newest.k, 0L) >= options_.checkpoint_steps))
+      p.checkpoint = live.checkpoint();
+  }
+  if (p.checkpoint.size() > options_.max_checkpoint_bytes) {
+    if (!e.checkpoint_refused)
+      log::warning(
+          "checkpoint too large to store: a restart replays this session from an older "
+          "one or from the start",
+          {{"session", p.id}, {"bytes", p.checkpoint.size()}, {"k", p.k}});
+    e.checkpoint_refused = true;
+    p.checkpoint.clear();
+  }
+  if (!p.checkpoint.empty()) {
+    const auto info = api::LiveSession::checkpoint_info(p.checkpoint);
+    p.taken = {info.k, info.commands, info.history_from};
+  }
+  if (p.k == e.kept_k && p.samples.empty() && p.history.empty() && p.checkpoint.empty())
+    return std::nullopt;
+  return p;
+}
+
+// In the open transaction. With a new checkpoint, what only checkpoints older than the one
+// before it needed goes: the two newest are kept (if the newest cannot be read back, the other
+// is used), with the samples of the window before the older and the history it starts from.
+void Service::store_progress(const Progress& p) {
+  store_->set_progress(p.id, p.k);
+  if (!p.samples.empty())
+    store_->append_rows(p.id, RowKind::samples, p.samples_k0,
+                        static_cast<long>(p.samples.size()) / p.sample_width, p.samples);
+  if (!p.history.empty())
+    store_->append_rows(p.id, RowKind::history, p.history_k0,
+                        static_cast<long>(p.history.size()) / p.history_width, p.history);
+  if (p.checkpoint.empty()) return;
+  store_->put_checkpoint(p.id, p.taken, p.checkpoint);
+  const StoredCheckpoint& keep = p.e->newest.k >= 0 ? p.e->newest : p.taken;
+  store_->prune(p.id, keep.k, keep.k - static_cast<long>(options_.max_samples), keep.history_from);
+}
+
+void Service::kept_progress(const Progress& p) {
+  Entry& e = *p.e;
+  e.kept_k = p.k;
+  if (!p.samples.empty())
+    e.rows_kept = p.samples_k0 + static_cast<long>(p.samples.size()) / p.sample_width;
+  if (!p.history.empty())
+    e.history_kept = p.history_k0 + static_cast<long>(p.history.size()) / p.history_width;
+  if (p.checkpoint.empty()) return;
+  e.previous = e.newest;
+  e.newest = p.taken;
+}
+
+void Service::keep_progress(const std::vector<std::shared_ptr<Entry>>& entries, bool final) {
   if (!store_) return;
-  std::vector<std::pair<std::string, long>> moved;
+  std::vector<Progress> moved;
   for (const auto& e : entries) {
-    if (!e->kept || e->end_kept || !e->live) continue;
+    if (!e->kept || e->end_kept || !e->live || e->recovering) continue;
     std::lock_guard lock(e->m);
-    if (e->live->k() == e->kept_k) continue;
-    e->kept_k = e->live->k();
-    moved.emplace_back(e->live->id(), e->kept_k);
+    if (auto p = progress_of(*e, final)) moved.push_back(std::move(*p));
   }
   if (moved.empty()) return;
   std::lock_guard l(store_m_);
   try {
     store_->begin();  // one transaction, one disk sync, for every session
-    for (const auto& [id, k] : moved) store_->set_progress(id, k);
+    for (const Progress& p : moved) store_progress(p);
     store_->commit();
   } catch (const StoreError& ex) {
     store_->rollback();
     log::error("cannot store the steps reached", {{"error", ex.what()}});
+    return;  // the same rows are tried again next time
   }
+  for (const Progress& p : moved) kept_progress(p);
 }
 
 bool Service::forget(const std::string& id) {
@@ -221,8 +299,15 @@ Plan plan(const StoredSession& s, const Limit& limit) {
 
 }  // namespace
 
+// The rows of a running session kept for its stepper, which brings it back.
+struct Service::Recovering {
+  StoredSession s;
+  Plan p;
+};
+
 void Service::recover() {
-  Recovery r;
+  recovery_ = std::make_shared<Recovery>();
+  Recovery& r = *recovery_;
   const std::vector<StoredSession> stored = store_->load();
   log_wal_damage(stored);
   for (const StoredSession& s : stored) {
@@ -233,6 +318,7 @@ void Service::recover() {
       continue;
     }
     std::shared_ptr<Entry> e;
+    std::shared_ptr<Recovering> rec;
     try {
       if (s.vanished) {
         e = recover_vanished(s, r);
@@ -240,7 +326,7 @@ void Service::recover() {
         e = recover_ended(s);
         ++r.ended;
       } else {
-        e = recover_running(s, r);
+        e = recover_running(s, r, rec);
       }
       e->kept = true;
     } catch (const std::exception& ex) {
@@ -252,7 +338,13 @@ void Service::recover() {
     if (e->live) e->stepper = pick_stepper(*e->live);
     sessions_[s.id] = e;
     if (e->run) runs_.push_back(s.id);
+    if (rec) steppers_[e->stepper]->recovering.emplace_back(e, rec);
   }
+  if (r.pending == 0) log_recovered();
+}
+
+void Service::log_recovered() {
+  const Recovery& r = *recovery_;
   log::info("sessions recovered", {{"state_db", store_->path().string()},
                                    {"sessions", r.running + r.ended},
                                    {"running", r.running},
@@ -260,6 +352,7 @@ void Service::recover() {
                                    {"damaged", r.damaged},
                                    {"runs_dropped", r.dropped},
                                    {"not_recovered", r.lost},
+                                   {"from_checkpoints", r.from_checkpoints},
                                    {"replayed_steps", r.steps},
                                    {"replayed_commands", r.commands},
                                    {"replay_ms", std::round((now_s() - r.t0) * 1000.0)}});
@@ -305,16 +398,14 @@ std::shared_ptr<Service::Entry> Service::recover_ended(const StoredSession& s) {
 
 namespace {
 
-// Replays what `p` keeps of a stored session; a command the session refuses stops it there.
-void replay_plan(api::LiveSession& live, const StoredSession& s, Plan& p,
-                 const std::function<void(const std::string&)>& on_recovering, double& told) {
+// Replays the commands of `p` from `from` on (those before it are the checkpoint's); a command
+// the session refuses stops it there.
+void replay_plan(api::LiveSession& live, const StoredSession& s, Plan& p, std::size_t from,
+                 const std::function<void(long)>& progress) {
   try {
-    api::replay(live, p.commands, p.target, [&](long k) {
-      if (!on_recovering || now_s() - told < 5.0) return;
-      told = now_s();
-      on_recovering("replaying session " + s.id + ": step " + std::to_string(k) + " of " +
-                    std::to_string(p.target));
-    });
+    const std::vector<api::LoggedCommand> after(p.commands.begin() + static_cast<long>(from),
+                                                p.commands.end());
+    api::replay(live, after, p.target, progress);
     // A step command answered before the crash said where its steps ended, and the progress
     // stored may lag it: its steps, all determined unless a command was lost, are run now.
     if (p.commands_complete)
@@ -327,31 +418,163 @@ void replay_plan(api::LiveSession& live, const StoredSession& s, Plan& p,
   }
 }
 
+// Whether checkpoint c can start the replay of `p`: before its target, and taken between the
+// commands that fit (the ones before it all replayable, the next at or after its step).
+bool fits(const StoredCheckpoint& c, const Plan& p) {
+  const auto n = static_cast<std::size_t>(c.commands);
+  if (c.k < 0 || c.k > p.target || c.commands < 0 || n > p.commands.size()) return false;
+  if (n > 0 && p.commands[n - 1].k > c.k) return false;
+  return n == p.commands.size() || p.commands[n].k >= c.k;
+}
+
+json recovering_snapshot(const api::LiveSession& live, long target) {
+  const std::string self = "/v1/sessions/" + live.id();
+  return {{"id", live.id()},
+          {"name", live.scenario().name},
+          {"state", "recovering"},
+          {"pace", api::pace_json(live.pace())},
+          {"k", target},
+          {"t", engine::step_time(target, live.dt())},
+          {"dt", live.dt()},
+          {"steps", live.scenario().steps > 0 ? json(live.scenario().steps) : json(nullptr)},
+          {"links", {{"self", self}}}};
+}
+
 }  // namespace
 
-std::shared_ptr<Service::Entry> Service::recover_running(const StoredSession& s, Recovery& r) {
+std::shared_ptr<Service::Entry> Service::recover_running(const StoredSession& s, Recovery& r,
+                                                         std::shared_ptr<Recovering>& rec) {
   auto e = make_entry(s.id, json::parse(s.document), false);
-  api::LiveSession& live = *e->live;
-  Plan p = plan(s, step_limit(live.scenario()));
-  replay_plan(live, s, p, options_.on_recovering, r.told);
-  const std::size_t replayed = live.commands().size();
-  for (std::size_t i = 0; i < replayed && i < s.commands.size(); ++i)
-    e->remember(s.commands[i].key, s.commands[i].seq, options_.max_idempotency_keys);
-  r.steps += live.k();
-  r.commands += static_cast<long>(replayed);
-  live.set_recovery(
-      {{"replayed_steps", live.k()}, {"commands_replayed", replayed}, {"lost", p.lost}});
+  rec = std::make_shared<Recovering>(Recovering{s, plan(s, step_limit(e->live->scenario()))});
+  e->recovering = true;
+  {
+    std::lock_guard lock(e->snap_m);
+    e->snapshot = text(recovering_snapshot(*e->live, rec->p.target));
+  }
+  e->kept_k = s.progress;
+  ++r.pending;
+  return e;
+}
+
+void Service::recover_next(Stepper& st) {
+  auto [e, rec] = std::move(st.recovering.front());
+  st.recovering.pop_front();
+  ++stepping_;  // campaign runners give way, as to a step
+  try {
+    bring_back(*e, *rec);
+  } catch (const engine::Interrupted&) {
+    --stepping_;
+    return;  // shutting down: left as stored, to be brought back at the next start
+  }
+  --stepping_;
+  recovered(e, *rec);
+}
+
+void Service::bring_back(Entry& e, Recovering& rec) {
+  const StoredSession& s = rec.s;
+  Plan& p = rec.p;
+  const std::size_t from = restore_newest(e, rec);
+  std::lock_guard lock(e.m);
+  api::LiveSession& live = *e.live;
+  const long k0 = live.k();
+  Recovery& r = *recovery_;
+  replay_plan(live, s, p, from, [&](long k) {
+    std::lock_guard l(r.m);
+    if (!options_.on_recovering || now_s() - r.told < 5.0) return;
+    r.told = now_s();
+    options_.on_recovering("replaying session " + s.id + ": step " + std::to_string(k) + " of " +
+                           std::to_string(p.target));
+  });
+  const std::size_t applied = live.commands().size();
+  for (std::size_t i = 0; i < applied && i < s.commands.size(); ++i)
+    e.remember(s.commands[i].key, s.commands[i].seq, options_.max_idempotency_keys);
+  live.set_recovery({{"replayed_steps", live.k() - k0},
+                     {"commands_replayed", applied - from},
+                     {"checkpoint_k", e.newest.k >= 0 ? json(e.newest.k) : json(nullptr)},
+                     {"lost", p.lost}});
+  {
+    std::lock_guard l(r.m);
+    r.steps += live.k() - k0;
+    r.commands += static_cast<long>(applied - from);
+    r.from_checkpoints += e.newest.k >= 0 ? 1 : 0;
+  }
   if (!p.failure.empty()) {
-    // Shown as failed where it stopped, so that it can be looked at and deleted.
-    ++r.damaged;
+    {
+      std::lock_guard l(r.m);
+      ++r.damaged;
+    }
     log::error("session not recovered as stored",
                {{"session", s.id}, {"error", p.failure}, {"lost", p.lost}});
     live.fail("cannot be recovered after a restart: " + p.failure);
   } else if (!p.lost.empty()) {
     log::warning("session recovered with losses", {{"session", s.id}, {"lost", p.lost}});
   }
-  e->kept_k = s.progress;
-  return settle(e, r);
+  e.rows_kept = std::max(s.samples_end, k0);
+  e.history_kept = std::max(s.history_end, k0);
+}
+
+std::size_t Service::restore_newest(Entry& e, Recovering& rec) {
+  for (const StoredCheckpoint& c : rec.s.checkpoints) {  // newest first
+    if (!fits(c, rec.p)) continue;
+    std::string why;
+    if (restore_from(e, rec.s, c, why)) {
+      e.newest = c;
+      return static_cast<std::size_t>(c.commands);
+    }
+    log::warning("checkpoint not used: the session is replayed from an older one or the start",
+                 {{"session", rec.s.id}, {"k", c.k}, {"error", why}});
+    std::lock_guard lock(e.m);
+    e.live = make_live(rec.s.id, json::parse(rec.s.document), false);  // as it was made
+  }
+  return 0;
+}
+
+// Reads checkpoint c and the rows it needs, and restores e.live from them; false, and why, if
+// they cannot be read back whole.
+bool Service::restore_from(Entry& e, const StoredSession& s, const StoredCheckpoint& c,
+                           std::string& why) {
+  const api::LiveSession& live = *e.live;
+  const long window = std::min(c.k, static_cast<long>(options_.max_samples));
+  std::vector<unsigned char> bytes;
+  std::vector<double> samples, history;
+  long samples_from = 0, history_from = 0;
+  {
+    std::lock_guard l(store_m_);
+    bytes = store_->read_checkpoint(s.id, c.k);
+    samples = store_->read_rows(s.id, RowKind::samples, c.k - window, c.k,
+                                static_cast<std::size_t>(live.sample_width()), samples_from);
+    history = store_->read_rows(s.id, RowKind::history, c.history_from, c.k,
+                                static_cast<std::size_t>(live.history_width()), history_from);
+  }
+  if (history_from != c.history_from) {
+    why = "the engine's history it needs is not kept whole (from step " +
+          std::to_string(history_from) + ", not " + std::to_string(c.history_from) + ")";
+    return false;
+  }
+  if (samples_from != c.k - window)
+    log::warning("retained samples not kept whole: those before are counted as dropped",
+                 {{"session", s.id}, {"from", samples_from}, {"expected", c.k - window}});
+  try {
+    const auto info = api::LiveSession::checkpoint_info(bytes);
+    if (info.k != c.k || info.commands != c.commands || info.history_from != c.history_from)
+      throw engine::CheckpointError("session checkpoint: not the one its row describes");
+    std::lock_guard lock(e.m);
+    e.live->restore(bytes, samples, history);
+  } catch (const engine::CheckpointError& ex) {
+    why = ex.what();
+    return false;
+  }
+  return true;
+}
+
+// Publishes a session brought back and, if it has ended, stores its end; the last one back
+// logs the totals.
+void Service::recovered(const std::shared_ptr<Entry>& e, Recovering&) {
+  Recovery& r = *recovery_;
+  settle(e, r);
+  e->recovering = false;
+  std::lock_guard l(r.m);
+  if (--r.pending == 0) log_recovered();
 }
 
 // One that a damaged WAL took whole, its document read back from the dropped frames: shown
@@ -366,8 +589,10 @@ std::shared_ptr<Service::Entry> Service::recover_vanished(const StoredSession& s
           {"reason", std::string("the session was ") + kAfterDamage +
                          ", which SQLite drops; its document was read back from there"}});
   wal_losses(s, p);
-  e->live->set_recovery({{"replayed_steps", 0}, {"commands_replayed", 0}, {"lost", p.lost}});
-  ++r.damaged;
+  e->live->set_recovery({{"replayed_steps", 0},
+                         {"commands_replayed", 0},
+                         {"checkpoint_k", nullptr},
+                         {"lost", p.lost}});
   log::error("session not recovered as stored",
              {{"session", s.id}, {"error", p.failure}, {"lost", p.lost}});
   e->live->fail("cannot be recovered after a restart: " + p.failure);
@@ -375,20 +600,28 @@ std::shared_ptr<Service::Entry> Service::recover_vanished(const StoredSession& s
     std::lock_guard l(store_m_);
     store_->put_session(s.id, s.name, s.document, s.pace, s.created, s.run);
   }
+  {
+    std::lock_guard l(r.m);
+    ++r.damaged;
+  }
   return settle(e, r);
 }
 
 // Publishes a recovered session's events from now on and, if it has ended, stores its end.
 std::shared_ptr<Service::Entry> Service::settle(const std::shared_ptr<Entry>& e, Recovery& r) {
-  watch(*e);
-  const auto st = e->live->state();
-  if (st == api::State::finished || st == api::State::failed) {
+  std::optional<EndRecord> end;
+  bool ended = false;
+  {
+    std::lock_guard lock(e->m);
+    watch(*e);
+    const auto st = e->live->state();
+    ended = st == api::State::finished || st == api::State::failed;
     e->kept = true;
-    if (auto end = end_record(*e)) keep_end(*end);
-    ++r.ended;
-  } else {
-    ++r.running;
+    if (ended) end = end_record(*e);
   }
+  if (end) keep_end(*end);  // the store's lock is never taken under an entry's
+  std::lock_guard l(r.m);
+  ++(ended ? r.ended : r.running);
   return e;
 }
 

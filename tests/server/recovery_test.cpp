@@ -51,7 +51,7 @@ json max_doc(int i) {
              {"start", 6.0},
              {"end", 9.0},
              {"profile", {{"type", "bias"}, {"value", 0.05}}}}}},
-          {"duration", 100.0},
+          {"duration", 300.0},
           {"pace", "max"}};
 }
 
@@ -162,8 +162,19 @@ class RecoveryTest : public ::testing::Test {
     a.insert(a.end(), {"--log-format", "json"});
     return a;
   }
-  void start(ServerProcess& p) {
-    ASSERT_TRUE(p.start(args(), 300s)) << "the server did not start; stderr:\n" << p.stderr_text();
+  void start(ServerProcess& p, const std::vector<std::string>& extra = {}) {
+    std::vector<std::string> a = args();
+    a.insert(a.end(), extra.begin(), extra.end());
+    ASSERT_TRUE(p.start(a, 300s)) << "the server did not start; stderr:\n" << p.stderr_text();
+  }
+  // Running sessions are brought back after the server listens: until then each is
+  // "recovering". Waits for the health check to count none.
+  static void wait_recovered(HttpClient& c, std::chrono::seconds timeout = 300s) {
+    const auto deadline = Clock::now() + timeout;
+    while (c.get("/v1/health").json_body().value("recovering", -1L) != 0 && Clock::now() < deadline)
+      std::this_thread::sleep_for(10ms);
+    ASSERT_EQ(c.get("/v1/health").json_body().value("recovering", -1L), 0)
+        << "sessions still recovering";
   }
 
   json wait_finished(HttpClient& c, const std::string& id, std::chrono::seconds timeout) {
@@ -187,6 +198,9 @@ struct Ack {
 
 TEST_F(RecoveryTest, AfterSigkillEveryAcknowledgedCommandIsBackAndSamplesEqualASoloRun) {
   constexpr int kManual = 2, kMax = 2;
+  // Checkpoints often enough that the sessions at pace "max" have several by the kill: each
+  // comes back from its newest, and replays only the steps after it.
+  const std::vector<std::string> every50 = {"--checkpoint-steps", "50"};
   // The kill comes once this many commands were acknowledged, all sessions together, and the
   // sessions at pace "max" have gone this far (so that the replay has real work).
   constexpr long kKillAfter = 60, kMaxReached = 200;
@@ -201,7 +215,7 @@ TEST_F(RecoveryTest, AfterSigkillEveryAcknowledgedCommandIsBackAndSamplesEqualAS
   json finished_result;
   {
     ServerProcess server;
-    start(server);
+    start(server, every50);
     HttpClient c(server.port());
     // One that ends before the kill, and one deleted before it: neither may change.
     const HttpResponse f =
@@ -253,6 +267,9 @@ TEST_F(RecoveryTest, AfterSigkillEveryAcknowledgedCommandIsBackAndSamplesEqualAS
       return true;
     };
     while ((acknowledged < kKillAfter || !far_enough()) && !odd) std::this_thread::sleep_for(5ms);
+    // Every stepper stores its sessions' progress once a second, with a checkpoint when 50
+    // steps or more have passed since the last: by now one of each is past kMaxReached - 50.
+    std::this_thread::sleep_for(1200ms);
     // Mid-flight: every client has a command on its way.
     const auto status = server.signal_and_wait(SIGKILL, 10s);
     for (auto& t : clients) t.join();
@@ -262,9 +279,10 @@ TEST_F(RecoveryTest, AfterSigkillEveryAcknowledgedCommandIsBackAndSamplesEqualAS
 
   ServerProcess server;
   const auto t0 = Clock::now();
-  start(server);
-  const double restart_s = std::chrono::duration<double>(Clock::now() - t0).count();
+  start(server, every50);
   HttpClient c(server.port());
+  wait_recovered(c);
+  const double restart_s = std::chrono::duration<double>(Clock::now() - t0).count();
   const std::string log_text = server.stderr_text();
 
   // Gone stays gone; finished stays finished, with its result.
@@ -274,7 +292,7 @@ TEST_F(RecoveryTest, AfterSigkillEveryAcknowledgedCommandIsBackAndSamplesEqualAS
   EXPECT_EQ(comparable(c.get("/v1/sessions/" + finished_id + "/result").json_body()),
             comparable(finished_result));
 
-  long acknowledged = 0, recovered = 0, running = 0;
+  long acknowledged = 0, recovered = 0, running = 0, progress = 0, max_running = 0;
   std::string reached;
   std::vector<json> logs(n);
   for (std::size_t i = 0; i < n; ++i) {
@@ -282,6 +300,18 @@ TEST_F(RecoveryTest, AfterSigkillEveryAcknowledgedCommandIsBackAndSamplesEqualAS
     ASSERT_TRUE(d.is_object() && d.contains("state")) << d.dump();
     if (d["state"] == "running" || d["state"] == "paused") ++running;
     reached += (reached.empty() ? "" : ", ") + std::to_string(d.value("k", -1L));
+    const json rec = d.value("recovery", json::object());
+    const json ck = rec.value("checkpoint_k", json());
+    progress += rec.value("replayed_steps", 0L) + (ck.is_number() ? ck.get<long>() : 0L);
+    if (i >= static_cast<std::size_t>(kManual) && d.contains("recovery")) {
+      // Past kMaxReached steps, with a checkpoint stored at every progress write 50 steps or
+      // more past the last: restored from the newest, and replayed from there (to the last
+      // command, which may lie up to a second of steps past the progress stored).
+      ++max_running;
+      ASSERT_TRUE(ck.is_number()) << d.dump();
+      EXPECT_GE(ck.get<long>(), kMaxReached - 50) << d.dump();
+      EXPECT_GE(rec.value("replayed_steps", -1L), 0) << d.dump();
+    }
     const HttpResponse r = c.get("/v1/sessions/" + ids[i] + "/commands");
     ASSERT_EQ(r.status, 200) << r.describe();
     logs[i] = r.json_body()["commands"];
@@ -326,12 +356,18 @@ TEST_F(RecoveryTest, AfterSigkillEveryAcknowledgedCommandIsBackAndSamplesEqualAS
   std::smatch m;
   const bool found = std::regex_search(
       log_text, m,
-      std::regex(R"(sessions recovered.* replay_ms=([0-9.]+).* replayed_steps=(\d+))"));
-  EXPECT_TRUE(found) << log_text;
+      std::regex(
+          R"(sessions recovered.* from_checkpoints=(\d+).* replay_ms=([0-9.]+).* replayed_steps=(\d+))"));
+  ASSERT_TRUE(found) << log_text;
+  // The steps run at the restart are those after the checkpoints, fewer than the steps reached.
+  EXPECT_GE(max_running, 1) << "no session at pace max was still running at the kill";
+  EXPECT_GE(std::stol(m[1].str()), max_running) << log_text;
+  EXPECT_LT(std::stol(m[3].str()), progress) << log_text;
   std::cout << "recovery: " << n + 2 << " sessions (steps reached " << reached << "), "
             << acknowledged << " commands acknowledged, " << recovered
             << " recovered, restart took " << restart_s << " s"
-            << (found ? ", " + m[2].str() + " steps replayed in " + m[1].str() + " ms" : "")
+            << ", " << m[1].str() << " from a checkpoint, " << m[3].str() << " of " << progress
+            << " steps replayed in " << m[2].str() << " ms"
             << "\n";
 }
 
@@ -414,7 +450,7 @@ TEST_F(RecoveryTest, StoredProgressOrCommandsOutOfBoundsFailOnlyTheirSessionWith
   run_sql(db(), "UPDATE sessions SET progress = 100000000 WHERE id = '" + id["far"] +
                     "'; UPDATE sessions SET progress = -5 WHERE id = '" + id["negative"] +
                     "'; INSERT INTO commands (session, seq, k, command) VALUES ('" + id["late"] +
-                    "', 3, 999999, '{\"cmd\":\"ack_alarm\"}')");
+                    "', 3, 20000000, '{\"cmd\":\"ack_alarm\"}')");
 
   ServerProcess server;
   // The guard is only against a hang: what is left to replay is a hundred steps.
@@ -422,12 +458,13 @@ TEST_F(RecoveryTest, StoredProgressOrCommandsOutOfBoundsFailOnlyTheirSessionWith
                                                << server.stderr_text().substr(0, 4000);
   HttpClient c(server.port());
   EXPECT_EQ(c.get("/v1/health").status, 200);
+  wait_recovered(c);
   const std::vector<json> lines = log_lines(server.stderr_text());
 
   // role: the number its failure names, and the step it is replayed to: the commands that fit
   // and, when none is missing, the steps of the last (a step command's 5).
   const std::map<std::string, std::pair<std::string, long>> named = {
-      {"far", {"100000000", 25}}, {"negative", {"-5", 25}}, {"late", {"999999", 20}}};
+      {"far", {"100000000", 25}}, {"negative", {"-5", 25}}, {"late", {"20000000", 20}}};
   for (const auto& [role, expected] : named) {
     const auto& [number, k] = expected;
     const json d = c.get("/v1/sessions/" + id[role]).json_body();
@@ -453,13 +490,17 @@ TEST_F(RecoveryTest, StoredProgressOrCommandsOutOfBoundsFailOnlyTheirSessionWith
   EXPECT_EQ(late["recovery"]["lost"][0]["seq"], json::array({3}));
   EXPECT_EQ(c.get("/v1/sessions/" + id["late"] + "/commands").json_body()["commands"].size(), 3u);
 
-  // The sound session comes back as it was, byte for byte, and says how.
+  // The sound session comes back as it was, byte for byte, and says how: from the checkpoint
+  // the clean stop stored, with nothing to replay (the others' do not fit their sound rows).
   const Seen after = seen(c, id["intact"]);
   EXPECT_EQ(after.description, intact.description);
   EXPECT_EQ(after.commands, intact.commands);
   EXPECT_TRUE(after.csv == intact.csv) << first_difference(intact.csv, after.csv);
   const json r = c.get("/v1/sessions/" + id["intact"]).json_body().value("recovery", json());
-  EXPECT_EQ(r, json({{"replayed_steps", 25}, {"commands_replayed", 3}, {"lost", json::array()}}));
+  EXPECT_EQ(r, json({{"replayed_steps", 0},
+                     {"commands_replayed", 0},
+                     {"checkpoint_k", 25},
+                     {"lost", json::array()}}));
   EXPECT_TRUE(errors_of(lines, id["intact"]).empty()) << server.stderr_text();
 
   // Failed stays failed, with its reason, after another restart.
@@ -467,6 +508,7 @@ TEST_F(RecoveryTest, StoredProgressOrCommandsOutOfBoundsFailOnlyTheirSessionWith
   ServerProcess again;
   ASSERT_TRUE(again.start(json_args(), 120s)) << again.stderr_text();
   HttpClient c2(again.port());
+  wait_recovered(c2);
   const json far2 = c2.get("/v1/sessions/" + id["far"]).json_body();
   EXPECT_EQ(far2.value("state", ""), "failed");
   EXPECT_EQ(far2.value("failure", ""), far.value("failure", ""));
@@ -541,6 +583,7 @@ TEST_F(RecoveryTest, CommitsLostToADamagedWalAreNamedPerSessionInTheLogAndTheSes
   ASSERT_TRUE(server.start(json_args(), 120s)) << server.stderr_text();
   HttpClient c(server.port());
   EXPECT_EQ(c.get("/v1/health").status, 200);
+  wait_recovered(c);
   const std::vector<json> lines = log_lines(server.stderr_text());
   bool said = false;
   for (const json& l : lines)
@@ -623,6 +666,7 @@ TEST_F(RecoveryTest, ACommandRetriedWithItsIdempotencyKeyAfterAKillIsAppliedOnce
   ServerProcess server;
   start(server);
   HttpClient c(server.port());
+  wait_recovered(c);
   const std::string session = commands.substr(0, commands.size() - std::string("/commands").size());
   // The retry gets the step's answer, and the session stays where the one step took it.
   const HttpResponse again = post_keyed(c, commands, step, "step-1");
