@@ -5,6 +5,7 @@ find_package(Threads REQUIRED)
 find_package(Boost 1.74 REQUIRED)
 # Sessions survive a restart: their documents and command logs are kept in SQLite (state.cpp).
 find_package(SQLite3 REQUIRED)
+find_package(ZLIB REQUIRED)  # the blocks of samples kept are deflated
 
 # The OpenAPI document is compiled in, so the binary reads nothing from the tree at run time.
 set_property(DIRECTORY APPEND PROPERTY CMAKE_CONFIGURE_DEPENDS ${PROJECT_SOURCE_DIR}/api/openapi.yaml)
@@ -19,4 +20,4 @@ add_library(server_lib STATIC http.cpp uri.cpp render_worker.cpp log.cpp state.c
   streams.cpp metrics.cpp campaign.cpp campaigns.cpp campaign_routes.cpp ${CMAKE_CURRENT_BINARY_DIR}/generated/openapi.cpp)
 target_include_directories(server_lib PUBLIC ${PROJECT_SOURCE_DIR})
 target_link_libraries(server_lib PUBLIC api report render Boost::boost Threads::Threads
-  SQLite::SQLite3)
+  SQLite::SQLite3 ZLIB::ZLIB)

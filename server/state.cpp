@@ -1,6 +1,7 @@
 #include "server/state.hpp"
 
 #include <sqlite3.h>
+#include <zlib.h>
 
 #include <algorithm>
 #include <bit>
@@ -61,22 +62,37 @@ CREATE TABLE IF NOT EXISTS blocks (
 );
 )sql";
 
-// Rows as little-endian doubles (their 64-bit patterns).
+// A block's rows: little-endian doubles (their 64-bit patterns), deflated (zlib). Sample rows
+// shrink to about a third (constant columns, neighbouring values), so that several blocks of a
+// second's rows share a page.
 std::vector<unsigned char> encode_values(std::span<const double> values) {
-  std::vector<unsigned char> out(values.size() * 8);
+  std::vector<unsigned char> raw(values.size() * 8);
   for (std::size_t i = 0; i < values.size(); ++i) {
     const auto bits = std::bit_cast<std::uint64_t>(values[i]);
-    for (int b = 0; b < 8; ++b) out[i * 8 + b] = static_cast<unsigned char>(bits >> (8 * b));
+    for (int b = 0; b < 8; ++b) raw[i * 8 + b] = static_cast<unsigned char>(bits >> (8 * b));
   }
+  uLongf size = compressBound(static_cast<uLong>(raw.size()));
+  std::vector<unsigned char> out(size);
+  if (compress2(out.data(), &size, raw.data(), static_cast<uLong>(raw.size()), 1) != Z_OK)
+    throw StoreError("state database: cannot compress samples");
+  out.resize(size);
   return out;
 }
 
-void decode_values(const unsigned char* p, std::size_t n, std::vector<double>& out) {
-  for (std::size_t i = 0; i < n; ++i, p += 8) {
+// The `n` values of a block, or false if its bytes are not that (damaged).
+bool decode_values(const unsigned char* p, std::size_t bytes, std::size_t n,
+                   std::vector<double>& out) {
+  std::vector<unsigned char> raw(n * 8);
+  uLongf size = static_cast<uLongf>(raw.size());
+  if (uncompress(raw.data(), &size, p, static_cast<uLong>(bytes)) != Z_OK || size != raw.size())
+    return false;
+  out.reserve(out.size() + n);
+  for (std::size_t i = 0; i < n; ++i) {
     std::uint64_t bits = 0;
-    for (int b = 7; b >= 0; --b) bits = (bits << 8) | p[b];
+    for (int b = 7; b >= 0; --b) bits = (bits << 8) | raw[i * 8 + b];
     out.push_back(std::bit_cast<double>(bits));
   }
+  return true;
 }
 
 bool unusable(int rc) {
@@ -450,9 +466,17 @@ void StateStore::delete_kept(const std::string& id) {
 
 void StateStore::append_rows(const std::string& id, RowKind kind, long k0, long n,
                              std::span<const double> values) {
-  Bound b(append_rows_);
-  b(id)(static_cast<long>(kind))(k0)(n)(std::span<const unsigned char>(encode_values(values)));
-  run(append_rows_, "cannot store samples");
+  if (n <= 0) return;
+  const std::size_t width = values.size() / static_cast<std::size_t>(n);
+  for (long i = 0; i < n; i += kMaxBlockRows) {
+    const long rows = std::min(kMaxBlockRows, n - i);
+    const auto part =
+        values.subspan(static_cast<std::size_t>(i) * width, static_cast<std::size_t>(rows) * width);
+    Bound b(append_rows_);
+    b(id)(static_cast<long>(kind))(k0 +
+                                   i)(rows)(std::span<const unsigned char>(encode_values(part)));
+    run(append_rows_, "cannot store samples");
+  }
 }
 
 void StateStore::put_checkpoint(const std::string& id, const StoredCheckpoint& c,
@@ -499,15 +523,15 @@ std::vector<double> StateStore::read_rows(const std::string& id, RowKind kind, l
   while ((rc = sqlite3_step(read_rows_)) == SQLITE_ROW && first > from) {
     const long k0 = sqlite3_column_int64(read_rows_, 0), n = sqlite3_column_int64(read_rows_, 1);
     const auto bytes = static_cast<std::size_t>(sqlite3_column_bytes(read_rows_, 2));
-    if (n <= 0 || k0 + n < first || width == 0 || width > kMaxRowWidth ||
-        bytes != static_cast<std::size_t>(n) * width * 8)
+    const auto* p = static_cast<const unsigned char*>(sqlite3_column_blob(read_rows_, 2));
+    std::vector<double> block;
+    if (n <= 0 || n > kMaxBlockRows || k0 + n < first || width == 0 || width > kMaxRowWidth ||
+        !decode_values(p, bytes, static_cast<std::size_t>(n) * width, block))
       break;  // a gap, or a block that is not what it says
     const long lo = std::max(k0, from), hi = std::min(k0 + n, first);
-    const auto* p = static_cast<const unsigned char*>(sqlite3_column_blob(read_rows_, 2));
-    std::vector<double> piece;
-    decode_values(p + static_cast<std::size_t>(lo - k0) * width * 8,
-                  static_cast<std::size_t>(hi - lo) * width, piece);
-    pieces.push_back(std::move(piece));
+    const auto at = static_cast<std::ptrdiff_t>(static_cast<std::size_t>(lo - k0) * width);
+    pieces.emplace_back(block.begin() + at,
+                        block.begin() + at + static_cast<std::ptrdiff_t>((hi - lo) * width));
     first = lo;
   }
   if (rc != SQLITE_ROW && rc != SQLITE_DONE) fail("cannot read samples", rc);

@@ -91,8 +91,10 @@ class StateStore {
   // PRAGMA application_id: "TGRD", so that another program's SQLite file is recognised.
   static constexpr int kApplicationId = 0x54475244;
   static constexpr int kSchemaVersion = 1;
-  // Every row of a block is this many values at most: a longer one is refused as damaged.
-  static constexpr std::size_t kMaxRowWidth = 4096;
+  // Every row of a block is this many values at most, and a block this many rows: a larger one
+  // is refused as damaged.
+  static constexpr std::size_t kMaxRowWidth = 1024;
+  static constexpr long kMaxBlockRows = 4096;
 
   // Opens DIR/tubeguard.db, creating the folder and an empty database if need be. Throws
   // UnusableStore for a file that is corrupt or not ours, StoreError for anything else (no
@@ -120,7 +122,8 @@ class StateStore {
   void put_result(const std::string& id, const std::string& state, long k,
                   const std::string& result, const std::string& description,
                   const std::string& log);
-  // The rows of steps [k0, k0 + n) of one kind, `width` values each (n * width values).
+  // The rows of steps [k0, k0 + n) of one kind, values.size() / n values each, in blocks of at
+  // most kMaxBlockRows rows.
   void append_rows(const std::string& id, RowKind kind, long k0, long n,
                    std::span<const double> values);
   void put_checkpoint(const std::string& id, const StoredCheckpoint& c,

@@ -3,3 +3,7 @@ add_executable(bench_engine bench_engine.cpp)
 target_link_libraries(bench_engine PRIVATE tubeguard::engine process_tuning)
 
 add_subdirectory(render)
+
+# The state folder of 256 day-old sessions, for recovery/recovery.sh.
+add_executable(make_recovery_state recovery/make_state.cpp)
+target_link_libraries(make_recovery_state PRIVATE server_lib process_tuning)

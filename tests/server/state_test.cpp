@@ -10,10 +10,12 @@
 #include <unistd.h>
 
 #include <cstdlib>
+#include <cstring>
 #include <filesystem>
 #include <fstream>
 #include <iterator>
 #include <string>
+#include <vector>
 
 namespace tubeguard::server {
 namespace {
@@ -125,6 +127,111 @@ TEST_F(StateStoreTest, SessionsCommandsProgressAndResultsComeBackAfterReopening)
   EXPECT_EQ(all[2].result, R"({"ok":true,"steps":50})");
   EXPECT_EQ(all[2].description, R"({"state":"finished"})");
   EXPECT_EQ(all[2].log, R"([{"seq":0}])");
+}
+
+// Rows of `n` steps from k0, `width` values each, made to be told apart bit for bit (a
+// negative zero, a subnormal, the largest double).
+std::vector<double> rows(long k0, long n, int width) {
+  std::vector<double> v;
+  for (long k = k0; k < k0 + n; ++k)
+    for (int i = 0; i < width; ++i)
+      v.push_back(i == 0   ? static_cast<double>(k)
+                  : i == 1 ? -0.0
+                  : i == 2 ? 4.9e-324 * static_cast<double>(k + 1)
+                  : i == 3 ? 1.7976931348623157e308
+                           : 0.1 * static_cast<double>(k) + i);
+  return v;
+}
+
+bool same_bits(const std::vector<double>& a, const std::vector<double>& b) {
+  return a.size() == b.size() && std::memcmp(a.data(), b.data(), a.size() * sizeof(double)) == 0;
+}
+
+TEST_F(StateStoreTest, CheckpointsAndRowsComeBackBitForBitAndGoWithTheSessionOrItsEnd) {
+  const std::vector<unsigned char> cp1 = {1, 2, 3, 0, 255}, cp2(70000, 7);
+  {
+    auto s = StateStore::open(dir_);
+    s->put_session("a1", "a", R"({"name":"a"})", "1", 1.0);
+    s->put_session("b2", "b", R"({"name":"b"})", "1", 2.0);
+    s->begin();
+    s->append_rows("a1", RowKind::samples, 0, 10, rows(0, 10, 5));
+    s->append_rows("a1", RowKind::samples, 10, 15, rows(10, 15, 5));
+    s->append_rows("a1", RowKind::history, 0, 25, rows(0, 25, 3));
+    s->put_checkpoint("a1", {10, 2, 0}, cp1);
+    s->put_checkpoint("a1", {20, 3, 4}, cp2);
+    s->append_rows("b2", RowKind::samples, 0, 5000, rows(0, 5000, 5));  // two blocks
+    s->commit();
+  }
+  auto s = StateStore::open(dir_);
+  const auto all = s->load();
+  ASSERT_EQ(all.size(), 2u);
+  ASSERT_EQ(all[0].checkpoints.size(), 2u);  // newest first
+  EXPECT_EQ(all[0].checkpoints[0].k, 20);
+  EXPECT_EQ(all[0].checkpoints[0].commands, 3);
+  EXPECT_EQ(all[0].checkpoints[0].history_from, 4);
+  EXPECT_EQ(all[0].checkpoints[1].k, 10);
+  EXPECT_EQ(all[0].samples_end, 25);
+  EXPECT_EQ(all[0].history_end, 25);
+  EXPECT_EQ(all[1].samples_end, 5000);
+  EXPECT_TRUE(s->read_checkpoint("a1", 10) == cp1);
+  EXPECT_TRUE(s->read_checkpoint("a1", 20) == cp2);
+  EXPECT_TRUE(s->read_checkpoint("a1", 15).empty());
+
+  long first = -1;
+  EXPECT_TRUE(same_bits(s->read_rows("a1", RowKind::samples, 3, 22, 5, first), rows(3, 19, 5)));
+  EXPECT_EQ(first, 3);
+  EXPECT_TRUE(same_bits(s->read_rows("a1", RowKind::history, 4, 20, 3, first), rows(4, 16, 3)));
+  EXPECT_TRUE(same_bits(s->read_rows("b2", RowKind::samples, 0, 5000, 5, first), rows(0, 5000, 5)));
+  EXPECT_EQ(first, 0);
+  // Rows of another width are not these.
+  s->read_rows("a1", RowKind::samples, 0, 25, 4, first);
+  EXPECT_EQ(first, 25);
+
+  // The older checkpoint, and the rows only it needed, go.
+  s->prune("a1", 20, 10, 4);
+  EXPECT_TRUE(s->read_checkpoint("a1", 10).empty());
+  EXPECT_FALSE(s->read_checkpoint("a1", 20).empty());
+  EXPECT_TRUE(s->read_rows("a1", RowKind::samples, 0, 25, 5, first).size() == 15u * 5);
+  EXPECT_EQ(first, 10);
+  // An ended session keeps neither; a deleted one neither.
+  s->put_result("a1", "finished", 25, "{}", "{}", "[]");
+  EXPECT_TRUE(s->read_checkpoint("a1", 20).empty());
+  EXPECT_TRUE(s->read_rows("a1", RowKind::history, 0, 25, 3, first).empty());
+  s.reset();
+  EXPECT_EQ(raw_int("SELECT count(*) FROM blocks WHERE session = 'b2'"), 2);  // in two blocks
+  s = StateStore::open(dir_);
+  s->delete_session("b2");
+  s.reset();
+  EXPECT_EQ(raw_int("SELECT count(*) FROM checkpoints"), 0);
+  EXPECT_EQ(raw_int("SELECT count(*) FROM blocks"), 0);
+}
+
+TEST_F(StateStoreTest, RowsAreReadBackFromTheirEndToAGapOrADamagedBlock) {
+  {
+    auto s = StateStore::open(dir_);
+    s->put_session("a1", "a", R"({"name":"a"})", "1", 1.0);
+    for (long k0 = 0; k0 < 100; k0 += 10)
+      s->append_rows("a1", RowKind::samples, k0, 10, rows(k0, 10, 4));
+  }
+  raw("DELETE FROM blocks WHERE k0 = 30; UPDATE blocks SET data = x'00112233' WHERE k0 = 70");
+  auto s = StateStore::open(dir_);
+  long first = -1;
+  EXPECT_TRUE(same_bits(s->read_rows("a1", RowKind::samples, 0, 100, 4, first), rows(80, 20, 4)));
+  EXPECT_EQ(first, 80);
+  EXPECT_TRUE(same_bits(s->read_rows("a1", RowKind::samples, 0, 65, 4, first), rows(40, 25, 4)));
+  EXPECT_EQ(first, 40);
+}
+
+TEST_F(StateStoreTest, AnOlderFileGetsTheCheckpointTables) {
+  {
+    auto s = StateStore::open(dir_);
+    s->put_session("a1", "a", R"({"name":"a"})", "1", 1.0);
+  }
+  raw("DROP TABLE checkpoints; DROP TABLE blocks");
+  auto s = StateStore::open(dir_);
+  EXPECT_EQ(s->load().size(), 1u);
+  s->put_checkpoint("a1", {5, 0, 0}, std::vector<unsigned char>{9});
+  EXPECT_EQ(s->load()[0].checkpoints.size(), 1u);
 }
 
 TEST_F(StateStoreTest, ADeletedSessionLeavesNeitherItselfNorItsCommands) {
