@@ -516,6 +516,107 @@ TEST_F(RecoveryTest, StoredProgressOrCommandsOutOfBoundsFailOnlyTheirSessionWith
   EXPECT_TRUE(seen(c2, id["intact"]).csv == intact.csv);
 }
 
+// ---- Checkpoints and the retained window ----------------------------------------------------
+
+// The lines of `csv` (header first) of the steps k in [from, to) (its first field is t = k dt).
+std::string csv_steps(const std::string& csv, long from, long to, double dt = 0.1) {
+  std::istringstream in(csv);
+  std::string line, out;
+  std::getline(in, line);
+  out = line + "\n";
+  while (std::getline(in, line)) {
+    const long k = std::lround(std::stod(line.substr(0, line.find(','))) / dt);
+    if (k >= from && k < to) out += line + "\n";
+  }
+  return out;
+}
+
+TEST_F(RecoveryTest, ADamagedCheckpointGivesWayToTheOneBeforeAndTheRetainedWindowComesBack) {
+  // A window of 150 samples, a checkpoint every 40 steps: at k = 300 the newest is at 300 and
+  // the one before at 200, whose window [50, 200) is kept in blocks.
+  const std::vector<std::string> extra = {"--checkpoint-steps", "40",  "--max-samples", "150",
+                                          "--log-format",       "json"};
+  const json doc = manual_doc(5);
+  json long_doc = manual_doc(6);
+  long_doc.erase("duration");
+  std::string windowed, slow;
+  {
+    ServerProcess server;
+    start(server, extra);
+    HttpClient c(server.port());
+    for (auto [id, d] : {std::pair{&windowed, doc}, std::pair{&slow, long_doc}}) {
+      const HttpResponse r = c.post("/v1/sessions", d);
+      ASSERT_EQ(r.status, 201) << r.describe();
+      *id = r.json_body()["id"];
+    }
+    auto command = [&](const std::string& id, const json& cmd) {
+      const HttpResponse r = c.post("/v1/sessions/" + id + "/commands", cmd, 120s);
+      ASSERT_EQ(r.status, 200) << r.describe();
+    };
+    // Each second the progress is stored, and with it a checkpoint if 40 steps have passed.
+    for (int i = 0; i < 3; ++i) {
+      if (i == 2) command(windowed, {{"cmd", "set"}, {"params", {{"detector.threshold", 0.3}}}});
+      command(windowed, {{"cmd", "step"}, {"n", 100}});
+      command(slow, {{"cmd", "step"}, {"n", 1000}});
+      command(slow, {{"cmd", "step"}, {"n", 1000}});
+      std::this_thread::sleep_for(1300ms);
+    }
+    const auto status = server.signal_and_wait(SIGKILL, 10s);
+    ASSERT_TRUE(status && WIFSIGNALED(*status));
+  }
+  // The windowed session's newest checkpoint damaged; the slow one has none left, so that it
+  // replays its 6000 steps from the start (a few seconds): "recovering" meanwhile.
+  run_sql(db(), "UPDATE checkpoints SET data = zeroblob(64) WHERE session = '" + windowed +
+                    "' AND k = 300; DELETE FROM checkpoints WHERE session = '" + slow + "'");
+
+  ServerProcess server;
+  start(server, extra);
+  HttpClient c(server.port());
+  const json d = c.get("/v1/sessions/" + slow).json_body();
+  EXPECT_EQ(d.value("state", ""), "recovering") << d.dump();
+  EXPECT_EQ(d.value("k", -1L), 6000) << d.dump();
+  const HttpResponse samples = c.get("/v1/sessions/" + slow + "/samples");
+  EXPECT_EQ(samples.status, 503) << samples.describe();
+  EXPECT_EQ(samples.header("retry-after"), "1");
+  EXPECT_EQ(samples.json_body()["error"].value("code", ""), "recovering");
+  EXPECT_EQ(c.post("/v1/sessions/" + slow + "/commands", {{"cmd", "ack_alarm"}}).status, 503);
+  EXPECT_EQ(c.del("/v1/sessions/" + slow).status, 503);
+  EXPECT_GE(c.get("/v1/health").json_body().value("recovering", 0L), 1);
+  wait_recovered(c);
+  const std::vector<json> lines = log_lines(server.stderr_text());
+
+  const json s = c.get("/v1/sessions/" + slow).json_body();
+  EXPECT_EQ(s.value("state", ""), "running") << s.dump();
+  EXPECT_EQ(s.value("k", -1L), 6000);
+  EXPECT_EQ(s["recovery"].value("replayed_steps", -1L), 6000) << s.dump();
+  EXPECT_TRUE(s["recovery"]["checkpoint_k"].is_null()) << s.dump();
+
+  // The damaged one is named in a warning, and the one before it used.
+  bool warned = false;
+  for (const json& l : lines)
+    warned = warned || (l.value("level", "") == "warning" && l.value("session", "") == windowed &&
+                        l.value("k", 0L) == 300);
+  EXPECT_TRUE(warned) << server.stderr_text();
+  const json w = c.get("/v1/sessions/" + windowed).json_body();
+  EXPECT_EQ(w.value("k", -1L), 300) << w.dump();
+  EXPECT_EQ(w["recovery"].value("checkpoint_k", -1L), 200) << w.dump();
+  EXPECT_EQ(w["recovery"].value("replayed_steps", -1L), 100) << w.dump();
+  EXPECT_EQ(w["recovery"].value("commands_replayed", -1L), 2) << w.dump();
+  EXPECT_EQ(w["samples"], json({{"retained", 150}, {"dropped", 150}})) << w.dump();
+
+  // Its window, [150, 300): the first 50 samples as kept at the checkpoint, the rest replayed;
+  // byte for byte those of tubeguard run.
+  const json log = c.get("/v1/sessions/" + windowed + "/commands").json_body()["commands"];
+  json solo_doc = as_solo_document(doc, log);
+  solo_doc["duration"] = 30.0;
+  TempDir solo;
+  const CliRun cli = run_cli(solo_doc, solo, "windowed");
+  ASSERT_TRUE(cli.exit_code == 0 || cli.exit_code == 1);
+  const std::string csv = c.get("/v1/sessions/" + windowed + "/samples?format=csv").body;
+  const std::string expected = csv_steps(cli.samples_csv, 150, 300);
+  EXPECT_TRUE(csv == expected) << first_difference(expected, csv);
+}
+
 // ---- A damaged WAL ----------------------------------------------------------------------------
 
 std::uint32_t be32(const std::string& b, std::size_t at) {
