@@ -39,7 +39,9 @@ info:
     16 KiB (these three close the connection); 404 `not_found` to an unknown path; 405
     `method_not_allowed`, with an `Allow` field listing the path's methods, to any other
     method; 422 `invalid` to a query parameter the route does not take; 503 `unavailable`
-    when the server is full of busy connections; and 500 `internal` to an unexpected failure
+    when the server is full of busy connections; 503 `recovering` (with `Retry-After: 1`)
+    from every route of a session but its description while a restart is still bringing it
+    back; and 500 `internal` to an unexpected failure
     (the connection is then closed; the service and its other sessions go on). Every GET
     route also answers HEAD: the same status and fields, no body. Bodies are UTF-8 JSON
     (RFC 8259): a byte-order mark, a NUL, invalid UTF-8, trailing text or a duplicate key is
@@ -165,7 +167,9 @@ paths:
       tags: [sessions]
       operationId: listSessions
       summary: All sessions, ordered by id
-      description: Sessions of `POST /v1/runs` are listed too, until deleted or evicted.
+      description: >-
+        Sessions of `POST /v1/runs` are listed too, until deleted or evicted; after a restart, a
+        running session still being brought back in its short form (`RecoveringSession`).
       responses:
         '200':
           description: Every session's current snapshot.
@@ -179,7 +183,9 @@ paths:
                   sessions:
                     type: array
                     items:
-                      $ref: '#/components/schemas/Session'
+                      oneOf:
+                        - $ref: '#/components/schemas/Session'
+                        - $ref: '#/components/schemas/RecoveringSession'
         '401':
           $ref: '#/components/responses/Unauthorized'
         '405':
@@ -249,14 +255,19 @@ paths:
       tags: [sessions]
       operationId: getSession
       summary: One session's current snapshot
-      description: The snapshot is refreshed after every step and every command.
+      description: >-
+        The snapshot is refreshed after every step and every command. After a restart, a
+        running session still being brought back is shown in a short form
+        (`RecoveringSession`, state `recovering`) until it is back.
       responses:
         '200':
           description: The session.
           content:
             application/json:
               schema:
-                $ref: '#/components/schemas/Session'
+                oneOf:
+                  - $ref: '#/components/schemas/Session'
+                  - $ref: '#/components/schemas/RecoveringSession'
         '401':
           $ref: '#/components/responses/Unauthorized'
         '404':
@@ -292,7 +303,17 @@ paths:
         '405':
           $ref: '#/components/responses/MethodNotAllowed'
         '503':
-          $ref: '#/components/responses/Unavailable'
+          description: |
+            `recovering`: the session is still being brought back after a restart (retry after
+            the `Retry-After` seconds, 1), or `unavailable`: the change could not be committed to
+            the state (`--state-dir`), so it was not made.
+          headers:
+            Retry-After:
+              $ref: '#/components/headers/RetryAfter'
+          content:
+            application/json:
+              schema:
+                $ref: '#/components/schemas/Error'
         '500':
           $ref: '#/components/responses/Internal'
   /v1/sessions/{id}/commands:
@@ -323,6 +344,8 @@ paths:
           $ref: '#/components/responses/NotFound'
         '405':
           $ref: '#/components/responses/MethodNotAllowed'
+        '503':
+          $ref: '#/components/responses/Recovering'
         '500':
           $ref: '#/components/responses/Internal'
     post:
@@ -386,7 +409,17 @@ paths:
         '422':
           $ref: '#/components/responses/Invalid'
         '503':
-          $ref: '#/components/responses/Unavailable'
+          description: |
+            `recovering`: the session is still being brought back after a restart (retry after
+            the `Retry-After` seconds, 1), or `unavailable`: the change could not be committed to
+            the state (`--state-dir`), so it was not made.
+          headers:
+            Retry-After:
+              $ref: '#/components/headers/RetryAfter'
+          content:
+            application/json:
+              schema:
+                $ref: '#/components/schemas/Error'
         '500':
           $ref: '#/components/responses/Internal'
   /v1/sessions/{id}/samples:
@@ -614,8 +647,9 @@ paths:
           $ref: '#/components/responses/Internal'
         '503':
           description: |
-            `busy`: too many figures are queued for drawing (retry shortly), or `unavailable`:
-            this server cannot render (no OpenGL context or font).
+            `busy`: too many figures are queued for drawing (retry shortly), `unavailable`:
+            this server cannot render (no OpenGL context or font), or `recovering`: the session
+            is still being brought back after a restart (retry after `Retry-After`, 1 s).
           content:
             application/json:
               schema:
@@ -998,6 +1032,12 @@ components:
         minimum: 1
         maximum: 1000000
         default: 1
+  headers:
+    RetryAfter:
+      description: seconds to wait before asking again
+      schema:
+        type: integer
+        example: 1
   responses:
     BadRequest:
       description: |
@@ -1095,6 +1135,18 @@ components:
         `unavailable`: the change could not be committed to the state (`--state-dir`), so it
         was not made (a command that cannot be stored fails its session, since what is in
         memory would no longer be what a restart replays).
+      content:
+        application/json:
+          schema:
+            $ref: '#/components/schemas/Error'
+    Recovering:
+      description: |
+        `recovering`: the server restarted and is still bringing the session back (restoring
+        its newest checkpoint and replaying from there); until then only its description
+        (`GET /v1/sessions/{id}`, state `recovering`) is served. Retry after `Retry-After`.
+      headers:
+        Retry-After:
+          $ref: '#/components/headers/RetryAfter'
       content:
         application/json:
           schema:
@@ -1218,7 +1270,7 @@ components:
               description: the offending field or query parameter, in JSON terms
     Health:
       type: object
-      required: [status, version, sessions]
+      required: [status, version, sessions, recovering]
       additionalProperties: false
       properties:
         status:
@@ -1231,6 +1283,12 @@ components:
           type: integer
           minimum: 0
           description: sessions that exist, in any state
+        recovering:
+          type: integer
+          minimum: 0
+          description: >-
+            of them, those still being brought back after a restart (state `recovering`); 0
+            once every running session is back
     # ---- scenario documents --------------------------------------------------------------
     Time:
       type: number
@@ -2060,16 +2118,27 @@ components:
       type: object
       description: >-
         how a restart brought the session back (only on a session that was running when the
-        server stopped): the steps and commands replayed, and what of its stored state could not
-        be brought back. A loss other than `progress` fails the session.
+        server stopped): the checkpoint it was restored from, the steps and commands replayed
+        after it, and what of its stored state could not be brought back. A loss other than
+        `progress` fails the session.
       required: [replayed_steps, commands_replayed, lost]
       additionalProperties: false
       properties:
+        checkpoint_k:
+          type: integer
+          format: int64
+          nullable: true
+          description: >-
+            the step of the checkpoint it was restored from (with its retained samples), or
+            null: replayed from the start (no checkpoint kept, or none that fits its sound rows
+            or could be read back). Absent in what a version before checkpoints stored.
         replayed_steps:
           type: integer
           format: int64
+          description: the steps run again, from the checkpoint (or the start) on
         commands_replayed:
           type: integer
+          description: the logged commands applied again, those after the checkpoint
         lost:
           type: array
           items:
@@ -2096,6 +2165,42 @@ components:
                 description: commands only, their numbers
                 items:
                   type: integer
+    RecoveringSession:
+      type: object
+      description: >-
+        a running session that a restart is still bringing back (restoring its newest
+        checkpoint, then replaying its commands after it): the short form, until it is back and
+        shown as a `Session`. Its other routes answer 503 `recovering` meanwhile.
+      required: [id, name, state, pace, k, t, dt, steps, links]
+      additionalProperties: false
+      properties:
+        id:
+          type: string
+        name:
+          type: string
+        state:
+          type: string
+          enum: [recovering]
+        pace:
+          $ref: '#/components/schemas/Pace'
+        k:
+          type: integer
+          format: int64
+          description: the step it is being brought back to (the one stored)
+        t:
+          type: number
+        dt:
+          type: number
+        steps:
+          type: integer
+          nullable: true
+        links:
+          type: object
+          required: [self]
+          additionalProperties: false
+          properties:
+            self:
+              type: string
     SessionState:
       type: string
       enum: [running, paused, finished, failed]

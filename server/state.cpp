@@ -366,6 +366,9 @@ void StateStore::prepare_statements() {
   read_rows_ = prepare(
       "SELECT k0, n, data FROM blocks WHERE session = ? AND kind = ? AND k0 < ? AND k0 + n > ? "
       "ORDER BY k0 DESC");
+  // By the key: one row, not a scan of every block.
+  rows_end_ =
+      prepare("SELECT k0 + n FROM blocks WHERE session = ? AND kind = ? ORDER BY k0 DESC LIMIT 1");
   prune_checkpoints_ = prepare("DELETE FROM checkpoints WHERE session = ? AND k < ?");
   prune_rows_ = prepare("DELETE FROM blocks WHERE session = ? AND kind = ? AND k0 + n <= ?");
   delete_checkpoints_ = prepare("DELETE FROM checkpoints WHERE session = ?");
@@ -379,7 +382,7 @@ StateStore::~StateStore() {
   if (in_transaction_) sqlite3_step(rollback_);
   for (sqlite3_stmt* st : {put_session_, append_command_, set_progress_, put_result_,
                            delete_commands_, delete_session_, append_rows_, put_checkpoint_,
-                           read_checkpoint_, read_rows_, prune_checkpoints_, prune_rows_,
+                           read_checkpoint_, read_rows_, rows_end_, prune_checkpoints_, prune_rows_,
                            delete_checkpoints_, delete_rows_, begin_, commit_, rollback_})
     sqlite3_finalize(st);
   sqlite3_close_v2(db_);
@@ -652,16 +655,14 @@ void StateStore::load_checkpoints(std::vector<StoredSession>& out,
   }
   sqlite3_finalize(st);
   if (rc != SQLITE_DONE) fail("cannot read checkpoints", rc);
-  st = prepare("SELECT session, kind, max(k0 + n) FROM blocks GROUP BY session, kind");
-  while ((rc = sqlite3_step(st)) == SQLITE_ROW) {
-    auto it = index.find(text(st, 0));
-    if (it == index.end()) continue;
-    const long kind = sqlite3_column_int64(st, 1), end = sqlite3_column_int64(st, 2);
-    StoredSession& s = out[it->second];
-    (kind == static_cast<long>(RowKind::samples) ? s.samples_end : s.history_end) = end;
-  }
-  sqlite3_finalize(st);
-  if (rc != SQLITE_DONE) fail("cannot read the samples kept", rc);
+}
+
+long StateStore::rows_end(const std::string& id, RowKind kind) {
+  Bound b(rows_end_);
+  b(id)(static_cast<long>(kind));
+  const int rc = sqlite3_step(rows_end_);
+  if (rc != SQLITE_ROW && rc != SQLITE_DONE) fail("cannot read the samples kept", rc);
+  return rc == SQLITE_ROW ? sqlite3_column_int64(rows_end_, 0) : 0;
 }
 
 void StateStore::add_wal_losses(std::vector<StoredSession>& out) const {

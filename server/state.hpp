@@ -75,7 +75,6 @@ struct StoredSession {
   std::string log;                            // the command log with answers
   std::vector<StoredCommand> commands;        // by seq
   std::vector<StoredCheckpoint> checkpoints;  // newest first
-  long samples_end = 0, history_end = 0;      // the step after the last row kept of each kind
   // What a damaged WAL took (StateStore::wal_damage()): its commands committed after the
   // damaged frame, by seq, which SQLite dropped; a later step reached stored there (-1: none);
   // `vanished`: the session itself was stored only there (its fields come from the dropped
@@ -133,6 +132,8 @@ class StateStore {
   void prune(const std::string& id, long checkpoints_before, long samples_before,
              long history_before);
   std::vector<unsigned char> read_checkpoint(const std::string& id, long k);
+  // The step after the last row kept of one kind (0: none).
+  long rows_end(const std::string& id, RowKind kind);
   // The rows of steps [from, to) of one kind, `width` values each, as far back from `to` as
   // they are kept without a gap: the first step read in `first` (to when none is).
   std::vector<double> read_rows(const std::string& id, RowKind kind, long from, long to,
@@ -191,6 +192,7 @@ class StateStore {
   sqlite3_stmt* put_checkpoint_ = nullptr;
   sqlite3_stmt* read_checkpoint_ = nullptr;
   sqlite3_stmt* read_rows_ = nullptr;
+  sqlite3_stmt* rows_end_ = nullptr;
   sqlite3_stmt* prune_checkpoints_ = nullptr;
   sqlite3_stmt* prune_rows_ = nullptr;
   sqlite3_stmt* delete_checkpoints_ = nullptr;

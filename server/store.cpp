@@ -474,6 +474,12 @@ void Service::bring_back(Entry& e, Recovering& rec) {
   const StoredSession& s = rec.s;
   Plan& p = rec.p;
   const std::size_t from = restore_newest(e, rec);
+  long samples_end = 0, history_end = 0;  // what is stored: the rows after are written next
+  {
+    std::lock_guard l(store_m_);  // never under an entry's lock
+    samples_end = store_->rows_end(s.id, RowKind::samples);
+    history_end = store_->rows_end(s.id, RowKind::history);
+  }
   std::lock_guard lock(e.m);
   api::LiveSession& live = *e.live;
   const long k0 = live.k();
@@ -509,8 +515,8 @@ void Service::bring_back(Entry& e, Recovering& rec) {
   } else if (!p.lost.empty()) {
     log::warning("session recovered with losses", {{"session", s.id}, {"lost", p.lost}});
   }
-  e.rows_kept = std::max(s.samples_end, k0);
-  e.history_kept = std::max(s.history_end, k0);
+  e.rows_kept = std::max(samples_end, k0);
+  e.history_kept = std::max(history_end, k0);
 }
 
 std::size_t Service::restore_newest(Entry& e, Recovering& rec) {

@@ -40,7 +40,8 @@ json manual_doc(int i) {
           {"pace", "manual"}};
 }
 
-// As fast as the stepper goes: long enough to be running when the server is killed.
+// As fast as the stepper goes: long enough to be running when the server is killed (a second
+// and more after it passed kMaxReached, thousands of steps on an idle machine).
 json max_doc(int i) {
   return {{"name", "max-" + std::to_string(i)},
           {"plant", {{"x0", {0.75, 0.8}}}},
@@ -51,7 +52,7 @@ json max_doc(int i) {
              {"start", 6.0},
              {"end", 9.0},
              {"profile", {{"type", "bias"}, {"value", 0.05}}}}}},
-          {"duration", 300.0},
+          {"duration", 1000.0},
           {"pace", "max"}};
 }
 

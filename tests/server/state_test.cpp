@@ -170,9 +170,10 @@ TEST_F(StateStoreTest, CheckpointsAndRowsComeBackBitForBitAndGoWithTheSessionOrI
   EXPECT_EQ(all[0].checkpoints[0].commands, 3);
   EXPECT_EQ(all[0].checkpoints[0].history_from, 4);
   EXPECT_EQ(all[0].checkpoints[1].k, 10);
-  EXPECT_EQ(all[0].samples_end, 25);
-  EXPECT_EQ(all[0].history_end, 25);
-  EXPECT_EQ(all[1].samples_end, 5000);
+  EXPECT_EQ(s->rows_end("a1", RowKind::samples), 25);
+  EXPECT_EQ(s->rows_end("a1", RowKind::history), 25);
+  EXPECT_EQ(s->rows_end("b2", RowKind::samples), 5000);
+  EXPECT_EQ(s->rows_end("b2", RowKind::history), 0);
   EXPECT_TRUE(s->read_checkpoint("a1", 10) == cp1);
   EXPECT_TRUE(s->read_checkpoint("a1", 20) == cp2);
   EXPECT_TRUE(s->read_checkpoint("a1", 15).empty());
