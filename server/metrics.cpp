@@ -50,7 +50,7 @@ void Service::Routes::metrics(Service& s, Call& c) {
     for (auto& [id, e] : s.sessions_) {
       const api::State st = e->current_state();
       ++by_state[api::state_name(st)];
-      if (e->live && st != api::State::finished && st != api::State::failed) ++pinned[e->stepper];
+      if (!e->ended && st != api::State::finished && st != api::State::failed) ++pinned[e->stepper];
     }
   }
   Metrics& mt = *s.metrics_;

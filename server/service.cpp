@@ -118,7 +118,7 @@ int Service::pick_stepper(const api::LiveSession& live) {
   std::vector<long> load(steppers_.size(), 0);
   for (auto& [id, e] : sessions_) {
     const api::State st = e->current_state();
-    if (e->live && st != api::State::finished && st != api::State::failed) ++load[e->stepper];
+    if (!e->ended && st != api::State::finished && st != api::State::failed) ++load[e->stepper];
   }
   return static_cast<int>(std::min_element(load.begin(), load.end()) - load.begin());
 }

@@ -139,6 +139,7 @@ class Service {
                                          std::shared_ptr<Recovering>& rec);
   void recover_next(Stepper& st);  // the stepper's next session to bring back
   void bring_back(Entry& e, Recovering& rec);
+  void conclude(Entry& e, Recovering& rec, std::size_t from, long k0);
   // The number of commands of the checkpoint restored into e.live (0: none, from the start).
   std::size_t restore_newest(Entry& e, Recovering& rec);
   bool restore_from(Entry& e, const StoredSession& s, const StoredCheckpoint& c, std::string& why);

@@ -491,32 +491,37 @@ void Service::bring_back(Entry& e, Recovering& rec) {
     options_.on_recovering("replaying session " + s.id + ": step " + std::to_string(k) + " of " +
                            std::to_string(p.target));
   });
-  const std::size_t applied = live.commands().size();
-  for (std::size_t i = 0; i < applied && i < s.commands.size(); ++i)
+  for (std::size_t i = 0; i < live.commands().size() && i < s.commands.size(); ++i)
     e.remember(s.commands[i].key, s.commands[i].seq, options_.max_idempotency_keys);
+  conclude(e, rec, from, k0);
+  e.rows_kept = std::max(samples_end, k0);
+  e.history_kept = std::max(history_end, k0);
+}
+
+// Under e.m, once replayed from step k0 and command `from`: its "recovery", the totals, and
+// its failure if its rows did not fit.
+void Service::conclude(Entry& e, Recovering& rec, std::size_t from, long k0) {
+  api::LiveSession& live = *e.live;
+  const Plan& p = rec.p;
+  const std::size_t applied = live.commands().size() - from;
   live.set_recovery({{"replayed_steps", live.k() - k0},
-                     {"commands_replayed", applied - from},
+                     {"commands_replayed", applied},
                      {"checkpoint_k", e.newest.k >= 0 ? json(e.newest.k) : json(nullptr)},
                      {"lost", p.lost}});
   {
-    std::lock_guard l(r.m);
-    r.steps += live.k() - k0;
-    r.commands += static_cast<long>(applied - from);
-    r.from_checkpoints += e.newest.k >= 0 ? 1 : 0;
+    std::lock_guard l(recovery_->m);
+    recovery_->steps += live.k() - k0;
+    recovery_->commands += static_cast<long>(applied);
+    recovery_->from_checkpoints += e.newest.k >= 0 ? 1 : 0;
+    recovery_->damaged += p.failure.empty() ? 0 : 1;
   }
   if (!p.failure.empty()) {
-    {
-      std::lock_guard l(r.m);
-      ++r.damaged;
-    }
     log::error("session not recovered as stored",
-               {{"session", s.id}, {"error", p.failure}, {"lost", p.lost}});
+               {{"session", rec.s.id}, {"error", p.failure}, {"lost", p.lost}});
     live.fail("cannot be recovered after a restart: " + p.failure);
   } else if (!p.lost.empty()) {
-    log::warning("session recovered with losses", {{"session", s.id}, {"lost", p.lost}});
+    log::warning("session recovered with losses", {{"session", rec.s.id}, {"lost", p.lost}});
   }
-  e.rows_kept = std::max(samples_end, k0);
-  e.history_kept = std::max(history_end, k0);
 }
 
 std::size_t Service::restore_newest(Entry& e, Recovering& rec) {
