@@ -40,7 +40,8 @@ json manual_doc(int i) {
           {"pace", "manual"}};
 }
 
-// As fast as the stepper goes: long enough to be running when the server is killed.
+// As fast as the stepper goes: long enough to be running when the server is killed (a second
+// and more after it passed kMaxReached, thousands of steps on an idle machine).
 json max_doc(int i) {
   return {{"name", "max-" + std::to_string(i)},
           {"plant", {{"x0", {0.75, 0.8}}}},
@@ -51,7 +52,7 @@ json max_doc(int i) {
              {"start", 6.0},
              {"end", 9.0},
              {"profile", {{"type", "bias"}, {"value", 0.05}}}}}},
-          {"duration", 100.0},
+          {"duration", 1000.0},
           {"pace", "max"}};
 }
 
@@ -162,8 +163,19 @@ class RecoveryTest : public ::testing::Test {
     a.insert(a.end(), {"--log-format", "json"});
     return a;
   }
-  void start(ServerProcess& p) {
-    ASSERT_TRUE(p.start(args(), 300s)) << "the server did not start; stderr:\n" << p.stderr_text();
+  void start(ServerProcess& p, const std::vector<std::string>& extra = {}) {
+    std::vector<std::string> a = args();
+    a.insert(a.end(), extra.begin(), extra.end());
+    ASSERT_TRUE(p.start(a, 300s)) << "the server did not start; stderr:\n" << p.stderr_text();
+  }
+  // Running sessions are brought back after the server listens: until then each is
+  // "recovering". Waits for the health check to count none.
+  static void wait_recovered(HttpClient& c, std::chrono::seconds timeout = 300s) {
+    const auto deadline = Clock::now() + timeout;
+    while (c.get("/v1/health").json_body().value("recovering", -1L) != 0 && Clock::now() < deadline)
+      std::this_thread::sleep_for(10ms);
+    ASSERT_EQ(c.get("/v1/health").json_body().value("recovering", -1L), 0)
+        << "sessions still recovering";
   }
 
   json wait_finished(HttpClient& c, const std::string& id, std::chrono::seconds timeout) {
@@ -187,6 +199,9 @@ struct Ack {
 
 TEST_F(RecoveryTest, AfterSigkillEveryAcknowledgedCommandIsBackAndSamplesEqualASoloRun) {
   constexpr int kManual = 2, kMax = 2;
+  // Checkpoints often enough that the sessions at pace "max" have several by the kill: each
+  // comes back from its newest, and replays only the steps after it.
+  const std::vector<std::string> every50 = {"--checkpoint-steps", "50"};
   // The kill comes once this many commands were acknowledged, all sessions together, and the
   // sessions at pace "max" have gone this far (so that the replay has real work).
   constexpr long kKillAfter = 60, kMaxReached = 200;
@@ -201,7 +216,7 @@ TEST_F(RecoveryTest, AfterSigkillEveryAcknowledgedCommandIsBackAndSamplesEqualAS
   json finished_result;
   {
     ServerProcess server;
-    start(server);
+    start(server, every50);
     HttpClient c(server.port());
     // One that ends before the kill, and one deleted before it: neither may change.
     const HttpResponse f =
@@ -253,6 +268,9 @@ TEST_F(RecoveryTest, AfterSigkillEveryAcknowledgedCommandIsBackAndSamplesEqualAS
       return true;
     };
     while ((acknowledged < kKillAfter || !far_enough()) && !odd) std::this_thread::sleep_for(5ms);
+    // Every stepper stores its sessions' progress once a second, with a checkpoint when 50
+    // steps or more have passed since the last: by now one of each is past kMaxReached - 50.
+    std::this_thread::sleep_for(1200ms);
     // Mid-flight: every client has a command on its way.
     const auto status = server.signal_and_wait(SIGKILL, 10s);
     for (auto& t : clients) t.join();
@@ -262,9 +280,10 @@ TEST_F(RecoveryTest, AfterSigkillEveryAcknowledgedCommandIsBackAndSamplesEqualAS
 
   ServerProcess server;
   const auto t0 = Clock::now();
-  start(server);
-  const double restart_s = std::chrono::duration<double>(Clock::now() - t0).count();
+  start(server, every50);
   HttpClient c(server.port());
+  wait_recovered(c);
+  const double restart_s = std::chrono::duration<double>(Clock::now() - t0).count();
   const std::string log_text = server.stderr_text();
 
   // Gone stays gone; finished stays finished, with its result.
@@ -274,7 +293,7 @@ TEST_F(RecoveryTest, AfterSigkillEveryAcknowledgedCommandIsBackAndSamplesEqualAS
   EXPECT_EQ(comparable(c.get("/v1/sessions/" + finished_id + "/result").json_body()),
             comparable(finished_result));
 
-  long acknowledged = 0, recovered = 0, running = 0;
+  long acknowledged = 0, recovered = 0, running = 0, progress = 0, max_running = 0;
   std::string reached;
   std::vector<json> logs(n);
   for (std::size_t i = 0; i < n; ++i) {
@@ -282,6 +301,18 @@ TEST_F(RecoveryTest, AfterSigkillEveryAcknowledgedCommandIsBackAndSamplesEqualAS
     ASSERT_TRUE(d.is_object() && d.contains("state")) << d.dump();
     if (d["state"] == "running" || d["state"] == "paused") ++running;
     reached += (reached.empty() ? "" : ", ") + std::to_string(d.value("k", -1L));
+    const json rec = d.value("recovery", json::object());
+    const json ck = rec.value("checkpoint_k", json());
+    progress += rec.value("replayed_steps", 0L) + (ck.is_number() ? ck.get<long>() : 0L);
+    if (i >= static_cast<std::size_t>(kManual) && d.contains("recovery")) {
+      // Past kMaxReached steps, with a checkpoint stored at every progress write 50 steps or
+      // more past the last: restored from the newest, and replayed from there (to the last
+      // command, which may lie up to a second of steps past the progress stored).
+      ++max_running;
+      ASSERT_TRUE(ck.is_number()) << d.dump();
+      EXPECT_GE(ck.get<long>(), kMaxReached - 50) << d.dump();
+      EXPECT_GE(rec.value("replayed_steps", -1L), 0) << d.dump();
+    }
     const HttpResponse r = c.get("/v1/sessions/" + ids[i] + "/commands");
     ASSERT_EQ(r.status, 200) << r.describe();
     logs[i] = r.json_body()["commands"];
@@ -326,12 +357,18 @@ TEST_F(RecoveryTest, AfterSigkillEveryAcknowledgedCommandIsBackAndSamplesEqualAS
   std::smatch m;
   const bool found = std::regex_search(
       log_text, m,
-      std::regex(R"(sessions recovered.* replay_ms=([0-9.]+).* replayed_steps=(\d+))"));
-  EXPECT_TRUE(found) << log_text;
+      std::regex(
+          R"(sessions recovered.* from_checkpoints=(\d+).* replay_ms=([0-9.]+).* replayed_steps=(\d+))"));
+  ASSERT_TRUE(found) << log_text;
+  // The steps run at the restart are those after the checkpoints, fewer than the steps reached.
+  EXPECT_GE(max_running, 1) << "no session at pace max was still running at the kill";
+  EXPECT_GE(std::stol(m[1].str()), max_running) << log_text;
+  EXPECT_LT(std::stol(m[3].str()), progress) << log_text;
   std::cout << "recovery: " << n + 2 << " sessions (steps reached " << reached << "), "
             << acknowledged << " commands acknowledged, " << recovered
             << " recovered, restart took " << restart_s << " s"
-            << (found ? ", " + m[2].str() + " steps replayed in " + m[1].str() + " ms" : "")
+            << ", " << m[1].str() << " from a checkpoint, " << m[3].str() << " of " << progress
+            << " steps replayed in " << m[2].str() << " ms"
             << "\n";
 }
 
@@ -414,7 +451,7 @@ TEST_F(RecoveryTest, StoredProgressOrCommandsOutOfBoundsFailOnlyTheirSessionWith
   run_sql(db(), "UPDATE sessions SET progress = 100000000 WHERE id = '" + id["far"] +
                     "'; UPDATE sessions SET progress = -5 WHERE id = '" + id["negative"] +
                     "'; INSERT INTO commands (session, seq, k, command) VALUES ('" + id["late"] +
-                    "', 3, 999999, '{\"cmd\":\"ack_alarm\"}')");
+                    "', 3, 20000000, '{\"cmd\":\"ack_alarm\"}')");
 
   ServerProcess server;
   // The guard is only against a hang: what is left to replay is a hundred steps.
@@ -422,12 +459,13 @@ TEST_F(RecoveryTest, StoredProgressOrCommandsOutOfBoundsFailOnlyTheirSessionWith
                                                << server.stderr_text().substr(0, 4000);
   HttpClient c(server.port());
   EXPECT_EQ(c.get("/v1/health").status, 200);
+  wait_recovered(c);
   const std::vector<json> lines = log_lines(server.stderr_text());
 
   // role: the number its failure names, and the step it is replayed to: the commands that fit
   // and, when none is missing, the steps of the last (a step command's 5).
   const std::map<std::string, std::pair<std::string, long>> named = {
-      {"far", {"100000000", 25}}, {"negative", {"-5", 25}}, {"late", {"999999", 20}}};
+      {"far", {"100000000", 25}}, {"negative", {"-5", 25}}, {"late", {"20000000", 20}}};
   for (const auto& [role, expected] : named) {
     const auto& [number, k] = expected;
     const json d = c.get("/v1/sessions/" + id[role]).json_body();
@@ -451,13 +489,17 @@ TEST_F(RecoveryTest, StoredProgressOrCommandsOutOfBoundsFailOnlyTheirSessionWith
   EXPECT_EQ(late["recovery"]["lost"][0]["seq"], json::array({3}));
   EXPECT_EQ(c.get("/v1/sessions/" + id["late"] + "/commands").json_body()["commands"].size(), 3u);
 
-  // The sound session comes back as it was, byte for byte, and says how.
+  // The sound session comes back as it was, byte for byte, and says how: from the checkpoint
+  // the clean stop stored, with nothing to replay (the others' do not fit their sound rows).
   const Seen after = seen(c, id["intact"]);
   EXPECT_EQ(after.description, intact.description);
   EXPECT_EQ(after.commands, intact.commands);
   EXPECT_TRUE(after.csv == intact.csv) << first_difference(intact.csv, after.csv);
   const json r = c.get("/v1/sessions/" + id["intact"]).json_body().value("recovery", json());
-  EXPECT_EQ(r, json({{"replayed_steps", 25}, {"commands_replayed", 3}, {"lost", json::array()}}));
+  EXPECT_EQ(r, json({{"replayed_steps", 0},
+                     {"commands_replayed", 0},
+                     {"checkpoint_k", 25},
+                     {"lost", json::array()}}));
   EXPECT_TRUE(errors_of(lines, id["intact"]).empty()) << server.stderr_text();
 
   // Failed stays failed, with its reason, after another restart.
@@ -465,11 +507,113 @@ TEST_F(RecoveryTest, StoredProgressOrCommandsOutOfBoundsFailOnlyTheirSessionWith
   ServerProcess again;
   ASSERT_TRUE(again.start(json_args(), 120s)) << again.stderr_text();
   HttpClient c2(again.port());
+  wait_recovered(c2);
   const json far2 = c2.get("/v1/sessions/" + id["far"]).json_body();
   EXPECT_EQ(far2.value("state", ""), "failed");
   EXPECT_EQ(far2.value("failure", ""), far.value("failure", ""));
   EXPECT_EQ(far2.value("recovery", json()), far.value("recovery", json()));
   EXPECT_TRUE(seen(c2, id["intact"]).csv == intact.csv);
+}
+
+// ---- Checkpoints and the retained window ----------------------------------------------------
+
+// The lines of `csv` (header first) of the steps k in [from, to) (its first field is t = k dt).
+std::string csv_steps(const std::string& csv, long from, long to, double dt = 0.1) {
+  std::istringstream in(csv);
+  std::string line, out;
+  std::getline(in, line);
+  out = line + "\n";
+  while (std::getline(in, line)) {
+    const long k = std::lround(std::stod(line.substr(0, line.find(','))) / dt);
+    if (k >= from && k < to) out += line + "\n";
+  }
+  return out;
+}
+
+TEST_F(RecoveryTest, ADamagedCheckpointGivesWayToTheOneBeforeAndTheRetainedWindowComesBack) {
+  // A window of 150 samples, a checkpoint every 40 steps: at k = 300 the newest is at 300 and
+  // the one before at 200, whose window [50, 200) is kept in blocks.
+  const std::vector<std::string> extra = {"--checkpoint-steps", "40",  "--max-samples", "150",
+                                          "--log-format",       "json"};
+  const json doc = manual_doc(5);
+  json long_doc = manual_doc(6);
+  long_doc.erase("duration");
+  std::string windowed, slow;
+  {
+    ServerProcess server;
+    start(server, extra);
+    HttpClient c(server.port());
+    for (auto [id, d] : {std::pair{&windowed, doc}, std::pair{&slow, long_doc}}) {
+      const HttpResponse r = c.post("/v1/sessions", d);
+      ASSERT_EQ(r.status, 201) << r.describe();
+      *id = r.json_body()["id"];
+    }
+    auto command = [&](const std::string& id, const json& cmd) {
+      const HttpResponse r = c.post("/v1/sessions/" + id + "/commands", cmd, 120s);
+      ASSERT_EQ(r.status, 200) << r.describe();
+    };
+    // Each second the progress is stored, and with it a checkpoint if 40 steps have passed.
+    for (int i = 0; i < 3; ++i) {
+      if (i == 2) command(windowed, {{"cmd", "set"}, {"params", {{"detector.threshold", 0.3}}}});
+      command(windowed, {{"cmd", "step"}, {"n", 100}});
+      command(slow, {{"cmd", "step"}, {"n", 1000}});
+      command(slow, {{"cmd", "step"}, {"n", 1000}});
+      std::this_thread::sleep_for(1300ms);
+    }
+    const auto status = server.signal_and_wait(SIGKILL, 10s);
+    ASSERT_TRUE(status && WIFSIGNALED(*status));
+  }
+  // The windowed session's newest checkpoint damaged; the slow one has none left, so that it
+  // replays its 6000 steps from the start (a few seconds): "recovering" meanwhile.
+  run_sql(db(), "UPDATE checkpoints SET data = zeroblob(64) WHERE session = '" + windowed +
+                    "' AND k = 300; DELETE FROM checkpoints WHERE session = '" + slow + "'");
+
+  ServerProcess server;
+  start(server, extra);
+  HttpClient c(server.port());
+  const json d = c.get("/v1/sessions/" + slow).json_body();
+  EXPECT_EQ(d.value("state", ""), "recovering") << d.dump();
+  EXPECT_EQ(d.value("k", -1L), 6000) << d.dump();
+  const HttpResponse samples = c.get("/v1/sessions/" + slow + "/samples");
+  EXPECT_EQ(samples.status, 503) << samples.describe();
+  EXPECT_EQ(samples.header("retry-after"), "1");
+  EXPECT_EQ(samples.json_body()["error"].value("code", ""), "recovering");
+  EXPECT_EQ(c.post("/v1/sessions/" + slow + "/commands", {{"cmd", "ack_alarm"}}).status, 503);
+  EXPECT_EQ(c.del("/v1/sessions/" + slow).status, 503);
+  EXPECT_GE(c.get("/v1/health").json_body().value("recovering", 0L), 1);
+  wait_recovered(c);
+  const std::vector<json> lines = log_lines(server.stderr_text());
+
+  const json s = c.get("/v1/sessions/" + slow).json_body();
+  EXPECT_EQ(s.value("state", ""), "running") << s.dump();
+  EXPECT_EQ(s.value("k", -1L), 6000);
+  EXPECT_EQ(s["recovery"].value("replayed_steps", -1L), 6000) << s.dump();
+  EXPECT_TRUE(s["recovery"]["checkpoint_k"].is_null()) << s.dump();
+
+  // The damaged one is named in a warning, and the one before it used.
+  bool warned = false;
+  for (const json& l : lines)
+    warned = warned || (l.value("level", "") == "warning" && l.value("session", "") == windowed &&
+                        l.value("k", 0L) == 300);
+  EXPECT_TRUE(warned) << server.stderr_text();
+  const json w = c.get("/v1/sessions/" + windowed).json_body();
+  EXPECT_EQ(w.value("k", -1L), 300) << w.dump();
+  EXPECT_EQ(w["recovery"].value("checkpoint_k", -1L), 200) << w.dump();
+  EXPECT_EQ(w["recovery"].value("replayed_steps", -1L), 100) << w.dump();
+  EXPECT_EQ(w["recovery"].value("commands_replayed", -1L), 2) << w.dump();
+  EXPECT_EQ(w["samples"], json({{"retained", 150}, {"dropped", 150}})) << w.dump();
+
+  // Its window, [150, 300): the first 50 samples as kept at the checkpoint, the rest replayed;
+  // byte for byte those of tubeguard run.
+  const json log = c.get("/v1/sessions/" + windowed + "/commands").json_body()["commands"];
+  json solo_doc = as_solo_document(doc, log);
+  solo_doc["duration"] = 30.0;
+  TempDir solo;
+  const CliRun cli = run_cli(solo_doc, solo, "windowed");
+  ASSERT_TRUE(cli.exit_code == 0 || cli.exit_code == 1);
+  const std::string csv = c.get("/v1/sessions/" + windowed + "/samples?format=csv").body;
+  const std::string expected = csv_steps(cli.samples_csv, 150, 300);
+  EXPECT_TRUE(csv == expected) << first_difference(expected, csv);
 }
 
 // ---- A damaged WAL ----------------------------------------------------------------------------
@@ -539,6 +683,7 @@ TEST_F(RecoveryTest, CommitsLostToADamagedWalAreNamedPerSessionInTheLogAndTheSes
   ASSERT_TRUE(server.start(json_args(), 120s)) << server.stderr_text();
   HttpClient c(server.port());
   EXPECT_EQ(c.get("/v1/health").status, 200);
+  wait_recovered(c);
   const std::vector<json> lines = log_lines(server.stderr_text());
   bool said = false;
   for (const json& l : lines)
@@ -621,6 +766,7 @@ TEST_F(RecoveryTest, ACommandRetriedWithItsIdempotencyKeyAfterAKillIsAppliedOnce
   ServerProcess server;
   start(server);
   HttpClient c(server.port());
+  wait_recovered(c);
   const std::string session = commands.substr(0, commands.size() - std::string("/commands").size());
   // The retry gets the step's answer, and the session stays where the one step took it.
   const HttpResponse again = post_keyed(c, commands, step, "step-1");
