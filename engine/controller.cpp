@@ -151,7 +151,7 @@ class Nmpc::Nlp final : public Ipopt::TNLP {
   std::vector<double> z, z_l, z_u, lambda;
   bool finite = false;
   const std::atomic<bool>* interrupt = nullptr;  // see Nmpc::set_interrupt
-  std::function<void()> between_iterations;       // see Nmpc::set_between_iterations
+  std::function<void()> between_iterations;      // see Nmpc::set_between_iterations
 
   void prepare(const Layout& l) {
     layout = l;

@@ -426,7 +426,7 @@ const json kThreeCommands[] = {{{"cmd", "step"}, {"n", 20}},
 
 TEST_F(RecoveryTest, StoredProgressOrCommandsOutOfBoundsFailOnlyTheirSessionWithTheReason) {
   json open = manual_doc(1);
-  open.erase("duration");  // open-ended: bounded by --max-run-work
+  open.erase("duration");  // open-ended: bounded by the most steps a document may ask for
   const std::vector<std::pair<std::string, json>> docs = {
       {"far", open}, {"negative", manual_doc(2)}, {"late", open}, {"intact", manual_doc(3)}};
   std::map<std::string, std::string> id;
@@ -483,7 +483,9 @@ TEST_F(RecoveryTest, StoredProgressOrCommandsOutOfBoundsFailOnlyTheirSessionWith
   const json far = c.get("/v1/sessions/" + id["far"]).json_body();
   EXPECT_EQ(far["recovery"]["lost"][0].value("what", ""), "progress");
   EXPECT_EQ(far["recovery"]["lost"][0].value("k", 0L), 100000000);
-  EXPECT_NE(far.value("failure", "").find("--max-run-work"), std::string::npos) << far.dump();
+  EXPECT_NE(far.value("failure", "").find("10000000 steps an open-ended session may reach"),
+            std::string::npos)
+      << far.dump();
   const json late = c.get("/v1/sessions/" + id["late"]).json_body();
   EXPECT_EQ(late["recovery"]["lost"][0].value("what", ""), "commands");
   EXPECT_EQ(late["recovery"]["lost"][0]["seq"], json::array({3}));
