@@ -29,14 +29,9 @@ if [[ ! -f $cache/tubeguard.db || $(cat "$cache/made" 2>/dev/null) != "$sessions
   echo "$sessions $steps" >"$cache/made"
 fi
 
-tmp=$(mktemp -d)
-server_pid=""
-cleanup() {
-  [[ -n $server_pid ]] && kill -KILL "$server_pid" 2>/dev/null || true
-  wait 2>/dev/null || true
-  rm -rf "$tmp"
-}
-trap cleanup EXIT
+# The scratch folder and the server's cleanup (its start is timed here, so not start_server).
+# shellcheck source=../server/serve.sh
+source "$root/tests/bench/server/serve.sh"
 cp -r "$cache" "$tmp/state"
 db_bytes=$(stat -c %s "$tmp/state/tubeguard.db")
 sync
