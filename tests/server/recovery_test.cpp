@@ -22,6 +22,7 @@
 #include <sstream>
 
 #include "harness.hpp"
+#include "sql.hpp"
 
 namespace tubeguard::test {
 namespace {
@@ -373,19 +374,6 @@ TEST_F(RecoveryTest, AfterSigkillEveryAcknowledgedCommandIsBackAndSamplesEqualAS
 }
 
 // ---- Damaged rows ---------------------------------------------------------------------------
-
-// Runs SQL on the state database with SQLite itself (the server stopped), as a damaged disk or
-// another program would leave it.
-void run_sql(const std::string& db, const std::string& sql) {
-  sqlite3* h = nullptr;
-  ASSERT_EQ(sqlite3_open(db.c_str(), &h), SQLITE_OK);
-  char* err = nullptr;
-  const int rc = sqlite3_exec(h, sql.c_str(), nullptr, nullptr, &err);
-  const std::string msg = err ? err : "";
-  sqlite3_free(err);
-  sqlite3_close(h);
-  ASSERT_EQ(rc, SQLITE_OK) << msg;
-}
 
 // The lines of a server's --log-format json log.
 std::vector<json> log_lines(const std::string& text) {

@@ -17,6 +17,8 @@
 #include <string>
 #include <vector>
 
+#include "sql.hpp"
+
 namespace tubeguard::server {
 namespace {
 
@@ -33,16 +35,7 @@ class StateStoreTest : public ::testing::Test {
   fs::path db() const { return dir_ / StateStore::kFileName; }
 
   // Runs SQL on the file with SQLite itself, as another program would.
-  void raw(const std::string& sql) const {
-    sqlite3* h = nullptr;
-    ASSERT_EQ(sqlite3_open(db().c_str(), &h), SQLITE_OK);
-    char* err = nullptr;
-    const int rc = sqlite3_exec(h, sql.c_str(), nullptr, nullptr, &err);
-    const std::string msg = err ? err : "";
-    sqlite3_free(err);
-    sqlite3_close(h);
-    ASSERT_EQ(rc, SQLITE_OK) << msg;
-  }
+  void raw(const std::string& sql) const { test::run_sql(db().string(), sql); }
   long raw_int(const std::string& sql) const {
     sqlite3* h = nullptr;
     sqlite3_open(db().c_str(), &h);
