@@ -72,6 +72,15 @@ void ExpectSame(const LiveSession& a, const LiveSession& b) {
   EXPECT_EQ(a.alarms(), b.alarms());
 }
 
+// A sensor bias from t = 5.5 s for 4 s: given at a step before that, it takes effect later.
+json bias_from_5_5() {
+  return {{"cmd", "attack"},
+          {"channel", "sensor"},
+          {"start", 5.5},
+          {"duration", 4.0},
+          {"profile", {{"type", "bias"}, {"value", -0.1}}}};
+}
+
 TEST(Replay, ReplayingTheCommandLogToTheStepReachedGivesTheSameSessionByteForByte) {
   const json doc = Document(100.0);
   Recorded original(doc);
@@ -79,11 +88,7 @@ TEST(Replay, ReplayingTheCommandLogToTheStepReachedGivesTheSameSessionByteForByt
   original.command({{"cmd", "set"}, {"params", {{"detector.threshold", 0.05}}}});
   original.step_to(40);
   // Starts in the future: it takes effect at k = 40 but its answer's k is 55.
-  original.command({{"cmd", "attack"},
-                    {"channel", "sensor"},
-                    {"start", 5.5},
-                    {"duration", 4.0},
-                    {"profile", {{"type", "bias"}, {"value", -0.1}}}});
+  original.command(bias_from_5_5());
   original.step_to(60);
   original.command({{"cmd", "pause"}});
   original.command({{"cmd", "step"}, {"n", 15}});
@@ -146,11 +151,7 @@ TEST(Replay, ARestoredCheckpointAndTheCommandsAfterItGiveTheSameSessionByteForBy
   Recorded original(doc, small);
   original.step_to(50);
   original.command({{"cmd", "set"}, {"params", {{"detector.threshold", 0.05}}}});
-  original.command({{"cmd", "attack"},
-                    {"channel", "sensor"},
-                    {"start", 5.5},
-                    {"duration", 4.0},
-                    {"profile", {{"type", "bias"}, {"value", -0.1}}}});
+  original.command(bias_from_5_5());
   original.step_to(60);
   original.command({{"cmd", "pause"}});
   original.command({{"cmd", "step"}, {"n", 15}});
