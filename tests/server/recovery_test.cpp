@@ -522,7 +522,7 @@ std::string csv_steps(const std::string& csv, long from, long to, double dt = 0.
 
 TEST_F(RecoveryTest, ADamagedCheckpointGivesWayToTheOneBeforeAndTheRetainedWindowComesBack) {
   // A window of 150 samples, a checkpoint every 40 steps: at k = 300 the newest is at 300 and
-  // the one before at 200, whose window [50, 200) is kept in blocks.
+  // the one before at 200 (on a quiet machine), whose window [50, 200) is kept in blocks.
   const std::vector<std::string> extra = {"--checkpoint-steps", "40",  "--max-samples", "150",
                                           "--log-format",       "json"};
   const json doc = manual_doc(5);
@@ -553,10 +553,20 @@ TEST_F(RecoveryTest, ADamagedCheckpointGivesWayToTheOneBeforeAndTheRetainedWindo
     const auto status = server.signal_and_wait(SIGKILL, 10s);
     ASSERT_TRUE(status && WIFSIGNALED(*status));
   }
+  // Where the checkpoints fell is read back: on a loaded machine 100 steps take more than a
+  // second, and a store in the middle of a command takes one there (at 255, say).
+  const std::string of_windowed = " WHERE session = '" + windowed + "'";
+  const auto checkpoints =
+      sql_rows(db(), "SELECT k, commands FROM checkpoints" + of_windowed + " ORDER BY k DESC");
+  ASSERT_GE(checkpoints.size(), 2u);
+  const long newest_k = checkpoints[0][0], before_k = checkpoints[1][0];
+  const long commands_after = sql_int(db(), "SELECT count(*) FROM commands" + of_windowed) -
+                              checkpoints[1][1];
   // The windowed session's newest checkpoint damaged; the slow one has none left, so that it
   // replays its 6000 steps from the start (a few seconds): "recovering" meanwhile.
-  run_sql(db(), "UPDATE checkpoints SET data = zeroblob(64) WHERE session = '" + windowed +
-                    "' AND k = 300; DELETE FROM checkpoints WHERE session = '" + slow + "'");
+  run_sql(db(), "UPDATE checkpoints SET data = zeroblob(64)" + of_windowed +
+                    " AND k = " + std::to_string(newest_k) +
+                    "; DELETE FROM checkpoints WHERE session = '" + slow + "'");
 
   ServerProcess server;
   start(server, extra);
@@ -584,13 +594,13 @@ TEST_F(RecoveryTest, ADamagedCheckpointGivesWayToTheOneBeforeAndTheRetainedWindo
   bool warned = false;
   for (const json& l : lines)
     warned = warned || (l.value("level", "") == "warning" && l.value("session", "") == windowed &&
-                        l.value("k", 0L) == 300);
+                        l.value("k", 0L) == newest_k);
   EXPECT_TRUE(warned) << server.stderr_text();
   const json w = c.get("/v1/sessions/" + windowed).json_body();
   EXPECT_EQ(w.value("k", -1L), 300) << w.dump();
-  EXPECT_EQ(w["recovery"].value("checkpoint_k", -1L), 200) << w.dump();
-  EXPECT_EQ(w["recovery"].value("replayed_steps", -1L), 100) << w.dump();
-  EXPECT_EQ(w["recovery"].value("commands_replayed", -1L), 2) << w.dump();
+  EXPECT_EQ(w["recovery"].value("checkpoint_k", -1L), before_k) << w.dump();
+  EXPECT_EQ(w["recovery"].value("replayed_steps", -1L), 300 - before_k) << w.dump();
+  EXPECT_EQ(w["recovery"].value("commands_replayed", -1L), commands_after) << w.dump();
   EXPECT_EQ(w["samples"], json({{"retained", 150}, {"dropped", 150}})) << w.dump();
 
   // Its window, [150, 300): the first 50 samples as kept at the checkpoint, the rest replayed;

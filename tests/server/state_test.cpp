@@ -36,16 +36,7 @@ class StateStoreTest : public ::testing::Test {
 
   // Runs SQL on the file with SQLite itself, as another program would.
   void raw(const std::string& sql) const { test::run_sql(db().string(), sql); }
-  long raw_int(const std::string& sql) const {
-    sqlite3* h = nullptr;
-    sqlite3_open(db().c_str(), &h);
-    sqlite3_stmt* st = nullptr;
-    sqlite3_prepare_v2(h, sql.c_str(), -1, &st, nullptr);
-    const long v = sqlite3_step(st) == SQLITE_ROW ? sqlite3_column_int64(st, 0) : -1;
-    sqlite3_finalize(st);
-    sqlite3_close(h);
-    return v;
-  }
+  long raw_int(const std::string& sql) const { return test::sql_int(db().string(), sql); }
   std::string bytes(const fs::path& p) const {
     std::ifstream in(p, std::ios::binary);
     return {std::istreambuf_iterator<char>(in), {}};
