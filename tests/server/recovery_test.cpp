@@ -560,8 +560,8 @@ TEST_F(RecoveryTest, ADamagedCheckpointGivesWayToTheOneBeforeAndTheRetainedWindo
       sql_rows(db(), "SELECT k, commands FROM checkpoints" + of_windowed + " ORDER BY k DESC");
   ASSERT_GE(checkpoints.size(), 2u);
   const long newest_k = checkpoints[0][0], before_k = checkpoints[1][0];
-  const long commands_after = sql_int(db(), "SELECT count(*) FROM commands" + of_windowed) -
-                              checkpoints[1][1];
+  const long commands_after =
+      sql_int(db(), "SELECT count(*) FROM commands" + of_windowed) - checkpoints[1][1];
   // The windowed session's newest checkpoint damaged; the slow one has none left, so that it
   // replays its 6000 steps from the start (a few seconds): "recovering" meanwhile.
   run_sql(db(), "UPDATE checkpoints SET data = zeroblob(64)" + of_windowed +
