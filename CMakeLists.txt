@@ -47,6 +47,15 @@ find_package(Eigen3 3.3 REQUIRED NO_MODULE)
 find_package(nlohmann_json 3.10 REQUIRED)
 find_package(PkgConfig REQUIRED)
 pkg_check_modules(IPOPT REQUIRED IMPORTED_TARGET ipopt)
+# engine/ipopt_mirror.{hpp,cpp} repeats what this Ipopt derives when it builds its algorithm
+# objects, so that a solve reuses them only where a build would give the same bytes. Another
+# version may derive otherwise: read the mirror against its sources before changing this.
+set(TUBEGUARD_IPOPT_VERSION 3.11.9)
+if(NOT IPOPT_VERSION VERSION_EQUAL TUBEGUARD_IPOPT_VERSION)
+  message(FATAL_ERROR "Ipopt ${IPOPT_VERSION} found, but engine/ipopt_mirror.hpp mirrors Ipopt "
+    "${TUBEGUARD_IPOPT_VERSION}'s internals: check the mirror against the new version's sources, "
+    "then set TUBEGUARD_IPOPT_VERSION in CMakeLists.txt.")
+endif()
 
 # Ipopt's headers warn under -Wextra; they are a system dependency, so treat them as such.
 get_target_property(_ipopt_inc PkgConfig::IPOPT INTERFACE_INCLUDE_DIRECTORIES)

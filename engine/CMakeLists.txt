@@ -1,9 +1,10 @@
 # The mathematics: pure and deterministic (no I/O, no threads, no clocks).
 
-# The KKT solver Ipopt calls through its MA27 interface (kkt/ldl.hpp says what it implements).
+# The KKT solver Ipopt calls through its MA27 interface: the kernel (kkt/ldl.hpp) and the
+# adapter (kkt/ma27.hpp).
 find_path(CAMD_INCLUDE_DIR camd.h PATH_SUFFIXES suitesparse REQUIRED)
 find_library(CAMD_LIBRARY camd REQUIRED)
-add_library(kkt STATIC kkt/ldl.cpp)
+add_library(kkt STATIC kkt/ldl.cpp kkt/ma27.cpp)
 target_include_directories(kkt PUBLIC ${PROJECT_SOURCE_DIR} PRIVATE ${CAMD_INCLUDE_DIR})
 target_link_libraries(kkt PUBLIC PkgConfig::IPOPT PRIVATE Eigen3::Eigen ${CAMD_LIBRARY})
 add_library(tubeguard::kkt ALIAS kkt)
@@ -14,7 +15,10 @@ add_library(engine STATIC
   checkpoint.cpp
   controller.cpp
   detector.cpp
+  ipopt_mirror.cpp
+  nlp.cpp
   noise.cpp
+  output_box.cpp
   plant.cpp
   session.cpp
   session_checkpoint.cpp

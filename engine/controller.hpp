@@ -3,7 +3,8 @@
 // One Nmpc owns one IpoptApplication and one NLP object and reuses both step after step; each
 // solve is warm-started from the shifted previous solution, and reuses the algorithm objects
 // Ipopt built for an earlier solve (its KKT ordering among them) while the NLP's structure and
-// scaling are those they were built for. The Ipopt types stay in the .cpp.
+// scaling are those they were built for. The Ipopt types stay out of this header (nlp.hpp holds
+// the NLP, ipopt_mirror.hpp what the reuse mirrors of Ipopt).
 #pragma once
 
 #include <atomic>

@@ -130,7 +130,6 @@ class Detector {
   // Step k's commanded input, for the predictions of step k+1.
   void commanded(const Vec& u);
 
-  const DetectorSpec& spec() const { return spec_; }
   // The residual of the last observe() (zero at step 0).
   const Vec& residual() const { return r_; }
   // What changes from step to step: the statistic, the filter, the last estimate and input.

@@ -1,5 +1,5 @@
-// The NLP's layout and its sparse-matrix writer, private to the controller (controller.cpp);
-// a header of their own so that the callbacks and the solve phases read against one place.
+// The NLP's layout and its sparse-matrix writer, private to the controller (controller.cpp,
+// nlp.cpp), so that the callbacks and the solve phases read against one place.
 #pragma once
 
 #include <IpTNLP.hpp>
@@ -8,6 +8,7 @@
 #include <cstddef>
 
 #include "engine/controller.hpp"
+#include "engine/output_box.hpp"
 #include "engine/tube.hpp"
 
 namespace tubeguard::engine {
@@ -53,18 +54,19 @@ struct Triplets {
 // Variables (multiple shooting, x_{0|k} is data, not a variable):
 //   u_{j}      j = 0..N-1        nu each
 //   x_{j}      j = 1..N          nx each
-//   s^y_{j,i}  j = 1..N          (lo, hi) pair per output, if the output bounds are soft
+//   s^y_{j}    j = 1..N          box.slacks() each: (lo, hi) per output, if the bounds are soft
 //   s^t_{j}    j = 1..N-1        tube.slacks() each, if the tube is active
 // Rows:
 //   dyn_{j,i}  j = 0..N-1        x_{j+1} - f(x_j, u_j) = 0
-//   ybox_{j,i} j = 1..N          lo <= y_{j,i} + s^y_lo - s^y_hi <= hi      (soft bounds only)
+//   box_{j}    j = 1..N          box.rows() each (engine/output_box.hpp)
 //   tube_{j}   j = 1..N-1        tube.rows() each, if the tube is active (engine/tube.hpp)
 // Output i of stage j, y_{j,i}, is the state x_{j,out[i]} (Plant::measured): the cost, the
 // output bounds and the tube read those states only.
 struct Nmpc::Layout {
   int N = 0, nx = 0, ny = 0, nu = 0;
   int out[kMaxDim] = {};
-  bool y_soft = false, has_tube = false;
+  bool has_tube = false;
+  OutputBox box;
   Tube tube;
   int n = 0, m = 0;
   int base_x = 0, base_sy = 0, base_st = 0;
@@ -73,24 +75,24 @@ struct Nmpc::Layout {
   void build() {
     base_x = N * nu;
     base_sy = base_x + N * nx;
-    base_st = base_sy + (y_soft ? 2 * N * ny : 0);
+    base_st = base_sy + N * box.slacks();
     n = base_st + (has_tube ? (N - 1) * tube.slacks() : 0);
     row_y = N * nx;
-    row_tube = row_y + (y_soft ? N * ny : 0);
+    row_tube = row_y + N * box.rows();
     m = row_tube + (has_tube ? (N - 1) * tube.rows() : 0);
   }
   bool same_shape(const Layout& o) const {
     return N == o.N && nx == o.nx && ny == o.ny && nu == o.nu && std::equal(out, out + ny, o.out) &&
-           y_soft == o.y_soft && has_tube == o.has_tube && tube.same_shape(o.tube);
+           box.same_shape(o.box) && has_tube == o.has_tube && tube.same_shape(o.tube);
   }
 
   int u(int j, int c) const { return j * nu + c; }
   int x(int j, int i) const { return base_x + (j - 1) * nx + i; }
   int y(int j, int i) const { return x(j, out[i]); }  // output i of stage j, a state variable
-  int sy(int j, int i, int hi) const { return base_sy + 2 * ((j - 1) * ny + i) + hi; }
+  int sy(int j) const { return base_sy + (j - 1) * box.slacks(); }   // stage j's first
   int st(int j) const { return base_st + (j - 1) * tube.slacks(); }  // stage j's first
   int dyn(int j, int i) const { return j * nx + i; }
-  int ybox(int j, int i) const { return row_y + (j - 1) * ny + i; }
+  int box_row(int j) const { return row_y + (j - 1) * box.rows(); }       // stage j's first
   int tube_row(int j) const { return row_tube + (j - 1) * tube.rows(); }  // stage j's first
   // Stage j's tube reference in refs, (N-1) x ny from stage 1.
   const double* ref(const double* refs, int j) const { return refs + std::ptrdiff_t{j - 1} * ny; }
@@ -101,7 +103,7 @@ struct Nmpc::Layout {
 
   int nnz_jac() const {
     int nnz = nx * (1 + nu) + (N - 1) * nx * (1 + nx + nu);
-    if (y_soft) nnz += N * ny * 3;
+    nnz += N * box.nnz_jac();
     if (has_tube) nnz += (N - 1) * tube.nnz_jac();
     return nnz;
   }

@@ -236,7 +236,7 @@ bool Session::triggers_at_rest() const {
   for (int i : r.trigger_detectors) {
     const DetectorReading& d = sample_.detectors[i];
     rest = rest &&
-           (detectors_[i].spec().type == DetectorSpec::Type::cusum ? d.statistic == 0.0 : !d.alarm);
+           (config_.detectors[i].type == DetectorSpec::Type::cusum ? d.statistic == 0.0 : !d.alarm);
   }
   return rest;
 }

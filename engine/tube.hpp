@@ -3,7 +3,7 @@
 // family of the NLP (acados' interface: rows, bounds, values, Jacobian, Hessian, slacks), per
 // stage j, with r = ref[k+j]:
 //   l2:   one row   (|x_j - r|^2 - eps^2) / (2 eps) - s <= 0             slack s >= 0
-//   linf: nx rows   r_i - eps <= x_{j,i} + s_lo,i - s_hi,i <= r_i + eps   slacks (lo, hi) per i
+//   linf: ny rows   r_i - eps <= x_{j,i} + s_lo,i - s_hi,i <= r_i + eps   slacks (lo, hi) per i
 // The slacks (weighted by soft_penalty in the cost) exist only for a soft tube; a hard tube is
 // the same rows without them. The l2 row is scaled by 1/(2 eps) so that near the tube's edge it
 // reads like |x - r| - eps, which keeps the slack (and the exact-penalty weight) in units of the
@@ -20,28 +20,28 @@ class Tube {
   static constexpr double kInf = 1e20;
 
   Tube() = default;
-  Tube(const TubeConfig& config, int nx)
+  Tube(const TubeConfig& config, int ny)
       : l2_(config.norm == TubeNorm::l2),
         soft_(config.soft_penalty.has_value()),
-        nx_(nx),
+        ny_(ny),
         eps_(config.radius) {}
 
   bool l2() const { return l2_; }
   bool soft() const { return soft_; }
-  bool same_shape(const Tube& o) const { return l2_ == o.l2_ && soft_ == o.soft_ && nx_ == o.nx_; }
+  bool same_shape(const Tube& o) const { return l2_ == o.l2_ && soft_ == o.soft_ && ny_ == o.ny_; }
 
   // Per stage: rows, slack variables and Jacobian entries.
-  int rows() const { return l2_ ? 1 : nx_; }
-  int slacks() const { return soft_ ? (l2_ ? 1 : 2 * nx_) : 0; }
-  int nnz_jac() const { return l2_ ? nx_ + (soft_ ? 1 : 0) : nx_ * (soft_ ? 3 : 1); }
+  int rows() const { return l2_ ? 1 : ny_; }
+  int slacks() const { return soft_ ? (l2_ ? 1 : 2 * ny_) : 0; }
+  int nnz_jac() const { return l2_ ? ny_ + (soft_ ? 1 : 0) : ny_ * (soft_ ? 3 : 1); }
 
-  // Every pointer below is one stage's block: x and r (nx values), s (slacks()), rows
+  // Every pointer below is one stage's block: x and r (ny values), s (slacks()), rows
   // (rows()); slacks are ordered (lo, hi) per output.
   void bounds(const double* r, double* lo, double* hi) const;
   void values(const double* x, const double* s, const double* r, double* g) const;
   // The Jacobian's entries, the structure and the values in one walk so that they cannot
-  // drift apart: put(row, var, value) with var < nx for x_{j,var} and var >= nx for slack
-  // var - nx. Without x (structure only) every value is 0.
+  // drift apart: put(row, var, value) with var < ny for x_{j,var} and var >= ny for slack
+  // var - ny. Without x (structure only) every value is 0.
   template <class Put>
   void jacobian(const double* x, const double* r, Put&& put) const;
   // Multipliers lam (rows()) times the rows' second derivatives: a diagonal in x_j (linear
@@ -55,22 +55,22 @@ class Tube {
 
  private:
   bool l2_ = true, soft_ = false;
-  int nx_ = 0;
+  int ny_ = 0;
   double eps_ = 0.0;
 };
 
 template <class Put>
 void Tube::jacobian(const double* x, const double* r, Put&& put) const {
   if (l2_) {
-    for (int c = 0; c < nx_; ++c) put(0, c, x ? (x[c] - r[c]) / eps_ : 0.0);
-    if (soft_) put(0, nx_, -1.0);
+    for (int c = 0; c < ny_; ++c) put(0, c, x ? (x[c] - r[c]) / eps_ : 0.0);
+    if (soft_) put(0, ny_, -1.0);
     return;
   }
-  for (int i = 0; i < nx_; ++i) {
+  for (int i = 0; i < ny_; ++i) {
     put(i, i, 1.0);
     if (soft_) {
-      put(i, nx_ + 2 * i, 1.0);
-      put(i, nx_ + 2 * i + 1, -1.0);
+      put(i, ny_ + 2 * i, 1.0);
+      put(i, ny_ + 2 * i + 1, -1.0);
     }
   }
 }

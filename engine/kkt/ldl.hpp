@@ -1,59 +1,74 @@
-// tubeguard's KKT solver: a sparse symmetric indefinite LDLᵀ for the systems Ipopt solves at every
-// interior-point iteration, given to Ipopt in-process through the calling convention of HSL's
-// MA27 (Ipopt's Ma27TSolverInterface, installed by HSLLoader's LSL_setMA27). No HSL code is used.
+// The kernel of tubeguard's KKT solver: a sparse LDLᵀ of a symmetric indefinite matrix, with
+// static pivoting undone exactly by Woodbury's formula. In the manner of QDLDL (qdldl.h): the
+// matrix is its upper triangle by columns (CSC), already in the order it is eliminated in, and
+// every array is the caller's, of the size given, so that one workspace serves any number of
+// factorizations and nothing here allocates but the p × p correction. engine/kkt/ma27.hpp gives
+// it to Ipopt.
 //
-// What it implements:
-// - Ordering, once per sparsity pattern (ma27ad): CAMD, SuiteSparse's constrained approximate
-//   minimum degree, with the multipliers constrained to come after the primal variables. Ipopt's
-//   augmented system is [W + Σ + δw, Jᵀ; J, -δc], and its multipliers are the longest trailing
-//   run of indices with no entry among themselves, so they are found from the pattern alone.
-//   Eliminating the primal block first keeps the 1×1 pivots of an interior-point KKT matrix
-//   (W + Σ is positive on the bounded variables) away from its zero diagonal; within each set
-//   CAMD minimises fill (for the controller's stage-wise NLP, a banded Schur complement).
-// - Numeric factorization (ma27bd): up-looking LDLᵀ in that fixed order, with static pivoting.
-//   A pivot smaller than pivtol (Ipopt's ma27_pivtol, in CNTL(1)) times the largest entry of its
-//   row is replaced by ±that entry. The factored matrix is then Ã = A + UΔUᵀ, a change of rank p
-//   (at most kMaxPerturbed), which every solve undoes exactly by Woodbury's formula with the
-//   p × p matrix C = Δ⁻¹ − UᵀÃ⁻¹U. The inertia reported is that of A itself, by Haynsworth's
-//   theorem: In(A) = In(Ã) + In(C) − In(Δ). A that is singular (C singular, or more than
-//   kMaxPerturbed pivots replaced) is reported as MA27 reports it (INFO(1) = 3), so that Ipopt
-//   regularizes.
-//   The symbolic part (each entry's place in the permuted matrix, each row's pattern in L) is
-//   computed by the first factorization of a pattern and kept in IW with a copy of the inputs it
-//   was computed for; later factorizations in that IW reuse it, with the same arithmetic.
-// - Solve (ma27cd): the two triangular solves, the diagonal, and the rank-p correction.
-//
-// All state lives in the arrays Ipopt hands over (IKEEP after the analysis; IW and A after the
-// factorization): no globals, so any number of threads may factor and solve at once.
+// For an n × n matrix A whose factor L has nnz(L) entries below its diagonal:
+// - etree: the elimination tree and L's column counts (Liu's algorithm), once per pattern;
+// - symbolic: L's column starts and each row's pattern in the order the up-looking update visits
+//   it, once per pattern;
+// - factor: up-looking LDLᵀ, with static pivoting. A pivot smaller than pivtol times the largest
+//   entry of its row is replaced by ±that entry. The factored matrix is then Ã = A + UΔUᵀ, a
+//   change of rank p (at most kMaxPerturbed), and the factorization ends with the correction:
+//   W = Ã⁻¹U and the inverse of the p × p matrix C = Δ⁻¹ − UᵀW. The inertia reported is that of
+//   A itself, by Haynsworth's theorem: In(A) = In(Ã) + In(C) − In(Δ). An A that is singular (a
+//   pivot not finite, more than kMaxPerturbed pivots replaced, or C singular) is reported so;
+// - solve: A⁻¹b as the two triangular solves, the diagonal and, by Woodbury's formula,
+//   A⁻¹b = Ã⁻¹b + W C⁻¹ (Ã⁻¹b)[U].
 #pragma once
 
 namespace tubeguard::kkt {
 
 // Most pivots one factorization replaces; a matrix that needs more is reported singular.
 inline constexpr int kMaxPerturbed = 16;
-// MA27's control array sizes, as Ipopt allocates them.
-inline constexpr int kIcntl = 30, kCntl = 5, kInfo = 20;
 
-extern "C" {
-// MA27's four routines, as far as Ipopt 3.11 uses them. Indices are 1-based (Fortran).
-void tubeguard_ma27id(int* icntl, double* cntl);
-// Analysis: fills IKEEP (3N) and NSTEPS; INFO(5)/INFO(6) are the real/integer workspace the
-// factorization needs.
-void tubeguard_ma27ad(int* n, int* nz, const int* irn, const int* icn, int* iw, int* liw,
-                      int* ikeep, int* iw1, int* nsteps, int* iflag, int* icntl, double* cntl,
-                      int* info, double* ops);
-// Factorization of the values in A(1..NZ): INFO(1) is 0, 3 (singular; INFO(2) the rank found),
-// -3 / -4 (LIW / LA too small; INFO(2) the size needed); INFO(15) the negative eigenvalues.
-void tubeguard_ma27bd(int* n, int* nz, const int* irn, const int* icn, double* a, int* la, int* iw,
-                      int* liw, int* ikeep, int* nsteps, int* maxfrt, int* iw1, int* icntl,
-                      double* cntl, int* info);
-// Solves in place for one right-hand side; W holds MAXFRT (= N) doubles of workspace.
-void tubeguard_ma27cd(int* n, double* a, int* la, int* iw, int* liw, double* w, int* maxfrt,
-                      double* rhs, int* iw1, int* nsteps, int* icntl, double* cntl);
-}
+// The upper triangle of a symmetric n × n matrix by columns, 0-based: column j's entries are at
+// p[j]..p[j+1]), rows i (at most j) and values x. Duplicates are summed, in the order they stand.
+struct Csc {
+  int n = 0;
+  const int* p = nullptr;     // n + 1
+  const int* i = nullptr;     // p[n]
+  const double* x = nullptr;  // p[n]; read by factor only
+};
 
-// Makes Ipopt's "ma27" linear solver this one, for every IpoptApplication of the process. Call
-// before the first Initialize; calling it again does nothing.
-void install();
+// L's structure, from symbolic.
+struct Symbolic {
+  int* lp = nullptr;      // n + 1: column k of L at li/lx[lp[k]..lp[k+1])
+  int* rowptr = nullptr;  // n + 1: row k of L's pattern at rowpat[rowptr[k]..rowptr[k+1])
+  int* rowpat = nullptr;  // nnz(L)
+};
+
+// The factors, from factor.
+struct Factors {
+  int* li = nullptr;        // nnz(L): rows of L's entries (L unit lower, by columns)
+  double* lx = nullptr;     // nnz(L): their values
+  double* d = nullptr;      // n: D
+  int* upos = nullptr;      // kMaxPerturbed: the replaced pivots
+  double* delta = nullptr;  // kMaxPerturbed: Δ, by how much each was changed
+  double* w = nullptr;      // kMaxPerturbed · n: W, column by column
+  double* cinv = nullptr;   // kMaxPerturbed²: C⁻¹, p × p by rows
+  int perturbed = 0;        // p
+};
+
+struct Factored {
+  bool ok = true;    // false: A is singular
+  int rank = 0;      // n, or where a singular A was found (MA27's INFO(2))
+  int negative = 0;  // A's negative eigenvalues
+};
+
+// parent[k] (-1 at a root) and lnz[k], the entries of L's column k; returns nnz(L). work: n ints.
+long etree(const Csc& a, int* parent, int* lnz, int* work);
+
+// L's structure for the tree of a (parent, lnz). False if the tree is not a's (a row's path
+// does not lead to it). work: 2n ints.
+bool symbolic(const Csc& a, const int* parent, const int* lnz, const Symbolic& s, int* work);
+
+// Factors a with the structure s; pivtol as above. work: n ints and y, n doubles.
+Factored factor(const Csc& a, const Symbolic& s, double pivtol, Factors& f, int* work, double* y);
+
+// x := A⁻¹x (n values), from a successful factor.
+void solve(int n, const Symbolic& s, const Factors& f, double* x);
 
 }  // namespace tubeguard::kkt

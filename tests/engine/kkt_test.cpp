@@ -1,6 +1,7 @@
-// The KKT solver (engine/kkt) through its MA27 calling convention, driven as Ipopt drives it:
-// solutions and inertia against a dense Eigen reference, on random symmetric indefinite
-// matrices, on the KKT matrices of real controller solves, and on singular ones.
+// The KKT solver (engine/kkt) through its MA27 adapter, driven as Ipopt drives it: solutions and
+// inertia against a dense Eigen reference, on random symmetric indefinite matrices, on the KKT
+// matrices of real controller solves, and on singular ones; the protocol's workspace requests,
+// stale workspaces and bad indices. kkt_kernel_test.cpp drives the kernel itself.
 #include <HSLLoader.h>
 #include <gtest/gtest.h>
 
@@ -12,7 +13,7 @@
 #include <string>
 #include <vector>
 
-#include "engine/kkt/ldl.hpp"
+#include "engine/kkt/ma27.hpp"
 #include "engine/session.hpp"
 #include "fixtures.hpp"
 
