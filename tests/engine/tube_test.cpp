@@ -10,12 +10,12 @@
 namespace tubeguard::engine {
 namespace {
 
-Tube tube(TubeNorm norm, bool soft, double radius = 0.1, int nx = 2) {
+Tube tube(TubeNorm norm, bool soft, double radius = 0.1, int ny = 2) {
   TubeConfig c;
   c.norm = norm;
   c.radius = radius;
   if (!soft) c.soft_penalty.reset();
-  return Tube(c, nx);
+  return Tube(c, ny);
 }
 
 // Every entry as (row, var, value).
