@@ -1,6 +1,5 @@
 #include "server/http.hpp"
 
-#include <algorithm>
 #include <array>
 #include <atomic>
 #include <boost/asio/steady_timer.hpp>
@@ -86,7 +85,7 @@ long EventStream::dropped() const {
   return dropped_;
 }
 
-// ---- Connection -----------------------------------------------------------------------------
+// ---- Sessions -------------------------------------------------------------------------------
 
 namespace {
 
@@ -99,35 +98,184 @@ double monotonic_s() {
   return std::chrono::duration<double>(std::chrono::steady_clock::now().time_since_epoch()).count();
 }
 
-class Connection : public std::enable_shared_from_this<Connection> {
+// One open connection, whichever kind holds it now: what the server's connection bound and
+// stop() see of it.
+class Session {
  public:
-  Connection(tcp::socket socket, const Handler& handler, const HttpLimits& limits)
+  virtual ~Session() = default;
+  // Waiting for a request (none in progress, no stream): the first to go when the server is
+  // full. Negative when busy.
+  virtual double idle_since() const { return -1.0; }
+  virtual void close_idle() {}
+  // At stop: a stream ends, a request connection shuts.
+  virtual void close() = 0;
+};
+
+// The open connections. A connection handed from one session to another keeps its place, so
+// that it counts once against max_connections throughout.
+class Registry {
+ public:
+  // Whether one more may open: fewer than `max` are open, or the one idle the longest is
+  // closed to make room.
+  bool make_room(std::size_t max) {
+    std::lock_guard lock(m_);
+    std::erase_if(list_, [](auto& w) { return w.expired(); });
+    return list_.size() < max || evict_idle_locked();
+  }
+  void add(const std::shared_ptr<Session>& s) {
+    std::lock_guard lock(m_);
+    list_.push_back(s);
+  }
+  // `from`'s place goes to `to`; after close_all(), `to` is closed at once.
+  void hand_over(const Session* from, const std::shared_ptr<Session>& to) {
+    std::lock_guard lock(m_);
+    if (stopped_) to->close();
+    for (auto& w : list_)
+      if (w.lock().get() == from) {
+        w = to;
+        return;
+      }
+    list_.push_back(to);
+  }
+  bool evict_idle() {
+    std::lock_guard lock(m_);
+    return evict_idle_locked();
+  }
+  void close_all() {
+    std::lock_guard lock(m_);
+    stopped_ = true;
+    for (auto& w : list_)
+      if (auto c = w.lock()) c->close();
+  }
+
+ private:
+  // Closes the connection idle the longest; false if none is idle.
+  bool evict_idle_locked() {
+    std::shared_ptr<Session> oldest;
+    double since = 0.0;
+    for (auto& w : list_)
+      if (auto c = w.lock()) {
+        const double t = c->idle_since();
+        if (t >= 0.0 && (!oldest || t < since)) {
+          oldest = c;
+          since = t;
+        }
+      }
+    if (!oldest) return false;
+    oldest->close_idle();
+    return true;
+  }
+
+  std::mutex m_;
+  std::vector<std::weak_ptr<Session>> list_;
+  bool stopped_ = false;
+};
+
+// A connection given to Server-Sent Events, after Beast's websocket_session: its request is
+// read, so it only writes (the head once, then events as they come, a ping every 15 s) and
+// closes with its stream.
+class SseSession : public Session, public std::enable_shared_from_this<SseSession> {
+ public:
+  SseSession(tcp::socket socket, std::shared_ptr<EventStream> events, const HttpLimits& limits)
       : stream_(std::move(socket)),
-        buffer_(limits.max_header),
-        handler_(handler),
+        events_(std::move(events)),
         limits_(limits),
         ping_(stream_.get_executor()) {}
 
   void start() {
-    net::dispatch(stream_.get_executor(), [self = shared_from_this()] { self->read(); });
+    std::weak_ptr<SseSession> weak = shared_from_this();
+    events_->set_wake([weak] {
+      if (auto self = weak.lock())
+        net::post(self->stream_.get_executor(), [self] { self->pump(); });
+    });
+    pending_ =
+        "HTTP/1.1 200 OK\r\nServer: tubeguard\r\nContent-Type: text/event-stream\r\n"
+        "Cache-Control: no-cache\r\nConnection: close\r\n\r\n: stream open\n\n";
+    ping();
+    pump();
   }
 
-  void close_stream() {
-    net::post(stream_.get_executor(), [self = shared_from_this()] {
-      if (self->events_)
-        self->events_->close();
-      else {
-        beast::error_code ec;
-        self->stream_.socket().shutdown(tcp::socket::shutdown_both, ec);
-      }
+  void close() override {
+    net::post(stream_.get_executor(), [self = shared_from_this()] { self->events_->close(); });
+  }
+
+ private:
+  void ping() {
+    ping_.expires_after(std::chrono::seconds(15));
+    ping_.async_wait([self = shared_from_this()](beast::error_code ec) {
+      if (ec || self->done_) return;
+      self->pending_ += ": ping\n\n";  // finds a vanished client, keeps proxies open
+      self->pump();
+      self->ping();
     });
   }
 
-  // Waiting for a request (none in progress, no stream): the first to go when the server is
-  // full. Negative when busy.
-  double idle_since() const { return idle_since_.load(); }
+  void pump() {
+    if (writing_ || done_) return;
+    const bool open = events_->pop_all(pending_);
+    if (pending_.empty()) {
+      if (!open) end();
+      return;
+    }
+    writing_ = true;
+    auto data = std::make_shared<std::string>(std::move(pending_));
+    pending_.clear();
+    stream_.expires_after(std::chrono::seconds(limits_.idle_timeout_s));
+    net::async_write(stream_, net::buffer(*data),
+                     [self = shared_from_this(), data](beast::error_code ec, std::size_t) {
+                       self->writing_ = false;
+                       if (ec) {
+                         self->events_->close();
+                         return self->end();
+                       }
+                       self->pump();
+                     });
+  }
 
-  void close_idle() {
+  void end() {
+    done_ = true;
+    ping_.cancel();
+    beast::error_code ec;
+    stream_.socket().shutdown(tcp::socket::shutdown_send, ec);
+    stream_.socket().close(ec);
+  }
+
+  beast::tcp_stream stream_;
+  std::shared_ptr<EventStream> events_;
+  const HttpLimits& limits_;
+  net::steady_timer ping_;
+  std::string pending_;   // written next
+  bool writing_ = false;  // a write is under way
+  bool done_ = false;     // the stream ended and the socket is closed
+};
+
+// A connection reading requests and writing their answers, until it closes or a stream is
+// asked for: then it hands its socket to an SseSession and goes.
+class HttpSession : public Session, public std::enable_shared_from_this<HttpSession> {
+ public:
+  HttpSession(tcp::socket socket, const Handler& handler, const HttpLimits& limits,
+              Registry& registry)
+      : stream_(std::move(socket)),
+        buffer_(limits.max_header),
+        handler_(handler),
+        limits_(limits),
+        registry_(registry) {}
+
+  // The first request's header timeout counts from the connect.
+  void start() {
+    net::dispatch(stream_.get_executor(), [self = shared_from_this()] { self->read(true); });
+  }
+
+  void close() override {
+    net::post(stream_.get_executor(), [self = shared_from_this()] {
+      beast::error_code ec;
+      self->stream_.socket().shutdown(tcp::socket::shutdown_both, ec);
+    });
+  }
+
+  double idle_since() const override { return idle_since_.load(); }
+
+  void close_idle() override {
     net::post(stream_.get_executor(), [self = shared_from_this()] {
       if (self->idle_since_.load() < 0) return;  // a request came in meanwhile
       self->shutdown();
@@ -135,17 +283,23 @@ class Connection : public std::enable_shared_from_this<Connection> {
   }
 
  private:
+  // What follows the answer being written.
+  enum class After {
+    read,   // the next request (keep-alive)
+    close,  // the connection closes
+    drain,  // what the client still sends is read and dropped, then it closes
+  };
+
   // A new request. Each one has header_timeout_s for its head and body from its first byte
   // (the first request of a connection from the connect); waiting for that byte between
   // requests is the idle timeout.
-  void read() {
+  void read(bool first = false) {
     parser_.emplace();
     parser_->body_limit(limits_.max_body);
     parser_->header_limit(static_cast<std::uint32_t>(limits_.max_header));
     head_bytes_ = body_bytes_ = 0;
     idle_since_ = monotonic_s();
-    const bool started = first_ || buffer_.size() > 0;
-    first_ = false;
+    const bool started = first || buffer_.size() > 0;
     awaiting_first_byte_ = !started;
     stream_.expires_after(
         std::chrono::seconds(started ? limits_.header_timeout_s : limits_.idle_timeout_s));
@@ -230,7 +384,7 @@ class Connection : public std::enable_shared_from_this<Connection> {
 
   // A request that cannot be read: closed, or answered and then closed.
   void on_read_error(beast::error_code ec) {
-    keep_alive_ = false;
+    after_ = After::close;
     if (ec == http::error::end_of_stream || ec == beast::error::timeout ||
         ec == net::error::operation_aborted || ec == net::error::connection_reset) {
       return shutdown();
@@ -254,7 +408,7 @@ class Connection : public std::enable_shared_from_this<Connection> {
   // client still writing its request sees a reset instead of the answer if the server closes
   // with unread bytes. A body may be large; a head-like line gets what may be in flight.
   void reject(int status, std::string body, std::size_t drain) {
-    drain_ = drain > 0;
+    after_ = drain > 0 ? After::drain : After::close;
     drain_limit_ = drain;
     send_plain(status, std::move(body));
   }
@@ -264,15 +418,15 @@ class Connection : public std::enable_shared_from_this<Connection> {
     head_ = false;
     if (ec) return on_read_error(ec);
     auto& req = parser_->get();
-    keep_alive_ = req.keep_alive();
+    after_ = req.keep_alive() ? After::read : After::close;
     head_ = req.method() == http::verb::head;
     // RFC 9112 3.2: an HTTP/1.1 request without exactly one Host is answered 400.
     if (req.version() >= 11 && req.count(http::field::host) != 1) {
-      keep_alive_ = false;
+      after_ = After::close;
       return send_plain(400, error_body("bad_request", "an HTTP/1.1 request needs one Host field"));
     }
     if (req.target().size() > limits_.max_target) {
-      keep_alive_ = false;
+      after_ = After::close;
       return send_plain(414, error_body("uri_too_long", "request target over the limit"));
     }
     Request r;
@@ -294,7 +448,7 @@ class Connection : public std::enable_shared_from_this<Connection> {
       });
     } catch (...) {
       // The handler answers its own failures; this is for one that escaped it.
-      keep_alive_ = false;
+      after_ = After::close;
       send_plain(500, error_body("internal", "internal error"));
     }
   }
@@ -311,21 +465,21 @@ class Connection : public std::enable_shared_from_this<Connection> {
     stream_.expires_after(std::chrono::seconds(limits_.idle_timeout_s));
     http::async_write(stream_, *res,
                       [self = shared_from_this(), res](beast::error_code ec, std::size_t) {
-                        if (!ec && self->drain_) return self->drain();
-                        if (ec || !self->keep_alive_) return self->shutdown();
+                        if (!ec && self->after_ == After::drain) return self->drain();
+                        if (ec || self->after_ != After::read) return self->shutdown();
                         self->read();
                       });
   }
 
   void send(Response r) {
-    if (r.stream && !head_) return start_events(std::move(r.stream));
-    if (r.close) keep_alive_ = false;
+    if (r.stream && !head_) return hand_to_events(std::move(r.stream));
+    if (r.close && after_ == After::read) after_ = After::close;
     const auto status = static_cast<http::status>(r.status);
     auto fill = [&](auto& res) {
       res.set(http::field::server, "tubeguard");
       res.set(http::field::content_type, r.content_type);
       for (auto& [k, v] : r.headers) res.set(k, v);
-      res.keep_alive(keep_alive_);
+      res.keep_alive(after_ == After::read);
     };
     if (head_) {
       // RFC 9110 9.3.2: the fields of the GET answer, Content-Length included, and no body.
@@ -341,57 +495,12 @@ class Connection : public std::enable_shared_from_this<Connection> {
     write(std::move(res));
   }
 
-  // SSE: headers once, then events as they come; the connection closes with the stream.
-  void start_events(std::shared_ptr<EventStream> events) {
-    events_ = std::move(events);
-    std::weak_ptr<Connection> weak = shared_from_this();
-    events_->set_wake([weak] {
-      if (auto self = weak.lock())
-        net::post(self->stream_.get_executor(), [self] { self->pump(); });
-    });
-    pending_ =
-        "HTTP/1.1 200 OK\r\nServer: tubeguard\r\nContent-Type: text/event-stream\r\n"
-        "Cache-Control: no-cache\r\nConnection: close\r\n\r\n: stream open\n\n";
-    ping();
-    pump();
-  }
-
-  void ping() {
-    ping_.expires_after(std::chrono::seconds(15));
-    ping_.async_wait([self = shared_from_this()](beast::error_code ec) {
-      if (ec || self->done_) return;
-      self->pending_ += ": ping\n\n";  // finds a vanished client, keeps proxies open
-      self->pump();
-      self->ping();
-    });
-  }
-
-  void pump() {
-    if (writing_ || done_) return;
-    const bool open = events_->pop_all(pending_);
-    if (pending_.empty()) {
-      if (!open) {
-        done_ = true;
-        ping_.cancel();
-        shutdown();
-      }
-      return;
-    }
-    writing_ = true;
-    auto data = std::make_shared<std::string>(std::move(pending_));
-    pending_.clear();
-    stream_.expires_after(std::chrono::seconds(limits_.idle_timeout_s));
-    net::async_write(stream_, net::buffer(*data),
-                     [self = shared_from_this(), data](beast::error_code ec, std::size_t) {
-                       self->writing_ = false;
-                       if (ec) {
-                         self->done_ = true;
-                         self->ping_.cancel();
-                         self->events_->close();
-                         return self->shutdown();
-                       }
-                       self->pump();
-                     });
+  // SSE: the socket goes to a session of its own, which takes this one's place in the
+  // registry; this one ends when the last handler holding it returns.
+  void hand_to_events(std::shared_ptr<EventStream> events) {
+    auto sse = std::make_shared<SseSession>(stream_.release_socket(), std::move(events), limits_);
+    registry_.hand_over(this, sse);
+    sse->start();
   }
 
   // Discards what the client still sends (bounded in bytes and time), then closes.
@@ -423,21 +532,16 @@ class Connection : public std::enable_shared_from_this<Connection> {
   beast::flat_buffer buffer_;  // bytes read and not yet parsed: at most max_header
   std::optional<http::request_parser<http::string_body>> parser_;
   std::size_t head_bytes_ = 0, body_bytes_ = 0;  // of the request being read, as sent
-  bool awaiting_first_byte_ = false;
+  bool awaiting_first_byte_ = false;             // the idle timeout runs, not the request's
+  bool head_ = false;                            // the request is a HEAD
+  After after_ = After::read;
   const Handler& handler_;
   const HttpLimits& limits_;
-  bool keep_alive_ = true;
-  bool first_ = true;
-  bool head_ = false;
+  Registry& registry_;
   std::atomic<double> idle_since_{-1.0};
-  std::shared_ptr<EventStream> events_;
-  std::string pending_;
-  bool writing_ = false, done_ = false;
-  bool drain_ = false;
   std::size_t drained_ = 0, drain_limit_ = 0;
   static constexpr std::size_t kBodyDrain = 16 << 20, kHeadDrain = 64 << 10;
   std::shared_ptr<std::array<char, 65536>> drain_buf_;
-  net::steady_timer ping_;
 };
 
 // Out of descriptors or memory: the pending connection stays in the kernel's queue, so
@@ -464,7 +568,7 @@ struct HttpServer::Impl : std::enable_shared_from_this<HttpServer::Impl> {
       if (resource_exhausted(ec)) {
         // Free a descriptor if an idle client holds one; either way wait a little before
         // the next try, so that the loop does not spin.
-        const bool freed = self->evict_idle();
+        const bool freed = self->registry.evict_idle();
         self->backoff.expires_after(std::chrono::milliseconds(freed ? 10 : 100));
         self->backoff.async_wait([self](beast::error_code e) {
           if (!e && self->acceptor.is_open()) self->accept();
@@ -477,9 +581,8 @@ struct HttpServer::Impl : std::enable_shared_from_this<HttpServer::Impl> {
   }
 
   void admit(tcp::socket socket) {
-    std::lock_guard lock(m);
-    std::erase_if(connections, [](auto& w) { return w.expired(); });
-    if (connections.size() >= limits.max_connections && !evict_idle_locked()) {
+    // Only the acceptor's strand adds connections, so the room made stays until the add.
+    if (!registry.make_room(limits.max_connections)) {
       // Full of busy connections: a short answer instead of a silent drop.
       static const char kFull[] =
           "HTTP/1.1 503 Service Unavailable\r\nContent-Type: application/json\r\n"
@@ -491,34 +594,11 @@ struct HttpServer::Impl : std::enable_shared_from_this<HttpServer::Impl> {
       socket.write_some(net::buffer(kFull, sizeof kFull - 1), ec);
       socket.shutdown(tcp::socket::shutdown_both, ec);
       socket.close(ec);
-      ++refused;
       return;
     }
-    auto c = std::make_shared<Connection>(std::move(socket), handler, limits);
-    connections.push_back(c);
+    auto c = std::make_shared<HttpSession>(std::move(socket), handler, limits, registry);
+    registry.add(c);
     c->start();
-  }
-
-  bool evict_idle() {
-    std::lock_guard lock(m);
-    return evict_idle_locked();
-  }
-
-  // Closes the connection idle the longest; false if none is idle.
-  bool evict_idle_locked() {
-    std::shared_ptr<Connection> oldest;
-    double since = 0.0;
-    for (auto& w : connections)
-      if (auto c = w.lock()) {
-        const double t = c->idle_since();
-        if (t >= 0.0 && (!oldest || t < since)) {
-          oldest = c;
-          since = t;
-        }
-      }
-    if (!oldest) return false;
-    oldest->close_idle();
-    return true;
   }
 
   net::io_context& ioc;
@@ -526,9 +606,7 @@ struct HttpServer::Impl : std::enable_shared_from_this<HttpServer::Impl> {
   net::steady_timer backoff;
   Handler handler;
   HttpLimits limits;
-  std::mutex m;
-  std::vector<std::weak_ptr<Connection>> connections;
-  long refused = 0;
+  Registry registry;
 };
 
 HttpServer::HttpServer(net::io_context& ioc, const tcp::endpoint& endpoint, Handler handler,
@@ -545,12 +623,6 @@ HttpServer::~HttpServer() = default;
 
 unsigned short HttpServer::port() const { return impl_->acceptor.local_endpoint().port(); }
 
-std::size_t HttpServer::connections() const {
-  std::lock_guard lock(impl_->m);
-  return static_cast<std::size_t>(std::count_if(
-      impl_->connections.begin(), impl_->connections.end(), [](auto& w) { return !w.expired(); }));
-}
-
 void HttpServer::start() { impl_->accept(); }
 
 void HttpServer::stop() {
@@ -559,9 +631,7 @@ void HttpServer::stop() {
     impl->acceptor.close(ec);
     impl->backoff.cancel();
   });
-  std::lock_guard lock(impl_->m);
-  for (auto& w : impl_->connections)
-    if (auto c = w.lock()) c->close_stream();
+  impl_->registry.close_all();
 }
 
 }  // namespace tubeguard::server

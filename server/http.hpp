@@ -1,7 +1,9 @@
 // A small asynchronous HTTP/1.1 server on Boost.Beast, after Beast's advanced server example:
-// a listener accepts, each connection owns its socket and keeps itself alive with
-// shared_from_this. The connection only translates bytes to Request and Response to bytes;
-// what a request means is the Handler's business.
+// a listener accepts, each connection is a session that owns its socket and keeps itself alive
+// with shared_from_this. An HTTP session only translates bytes to Request and Response to bytes
+// (what a request means is the Handler's business); an answer that opens a stream hands the
+// socket to an SSE session, which only writes events, as Beast hands a socket to a websocket
+// session.
 #pragma once
 
 #include <utility>  // before Asio: Boost 1.74's awaitable.hpp misses std::exchange under C++20
@@ -85,7 +87,6 @@ class HttpServer {
              Handler handler, HttpLimits limits = {});
   ~HttpServer();
   unsigned short port() const;
-  std::size_t connections() const;
   void start();
   // Stops accepting and closes every open stream.
   void stop();
