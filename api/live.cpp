@@ -9,6 +9,7 @@
 
 #include "api/csv.hpp"
 #include "api/json_text.hpp"
+#include "api/paths.hpp"
 #include "engine/controller.hpp"
 
 namespace tubeguard::api {
@@ -158,7 +159,7 @@ LiveSession::LiveSession(std::string id, Scenario scenario, engine::Session::Clo
 void LiveSession::set_state(State s) {
   if (s == state_) return;
   state_ = s;
-  if (on_event) on_event("state", {{"state", state_name(s)}, {"k", k()}, {"t", t()}});
+  if (on_event) on_event(StateEvent{s, k(), t()});
 }
 
 void LiveSession::fail(const std::string& why) {
@@ -190,8 +191,8 @@ const engine::Sample& LiveSession::step() {
   samples_.push(s);
   if (s.alarm) ++unacknowledged_;
   if (on_event) {
-    on_event("sample", sample_json(s, detector_names(session_.config())));
-    if (s.alarm) on_event("alarm", {{"t", s.t}, {"k", s.k}, {"statistic", s.cusum}});
+    on_event(SampleEvent{s, session_.config()});
+    if (s.alarm) on_event(AlarmEvent{s.k, s.t, s.cusum});
   }
   if (time_capped_ && engine::Nmpc::timed_out(s.solver_status)) {
     // The document allowed this solve more time than the server gives any.
@@ -319,7 +320,7 @@ json LiveSession::command(const json& cmd) {
                   {"t", answer["t"]},
                   {"command", cmd},
                   {"answer", answer}});
-  if (on_event) on_event("command", log_.back());
+  if (on_event) on_event(CommandEvent{log_.back()});
   return answer;
 }
 
@@ -444,7 +445,6 @@ void LiveSession::ack_alarm_command(const json& cmd, json& answer) {
 
 json LiveSession::describe() const {
   const auto& c = session_.config();
-  const std::string self = "/v1/sessions/" + id_;
   json params = json::object();
   for (const engine::ParamSpec& p : engine::settable_params) {
     json& v = params[p.name];
@@ -472,12 +472,12 @@ json LiveSession::describe() const {
             {"parameters", params},
             {"samples", {{"retained", samples_.size()}, {"dropped", samples_.dropped()}}},
             {"links",
-             {{"self", self},
-              {"commands", self + "/commands"},
-              {"samples", self + "/samples"},
-              {"result", self + "/result"},
-              {"alarms", self + "/alarms"},
-              {"stream", self + "/stream"}}}};
+             {{"self", paths::of(paths::session, id_)},
+              {"commands", paths::of(paths::session_commands, id_)},
+              {"samples", paths::of(paths::session_samples, id_)},
+              {"result", paths::of(paths::session_result, id_)},
+              {"alarms", paths::of(paths::session_alarms, id_)},
+              {"stream", paths::of(paths::session_stream, id_)}}}};
   if (!failure_.empty()) d["failure"] = failure_;
   if (!recovery_.is_null()) d["recovery"] = recovery_;
   return d;

@@ -12,6 +12,7 @@
 #include <span>
 #include <stdexcept>
 #include <string>
+#include <variant>
 #include <vector>
 
 #include "api/error.hpp"
@@ -73,6 +74,29 @@ nlohmann::json sample_json(const engine::Sample& s, const std::vector<std::strin
 
 enum class State { running, paused, finished, failed };
 const char* state_name(State s);
+
+// What a live dashboard is told, one type per event of the stream (named by event_name, its
+// data event_data). The references are the session's, valid during the call that tells them.
+struct SampleEvent {  // "sample": a step's sample_json
+  const engine::Sample& sample;
+  const engine::RunConfig& run;  // its watching detectors name the readings
+};
+struct AlarmEvent {  // "alarm": the detector raised one at this step
+  long k;
+  double t;
+  double statistic;
+};
+struct CommandEvent {  // "command": the entry the command log took, {seq, k, t, command, answer}
+  const nlohmann::json& entry;
+};
+struct StateEvent {  // "state": the state the session went to, at this step
+  State state;
+  long k;
+  double t;
+};
+using LiveEvent = std::variant<SampleEvent, AlarmEvent, CommandEvent, StateEvent>;
+const char* event_name(const LiveEvent& event);
+nlohmann::json event_data(const LiveEvent& event);
 
 struct LiveOptions {
   std::size_t max_samples = 36'000;  // one hour at 10 Hz
@@ -169,8 +193,8 @@ class LiveSession {
   // lines run to the edges).
   Trace trace(double from, double to) const;
 
-  // Notified of everything a live dashboard shows: "sample", "alarm", "command", "state".
-  std::function<void(const char* event, const nlohmann::json& data)> on_event;
+  // Notified of everything a live dashboard shows, as it happens.
+  std::function<void(const LiveEvent& event)> on_event;
 
  private:
   // The commands, one handler each (the table is in command()): each checks its keys, acts, and

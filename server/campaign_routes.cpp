@@ -1,4 +1,5 @@
 // The handlers of campaigns: each a call into the service's Campaigns, which runs them.
+#include "api/paths.hpp"
 #include "server/service.hpp"
 #include "server/service_parts.hpp"
 
@@ -33,7 +34,8 @@ void Service::Routes::create_campaign(Service& s, Call& c) {
     Response r;
     r.status = 201;
     r.body = text(d);
-    r.headers.push_back({"Location", "/v1/campaigns/" + d["id"].get<std::string>()});
+    r.headers.push_back(
+        {"Location", api::paths::of(api::paths::campaign, d["id"].get<std::string>())});
     s.metrics_->request(label, 201);
     reply(std::move(r));
   });

@@ -11,6 +11,7 @@
 
 #include "api/json_text.hpp"
 #include "api/live.hpp"
+#include "api/paths.hpp"
 #include "render/render.hpp"
 #include "server/errors.hpp"
 #include "server/log.hpp"
@@ -269,10 +270,10 @@ std::optional<json> Campaigns::describe(const std::string& id) const {
             {"progress", runs > 0 ? static_cast<double>(done) / static_cast<double>(runs) : 0.0}};
   if (!j.error.empty()) d["error"] = j.error;
   if (j.state == "finished") {
-    const std::string base = "/v1/campaigns/" + j.id;
-    d["files"] = {{"runs_csv", base + "/runs.csv"},
-                  {"summary_csv", base + "/summary.csv"},
-                  {"summary_json", base + "/summary.json"},
+    namespace paths = api::paths;
+    d["files"] = {{"runs_csv", paths::of(paths::campaign_runs_csv, j.id)},
+                  {"summary_csv", paths::of(paths::campaign_summary_csv, j.id)},
+                  {"summary_json", paths::of(paths::campaign_summary_json, j.id)},
                   {"figures", json::array()}};
     std::error_code ec;
     std::vector<std::string> names;
@@ -280,8 +281,8 @@ std::optional<json> Campaigns::describe(const std::string& id) const {
       names.push_back(f.path().stem().string());
     std::sort(names.begin(), names.end());
     for (const auto& n : names) {
-      std::string url = base;
-      url += "/figure.png?name=";
+      std::string url = paths::of(paths::campaign_figure, j.id);
+      url += "?name=";
       url += n;
       d["files"]["figures"].push_back(url);
     }

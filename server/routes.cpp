@@ -6,6 +6,7 @@
 #include <cctype>
 #include <charconv>
 
+#include "api/paths.hpp"
 #include "api/version.hpp"
 #include "server/openapi.hpp"
 #include "server/service.hpp"
@@ -15,37 +16,33 @@
 namespace tubeguard::server {
 
 using nlohmann::json;
+namespace paths = api::paths;
 
 const Service::Routes::Row* Service::Routes::table(std::size_t& n) {
   static const Row rows[] = {
-      {"GET", "/v1/health", health, true, {}, false},
-      {"GET", "/metrics", metrics, false, {}, false},
-      {"GET", "/v1/openapi.yaml", openapi, false, {}, false},
-      {"POST", "/v1/runs", create_run, false, {}, false},
-      {"GET", "/v1/sessions", list_sessions, false, {}, false},
-      {"POST", "/v1/sessions", create_session, false, {}, false},
-      {"GET", "/v1/sessions/{id}", get_session, false, {}, false},
-      {"DELETE", "/v1/sessions/{id}", delete_session, false, {}, false},
-      {"GET", "/v1/sessions/{id}/commands", list_commands, false, {}, false},
-      {"POST", "/v1/sessions/{id}/commands", command, false, {}, false},
-      {"GET",
-       "/v1/sessions/{id}/samples",
-       samples,
-       false,
-       {"from", "to", "every", "format"},
-       false},
-      {"GET", "/v1/sessions/{id}/result", result, false, {}, false},
-      {"GET", "/v1/sessions/{id}/alarms", alarms, false, {}, false},
-      {"GET", "/v1/sessions/{id}/stream", stream, false, {"every"}, false},
-      {"GET", "/v1/sessions/{id}/plot.png", plot, false, {}, true},
-      {"GET", "/v1/campaigns", list_campaigns, false, {}, false},
-      {"POST", "/v1/campaigns", create_campaign, false, {}, false},
-      {"GET", "/v1/campaigns/{id}", get_campaign, false, {}, false},
-      {"DELETE", "/v1/campaigns/{id}", delete_campaign, false, {}, false},
-      {"GET", "/v1/campaigns/{id}/runs.csv", campaign_runs_csv, false, {}, false},
-      {"GET", "/v1/campaigns/{id}/summary.csv", campaign_summary_csv, false, {}, false},
-      {"GET", "/v1/campaigns/{id}/summary.json", campaign_summary_json, false, {}, false},
-      {"GET", "/v1/campaigns/{id}/figure.png", campaign_figure, false, {"name"}, false},
+      {"GET", paths::health, health, true, {}, false},
+      {"GET", paths::metrics, metrics, false, {}, false},
+      {"GET", paths::openapi, openapi, false, {}, false},
+      {"POST", paths::runs, create_run, false, {}, false},
+      {"GET", paths::sessions, list_sessions, false, {}, false},
+      {"POST", paths::sessions, create_session, false, {}, false},
+      {"GET", paths::session, get_session, false, {}, false},
+      {"DELETE", paths::session, delete_session, false, {}, false},
+      {"GET", paths::session_commands, list_commands, false, {}, false},
+      {"POST", paths::session_commands, command, false, {}, false},
+      {"GET", paths::session_samples, samples, false, {"from", "to", "every", "format"}, false},
+      {"GET", paths::session_result, result, false, {}, false},
+      {"GET", paths::session_alarms, alarms, false, {}, false},
+      {"GET", paths::session_stream, stream, false, {"every"}, false},
+      {"GET", paths::session_plot, plot, false, {}, true},
+      {"GET", paths::campaigns, list_campaigns, false, {}, false},
+      {"POST", paths::campaigns, create_campaign, false, {}, false},
+      {"GET", paths::campaign, get_campaign, false, {}, false},
+      {"DELETE", paths::campaign, delete_campaign, false, {}, false},
+      {"GET", paths::campaign_runs_csv, campaign_runs_csv, false, {}, false},
+      {"GET", paths::campaign_summary_csv, campaign_summary_csv, false, {}, false},
+      {"GET", paths::campaign_summary_json, campaign_summary_json, false, {}, false},
+      {"GET", paths::campaign_figure, campaign_figure, false, {"name"}, false},
   };
   n = std::size(rows);
   return rows;

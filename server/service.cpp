@@ -162,9 +162,9 @@ std::shared_ptr<Service::Entry> Service::make_entry(const std::string& id, const
 
 void Service::watch(Entry& e) {
   Entry* raw = &e;
-  e.live->on_event = [raw](const char* event, const json& data) {
-    raw->publish(event, data);
-    log_event(*raw, event, data);
+  e.live->on_event = [raw](const api::LiveEvent& event) {
+    raw->publish(event);
+    log_event(*raw, event);
   };
   e.refresh();
 }
@@ -212,25 +212,23 @@ std::string Service::create(const json& doc, std::optional<Reply> run_reply, boo
 
 // ---- The event log ----------------------------------------------------------------------------
 
-void Service::log_event(Entry& e, const char* event, const json& data) {
-  const std::string_view ev = event;
+void Service::log_event(Entry& e, const api::LiveEvent& event) {
   const std::string& id = e.live->id();
-  if (ev == "alarm") {
+  if (const auto* a = std::get_if<api::AlarmEvent>(&event)) {
     // CUSUM restarts after each alarm, so an attack raises one every few steps: the first of
     // a burst is logged, the rest until the next ack_alarm are only counted (alarms, metrics).
     if (e.alarm_logged) return;
     e.alarm_logged = true;
-    log::warning(
-        "alarm raised",
-        {{"session", id}, {"k", data["k"]}, {"t", data["t"]}, {"statistic", data["statistic"]}});
-  } else if (ev == "command") {
-    log_command(e, data);
-  } else if (ev == "state") {
-    const std::string state = data.value("state", "");
-    if (state != "finished" && state != "failed") return;  // pause, resume: logged as commands
+    log::warning("alarm raised",
+                 {{"session", id}, {"k", a->k}, {"t", a->t}, {"statistic", a->statistic}});
+  } else if (const auto* c = std::get_if<api::CommandEvent>(&event)) {
+    log_command(e, c->entry);
+  } else if (const auto* s = std::get_if<api::StateEvent>(&event)) {
+    // pause, resume: logged as commands
+    if (s->state != api::State::finished && s->state != api::State::failed) return;
     const json d = e.live->describe();
-    json f = {{"session", id}, {"k", data["k"]}, {"t", data["t"]}, {"alarms", d["alarms"]}};
-    if (state == "finished") {
+    json f = {{"session", id}, {"k", s->k}, {"t", s->t}, {"alarms", d["alarms"]}};
+    if (s->state == api::State::finished) {
       log::info(e.run ? "run finished" : "session finished", f);
     } else {
       f["error"] = d.value("failure", "");

@@ -93,7 +93,7 @@ class Service {
   // interface to it) is not thread-safe, so every session that asks for it goes to the first.
   int pick_stepper(const api::LiveSession& live);
   // Logs the session events worth a line (not samples); called on the stepper thread.
-  static void log_event(Entry& e, const char* event, const nlohmann::json& data);
+  static void log_event(Entry& e, const api::LiveEvent& event);
   static void log_command(Entry& e, const nlohmann::json& data);
   void stepper(Stepper& st);
   void stop_steppers();

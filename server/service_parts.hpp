@@ -140,7 +140,7 @@ struct Service::Entry {
     return state;
   }
   bool finished() { return current_state() == api::State::finished; }
-  void publish(const char* event, const nlohmann::json& data);  // streams.cpp
+  void publish(const api::LiveEvent& event);  // streams.cpp
   void close_streams();
 };
 

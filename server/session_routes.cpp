@@ -1,5 +1,6 @@
 // The handlers of sessions and runs: creating, listing, reading and deleting them, and their
 // commands, which run on the session's stepper between two steps.
+#include "api/paths.hpp"
 #include "server/log.hpp"
 #include "server/service.hpp"
 #include "server/service_parts.hpp"
@@ -36,7 +37,7 @@ void Service::Routes::create_session(Service& s, Call& c) {
   Response r;
   r.status = 201;
   r.body = e ? e->current_snapshot() : text({{"id", id}});  // already deleted by another client
-  r.headers.push_back({"Location", "/v1/sessions/" + id});
+  r.headers.push_back({"Location", api::paths::of(api::paths::session, id)});
   s.metrics_->request(c.label, 201);
   c.reply(std::move(r));
 }

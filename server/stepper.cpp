@@ -3,6 +3,7 @@
 #include <algorithm>
 #include <chrono>
 
+#include "api/paths.hpp"
 #include "server/log.hpp"
 #include "server/service.hpp"
 #include "server/service_parts.hpp"
@@ -168,7 +169,7 @@ void Service::after_step(Entry& e, std::unique_lock<std::mutex>& lock) {
     if (e.step_reply && live.pending_steps() == 0) {
       Response r;
       r.body = text(live.step_answer());
-      metrics_->request("/v1/sessions/{id}/commands", 200);
+      metrics_->request(api::paths::session_commands, 200);
       (*e.step_reply)(std::move(r));
       e.step_reply.reset();
     }
@@ -194,12 +195,13 @@ void Service::answer_run(Entry& e) {
   Response r;
   json body = live.result();
   body["session"] = live.id();
-  body["links"] = {{"session", "/v1/sessions/" + live.id()},
-                   {"samples", "/v1/sessions/" + live.id() + "/samples?format=csv"}};
+  body["links"] = {
+      {"session", api::paths::of(api::paths::session, live.id())},
+      {"samples", api::paths::of(api::paths::session_samples, live.id()) + "?format=csv"}};
   if (live.state() == api::State::failed) body["failure"] = live.describe().value("failure", "");
   r.body = text(body);
   r.status = live.state() == api::State::finished ? 200 : 500;
-  metrics_->request("/v1/runs", r.status);
+  metrics_->request(api::paths::runs, r.status);
   (*e.run_reply)(std::move(r));
   e.run_reply.reset();
 }

@@ -7,6 +7,7 @@
 #include <mutex>
 #include <stdexcept>
 
+#include "api/paths.hpp"
 #include "api/replay.hpp"
 #include "server/log.hpp"
 #include "server/service.hpp"
@@ -428,7 +429,6 @@ bool fits(const StoredCheckpoint& c, const Plan& p) {
 }
 
 json recovering_snapshot(const api::LiveSession& live, long target) {
-  const std::string self = "/v1/sessions/" + live.id();
   return {{"id", live.id()},
           {"name", live.scenario().name},
           {"state", "recovering"},
@@ -437,7 +437,7 @@ json recovering_snapshot(const api::LiveSession& live, long target) {
           {"t", engine::step_time(target, live.dt())},
           {"dt", live.dt()},
           {"steps", live.scenario().steps > 0 ? json(live.scenario().steps) : json(nullptr)},
-          {"links", {{"self", self}}}};
+          {"links", {{"self", api::paths::of(api::paths::session, live.id())}}}};
 }
 
 }  // namespace

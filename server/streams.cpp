@@ -10,22 +10,22 @@ using nlohmann::json;
 
 namespace {
 
-std::string sse(const char* event, const json& data) {
-  return std::string("event: ") + event + "\ndata: " + text(data) + "\n\n";
+std::string sse(const api::LiveEvent& event) {
+  return std::string("event: ") + api::event_name(event) +
+         "\ndata: " + text(api::event_data(event)) + "\n\n";
 }
 
 }  // namespace
 
-void Service::Entry::publish(const char* event, const json& data) {
+void Service::Entry::publish(const api::LiveEvent& event) {
   std::lock_guard lock(subs_m);
   std::erase_if(subs, [](auto& s) { return s.first->closed(); });
   if (subs.empty()) return;
-  const bool sample = std::string_view(event) == "sample";
-  const long k = sample ? data["k"].get<long>() : 0;
-  std::string event_text;
+  const auto* sample = std::get_if<api::SampleEvent>(&event);
+  std::string event_text;  // made once, for the first stream that takes it
   for (auto& [stream, every] : subs) {
-    if (sample && k % every != 0) continue;
-    if (event_text.empty()) event_text = sse(event, data);
+    if (sample && sample->sample.k % every != 0) continue;
+    if (event_text.empty()) event_text = sse(event);
     stream->push(event_text);
   }
 }

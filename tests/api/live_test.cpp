@@ -260,9 +260,10 @@ TEST(LiveNonFinite, SessionWhoseMeasurementOverflowsFailsSayingWhy) {
   sc.run.attacks = {a, a};  // 2e308: inf
   LiveSession live("s", sc, engine::Session::Clock{});
   std::vector<std::string> states;
-  live.on_event = [&](const char* event, const json& data) {
-    if (std::string(event) == "state") states.push_back(data["state"]);
-    EXPECT_NE(std::string(event), "sample") << "expected no sample to be published";
+  live.on_event = [&](const LiveEvent& event) {
+    if (const auto* s = std::get_if<StateEvent>(&event)) states.push_back(state_name(s->state));
+    EXPECT_FALSE(std::holds_alternative<SampleEvent>(event))
+        << "expected no sample to be published";
   };
   EXPECT_THROW(live.step(), engine::NonFinite);
   EXPECT_EQ(live.state(), State::failed);

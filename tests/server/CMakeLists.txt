@@ -18,6 +18,13 @@ add_dependencies(server_tests tubeguard)
 # Each test starts its own server, so the tests are independent and may run in parallel.
 tubeguard_gtests(server_tests LABELS server)
 
+# Every link an answer carries is a route of the table: in process, against server_lib.
+add_executable(links_tests links_test.cpp)
+target_link_libraries(links_tests PRIVATE server_lib GTest::gtest_main)
+target_compile_definitions(links_tests PRIVATE
+  TUBEGUARD_CAMPAIGN="${PROJECT_SOURCE_DIR}/tests/campaigns/small.json")
+tubeguard_gtests(links_tests LABELS server)
+
 # The state database on real files (server/state.cpp).
 add_executable(state_tests state_test.cpp)
 target_link_libraries(state_tests PRIVATE server_lib GTest::gtest_main)
