@@ -1,17 +1,27 @@
-// Raw HTTP requests through the server's own parsing (Beast, with server/http.cpp's limits)
-// into one in-process Service, without a socket. Every request is answered once, with a status
-// of 100..599; a JSON answer parses, an error answer has the documented {"error": {code,
-// message}} shape, a PNG answer decodes; and nothing ends in a 500 "internal" (an exception
-// that no route expected).
+// Raw HTTP bytes through the server's own connection, on loopback: server/http.cpp's HTTP
+// session reads them (framing bounds, 100-continue, keep-alive, HEAD, pipelining, the hand-over
+// to an SSE session) into one in-process Service. Every request the connection hands on is
+// answered once, with a status of 100..599; a JSON answer parses, an error answer has the
+// documented {"error": {code, message}} shape, a PNG answer decodes; nothing ends in a 500
+// "internal" (an exception that no route expected); and what comes back on the socket, if
+// anything, starts with a status line.
 //
 // Session ids are random, so a target may name the harness's own sessions: "{id}" is a live
-// session at pace "manual" (not stepped), "{run}" a finished short run (with samples). Up to 4
-// requests per input, pipelined as on one connection. Solves are what make a request slow, so
-// after an input that changed anything (any method but GET and HEAD) every session but the run
-// goes and a fresh "{id}" is made: sessions, runs, steps and paces that inputs ask for never
-// pile up on the stepper thread.
-#include <boost/beast/core.hpp>
-#include <boost/beast/http.hpp>
+// session at pace "manual" (not stepped), "{run}" a finished short run (with samples). The
+// client sends the input, closes its side and reads for at most 5 s. Solves are what make a
+// request slow, so after an input that changed anything (any method but GET and HEAD) every
+// session but the run goes and a fresh "{id}" is made: sessions, runs, steps and paces that
+// inputs ask for never pile up on the stepper thread.
+#include <netinet/in.h>
+#include <poll.h>
+#include <sys/socket.h>
+#include <unistd.h>
+
+#include <algorithm>
+#include <atomic>
+#include <boost/asio/executor_work_guard.hpp>
+#include <cctype>
+#include <cerrno>
 #include <chrono>
 #include <condition_variable>
 #include <cstdint>
@@ -21,6 +31,7 @@
 #include <mutex>
 #include <optional>
 #include <string>
+#include <thread>
 
 #include "render/render.hpp"
 #include "server/http.hpp"
@@ -32,12 +43,13 @@ using namespace tubeguard;
 using namespace std::chrono_literals;
 using fuzz::require;
 using nlohmann::json;
-namespace beast = boost::beast;
-namespace http = beast::http;
+namespace net = boost::asio;
 
 namespace {
 
 server::Service* service = nullptr;  // never destroyed: its threads outlive the inputs
+unsigned short port = 0;             // of the server in front of it, likewise never destroyed
+std::atomic<bool> changed{false};    // a request of this input may have changed something
 std::string live_id, run_id;
 // TUBEGUARD_FUZZ_TRACE=1: each request, its status (0: no answer in time) and how long it took.
 const bool trace = std::getenv("TUBEGUARD_FUZZ_TRACE") != nullptr;
@@ -156,6 +168,87 @@ void replace_all(std::string& s, std::string_view from, const std::string& to) {
     s.replace(p, from.size(), to);
 }
 
+// The handler of the server: the harness's ids in the target, the answer checked on its way
+// back. A stream is closed at once (the client is gone), so its connection ends.
+void handle(server::Request r, server::Reply reply) {
+  replace_all(r.path, "{id}", live_id);
+  replace_all(r.path, "{run}", run_id);
+  replace_all(r.query, "{id}", live_id);
+  replace_all(r.query, "{run}", run_id);
+  if (r.method != "GET" && r.method != "HEAD") changed = true;
+  std::string line = r.method + " " + r.path + (r.query.empty() ? "" : "?" + r.query);
+  auto calls = std::make_shared<std::atomic<int>>(0);
+  const auto t0 = std::chrono::steady_clock::now();
+  service->handle(std::move(r), [reply = std::move(reply), line = std::move(line), calls,
+                                 t0](server::Response res) {
+    if (++*calls > 1) fuzz::fail("a request is answered once", line);
+    if (trace)
+      std::fprintf(
+          stderr, "fuzz_http: %s -> %d in %.0f ms\n", line.c_str(), res.status,
+          std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count());
+    check(line, res);
+    reply(std::move(res));
+  });
+}
+
+void start_server() {
+  auto* ioc = new net::io_context(1);
+  static auto work = net::make_work_guard(*ioc);
+  auto* http = new server::HttpServer(
+      *ioc, {net::ip::make_address("127.0.0.1"), 0},
+      [](server::Request r, server::Reply reply) { handle(std::move(r), std::move(reply)); });
+  http->start();
+  port = http->port();
+  std::thread([ioc] { ioc->run(); }).detach();
+}
+
+// The input as one client sends it: written whole (or until the server closes), the client's
+// side closed, and what comes back read until the server closes or `limit` passes.
+std::string exchange(std::string_view input, std::chrono::milliseconds limit) {
+  const int fd = ::socket(AF_INET, SOCK_STREAM, 0);
+  require(fd >= 0, "a client socket opens");
+  sockaddr_in addr{};
+  addr.sin_family = AF_INET;
+  addr.sin_port = htons(port);
+  addr.sin_addr.s_addr = htonl(INADDR_LOOPBACK);
+  require(::connect(fd, reinterpret_cast<sockaddr*>(&addr), sizeof addr) == 0,
+          "the client connects");
+  const auto deadline = std::chrono::steady_clock::now() + limit;
+  std::string got;
+  char buf[65536];
+  auto drain = [&](int wait_ms) {
+    pollfd p{fd, POLLIN, 0};
+    while (::poll(&p, 1, wait_ms) > 0) {
+      const ssize_t n = ::recv(fd, buf, sizeof buf, 0);
+      if (n <= 0) return false;  // closed (or reset): nothing more comes
+      got.append(buf, static_cast<std::size_t>(n));
+      wait_ms = 0;
+    }
+    return true;
+  };
+  bool open = true;
+  while (!input.empty() && open) {
+    const ssize_t n = ::send(fd, input.data(), input.size(), MSG_NOSIGNAL | MSG_DONTWAIT);
+    if (n > 0)
+      input.remove_prefix(static_cast<std::size_t>(n));
+    else if (n < 0 && errno != EAGAIN && errno != EWOULDBLOCK)
+      break;  // the server closed
+    open = drain(n > 0 ? 0 : 10) && std::chrono::steady_clock::now() < deadline;
+  }
+  ::shutdown(fd, SHUT_WR);
+  while (open && std::chrono::steady_clock::now() < deadline) {
+    const auto left = std::chrono::duration_cast<std::chrono::milliseconds>(
+        deadline - std::chrono::steady_clock::now());
+    pollfd p{fd, POLLIN, 0};
+    if (::poll(&p, 1, static_cast<int>(std::max<long>(1, left.count()))) <= 0) break;
+    const ssize_t n = ::recv(fd, buf, sizeof buf, 0);
+    if (n <= 0) break;
+    got.append(buf, static_cast<std::size_t>(n));
+  }
+  ::close(fd);
+  return got;
+}
+
 }  // namespace
 
 extern "C" int LLVMFuzzerInitialize(int*, char***) {
@@ -169,56 +262,21 @@ extern "C" int LLVMFuzzerInitialize(int*, char***) {
   std::atexit([] { service->shutdown(); });
   make_run(30s);
   live_id = service->create(kLive);
+  start_server();
   return 0;
 }
 
 extern "C" int LLVMFuzzerTestOneInput(const std::uint8_t* data, std::size_t size) {
-  static const server::HttpLimits limits;
-  std::string_view rest = fuzz::text_of(data, size);
-  bool changed = false;
-  for (int n = 0; n < 4 && !rest.empty(); ++n) {
-    // As server/http.cpp reads a request.
-    http::request_parser<http::string_body> parser;
-    parser.body_limit(limits.max_body);
-    parser.header_limit(static_cast<std::uint32_t>(limits.max_header));
-    parser.eager(true);
-    beast::error_code ec;
-    while (!parser.is_done() && !ec) {
-      const std::size_t used =
-          rest.empty() ? 0 : parser.put(boost::asio::buffer(rest.data(), rest.size()), ec);
-      rest.remove_prefix(used);
-      if (ec == http::error::need_more) ec = {};
-      if (used == 0 && !ec) {
-        parser.put_eof(ec);  // the client closed: no more bytes will come
-        break;
-      }
-    }
-    if (ec || !parser.is_done()) break;  // the connection answers 400, 413 or 431 itself
-    auto& msg = parser.get();
-    if (msg.version() >= 11 && msg.count(http::field::host) != 1) break;  // 400
-    if (msg.target().size() > limits.max_target) break;                   // 414
-    server::Request r;
-    r.method = std::string(msg.method_string());
-    std::string target(msg.target());
-    replace_all(target, "{id}", live_id);
-    replace_all(target, "{run}", run_id);
-    const auto q = target.find('?');
-    r.path = target.substr(0, q);
-    if (q != std::string::npos) r.query = target.substr(q + 1);
-    r.authorization = std::string(msg[http::field::authorization]);
-    r.content_type = std::string(msg[http::field::content_type]);
-    r.body = std::move(msg.body());
-    changed = changed || (r.method != "GET" && r.method != "HEAD");
-    const std::string line = r.method + " " + target;
-    const bool keep_alive = msg.keep_alive();
-    const auto t0 = std::chrono::steady_clock::now();
-    auto res = call(std::move(r), 2s);
-    if (trace)
-      std::fprintf(
-          stderr, "fuzz_http: %s -> %d in %.0f ms\n", line.c_str(), res ? res->status : 0,
-          std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count());
-    if (res) check(line, *res);
-    if (!keep_alive) break;
+  if (size == 0) return 0;
+  changed = false;
+  const std::string got = exchange(fuzz::text_of(data, size), 5s);
+  // An answer begins with its status line; no answer at all is a connection closed unread
+  // (a read timeout, or a client gone before its request was complete).
+  if (!got.empty()) {
+    const bool status_line = got.size() >= 12 && got.compare(0, 9, "HTTP/1.1 ") == 0 &&
+                             got[9] >= '1' && got[9] <= '5' && std::isdigit(got[10]) &&
+                             std::isdigit(got[11]);
+    require(status_line, "what comes back starts with a status line", got.substr(0, 200));
   }
   if (changed) tidy();
   return 0;
