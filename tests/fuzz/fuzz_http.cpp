@@ -48,9 +48,20 @@ namespace net = boost::asio;
 namespace {
 
 server::Service* service = nullptr;  // never destroyed: its threads outlive the inputs
-unsigned short port = 0;             // of the server in front of it, likewise never destroyed
-std::atomic<bool> changed{false};    // a request of this input may have changed something
+// The server in front of it and its I/O thread's context, likewise never destroyed.
+boost::asio::io_context* io = nullptr;
+server::HttpServer* http_server = nullptr;
+unsigned short port = 0;
+std::atomic<bool> changed{false};  // a request of this input may have changed something
+// Written by the fuzzing thread, read by the server's as it hands requests on (a request of
+// an earlier input may still be on its way): under ids_m.
+std::mutex ids_m;
 std::string live_id, run_id;
+
+void set_id(std::string& which, std::string id) {
+  std::lock_guard lock(ids_m);
+  which = std::move(id);
+}
 // TUBEGUARD_FUZZ_TRACE=1: each request, its status (0: no answer in time) and how long it took.
 const bool trace = std::getenv("TUBEGUARD_FUZZ_TRACE") != nullptr;
 
@@ -94,11 +105,11 @@ const json kRun = {
 
 void make_run(std::chrono::milliseconds wait) {
   auto done = std::make_shared<Pending>();
-  run_id = service->create(kRun, server::Reply([done](server::Response r) {
-                             std::lock_guard lock(done->m);
-                             done->response = std::move(r);
-                             done->cv.notify_all();
-                           }));
+  set_id(run_id, service->create(kRun, server::Reply([done](server::Response r) {
+                                   std::lock_guard lock(done->m);
+                                   done->response = std::move(r);
+                                   done->cv.notify_all();
+                                 })));
   std::unique_lock lock(done->m);
   done->cv.wait_for(lock, wait, [&] { return done->response.has_value(); });
 }
@@ -120,7 +131,7 @@ void tidy() {
       require(r && r->status == 200, "DELETE of a listed session answers 200", id);
     }
   }
-  live_id = service->create(kLive);
+  set_id(live_id, service->create(kLive));
   if (!run_kept) make_run(0ms);
 }
 
@@ -171,10 +182,13 @@ void replace_all(std::string& s, std::string_view from, const std::string& to) {
 // The handler of the server: the harness's ids in the target, the answer checked on its way
 // back. A stream is closed at once (the client is gone), so its connection ends.
 void handle(server::Request r, server::Reply reply) {
-  replace_all(r.path, "{id}", live_id);
-  replace_all(r.path, "{run}", run_id);
-  replace_all(r.query, "{id}", live_id);
-  replace_all(r.query, "{run}", run_id);
+  {
+    std::lock_guard lock(ids_m);
+    for (std::string* s : {&r.path, &r.query}) {
+      replace_all(*s, "{id}", live_id);
+      replace_all(*s, "{run}", run_id);
+    }
+  }
   if (r.method != "GET" && r.method != "HEAD") changed = true;
   std::string line = r.method + " " + r.path + (r.query.empty() ? "" : "?" + r.query);
   auto calls = std::make_shared<std::atomic<int>>(0);
@@ -192,14 +206,14 @@ void handle(server::Request r, server::Reply reply) {
 }
 
 void start_server() {
-  auto* ioc = new net::io_context(1);
-  static auto work = net::make_work_guard(*ioc);
-  auto* http = new server::HttpServer(
-      *ioc, {net::ip::make_address("127.0.0.1"), 0},
+  io = new net::io_context(1);
+  static auto work = net::make_work_guard(*io);
+  http_server = new server::HttpServer(
+      *io, {net::ip::make_address("127.0.0.1"), 0},
       [](server::Request r, server::Reply reply) { handle(std::move(r), std::move(reply)); });
-  http->start();
-  port = http->port();
-  std::thread([ioc] { ioc->run(); }).detach();
+  http_server->start();
+  port = http_server->port();
+  std::thread([] { io->run(); }).detach();
 }
 
 // The input as one client sends it: written whole (or until the server closes), the client's
@@ -261,7 +275,7 @@ extern "C" int LLVMFuzzerInitialize(int*, char***) {
   service = new server::Service(options);
   std::atexit([] { service->shutdown(); });
   make_run(30s);
-  live_id = service->create(kLive);
+  set_id(live_id, service->create(kLive));
   start_server();
   return 0;
 }
