@@ -388,5 +388,37 @@ TEST(LiveResponse, TheCommandEngagesAndReleasesFromTheNextStep) {
   EXPECT_EQ(f.path(), "action");
 }
 
+// ---------------------------------------------------------------------------------------------
+// The events a live dashboard is told.
+
+TEST(LiveEvents, EachIsNamedAndCarriesWhatTheStreamShows) {
+  auto live = Live(Doc());
+  std::vector<std::pair<std::string, json>> seen;
+  live->on_event = [&](const LiveEvent& e) { seen.emplace_back(event_name(e), event_data(e)); };
+  live->command({{"cmd", "pause"}});
+  ASSERT_EQ(seen.size(), 2u);
+  EXPECT_EQ(seen[0].first, "state");
+  EXPECT_EQ(seen[0].second, json({{"state", "paused"}, {"k", 0}, {"t", 0.0}}));
+  EXPECT_EQ(seen[1].first, "command") << "expected the command after the state it made";
+  EXPECT_EQ(seen[1].second, live->commands().back());
+  live->command({{"cmd", "resume"}});
+  live->command(Bias(-0.3));
+  seen.clear();
+  for (int i = 0; i < 100 && (seen.empty() || seen.back().first != "alarm"); ++i) {
+    const std::size_t before = seen.size();
+    const engine::Sample& s = live->step();
+    ASSERT_GT(seen.size(), before) << "expected each step to tell its sample";
+    EXPECT_EQ(seen[before].first, "sample");
+    EXPECT_EQ(seen[before].second, sample_json(s)) << "at k " << s.k;
+    if (s.alarm) {
+      ASSERT_EQ(seen.size(), before + 2) << "expected the alarm right after its sample";
+      EXPECT_EQ(seen.back().first, "alarm");
+      EXPECT_EQ(seen.back().second, json({{"t", s.t}, {"k", s.k}, {"statistic", s.cusum}}));
+    }
+  }
+  ASSERT_FALSE(seen.empty());
+  EXPECT_EQ(seen.back().first, "alarm") << "expected the bias to raise an alarm within 100 steps";
+}
+
 }  // namespace
 }  // namespace tubeguard::api
