@@ -15,6 +15,7 @@
 #include <thread>
 
 #include "api/paths.hpp"
+#include "server/log.hpp"
 #include "server/service.hpp"
 
 namespace tubeguard::server {
@@ -84,9 +85,15 @@ ServiceOptions options() {
   return o;
 }
 
+// Only what goes wrong is logged.
+class Links : public ::testing::Test {
+ protected:
+  void SetUp() override { log::configure(log::Format::text, log::Level::error); }
+};
+
 const json kLive = {{"name", "links"}, {"plant", {{"x0", {0.8, 0.8}}}}, {"pace", "manual"}};
 
-TEST(Links, EverySessionLinkIsItsTemplateAndARoute) {
+TEST_F(Links, EverySessionLinkIsItsTemplateAndARoute) {
   Service s(options());
   const Response made = call(s, "POST", paths::sessions, kLive.dump());
   ASSERT_EQ(made.status, 201) << made.body;
@@ -116,7 +123,7 @@ TEST(Links, EverySessionLinkIsItsTemplateAndARoute) {
   s.shutdown();
 }
 
-TEST(Links, EveryRunLinkIsARoute) {
+TEST_F(Links, EveryRunLinkIsARoute) {
   Service s(options());
   const json run = {{"name", "links-run"}, {"plant", {{"x0", {0.8, 0.8}}}}, {"duration", 0.3}};
   const Response r = call(s, "POST", paths::runs, run.dump());
@@ -130,7 +137,7 @@ TEST(Links, EveryRunLinkIsARoute) {
   s.shutdown();
 }
 
-TEST(Links, EveryFileOfAFinishedCampaignIsARoute) {
+TEST_F(Links, EveryFileOfAFinishedCampaignIsARoute) {
   Service s(options());
   json c = json::parse(read_file(TUBEGUARD_CAMPAIGN));
   c["base"]["duration"] = 0.5;
