@@ -54,6 +54,7 @@ set_target_properties(PkgConfig::IPOPT PROPERTIES INTERFACE_SYSTEM_INCLUDE_DIREC
 
 add_subdirectory(engine)
 add_subdirectory(api)
+add_subdirectory(campaign)
 add_subdirectory(render)
 add_subdirectory(report)
 add_subdirectory(server)

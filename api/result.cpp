@@ -38,20 +38,46 @@ void check(json& out, const std::string& name, bool ok, std::string detail) {
 
 }  // namespace
 
+std::optional<double> first_attack(const engine::RunConfig& run) {
+  std::optional<double> first;
+  for (const auto& a : run.attacks) first = first ? std::min(*first, a.start) : a.start;
+  return first;
+}
+
+void AlarmTally::alarm(double t) {
+  if (!first_alarm) first_alarm = t;
+  if (before_attack(t)) {
+    ++false_alarms;
+  } else if (!detected_at) {
+    detected_at = t;
+  }
+}
+
+Detection AlarmTally::detection() const {
+  Detection d{first_alarm, std::nullopt, false_alarms};
+  if (detected_at) d.delay = std::round((*detected_at - *first_attack) * 1e9) / 1e9;
+  return d;
+}
+
 ResultBuilder::ResultBuilder(const Scenario& scenario, const engine::Plant& plant)
-    : scenario_(scenario), max_level_(plant.nx(), -std::numeric_limits<double>::infinity()) {
+    : scenario_(scenario),
+      first_attack_(first_attack(scenario.run)),
+      primary_(first_attack_),
+      max_level_(plant.nx(), -std::numeric_limits<double>::infinity()) {
   if (const auto& m = scenario.expect.max_tracking_error)
     tracked_state_ = plant.measured(m->component);
   for (int i = 0; i < plant.nx(); ++i) limit_.push_back(plant.safety_limit(i));
-  for (const auto& a : scenario.run.attacks)
-    first_attack_ = first_attack_ ? std::min(*first_attack_, a.start) : a.start;
   if (scenario.steps > 0) solve_ms_.reserve(scenario.steps);
   watch_.resize(scenario.run.detectors.size());
+  for (Watch& w : watch_) w.tally.first_attack = first_attack_;
 }
 
 void ResultBuilder::add(const engine::Sample& s) {
   ++steps_;
-  if (s.alarm) alarms_.push_back({s.t, s.k, s.cusum});
+  if (s.alarm) {
+    alarms_.push_back({s.t, s.k, s.cusum});
+    primary_.alarm(s.t);
+  }
   add_response(s);
   add_detectors(s);
   for (int i = 0; i < static_cast<int>(max_level_.size()); ++i) {
@@ -80,11 +106,7 @@ void ResultBuilder::add_detectors(const engine::Sample& s) {
     if (!d.alarm) continue;
     Watch& w = watch_[i];
     if (!w.first) w.first = Alarm{s.t, s.k, d.statistic};
-    if (first_attack_ && s.t >= *first_attack_ - kTimeTolerance) {
-      if (!w.first_after_attack) w.first_after_attack = s.t;
-    } else {
-      ++w.false_alarms;
-    }
+    w.tally.alarm(s.t);
     ++w.count;
     if (w.alarms.size() < limits::max_detector_alarms) w.alarms.push_back({s.t, s.k, d.statistic});
   }
@@ -212,62 +234,68 @@ json ResultBuilder::detectors_json() const {
     json list = json::array();
     for (const auto& a : w.alarms)
       list.push_back({{"t", a.t}, {"k", a.k}, {"statistic", a.statistic}});
-    detectors.push_back(
-        {{"name", spec.name},
-         {"type", detector_type_name(spec.type)},
-         {"residual", detector_residual_name(spec.residual)},
-         {"threshold", spec.threshold},
-         {"alarm_count", w.count},
-         {"alarms", list},
-         {"first_alarm", w.first ? json(w.first->t) : json(nullptr)},
-         {"detection_delay",
-          w.first_after_attack
-              ? json(std::round((*w.first_after_attack - *first_attack_) * 1e9) / 1e9)
-              : json(nullptr)},
-         {"false_alarms", w.false_alarms}});
+    const Detection d = w.tally.detection();
+    detectors.push_back({{"name", spec.name},
+                         {"type", detector_type_name(spec.type)},
+                         {"residual", detector_residual_name(spec.residual)},
+                         {"threshold", spec.threshold},
+                         {"alarm_count", w.count},
+                         {"alarms", list},
+                         {"first_alarm", w.first ? json(w.first->t) : json(nullptr)},
+                         {"detection_delay", d.delay ? json(*d.delay) : json(nullptr)},
+                         {"false_alarms", d.false_alarms}});
   }
   return detectors;
 }
 
-json ResultBuilder::to_json() const {
-  const double dt = scenario_.run.plant.dt;
+RunOutcome ResultBuilder::outcome(bool ok) const {
+  RunOutcome o;
+  o.steps = steps_;
+  o.failure = failure_;
+  o.overflow = overflow_;
+  for (double m : max_level_) o.max_true_level.push_back(steps_ ? m : 0.0);
+  o.solver.median_ms = percentile(solve_ms_, 0.5);
+  o.solver.p90_ms = percentile(solve_ms_, 0.9);
+  o.solver.max_ms = solve_ms_.empty() ? 0.0 : *std::max_element(solve_ms_.begin(), solve_ms_.end());
+  o.solver.mean_iterations =
+      steps_ ? static_cast<double>(iterations_) / static_cast<double>(steps_) : 0.0;
+  o.solver.failures = failures_;
+  o.solver.slack_active_steps = slack_active_;
+  o.primary = primary_.detection();
+  for (const Watch& w : watch_) o.detectors.push_back(w.tally.detection());
+  o.ok = ok;
+  return o;
+}
+
+namespace {
+
+json opt(const std::optional<double>& v) { return v ? json(*v) : json(nullptr); }
+
+}  // namespace
+
+json ResultBuilder::document(const RunOutcome& o, json expect) const {
   json r;
   r["name"] = scenario_.name;
   if (!scenario_.description.empty()) r["description"] = scenario_.description;
-  r["steps"] = steps_;
-  r["dt"] = dt;
+  r["steps"] = o.steps;
+  r["dt"] = scenario_.run.plant.dt;
   json alarms = json::array();
   for (const auto& a : alarms_)
     alarms.push_back({{"t", a.t}, {"k", a.k}, {"statistic", a.statistic}});
   r["alarms"] = alarms;
-  r["first_alarm"] = alarms_.empty() ? json(nullptr) : json(alarms_.front().t);
-  json delay = nullptr;
-  long false_alarms = 0;
-  for (const auto& a : alarms_) {
-    if (first_attack_ && a.t >= *first_attack_ - kTimeTolerance) {
-      if (delay.is_null()) delay = std::round((a.t - *first_attack_) * 1e9) / 1e9;
-    } else {
-      ++false_alarms;
-    }
-  }
-  r["detection_delay"] = delay;
-  r["false_alarms"] = false_alarms;
-  json levels = json::array();
-  for (double m : max_level_) levels.push_back(steps_ ? m : 0.0);
-  r["max_true_level"] = levels;
-  r["overflow"] = overflow_ ? json{{"t", overflow_->t},
-                                   {"k", overflow_->k},
-                                   {"component", overflow_->component},
-                                   {"level", overflow_->level}}
-                            : json(nullptr);
+  r["first_alarm"] = opt(o.primary.first_alarm);
+  r["detection_delay"] = opt(o.primary.delay);
+  r["false_alarms"] = o.primary.false_alarms;
+  r["max_true_level"] = o.max_true_level;
+  r["overflow"] = o.overflow ? json{{"t", o.overflow->t},
+                                    {"k", o.overflow->k},
+                                    {"component", o.overflow->component},
+                                    {"level", o.overflow->level}}
+                             : json(nullptr);
   r["solver"] = {
-      {"median_ms", percentile(solve_ms_, 0.5)},
-      {"p90_ms", percentile(solve_ms_, 0.9)},
-      {"max_ms", solve_ms_.empty() ? 0.0 : *std::max_element(solve_ms_.begin(), solve_ms_.end())},
-      {"mean_iterations",
-       steps_ ? static_cast<double>(iterations_) / static_cast<double>(steps_) : 0.0},
-      {"failures", failures_},
-      {"slack_active_steps", slack_active_},
+      {"median_ms", o.solver.median_ms}, {"p90_ms", o.solver.p90_ms},
+      {"max_ms", o.solver.max_ms},       {"mean_iterations", o.solver.mean_iterations},
+      {"failures", o.solver.failures},   {"slack_active_steps", o.solver.slack_active_steps},
   };
   if (!watch_.empty()) r["detectors"] = detectors_json();
   if (scenario_.run.response.mode != engine::ResponseConfig::Mode::none || response_steps_ > 0)
@@ -276,14 +304,20 @@ json ResultBuilder::to_json() const {
         {"episodes", response_episodes_},
         {"first", first_response_ ? json(*first_response_)
                                   : json(nullptr)}};  // absent without watching detectors
+  r["expect"] = std::move(expect);
+  r["ok"] = o.ok;
+  if (o.failure) r["failure"] = *o.failure;
+  r["warnings"] = scenario_.warnings;
+  return r;
+}
+
+RunResult ResultBuilder::result() const {
   json expect = expectations();
   bool ok = true;
   for (const auto& c : expect) ok = ok && c["ok"].get<bool>();
-  r["expect"] = expect;
-  r["ok"] = ok;
-  if (failure_) r["failure"] = *failure_;
-  r["warnings"] = scenario_.warnings;
-  return r;
+  RunResult out{outcome(ok), nullptr};
+  out.document = document(out.outcome, std::move(expect));
+  return out;
 }
 
 // ---- Checkpoints ------------------------------------------------------------------------------
@@ -348,10 +382,10 @@ void ResultBuilder::save(engine::ByteWriter& w) const {
   for (const Watch& x : watch_) {
     save_alarms(w, x.alarms);
     w.i64(x.count);
-    w.i64(x.false_alarms);
+    w.i64(x.tally.false_alarms);
     w.flag(x.first.has_value());
     save_alarm(w, x.first.value_or(Alarm{}));
-    save_optional(w, x.first_after_attack);
+    save_optional(w, x.tally.detected_at);
   }
   w.i64(response_steps_);
   w.i64(response_episodes_);
@@ -362,6 +396,8 @@ void ResultBuilder::save(engine::ByteWriter& w) const {
 void ResultBuilder::restore(engine::ByteReader& r) {
   steps_ = r.bounded(0, 1L << 50, "the steps of the result");
   alarms_ = restore_alarms(r, static_cast<std::size_t>(steps_));
+  primary_ = AlarmTally(first_attack_);
+  for (const Alarm& a : alarms_) primary_.alarm(a.t);
   r.doubles_into(max_level_.data(), max_level_.size());
   const bool overflowed = r.flag();
   Overflow o{};
@@ -382,11 +418,12 @@ void ResultBuilder::restore(engine::ByteReader& r) {
   for (Watch& x : watch_) {
     x.alarms = restore_alarms(r, limits::max_detector_alarms);
     x.count = r.i64();
-    x.false_alarms = r.i64();
+    x.tally.false_alarms = r.i64();
     const bool first = r.flag();
     const Alarm a = restore_alarm(r);
     x.first = first ? std::optional<Alarm>(a) : std::nullopt;
-    x.first_after_attack = restore_optional(r);
+    x.tally.first_alarm = first ? std::optional<double>(a.t) : std::nullopt;
+    x.tally.detected_at = restore_optional(r);
   }
   response_steps_ = r.i64();
   response_episodes_ = r.i64();

@@ -25,6 +25,64 @@ struct Overflow {
   double level;
 };
 
+// What a detector's alarms say of the attacks (the result's first_alarm, detection_delay and
+// false_alarms; a campaign's per-setting columns).
+struct Detection {
+  std::optional<double> first_alarm;  // any alarm
+  std::optional<double> delay;        // first alarm at or after the attack's start, minus it
+  long false_alarms = 0;              // alarms before the attack's start (all, without one)
+
+  bool operator==(const Detection&) const = default;
+};
+
+// The start of the run's earliest attack; none without attacks.
+std::optional<double> first_attack(const engine::RunConfig& run);
+// t is before the attack (every t of a run without one).
+inline bool before_attack(const std::optional<double>& first_attack, double t) {
+  return !first_attack || t < *first_attack - engine::kTimeTolerance;
+}
+
+// The one rule every count of alarms follows: an alarm at or after the earliest attack's start
+// (within engine::kTimeTolerance) detects it, the first such giving the delay (to 1e-9 s); any
+// other alarm is a false one.
+struct AlarmTally {
+  AlarmTally() = default;
+  explicit AlarmTally(std::optional<double> first) : first_attack(first) {}
+
+  std::optional<double> first_attack;
+  std::optional<double> first_alarm;
+  std::optional<double> detected_at;  // the first alarm at or after the attack
+  long false_alarms = 0;
+
+  void alarm(double t);
+  bool before_attack(double t) const { return api::before_attack(first_attack, t); }
+  Detection detection() const;
+};
+
+struct SolverStats {
+  double median_ms = 0.0, p90_ms = 0.0, max_ms = 0.0;  // wall clock
+  double mean_iterations = 0.0;
+  long failures = 0, slack_active_steps = 0;
+};
+
+// A result's numbers, typed: what the result document says of the run, for callers that act on
+// it (a campaign's record, the exit status of `tubeguard run`).
+struct RunOutcome {
+  long steps = 0;
+  std::optional<std::string> failure;  // why the run ended early
+  std::optional<Overflow> overflow;
+  std::vector<double> max_true_level;  // per state (0 before the first step)
+  SolverStats solver;
+  Detection primary;                 // the primary detector's alarms
+  std::vector<Detection> detectors;  // each watching detector's
+  bool ok = true;                    // every expectation met
+};
+
+struct RunResult {
+  RunOutcome outcome;
+  nlohmann::json document;  // the contract's result
+};
+
 class ResultBuilder {
  public:
   ResultBuilder(const Scenario& scenario, const engine::Plant& plant);
@@ -39,7 +97,8 @@ class ResultBuilder {
   // Evaluates the expectations against what was added so far, plus two checks of the run
   // itself: "solver" fails when every solve failed, "run" when the run failed.
   nlohmann::json expectations() const;
-  nlohmann::json to_json() const;
+  RunResult result() const;
+  nlohmann::json to_json() const { return result().document; }
   bool ok() const;
 
   // Everything added so far but the solve times (wall-clock numbers, not a function of the
@@ -55,11 +114,14 @@ class ResultBuilder {
   void add_detectors(const engine::Sample& s);
   void add_response(const engine::Sample& s);
   nlohmann::json detectors_json() const;
+  RunOutcome outcome(bool ok) const;
+  nlohmann::json document(const RunOutcome& o, nlohmann::json expect) const;
 
   const Scenario& scenario_;
   std::optional<double> first_attack_;
   long steps_ = 0;
   std::vector<Alarm> alarms_;
+  AlarmTally primary_;  // of alarms_
   std::vector<double> max_level_, limit_;
   std::optional<Overflow> overflow_;
   std::vector<double> solve_ms_;
@@ -73,9 +135,9 @@ class ResultBuilder {
   // What each watching detector raised.
   struct Watch {
     std::vector<Alarm> alarms;  // the first limits::max_detector_alarms
-    long count = 0, false_alarms = 0;
+    long count = 0;
     std::optional<Alarm> first;
-    std::optional<double> first_after_attack;
+    AlarmTally tally;
   };
   std::vector<Watch> watch_;
   // The response: steps run from the model, how many times it engaged, and when first.

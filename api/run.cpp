@@ -4,7 +4,7 @@
 
 namespace tubeguard::api {
 
-nlohmann::json run_scenario(const Scenario& scenario, const RunHooks& hooks) {
+RunResult run_scenario(const Scenario& scenario, const RunHooks& hooks) {
   engine::Session session(scenario.run, hooks.clock);
   if (hooks.between_iterations) session.set_between_iterations(hooks.between_iterations);
   ResultBuilder result(scenario, session.plant());
@@ -20,7 +20,7 @@ nlohmann::json run_scenario(const Scenario& scenario, const RunHooks& hooks) {
     if (hooks.sample) hooks.sample(*s);
     if (hooks.progress) hooks.progress(k + 1, scenario.steps);
   }
-  return result.to_json();
+  return result.result();
 }
 
 }  // namespace tubeguard::api

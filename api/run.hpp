@@ -5,6 +5,7 @@
 #include <functional>
 #include <nlohmann/json.hpp>
 
+#include "api/result.hpp"
 #include "api/scenario.hpp"
 #include "engine/session.hpp"
 
@@ -17,8 +18,9 @@ struct RunHooks {
   std::function<void()> between_iterations;  // of every solve (Nmpc::set_between_iterations)
 };
 
-// Returns the contract's result document. A step whose numbers become non-finite ends the run
-// there: the result says so and is not ok (nothing non-finite is handed to the hooks).
-nlohmann::json run_scenario(const Scenario& scenario, const RunHooks& hooks = {});
+// Returns the contract's result document and its numbers, typed. A step whose numbers become
+// non-finite ends the run there: the result says so and is not ok (nothing non-finite is handed
+// to the hooks).
+RunResult run_scenario(const Scenario& scenario, const RunHooks& hooks = {});
 
 }  // namespace tubeguard::api

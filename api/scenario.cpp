@@ -9,191 +9,21 @@
 #include <utility>
 
 #include "api/json_text.hpp"
+#include "api/scenario_sections.hpp"
+#include "api/validate.hpp"
 
 namespace tubeguard::api {
 
 using nlohmann::json;
 namespace eng = tubeguard::engine;
+using namespace validate;
 
 namespace {
 
-[[noreturn]] void fail(const std::string& path, const std::string& message) {
-  throw ScenarioError(path, message);
-}
-
-std::string join(const std::string& path, const std::string& key) {
-  return path.empty() ? key : path + "." + key;
-}
-// A path segment or quoted value taken from the document: bounded and safe in any message.
-std::string echo(const std::string& s) { return safe_excerpt(s); }
-std::string in_quotes(const std::string& s) { return "\"" + safe_excerpt(s) + "\""; }
-std::string at(const std::string& path, std::size_t i) {
-  return path + "[" + std::to_string(i) + "]";
-}
-
-std::string fmt(double v) {
-  std::ostringstream s;
-  s << v;
-  return s.str();
-}
 // A count, in full digits when it is a whole number that fits.
 std::string count(double v) {
   if (v == std::floor(v) && v < 9e15) return std::to_string(static_cast<long long>(v));
   return fmt(v);
-}
-
-const char* type_name(const json& v) {
-  switch (v.type()) {
-    case json::value_t::null:
-      return "null";
-    case json::value_t::boolean:
-      return "a boolean";
-    case json::value_t::string:
-      return "a string";
-    case json::value_t::array:
-      return "an array";
-    case json::value_t::object:
-      return "an object";
-    default:
-      return "a number";
-  }
-}
-
-// An object whose keys are all known; `path` names it.
-const json& object(const json& v, const std::string& path,
-                   std::initializer_list<const char*> keys) {
-  if (!v.is_object()) fail(path, std::string("must be an object, not ") + type_name(v));
-  for (const auto& [key, _] : v.items()) {
-    bool known = false;
-    for (const char* k : keys) known = known || key == k;
-    if (!known) fail(join(path, echo(key)), "unknown key");
-  }
-  return v;
-}
-
-const json* field(const json& obj, const char* key) {
-  auto it = obj.find(key);
-  return it == obj.end() ? nullptr : &*it;
-}
-
-const json& required(const json& obj, const std::string& path, const char* key) {
-  const json* x = field(obj, key);
-  if (!x) fail(join(path, key), "is required");
-  return *x;
-}
-
-double number(const json& v, const std::string& path) {
-  if (!v.is_number()) fail(path, std::string("must be a number, not ") + type_name(v));
-  const double d = v.get<double>();
-  if (!std::isfinite(d)) fail(path, "must be finite");
-  return d;
-}
-
-double positive(const json& v, const std::string& path) {
-  const double d = number(v, path);
-  if (!(d > 0.0)) fail(path, "must be > 0");
-  return d;
-}
-
-double nonnegative(const json& v, const std::string& path) {
-  const double d = number(v, path);
-  if (!(d >= 0.0)) fail(path, "must be >= 0");
-  return d;
-}
-
-double at_most(double d, const std::string& path, double hi, const char* hi_text) {
-  if (d > hi) fail(path, std::string("must be <= ") + hi_text);
-  return d;
-}
-
-// A value in the plant's units: |v| <= limits::magnitude.
-double magnitude(const json& v, const std::string& path) {
-  const double d = number(v, path);
-  if (std::abs(d) > limits::magnitude) fail(path, "must be between -1e6 and 1e6");
-  return d;
-}
-double positive_magnitude(const json& v, const std::string& path) {
-  return at_most(positive(v, path), path, limits::magnitude, "1e6");
-}
-double nonnegative_magnitude(const json& v, const std::string& path) {
-  return at_most(nonnegative(v, path), path, limits::magnitude, "1e6");
-}
-// Q, R, terminal_weight.
-double weight(const json& v, const std::string& path) {
-  return at_most(nonnegative(v, path), path, limits::weight, "1e12");
-}
-// Penalties and the detector threshold.
-double positive_weight(const json& v, const std::string& path) {
-  return at_most(positive(v, path), path, limits::weight, "1e12");
-}
-double radius(const json& v, const std::string& path) {
-  const double d = positive(v, path);
-  if (d < limits::min_radius || d > limits::magnitude) fail(path, "must be between 1e-9 and 1e6");
-  return d;
-}
-
-long integer(const json& v, const std::string& path, long lo, long hi) {
-  const double d = number(v, path);
-  if (d != std::floor(d)) fail(path, "must be an integer");
-  if (d < static_cast<double>(lo) || d > static_cast<double>(hi))
-    fail(path, "must be between " + std::to_string(lo) + " and " + std::to_string(hi));
-  return static_cast<long>(d);
-}
-
-bool boolean(const json& v, const std::string& path) {
-  if (!v.is_boolean()) fail(path, std::string("must be true or false, not ") + type_name(v));
-  return v.get<bool>();
-}
-
-std::string string(const json& v, const std::string& path) {
-  if (!v.is_string()) fail(path, std::string("must be a string, not ") + type_name(v));
-  return v.get<std::string>();
-}
-
-// A per-component vector: an array of n numbers, or one number for every component.
-template <typename Check>
-eng::Vec vec(const json& v, const std::string& path, int n, Check check) {
-  eng::Vec out(n);
-  if (v.is_number()) {
-    out.setConstant(check(v, path));
-  } else if (v.is_array()) {
-    if (static_cast<int>(v.size()) != n)
-      fail(path, "must have " + std::to_string(n) + " components, not " + std::to_string(v.size()));
-    for (int i = 0; i < n; ++i) out[i] = check(v[i], at(path, i));
-  } else {
-    fail(path, std::string("must be a number or an array of numbers, not ") + type_name(v));
-  }
-  return out;
-}
-
-eng::Interval interval(const json& v, const std::string& path) {
-  if (!v.is_array() || v.size() != 2) fail(path, "must be a pair [lo, hi]");
-  const eng::Interval r{magnitude(v[0], at(path, 0)), magnitude(v[1], at(path, 1))};
-  if (!(r.lo < r.hi)) fail(path, "lower bound must be < upper bound");
-  return r;
-}
-
-// Bounds per component: [[lo, hi], ...], or one [lo, hi] for every component.
-std::vector<eng::Interval> intervals(const json& v, const std::string& path, int n) {
-  if (v.is_array() && v.size() == 2 && v[0].is_number()) {
-    return std::vector<eng::Interval>(n, interval(v, path));
-  }
-  if (!v.is_array() || static_cast<int>(v.size()) != n)
-    fail(path, "must be " + std::to_string(n) + " pairs [lo, hi]");
-  std::vector<eng::Interval> out;
-  out.reserve(static_cast<std::size_t>(n));
-  for (int i = 0; i < n; ++i) out.push_back(interval(v[i], at(path, i)));
-  return out;
-}
-
-// null, or a positive weight.
-std::optional<double> penalty(const json& v, const std::string& path) {
-  if (v.is_null()) return std::nullopt;
-  return positive_weight(v, path);
-}
-
-double time_point(const json& v, const std::string& path) {
-  return at_most(nonnegative(v, path), path, limits::max_time, "1e9");
 }
 
 // The descriptor of `model`; an unknown model is an error that lists the known ones.
@@ -326,121 +156,6 @@ void parse_detector(const json* v, Scenario& s) {
     s.run.detector.threshold = positive_weight(*x, "detector.threshold");
 }
 
-// The names of detector types and residuals, one table each for the parser and the result.
-constexpr std::pair<const char*, eng::DetectorSpec::Type> kDetectorTypes[] = {
-    {"cusum", eng::DetectorSpec::Type::cusum},
-    {"chi2", eng::DetectorSpec::Type::chi2},
-    {"stateless", eng::DetectorSpec::Type::stateless},
-    {"ewma", eng::DetectorSpec::Type::ewma}};
-constexpr std::pair<const char*, eng::DetectorSpec::Residual> kResiduals[] = {
-    {"tube", eng::DetectorSpec::Residual::tube},
-    {"one_step", eng::DetectorSpec::Residual::one_step},
-    {"observer", eng::DetectorSpec::Residual::observer}};
-
-// The watching detectors (engine/detector.hpp). Which keys apply depends on the type and the
-// residual; a key that does not apply is an error, as a typo would be.
-using Spec = eng::DetectorSpec;
-
-// A detector's name: it names CSV columns, so a short identifier, unique in the document.
-std::string detector_name(const json& o, const std::string& path, const Scenario& s) {
-  const std::string np = join(path, "name");
-  std::string name = string(required(o, path, "name"), np);
-  bool good = !name.empty() && name.size() <= 32 && name[0] >= 'a' && name[0] <= 'z';
-  for (char c : name) good = good && ((c >= 'a' && c <= 'z') || (c >= '0' && c <= '9') || c == '_');
-  if (!good)
-    fail(np,
-         "must be 1 to 32 of a-z, 0-9 and _, starting with a letter (it names CSV columns), "
-         "not " +
-             in_quotes(name));
-  for (const Spec& other : s.run.detectors)
-    if (other.name == name) fail(np, "repeats the name of another detector");
-  return name;
-}
-
-// One name of a table of choices; `choices` lists them for the message.
-template <typename T, std::size_t N>
-T choice(const json& v, const std::string& path, const std::pair<const char*, T> (&table)[N],
-         const char* choices) {
-  const std::string name = string(v, path);
-  for (const auto& [n, value] : table)
-    if (name == n) return value;
-  fail(path, std::string("must be one of ") + choices + ", not " + in_quotes(name));
-}
-
-// A key that does not apply to the detector's type and residual is an error, as a typo is.
-void check_applicable(const json& o, const std::string& path, const Spec& d) {
-  const bool chi2 = d.type == Spec::Type::chi2, observer = d.residual == Spec::Residual::observer;
-  const std::pair<const char*, bool> applies[] = {{"delta", d.type == Spec::Type::cusum},
-                                                  {"reset", d.type != Spec::Type::stateless},
-                                                  {"window", chi2},
-                                                  {"lambda", d.type == Spec::Type::ewma},
-                                                  {"sigma", chi2 && !observer},
-                                                  {"process_std", observer},
-                                                  {"sensor_std", observer}};
-  for (const auto& [key, ok] : applies)
-    if (!ok && field(o, key))
-      fail(join(path, key), std::string("does not apply to a ") + detector_type_name(d.type) +
-                                " detector on the " + detector_residual_name(d.residual) +
-                                " residual");
-}
-
-// The statistic's numbers, and the filter's and chi2's noise vectors.
-void detector_params(const json& o, const std::string& path, Spec& d, int nx, int ny) {
-  if (const json* x = field(o, "threshold")) {
-    d.threshold = positive_weight(*x, join(path, "threshold"));
-  } else if (d.type != Spec::Type::cusum) {
-    fail(join(path, "threshold"),
-         std::string("is required for a ") + detector_type_name(d.type) + " detector");
-  }
-  if (const json* x = field(o, "delta")) d.delta = nonnegative_magnitude(*x, join(path, "delta"));
-  if (const json* x = field(o, "reset")) d.reset = boolean(*x, join(path, "reset"));
-  if (const json* x = field(o, "window"))
-    d.window = static_cast<int>(integer(*x, join(path, "window"), 1, limits::max_window));
-  if (const json* x = field(o, "lambda")) {
-    d.lambda = positive(*x, join(path, "lambda"));
-    if (d.lambda > 1.0) fail(join(path, "lambda"), "must be <= 1");
-  }
-  if (const json* x = field(o, "sigma"))
-    d.sigma = vec(*x, join(path, "sigma"), ny, positive_magnitude);
-  if (const json* x = field(o, "process_std"))
-    d.process_std = vec(*x, join(path, "process_std"), nx, positive_magnitude);
-  if (const json* x = field(o, "sensor_std"))
-    d.sensor_std = vec(*x, join(path, "sensor_std"), ny, positive_magnitude);
-}
-
-// The defaults from the noise must be usable: a zero variance would make Sigma singular.
-void check_noise_defaults(const std::string& path, const Spec& d, const Scenario& s) {
-  const bool noise_positive = (s.run.noise.sensor_std.array() > 0.0).all();
-  const bool observer = d.residual == Spec::Residual::observer;
-  if (d.type == Spec::Type::chi2 && !observer && d.sigma.size() == 0 && !noise_positive)
-    fail(join(path, "sigma"), "is required when noise.sensor_std has a zero component");
-  if (observer && d.sensor_std.size() == 0 && !noise_positive)
-    fail(join(path, "sensor_std"), "is required when noise.sensor_std has a zero component");
-}
-
-void parse_detectors(const json* v, Scenario& s, int nx, int ny) {
-  if (!v) return;
-  if (!v->is_array()) fail("detectors", std::string("must be an array, not ") + type_name(*v));
-  if (v->size() > limits::max_detectors)
-    fail("detectors", "at most " + std::to_string(limits::max_detectors) + " detectors");
-  for (std::size_t i = 0; i < v->size(); ++i) {
-    const std::string path = at("detectors", i);
-    const json& o = object((*v)[i], path,
-                           {"name", "type", "residual", "delta", "threshold", "reset", "window",
-                            "lambda", "sigma", "process_std", "sensor_std"});
-    Spec d;
-    d.name = detector_name(o, path, s);
-    d.type = choice(required(o, path, "type"), join(path, "type"), kDetectorTypes,
-                    "cusum, chi2, stateless, ewma");
-    if (const json* x = field(o, "residual"))
-      d.residual = choice(*x, join(path, "residual"), kResiduals, "tube, one_step, observer");
-    check_applicable(o, path, d);
-    detector_params(o, path, d, nx, ny);
-    check_noise_defaults(path, d, s);
-    s.run.detectors.push_back(std::move(d));
-  }
-}
-
 // response.trigger: names of detectors, "primary" (the scenario's `detector`) or watching ones.
 void parse_trigger(const json& v, Scenario& s) {
   const std::string path = "response.trigger";
@@ -455,8 +170,8 @@ void parse_trigger(const json& v, Scenario& s) {
     const std::string name = string(v[i], p);
     if (!seen.insert(name).second) fail(p, "repeats " + in_quotes(name));
     const auto& ds = s.run.detectors;
-    const auto it =
-        std::find_if(ds.begin(), ds.end(), [&](const Spec& d) { return d.name == name; });
+    const auto it = std::find_if(ds.begin(), ds.end(),
+                                 [&](const eng::DetectorSpec& d) { return d.name == name; });
     if (name == "primary" && it != ds.end())
       fail(p, "\"primary\" names both the scenario's detector and a watching detector");
     if (name == "primary") {
@@ -513,112 +228,6 @@ void parse_noise(const json* v, Scenario& s, int ny) {
       s.run.noise.seed = static_cast<std::uint64_t>(integer(*x, "noise.seed", 0, 1L << 53));
     }
   }
-}
-
-// One parser per profile type; `v` is an object and `start` the attack's start.
-eng::Profile parse_bias(const json& v, const std::string& path, double /*start*/) {
-  object(v, path, {"type", "value"});
-  return eng::Bias{magnitude(required(v, path, "value"), join(path, "value"))};
-}
-
-eng::Profile parse_ramp(const json& v, const std::string& path, double /*start*/) {
-  object(v, path, {"type", "slope", "limit"});
-  eng::Ramp r{magnitude(required(v, path, "slope"), join(path, "slope")), std::nullopt};
-  if (const json* l = field(v, "limit"); l && !l->is_null()) {
-    r.limit = magnitude(*l, join(path, "limit"));
-    if (!(*r.limit * r.slope > 0.0)) fail(join(path, "limit"), "must have the sign of the slope");
-  }
-  return r;
-}
-
-eng::Profile parse_sine(const json& v, const std::string& path, double /*start*/) {
-  object(v, path, {"type", "amplitude", "period", "phase"});
-  const std::string pp = join(path, "period");
-  eng::Sine s{magnitude(required(v, path, "amplitude"), join(path, "amplitude")),
-              positive(required(v, path, "period"), pp), 0.0};
-  if (s.period < limits::min_period || s.period > limits::max_period)
-    fail(pp, "must be between 1e-6 and 1e9");
-  if (const json* p = field(v, "phase")) s.phase = magnitude(*p, join(path, "phase"));
-  return s;
-}
-
-eng::Profile parse_scale(const json& v, const std::string& path, double /*start*/) {
-  object(v, path, {"type", "factor"});
-  const std::string fp = join(path, "factor");
-  const double factor = number(required(v, path, "factor"), fp);
-  if (std::abs(factor) > limits::max_factor) fail(fp, "must be between -1e3 and 1e3");
-  return eng::Scale{factor};
-}
-
-eng::Profile parse_replay(const json& v, const std::string& path, double start) {
-  object(v, path, {"type", "record_start", "record_end"});
-  eng::Replay r{time_point(required(v, path, "record_start"), join(path, "record_start")),
-                time_point(required(v, path, "record_end"), join(path, "record_end"))};
-  if (!(r.record_end > r.record_start)) fail(join(path, "record_end"), "must be > record_start");
-  if (r.record_end > start + engine::kTimeTolerance)
-    fail(join(path, "record_end"),
-         "must be <= the attack's start (" + fmt(start) + "): only the past can be replayed");
-  return r;
-}
-
-eng::Profile parse_series(const json& v, const std::string& path, double /*start*/) {
-  object(v, path, {"type", "values", "hold"});
-  const json& values = required(v, path, "values");
-  const std::string vp = join(path, "values");
-  if (!values.is_array() || values.empty()) fail(vp, "must be a non-empty array of numbers");
-  eng::Series s;
-  s.values.reserve(values.size());
-  for (std::size_t i = 0; i < values.size(); ++i)
-    s.values.push_back(magnitude(values[i], at(vp, i)));
-  if (const json* h = field(v, "hold")) s.hold = boolean(*h, join(path, "hold"));
-  return s;
-}
-
-eng::Profile parse_profile(const json& v, const std::string& path, double start) {
-  if (!v.is_object()) fail(path, std::string("must be an object, not ") + type_name(v));
-  const std::string type = string(required(v, path, "type"), join(path, "type"));
-  using Parse = eng::Profile (*)(const json&, const std::string&, double);
-  static constexpr std::pair<const char*, Parse> kTypes[] = {
-      {"bias", parse_bias},   {"ramp", parse_ramp},     {"sine", parse_sine},
-      {"scale", parse_scale}, {"replay", parse_replay}, {"series", parse_series}};
-  for (const auto& [name, parse] : kTypes)
-    if (type == name) return parse(v, path, start);
-  fail(join(path, "type"),
-       "must be one of bias, ramp, sine, scale, replay, series, not " + in_quotes(type));
-}
-
-}  // namespace
-
-eng::AttackConfig parse_attack(const json& v, const std::string& path, int ny, int nu) {
-  const json& o = object(v, path, {"channel", "index", "start", "end", "profile"});
-  eng::AttackConfig a;
-  const std::string channel = string(required(o, path, "channel"), join(path, "channel"));
-  if (channel == "sensor") {
-    a.channel = eng::Channel::sensor;
-  } else if (channel == "actuator") {
-    a.channel = eng::Channel::actuator;
-  } else {
-    fail(join(path, "channel"), "must be \"sensor\" or \"actuator\", not " + in_quotes(channel));
-  }
-  const int size = a.channel == eng::Channel::sensor ? ny : nu;
-  if (const json* x = field(o, "index"))
-    a.index = static_cast<int>(integer(*x, join(path, "index"), 0, size - 1));
-  a.start = time_point(required(o, path, "start"), join(path, "start"));
-  if (const json* e = field(o, "end"); e && !e->is_null()) {
-    a.end = time_point(*e, join(path, "end"));
-    if (!(*a.end > a.start)) fail(join(path, "end"), "must be > start");
-  }
-  a.profile = parse_profile(required(o, path, "profile"), join(path, "profile"), a.start);
-  return a;
-}
-
-namespace {
-
-void parse_attacks(const json* v, Scenario& s, const eng::PlantDescriptor& d) {
-  if (!v) return;
-  if (!v->is_array()) fail("attacks", std::string("must be an array, not ") + type_name(*v));
-  for (std::size_t i = 0; i < v->size(); ++i)
-    s.run.attacks.push_back(parse_attack((*v)[i], at("attacks", i), d.ny, d.nu));
 }
 
 void parse_events(const json* v, Scenario& s, int ny) {
@@ -733,18 +342,6 @@ NumberCheck number_check(eng::Domain d) {
 }
 
 }  // namespace
-
-const char* detector_type_name(eng::DetectorSpec::Type t) {
-  for (const auto& [name, type] : kDetectorTypes)
-    if (type == t) return name;
-  return "unknown";
-}
-
-const char* detector_residual_name(eng::DetectorSpec::Residual r) {
-  for (const auto& [name, residual] : kResiduals)
-    if (residual == r) return name;
-  return "unknown";
-}
 
 std::vector<std::string> settable_parameters() {
   std::vector<std::string> names;

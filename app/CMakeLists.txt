@@ -1,4 +1,4 @@
-# The tubeguard executable and its subcommands (run, plot, serve), its help text (also the man
+# The tubeguard executable and its subcommands (run, plot, campaign, serve), its help text (also the man
 # page, deploy/) and the process-wide tuning of the solver stack.
 
 # Linked into each executable that steps sessions, since its Ipopt timer definitions only take
@@ -27,6 +27,7 @@ configure_file(help.cpp.in ${CMAKE_CURRENT_BINARY_DIR}/generated/help.cpp @ONLY)
 
 add_executable(tubeguard main.cpp run.cpp plot.cpp serve.cpp campaign.cpp
   ${CMAKE_CURRENT_BINARY_DIR}/generated/help.cpp)
-target_link_libraries(tubeguard PRIVATE serve_config server_lib process_tuning)
+# `campaign` (and its Slurm shards) needs campaign_lib and report alone; `serve` the server.
+target_link_libraries(tubeguard PRIVATE campaign_lib report serve_config server_lib process_tuning)
 # At the top of the build folder (build/tubeguard), where scripts and the README look for it.
 set_target_properties(tubeguard PROPERTIES RUNTIME_OUTPUT_DIRECTORY ${CMAKE_BINARY_DIR})

@@ -13,11 +13,13 @@
 #include <string>
 #include <thread>
 
-#include "api/campaign.hpp"
 #include "api/json_text.hpp"
 #include "app/cli.hpp"
+#include "campaign/campaign.hpp"
+#include "campaign/folder.hpp"
+#include "campaign/runner.hpp"
 #include "render/render.hpp"
-#include "server/campaign.hpp"
+#include "report/campaign_figure.hpp"
 
 namespace tubeguard::app {
 namespace {
@@ -39,14 +41,14 @@ std::optional<std::string> read_text(const fs::path& p, std::string& error) {
 }
 
 // The campaign in `file`, a base given as a path read relative to the file's folder.
-std::optional<api::Campaign> load_campaign(const fs::path& file) {
+std::optional<campaign::Campaign> load_campaign(const fs::path& file) {
   std::string error;
   const auto text = read_text(file, error);
   if (!text) {
     std::fprintf(stderr, "tubeguard: %s\n", error.c_str());
     return std::nullopt;
   }
-  api::CampaignOptions options;
+  campaign::CampaignOptions options;
   options.load_base = [&](const std::string& path) {
     std::string e;
     const auto base = read_text(file.parent_path() / path, e);
@@ -58,7 +60,7 @@ std::optional<api::Campaign> load_campaign(const fs::path& file) {
     }
   };
   try {
-    return api::parse_campaign_text(*text, options);
+    return campaign::parse_campaign_text(*text, options);
   } catch (const api::ScenarioError& e) {
     std::fprintf(stderr, "tubeguard: %s: %s\n", file.string().c_str(), e.what());
     return std::nullopt;
@@ -95,11 +97,13 @@ class Progress {
   std::mutex m_;
 };
 
-std::function<std::string(const render::Figure&)> png_writer(
-    std::unique_ptr<render::Renderer>& renderer) {
-  return [&renderer](const render::Figure& f) {
-    if (!renderer) renderer = std::make_unique<render::Renderer>();
-    return renderer->png(f);
+// The figures, drawn with one renderer made at the first of them.
+campaign::FigureFiles figure_files(std::unique_ptr<render::Renderer>& renderer) {
+  return [&renderer](const campaign::CampaignSummary& s) {
+    return report::campaign_figure_files(s, [&renderer](const render::Figure& f) {
+      if (!renderer) renderer = std::make_unique<render::Renderer>();
+      return renderer->png(f);
+    });
   };
 }
 
@@ -165,11 +169,11 @@ std::optional<std::string> take(int argc, char** argv, int& i, Args& a) {
   return std::nullopt;
 }
 
-int run_local(const Args& a, const api::Campaign& c) {
-  const server::CampaignDir dir(a.out);
+int run_local(const Args& a, const campaign::Campaign& c) {
+  const campaign::CampaignDir dir(a.out);
   try {
     dir.prepare(c, a.resume);
-  } catch (const server::CampaignIoError& e) {
+  } catch (const campaign::CampaignIoError& e) {
     std::fprintf(stderr, "tubeguard: %s\n", e.what());
     return 2;
   }
@@ -178,16 +182,16 @@ int run_local(const Args& a, const api::Campaign& c) {
   for (long i = 0; i < c.runs(); ++i)
     if ((!a.shard || i % a.shard->second == a.shard->first) && !done[static_cast<std::size_t>(i)])
       todo.push_back(i);
-  server::RunnerOptions options;
+  campaign::RunnerOptions options;
   options.jobs =
       a.jobs > 0 ? a.jobs : static_cast<int>(std::max(1u, std::thread::hardware_concurrency()));
   Progress progress(!a.quiet && isatty(STDERR_FILENO) && !todo.empty());
   options.progress = [&](long n, long total) { progress.update(n, total); };
   std::unique_ptr<render::Renderer> renderer;
   try {
-    server::run_campaign(c, todo, dir, options);
+    campaign::run_campaign(c, todo, dir, options);
     if (a.shard) return 0;
-    dir.finish(c, png_writer(renderer));
+    dir.finish(c, figure_files(renderer));
   } catch (const std::exception& e) {
     std::fprintf(stderr, "tubeguard: %s\n", e.what());
     return 2;
@@ -238,25 +242,25 @@ int merge(int argc, char** argv) {
   if (out.empty()) return usage("merge needs --out DIR");
   std::string text;
   if (!same_campaign(dirs, text)) return 2;
-  std::optional<api::Campaign> c;
+  std::optional<campaign::Campaign> c;
   try {
-    c = api::parse_campaign_text(text);
+    c = campaign::parse_campaign_text(text);
   } catch (const api::ScenarioError& e) {
     std::fprintf(stderr, "tubeguard: %s/campaign.json: %s\n", dirs.front().c_str(), e.what());
     return 2;
   }
-  const server::CampaignDir target(out);
+  const campaign::CampaignDir target(out);
   std::unique_ptr<render::Renderer> renderer;
   try {
     target.prepare(*c, true);
     for (const std::string& d : dirs) {
-      const server::CampaignDir shard(d);
+      const campaign::CampaignDir shard(d);
       const std::vector<bool> have = shard.done(c->runs());
       for (long i = 0; i < c->runs(); ++i)
         if (have[static_cast<std::size_t>(i)] && !target.has_record(i))
           target.write_record(shard.read_record(i));
     }
-    target.finish(*c, png_writer(renderer));
+    target.finish(*c, figure_files(renderer));
   } catch (const std::exception& e) {
     std::fprintf(stderr, "tubeguard: %s\n", e.what());
     return 2;
@@ -272,12 +276,12 @@ int cli_campaign(int argc, char** argv) {
   for (int i = 1; i < argc; ++i)
     if (const auto message = take(argc, argv, i, a)) return usage(*message);
   if (a.file.empty()) return usage("no campaign file given");
-  const std::optional<api::Campaign> c = load_campaign(a.file);
+  const std::optional<campaign::Campaign> c = load_campaign(a.file);
   if (!c) return 2;
   if (a.print_run) {
     if (*a.print_run >= c->runs())
       return usage("--print-run: the campaign has " + std::to_string(c->runs()) + " runs");
-    const std::string doc = api::run_document(*c, *a.print_run).dump(2) + "\n";
+    const std::string doc = campaign::run_document(*c, *a.print_run).dump(2) + "\n";
     std::fwrite(doc.data(), 1, doc.size(), stdout);
     return 0;
   }

@@ -242,12 +242,12 @@ int cli_run(int argc, char** argv) {
   hooks.clock = now_ms;
   hooks.progress = [&](long done, long total) { progress.update(done, total); };
   if (sink.wanted()) hooks.sample = [&](const engine::Sample& s) { sink.add(s); };
-  const nlohmann::json result = api::run_scenario(*scenario, hooks);
-  const std::string out = result.dump(2) + "\n";
+  const api::RunResult result = api::run_scenario(*scenario, hooks);
+  const std::string out = result.document.dump(2) + "\n";
   std::fwrite(out.data(), 1, out.size(), stdout);
   std::fflush(stdout);
   if (!write_files(args, sink, out, *scenario)) return 2;
-  return result["ok"].get<bool>() ? 0 : 1;
+  return result.outcome.ok ? 0 : 1;
 }
 
 }  // namespace tubeguard::app

@@ -6,14 +6,18 @@
 
 namespace tubeguard::engine {
 
-Cusum::Update Cusum::update(double residual) {
-  const double next = std::max(0.0, s_ + residual - config_.delta);
-  const bool alarm = next > config_.threshold;
-  s_ = alarm ? 0.0 : next;
-  return {next, alarm};
-}
-
 // ---- Statistic --------------------------------------------------------------------------------
+
+DetectorSpec primary_detector(const DetectorConfig& c) {
+  DetectorSpec d;
+  d.name = "primary";
+  d.type = DetectorSpec::Type::cusum;
+  d.residual = DetectorSpec::Residual::tube;
+  d.delta = c.delta;
+  d.threshold = c.threshold;
+  d.reset = true;
+  return d;
+}
 
 Statistic::Statistic(const DetectorSpec& spec)
     : type_(spec.type),

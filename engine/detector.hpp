@@ -34,33 +34,11 @@
 
 namespace tubeguard::engine {
 
-class Cusum {
- public:
-  struct Update {
-    double statistic;  // S_{k+1}, before any reset
-    bool alarm;
-  };
-
-  explicit Cusum(DetectorConfig config) : config_(config) {}
-
-  Update update(double residual);
-
-  double statistic() const { return s_; }
-  DetectorConfig& config() { return config_; }
-  const DetectorConfig& config() const { return config_; }
-  // The statistic (the configuration is the session's).
-  void save(ByteWriter& w) const { w.f64(s_); }
-  void restore(ByteReader& r) { s_ = r.f64(); }
-
- private:
-  DetectorConfig config_;
-  double s_ = 0.0;
-};
-
 using Mat =
     Eigen::Matrix<double, Eigen::Dynamic, Eigen::Dynamic, Eigen::ColMajor, kMaxDim, kMaxDim>;
 
-// A statistic on a residual vector, with its own state.
+// A statistic on a residual vector, with its own state: the primary detector's CUSUM and every
+// watching detector's alike.
 class Statistic {
  public:
   struct Update {
@@ -77,8 +55,17 @@ class Statistic {
   double input(const Vec& r, const Mat& inverse_covariance) const;
   // One step on an input of input().
   Update update(double input);
+  double statistic() const { return s_; }
+  // The primary's parameters in force (events and live commands change them).
+  void retune(const DetectorConfig& c) {
+    delta_ = c.delta;
+    threshold_ = c.threshold;
+  }
   void save(ByteWriter& w) const;
   void restore(ByteReader& r);
+  // The statistic alone, for one without a window: the primary's checkpoint holds just S.
+  void save_statistic(ByteWriter& w) const { w.f64(s_); }
+  void restore_statistic(ByteReader& r) { s_ = r.f64(); }
 
  private:
   DetectorSpec::Type type_;
@@ -88,6 +75,10 @@ class Statistic {
   std::vector<double> window_;  // chi2: the last `window` quadratic forms, a ring
   std::size_t next_ = 0, filled_ = 0;
 };
+
+// The primary detector as a statistic: the paper's CUSUM on the tube residual |y_k - ref[k]|,
+// restarting after each alarm.
+DetectorSpec primary_detector(const DetectorConfig& c);
 
 // The extended Kalman filter of the observer residual, on the controller's model f with
 // y = H x (H selects the measured states): x^- = f(x^, u), P^- = F P F' + W; nu = y - H x^-,

@@ -79,7 +79,7 @@ Session::Session(RunConfig config, Clock clock)
       plant_(checked(make_plant(config_.plant), config_)),
       nmpc_(*plant_, config_.controller),
       refs_(config_.controller.horizon, plant_->ny()),
-      cusum_(config_.detector),
+      primary_(primary_detector(config_.detector)),
       noise_(config_.noise.seed),
       x_(config_.plant.x0),
       clean_y_(plant_->ny()),
@@ -111,7 +111,7 @@ void Session::apply(const Setting& s) {
   param_spec(s.param).set(config_, s.value);
   nmpc_.mutable_config() = config_.controller;
   nmpc_.config_changed();
-  cusum_.config() = config_.detector;
+  primary_.retune(config_.detector);
 }
 
 std::size_t Session::add_attack(AttackConfig attack) {
@@ -199,11 +199,11 @@ void Session::detect() {
     s.ref = Eigen::Map<const Eigen::VectorXd>(refs_.get(k_), plant_->ny());
     s.residual = (s.y - s.ref).norm();
   }
-  const Cusum::Update detection = cusum_.update(s.residual);
+  const Statistic::Update detection = primary_.update(s.residual);
   s.cusum = detection.statistic;
   s.alarm = detection.alarm;
-  s.delta = cusum_.config().delta;
-  s.threshold = cusum_.config().threshold;
+  s.delta = config_.detector.delta;
+  s.threshold = config_.detector.threshold;
   if (!detectors_.empty()) {
     Vec x_hat(plant_->nx());
     estimate(x_hat.data());
@@ -255,7 +255,7 @@ void Session::respond() {
   const bool alarm = trigger_alarm();
   if (!responding_ && alarm && r.mode == ResponseConfig::Mode::model) engage_response();
   if (responding_ && r.auto_release && !alarm) {
-    const double tolerance = r.tolerance.value_or(cusum_.config().delta);
+    const double tolerance = r.tolerance.value_or(config_.detector.delta);
     double y_model[kMaxDim];
     plant_->output(x_model_.data(), y_model);
     calm_steps_ =

@@ -119,7 +119,7 @@ class Session {
   std::unique_ptr<Plant> plant_;
   Nmpc nmpc_;
   ReferenceBuffer refs_;
-  Cusum cusum_;
+  Statistic primary_;                // the primary detector's CUSUM (engine::primary_detector)
   std::vector<Detector> detectors_;  // watching, in the order of config_.detectors
   Gaussian noise_;
   std::vector<Attack> attacks_;

@@ -138,7 +138,7 @@ void Session::restore_params(ByteReader& r) {
   }
   nmpc_.mutable_config() = config_.controller;
   nmpc_.config_changed();
-  cusum_.config() = config_.detector;
+  primary_.retune(config_.detector);
 }
 
 void Session::save_attacks(ByteWriter& w) const {
@@ -187,7 +187,7 @@ std::vector<unsigned char> Session::save() const {
   save_params(w);
   save_attacks(w);
   refs_.save(w);
-  cusum_.save(w);
+  primary_.save_statistic(w);
   for (const Detector& d : detectors_) d.save(w);
   noise_.save(w);
   nmpc_.save(w);
@@ -215,7 +215,7 @@ void Session::restore(std::span<const unsigned char> checkpoint, std::span<const
   restore_params(r);
   restore_attacks(r);
   refs_.restore(r);
-  cusum_.restore(r);
+  primary_.restore_statistic(r);
   for (Detector& d : detectors_) d.restore(r);
   noise_.restore(r);
   nmpc_.restore(r);

@@ -13,9 +13,9 @@
 namespace tubeguard::report {
 namespace {
 
-using api::CampaignSummary;
-using api::PointSummary;
-using api::SettingSummary;
+using campaign::CampaignSummary;
+using campaign::PointSummary;
+using campaign::SettingSummary;
 using render::RenderError;
 
 constexpr double kNan = std::numeric_limits<double>::quiet_NaN();
@@ -392,6 +392,27 @@ render::Figure delay_figure(const CampaignSummary& s) {
     add_note(f.caption, std::to_string(unattacked) + " settings without attacked runs left out");
   if (shown < s.points.size()) add_note(f.caption, cap_note(shown, s.points.size(), "grid points"));
   return f;
+}
+
+std::vector<std::pair<std::string, render::Figure>> campaign_figures(const CampaignSummary& s) {
+  std::vector<std::pair<std::string, render::Figure>> out;
+  const std::pair<const char*, render::Figure (*)(const CampaignSummary&)> kinds[] = {
+      {"tradeoff.png", tradeoff_figure}, {"roc.png", roc_figure}, {"delays.png", delay_figure}};
+  for (const auto& [name, make] : kinds) {
+    try {
+      out.emplace_back(name, make(s));
+    } catch (const RenderError&) {
+      // Not this campaign's figure: a trade-off needs a numeric grid, a ROC attack-free time.
+    }
+  }
+  return out;
+}
+
+std::vector<std::pair<std::string, std::string>> campaign_figure_files(
+    const CampaignSummary& s, const std::function<std::string(const render::Figure&)>& png) {
+  std::vector<std::pair<std::string, std::string>> out;
+  for (const auto& [name, figure] : campaign_figures(s)) out.emplace_back(name, png(figure));
+  return out;
 }
 
 }  // namespace tubeguard::report

@@ -4,7 +4,12 @@
 // same summary draws the same PNG bytes.
 #pragma once
 
-#include "api/campaign.hpp"
+#include <functional>
+#include <string>
+#include <utility>
+#include <vector>
+
+#include "campaign/summary.hpp"
 #include "render/figure.hpp"
 
 namespace tubeguard::report {
@@ -23,7 +28,7 @@ inline constexpr double kTradeoffFalseAlarms = 1.0;
 // axes from 0. One curve per combination of the other axes' values. Throws
 // render::RenderError("grid", ...) without a grid or when the first axis is not numeric at every
 // point.
-render::Figure tradeoff_figure(const api::CampaignSummary& summary);
+render::Figure tradeoff_figure(const campaign::CampaignSummary& summary);
 
 // A panel per grid point: detection probability against false alarms per hour (log x), one
 // curve per detector through its settings (as configured and swept), ordered by false-alarm
@@ -31,11 +36,20 @@ render::Figure tradeoff_figure(const api::CampaignSummary& summary);
 // with an open marker over it (a series of its own after the detectors', unlabelled) as its x
 // is a bound; the caption says so. One observed without attack-free time is left out. Throws
 // render::RenderError("attack_free_hours", ...) when no setting has any.
-render::Figure roc_figure(const api::CampaignSummary& summary);
+render::Figure roc_figure(const campaign::CampaignSummary& summary);
 
 // A panel per grid point: the empirical distribution of detection delays of each detector as
 // configured, as the fraction of attacked runs detected within a delay (so each curve tops out
 // at its detection probability).
-render::Figure delay_figure(const api::CampaignSummary& summary);
+render::Figure delay_figure(const campaign::CampaignSummary& summary);
+
+// The figures of a summary, by file name ("tradeoff.png"): those the campaign can have (a
+// trade-off needs a numeric grid, a ROC attack-free time). A new figure is one row here.
+std::vector<std::pair<std::string, render::Figure>> campaign_figures(
+    const campaign::CampaignSummary& summary);
+// The same as files, each drawn by `png` (the caller's renderer): what CampaignDir::finish writes.
+std::vector<std::pair<std::string, std::string>> campaign_figure_files(
+    const campaign::CampaignSummary& summary,
+    const std::function<std::string(const render::Figure&)>& png);
 
 }  // namespace tubeguard::report

@@ -17,7 +17,7 @@ set_source_files_properties(${CMAKE_CURRENT_BINARY_DIR}/generated/openapi.cpp PR
 
 add_library(server_lib STATIC http.cpp uri.cpp render_worker.cpp log.cpp state.cpp wal.cpp
   service.cpp stepper.cpp store.cpp errors.cpp routes.cpp session_routes.cpp output_routes.cpp
-  streams.cpp metrics.cpp campaign.cpp campaigns.cpp campaign_routes.cpp ${CMAKE_CURRENT_BINARY_DIR}/generated/openapi.cpp)
+  streams.cpp metrics.cpp campaign_queue.cpp campaign_routes.cpp ${CMAKE_CURRENT_BINARY_DIR}/generated/openapi.cpp)
 target_include_directories(server_lib PUBLIC ${PROJECT_SOURCE_DIR})
-target_link_libraries(server_lib PUBLIC api report render Boost::boost Threads::Threads
+target_link_libraries(server_lib PUBLIC campaign_lib api report render Boost::boost Threads::Threads
   SQLite::SQLite3 ZLIB::ZLIB)

@@ -1,4 +1,4 @@
-// The handlers of campaigns: each a call into the service's Campaigns, which runs them.
+// The handlers of campaigns: each a call into the service's CampaignQueue, which runs them.
 #include "server/service.hpp"
 #include "server/service_parts.hpp"
 
@@ -68,8 +68,8 @@ void Service::Routes::delete_campaign(Service& s, Call& c) {
 namespace {
 
 // One output file of a finished campaign: 404 when unknown, 409 while it runs.
-Response file_response(const std::string& id, const Campaigns& campaigns, const std::string& name,
-                       const char* content_type) {
+Response file_response(const std::string& id, const CampaignQueue& campaigns,
+                       const std::string& name, const char* content_type) {
   bool ready = false;
   const auto bytes = campaigns.file(id, name, ready);
   if (!bytes && !ready) throw no_campaign(id);

@@ -62,7 +62,7 @@ Service::Service(ServiceOptions options)
   po.max_horizon = options_.max_horizon;
   po.max_work = options_.max_run_work;
   // In a state folder they outlive the process, and are taken back here.
-  campaigns_ = std::make_unique<Campaigns>(
+  campaigns_ = std::make_unique<CampaignQueue>(
       campaign_dir, limits, po, [this] { return stepping_.load() > 0; },
       temp_campaign_dir_.empty());
   for (auto& st : steppers_) st->thread = std::thread([this, s = st.get()] { stepper(*s); });

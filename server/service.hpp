@@ -16,7 +16,7 @@
 #include <thread>
 
 #include "api/live.hpp"
-#include "server/campaigns.hpp"
+#include "server/campaign_queue.hpp"
 #include "server/errors.hpp"
 #include "server/http.hpp"
 #include "server/render_worker.hpp"
@@ -195,7 +195,7 @@ class Service {
   // Steppers stepping a session right now: campaign threads wait while any is.
   std::atomic<int> stepping_{0};
   std::filesystem::path temp_campaign_dir_;  // removed at exit
-  std::unique_ptr<Campaigns> campaigns_;
+  std::unique_ptr<CampaignQueue> campaigns_;
 };
 
 }  // namespace tubeguard::server

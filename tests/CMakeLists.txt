@@ -1,11 +1,11 @@
 find_package(GTest REQUIRED)
 include(GoogleTest)
 
-# tubeguard_gtests(TARGET [TIMEOUT SECONDS] [LABELS L...]): the program's tests under ctest, one
-# per test case. Under the sanitizers a process costs far more to start (shadow memory, every
+# tubeguard_gtests(TARGET [TIMEOUT SECONDS] [PREFIX P] [LABELS L...]): the program's tests under
+# ctest, one per test case (named P + Suite.Case). Under the sanitizers a process costs far more to start (shadow memory, every
 # library mapped), so there the program runs whole, in four shards.
 function(tubeguard_gtests target)
-  cmake_parse_arguments(ARG "" "TIMEOUT" "LABELS" ${ARGN})
+  cmake_parse_arguments(ARG "" "TIMEOUT;PREFIX" "LABELS" ${ARGN})
   if(NOT ARG_TIMEOUT)
     set(ARG_TIMEOUT 120)
   endif()
@@ -20,7 +20,8 @@ function(tubeguard_gtests target)
         ENVIRONMENT "GTEST_TOTAL_SHARDS=4;GTEST_SHARD_INDEX=${i}" ${labels})
     endforeach()
   else()
-    gtest_discover_tests(${target} DISCOVERY_TIMEOUT 60 PROPERTIES TIMEOUT ${ARG_TIMEOUT} ${labels})
+    gtest_discover_tests(${target} DISCOVERY_TIMEOUT 60 TEST_PREFIX "${ARG_PREFIX}"
+      PROPERTIES TIMEOUT ${ARG_TIMEOUT} ${labels})
   endif()
 endfunction()
 
@@ -49,6 +50,7 @@ if(API_TEST_SOURCES)
   tubeguard_gtests(api_tests)
 endif()
 
+add_subdirectory(campaign)
 add_subdirectory(cli)
 add_subdirectory(render)
 add_subdirectory(report)

@@ -25,7 +25,7 @@ namespace api = tubeguard::api;
 
 json run_with(json doc, const char* solver) {
   doc["controller"]["solver"]["linear_solver"] = solver;
-  return api::run_scenario(api::parse_scenario(doc));
+  return api::run_scenario(api::parse_scenario(doc)).document;
 }
 
 // Every scenario but the families that repeat one closed loop many times over: the detector

@@ -69,7 +69,7 @@ TEST(RunScenario, DocumentAtTheBoundOfEveryRangeRunsWithFiniteNumbers) {
     ++samples;
     EXPECT_TRUE(AllFinite(s));
   };
-  const json r = run_scenario(scenario, hooks);
+  const json r = run_scenario(scenario, hooks).document;
   EXPECT_FALSE(r.contains("failure")) << r["failure"];
   EXPECT_EQ(samples, 20);
   ExpectFiniteNumbers(r, "result");
@@ -89,7 +89,7 @@ TEST(RunScenario, RunWhoseMeasurementOverflowsStopsThereAndIsNotOk) {
     ++samples;
     EXPECT_TRUE(AllFinite(s));
   };
-  const json r = run_scenario(scenario, hooks);
+  const json r = run_scenario(scenario, hooks).document;
   EXPECT_EQ(samples, 3) << "expected the samples before the overflow, and none after";
   EXPECT_EQ(r["steps"], 3);
   EXPECT_EQ(r["ok"], false);
@@ -107,7 +107,7 @@ TEST(RunScenario, RunWhoseEverySolveFailedIsNotOk) {
   const Scenario scenario = parse_scenario(json::parse(R"({
     "name": "infeasible", "duration": 1.0, "plant": {"x0": [0.9, 0.9]},
     "controller": {"y_bounds": [0, 0.5], "y_bounds_penalty": null}})"));
-  const json r = run_scenario(scenario);
+  const json r = run_scenario(scenario).document;
   ASSERT_EQ(r["solver"]["failures"], 10) << r["solver"];
   EXPECT_EQ(r["ok"], false);
   ASSERT_EQ(r["expect"].size(), 1u) << r["expect"];
@@ -122,7 +122,7 @@ TEST(RunScenario, RunWithSomeSolvedStepsKeepsItsOwnVerdict) {
   const Scenario scenario = parse_scenario(json::parse(R"({
     "name": "partly", "duration": 2.0, "plant": {"x0": [0.91, 0.5]},
     "controller": {"y_bounds": [[0, 0.89], [0, 1]], "y_bounds_penalty": null}})"));
-  const json r = run_scenario(scenario);
+  const json r = run_scenario(scenario).document;
   const long failures = r["solver"]["failures"];
   ASSERT_GT(failures, 0) << "expected the first solves to fail";
   ASSERT_LT(failures, 20) << "expected the later solves to succeed";
@@ -141,7 +141,7 @@ TEST(RunScenario, QuadrupleTankResultWatchesEveryTankAndTracksAMeasuredOne) {
   std::vector<engine::Sample> samples;
   RunHooks hooks;
   hooks.sample = [&](const engine::Sample& s) { samples.push_back(s); };
-  const json r = run_scenario(scenario, hooks);
+  const json r = run_scenario(scenario, hooks).document;
   ASSERT_EQ(samples.size(), 4u);
   EXPECT_EQ(samples[0].x.size(), 4);
   EXPECT_EQ(samples[0].y.size(), 2);

@@ -68,7 +68,7 @@ target_include_directories(fuzz_wal_lib PUBLIC ${PROJECT_SOURCE_DIR})
 
 tubeguard_fuzzer(fuzz_scenario api fuzz_uri_lib)
 tubeguard_fuzzer(fuzz_command api fuzz_uri_lib process_tuning)
-tubeguard_fuzzer(fuzz_campaign api fuzz_uri_lib)
+tubeguard_fuzzer(fuzz_campaign campaign_lib fuzz_uri_lib)
 tubeguard_fuzzer(fuzz_samples_csv api report fuzz_uri_lib)
 tubeguard_fuzzer(fuzz_uri fuzz_uri_lib)
 tubeguard_fuzzer(fuzz_http server_lib process_tuning)

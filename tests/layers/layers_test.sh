@@ -1,8 +1,9 @@
 #!/usr/bin/env bash
 # layers_test.sh ROOT
 # The layers as the build sees them: every #include of every source under ROOT against the
-# folders its layer may use (app -> server -> api -> engine; report -> render, api). A quoted
-# include without a folder ("harness.hpp") is the file's own neighbour and always allowed.
+# folders its layer may use (app -> server -> campaign -> api -> engine; report -> render,
+# campaign). A quoted include without a folder ("harness.hpp") is the file's own neighbour and
+# always allowed.
 # Exit 1 listing each include across a layer, 0 when there is none.
 set -euo pipefail
 root=$1
@@ -12,16 +13,18 @@ rules=$(
   cat <<'RULES'
 engine|engine|^(nlohmann/|boost/|GL/|sys/|sqlite3|png\.h|ft2build|thread>|mutex>|chrono>|fstream>|iostream>|ctime>|random>)
 api|engine api|^(boost/|GL/|sys/|sqlite3|png\.h|ft2build|thread>|mutex>|chrono>|fstream>|ctime>|random>)
+campaign|campaign api engine|^(boost/|GL/|sqlite3|png\.h|ft2build|Ip[A-Z])
 render|render|^(nlohmann/|boost/|Eigen/|Ip[A-Z]|sqlite3)
-report|report render api engine|^(boost/|GL/|sqlite3|Ip[A-Z])
-server|server api engine report render|^$
-app|app server api engine report render|^$
+report|report render campaign api engine|^(boost/|GL/|sqlite3|Ip[A-Z])
+server|server campaign api engine report render|^$
+app|app server campaign api engine report render|^$
 tests/engine|engine tests|^$
 tests/api|engine api tests|^$
+tests/campaign|campaign api engine tests|^$
 tests/render|render tests|^$
-tests/report|report render api engine tests|^$
-tests/server|server api engine report render tests|^$
-tests/app|app server api engine report render tests|^$
+tests/report|report render campaign api engine tests|^$
+tests/server|server campaign api engine report render tests|^$
+tests/app|app server campaign api engine report render tests|^$
 RULES
 )
 

@@ -18,9 +18,9 @@
 namespace tubeguard::report {
 namespace {
 
-using api::CampaignSummary;
-using api::PointSummary;
-using api::SettingSummary;
+using campaign::CampaignSummary;
+using campaign::PointSummary;
+using campaign::SettingSummary;
 using render::RenderError;
 
 // A setting of `detector` (k = 0: as configured, else the k-th swept one) whose numbers follow

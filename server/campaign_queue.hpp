@@ -16,8 +16,8 @@
 #include <string>
 #include <thread>
 
-#include "api/campaign.hpp"
-#include "server/campaign.hpp"
+#include "campaign/campaign.hpp"
+#include "campaign/folder.hpp"
 
 namespace tubeguard::server {
 
@@ -29,19 +29,24 @@ struct CampaignLimits {
   double max_solve_seconds = 5.0;  // per solve, as for sessions
   int max_solve_iterations = 1000;
   int nice = 19;                       // of the campaign's threads
-  double max_output_bytes = 64e6;      // what its outputs may take (api::output_bytes)
+  double max_output_bytes = 64e6;      // what its outputs may take (campaign::output_bytes)
   double max_validation_bytes = 64e6;  // scenario text checked: the base's size x the points
 };
 
-class Campaigns {
+// Where a campaign of the queue is; status.json and the API spell it as campaign_state_name().
+enum class CampaignState { queued, running, finished, failed, cancelled };
+const char* campaign_state_name(CampaignState s);
+std::optional<CampaignState> campaign_state_of(const std::string& name);
+
+class CampaignQueue {
  public:
   // `dir`: where the campaigns' folders go (made when needed). `busy`: true while a live session
   // is being stepped, when campaign threads wait. `durable`: the folders outlive the process
   // (a state folder): those there are taken back first, finished ones listed and unfinished
   // ones resumed from their records.
-  Campaigns(std::filesystem::path dir, CampaignLimits limits, api::ParseOptions scenario,
-            std::function<bool()> busy, bool durable = false);
-  ~Campaigns();  // cancels the running one and joins
+  CampaignQueue(std::filesystem::path dir, CampaignLimits limits, api::ParseOptions scenario,
+                std::function<bool()> busy, bool durable = false);
+  ~CampaignQueue();  // cancels the running one and joins
 
   // Validates and queues; returns the new campaign's description. Throws ScenarioError (422)
   // and api::LimitError (409) when full of unfinished campaigns.
@@ -67,7 +72,7 @@ class Campaigns {
  private:
   struct Job;
   void prepare(const Job& j) const;  // its folder, or HttpError 503
-  api::CampaignOptions options() const;
+  campaign::CampaignOptions options() const;
   void recover();
   std::shared_ptr<Job> recover_one(const std::filesystem::path& folder);  // null: cancelled
   void keep_status(const Job& j) const;

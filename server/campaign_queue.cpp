@@ -1,4 +1,4 @@
-#include "server/campaigns.hpp"
+#include "server/campaign_queue.hpp"
 
 #include <pthread.h>
 
@@ -11,7 +11,9 @@
 
 #include "api/json_text.hpp"
 #include "api/live.hpp"
+#include "campaign/runner.hpp"
 #include "render/render.hpp"
+#include "report/campaign_figure.hpp"
 #include "server/errors.hpp"
 #include "server/log.hpp"
 
@@ -20,13 +22,13 @@ namespace tubeguard::server {
 using nlohmann::json;
 namespace fs = std::filesystem;
 
-struct Campaigns::Job {
+struct CampaignQueue::Job {
   std::string id;
-  api::Campaign campaign;
-  std::unique_ptr<CampaignDir> dir;
+  campaign::Campaign campaign;
+  std::unique_ptr<campaign::CampaignDir> dir;
   std::atomic<long> done{0};
   std::atomic<bool> cancel{false};
-  std::string state = "queued";  // queued, running, finished, failed, cancelled (under m_)
+  CampaignState state = CampaignState::queued;  // under m_
   std::string error;
   long seq = 0;      // the order campaigns were made in, kept across restarts
   long resumed = 0;  // runs whose records were there when it (re)started
@@ -43,7 +45,7 @@ std::string campaign_id() {
   return buf;
 }
 
-bool ended(const std::string& state) { return state != "queued" && state != "running"; }
+bool ended(CampaignState s) { return s != CampaignState::queued && s != CampaignState::running; }
 
 // Process signals go to the threads that wait for them (the I/O threads', asio's signal_set),
 // not to this one, which may sleep for hours on its condition variable (under ThreadSanitizer a
@@ -56,10 +58,21 @@ void block_async_signals() {
   pthread_sigmask(SIG_BLOCK, &async, nullptr);
 }
 
+// The spelling of each state in status.json and the API, in the order of CampaignState.
+constexpr const char* kStateNames[] = {"queued", "running", "finished", "failed", "cancelled"};
+
 }  // namespace
 
-Campaigns::Campaigns(fs::path dir, CampaignLimits limits, api::ParseOptions scenario,
-                     std::function<bool()> busy, bool durable)
+const char* campaign_state_name(CampaignState s) { return kStateNames[static_cast<int>(s)]; }
+
+std::optional<CampaignState> campaign_state_of(const std::string& name) {
+  for (std::size_t i = 0; i < std::size(kStateNames); ++i)
+    if (name == kStateNames[i]) return static_cast<CampaignState>(i);
+  return std::nullopt;
+}
+
+CampaignQueue::CampaignQueue(fs::path dir, CampaignLimits limits, api::ParseOptions scenario,
+                             std::function<bool()> busy, bool durable)
     : dir_(std::move(dir)), limits_(limits), scenario_(scenario), busy_(std::move(busy)) {
   if (durable) recover();
   thread_ = std::thread([this] { run(); });
@@ -74,38 +87,42 @@ Campaigns::Campaigns(fs::path dir, CampaignLimits limits, api::ParseOptions scen
 // again with its outputs, an unfinished one resumes from its records, a cancelled one or a
 // folder a crash left half made is removed.
 
-void Campaigns::keep_status(const Job& j) const {
+void CampaignQueue::keep_status(const Job& j) const {
   if (!durable_) return;
-  json st = {{"seq", j.seq}, {"state", j.state}};
+  json st = {{"seq", j.seq}, {"state", campaign_state_name(j.state)}};
   if (!j.error.empty()) st["error"] = j.error;
   try {
     j.dir->write_text("status.json", st.dump() + "\n");
-  } catch (const CampaignIoError& e) {
+  } catch (const campaign::CampaignIoError& e) {
     log::error("cannot keep a campaign's state", {{"campaign", j.id}, {"error", e.what()}});
   }
 }
 
-std::shared_ptr<Campaigns::Job> Campaigns::recover_one(const fs::path& folder) {
+std::shared_ptr<CampaignQueue::Job> CampaignQueue::recover_one(const fs::path& folder) {
   auto j = std::make_shared<Job>();
   j->id = folder.filename().string();
-  j->dir = std::make_unique<CampaignDir>(folder);
+  j->dir = std::make_unique<campaign::CampaignDir>(folder);
   const json st = api::parse_json_text(j->dir->read_text("status.json"));
   j->seq = st.at("seq").get<long>();
-  j->state = st.at("state").get<std::string>();
-  if (j->state == "cancelled") return nullptr;
+  const std::string state = st.at("state").get<std::string>();
+  const std::optional<CampaignState> known = campaign_state_of(state);
+  if (!known) throw std::runtime_error("status.json holds the unknown state " + state);
+  j->state = *known;
+  if (j->state == CampaignState::cancelled) return nullptr;
   // Taken back as it was accepted; one still to run must also be within today's limits.
   const std::string text = j->dir->read_text("campaign.json");
-  j->campaign = api::parse_campaign_text(text);
+  j->campaign = campaign::parse_campaign_text(text);
   j->campaign.max_solve_seconds = limits_.max_solve_seconds;
   j->campaign.max_solve_iterations = limits_.max_solve_iterations;
-  if (j->state == "finished" && !j->dir->has_file("summary.json")) j->state = "queued";
-  if (j->state == "failed") j->error = st.value("error", "");
+  if (j->state == CampaignState::finished && !j->dir->has_file("summary.json"))
+    j->state = CampaignState::queued;
+  if (j->state == CampaignState::failed) j->error = st.value("error", "");
   if (!ended(j->state)) {
-    j->state = "queued";
+    j->state = CampaignState::queued;
     try {
-      api::parse_campaign_text(text, options());
+      campaign::parse_campaign_text(text, options());
     } catch (const api::ScenarioError& e) {
-      j->state = "failed";
+      j->state = CampaignState::failed;
       j->error = std::string("not resumed: past this server's limits: ") + e.what();
     }
   }
@@ -115,7 +132,7 @@ std::shared_ptr<Campaigns::Job> Campaigns::recover_one(const fs::path& folder) {
   return j;
 }
 
-void Campaigns::recover() {
+void CampaignQueue::recover() {
   durable_ = true;
   std::error_code ec;
   std::vector<std::shared_ptr<Job>> found;
@@ -140,17 +157,17 @@ void Campaigns::recover() {
     next_id_ = std::max(next_id_, j->seq + 1);
     jobs_[j->id] = j;
     order_.push_back(j->id);
-    if (j->state == "queued") queue_.push_back(j);
+    if (j->state == CampaignState::queued) queue_.push_back(j);
     log::info("campaign recovered", {{"campaign", j->id},
-                                     {"state", j->state},
+                                     {"state", campaign_state_name(j->state)},
                                      {"runs_done", j->done.load()},
                                      {"runs", j->campaign.runs()}});
   }
 }
 
-Campaigns::~Campaigns() { stop(); }
+CampaignQueue::~CampaignQueue() { stop(); }
 
-void Campaigns::stop() {
+void CampaignQueue::stop() {
   {
     const std::lock_guard lock(m_);
     if (stopping_ && !thread_.joinable()) return;
@@ -162,7 +179,7 @@ void Campaigns::stop() {
   if (intake_.joinable()) intake_.join();
 }
 
-void Campaigns::submit(json doc, Created done) {
+void CampaignQueue::submit(json doc, Created done) {
   {
     const std::lock_guard lock(m_);
     if (pending_.size() >= kMaxPendingIntake)
@@ -176,7 +193,7 @@ void Campaigns::submit(json doc, Created done) {
   cv_.notify_all();
 }
 
-void Campaigns::intake() {
+void CampaignQueue::intake() {
   block_async_signals();
   for (;;) {
     std::pair<json, Created> next;
@@ -201,10 +218,10 @@ void Campaigns::intake() {
 
 // A folder that cannot be written (a full or read-only state disk) is the service's trouble, as
 // for sessions: 503, and the path only in the log.
-void Campaigns::prepare(const Job& j) const {
+void CampaignQueue::prepare(const Job& j) const {
   try {
     j.dir->prepare(j.campaign, false);
-  } catch (const CampaignIoError& e) {
+  } catch (const campaign::CampaignIoError& e) {
     log::error("cannot write a campaign's folder", {{"campaign", j.id}, {"error", e.what()}});
     std::error_code ec;
     fs::remove_all(j.dir->path(), ec);
@@ -213,8 +230,8 @@ void Campaigns::prepare(const Job& j) const {
   }
 }
 
-api::CampaignOptions Campaigns::options() const {
-  api::CampaignOptions o;
+campaign::CampaignOptions CampaignQueue::options() const {
+  campaign::CampaignOptions o;
   o.max_runs = limits_.max_runs;
   o.max_total_steps = limits_.max_steps;
   o.max_output_bytes = limits_.max_output_bytes;
@@ -223,9 +240,9 @@ api::CampaignOptions Campaigns::options() const {
   return o;
 }
 
-json Campaigns::create(const json& doc) {
+json CampaignQueue::create(const json& doc) {
   auto j = std::make_shared<Job>();
-  j->campaign = api::parse_campaign(doc, options());  // ScenarioError: 422 naming the field
+  j->campaign = campaign::parse_campaign(doc, options());  // ScenarioError: 422 naming the field
   j->campaign.max_solve_seconds = limits_.max_solve_seconds;
   j->campaign.max_solve_iterations = limits_.max_solve_iterations;
   {
@@ -244,7 +261,7 @@ json Campaigns::create(const json& doc) {
     }
     j->id = campaign_id();
     j->seq = next_id_++;
-    j->dir = std::make_unique<CampaignDir>(dir_ / j->id);
+    j->dir = std::make_unique<campaign::CampaignDir>(dir_ / j->id);
     prepare(*j);
     keep_status(*j);
     jobs_[j->id] = j;
@@ -255,7 +272,7 @@ json Campaigns::create(const json& doc) {
   return *describe(j->id);
 }
 
-std::optional<json> Campaigns::describe(const std::string& id) const {
+std::optional<json> CampaignQueue::describe(const std::string& id) const {
   const std::lock_guard lock(m_);
   const auto it = jobs_.find(id);
   if (it == jobs_.end()) return std::nullopt;
@@ -263,12 +280,12 @@ std::optional<json> Campaigns::describe(const std::string& id) const {
   const long runs = j.campaign.runs(), done = j.done.load();
   json d = {{"id", j.id},
             {"name", j.campaign.name},
-            {"state", j.state},
+            {"state", campaign_state_name(j.state)},
             {"runs", runs},
             {"runs_done", done},
             {"progress", runs > 0 ? static_cast<double>(done) / static_cast<double>(runs) : 0.0}};
   if (!j.error.empty()) d["error"] = j.error;
-  if (j.state == "finished") {
+  if (j.state == CampaignState::finished) {
     const std::string base = "/v1/campaigns/" + j.id;
     d["files"] = {{"runs_csv", base + "/runs.csv"},
                   {"summary_csv", base + "/summary.csv"},
@@ -289,7 +306,7 @@ std::optional<json> Campaigns::describe(const std::string& id) const {
   return d;
 }
 
-json Campaigns::list() const {
+json CampaignQueue::list() const {
   std::vector<std::string> ids;
   {
     const std::lock_guard lock(m_);
@@ -304,7 +321,7 @@ json Campaigns::list() const {
   return {{"campaigns", out}};
 }
 
-bool Campaigns::remove(const std::string& id) {
+bool CampaignQueue::remove(const std::string& id) {
   std::shared_ptr<Job> j;
   {
     const std::lock_guard lock(m_);
@@ -312,7 +329,7 @@ bool Campaigns::remove(const std::string& id) {
     if (it == jobs_.end()) return false;
     j = it->second;
     j->cancel = true;
-    j->state = "cancelled";
+    j->state = CampaignState::cancelled;
     keep_status(*j);  // should the process die before the folder goes, a restart removes it
     jobs_.erase(it);
     order_.erase(std::find(order_.begin(), order_.end(), id));
@@ -327,14 +344,14 @@ bool Campaigns::remove(const std::string& id) {
   return true;
 }
 
-std::optional<std::string> Campaigns::file(const std::string& id, const std::string& name,
-                                           bool& ready, std::size_t max_bytes) const {
+std::optional<std::string> CampaignQueue::file(const std::string& id, const std::string& name,
+                                               bool& ready, std::size_t max_bytes) const {
   fs::path p;
   {
     const std::lock_guard lock(m_);
     const auto it = jobs_.find(id);
     if (it == jobs_.end()) return std::nullopt;
-    ready = it->second->state == "finished";
+    ready = it->second->state == CampaignState::finished;
     if (!ready) return std::string();
     p = it->second->dir->path() / name;
   }
@@ -346,7 +363,7 @@ std::optional<std::string> Campaigns::file(const std::string& id, const std::str
   return std::string(std::istreambuf_iterator<char>(in), {});
 }
 
-void Campaigns::run() {
+void CampaignQueue::run() {
   block_async_signals();  // the runner threads inherit the mask
   for (;;) {
     std::shared_ptr<Job> j;
@@ -356,7 +373,7 @@ void Campaigns::run() {
       if (stopping_) return;
       j = queue_.front();
       queue_.pop_front();
-      j->state = "running";
+      j->state = CampaignState::running;
       keep_status(*j);
     }
     run_one(*j);
@@ -368,12 +385,12 @@ void Campaigns::run() {
   }
 }
 
-double& Campaigns::waited_in_step() {
+double& CampaignQueue::waited_in_step() {
   thread_local double waited = 0.0;
   return waited;
 }
 
-void Campaigns::give_way(const Job& j, double budget_s) const {
+void CampaignQueue::give_way(const Job& j, double budget_s) const {
   if (!busy_ || !busy_()) return;
   const auto t0 = std::chrono::steady_clock::now();
   double waited = 0.0;
@@ -384,13 +401,13 @@ void Campaigns::give_way(const Job& j, double budget_s) const {
   waited_in_step() += waited;
 }
 
-void Campaigns::run_one(Job& j) {
+void CampaignQueue::run_one(Job& j) {
   // The runs without a record: all of them, or what a restart left to do.
   std::vector<long> todo;
   const std::vector<bool> have = j.dir->done(j.campaign.runs());
   for (long i = 0; i < j.campaign.runs(); ++i)
     if (!have[static_cast<std::size_t>(i)]) todo.push_back(i);
-  RunnerOptions o;
+  campaign::RunnerOptions o;
   o.jobs = limits_.jobs;
   o.cancel = &j.cancel;
   o.nice = limits_.nice;
@@ -405,18 +422,22 @@ void Campaigns::run_one(Job& j) {
     waited_in_step() = 0.0;
   };
   o.between_iterations = [this, &j] { give_way(j, kMaxWaitPerStep); };
-  std::string state = "finished", error;
+  CampaignState state = CampaignState::finished;
+  std::string error;
   try {
     // In a thread of its own: the campaign thread stays at normal priority for the next one.
     std::exception_ptr failure;
     std::thread worker([&] {
       try {
-        run_campaign(j.campaign, todo, *j.dir, o);
+        campaign::run_campaign(j.campaign, todo, *j.dir, o);
         if (j.cancel) return;
         std::unique_ptr<render::Renderer> renderer;
-        j.dir->finish(j.campaign, [&renderer](const render::Figure& f) {
+        const auto png = [&renderer](const render::Figure& f) {
           if (!renderer) renderer = std::make_unique<render::Renderer>();
           return renderer->png(f);
+        };
+        j.dir->finish(j.campaign, [&png](const campaign::CampaignSummary& s) {
+          return report::campaign_figure_files(s, png);
         });
       } catch (...) {
         failure = std::current_exception();
@@ -424,20 +445,20 @@ void Campaigns::run_one(Job& j) {
     });
     worker.join();
     if (failure) std::rethrow_exception(failure);
-    if (j.cancel) state = "cancelled";
-  } catch (const CampaignIoError& e) {
-    state = "failed";
+    if (j.cancel) state = CampaignState::cancelled;
+  } catch (const campaign::CampaignIoError& e) {
+    state = CampaignState::failed;
     error = "its outputs could not be written (is the state disk full?)";  // no paths to clients
     log::error("campaign failed", {{"campaign", j.id}, {"error", e.what()}});
   } catch (const std::exception& e) {
-    state = "failed";
+    state = CampaignState::failed;
     error = e.what();
     log::error("campaign failed", {{"campaign", j.id}, {"error", error}});
   }
   const std::lock_guard lock(m_);
   // Stopped by the service's shutdown, not by DELETE: it stays running, to resume at the start.
-  if (stopping_ && state == "cancelled" && j.state != "cancelled") return;
-  if (j.state == "cancelled") return;  // deleted meanwhile
+  if (stopping_ && state == CampaignState::cancelled && j.state != CampaignState::cancelled) return;
+  if (j.state == CampaignState::cancelled) return;  // deleted meanwhile
   j.state = state;
   j.error = error;
   keep_status(j);

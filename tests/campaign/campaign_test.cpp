@@ -1,7 +1,7 @@
 // Campaigns: the document's validation (every error names its field), the runs it expands to,
 // detector sweeps against the detectors they copy, records, and the summary's statistics.
 // Runs are real closed loops (Ipopt), a few seconds of plant time each.
-#include "api/campaign.hpp"
+#include "campaign/campaign.hpp"
 
 #include <gtest/gtest.h>
 
@@ -11,10 +11,19 @@
 #include <string>
 
 #include "api/run.hpp"
+#include "campaign/record.hpp"
+#include "campaign/run.hpp"
+#include "campaign/runs_csv.hpp"
+#include "campaign/statistics.hpp"
+#include "campaign/summary.hpp"
 
-namespace tubeguard::api {
+namespace tubeguard::campaign {
 namespace {
 
+using api::parse_scenario;
+using api::run_scenario;
+using api::RunHooks;
+using api::ScenarioError;
 using nlohmann::json;
 
 json base_scenario() {
@@ -358,7 +367,7 @@ TEST(Campaign, ARunIsTheScenarioItsDocumentDescribes) {
     const long i = std::uniform_int_distribution<long>(0, c.runs() - 1)(pick);
     SCOPED_TRACE("run " + std::to_string(i));
     const RunRecord r = run_campaign_run(c, i);
-    const json result = run_scenario(parse_scenario(run_document(c, i)));
+    const json result = run_scenario(parse_scenario(run_document(c, i))).document;
     const auto opt = [](const json& j) {
       return j.is_null() ? std::nullopt : std::optional<double>(j.get<double>());
     };
@@ -482,4 +491,4 @@ TEST(Campaign, SummaryCountsDelaysFalseAlarmsAndRunLength) {
 }
 
 }  // namespace
-}  // namespace tubeguard::api
+}  // namespace tubeguard::campaign

@@ -1,0 +1,8 @@
+# Campaigns: a document expanded into runs, each run's record, the summary and its statistics,
+# and the runner with its output folder. Between the contract and its users: `tubeguard campaign`
+# (its Slurm shards link this, not the server), the service's campaign queue and the figures.
+find_package(Threads REQUIRED)
+add_library(campaign_lib STATIC campaign.cpp json_path.cpp settings.cpp observer.cpp run.cpp
+  record.cpp cells.cpp runs_csv.cpp statistics.cpp summary.cpp folder.cpp runner.cpp)
+target_include_directories(campaign_lib PUBLIC ${PROJECT_SOURCE_DIR})
+target_link_libraries(campaign_lib PUBLIC api Threads::Threads)
