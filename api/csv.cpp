@@ -19,6 +19,25 @@ void append(std::string& out, long v) {
   out.append(buf, r.ptr);
 }
 
+// One cell of a value of the given kind.
+void append(std::string& out, engine::Kind kind, double v) {
+  switch (kind) {
+    case engine::Kind::real:
+      // t is already on the nanosecond grid (engine::step_time): its shortest form is 59.3.
+      append(out, v);
+      break;
+    case engine::Kind::integer:
+      append(out, static_cast<long>(v));
+      break;
+    case engine::Kind::flag:
+      out += v != 0.0 ? '1' : '0';
+      break;
+    case engine::Kind::status:
+      out += engine::Nmpc::status_name(static_cast<int>(v));
+      break;
+  }
+}
+
 }  // namespace
 
 std::vector<std::string> detector_names(const engine::RunConfig& run) {
@@ -39,7 +58,8 @@ std::string csv_header(const engine::Dims& dims, const std::vector<std::string>&
     }
   }
   for (const std::string& d : detectors)
-    for (const char* column : {"_stat", "_level", "_alarm"}) h.append(",").append(d).append(column);
+    for (const engine::ReadingField& f : engine::reading_fields)
+      h.append(",").append(d).append(f.suffix);
   h += '\n';
   return h;
 }
@@ -51,31 +71,14 @@ void csv_row(const engine::Sample& s, std::string& out) {
     for (int i = 0, n = f.size(s); i < n; ++i) {
       if (!first) out += ',';
       first = false;
-      const double v = f.get(s, i);
-      switch (f.kind()) {
-        case engine::Kind::real:
-          // t is already on the nanosecond grid (engine::step_time): its shortest form is 59.3.
-          append(out, v);
-          break;
-        case engine::Kind::integer:
-          append(out, static_cast<long>(v));
-          break;
-        case engine::Kind::flag:
-          out += v != 0.0 ? '1' : '0';
-          break;
-        case engine::Kind::status:
-          out += engine::Nmpc::status_name(static_cast<int>(v));
-          break;
-      }
+      append(out, f.kind(), f.get(s, i));
     }
   }
-  for (const engine::DetectorReading& d : s.detectors) {
-    out += ',';
-    append(out, d.statistic);
-    out += ',';
-    append(out, d.level);
-    out += d.alarm ? ",1" : ",0";
-  }
+  for (const engine::DetectorReading& d : s.detectors)
+    for (const engine::ReadingField& f : engine::reading_fields) {
+      out += ',';
+      append(out, f.kind(), f.get(d));
+    }
   out += '\n';
 }
 

@@ -21,7 +21,7 @@ using nlohmann::json;
 SampleStore::SampleStore(const engine::Dims& dims, std::size_t capacity, int detectors)
     : dims_(dims),
       detectors_(detectors),
-      width_(engine::sample_width(dims) + 3 * detectors),
+      width_(engine::sample_width(dims) + engine::kReadingWidth * detectors),
       capacity_(std::max<std::size_t>(capacity, 1)) {}
 
 void SampleStore::push(const engine::Sample& s) {
@@ -36,12 +36,9 @@ void SampleStore::push(const engine::Sample& s) {
   double* r = data_.data() + slot * width_;
   for (const engine::SampleField& f : engine::sample_fields)
     for (int i = 0, n = f.width(dims_); i < n; ++i) *r++ = f.get(s, i);
-  for (int i = 0; i < detectors_; ++i) {
-    const engine::DetectorReading& d = s.detectors[static_cast<std::size_t>(i)];
-    *r++ = d.statistic;
-    *r++ = d.level;
-    *r++ = d.alarm ? 1.0 : 0.0;
-  }
+  for (int i = 0; i < detectors_; ++i)
+    for (const engine::ReadingField& f : engine::reading_fields)
+      *r++ = f.get(s.detectors[static_cast<std::size_t>(i)]);
 }
 
 engine::Sample SampleStore::at(std::size_t i) const {
@@ -52,11 +49,8 @@ engine::Sample SampleStore::at(std::size_t i) const {
     for (int j = 0, n = f.width(dims_); j < n; ++j) f.set(s, j, *r++);
   }
   s.detectors.resize(static_cast<std::size_t>(detectors_));
-  for (engine::DetectorReading& d : s.detectors) {
-    d.statistic = *r++;
-    d.level = *r++;
-    d.alarm = *r++ != 0.0;
-  }
+  for (engine::DetectorReading& d : s.detectors)
+    for (const engine::ReadingField& f : engine::reading_fields) f.set(d, *r++);
   return s;
 }
 
@@ -519,10 +513,16 @@ json sample_json(const engine::Sample& s, const std::vector<std::string>& detect
   if (!detectors.empty()) {
     json& d = out["detectors"];
     d = json::object();
-    for (std::size_t i = 0; i < detectors.size() && i < s.detectors.size(); ++i)
-      d[detectors[i]] = {{"statistic", s.detectors[i].statistic},
-                         {"level", s.detectors[i].level},
-                         {"alarm", s.detectors[i].alarm}};
+    for (std::size_t i = 0; i < detectors.size() && i < s.detectors.size(); ++i) {
+      json& reading = d[detectors[i]];
+      for (const engine::ReadingField& f : engine::reading_fields) {
+        const double v = f.get(s.detectors[i]);
+        if (f.kind() == engine::Kind::flag)
+          reading[std::string(f.name)] = v != 0.0;
+        else
+          reading[std::string(f.name)] = v;
+      }
+    }
   }
   return out;
 }

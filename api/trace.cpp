@@ -158,23 +158,33 @@ int count(const SampleField& f, const std::map<std::string, std::size_t>& index)
   return n;
 }
 
-// NAME_level beside NAME_alarm is a watching detector's (api/csv.hpp); at most as many as a
-// scenario may have, so that a hostile header cannot make many columns of it.
+// The reading a trace keeps of each watching detector: the plots draw statistic / threshold.
+constexpr const engine::ReadingField& kKeptReading = *engine::reading_field("level");
+
+// Whether the header has every column of a reading of a detector named stem.
+bool has_reading(const std::string& stem, const std::map<std::string, std::size_t>& index) {
+  for (const engine::ReadingField& f : engine::reading_fields)
+    if (!index.count(stem + std::string(f.suffix))) return false;
+  return true;
+}
+
+// A name with every column of a reading (engine::reading_fields, api/csv.hpp) is a watching
+// detector's; at most as many as a scenario may have, so that a hostile header cannot make many
+// columns of it.
 void bind_detectors(const std::vector<std::string>& names,
                     std::map<std::string, std::size_t>& index, Trace& tr,
                     std::vector<Column*>& by_index) {
-  constexpr std::string_view kLevel = "_level";
+  const std::string_view kept = kKeptReading.suffix;
   for (std::size_t i = 0; i < names.size(); ++i) {
     const std::string& n = names[i];
-    if (n.size() <= kLevel.size() || n.compare(n.size() - kLevel.size(), kLevel.size(), kLevel))
-      continue;
-    const std::string stem = n.substr(0, n.size() - kLevel.size());
-    if (!index.count(stem + "_alarm") || by_index[i] || tr.detector_names.size() >= 16) continue;
+    if (n.size() <= kept.size() || n.compare(n.size() - kept.size(), kept.size(), kept)) continue;
+    const std::string stem = n.substr(0, n.size() - kept.size());
+    if (by_index[i] || tr.detector_names.size() >= 16 || !has_reading(stem, index)) continue;
     tr.detector_names.push_back(stem);
   }
   tr.detector_level.resize(tr.detector_names.size());
   for (std::size_t d = 0; d < tr.detector_names.size(); ++d)
-    by_index[index[tr.detector_names[d] + "_level"]] = &tr.detector_level[d];
+    by_index[index[tr.detector_names[d] + std::string(kept)]] = &tr.detector_level[d];
 }
 
 // Where each column of the header goes: a column of tr, or null (a column no trace keeps). Per
@@ -220,7 +230,7 @@ void Trace::add(const engine::Sample& s) {
   }
   detector_level.resize(s.detectors.size());
   for (std::size_t i = 0; i < s.detectors.size(); ++i)
-    detector_level[i].push_back(s.detectors[i].level);
+    detector_level[i].push_back(kKeptReading.get(s.detectors[i]));
 }
 
 const Trace::Column* Trace::column(std::string_view field, int i) const {

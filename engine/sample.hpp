@@ -4,6 +4,7 @@
 #pragma once
 
 #include <cstddef>
+#include <iterator>
 #include <string>
 #include <string_view>
 #include <type_traits>
@@ -54,7 +55,7 @@ struct Sample {
   double threshold = 0.0;  // gamma
   int response = 0;        // where the solve started: 0 the sensors, 1 the model (a response)
   // One reading per watching detector, in the order of RunConfig::detectors. Not in
-  // sample_fields: their columns are named after the detectors (api/csv.hpp).
+  // sample_fields: their columns are named after the detectors (reading_fields, api/csv.hpp).
   std::vector<DetectorReading> detectors;
 };
 
@@ -172,6 +173,50 @@ inline constexpr SampleField sample_fields[] = {
     {"solve_ms", &Sample::solve_ms, Extent::one, Forms::store},
 };
 static_assert(sample_fields[0].name == "k", "the store finds a row's step in its first value");
+
+// What a watching detector's reading records, one row a value: the store keeps them after the
+// sample's fields, the samples CSV names them NAME + suffix, the JSON samples by name. `input`
+// is not here: it is no column, and a stored reading does not need it.
+struct ReadingField {
+  using Member = std::variant<double DetectorReading::*, bool DetectorReading::*>;
+  std::string_view name;    // the JSON key
+  std::string_view suffix;  // the CSV column is the detector's name and this
+  Member member;
+
+  constexpr Kind kind() const {
+    return std::holds_alternative<bool DetectorReading::*>(member) ? Kind::flag : Kind::real;
+  }
+  // The value as a double, a flag as 0 or 1.
+  double get(const DetectorReading& r) const {
+    return std::visit([&](auto m) { return static_cast<double>(r.*m); }, member);
+  }
+  void set(DetectorReading& r, double value) const {
+    std::visit(
+        [&](auto m) {
+          using T = std::remove_reference_t<decltype(r.*m)>;
+          if constexpr (std::is_same_v<T, bool>)
+            r.*m = value != 0.0;
+          else
+            r.*m = value;
+        },
+        member);
+  }
+};
+
+// Every value of a reading, in the order of its CSV columns.
+inline constexpr ReadingField reading_fields[] = {
+    {"statistic", "_stat", &DetectorReading::statistic},
+    {"level", "_level", &DetectorReading::level},
+    {"alarm", "_alarm", &DetectorReading::alarm},
+};
+inline constexpr int kReadingWidth = static_cast<int>(std::size(reading_fields));
+
+// The reading field of a name, or null.
+constexpr const ReadingField* reading_field(std::string_view name) {
+  for (const ReadingField& f : reading_fields)
+    if (f.name == name) return &f;
+  return nullptr;
+}
 
 // Values of every field of a sample of a plant of dimensions d.
 inline int sample_width(const Dims& d) {

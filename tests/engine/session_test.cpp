@@ -3,12 +3,14 @@
 // steps cost milliseconds each).
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <array>
 #include <chrono>
 #include <cmath>
 #include <cstring>
 #include <sstream>
 #include <thread>
+#include <utility>
 #include <vector>
 
 #include "engine/controller.hpp"
@@ -43,10 +45,11 @@ bool same_bits(const Vec& a, const Vec& b) {
          std::memcmp(a.data(), b.data(), sizeof(double) * static_cast<std::size_t>(a.size())) == 0;
 }
 
-// Every field of two samples (engine::sample_fields), bit for bit; the message names each field
-// that differs.
+// Every field of two samples (engine::sample_fields) and of every watching detector's reading
+// (engine::reading_fields), bit for bit; the message names each field that differs.
 ::testing::AssertionResult identical(const Sample& a, const Sample& b) {
   std::ostringstream why;
+  why.precision(17);  // values one bit apart print apart
   for (const SampleField& f : sample_fields) {
     if (f.size(a) != f.size(b)) {
       why << f.name << ": expected " << f.size(a) << " values, got " << f.size(b) << "; ";
@@ -57,6 +60,19 @@ bool same_bits(const Vec& a, const Vec& b) {
         why << f.name << (f.vector() ? "[" + std::to_string(i) + "]" : "") << ": expected "
             << f.get(a, i) << ", got " << f.get(b, i) << "; ";
   }
+  if (a.detectors.size() != b.detectors.size())
+    why << "detectors: expected " << a.detectors.size() << " readings, got " << b.detectors.size()
+        << "; ";
+  for (std::size_t d = 0; d < std::min(a.detectors.size(), b.detectors.size()); ++d)
+    for (const ReadingField& f : reading_fields)
+      if (!same_bits(f.get(a.detectors[d]), f.get(b.detectors[d])))
+        why << "detectors[" << d << "]." << f.name << ": expected " << f.get(a.detectors[d])
+            << ", got " << f.get(b.detectors[d]) << "; ";
+  // Not a column, so not in the table; a campaign's swept statistics read it.
+  for (std::size_t d = 0; d < std::min(a.detectors.size(), b.detectors.size()); ++d)
+    if (!same_bits(a.detectors[d].input, b.detectors[d].input))
+      why << "detectors[" << d << "].input: expected " << a.detectors[d].input << ", got "
+          << b.detectors[d].input << "; ";
   if (why.str().empty()) return ::testing::AssertionSuccess();
   return ::testing::AssertionFailure() << why.str();
 }
@@ -68,13 +84,30 @@ std::vector<long> alarm_steps(const std::vector<Sample>& samples) {
   return out;
 }
 
+// A watching detector of every residual, so that the comparisons include their readings.
+void watch_every_residual(RunConfig& c) {
+  using R = DetectorSpec::Residual;
+  for (const auto& [name, residual] :
+       {std::pair{"tube", R::tube}, std::pair{"one_step", R::one_step},
+        std::pair{"observer", R::observer}}) {
+    DetectorSpec d;
+    d.name = name;
+    d.residual = residual;
+    d.type = residual == R::observer ? DetectorSpec::Type::chi2 : DetectorSpec::Type::cusum;
+    d.threshold = residual == R::observer ? 30.0 : 0.05;
+    c.detectors.push_back(d);
+  }
+}
+
 TEST(Session, SameConfigGivesBitIdenticalSamples) {
   RunConfig c = tanks_config(/*sensor_std=*/0.002, /*seed=*/7);
   c.attacks.push_back(attack(Channel::sensor, 0, 5.0, Ramp{-0.02, -0.3}));
   c.attacks.push_back(attack(Channel::actuator, 0, 10.0, Sine{0.05, 2.0, 0.3}));
+  watch_every_residual(c);
   const std::vector<Sample> a = run(c, 150), b = run(c, 150);
   ASSERT_EQ(a.size(), b.size());
   for (std::size_t k = 0; k < a.size(); ++k) ASSERT_TRUE(identical(a[k], b[k])) << "step " << k;
+  ASSERT_EQ(a.back().detectors.size(), 3u) << "expected a reading of every watching detector";
   // The run did exercise noise and both attacks.
   EXPECT_NE(a[30].y[1], a[30].x[1]) << "expected sensor noise on y";
   EXPECT_LT(a[120].sensor_attack[0], 0.0) << "expected the ramp active at k=120";
@@ -110,6 +143,7 @@ TEST(Session, SessionsSteppedOnSeveralThreadsMatchTheirSoloRuns) {
     c.controller.solver.linear_solver = SolverConfig::Linear::ldl;
     c.attacks.push_back(
         attack(i % 2 ? Channel::sensor : Channel::actuator, 0, 3.0 + i, Bias{i % 2 ? -0.05 : 0.1}));
+    watch_every_residual(c);
     configs.push_back(c);
   }
   expect_threaded_runs_match_solo(configs, 120);
