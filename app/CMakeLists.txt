@@ -1,5 +1,5 @@
-# The tubeguard executable and its subcommands (run, plot, serve), its help text (also the man
-# page, deploy/) and the process-wide tuning of the solver stack.
+# The tubeguard executable and its subcommands (run, plot, campaign, serve), its help text (also
+# the man page, deploy/) and the process-wide tuning of the solver stack.
 
 # Linked into each executable that steps sessions, since its Ipopt timer definitions only take
 # effect from the executable itself.

@@ -23,14 +23,15 @@ constexpr const char* kPlotFlags[] = {"panels", "from",  "to",    "inset", "widt
                                       "height", "scale", "theme", "title"};
 
 int usage(const std::string& message) {
+  std::string panels;
+  for (const std::string& p : report_panels()) panels += (panels.empty() ? "" : ",") + p;
   std::fprintf(stderr,
                "tubeguard plot: %s\n"
-               "usage: tubeguard plot SAMPLES.csv -o FIG.png [--panels levels,input,residual,"
-               "cusum,attack,detectors]\n"
+               "usage: tubeguard plot SAMPLES.csv -o FIG.png [--panels %s]\n"
                "         [--from T] [--to T] [--inset T0:T1] [--width PX] [--height PX] "
                "[--scale S]\n"
                "         [--theme light|dark] [--title TEXT]\n",
-               message.c_str());
+               message.c_str(), panels.c_str());
   return 2;
 }
 

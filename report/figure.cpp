@@ -293,14 +293,24 @@ render::Panel attack_panel(const Source& s) {
   return p;
 }
 
-// A panel by its name (report_panels()); an unknown name gives an empty panel.
+// Every panel, in its usual order: report_panels() and the drawing both read this table.
+struct PanelRow {
+  const char* name;
+  render::Panel (*make)(const Source& s, const ReportOptions& o);
+};
+constexpr PanelRow kPanels[] = {
+    {"levels", levels_panel},
+    {"input", [](const Source& s, const ReportOptions& o) { return input_panel(s, o.u_bounds); }},
+    {"residual", [](const Source& s, const ReportOptions&) { return residual_panel(s); }},
+    {"cusum", [](const Source& s, const ReportOptions&) { return cusum_panel(s); }},
+    {"attack", [](const Source& s, const ReportOptions&) { return attack_panel(s); }},
+    {"detectors", [](const Source& s, const ReportOptions&) { return detectors_panel(s); }},
+};
+
+// A panel by its name; an unknown name gives an empty panel.
 render::Panel make_panel(const std::string& name, const Source& s, const ReportOptions& o) {
-  if (name == "levels") return levels_panel(s, o);
-  if (name == "input") return input_panel(s, o.u_bounds);
-  if (name == "residual") return residual_panel(s);
-  if (name == "cusum") return cusum_panel(s);
-  if (name == "attack") return attack_panel(s);
-  if (name == "detectors") return detectors_panel(s);
+  for (const PanelRow& p : kPanels)
+    if (name == p.name) return p.make(s, o);
   return {};
 }
 
@@ -397,8 +407,11 @@ render::Inset report_inset(std::pair<double, double> window, int residual, int c
 }  // namespace
 
 const std::vector<std::string>& report_panels() {
-  static const std::vector<std::string> names = {"levels", "input",  "residual",
-                                                 "cusum",  "attack", "detectors"};
+  static const std::vector<std::string> names = [] {
+    std::vector<std::string> out;
+    for (const PanelRow& p : kPanels) out.emplace_back(p.name);
+    return out;
+  }();
   return names;
 }
 
@@ -411,9 +424,11 @@ std::vector<std::string> parse_panels(std::string_view value) {
   for (std::size_t b = 0;;) {
     const std::size_t e = value.find(',', b);
     const std::string name(value.substr(b, e == std::string_view::npos ? e : e - b));
-    if (std::find(known.begin(), known.end(), name) == known.end())
-      throw RenderError("panels", "unknown panel '" + name.substr(0, 40) +
-                                      "' (levels, input, residual, cusum, attack, detectors)");
+    if (std::find(known.begin(), known.end(), name) == known.end()) {
+      std::string names;
+      for (const std::string& k : known) names += (names.empty() ? "" : ", ") + k;
+      throw RenderError("panels", "unknown panel '" + name.substr(0, 40) + "' (" + names + ")");
+    }
     if (std::find(panels.begin(), panels.end(), name) == panels.end()) panels.push_back(name);
     if (e == std::string_view::npos) break;
     b = e + 1;

@@ -1,5 +1,5 @@
-// The report figure of a run: which panels a user asks for (levels, input, residual, cusum,
-// attack) turned into a render::Figure from the run's samples. Shared by `tubeguard plot`,
+// The report figure of a run: which panels a user asks for (report_panels()) turned into a
+// render::Figure from the run's samples. Shared by `tubeguard plot`,
 // `tubeguard run --png` and GET /v1/sessions/{id}/plot.png, so all three draw alike.
 #pragma once
 

@@ -51,6 +51,15 @@ const Service::Routes::Row* Service::Routes::table(std::size_t& n) {
   return rows;
 }
 
+std::vector<std::string> Service::operations() {
+  std::size_t n = 0;
+  const Routes::Row* rows = Routes::table(n);
+  std::vector<std::string> out;
+  for (std::size_t i = 0; i < n; ++i)
+    out.push_back(std::string(rows[i].method) + ' ' + rows[i].pattern);
+  return out;
+}
+
 namespace {
 
 // Sends a reply at most once; a request whose reply was never sent (a task dropped at

@@ -14,6 +14,7 @@
 #include <shared_mutex>
 #include <string>
 #include <thread>
+#include <vector>
 
 #include "api/live.hpp"
 #include "server/campaigns.hpp"
@@ -74,6 +75,9 @@ class Service {
   // Finishes the current steps, closes every stream and stops the steppers.
   void shutdown();
   int steppers() const { return static_cast<int>(steppers_.size()); }
+  // "METHOD /pattern" of every row of the route table, in its order (the contract test checks
+  // api/openapi.yaml's paths against it).
+  static std::vector<std::string> operations();
 
  private:
   struct Entry;

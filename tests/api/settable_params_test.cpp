@@ -4,7 +4,6 @@
 #include <gtest/gtest.h>
 
 #include <cstddef>
-#include <fstream>
 #include <iterator>
 #include <memory>
 #include <nlohmann/json.hpp>
@@ -15,6 +14,7 @@
 #include "api/live.hpp"
 #include "api/scenario.hpp"
 #include "engine/config.hpp"
+#include "tests/api/document.hpp"
 
 namespace tubeguard::api {
 namespace {
@@ -91,71 +91,23 @@ TEST(SettableParams, HardTubeShowsItsSoftPenaltyAsNull) {
 
 // ---- The OpenAPI document --------------------------------------------------------------------
 
-std::vector<std::string> OpenApiLines() {
-  std::ifstream in(TUBEGUARD_OPENAPI);
-  EXPECT_TRUE(in) << "cannot read " << TUBEGUARD_OPENAPI;
-  std::vector<std::string> lines;
-  for (std::string line; std::getline(in, line);) lines.push_back(line);
-  return lines;
-}
-
-std::size_t Indent(const std::string& line) {
-  const std::size_t n = line.find_first_not_of(' ');
-  return n == std::string::npos ? line.size() : n;
-}
-
-bool Blank(const std::string& line) { return line.find_first_not_of(' ') == std::string::npos; }
-
-// The line after `from` that is `text` at `indent` spaces, within the block of `from`; npos if
-// there is none.
-std::size_t Find(const std::vector<std::string>& lines, std::size_t from, std::size_t indent,
-                 const std::string& text) {
-  for (std::size_t i = from + 1; i < lines.size(); ++i) {
-    if (Blank(lines[i])) continue;
-    if (Indent(lines[i]) < indent) break;
-    if (lines[i] == std::string(indent, ' ') + text) return i;
-  }
-  return std::string::npos;
-}
-
-// The entries of the block below line `at`, one level (2 spaces) deeper: keys of a map ("a:"),
-// or items of a list ("- a").
-std::vector<std::string> Entries(const std::vector<std::string>& lines, std::size_t at) {
-  std::vector<std::string> out;
-  if (at == std::string::npos) return out;
-  const std::size_t indent = Indent(lines[at]) + 2;
-  for (std::size_t i = at + 1; i < lines.size(); ++i) {
-    if (Blank(lines[i])) continue;
-    if (Indent(lines[i]) < indent) break;
-    if (Indent(lines[i]) > indent) continue;
-    std::string entry = lines[i].substr(indent);
-    if (entry.rfind("- ", 0) == 0) entry = entry.substr(2);
-    if (entry.find(':') != std::string::npos) entry = entry.substr(0, entry.find(':'));
-    out.push_back(entry);
-  }
-  return out;
-}
-
-std::size_t Schema(const std::vector<std::string>& lines, const std::string& name) {
-  const std::size_t schemas = Find(lines, Find(lines, 0, 0, "components:"), 2, "schemas:");
-  return schemas == std::string::npos ? schemas : Find(lines, schemas, 4, name + ":");
-}
+namespace doc = tubeguard::documents;
 
 TEST(SettableParams, OpenApiListsTheSettableOnes) {
-  const std::vector<std::string> lines = OpenApiLines();
-  const std::size_t schema = Schema(lines, "Parameters");
-  ASSERT_NE(schema, std::string::npos) << "no schema Parameters";
-  EXPECT_EQ(Entries(lines, Find(lines, schema, 6, "properties:")), Names());
+  const std::vector<std::string> lines = doc::read_lines(TUBEGUARD_OPENAPI);
+  const std::size_t schema = doc::schema(lines, "Parameters");
+  ASSERT_NE(schema, doc::npos) << "no schema Parameters";
+  EXPECT_EQ(doc::entries(lines, doc::find(lines, schema, 6, "properties:")), Names());
 }
 
 TEST(SettableParams, OpenApiSessionShowsEveryOne) {
-  const std::vector<std::string> lines = OpenApiLines();
-  const std::size_t schema = Schema(lines, "Session");
-  ASSERT_NE(schema, std::string::npos) << "no schema Session";
-  const std::size_t params = Find(lines, Find(lines, schema, 6, "properties:"), 8, "parameters:");
-  ASSERT_NE(params, std::string::npos) << "no Session.properties.parameters";
-  EXPECT_EQ(Entries(lines, Find(lines, params, 10, "required:")), Names());
-  EXPECT_EQ(Entries(lines, Find(lines, params, 10, "properties:")), Names());
+  const std::vector<std::string> lines = doc::read_lines(TUBEGUARD_OPENAPI);
+  const std::size_t schema = doc::schema(lines, "Session");
+  ASSERT_NE(schema, doc::npos) << "no schema Session";
+  const std::size_t params = doc::path(lines, schema, {"properties", "parameters"});
+  ASSERT_NE(params, doc::npos) << "no Session.properties.parameters";
+  EXPECT_EQ(doc::entries(lines, doc::key(lines, params, "required")), Names());
+  EXPECT_EQ(doc::entries(lines, doc::key(lines, params, "properties")), Names());
 }
 
 }  // namespace

@@ -32,3 +32,12 @@ target_link_libraries(recovery_tests PRIVATE
 target_compile_definitions(recovery_tests PRIVATE TUBEGUARD_BIN="$<TARGET_FILE:tubeguard>")
 add_dependencies(recovery_tests tubeguard)
 tubeguard_gtests(recovery_tests TIMEOUT 600 LABELS server)
+
+# api/openapi.yaml's paths and plot panels, and the help's panels, against the route table and
+# the report's panels.
+add_executable(contract_tests contract_test.cpp)
+target_link_libraries(contract_tests PRIVATE server_lib GTest::gtest_main)
+target_compile_definitions(contract_tests PRIVATE
+  TUBEGUARD_OPENAPI="${PROJECT_SOURCE_DIR}/api/openapi.yaml"
+  TUBEGUARD_HELP="${PROJECT_SOURCE_DIR}/app/help.txt")
+tubeguard_gtests(contract_tests)
