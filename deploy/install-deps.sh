@@ -1,19 +1,42 @@
 #!/usr/bin/env bash
-# Installs exactly the Debian packages tubeguard needs that are missing; a no-op when all are there.
+# deploy/install-deps.sh [run|test] [--bench]: installs exactly the Debian packages tubeguard
+# needs that are missing; a no-op when all are there.
+#   run   what building the executable and serving need (deploy/run.sh)
+#   test  everything the test command uses (the default): also GoogleTest and valgrind, clang
+#         and its tools for the sanitizer, fuzz and lint passes, what the Debian package test
+#         needs, and a single-node Slurm for the campaign test
+#   --bench  also what the benchmarks compare and measure with
 set -euo pipefail
+
+set_name=test
+bench=0
+for arg in "$@"; do
+  case $arg in
+    run | test) set_name=$arg ;;
+    --bench) bench=1 ;;
+    *)
+      echo "usage: deploy/install-deps.sh [run|test] [--bench]" >&2
+      exit 2
+      ;;
+  esac
+done
 
 packages=(
   build-essential cmake pkg-config
   coinor-libipopt-dev libsuitesparse-dev libeigen3-dev nlohmann-json3-dev libboost-dev libsqlite3-dev
   libgoogle-perftools-dev libosmesa6-dev libfreetype-dev libpng-dev zlib1g-dev fonts-dejavu-core
-  libgtest-dev valgrind curl clang libclang-rt-14-dev clang-tidy clang-format
-  dpkg-dev file adduser systemd lintian
-  slurmctld slurmd slurm-client munge
+  curl
 )
-
+if [ "$set_name" = test ]; then
+  packages+=(
+    libgtest-dev valgrind clang libclang-rt-14-dev clang-tidy clang-format
+    dpkg-dev file adduser systemd lintian
+    slurmctld slurmd slurm-client munge
+  )
+fi
 # The render benchmark compares against matplotlib, the campaign benchmark measures with time and
-# bc: deploy/install-deps.sh --bench
-[ "${1:-}" = "--bench" ] && packages+=(python3-matplotlib python3-numpy time bc)
+# bc.
+[ "$bench" = 1 ] && packages+=(python3-matplotlib python3-numpy time bc)
 
 missing=()
 for p in "${packages[@]}"; do

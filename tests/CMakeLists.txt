@@ -30,6 +30,13 @@ if(ENGINE_TEST_SOURCES)
   add_executable(engine_tests ${ENGINE_TEST_SOURCES})
   target_link_libraries(engine_tests PRIVATE tubeguard::engine GTest::gtest_main)
   tubeguard_gtests(engine_tests)
+  if(TUBEGUARD_TSAN)
+    # The engine's test of sessions stepped on several threads, for the tsan test preset: Ipopt
+    # itself is not instrumented, everything of ours around it (the KKT solver included) is.
+    add_test(NAME engine.several_threads
+      COMMAND engine_tests --gtest_filter=*SeveralThreads* --gtest_brief=1)
+    set_tests_properties(engine.several_threads PROPERTIES LABELS threads TIMEOUT 3000)
+  endif()
 endif()
 
 file(GLOB API_TEST_SOURCES CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/api/*.cpp)
