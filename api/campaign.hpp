@@ -37,6 +37,7 @@ struct DetectorSetting {
   engine::DetectorSpec spec;  // the whole setting (the primary: a tube-residual CUSUM)
 };
 
+// NOLINTNEXTLINE(bugprone-exception-escape): flagged on its implicit members, which throw nothing.
 struct Campaign {
   std::string name;
   nlohmann::json base;  // the base scenario document, inlined

@@ -94,6 +94,7 @@ std::size_t connection_limit(long wanted) {
 
 }  // namespace
 
+// NOLINTNEXTLINE(readability-function-size): over 60 lines until the service limits are a table.
 int cli_serve(int argc, char** argv) {
   ServeConfig config;
   try {

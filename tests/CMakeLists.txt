@@ -73,3 +73,6 @@ add_test(NAME layers.includes COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/layers/la
   ${PROJECT_SOURCE_DIR})
 add_test(NAME layers.selftest COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/layers/layers_selftest.sh
   ${CMAKE_CURRENT_SOURCE_DIR}/layers/layers_test.sh)
+# CONTRIBUTING's file length, beside them.
+add_test(NAME layers.file_length COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/layers/file_length_test.sh
+  ${PROJECT_SOURCE_DIR})
