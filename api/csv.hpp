@@ -3,10 +3,10 @@
 // of active attacks, the parameters in force (tube, radius, delta, threshold, setpoint) and
 // response (where the solve started); the columns are the CSV fields of engine::sample_fields,
 // in its order, x per state, y, ref, ya and setpoint per output, u, u_applied and ua per input.
-// After them, three columns per watching detector, in the order of the scenario's detectors:
-// NAME_stat (its statistic), NAME_level (statistic / threshold) and NAME_alarm. Numbers are written
-// in the shortest form that reads back to the same double, so the file is exact and the same run
-// always gives the same bytes.
+// After them, a column per value of engine::reading_fields for each watching detector, in the
+// order of the scenario's detectors: NAME_stat (its statistic), NAME_level (statistic /
+// threshold) and NAME_alarm. Numbers are written in the shortest form that reads back to the
+// same double, so the file is exact and the same run always gives the same bytes.
 #pragma once
 
 #include <string>
