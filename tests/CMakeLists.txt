@@ -76,3 +76,6 @@ add_test(NAME layers.selftest COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/layers/la
 # CONTRIBUTING's file length, beside them.
 add_test(NAME layers.file_length COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/layers/file_length_test.sh
   ${PROJECT_SOURCE_DIR})
+add_test(NAME layers.file_length_selftest
+  COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/layers/file_length_selftest.sh
+  ${CMAKE_CURRENT_SOURCE_DIR}/layers/file_length_test.sh)
