@@ -111,21 +111,7 @@ int cli_serve(int argc, char** argv) {
   const std::string host =
       config.address.is_v6() ? "[" + config.address.to_string() + "]" : config.address.to_string();
 
-  ServiceOptions options;
-  options.max_sessions = static_cast<std::size_t>(config.max_sessions);
-  options.max_samples = static_cast<std::size_t>(config.max_samples);
-  options.checkpoint_steps = config.checkpoint_steps;
-  options.max_horizon = static_cast<int>(config.max_horizon);
-  options.max_run_work = static_cast<double>(config.max_run_work);
-  options.solve_time_limit = config.solve_time_limit;
-  options.solve_iteration_limit = static_cast<int>(config.solve_iteration_limit);
-  options.steppers = static_cast<int>(config.steppers);
-  options.campaigns.max_campaigns = static_cast<std::size_t>(config.max_campaigns);
-  options.campaigns.max_runs = config.max_campaign_runs;
-  options.campaigns.max_steps = config.max_campaign_steps;
-  options.campaigns.nice = static_cast<int>(config.campaign_nice);
-  options.campaigns.max_output_bytes = static_cast<double>(config.max_campaign_output) * 1e6;
-  options.token = config.token;
+  ServiceOptions options = config.service;
   if (!config.no_state) {
     options.state_dir = config.state_dir;
     // systemd's StateDirectory= (a ':'-separated list): the first.
@@ -135,9 +121,8 @@ int cli_serve(int argc, char** argv) {
   }
   // The kept sessions are brought back after the server listens: their progress is the status.
   options.on_recovering = [](const std::string& status) { notify_systemd("STATUS=" + status); };
-  HttpLimits limits;
-  limits.max_connections = connection_limit(config.max_connections);
-  limits.header_timeout_s = static_cast<int>(config.request_timeout);
+  HttpLimits limits = config.http;
+  limits.max_connections = connection_limit(static_cast<long>(config.http.max_connections));
 
   // Declared first, destroyed last: replies held by the service own connections whose
   // sockets belong to this io_context.
@@ -187,7 +172,7 @@ int cli_serve(int argc, char** argv) {
              {"demo", config.demo},
              {"state_dir", options.state_dir.empty() ? nlohmann::json(nullptr)
                                                      : nlohmann::json(options.state_dir)},
-             {"auth", !config.token.empty()}});
+             {"auth", !options.token.empty()}});
   notify_systemd("READY=1\nSTATUS=listening on " + url);
 
   std::vector<std::thread> pool;

@@ -3,10 +3,14 @@
 #include <algorithm>
 #include <cerrno>
 #include <charconv>
+#include <cmath>
 #include <cstdio>
 #include <cstring>
 #include <filesystem>
+#include <functional>
 #include <map>
+#include <sstream>
+#include <type_traits>
 #include <vector>
 
 namespace tubeguard::app {
@@ -18,12 +22,15 @@ constexpr std::size_t kMaxTokenFile = 4096;
 constexpr std::size_t kMaxConfigFile = 1 << 20;
 
 // Sets one option from its text; returns what is wrong with the value, or "".
-using Setter = std::string (*)(ServeConfig&, const std::string& value, const std::string& base);
+using Setter =
+    std::function<std::string(ServeConfig&, const std::string& value, const std::string& base)>;
 
 struct Option {
   const char* name;
   bool flag;  // on the command line: --NAME or --no-NAME, no value
   Setter set;
+  // The value as the help text gives its default ("" when it words it otherwise).
+  std::function<std::string(const ServeConfig&)> show = [](const ServeConfig&) { return ""; };
 };
 
 std::string count(const std::string& s, long lo, long hi, long& out) {
@@ -33,6 +40,38 @@ std::string count(const std::string& s, long lo, long hi, long& out) {
   if (s.empty() || r.ec != std::errc() || r.ptr != end || v < lo || v > hi)
     return "must be a number from " + std::to_string(lo) + " to " + std::to_string(hi);
   out = v;
+  return "";
+}
+
+std::string shown(double v) {
+  if (v == std::floor(v) && std::fabs(v) < 1e15) return std::to_string(static_cast<long long>(v));
+  std::ostringstream o;
+  o << v;
+  return o.str();
+}
+
+// A whole number from lo to hi into the field `get` names (in units of `scale`: MB as bytes).
+template <class Get>
+Option count_option(const char* name, long lo, long hi, Get get, double scale = 1.0) {
+  return {name, false,
+          [=](ServeConfig& c, const std::string& v, const std::string&) {
+            long n = 0;
+            std::string err = count(v, lo, hi, n);
+            using Field = std::remove_reference_t<decltype(get(c))>;
+            if (err.empty()) get(c) = static_cast<Field>(static_cast<double>(n) * scale);
+            return err;
+          },
+          [=](const ServeConfig& c) { return shown(static_cast<double>(get(c)) / scale); }};
+}
+
+std::string truth(const std::string& v, bool& out) {
+  if (v == "true" || v == "yes" || v == "on" || v == "1") {
+    out = true;
+  } else if (v == "false" || v == "no" || v == "off" || v == "0") {
+    out = false;
+  } else {
+    return "must be true or false";
+  }
   return "";
 }
 
@@ -53,124 +92,96 @@ std::string set_listen(ServeConfig& c, const std::string& v, const std::string&)
   return "";
 }
 
-const Option kOptions[] = {
-    {"listen", false, set_listen},
-    {"token-file", false,
-     [](ServeConfig& c, const std::string& v, const std::string& base) -> std::string {
-       if (v.empty()) return "needs a file";
-       c.token_file = base.empty() || v.front() == '/' ? v : base + "/" + v;
-       return "";
-     }},
-    {"state-dir", false,
-     [](ServeConfig& c, const std::string& v, const std::string& base) -> std::string {
-       if (v.empty()) return "needs a folder";
-       c.state_dir = base.empty() || v.front() == '/' ? v : base + "/" + v;
-       return "";
-     }},
-    {"no-state", true,
-     [](ServeConfig& c, const std::string& v, const std::string&) -> std::string {
-       if (v == "true" || v == "yes" || v == "on" || v == "1") {
-         c.no_state = true;
-       } else if (v == "false" || v == "no" || v == "off" || v == "0") {
-         c.no_state = false;
-       } else {
-         return "must be true or false";
-       }
-       return "";
-     }},
-    {"checkpoint-steps", false,
-     [](ServeConfig& c, const std::string& v, const std::string&) {
-       return count(v, 1, 10'000'000, c.checkpoint_steps);
-     }},
-    {"max-sessions", false,
-     [](ServeConfig& c, const std::string& v, const std::string&) {
-       return count(v, 1, 100'000, c.max_sessions);
-     }},
-    {"max-samples", false,
-     [](ServeConfig& c, const std::string& v, const std::string&) {
-       return count(v, 1, 10'000'000, c.max_samples);
-     }},
-    {"max-connections", false,
-     [](ServeConfig& c, const std::string& v, const std::string&) {
-       return count(v, 1, 1'000'000, c.max_connections);
-     }},
-    {"request-timeout", false,
-     [](ServeConfig& c, const std::string& v, const std::string&) {
-       return count(v, 1, 3600, c.request_timeout);
-     }},
-    {"max-horizon", false,
-     [](ServeConfig& c, const std::string& v, const std::string&) {
-       return count(v, 2, 500, c.max_horizon);
-     }},
-    {"max-run-work", false,
-     [](ServeConfig& c, const std::string& v, const std::string&) {
-       return count(v, 1, 1'000'000'000'000L, c.max_run_work);
-     }},
-    {"solve-time-limit", false,
-     [](ServeConfig& c, const std::string& v, const std::string&) -> std::string {
-       double d = 0;
-       const char* end = v.data() + v.size();
-       const auto r = std::from_chars(v.data(), end, d);
-       if (v.empty() || r.ec != std::errc() || r.ptr != end || !(d >= 0.001 && d <= 3600))
-         return "must be a number of seconds from 0.001 to 3600";
-       c.solve_time_limit = d;
-       return "";
-     }},
-    {"solve-iteration-limit", false,
-     [](ServeConfig& c, const std::string& v, const std::string&) {
-       return count(v, 1, 10'000, c.solve_iteration_limit);
-     }},
-    {"max-campaigns", false,
-     [](ServeConfig& c, const std::string& v, const std::string&) {
-       return count(v, 1, 1000, c.max_campaigns);
-     }},
-    {"max-campaign-runs", false,
-     [](ServeConfig& c, const std::string& v, const std::string&) {
-       return count(v, 1, 1'000'000, c.max_campaign_runs);
-     }},
-    {"max-campaign-steps", false,
-     [](ServeConfig& c, const std::string& v, const std::string&) {
-       return count(v, 1, 1'000'000'000'000L, c.max_campaign_steps);
-     }},
-    {"campaign-nice", false,
-     [](ServeConfig& c, const std::string& v, const std::string&) {
-       return count(v, 0, 19, c.campaign_nice);
-     }},
-    {"max-campaign-output", false,
-     [](ServeConfig& c, const std::string& v, const std::string&) {
-       return count(v, 1, 100'000, c.max_campaign_output);
-     }},
-    {"threads", false,
-     [](ServeConfig& c, const std::string& v, const std::string&) {
-       return count(v, 1, 64, c.threads);
-     }},
-    {"steppers", false,
-     [](ServeConfig& c, const std::string& v, const std::string&) {
-       return count(v, 1, 64, c.steppers);
-     }},
-    {"demo", true,
-     [](ServeConfig& c, const std::string& v, const std::string&) -> std::string {
-       if (v == "true" || v == "yes" || v == "on" || v == "1") {
-         c.demo = true;
-       } else if (v == "false" || v == "no" || v == "off" || v == "0") {
-         c.demo = false;
-       } else {
-         return "must be true or false";
-       }
-       return "";
-     }},
-    {"log-format", false,
-     [](ServeConfig& c, const std::string& v, const std::string&) -> std::string {
-       return log::parse_format(v, c.log_format) ? "" : "must be text or json";
-     }},
-    {"log-level", false,
-     [](ServeConfig& c, const std::string& v, const std::string&) -> std::string {
-       return log::parse_level(v, c.log_level) ? "" : "must be debug, info, warning or error";
-     }},
-};
+std::string set_solve_time(ServeConfig& c, const std::string& v, const std::string&) {
+  double d = 0;
+  const char* end = v.data() + v.size();
+  const auto r = std::from_chars(v.data(), end, d);
+  if (v.empty() || r.ec != std::errc() || r.ptr != end || !(d >= 0.001 && d <= 3600))
+    return "must be a number of seconds from 0.001 to 3600";
+  c.service.solve_time_limit = d;
+  return "";
+}
+
+// A file or folder, relative to the configuration file's directory.
+template <class Get>
+Option path_option(const char* name, const char* needs, Get get) {
+  return {name, false, [=](ServeConfig& c, const std::string& v, const std::string& base) {
+            if (v.empty()) return std::string(needs);
+            get(c) = base.empty() || v.front() == '/' ? v : base + "/" + v;
+            return std::string();
+          }};
+}
+
+// One row per option, in the order of the help text; the defaults are the owners' own.
+const std::vector<Option>& options() {
+  static const std::vector<Option> rows = {
+      {"listen", false, set_listen, [](const ServeConfig& c) { return c.listen; }},
+      path_option(
+          "token-file", "needs a file", [](auto& c) -> auto& { return c.token_file; }),
+      path_option(
+          "state-dir", "needs a folder", [](auto& c) -> auto& { return c.state_dir; }),
+      {"no-state", true,
+       [](ServeConfig& c, const std::string& v, const std::string&) {
+         return truth(v, c.no_state);
+       }},
+      count_option(
+          "checkpoint-steps", 1, 10'000'000,
+          [](auto& c) -> auto& { return c.service.checkpoint_steps; }),
+      count_option(
+          "max-sessions", 1, 100'000, [](auto& c) -> auto& { return c.service.max_sessions; }),
+      count_option(
+          "max-samples", 1, 10'000'000, [](auto& c) -> auto& { return c.service.max_samples; }),
+      count_option(
+          "max-connections", 1, 1'000'000, [](auto& c) -> auto& { return c.http.max_connections; }),
+      count_option(
+          "request-timeout", 1, 3600, [](auto& c) -> auto& { return c.http.header_timeout_s; }),
+      count_option(
+          "max-horizon", 2, 500, [](auto& c) -> auto& { return c.service.max_horizon; }),
+      count_option(
+          "max-run-work", 1, 1'000'000'000'000L,
+          [](auto& c) -> auto& { return c.service.max_run_work; }),
+      {"solve-time-limit", false, set_solve_time,
+       [](const ServeConfig& c) { return shown(c.service.solve_time_limit); }},
+      count_option(
+          "solve-iteration-limit", 1, 10'000,
+          [](auto& c) -> auto& { return c.service.solve_iteration_limit; }),
+      count_option(
+          "max-campaigns", 1, 1000,
+          [](auto& c) -> auto& { return c.service.campaigns.max_campaigns; }),
+      count_option(
+          "max-campaign-runs", 1, 1'000'000,
+          [](auto& c) -> auto& { return c.service.campaigns.max_runs; }),
+      count_option(
+          "max-campaign-steps", 1, 1'000'000'000'000L,
+          [](auto& c) -> auto& { return c.service.campaigns.max_steps; }),
+      count_option(
+          "campaign-nice", 0, 19, [](auto& c) -> auto& { return c.service.campaigns.nice; }),
+      count_option(
+          "max-campaign-output", 1, 100'000,
+          [](auto& c) -> auto& { return c.service.campaigns.max_output_bytes; }, 1e6),
+      count_option(
+          "threads", 1, 64, [](auto& c) -> auto& { return c.threads; }),
+      // 0 (the default) is one per core, which the help says in words.
+      {"steppers", false,
+       count_option(
+           "steppers", 1, 64, [](auto& c) -> auto& { return c.service.steppers; })
+           .set},
+      {"demo", true,
+       [](ServeConfig& c, const std::string& v, const std::string&) { return truth(v, c.demo); }},
+      {"log-format", false,
+       [](ServeConfig& c, const std::string& v, const std::string&) -> std::string {
+         return log::parse_format(v, c.log_format) ? "" : "must be text or json";
+       }},
+      {"log-level", false,
+       [](ServeConfig& c, const std::string& v, const std::string&) -> std::string {
+         return log::parse_level(v, c.log_level) ? "" : "must be debug, info, warning or error";
+       }},
+  };
+  return rows;
+}
 
 const Option* find_option(std::string_view name) {
-  for (const Option& o : kOptions)
+  for (const Option& o : options())
     if (name == o.name) return &o;
   return nullptr;
 }
@@ -340,12 +351,19 @@ ServeConfig parse_serve_config(int argc, const char* const* argv) {
     while (!t.empty() && (t.back() == '\n' || t.back() == '\r' || t.back() == ' ')) t.pop_back();
     if (t.size() < 16)
       throw ConfigError(at + "the token in " + c.token_file + " must be at least 16 characters");
-    c.token = std::move(t);
+    c.service.token = std::move(t);
   }
-  if (!c.address.is_loopback() && c.token.empty())
+  if (!c.address.is_loopback() && c.service.token.empty())
     throw ConfigError(where["listen"] + ": refusing to listen on " + c.address.to_string() +
                       " without --token-file (only loopback is open)");
   return c;
+}
+
+std::vector<ServeOptionInfo> serve_options() {
+  std::vector<ServeOptionInfo> out;
+  const ServeConfig defaults;
+  for (const Option& o : options()) out.push_back({o.name, o.flag, o.show(defaults)});
+  return out;
 }
 
 }  // namespace tubeguard::app

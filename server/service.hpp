@@ -27,7 +27,7 @@ namespace tubeguard::server {
 // What one client can make the service hold or do; each bound is in the README's "Limits".
 struct ServiceOptions {
   std::size_t max_sessions = 256;
-  std::size_t max_samples = 36'000;       // per session: one hour at 10 Hz
+  std::size_t max_samples = api::LiveOptions{}.max_samples;  // per session
   std::size_t max_run_samples = 200'000;  // per run (POST /v1/runs): the last ones are kept
   std::size_t max_streams = 64;           // open SSE streams per session
   std::size_t max_streams_total = 256;    // open SSE streams in all
@@ -43,8 +43,9 @@ struct ServiceOptions {
   // Where sessions are kept across restarts (a SQLite database in it); empty: nowhere.
   std::string state_dir;
   // Campaigns (POST /v1/campaigns): their bounds, and their folders' parent (empty: campaigns/
-  // in state_dir, or a temporary folder removed at exit without one). jobs 0: one per stepper.
-  CampaignLimits campaigns{8, 2000, 5'000'000, 0, 5.0, 1000, 19};
+  // in state_dir, or a temporary folder removed at exit without one). jobs 0: one per stepper;
+  // the solve bounds are the sessions' (solve_time_limit, solve_iteration_limit).
+  CampaignLimits campaigns{.jobs = 0};
   std::string campaign_dir;
   // Told every few seconds while the kept sessions are replayed after a start.
   std::function<void(const std::string& status)> on_recovering;

@@ -6,6 +6,7 @@
 
 #include <filesystem>
 #include <fstream>
+#include <iterator>
 #include <string>
 #include <vector>
 
@@ -54,14 +55,14 @@ TEST_F(ServeConfigTest, DefaultsWithoutOptions) {
   const ServeConfig c = parse({});
   EXPECT_EQ(c.listen, "127.0.0.1:8080");
   EXPECT_EQ(c.port, 8080);
-  EXPECT_EQ(c.max_sessions, 256);
-  EXPECT_EQ(c.max_samples, 36'000);
+  EXPECT_EQ(c.service.max_sessions, 256);
+  EXPECT_EQ(c.service.max_samples, 36'000);
   EXPECT_EQ(c.threads, 2);
-  EXPECT_EQ(c.steppers, 0) << "0: one per core";
+  EXPECT_EQ(c.service.steppers, 0) << "0: one per core";
   EXPECT_FALSE(c.demo);
   EXPECT_EQ(c.log_format, log::Format::text);
   EXPECT_EQ(c.log_level, log::Level::info);
-  EXPECT_TRUE(c.token.empty());
+  EXPECT_TRUE(c.service.token.empty());
 }
 
 TEST_F(ServeConfigTest, GoodFileSetsEveryKey) {
@@ -83,11 +84,11 @@ TEST_F(ServeConfigTest, GoodFileSetsEveryKey) {
   EXPECT_EQ(c.port, 9001);
   EXPECT_EQ(c.address.to_string(), "0.0.0.0");
   EXPECT_EQ(c.token_file, dir_ + "/token");
-  EXPECT_EQ(c.token, "0123456789abcdef0123");
-  EXPECT_EQ(c.max_sessions, 7);
-  EXPECT_EQ(c.max_samples, 1000);
+  EXPECT_EQ(c.service.token, "0123456789abcdef0123");
+  EXPECT_EQ(c.service.max_sessions, 7);
+  EXPECT_EQ(c.service.max_samples, 1000);
   EXPECT_EQ(c.threads, 3);
-  EXPECT_EQ(c.steppers, 5);
+  EXPECT_EQ(c.service.steppers, 5);
   EXPECT_TRUE(c.demo);
   EXPECT_EQ(c.log_format, log::Format::json);
   EXPECT_EQ(c.log_level, log::Level::warning);
@@ -106,7 +107,7 @@ TEST_F(ServeConfigTest, CommandLineWinsWhateverTheOrder) {
     EXPECT_EQ(c.port, 0) << args[0];
     EXPECT_FALSE(c.demo) << args[0];
     EXPECT_EQ(c.log_format, log::Format::text) << args[0];
-    EXPECT_EQ(c.max_sessions, 7) << "from the file, not overridden";
+    EXPECT_EQ(c.service.max_sessions, 7) << "from the file, not overridden";
   }
 }
 
@@ -169,21 +170,21 @@ TEST_F(ServeConfigTest, LimitKeysAreReadAndChecked) {
   const ServeConfig c =
       parse({"--max-connections", "10", "--max-horizon", "30", "--max-run-work", "5000",
              "--solve-time-limit", "0.5", "--solve-iteration-limit", "50"});
-  EXPECT_EQ(c.max_connections, 10);
-  EXPECT_EQ(c.max_horizon, 30);
-  EXPECT_EQ(c.max_run_work, 5000);
-  EXPECT_EQ(c.solve_time_limit, 0.5);
-  EXPECT_EQ(c.solve_iteration_limit, 50);
+  EXPECT_EQ(c.http.max_connections, 10);
+  EXPECT_EQ(c.service.max_horizon, 30);
+  EXPECT_EQ(c.service.max_run_work, 5000);
+  EXPECT_EQ(c.service.solve_time_limit, 0.5);
+  EXPECT_EQ(c.service.solve_iteration_limit, 50);
   EXPECT_NE(error_of({"--max-horizon", "501"}).find("from 2 to 500"), std::string::npos);
   EXPECT_NE(error_of({"--solve-time-limit", "0"}).find("0.001 to 3600"), std::string::npos);
   EXPECT_NE(error_of({"--max-connections", "0"}).find("from 1"), std::string::npos);
 }
 
 TEST_F(ServeConfigTest, RequestTimeoutIsReadAndChecked) {
-  EXPECT_EQ(parse({}).request_timeout, 10);
-  EXPECT_EQ(parse({"--request-timeout", "3"}).request_timeout, 3);
+  EXPECT_EQ(parse({}).http.header_timeout_s, 10);
+  EXPECT_EQ(parse({"--request-timeout", "3"}).http.header_timeout_s, 3);
   const std::string conf = write("c.conf", "request-timeout = 30\n");
-  EXPECT_EQ(parse({"--config", conf}).request_timeout, 30);
+  EXPECT_EQ(parse({"--config", conf}).http.header_timeout_s, 30);
   EXPECT_EQ(error_of({"--request-timeout", "0"}),
             "--request-timeout: must be a number from 1 to 3600");
 }
@@ -214,6 +215,86 @@ TEST_F(ServeConfigTest, CommandLineErrors) {
   EXPECT_TRUE(parse({"--demo"}).demo);
   EXPECT_TRUE(parse({"--demo=true"}).demo);
   EXPECT_FALSE(parse({"--demo", "--no-demo"}).demo) << "the last one wins";
+}
+
+// ---- The option table against the documents that list it -----------------------------------
+
+std::string read_source(const std::string& rel) {
+  std::ifstream in(std::string(TUBEGUARD_SOURCE_DIR) + "/" + rel);
+  return {std::istreambuf_iterator<char>(in), {}};
+}
+
+// Runs of blank space as one space, so that a list may wrap anywhere.
+std::string squeezed(const std::string& s) {
+  std::string out;
+  for (char ch : s) {
+    const bool blank = ch == ' ' || ch == '\n' || ch == '\t' || ch == '/';
+    if (blank && (out.empty() || out.back() == ' ')) continue;
+    out += blank ? ' ' : ch;
+  }
+  return out;
+}
+
+// The comma-separated names between `from` and `to` in `text`, with any "(...)" dropped.
+std::vector<std::string> listed(const std::string& text, const std::string& from,
+                                const std::string& to) {
+  const auto a = text.find(from);
+  const auto b = a == std::string::npos ? a : text.find(to, a + from.size());
+  if (b == std::string::npos) return {};
+  std::string list = text.substr(a + from.size(), b - a - from.size());
+  for (auto open = list.find('('); open != std::string::npos; open = list.find('('))
+    list.erase(open, list.find(')', open) - open + 1);
+  std::vector<std::string> out;
+  std::string word;
+  for (char ch : list + ",") {
+    if (ch == ',' || ch == ' ') {
+      if (!word.empty() && word != "and") out.push_back(word);
+      word.clear();
+    } else {
+      word += ch;
+    }
+  }
+  return out;
+}
+
+std::vector<std::string> table_names() {
+  std::vector<std::string> names;
+  for (const auto& o : serve_options()) names.push_back(o.name);
+  return names;
+}
+
+TEST(ServeOptionTable, TheHeaderListsEveryKeyInTheTablesOrder) {
+  const std::string header = squeezed(read_source("app/serve_config.hpp"));
+  EXPECT_EQ(listed(header, "the keys are the long option names (", "), '#'"), table_names());
+}
+
+TEST(ServeOptionTable, TheHelpListsEveryKeyInTheTablesOrder) {
+  const std::string help = squeezed(read_source("app/help.txt"));
+  EXPECT_EQ(listed(help, "long options without their dashes: ", ". A '#'"), table_names());
+}
+
+TEST(ServeOptionTable, TheHelpShowsEveryOptionWithItsDefault) {
+  const std::string help = read_source("app/help.txt");
+  const std::string usage = help.substr(0, help.find("\n\n", help.find("tubeguard serve [")));
+  for (const auto& o : serve_options()) {
+    const auto in_usage = usage.find("--" + o.name);
+    EXPECT_TRUE(in_usage != std::string::npos &&
+                std::string(" ]|").find(usage[in_usage + 2 + o.name.size()]) != std::string::npos)
+        << o.name << " not in the usage";
+    const auto at = help.find("\n  --" + o.name + " ");
+    const auto at_nl = help.find("\n  --" + o.name + "\n");
+    const auto begin = std::min(at, at_nl);
+    ASSERT_NE(begin, std::string::npos) << o.name << " has no paragraph in the help";
+    if (o.default_text.empty()) continue;
+    const auto end = help.find("\n  -", begin + 1);
+    const std::string paragraph = squeezed(help.substr(begin, end - begin));
+    const auto d = paragraph.find("(default ");
+    ASSERT_NE(d, std::string::npos) << o.name << ": " << paragraph;
+    const auto v = d + 9;
+    const auto stop = std::min(paragraph.find_first_of(";,)", v), paragraph.find(": ", v));
+    const std::string shown = paragraph.substr(v, stop - v);
+    EXPECT_EQ(shown, o.default_text) << o.name << ": " << paragraph;
+  }
 }
 
 // ---- Log lines --------------------------------------------------------------------------------
