@@ -1,6 +1,6 @@
-# Transport and time: HTTP (Beast), the route table, the session registry and stepper, streams,
-# metrics, the SQLite state and the event log. A library: the executable (app/), the tests and
-# the fuzz targets link the same service.
+# Transport and time: HTTP (Beast), the route table and its handlers, the session registry, the
+# stepper pool, the session store, streams, metrics, the SQLite state and the event log. A
+# library: the executable (app/), the tests and the fuzz targets link the same service.
 find_package(Threads REQUIRED)
 find_package(Boost 1.74 REQUIRED)
 # Sessions survive a restart: their documents and command logs are kept in SQLite (state.cpp).
@@ -16,8 +16,9 @@ set_source_files_properties(${CMAKE_CURRENT_BINARY_DIR}/generated/openapi.cpp PR
   COMPILE_OPTIONS -Wno-overlength-strings)
 
 add_library(server_lib STATIC http.cpp uri.cpp render_worker.cpp log.cpp state.cpp wal.cpp
-  service.cpp stepper.cpp store.cpp errors.cpp routes.cpp session_routes.cpp output_routes.cpp
-  streams.cpp metrics.cpp campaign.cpp campaigns.cpp campaign_routes.cpp ${CMAKE_CURRENT_BINARY_DIR}/generated/openapi.cpp)
+  service.cpp entry.cpp registry.cpp session_store.cpp stepper.cpp recovery.cpp metrics.cpp
+  errors.cpp reply.cpp routes.cpp session_routes.cpp output_routes.cpp streams.cpp
+  campaign.cpp campaigns.cpp campaign_routes.cpp ${CMAKE_CURRENT_BINARY_DIR}/generated/openapi.cpp)
 target_include_directories(server_lib PUBLIC ${PROJECT_SOURCE_DIR})
 target_link_libraries(server_lib PUBLIC api report render Boost::boost Threads::Threads
   SQLite::SQLite3 ZLIB::ZLIB)

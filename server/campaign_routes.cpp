@@ -1,6 +1,6 @@
 // The handlers of campaigns: each a call into the service's Campaigns, which runs them.
-#include "server/service.hpp"
-#include "server/service_parts.hpp"
+#include "server/campaigns.hpp"
+#include "server/handlers.hpp"
 
 namespace tubeguard::server {
 
@@ -17,52 +17,47 @@ HttpError no_campaign(const std::string& id) {
 
 }  // namespace
 
-void Service::Routes::list_campaigns(Service& s, Call& c) {
-  s.reply_json(c.reply, 200, s.campaigns_->list(), c.label);
-}
+void CampaignHandlers::list_campaigns(Call& c) { c.send_json(200, campaigns_.list()); }
 
 // Checked on the campaigns' intake thread: a document of every grid point may take a while.
-void Service::Routes::create_campaign(Service& s, Call& c) {
-  s.campaigns_->submit(parse_body(c.req), [&s, reply = c.reply, label = c.label](
-                                              const std::exception_ptr& error, const json& d) {
-    if (error) {
-      const HttpError e = http_error(error);
-      return s.reply_error(reply, e.status, e.code, echo(e.message),
-                           e.path.empty() ? "" : echo(e.path), label);
-    }
-    Response r;
-    r.status = 201;
-    r.body = text(d);
-    r.headers.push_back({"Location", "/v1/campaigns/" + d["id"].get<std::string>()});
-    s.metrics_->request(label, 201);
-    reply(std::move(r));
-  });
+void CampaignHandlers::create_campaign(Call& c) {
+  campaigns_.submit(
+      parse_body(c.req), [reply = c.responder()](const std::exception_ptr& error, const json& d) {
+        if (error) {
+          const HttpError e = http_error(error);
+          return reply.error(e.status, e.code, echo(e.message), e.path.empty() ? "" : echo(e.path));
+        }
+        Response r;
+        r.status = 201;
+        r.body = text(d);
+        r.headers.push_back({"Location", "/v1/campaigns/" + d["id"].get<std::string>()});
+        reply.send(std::move(r));
+      });
 }
 
-void Service::Routes::get_campaign(Service& s, Call& c) {
-  const auto d = s.campaigns_->describe(c.parts[2]);
+void CampaignHandlers::get_campaign(Call& c) {
+  const auto d = campaigns_.describe(c.parts[2]);
   if (!d) throw no_campaign(c.parts[2]);
   Response r;
   r.body = text(*d);
   // The summary as written, spliced in rather than parsed again; past kMaxInlineSummary only at
   // its own link, so that a description stays small whatever the campaign.
   bool ready = false;
-  if (const auto summary = s.campaigns_->file(c.parts[2], "summary.json", ready, kMaxInlineSummary);
+  if (const auto summary = campaigns_.file(c.parts[2], "summary.json", ready, kMaxInlineSummary);
       ready && summary && !summary->empty()) {
     r.body.pop_back();  // the closing brace
     r.body += ",\"summary\":";
     r.body.append(*summary, 0, summary->find_last_not_of('\n') + 1);
     r.body += '}';
   }
-  s.metrics_->request(c.label, 200);
-  c.reply(std::move(r));
+  c.send(std::move(r));
 }
 
-void Service::Routes::delete_campaign(Service& s, Call& c) {
-  const auto d = s.campaigns_->describe(c.parts[2]);
-  if (!d || !s.campaigns_->remove(c.parts[2])) throw no_campaign(c.parts[2]);
+void CampaignHandlers::delete_campaign(Call& c) {
+  const auto d = campaigns_.describe(c.parts[2]);
+  if (!d || !campaigns_.remove(c.parts[2])) throw no_campaign(c.parts[2]);
   json out = {{"id", c.parts[2]}, {"deleted", true}, {"state_before", (*d)["state"]}};
-  s.reply_json(c.reply, 200, out, c.label);
+  c.send_json(200, out);
 }
 
 namespace {
@@ -85,25 +80,22 @@ Response file_response(const std::string& id, const Campaigns& campaigns, const 
 
 }  // namespace
 
-void Service::Routes::campaign_runs_csv(Service& s, Call& c) {
-  Response r = file_response(c.parts[2], *s.campaigns_, "runs.csv", "text/csv");
-  s.metrics_->request(c.label, 200);
-  c.reply(std::move(r));
+void CampaignHandlers::campaign_runs_csv(Call& c) {
+  Response r = file_response(c.parts[2], campaigns_, "runs.csv", "text/csv");
+  c.send(std::move(r));
 }
 
-void Service::Routes::campaign_summary_csv(Service& s, Call& c) {
-  Response r = file_response(c.parts[2], *s.campaigns_, "summary.csv", "text/csv");
-  s.metrics_->request(c.label, 200);
-  c.reply(std::move(r));
+void CampaignHandlers::campaign_summary_csv(Call& c) {
+  Response r = file_response(c.parts[2], campaigns_, "summary.csv", "text/csv");
+  c.send(std::move(r));
 }
 
-void Service::Routes::campaign_summary_json(Service& s, Call& c) {
-  Response r = file_response(c.parts[2], *s.campaigns_, "summary.json", "application/json");
-  s.metrics_->request(c.label, 200);
-  c.reply(std::move(r));
+void CampaignHandlers::campaign_summary_json(Call& c) {
+  Response r = file_response(c.parts[2], campaigns_, "summary.json", "application/json");
+  c.send(std::move(r));
 }
 
-void Service::Routes::campaign_figure(Service& s, Call& c) {
+void CampaignHandlers::campaign_figure(Call& c) {
   const auto it = c.query.find("name");
   const std::string name = it == c.query.end() ? "tradeoff" : it->second;
   // Names are the figures' own: nothing else of the folder can be asked for.
@@ -111,9 +103,8 @@ void Service::Routes::campaign_figure(Service& s, Call& c) {
       name.find_first_not_of("abcdefghijklmnopqrstuvwxyz_-0123456789") != std::string::npos)
     throw HttpError{422, "invalid", "must be a figure's name (GET the campaign for its list)",
                     "name"};
-  Response r = file_response(c.parts[2], *s.campaigns_, "figures/" + name + ".png", "image/png");
-  s.metrics_->request(c.label, 200);
-  c.reply(std::move(r));
+  Response r = file_response(c.parts[2], campaigns_, "figures/" + name + ".png", "image/png");
+  c.send(std::move(r));
 }
 
 }  // namespace tubeguard::server

@@ -1,22 +1,29 @@
 // GET /metrics: the Prometheus text of the counters the steppers and the replies keep.
-#include <sstream>
+#include "server/metrics.hpp"
 
-#include "server/service.hpp"
-#include "server/service_parts.hpp"
+#include "server/handlers.hpp"
+
+#include <sstream>
 
 namespace tubeguard::server {
 
-void Service::Metrics::solve(double seconds) {
-  std::lock_guard lock(m);
-  ++solve_count;
-  solve_sum += seconds;
+void Metrics::solve(double seconds) {
+  std::lock_guard lock(m_);
+  ++solve_count_;
+  solve_sum_ += seconds;
   for (std::size_t i = 0; i < std::size(kSolveBuckets); ++i)
-    if (seconds <= kSolveBuckets[i]) ++buckets[i];
+    if (seconds <= kSolveBuckets[i]) ++buckets_[i];
 }
 
-void Service::Metrics::request(const std::string& route, int status) {
-  std::lock_guard lock(m);
-  ++requests[{route, status}];
+void Metrics::request(const std::string& route, int status) {
+  std::lock_guard lock(m_);
+  ++requests_[{route, status}];
+}
+
+long Metrics::requests(const std::string& route, int status) {
+  std::lock_guard lock(m_);
+  const auto it = requests_.find({route, status});
+  return it == requests_.end() ? 0 : it->second;
 }
 
 namespace {
@@ -41,47 +48,46 @@ void write_counters(std::ostream& m, const std::map<std::string, long>& by_state
 
 }  // namespace
 
-void Service::Routes::metrics(Service& s, Call& c) {
-  std::map<std::string, long> by_state = {
-      {"running", 0}, {"paused", 0}, {"finished", 0}, {"failed", 0}};
-  std::vector<long> pinned(s.steppers_.size(), 0);
-  {
-    std::shared_lock lock(s.registry_m_);
-    for (auto& [id, e] : s.sessions_) {
-      const api::State st = e->current_state();
-      ++by_state[api::state_name(st)];
-      if (!e->ended && st != api::State::finished && st != api::State::failed) ++pinned[e->stepper];
-    }
-  }
-  Metrics& mt = *s.metrics_;
+std::string Metrics::text(const Gauges& g) {
   std::ostringstream m;
-  write_counters(m, by_state, mt.steps, mt.alarms, mt.missed, s.streams_->load());
+  write_counters(m, g.by_state, steps_, alarms_, missed_, g.streams);
   m << "# HELP tubeguard_stepper_sessions Unfinished sessions pinned to each stepper thread.\n"
     << "# TYPE tubeguard_stepper_sessions gauge\n";
-  for (std::size_t i = 0; i < pinned.size(); ++i)
-    m << "tubeguard_stepper_sessions{stepper=\"" << i << "\"} " << pinned[i] << "\n";
-  {
-    std::lock_guard lock(mt.m);
-    m << "# HELP tubeguard_solve_seconds Time of one NMPC solve.\n"
-      << "# TYPE tubeguard_solve_seconds histogram\n";
-    for (std::size_t i = 0; i < std::size(kSolveBuckets); ++i)
-      m << "tubeguard_solve_seconds_bucket{le=\"" << kSolveBuckets[i] << "\"} " << mt.buckets[i]
-        << "\n";
-    m << "tubeguard_solve_seconds_bucket{le=\"+Inf\"} " << mt.solve_count << "\n"
-      << "tubeguard_solve_seconds_sum " << mt.solve_sum << "\n"
-      << "tubeguard_solve_seconds_count " << mt.solve_count << "\n"
-      << "# HELP tubeguard_http_requests_total HTTP requests by route and status.\n"
-      << "# TYPE tubeguard_http_requests_total counter\n";
-    // Labels are route patterns from the table: no client text reaches them.
-    for (auto& [key, n] : mt.requests)
-      m << "tubeguard_http_requests_total{route=\"" << key.first << "\",status=\"" << key.second
-        << "\"} " << n << "\n";
-  }
+  for (std::size_t i = 0; i < g.pinned.size(); ++i)
+    m << "tubeguard_stepper_sessions{stepper=\"" << i << "\"} " << g.pinned[i] << "\n";
+  std::lock_guard lock(m_);
+  m << "# HELP tubeguard_solve_seconds Time of one NMPC solve.\n"
+    << "# TYPE tubeguard_solve_seconds histogram\n";
+  for (std::size_t i = 0; i < std::size(kSolveBuckets); ++i)
+    m << "tubeguard_solve_seconds_bucket{le=\"" << kSolveBuckets[i] << "\"} " << buckets_[i]
+      << "\n";
+  m << "tubeguard_solve_seconds_bucket{le=\"+Inf\"} " << solve_count_ << "\n"
+    << "tubeguard_solve_seconds_sum " << solve_sum_ << "\n"
+    << "tubeguard_solve_seconds_count " << solve_count_ << "\n"
+    << "# HELP tubeguard_http_requests_total HTTP requests by route and status.\n"
+    << "# TYPE tubeguard_http_requests_total counter\n";
+  // Labels are route patterns from the table: no client text reaches them.
+  for (auto& [key, n] : requests_)
+    m << "tubeguard_http_requests_total{route=\"" << key.first << "\",status=\"" << key.second
+      << "\"} " << n << "\n";
+  return m.str();
+}
+
+void ServiceHandlers::metrics(Call& c) {
+  Metrics::Gauges g;
+  g.by_state = {{"running", 0}, {"paused", 0}, {"finished", 0}, {"failed", 0}};
+  g.pinned.assign(static_cast<std::size_t>(steppers_), 0);
+  registry_.each([&](Entry& e) {
+    const api::State st = e.current_state();
+    ++g.by_state[api::state_name(st)];
+    if (!e.ended && st != api::State::finished && st != api::State::failed)
+      ++g.pinned[static_cast<std::size_t>(e.stepper)];
+  });
+  g.streams = streams_.load();
   Response r;
   r.content_type = "text/plain; version=0.0.4";
-  r.body = m.str();
-  s.metrics_->request(c.label, 200);
-  c.reply(std::move(r));
+  r.body = metrics_.text(g);
+  c.send(std::move(r));
 }
 
 }  // namespace tubeguard::server

@@ -4,14 +4,35 @@
 #include <utility>
 
 #include "report/figure.hpp"
-#include "server/service.hpp"
-#include "server/service_parts.hpp"
+#include "server/handlers.hpp"
 
 namespace tubeguard::server {
 
 using nlohmann::json;
 
-void Service::Routes::samples(Service& s, Call& c) {
+namespace {
+
+// Drawn on the render worker's thread, which answers the client.
+RenderWorker::Job plot_job(api::Trace trace, const report::ReportOptions& options,
+                           const Responder& reply) {
+  return [trace = std::move(trace), options, reply](render::Renderer* renderer,
+                                                    const std::string& error) {
+    if (!renderer) return reply.error(503, "unavailable", "cannot render: " + error);
+    try {
+      Response r;
+      r.content_type = "image/png";
+      r.headers.emplace_back("Cache-Control", "no-store");
+      r.body = renderer->png(report::report_figure(trace, options));
+      reply.send(std::move(r));
+    } catch (...) {
+      reply.error(http_error(std::current_exception()));
+    }
+  };
+}
+
+}  // namespace
+
+void OutputHandlers::samples(Call& c) {
   const long from = query_long(c.query, "from", 0, 0, 1L << 50);
   const long to = query_long(c.query, "to", 1L << 50, 0, 1L << 50);
   const long every = query_long(c.query, "every", 1, 1, 1000000);
@@ -30,11 +51,10 @@ void Service::Routes::samples(Service& s, Call& c) {
       r.body = c.entry->live->samples_json_text(from, to, every);
     }
   }
-  s.metrics_->request(c.label, 200);
-  c.reply(std::move(r));
+  c.send(std::move(r));
 }
 
-void Service::Routes::plot(Service& s, Call& c) {
+void OutputHandlers::plot(Call& c) {
   report::ReportOptions options;
   for (const auto& [key, value] : c.query) report::set_report_option(options, key, value);
   if (options.from && options.to && !(*options.from < *options.to))
@@ -52,29 +72,9 @@ void Service::Routes::plot(Service& s, Call& c) {
     trace = live.trace(options.from.value_or(-INFINITY), options.to.value_or(INFINITY));
   }
   if (trace.size() == 0) throw HttpError{409, "no_samples", "the session has no samples yet", ""};
-  if (!s.renderer_.submit(plot_job(s, std::move(trace), options, c.reply, c.label)))
+  if (!renderer_.submit(
+          plot_job(std::move(trace), options, Responder(c.reply, c.metrics, c.label))))
     throw HttpError{503, "busy", "too many plots are being drawn; retry shortly", ""};
-}
-
-// Drawn on the render worker's thread, which answers the client.
-RenderWorker::Job Service::Routes::plot_job(Service& s, api::Trace trace,
-                                            const report::ReportOptions& options,
-                                            const Reply& reply, const std::string& label) {
-  return [&s, trace = std::move(trace), options, reply, label](render::Renderer* renderer,
-                                                               const std::string& error) {
-    if (!renderer)
-      return s.reply_error(reply, 503, "unavailable", "cannot render: " + error, "", label);
-    try {
-      Response r;
-      r.content_type = "image/png";
-      r.headers.emplace_back("Cache-Control", "no-store");
-      r.body = renderer->png(report::report_figure(trace, options));
-      s.metrics_->request(label, 200);
-      reply(std::move(r));
-    } catch (...) {
-      s.reply_error(reply, http_error(std::current_exception()), label);
-    }
-  };
 }
 
 }  // namespace tubeguard::server

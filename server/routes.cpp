@@ -7,48 +7,81 @@
 #include <charconv>
 
 #include "api/version.hpp"
+#include "server/handlers.hpp"
 #include "server/openapi.hpp"
-#include "server/service.hpp"
-#include "server/service_parts.hpp"
+#include "server/routes.hpp"
 #include "server/uri.hpp"
 
 namespace tubeguard::server {
 
 using nlohmann::json;
 
-const Service::Routes::Row* Service::Routes::table(std::size_t& n) {
-  static const Row rows[] = {
-      {"GET", "/v1/health", health, true, {}, false},
-      {"GET", "/metrics", metrics, false, {}, false},
-      {"GET", "/v1/openapi.yaml", openapi, false, {}, false},
-      {"POST", "/v1/runs", create_run, false, {}, false},
-      {"GET", "/v1/sessions", list_sessions, false, {}, false},
-      {"POST", "/v1/sessions", create_session, false, {}, false},
-      {"GET", "/v1/sessions/{id}", get_session, false, {}, false},
-      {"DELETE", "/v1/sessions/{id}", delete_session, false, {}, false},
-      {"GET", "/v1/sessions/{id}/commands", list_commands, false, {}, false},
-      {"POST", "/v1/sessions/{id}/commands", command, false, {}, false},
-      {"GET",
-       "/v1/sessions/{id}/samples",
-       samples,
-       false,
-       {"from", "to", "every", "format"},
-       false},
-      {"GET", "/v1/sessions/{id}/result", result, false, {}, false},
-      {"GET", "/v1/sessions/{id}/alarms", alarms, false, {}, false},
-      {"GET", "/v1/sessions/{id}/stream", stream, false, {"every"}, false},
-      {"GET", "/v1/sessions/{id}/plot.png", plot, false, {}, true},
-      {"GET", "/v1/campaigns", list_campaigns, false, {}, false},
-      {"POST", "/v1/campaigns", create_campaign, false, {}, false},
-      {"GET", "/v1/campaigns/{id}", get_campaign, false, {}, false},
-      {"DELETE", "/v1/campaigns/{id}", delete_campaign, false, {}, false},
-      {"GET", "/v1/campaigns/{id}/runs.csv", campaign_runs_csv, false, {}, false},
-      {"GET", "/v1/campaigns/{id}/summary.csv", campaign_summary_csv, false, {}, false},
-      {"GET", "/v1/campaigns/{id}/summary.json", campaign_summary_json, false, {}, false},
-      {"GET", "/v1/campaigns/{id}/figure.png", campaign_figure, false, {"name"}, false},
+std::vector<Route> route_table(ServiceHandlers& service, SessionHandlers& sessions,
+                               StreamHandlers& streams, OutputHandlers& outputs,
+                               CampaignHandlers& campaigns) {
+  // Each row's handler, bound to its class's object.
+  auto to = [](auto& handlers, auto member) {
+    return [&handlers, member](Call& c) { (handlers.*member)(c); };
   };
-  n = std::size(rows);
-  return rows;
+  using Se = ServiceHandlers;
+  using S = SessionHandlers;
+  using C = CampaignHandlers;
+  return {
+      {.method = "GET", .pattern = "/v1/health", .handler = to(service, &Se::health), .open = true},
+      {.method = "GET", .pattern = "/metrics", .handler = to(service, &Se::metrics)},
+      {.method = "GET", .pattern = "/v1/openapi.yaml", .handler = to(service, &Se::openapi)},
+      {.method = "POST", .pattern = "/v1/runs", .handler = to(sessions, &S::create_run)},
+      {.method = "GET", .pattern = "/v1/sessions", .handler = to(sessions, &S::list_sessions)},
+      {.method = "POST", .pattern = "/v1/sessions", .handler = to(sessions, &S::create_session)},
+      {.method = "GET",
+       .pattern = "/v1/sessions/{id}",
+       .handler = to(sessions, &S::get_session),
+       .while_recovering = true},
+      {.method = "DELETE",
+       .pattern = "/v1/sessions/{id}",
+       .handler = to(sessions, &S::delete_session)},
+      {.method = "GET",
+       .pattern = "/v1/sessions/{id}/commands",
+       .handler = to(sessions, &S::list_commands)},
+      {.method = "POST",
+       .pattern = "/v1/sessions/{id}/commands",
+       .handler = to(sessions, &S::command)},
+      {.method = "GET",
+       .pattern = "/v1/sessions/{id}/samples",
+       .handler = to(outputs, &OutputHandlers::samples),
+       .keys = {"from", "to", "every", "format"}},
+      {.method = "GET", .pattern = "/v1/sessions/{id}/result", .handler = to(sessions, &S::result)},
+      {.method = "GET", .pattern = "/v1/sessions/{id}/alarms", .handler = to(sessions, &S::alarms)},
+      {.method = "GET",
+       .pattern = "/v1/sessions/{id}/stream",
+       .handler = to(streams, &StreamHandlers::stream),
+       .keys = {"every"}},
+      {.method = "GET",
+       .pattern = "/v1/sessions/{id}/plot.png",
+       .handler = to(outputs, &OutputHandlers::plot),
+       .any_keys = true},
+      {.method = "GET", .pattern = "/v1/campaigns", .handler = to(campaigns, &C::list_campaigns)},
+      {.method = "POST", .pattern = "/v1/campaigns", .handler = to(campaigns, &C::create_campaign)},
+      {.method = "GET",
+       .pattern = "/v1/campaigns/{id}",
+       .handler = to(campaigns, &C::get_campaign)},
+      {.method = "DELETE",
+       .pattern = "/v1/campaigns/{id}",
+       .handler = to(campaigns, &C::delete_campaign)},
+      {.method = "GET",
+       .pattern = "/v1/campaigns/{id}/runs.csv",
+       .handler = to(campaigns, &C::campaign_runs_csv)},
+      {.method = "GET",
+       .pattern = "/v1/campaigns/{id}/summary.csv",
+       .handler = to(campaigns, &C::campaign_summary_csv)},
+      {.method = "GET",
+       .pattern = "/v1/campaigns/{id}/summary.json",
+       .handler = to(campaigns, &C::campaign_summary_json)},
+      {.method = "GET",
+       .pattern = "/v1/campaigns/{id}/figure.png",
+       .handler = to(campaigns, &C::campaign_figure),
+       .keys = {"name"}},
+  };
 }
 
 namespace {
@@ -81,16 +114,14 @@ bool constant_time_equal(const std::string& a, const std::string& b) {
 
 }  // namespace
 
-void Service::handle(Request req, Reply reply) {
-  // The last line of defence: whatever a handler throws becomes one error reply (a 500 on a
-  // connection that is then closed, for a fault of the server's), and a reply is sent exactly
-  // once.
+void Router::handle(Request req, Reply reply) const {
+  // The last line of defence.
   auto state = std::make_shared<ReplyOnce>();
   state->reply = std::move(reply);
   Reply once = [state](Response r) {
     if (!state->sent.exchange(true)) state->reply(std::move(r));
   };
-  Call call{req, once};
+  Call call{req, once, metrics_};
   try {
     route(call);
   } catch (...) {
@@ -103,42 +134,44 @@ void Service::handle(Request req, Reply reply) {
       r.close = close;
       once(std::move(r));
     };
-    reply_error(with_headers, e.status, e.code, echo(e.message), e.path.empty() ? "" : echo(e.path),
-                call.label, call.session);
+    Responder(with_headers, metrics_, call.label, call.session)
+        .error(e.status, e.code, echo(e.message), e.path.empty() ? "" : echo(e.path));
   }
 }
 
-void Service::route(Call& c) {
+void Router::route(Call& c) const {
   const Request& req = c.req;
   auto parts = split_path(req.path);
   if (!parts) throw HttpError{400, "bad_request", "the path is not percent-encoded UTF-8", ""};
   c.parts = std::move(*parts);
   c.head = req.method == "HEAD";
   std::string allow;
-  const Routes::Row* row = Routes::match(c, c.head ? "GET" : req.method, allow);
+  const Route* row = match(c, c.head ? "GET" : req.method, allow);
   if (c.parts.size() >= 3 && c.parts[0] == "v1" && c.parts[1] == "sessions") c.session = c.parts[2];
-  Routes::check_token(*this, c, row);
+  check_token(c, row);
   if (allow.empty()) throw HttpError{404, "not_found", "no route " + echo(req.path, 120), ""};
   if (!row)
     throw HttpError{
         405, "method_not_allowed", req.method + " is not allowed here", "", {{"Allow", allow}}};
-  Routes::take_query(c, *row);
+  take_query(c, *row);
   if (std::string_view(row->pattern).find("{id}") != std::string_view::npos &&
       c.parts[1] == "sessions") {
-    c.entry = find(c.session);
+    c.entry = registry_.find(c.session);
     if (!c.entry) throw HttpError{404, "not_found", "no session " + echo(c.session, 120), "id"};
     // Only its description is there until it is back (from its checkpoint, replayed).
-    if (c.entry->recovering && row->handler != Routes::get_session)
+    if (c.entry->recovering && !row->while_recovering)
       throw HttpError{503,
                       "recovering",
                       "the session is being brought back after a restart; try again shortly",
                       "",
                       {{"Retry-After", "1"}}};
   }
-  row->handler(*this, c);
+  row->handler(c);
 }
 
-bool Service::Routes::matches(const char* pattern, const std::vector<std::string>& parts) {
+namespace {
+
+bool matches(const char* pattern, const std::vector<std::string>& parts) {
   std::string_view p = pattern;
   std::size_t i = 0;
   while (!p.empty()) {
@@ -152,24 +185,23 @@ bool Service::Routes::matches(const char* pattern, const std::vector<std::string
   return i == parts.size();
 }
 
-const Service::Routes::Row* Service::Routes::match(Call& c, const std::string& method,
-                                                   std::string& allow) {
-  std::size_t n = 0;
-  const Row* rows = table(n);
-  const Row* row = nullptr;
-  for (std::size_t i = 0; i < n; ++i) {
-    if (!matches(rows[i].pattern, c.parts)) continue;
-    c.label = rows[i].pattern;
-    allow += (allow.empty() ? "" : ", ") + std::string(rows[i].method);
-    if (std::string_view(rows[i].method) == "GET") allow += ", HEAD";
-    if (method == rows[i].method) row = &rows[i];
+}  // namespace
+
+const Route* Router::match(Call& c, const std::string& method, std::string& allow) const {
+  const Route* row = nullptr;
+  for (const Route& r : table_) {
+    if (!matches(r.pattern, c.parts)) continue;
+    c.label = r.pattern;
+    allow += (allow.empty() ? "" : ", ") + std::string(r.method);
+    if (std::string_view(r.method) == "GET") allow += ", HEAD";
+    if (method == r.method) row = &r;
   }
   return row;
 }
 
-void Service::Routes::check_token(const Service& s, Call& c, const Row* row) {
-  if ((row && row->open) || s.options_.token.empty() ||
-      constant_time_equal(c.req.authorization, "Bearer " + s.options_.token))
+void Router::check_token(Call& c, const Route* row) const {
+  if ((row && row->open) || token_.empty() ||
+      constant_time_equal(c.req.authorization, "Bearer " + token_))
     return;
   c.label = "unauthorized";
   throw HttpError{401,
@@ -179,14 +211,14 @@ void Service::Routes::check_token(const Service& s, Call& c, const Row* row) {
                   {{"WWW-Authenticate", "Bearer realm=\"tubeguard\""}}};
 }
 
-void Service::Routes::take_query(Call& c, const Row& row) {
+void Router::take_query(Call& c, const Route& row) {
   std::optional<QueryError> qerr;
   c.query = parse_query(c.req.query, qerr);
   if (qerr) throw HttpError{400, "bad_request", qerr->message, qerr->key};
   if (row.any_keys) return;
   for (const auto& kv : c.query)
     if (std::find_if(row.keys.begin(), row.keys.end(),
-                     [&](const char* k) { return kv.first == k; }) == row.keys.end())
+                     [&](const std::string& k) { return kv.first == k; }) == row.keys.end())
       throw HttpError{422, "invalid", "unknown query parameter", kv.first};
 }
 
@@ -242,27 +274,23 @@ HttpError not_kept() {
 
 // ---- Handlers of the service itself -----------------------------------------------------------
 
-void Service::Routes::health(Service& s, Call& c) {
-  std::size_t n, recovering = 0;
-  {
-    std::shared_lock lock(s.registry_m_);
-    n = s.sessions_.size();
-    for (const auto& [id, e] : s.sessions_) recovering += e->recovering ? 1 : 0;
-  }
-  s.reply_json(c.reply, 200,
-               {{"status", "ok"},
-                {"version", TUBEGUARD_VERSION},
-                {"sessions", n},
-                {"recovering", recovering}},
-               c.label);
+void ServiceHandlers::health(Call& c) {
+  std::size_t n = 0, recovering = 0;
+  registry_.each([&](Entry& e) {
+    ++n;
+    recovering += e.recovering ? 1 : 0;
+  });
+  c.send_json(200, {{"status", "ok"},
+                    {"version", TUBEGUARD_VERSION},
+                    {"sessions", n},
+                    {"recovering", recovering}});
 }
 
-void Service::Routes::openapi(Service& s, Call& c) {
+void ServiceHandlers::openapi(Call& c) {
   Response r;
   r.content_type = "application/yaml";
   r.body = openapi_yaml();
-  s.metrics_->request(c.label, 200);
-  c.reply(std::move(r));
+  c.send(std::move(r));
 }
 
 }  // namespace tubeguard::server

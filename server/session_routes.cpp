@@ -1,66 +1,78 @@
 // The handlers of sessions and runs: creating, listing, reading and deleting them, and their
 // commands, which run on the session's stepper between two steps.
+#include "server/handlers.hpp"
 #include "server/log.hpp"
 #include "server/service.hpp"
-#include "server/service_parts.hpp"
 
 namespace tubeguard::server {
 
 using nlohmann::json;
 
-void Service::Routes::create_run(Service& s, Call& c) {
-  s.create(parse_body(c.req), c.reply);  // the stepper answers when the last step is done
+std::string SessionHandlers::create(const json& doc, std::optional<Reply> run_reply, bool keep) {
+  const bool run = run_reply.has_value();
+  std::string id = new_id();
+  auto e = factory_.make_entry(id, doc, run);
+  e->watch();
+  e->run_reply = std::move(run_reply);
+  registry_.add(
+      e, steppers_.size(), [this](const std::string& gone) { return store_.forget(gone); },
+      [&](const std::vector<long>& load) {
+        // Logged before the stepper can see it, so that this line comes before its events.
+        json fields = {{"session", id}, {"name", e->live->scenario().name}};
+        if (!run) fields["pace"] = api::pace_json(e->live->pace());
+        if (e->live->scenario().steps > 0) fields["steps"] = e->live->scenario().steps;
+        if (store_ && keep) store_.put_session(*e, doc, run);
+        log::info(run ? "run started" : "session created", fields);
+        return StepperPool::pick(*e->live, load);
+      });
+  steppers_.post(*e, [](Round&) {});  // wake its stepper
+  return id;
 }
 
-void Service::Routes::list_sessions(Service& s, Call& c) {
+void SessionHandlers::create_run(Call& c) {
+  create(parse_body(c.req), c.reply, true);  // the stepper answers when the last step is done
+}
+
+void SessionHandlers::list_sessions(Call& c) {
   std::string body = "{\"sessions\":[";
-  {
-    std::shared_lock lock(s.registry_m_);
-    bool first = true;
-    for (auto& [id, e] : s.sessions_) {
-      std::lock_guard l(e->snap_m);
-      body += (first ? "" : ",") + e->snapshot;
-      first = false;
-    }
-  }
+  bool first = true;
+  registry_.each([&](Entry& e) {
+    std::lock_guard l(e.snap_m);
+    body += (first ? "" : ",") + e.snapshot;
+    first = false;
+  });
   body += "]}";
   Response r;
   r.body = std::move(body);
-  s.metrics_->request(c.label, 200);
-  c.reply(std::move(r));
+  c.send(std::move(r));
 }
 
-void Service::Routes::create_session(Service& s, Call& c) {
-  const std::string id = s.create(parse_body(c.req));
-  auto e = s.find(id);
+void SessionHandlers::create_session(Call& c) {
+  const std::string id = create(parse_body(c.req), std::nullopt, true);
+  auto e = registry_.find(id);
   Response r;
   r.status = 201;
   r.body = e ? e->current_snapshot() : text({{"id", id}});  // already deleted by another client
   r.headers.push_back({"Location", "/v1/sessions/" + id});
-  s.metrics_->request(c.label, 201);
-  c.reply(std::move(r));
+  c.send(std::move(r));
 }
 
-void Service::Routes::get_session(Service& s, Call& c) {
+void SessionHandlers::get_session(Call& c) {
   Response r;
   r.body = c.entry->current_snapshot();
-  s.metrics_->request(c.label, 200);
-  c.reply(std::move(r));
+  c.send(std::move(r));
 }
 
-void Service::Routes::delete_session(Service& s, Call& c) {
+void SessionHandlers::delete_session(Call& c) {
   auto e = c.entry;
   const std::string id = c.session;
   // Out of the store first: a deletion answered must not be undone by a restart.
-  if (e->kept && !s.forget(id))
+  if (e->kept && !store_.forget(id))
     throw HttpError{503, "unavailable", "the session could not be deleted from the state", ""};
-  {
-    std::unique_lock lock(s.registry_m_);
-    s.sessions_.erase(id);
-  }
+  registry_.erase(id);
   e->close_streams();
   log::info("session deleted", {{"session", id}});
-  s.post(*e, [e] {
+  steppers_.post(*e, [e](Round&) {
     std::lock_guard lock(e->m);
     if (e->run_reply) {
       Response r;
@@ -70,10 +82,10 @@ void Service::Routes::delete_session(Service& s, Call& c) {
       e->run_reply.reset();
     }
   });
-  s.reply_json(c.reply, 200, {{"deleted", id}}, c.label);
+  c.send_json(200, {{"deleted", id}});
 }
 
-void Service::Routes::list_commands(Service& s, Call& c) {
+void SessionHandlers::list_commands(Call& c) {
   std::string body;
   {
     std::lock_guard lock(c.entry->m);
@@ -81,58 +93,58 @@ void Service::Routes::list_commands(Service& s, Call& c) {
   }
   Response r;
   r.body = std::move(body);
-  s.metrics_->request(c.label, 200);
-  c.reply(std::move(r));
+  c.send(std::move(r));
 }
 
-void Service::Routes::result(Service& s, Call& c) {
+void SessionHandlers::result(Call& c) {
   json body;
   {
     std::lock_guard lock(c.entry->m);
     body = c.entry->live ? c.entry->live->result() : c.entry->ended->result;
   }
-  s.reply_json(c.reply, 200, body, c.label);
+  c.send_json(200, body);
 }
 
-void Service::Routes::alarms(Service& s, Call& c) {
+void SessionHandlers::alarms(Call& c) {
   json body;
   {
     std::lock_guard lock(c.entry->m);
     body = {{"alarms", c.entry->live ? c.entry->live->alarms()
                                      : c.entry->ended->result.value("alarms", json::array())}};
   }
-  s.reply_json(c.reply, 200, body, c.label);
+  c.send_json(200, body);
 }
 
 // ---- Commands ---------------------------------------------------------------------------------
 
-void Service::Routes::command(Service& s, Call& c) {
+void SessionHandlers::command(Call& c) {
   json cmd = parse_body(c.req);
   std::string key = idempotency_key(c.req);
   // Commands run on the stepper between two steps: the answer's k is where it took effect.
-  s.post(*c.entry, [&s, e = c.entry, cmd = std::move(cmd), key = std::move(key), reply = c.reply,
-                    label = c.label] { run_command(s, e, cmd, key, reply, label); });
+  steppers_.post(*c.entry,
+                 [this, e = c.entry, cmd = std::move(cmd), key = std::move(key),
+                  reply = c.responder()](Round& round) { run_command(round, e, cmd, key, reply); });
 }
 
-void Service::Routes::run_command(Service& s, const std::shared_ptr<Entry>& e, const json& cmd,
-                                  const std::string& key, Reply reply, const std::string& label) {
+void SessionHandlers::run_command(Round& round, const std::shared_ptr<Entry>& e, const json& cmd,
+                                  const std::string& key, const Responder& reply) {
   std::unique_lock lock(e->m);
   try {
-    if (!key.empty() && repeat(s, e, cmd, key, reply, label)) return;
+    if (!key.empty() && repeat(round, e, cmd, key, reply)) return;
     if (!e->live)
       throw HttpError{409, "conflict",
                       std::string("session is ") + api::state_name(e->current_state()) +
                           "; it takes no commands",
                       ""};
-    apply_command(s, e, lock, cmd, key, reply, label);
+    apply_command(round, e, lock, cmd, key, reply);
   } catch (...) {
     if (lock.owns_lock()) lock.unlock();
-    s.reply_error(reply, http_error(std::current_exception()), label, e->id);
+    reply.error(http_error(std::current_exception()));
   }
 }
 
-bool Service::Routes::repeat(Service& s, const std::shared_ptr<Entry>& e, const json& cmd,
-                             const std::string& key, const Reply& reply, const std::string& label) {
+bool SessionHandlers::repeat(Round& round, const std::shared_ptr<Entry>& e, const json& cmd,
+                             const std::string& key, const Responder& reply) {
   const auto it = e->keys.find(key);
   if (it == e->keys.end()) return false;
   const json log = e->live ? e->live->commands() : e->ended->log;
@@ -148,87 +160,78 @@ bool Service::Routes::repeat(Service& s, const std::shared_ptr<Entry>& e, const 
                     "it has been answered",
                     ""};
   const json& answer = first["answer"];
-  if (!s.store_) {
-    s.reply_json(reply, 200, answer, label);
+  if (!round.storing()) {
+    reply.json(200, answer);
     return true;
   }
   // Once the round commits: the first may have been applied in this round.
-  s.stepper_of(*e).uncommitted.push_back(
-      {[&s, reply, answer, label] { s.reply_json(reply, 200, answer, label); },
-       [&s, reply, label, id = e->id](const std::string&) {
-         s.reply_error(reply, 503, "unavailable", "the state database could not be written", "",
-                       label, id);
-       }});
+  round.on_commit([reply, answer] { reply.json(200, answer); },
+                  [reply](const std::string&) {
+                    reply.error(503, "unavailable", "the state database could not be written");
+                  });
   return true;
 }
 
-void Service::Routes::apply_command(Service& s, const std::shared_ptr<Entry>& e,
+void SessionHandlers::apply_command(Round& round, const std::shared_ptr<Entry>& e,
                                     std::unique_lock<std::mutex>& lock, const json& cmd,
-                                    const std::string& key, Reply& reply,
-                                    const std::string& label) {
+                                    const std::string& key, const Responder& reply) {
   const long k = e->live->k();
   const json answer = e->live->command(cmd);
-  if (e->kept && !keep_command(s, *e, lock, answer, k, cmd, key, reply, label)) return;
-  e->remember(key, answer["seq"].get<long>(), s.options_.max_idempotency_keys);
+  if (e->kept && !keep_command(round, *e, lock, answer, k, cmd, key, reply)) return;
+  e->remember(key, answer["seq"].get<long>(), options_.max_idempotency_keys);
   const std::string name = cmd.value("cmd", "");
   if (name == "resume" || name == "pace") e->next_due = 0.0;
   e->refresh();
-  if (e->kept)
-    s.stepper_of(*e).uncommitted.push_back(
-        answer_on_commit(s, e, reply, answer, label, name == "step"));
+  if (e->kept) answer_on_commit(round, e, reply, answer, name == "step");
   if (name == "step") {
-    // Answered by the stepper once the steps are done (see after_step()).
-    e->step_reply = std::move(reply);
+    // Answered by the stepper once the steps are done (see StepperPool::after_step()).
+    e->step_reply = reply;
     return;
   }
   if (e->kept) return;
   lock.unlock();
-  s.reply_json(reply, 200, answer, label);
+  reply.json(200, answer);
 }
 
 // Stores an applied command; if it cannot be, the session now differs from what a restart would
 // replay, so it stops there and the command is refused.
-bool Service::Routes::keep_command(Service& s, Entry& e, std::unique_lock<std::mutex>& lock,
+bool SessionHandlers::keep_command(Round& round, Entry& e, std::unique_lock<std::mutex>& lock,
                                    const json& answer, long k, const json& cmd,
-                                   const std::string& key, const Reply& reply,
-                                   const std::string& label) {
+                                   const std::string& key, const Responder& reply) {
   try {
-    s.keep_command(e, answer["seq"].get<long>(), k, cmd, key);
+    round.append_command(e, answer["seq"].get<long>(), k, cmd, key);
     return true;
   } catch (const StoreError& ex) {
     log::error("cannot store a command", {{"session", e.id}, {"error", ex.what()}});
     e.live->fail(std::string("a command could not be stored: ") + ex.what());
     e.refresh();
-    auto end = s.end_record(e);
+    auto end = SessionStore::end_record(e);
     lock.unlock();
-    if (end) s.keep_end(*end);
-    s.reply_error(reply, 503, "unavailable",
-                  "the command could not be stored; the session has stopped", "", label, e.id);
+    if (end) round.put_end(*end);
+    reply.error(503, "unavailable", "the command could not be stored; the session has stopped");
     return false;
   }
 }
 
 // Answered when the round's transaction commits; if it does not, the session no longer matches
 // what a restart would replay, so it stops.
-Service::Uncommitted Service::Routes::answer_on_commit(Service& s, const std::shared_ptr<Entry>& e,
-                                                       const Reply& reply, const json& answer,
-                                                       const std::string& label, bool step) {
-  return {[&s, reply, answer, label, step] {
-            if (!step) s.reply_json(reply, 200, answer, label);
-          },
-          [&s, e, reply, label](const std::string& why) {
-            std::unique_lock l(e->m);
-            log::error("cannot store a command", {{"session", e->live->id()}, {"error", why}});
-            e->live->fail("a command could not be stored: " + why);
-            e->refresh();
-            e->step_reply.reset();
-            auto end = s.end_record(*e);
-            l.unlock();
-            if (end) s.keep_end(*end);
-            s.reply_error(reply, 503, "unavailable",
-                          "the command could not be stored; the session has stopped", "", label,
-                          e->live->id());
-          }};
+void SessionHandlers::answer_on_commit(Round& round, const std::shared_ptr<Entry>& e,
+                                       const Responder& reply, const json& answer, bool step) {
+  round.on_commit(
+      [reply, answer, step] {
+        if (!step) reply.json(200, answer);
+      },
+      [this, e, reply](const std::string& why) {
+        std::unique_lock l(e->m);
+        log::error("cannot store a command", {{"session", e->live->id()}, {"error", why}});
+        e->live->fail("a command could not be stored: " + why);
+        e->refresh();
+        e->step_reply.reset();
+        auto end = SessionStore::end_record(*e);
+        l.unlock();
+        if (end) store_.put_end(*end);
+        reply.error(503, "unavailable", "the command could not be stored; the session has stopped");
+      });
 }
 
 }  // namespace tubeguard::server

@@ -5,7 +5,9 @@
 // has checkpoints (api::LiveSession::checkpoint, the newest two) and its retained samples and
 // the engine's clean history in blocks of rows, from which the one replay starts is restored.
 //
-// Single-threaded: the service calls it from its stepper thread only.
+// Not thread-safe: the service reaches it only through SessionStore (session_store.hpp), under
+// that one mutex, from the I/O threads (a session made or deleted), the steppers (rounds of
+// commands, progress, ends, recovery) and the main thread (start-up recovery, a clean stop).
 #pragma once
 
 #include <filesystem>

@@ -4,47 +4,88 @@
 #include <chrono>
 
 #include "server/log.hpp"
-#include "server/service.hpp"
-#include "server/service_parts.hpp"
+#include "server/stepper_pool.hpp"
 
 namespace tubeguard::server {
 
 using nlohmann::json;
 
-std::vector<std::shared_ptr<Service::Entry>> Service::entries_of(const Stepper* st) {
-  std::vector<std::shared_ptr<Entry>> entries;
-  std::shared_lock lock(registry_m_);
-  for (auto& [id, e] : sessions_)
-    if (!st || e->stepper == st->index) entries.push_back(e);
-  return entries;
+StepperPool::StepperPool(int count, SessionRegistry& registry, SessionStore& store,
+                         Metrics& metrics)
+    : registry_(registry), store_(store), metrics_(metrics) {
+  for (int i = 0; i < count; ++i) {
+    steppers_.push_back(std::make_unique<Stepper>());
+    steppers_.back()->index = i;
+  }
 }
 
-void Service::stepper(Stepper& st) {
+void StepperPool::start() {
+  for (auto& st : steppers_) st->thread = std::thread([this, s = st.get()] { loop(*s); });
+}
+
+void StepperPool::stop() {
+  std::call_once(stopped_, [this] {
+    for (auto& st : steppers_) {
+      // Under the stepper's lock, so that one about to wait cannot miss it.
+      std::lock_guard lock(st->m);
+      stopping_ = true;
+    }
+    interrupt_ = true;
+    for (auto& st : steppers_) {
+      st->cv.notify_all();
+      if (st->thread.joinable()) st->thread.join();
+    }
+  });
+}
+
+void StepperPool::post(const Entry& e, Task task) {
+  Stepper& st = *steppers_[static_cast<std::size_t>(e.stepper)];
+  {
+    std::lock_guard lock(st.m);
+    st.tasks.push_back(std::move(task));
+  }
+  st.cv.notify_one();
+}
+
+void StepperPool::later(int stepper, std::function<void()> work) {
+  steppers_[static_cast<std::size_t>(stepper)]->later.push_back(std::move(work));
+}
+
+int StepperPool::pick(const api::LiveSession& live, const std::vector<long>& load) {
+  if (live.scenario().run.controller.solver.process_exclusive()) return 0;
+  return static_cast<int>(std::min_element(load.begin(), load.end()) - load.begin());
+}
+
+void StepperPool::loop(Stepper& st) {
   std::vector<std::shared_ptr<Entry>> entries;
   for (;;) {
     // One session brought back a round, so that those already back keep their pace.
-    if (!st.recovering.empty() && !stopping()) recover_next(st);
+    if (!st.later.empty() && !stopping()) {
+      auto work = std::move(st.later.front());
+      st.later.pop_front();
+      work();
+    }
     std::deque<Task> tasks;
     {
       std::lock_guard lock(st.m);
       tasks.swap(st.tasks);
       if (tasks.empty() && stopping_) break;
     }
-    run_tasks(st, tasks);
+    run_tasks(tasks);
     if (stopping()) break;
     const double now = now_s();
     double wake = now + 0.25;
-    entries = entries_of(&st);
+    entries = registry_.entries(st.index);
     if (!step_sessions(entries, now, wake)) break;
     // The steps reached, once a second: a restart replays to there (and any command fixes
     // its own step), so this only spares a session re-running its last second.
     if (store_ && now_s() - st.progress_kept >= 1.0) {
-      keep_progress(entries);
+      store_.keep_progress(entries);
       st.progress_kept = now_s();
     }
     entries.clear();  // a deleted session's engine is freed now, not a round later
     std::unique_lock lock(st.m);
-    if (!st.tasks.empty() || stopping_ || !st.recovering.empty()) continue;
+    if (!st.tasks.empty() || stopping_ || !st.later.empty()) continue;
     const double delay = wake - now_s();
     if (delay > 0)
       st.cv.wait_for(lock, std::chrono::duration<double>(delay),
@@ -52,58 +93,35 @@ void Service::stepper(Stepper& st) {
   }
 }
 
-void Service::run_tasks(Stepper& st, std::deque<Task>& tasks) {
-  // The round's commands go to the state database in one transaction: one disk sync for
-  // all of them, and each is answered once it is committed.
-  std::unique_lock<std::recursive_mutex> batch;
-  if (store_ && !tasks.empty()) {
-    batch = std::unique_lock(store_m_);
-    try {
-      store_->begin();
-    } catch (const StoreError& ex) {
-      log::error("cannot begin storing commands", {{"error", ex.what()}});
-    }
-  }
+void StepperPool::run_tasks(std::deque<Task>& tasks) {
+  SessionStore::Round round(store_, !tasks.empty());
   for (auto& t : tasks) {
     // A task answers its own client; whatever escapes it must not end the stepper, which
     // every session shares.
     try {
-      t();
+      t(round);
     } catch (const std::exception& ex) {
       log::error("stepper task failed", {{"error", ex.what()}});
     } catch (...) {
       log::error("stepper task failed", {{"error", "unknown exception"}});
     }
   }
-  if (!batch) return;
-  std::string failure;
-  try {
-    if (store_->in_transaction()) store_->commit();
-  } catch (const StoreError& ex) {
-    failure = ex.what();
-  }
-  batch.unlock();
-  for (auto& u : st.uncommitted) {
-    try {
-      failure.empty() ? u.answer() : u.refuse(failure);
-    } catch (const std::exception& ex) {
-      log::error("cannot answer a command", {{"error", ex.what()}});
-    }
-  }
-  st.uncommitted.clear();
+  round.finish();
 }
 
-bool Service::step_sessions(const std::vector<std::shared_ptr<Entry>>& entries, double now,
-                            double& wake) {
+bool StepperPool::step_sessions(const std::vector<std::shared_ptr<Entry>>& entries, double now,
+                                double& wake) {
   for (const auto& ep : entries) {
     if (stopping()) break;
     Entry& e = *ep;
     if (!e.live || e.recovering) continue;  // ended before a restart, or not yet back
     std::unique_lock lock(e.m);
     if (!due(e, now, wake)) continue;
-    ++stepping_;
-    const bool stepped = step_one(e);
-    --stepping_;
+    bool stepped = false;
+    {
+      const Stepping busy(*this);
+      stepped = step_one(e);
+    }
     if (!stepped) return false;
     after_step(e, lock);
     now = now_s();
@@ -111,7 +129,7 @@ bool Service::step_sessions(const std::vector<std::shared_ptr<Entry>>& entries, 
   return true;
 }
 
-bool Service::due(Entry& e, double now, double& wake) {
+bool StepperPool::due(Entry& e, double now, double& wake) {
   const api::LiveSession& live = *e.live;
   if (live.pending_steps() > 0) {
     wake = now;  // explicit steps run one per round, like pace "max"
@@ -129,20 +147,23 @@ bool Service::due(Entry& e, double now, double& wake) {
   }
   // A step that starts more than a period late missed its pace; far behind (a pause, an
   // overloaded machine), the schedule restarts from now instead of catching up.
-  if (e.next_due > 0.0 && now - e.next_due > period) ++metrics_->missed;
+  if (e.next_due > 0.0 && now - e.next_due > period) metrics_.missed();
   e.next_due = (e.next_due == 0.0 || now - e.next_due > 1.0) ? now + period : e.next_due + period;
   wake = std::min(wake, e.next_due);
   return true;
 }
 
-bool Service::step_one(Entry& e) {
+bool StepperPool::step_one(Entry& e) {
   api::LiveSession& live = *e.live;
   try {
     if (live.pending_steps() > 0) {
       live.run_pending_step();
-      ++metrics_->steps;
+      metrics_.step();
     } else {
-      step_entry(e);
+      const engine::Sample& s = live.step();
+      metrics_.step();
+      if (s.alarm) metrics_.alarm();
+      metrics_.solve(s.solve_ms / 1000.0);
     }
   } catch (const engine::Interrupted&) {
     return false;  // shutting down: the step is abandoned, not failed
@@ -154,30 +175,22 @@ bool Service::step_one(Entry& e) {
   return true;
 }
 
-void Service::step_entry(Entry& e) {
-  const engine::Sample& s = e.live->step();
-  ++metrics_->steps;
-  if (s.alarm) ++metrics_->alarms;
-  metrics_->solve(s.solve_ms / 1000.0);
-}
-
-void Service::after_step(Entry& e, std::unique_lock<std::mutex>& lock) {
+void StepperPool::after_step(Entry& e, std::unique_lock<std::mutex>& lock) {
   api::LiveSession& live = *e.live;
   try {
     e.refresh();
     if (e.step_reply && live.pending_steps() == 0) {
       Response r;
       r.body = text(live.step_answer());
-      metrics_->request("/v1/sessions/{id}/commands", 200);
-      (*e.step_reply)(std::move(r));
+      e.step_reply->send(std::move(r));
       e.step_reply.reset();
     }
     if (live.state() == api::State::finished || live.state() == api::State::failed) {
       // Kept before a run's answer (a result given out is a result kept), with the entry
       // unlocked: the store's lock is never taken under an entry's.
-      if (auto end = end_record(e)) {
+      if (auto end = SessionStore::end_record(e)) {
         lock.unlock();
-        keep_end(*end);
+        store_.put_end(*end);
         lock.lock();
       }
       if (e.run_reply) answer_run(e);
@@ -189,7 +202,7 @@ void Service::after_step(Entry& e, std::unique_lock<std::mutex>& lock) {
   }
 }
 
-void Service::answer_run(Entry& e) {
+void StepperPool::answer_run(Entry& e) {
   api::LiveSession& live = *e.live;
   Response r;
   json body = live.result();
@@ -199,8 +212,7 @@ void Service::answer_run(Entry& e) {
   if (live.state() == api::State::failed) body["failure"] = live.describe().value("failure", "");
   r.body = text(body);
   r.status = live.state() == api::State::finished ? 200 : 500;
-  metrics_->request("/v1/runs", r.status);
-  (*e.run_reply)(std::move(r));
+  Responder(*e.run_reply, metrics_, "/v1/runs").send(std::move(r));
   e.run_reply.reset();
 }
 

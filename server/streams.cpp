@@ -1,65 +1,34 @@
-// Server-Sent Events: GET /v1/sessions/{id}/stream and what a session publishes to its streams.
+// Server-Sent Events: GET /v1/sessions/{id}/stream.
 #include <algorithm>
 
+#include "server/handlers.hpp"
 #include "server/service.hpp"
-#include "server/service_parts.hpp"
 
 namespace tubeguard::server {
 
-using nlohmann::json;
-
-namespace {
-
-std::string sse(const char* event, const json& data) {
-  return std::string("event: ") + event + "\ndata: " + text(data) + "\n\n";
-}
-
-}  // namespace
-
-void Service::Entry::publish(const char* event, const json& data) {
-  std::lock_guard lock(subs_m);
-  std::erase_if(subs, [](auto& s) { return s.first->closed(); });
-  if (subs.empty()) return;
-  const bool sample = std::string_view(event) == "sample";
-  const long k = sample ? data["k"].get<long>() : 0;
-  std::string event_text;
-  for (auto& [stream, every] : subs) {
-    if (sample && k % every != 0) continue;
-    if (event_text.empty()) event_text = sse(event, data);
-    stream->push(event_text);
-  }
-}
-
-void Service::Entry::close_streams() {
-  std::lock_guard lock(subs_m);
-  for (auto& s : subs) s.first->close();
-  subs.clear();
-}
-
-void Service::Routes::stream(Service& s, Call& c) {
+void StreamHandlers::stream(Call& c) {
   const long every = query_long(c.query, "every", 1, 1, 1000000);
   Entry& e = *c.entry;
   if (c.head) {  // the headers a GET would have; no stream is opened
     Response r;
     r.content_type = "text/event-stream";
-    s.metrics_->request(c.label, 200);
-    return c.reply(std::move(r));
+    return c.send(std::move(r));
   }
-  auto stream = std::make_shared<EventStream>(s.options_.stream_buffer);
+  auto stream = std::make_shared<EventStream>(options_.stream_buffer);
   {
     std::lock_guard lock(e.subs_m);
     std::erase_if(e.subs, [](auto& x) { return x.first->closed(); });
-    if (e.subs.size() >= s.options_.max_streams)
+    if (e.subs.size() >= options_.max_streams)
       throw HttpError{429, "too_many_streams",
-                      "at most " + std::to_string(s.options_.max_streams) + " streams per session",
+                      "at most " + std::to_string(options_.max_streams) + " streams per session",
                       ""};
-    if (s.streams_->load() >= s.options_.max_streams_total)
+    if (open_->load() >= options_.max_streams_total)
       throw HttpError{429, "too_many_streams",
-                      "at most " + std::to_string(s.options_.max_streams_total) + " streams in all",
+                      "at most " + std::to_string(options_.max_streams_total) + " streams in all",
                       ""};
     // Counted while open: the stream's end gives its place back.
-    ++*s.streams_;
-    stream->on_close([counter = s.streams_] { --*counter; });
+    ++*open_;
+    stream->on_close([counter = open_] { --*counter; });
     stream->push("event: state\ndata: " + e.current_snapshot() + "\n\n");
     e.subs.emplace_back(stream, every);
   }
@@ -70,8 +39,7 @@ void Service::Routes::stream(Service& s, Call& c) {
   }
   Response r;
   r.stream = stream;
-  s.metrics_->request(c.label, 200);
-  c.reply(std::move(r));
+  c.send(std::move(r));
 }
 
 }  // namespace tubeguard::server

@@ -32,3 +32,9 @@ target_link_libraries(recovery_tests PRIVATE
 target_compile_definitions(recovery_tests PRIVATE TUBEGUARD_BIN="$<TARGET_FILE:tubeguard>")
 add_dependencies(recovery_tests tubeguard)
 tubeguard_gtests(recovery_tests TIMEOUT 600 LABELS server)
+
+# The route handlers in process (server_lib, no sockets): each handler class with the
+# collaborators it is made with, and the route table over them.
+add_executable(handlers_tests handlers_test.cpp)
+target_link_libraries(handlers_tests PRIVATE server_lib GTest::gtest_main)
+tubeguard_gtests(handlers_tests LABELS server)

@@ -1,5 +1,5 @@
-// The service's side of the state database (state.hpp): what it stores as sessions change, and
-// how it brings them back at start.
+// Start-up recovery: the sessions of the state database brought back, ended ones on the main
+// thread and running ones on their steppers.
 #include <algorithm>
 #include <chrono>
 #include <cmath>
@@ -10,7 +10,6 @@
 #include "api/replay.hpp"
 #include "server/log.hpp"
 #include "server/service.hpp"
-#include "server/service_parts.hpp"
 
 namespace tubeguard::server {
 
@@ -25,155 +24,6 @@ struct Service::Recovery {
   long from_checkpoints = 0;  // restored from a checkpoint rather than replayed from the start
   long pending = 0;           // still to bring back
 };
-
-void Service::store_session(Entry& e, const json& doc, bool run) {
-  // Stored before anyone can see it: its commands are stored after it, and its creation is
-  // answered only once it would come back after a crash.
-  const double created =
-      std::chrono::duration<double>(std::chrono::system_clock::now().time_since_epoch()).count();
-  try {
-    std::lock_guard l(store_m_);
-    store_->put_session(e.id, e.live->scenario().name, text(doc),
-                        text(api::pace_json(e.live->pace())), created, run);
-  } catch (const StoreError& ex) {
-    log::error("cannot store a session", {{"session", e.id}, {"error", ex.what()}});
-    throw HttpError{503, "unavailable", "the session could not be stored", ""};
-  }
-  e.kept = true;
-}
-
-void Service::keep_command(Entry& e, long seq, long k, const json& cmd, const std::string& key) {
-  std::lock_guard l(store_m_);
-  store_->append_command(e.live->id(), seq, k, text(cmd), key);
-}
-
-std::optional<Service::EndRecord> Service::end_record(Entry& e) {
-  if (!e.kept || e.end_kept || !e.live) return std::nullopt;
-  e.end_kept = true;
-  const api::LiveSession& live = *e.live;
-  return EndRecord{live.id(),
-                   api::state_name(live.state()),
-                   text(live.result()),
-                   text(live.describe()),
-                   text(live.commands()),
-                   live.k()};
-}
-
-void Service::keep_end(const EndRecord& r) {
-  try {
-    std::lock_guard l(store_m_);
-    store_->put_result(r.id, r.state, r.k, r.result, r.description, r.commands);
-  } catch (const StoreError& ex) {
-    // It is still replayed after a restart, from its document and commands, to the same end.
-    log::error("cannot store the end of a session", {{"session", r.id}, {"error", ex.what()}});
-  }
-}
-
-// What keep_progress stores of one session, read under its lock.
-struct Service::Progress {
-  Entry* e = nullptr;
-  std::string id;
-  long k = 0;
-  long samples_k0 = 0, history_k0 = 0;  // the first step of the rows below
-  std::vector<double> samples, history;
-  long sample_width = 1, history_width = 1;
-  std::vector<unsigned char> checkpoint;  // empty: none this time
-  StoredCheckpoint taken;
-};
-
-std::optional<Service::Progress> Service::progress_of(Entry& e, bool final) {
-  const api::LiveSession& live = *e.live;
-  Progress p;
-  p.e = &e;
-  p.id = live.id();
-  p.k = live.k();
-  if (!e.run) {  // a run is not taken back after a restart
-    p.sample_width = live.sample_width();
-    p.history_width = live.history_width();
-    p.samples_k0 = live.sample_rows(e.rows_kept, p.samples);
-    p.history_k0 = live.history_rows(e.history_kept, p.history);
-    if (p.k > e.newest.k && (final || p.k - std::max(e.newest.k, 0L) >= options_.checkpoint_steps))
-      p.checkpoint = live.checkpoint();
-  }
-  if (p.checkpoint.size() > options_.max_checkpoint_bytes) {
-    if (!e.checkpoint_refused)
-      log::warning(
-          "checkpoint too large to store: a restart replays this session from an older "
-          "one or from the start",
-          {{"session", p.id}, {"bytes", p.checkpoint.size()}, {"k", p.k}});
-    e.checkpoint_refused = true;
-    p.checkpoint.clear();
-  }
-  if (!p.checkpoint.empty()) {
-    const auto info = api::LiveSession::checkpoint_info(p.checkpoint);
-    p.taken = {info.k, info.commands, info.history_from};
-  }
-  if (p.k == e.kept_k && p.samples.empty() && p.history.empty() && p.checkpoint.empty())
-    return std::nullopt;
-  return p;
-}
-
-// In the open transaction. With a new checkpoint, what only checkpoints older than the one
-// before it needed goes: the two newest are kept (if the newest cannot be read back, the other
-// is used), with the samples of the window before the older and the history it starts from.
-void Service::store_progress(const Progress& p) {
-  store_->set_progress(p.id, p.k);
-  if (!p.samples.empty())
-    store_->append_rows(p.id, RowKind::samples, p.samples_k0,
-                        static_cast<long>(p.samples.size()) / p.sample_width, p.samples);
-  if (!p.history.empty())
-    store_->append_rows(p.id, RowKind::history, p.history_k0,
-                        static_cast<long>(p.history.size()) / p.history_width, p.history);
-  if (p.checkpoint.empty()) return;
-  store_->put_checkpoint(p.id, p.taken, p.checkpoint);
-  const StoredCheckpoint& keep = p.e->newest.k >= 0 ? p.e->newest : p.taken;
-  store_->prune(p.id, keep.k, keep.k - static_cast<long>(options_.max_samples), keep.history_from);
-}
-
-void Service::kept_progress(const Progress& p) {
-  Entry& e = *p.e;
-  e.kept_k = p.k;
-  if (!p.samples.empty())
-    e.rows_kept = p.samples_k0 + static_cast<long>(p.samples.size()) / p.sample_width;
-  if (!p.history.empty())
-    e.history_kept = p.history_k0 + static_cast<long>(p.history.size()) / p.history_width;
-  if (p.checkpoint.empty()) return;
-  e.previous = e.newest;
-  e.newest = p.taken;
-}
-
-void Service::keep_progress(const std::vector<std::shared_ptr<Entry>>& entries, bool final) {
-  if (!store_) return;
-  std::vector<Progress> moved;
-  for (const auto& e : entries) {
-    if (!e->kept || e->end_kept || !e->live || e->recovering) continue;
-    std::lock_guard lock(e->m);
-    if (auto p = progress_of(*e, final)) moved.push_back(std::move(*p));
-  }
-  if (moved.empty()) return;
-  std::lock_guard l(store_m_);
-  try {
-    store_->begin();  // one transaction, one disk sync, for every session
-    for (const Progress& p : moved) store_progress(p);
-    store_->commit();
-  } catch (const StoreError& ex) {
-    store_->rollback();
-    log::error("cannot store the steps reached", {{"error", ex.what()}});
-    return;  // the same rows are tried again next time
-  }
-  for (const Progress& p : moved) kept_progress(p);
-}
-
-bool Service::forget(const std::string& id) {
-  try {
-    std::lock_guard l(store_m_);
-    store_->delete_session(id);
-    return true;
-  } catch (const StoreError& ex) {
-    log::error("cannot delete a stored session", {{"session", id}, {"error", ex.what()}});
-    return false;
-  }
-}
 
 // ---- Recovery ---------------------------------------------------------------------------------
 
@@ -308,12 +158,12 @@ struct Service::Recovering {
 void Service::recover() {
   recovery_ = std::make_shared<Recovery>();
   Recovery& r = *recovery_;
-  const std::vector<StoredSession> stored = store_->load();
+  const std::vector<StoredSession> stored = store_.with([](StateStore& db) { return db.load(); });
   log_wal_damage(stored);
   for (const StoredSession& s : stored) {
     if (s.run && s.stored_state() == api::State::running) {
       // Its client's request ended with the old process: no one waits for this result.
-      if (forget(s.id)) log::info("unfinished run dropped", {{"session", s.id}});
+      if (store_.forget(s.id)) log::info("unfinished run dropped", {{"session", s.id}});
       ++r.dropped;
       continue;
     }
@@ -335,17 +185,17 @@ void Service::recover() {
       ++r.lost;
       continue;
     }
-    if (e->live) e->stepper = pick_stepper(*e->live);
-    sessions_[s.id] = e;
-    if (e->run) runs_.push_back(s.id);
-    if (rec) steppers_[e->stepper]->recovering.emplace_back(e, rec);
+    if (e->live) e->stepper = StepperPool::pick(*e->live, registry_.load(steppers_.size()));
+    registry_.restore(e);
+    if (rec) steppers_.later(e->stepper, [this, e, rec] { recover_next(e, *rec); });
   }
   if (r.pending == 0) log_recovered();
 }
 
 void Service::log_recovered() {
   const Recovery& r = *recovery_;
-  log::info("sessions recovered", {{"state_db", store_->path().string()},
+  const std::string path = store_.with([](StateStore& db) { return db.path().string(); });
+  log::info("sessions recovered", {{"state_db", path},
                                    {"sessions", r.running + r.ended},
                                    {"running", r.running},
                                    {"ended", r.ended},
@@ -359,7 +209,8 @@ void Service::log_recovered() {
 }
 
 void Service::log_wal_damage(const std::vector<StoredSession>& stored) {
-  const auto& d = store_->wal_damage();
+  const auto [d, wal_copy] = store_.with(
+      [](StateStore& db) { return std::make_pair(db.wal_damage(), db.wal_copy().string()); });
   if (!d) return;
   json sessions = json::array();
   for (const StoredSession& s : stored)
@@ -373,10 +224,10 @@ void Service::log_wal_damage(const std::vector<StoredSession>& stored) {
               {"lost_commits", d->lost_commits},
               {"unreadable_frames", d->unreadable},
               {"sessions", sessions},
-              {"wal_copy", store_->wal_copy().string()}});
+              {"wal_copy", wal_copy}});
 }
 
-std::shared_ptr<Service::Entry> Service::recover_ended(const StoredSession& s) {
+std::shared_ptr<Entry> Service::recover_ended(const StoredSession& s) {
   auto e = std::make_shared<Entry>();
   e->id = s.id;
   e->run = s.run;
@@ -442,9 +293,9 @@ json recovering_snapshot(const api::LiveSession& live, long target) {
 
 }  // namespace
 
-std::shared_ptr<Service::Entry> Service::recover_running(const StoredSession& s, Recovery& r,
-                                                         std::shared_ptr<Recovering>& rec) {
-  auto e = make_entry(s.id, json::parse(s.document), false);
+std::shared_ptr<Entry> Service::recover_running(const StoredSession& s, Recovery& r,
+                                                std::shared_ptr<Recovering>& rec) {
+  auto e = factory_.make_entry(s.id, json::parse(s.document), false);
   rec = std::make_shared<Recovering>(Recovering{s, plan(s, step_limit(e->live->scenario()))});
   e->recovering = true;
   {
@@ -456,18 +307,14 @@ std::shared_ptr<Service::Entry> Service::recover_running(const StoredSession& s,
   return e;
 }
 
-void Service::recover_next(Stepper& st) {
-  auto [e, rec] = std::move(st.recovering.front());
-  st.recovering.pop_front();
-  ++stepping_;  // campaign runners give way, as to a step
+void Service::recover_next(const std::shared_ptr<Entry>& e, Recovering& rec) {
   try {
-    bring_back(*e, *rec);
+    const StepperPool::Stepping busy(steppers_);  // campaign runners give way, as to a step
+    bring_back(*e, rec);
   } catch (const engine::Interrupted&) {
-    --stepping_;
     return;  // shutting down: left as stored, to be brought back at the next start
   }
-  --stepping_;
-  recovered(e, *rec);
+  recovered(e);
 }
 
 void Service::bring_back(Entry& e, Recovering& rec) {
@@ -475,11 +322,10 @@ void Service::bring_back(Entry& e, Recovering& rec) {
   Plan& p = rec.p;
   const std::size_t from = restore_newest(e, rec);
   long samples_end = 0, history_end = 0;  // what is stored: the rows after are written next
-  {
-    std::lock_guard l(store_m_);  // never under an entry's lock
-    samples_end = store_->rows_end(s.id, RowKind::samples);
-    history_end = store_->rows_end(s.id, RowKind::history);
-  }
+  store_.with([&](StateStore& db) {       // never under an entry's lock
+    samples_end = db.rows_end(s.id, RowKind::samples);
+    history_end = db.rows_end(s.id, RowKind::history);
+  });
   std::lock_guard lock(e.m);
   api::LiveSession& live = *e.live;
   const long k0 = live.k();
@@ -535,7 +381,7 @@ std::size_t Service::restore_newest(Entry& e, Recovering& rec) {
     log::warning("checkpoint not used: the session is replayed from an older one or the start",
                  {{"session", rec.s.id}, {"k", c.k}, {"error", why}});
     std::lock_guard lock(e.m);
-    e.live = make_live(rec.s.id, json::parse(rec.s.document), false);  // as it was made
+    e.live = factory_.make_live(rec.s.id, json::parse(rec.s.document), false);  // as it was made
   }
   return 0;
 }
@@ -549,14 +395,13 @@ bool Service::restore_from(Entry& e, const StoredSession& s, const StoredCheckpo
   std::vector<unsigned char> bytes;
   std::vector<double> samples, history;
   long samples_from = 0, history_from = 0;
-  {
-    std::lock_guard l(store_m_);
-    bytes = store_->read_checkpoint(s.id, c.k);
-    samples = store_->read_rows(s.id, RowKind::samples, c.k - window, c.k,
-                                static_cast<std::size_t>(live.sample_width()), samples_from);
-    history = store_->read_rows(s.id, RowKind::history, c.history_from, c.k,
-                                static_cast<std::size_t>(live.history_width()), history_from);
-  }
+  store_.with([&](StateStore& db) {
+    bytes = db.read_checkpoint(s.id, c.k);
+    samples = db.read_rows(s.id, RowKind::samples, c.k - window, c.k,
+                           static_cast<std::size_t>(live.sample_width()), samples_from);
+    history = db.read_rows(s.id, RowKind::history, c.history_from, c.k,
+                           static_cast<std::size_t>(live.history_width()), history_from);
+  });
   if (history_from != c.history_from) {
     why = "the engine's history it needs is not kept whole (from step " +
           std::to_string(history_from) + ", not " + std::to_string(c.history_from) + ")";
@@ -580,7 +425,7 @@ bool Service::restore_from(Entry& e, const StoredSession& s, const StoredCheckpo
 
 // Publishes a session brought back and, if it has ended, stores its end; the last one back
 // logs the totals.
-void Service::recovered(const std::shared_ptr<Entry>& e, Recovering&) {
+void Service::recovered(const std::shared_ptr<Entry>& e) {
   Recovery& r = *recovery_;
   settle(e, r);
   e->recovering = false;
@@ -590,11 +435,11 @@ void Service::recovered(const std::shared_ptr<Entry>& e, Recovering&) {
 
 // One that a damaged WAL took whole, its document read back from the dropped frames: shown
 // failed, with what was lost, and stored again.
-std::shared_ptr<Service::Entry> Service::recover_vanished(const StoredSession& s, Recovery& r) {
+std::shared_ptr<Entry> Service::recover_vanished(const StoredSession& s, Recovery& r) {
   if (json::parse(s.document, nullptr, false).is_discarded())
     throw std::runtime_error(std::string("it was ") + kAfterDamage +
                              ", and its document cannot be read back from there");
-  auto e = make_entry(s.id, json::parse(s.document), s.run);
+  auto e = factory_.make_entry(s.id, json::parse(s.document), s.run);
   Plan p;
   p.lose({{"what", "session"},
           {"reason", std::string("the session was ") + kAfterDamage +
@@ -607,10 +452,8 @@ std::shared_ptr<Service::Entry> Service::recover_vanished(const StoredSession& s
   log::error("session not recovered as stored",
              {{"session", s.id}, {"error", p.failure}, {"lost", p.lost}});
   e->live->fail("cannot be recovered after a restart: " + p.failure);
-  {
-    std::lock_guard l(store_m_);
-    store_->put_session(s.id, s.name, s.document, s.pace, s.created, s.run);
-  }
+  store_.with(
+      [&](StateStore& db) { db.put_session(s.id, s.name, s.document, s.pace, s.created, s.run); });
   {
     std::lock_guard l(r.m);
     ++r.damaged;
@@ -619,18 +462,18 @@ std::shared_ptr<Service::Entry> Service::recover_vanished(const StoredSession& s
 }
 
 // Publishes a recovered session's events from now on and, if it has ended, stores its end.
-std::shared_ptr<Service::Entry> Service::settle(const std::shared_ptr<Entry>& e, Recovery& r) {
-  std::optional<EndRecord> end;
+std::shared_ptr<Entry> Service::settle(const std::shared_ptr<Entry>& e, Recovery& r) {
+  std::optional<SessionStore::EndRecord> end;
   bool ended = false;
   {
     std::lock_guard lock(e->m);
-    watch(*e);
+    e->watch();
     const auto st = e->live->state();
     ended = st == api::State::finished || st == api::State::failed;
     e->kept = true;
-    if (ended) end = end_record(*e);
+    if (ended) end = SessionStore::end_record(*e);
   }
-  if (end) keep_end(*end);  // the store's lock is never taken under an entry's
+  if (end) store_.put_end(*end);  // the store's lock is never taken under an entry's
   std::lock_guard l(r.m);
   ++(ended ? r.ended : r.running);
   return e;

@@ -1,0 +1,176 @@
+// A session as the service holds it: its snapshot, its streams, its log lines, and how one is
+// made from a document.
+#include "server/entry.hpp"
+
+#include <algorithm>
+#include <cstdio>
+#include <random>
+
+#include "server/log.hpp"
+#include "server/service.hpp"
+
+namespace tubeguard::server {
+
+using nlohmann::json;
+
+std::string new_id() {
+  static std::mutex m;
+  static std::mt19937_64 rng{std::random_device{}()};
+  std::lock_guard lock(m);
+  char buf[17];
+  std::snprintf(buf, sizeof buf, "%016llx", static_cast<unsigned long long>(rng()));
+  return buf;
+}
+
+void Entry::remember(const std::string& key, long seq, std::size_t bound) {
+  if (key.empty() || !keys.emplace(key, seq).second) return;
+  key_order.push_back(key);
+  while (key_order.size() > bound) {
+    keys.erase(key_order.front());
+    key_order.pop_front();
+  }
+}
+
+void Entry::refresh() {
+  if (!live) return;
+  std::string s = text(live->describe());
+  const api::State st = live->state();
+  std::lock_guard lock(snap_m);
+  snapshot = std::move(s);
+  state = st;
+}
+
+std::string Entry::current_snapshot() {
+  std::lock_guard lock(snap_m);
+  return snapshot;
+}
+
+api::State Entry::current_state() {
+  std::lock_guard lock(snap_m);
+  return state;
+}
+
+bool Entry::unfinished() {
+  const api::State st = current_state();
+  return !ended && st != api::State::finished && st != api::State::failed;
+}
+
+namespace {
+
+std::string sse(const char* event, const json& data) {
+  return std::string("event: ") + event + "\ndata: " + text(data) + "\n\n";
+}
+
+void log_command(Entry& e, const json& data) {
+  const json& cmd = data["command"];
+  const json& answer = data["answer"];
+  const std::string name = cmd.value("cmd", "");
+  json f = {{"session", e.live->id()}, {"k", data["k"]}, {"t", data["t"]}};
+  if (name == "attack") {
+    f["attack"] = answer["id"];
+    f["channel"] = cmd.value("channel", json());
+    f["index"] = cmd.value("index", json(0));
+    f["profile"] = cmd.value("profile", json());
+    if (!answer["end"].is_null()) f["end"] = answer["end"];
+    log::info("attack started", f);
+  } else if (name == "stop_attack") {
+    f["attack"] = cmd["id"];
+    log::info("attack stopped", f);
+  } else if (name == "ack_alarm") {
+    e.alarm_logged = false;
+    f["acknowledged"] = answer["acknowledged"];
+    log::info("alarms acknowledged", f);
+  } else {
+    f["command"] = cmd;
+    log::write(name == "step" ? log::Level::debug : log::Level::info, "command", f);
+  }
+}
+
+// The session events worth a line (not samples); called on the stepper thread.
+void log_event(Entry& e, const char* event, const json& data) {
+  const std::string_view ev = event;
+  const std::string& id = e.live->id();
+  if (ev == "alarm") {
+    // CUSUM restarts after each alarm, so an attack raises one every few steps: the first of
+    // a burst is logged, the rest until the next ack_alarm are only counted (alarms, metrics).
+    if (e.alarm_logged) return;
+    e.alarm_logged = true;
+    log::warning(
+        "alarm raised",
+        {{"session", id}, {"k", data["k"]}, {"t", data["t"]}, {"statistic", data["statistic"]}});
+  } else if (ev == "command") {
+    log_command(e, data);
+  } else if (ev == "state") {
+    const std::string state = data.value("state", "");
+    if (state != "finished" && state != "failed") return;  // pause, resume: logged as commands
+    const json d = e.live->describe();
+    json f = {{"session", id}, {"k", data["k"]}, {"t", data["t"]}, {"alarms", d["alarms"]}};
+    if (state == "finished") {
+      log::info(e.run ? "run finished" : "session finished", f);
+    } else {
+      f["error"] = d.value("failure", "");
+      log::error(e.run ? "run failed" : "session failed", f);
+    }
+  }
+}
+
+}  // namespace
+
+void Entry::publish(const char* event, const json& data) {
+  std::lock_guard lock(subs_m);
+  std::erase_if(subs, [](auto& s) { return s.first->closed(); });
+  if (subs.empty()) return;
+  const bool sample = std::string_view(event) == "sample";
+  const long k = sample ? data["k"].get<long>() : 0;
+  std::string event_text;
+  for (auto& [stream, every] : subs) {
+    if (sample && k % every != 0) continue;
+    if (event_text.empty()) event_text = sse(event, data);
+    stream->push(event_text);
+  }
+}
+
+void Entry::close_streams() {
+  std::lock_guard lock(subs_m);
+  for (auto& s : subs) s.first->close();
+  subs.clear();
+}
+
+void Entry::watch() {
+  live->on_event = [this](const char* event, const json& data) {
+    publish(event, data);
+    log_event(*this, event, data);
+  };
+  refresh();
+}
+
+std::unique_ptr<api::LiveSession> SessionFactory::make_live(const std::string& id, const json& doc,
+                                                            bool run) const {
+  api::ParseOptions po;
+  po.require_duration = run;
+  po.allow_pace = !run;
+  po.max_horizon = options_.max_horizon;
+  if (run) po.max_work = options_.max_run_work;
+  api::Scenario scenario = api::parse_scenario(doc, po);
+  if (run) scenario.pace = {api::Pace::max, 0.0};
+  api::LiveOptions lo;
+  // A run keeps its samples (up to a bound), so that they can be fetched afterwards.
+  lo.max_samples = run ? std::clamp<std::size_t>(scenario.steps, 1, options_.max_run_samples)
+                       : options_.max_samples;
+  lo.solver_max_seconds = options_.solve_time_limit;
+  lo.solver_max_iter = options_.solve_iteration_limit;
+  auto live = std::make_unique<api::LiveSession>(id, std::move(scenario), now_ms, lo);
+  live->set_interrupt(&interrupt_);
+  return live;
+}
+
+std::shared_ptr<Entry> SessionFactory::make_entry(const std::string& id, const json& doc,
+                                                  bool run) const {
+  auto e = std::make_shared<Entry>();
+  e->id = id;
+  e->live = make_live(id, doc, run);
+  e->run = run;
+  return e;
+}
+
+}  // namespace tubeguard::server

@@ -1,0 +1,95 @@
+// One session as the service holds it: its LiveSession (touched only under `m`, and stepped only
+// by the stepper it is pinned to), the snapshot the I/O threads serve without waiting on a step,
+// its streams, the replies that wait on it and what the state database holds of it.
+#pragma once
+
+#include <atomic>
+#include <deque>
+#include <map>
+#include <memory>
+#include <mutex>
+#include <nlohmann/json.hpp>
+#include <optional>
+#include <string>
+#include <utility>
+#include <vector>
+
+#include "api/live.hpp"
+#include "server/http.hpp"
+#include "server/reply.hpp"
+#include "server/state.hpp"
+
+namespace tubeguard::server {
+
+struct ServiceOptions;
+
+// 16 hex digits, random: a session's (or a temporary folder's) id.
+std::string new_id();
+
+struct Entry {
+  std::string id;
+  int stepper = 0;  // the one that runs it, for its whole life
+  std::mutex m;     // guards live
+  std::unique_ptr<api::LiveSession> live;
+  double next_due = 0.0;
+  std::mutex snap_m;     // guards snapshot and state
+  std::string snapshot;  // describe(), refreshed after every step, read without waiting on m
+  api::State state = api::State::running;  // the snapshot's, so that no one parses it for it
+  std::mutex subs_m;
+  std::vector<std::pair<std::shared_ptr<EventStream>, long>> subs;  // stream, every
+  std::optional<Reply> run_reply;       // POST /v1/runs waits for the run to finish
+  std::optional<Responder> step_reply;  // a step command waits for its steps
+  bool run = false;                     // made by POST /v1/runs
+  bool alarm_logged = false;            // since the last ack_alarm: alarms come in bursts
+  bool kept = false;                    // in the state database
+  bool end_kept = false;                // its end too
+  long kept_k = 0;                      // the step reached, as last stored
+  // Being brought back after a start (Service::recover_next): not stepped or stored, and only
+  // its description is served (state "recovering").
+  std::atomic<bool> recovering{false};
+  // What the state database holds of it (the stepper's alone): samples and history rows up to
+  // these steps, and its last two checkpoints (k -1: none).
+  long rows_kept = 0, history_kept = 0;
+  StoredCheckpoint newest{-1, 0, 0}, previous{-1, 0, 0};
+  bool checkpoint_refused = false;  // one was too large: said once
+  // Idempotency-Key -> the seq of the command it applied, the newest `bound` of them (under m).
+  std::map<std::string, long> keys;
+  std::deque<std::string> key_order;
+  void remember(const std::string& key, long seq, std::size_t bound);
+  // A session that had ended before the server restarted comes back as it was shown then,
+  // without being run again: `live` is null, `snapshot` is its description, and its samples
+  // are not kept.
+  struct Ended {
+    nlohmann::json result, log;
+  };
+  std::unique_ptr<Ended> ended;
+
+  void refresh();
+  std::string current_snapshot();
+  api::State current_state();
+  bool finished() { return current_state() == api::State::finished; }
+  // Neither ended before a restart nor finished or failed: it holds its stepper.
+  bool unfinished();
+  void publish(const char* event, const nlohmann::json& data);  // to its streams
+  void close_streams();
+  // Publishes and logs its events from now on.
+  void watch();
+};
+
+// Makes sessions from scenario documents within the service's bounds: on an I/O thread for
+// POST /v1/sessions and /v1/runs, on the main thread and the steppers for recovery.
+class SessionFactory {
+ public:
+  SessionFactory(const ServiceOptions& options, const std::atomic<bool>& interrupt)
+      : options_(options), interrupt_(interrupt) {}
+  std::unique_ptr<api::LiveSession> make_live(const std::string& id, const nlohmann::json& doc,
+                                              bool run) const;
+  std::shared_ptr<Entry> make_entry(const std::string& id, const nlohmann::json& doc,
+                                    bool run) const;
+
+ private:
+  const ServiceOptions& options_;
+  const std::atomic<bool>& interrupt_;
+};
+
+}  // namespace tubeguard::server

@@ -1,0 +1,135 @@
+// The handlers of the route table, one class per topic, each made with references to only the
+// collaborators it uses; one member function per row (routes.cpp builds the table from them).
+// They answer through the Call (which counts each reply in the metrics); what they throw is
+// answered by the router as one error reply.
+#pragma once
+
+#include <atomic>
+#include <memory>
+#include <nlohmann/json.hpp>
+#include <optional>
+#include <string>
+
+#include "server/entry.hpp"
+#include "server/registry.hpp"
+#include "server/render_worker.hpp"
+#include "server/reply.hpp"
+#include "server/session_store.hpp"
+#include "server/stepper_pool.hpp"
+
+namespace tubeguard::server {
+
+class Campaigns;
+struct ServiceOptions;
+
+// GET /v1/health, /metrics and /v1/openapi.yaml (routes.cpp, metrics.cpp).
+class ServiceHandlers {
+ public:
+  ServiceHandlers(const SessionRegistry& registry, Metrics& metrics, int steppers,
+                  const std::atomic<std::size_t>& streams)
+      : registry_(registry), metrics_(metrics), steppers_(steppers), streams_(streams) {}
+  void health(Call& c);
+  void metrics(Call& c);
+  void openapi(Call& c);
+
+ private:
+  const SessionRegistry& registry_;
+  Metrics& metrics_;
+  int steppers_;
+  const std::atomic<std::size_t>& streams_;
+};
+
+// Sessions and runs: creating, listing, reading and deleting them, and their commands, which run
+// on the session's stepper between two steps (session_routes.cpp).
+class SessionHandlers {
+ public:
+  SessionHandlers(SessionRegistry& registry, StepperPool& steppers, SessionStore& store,
+                  const SessionFactory& factory, const ServiceOptions& options)
+      : registry_(registry),
+        steppers_(steppers),
+        store_(store),
+        factory_(factory),
+        options_(options) {}
+
+  // Service::create: with `run_reply`, a run to completion answered through it; `keep` false:
+  // not stored.
+  std::string create(const nlohmann::json& doc, std::optional<Reply> run_reply, bool keep);
+
+  void create_run(Call& c);
+  void list_sessions(Call& c);
+  void create_session(Call& c);
+  void get_session(Call& c);
+  void delete_session(Call& c);
+  void list_commands(Call& c);
+  void command(Call& c);
+  void result(Call& c);
+  void alarms(Call& c);
+
+ private:
+  using Round = SessionStore::Round;
+  // On the stepper. `key`: its Idempotency-Key, or empty.
+  void run_command(Round& round, const std::shared_ptr<Entry>& e, const nlohmann::json& cmd,
+                   const std::string& key, const Responder& reply);
+  void apply_command(Round& round, const std::shared_ptr<Entry>& e,
+                     std::unique_lock<std::mutex>& lock, const nlohmann::json& cmd,
+                     const std::string& key, const Responder& reply);
+  bool keep_command(Round& round, Entry& e, std::unique_lock<std::mutex>& lock,
+                    const nlohmann::json& answer, long k, const nlohmann::json& cmd,
+                    const std::string& key, const Responder& reply);
+  // Answers a command whose key applied one before with that one's answer, once committed;
+  // false if the key is not known. Under e->m.
+  static bool repeat(Round& round, const std::shared_ptr<Entry>& e, const nlohmann::json& cmd,
+                     const std::string& key, const Responder& reply);
+  void answer_on_commit(Round& round, const std::shared_ptr<Entry>& e, const Responder& reply,
+                        const nlohmann::json& answer, bool step);
+
+  SessionRegistry& registry_;
+  StepperPool& steppers_;
+  SessionStore& store_;
+  const SessionFactory& factory_;
+  const ServiceOptions& options_;
+};
+
+// GET /v1/sessions/{id}/stream (streams.cpp).
+class StreamHandlers {
+ public:
+  StreamHandlers(const ServiceOptions& options, std::shared_ptr<std::atomic<std::size_t>> open)
+      : options_(options), open_(std::move(open)) {}
+  void stream(Call& c);
+
+ private:
+  const ServiceOptions& options_;
+  // Open streams; shared with each stream's close callback, which may run after the service
+  // is gone (a connection outliving it at exit).
+  std::shared_ptr<std::atomic<std::size_t>> open_;
+};
+
+// What a session has produced: its samples, as JSON or CSV, and its plot (output_routes.cpp).
+class OutputHandlers {
+ public:
+  explicit OutputHandlers(RenderWorker& renderer) : renderer_(renderer) {}
+  void samples(Call& c);
+  void plot(Call& c);
+
+ private:
+  RenderWorker& renderer_;
+};
+
+// Campaigns: each a call into Campaigns, which runs them (campaign_routes.cpp).
+class CampaignHandlers {
+ public:
+  explicit CampaignHandlers(Campaigns& campaigns) : campaigns_(campaigns) {}
+  void list_campaigns(Call& c);
+  void create_campaign(Call& c);
+  void get_campaign(Call& c);
+  void delete_campaign(Call& c);
+  void campaign_runs_csv(Call& c);
+  void campaign_summary_csv(Call& c);
+  void campaign_summary_json(Call& c);
+  void campaign_figure(Call& c);
+
+ private:
+  Campaigns& campaigns_;
+};
+
+}  // namespace tubeguard::server

@@ -1,0 +1,78 @@
+#include "server/registry.hpp"
+
+#include <mutex>
+
+namespace tubeguard::server {
+
+std::shared_ptr<Entry> SessionRegistry::find(const std::string& id) const {
+  std::shared_lock lock(m_);
+  auto it = sessions_.find(id);
+  return it == sessions_.end() ? nullptr : it->second;
+}
+
+void SessionRegistry::make_room(const std::function<bool(const std::string&)>& forget) {
+  for (auto it = runs_.begin(); sessions_.size() >= max_sessions_ && it != runs_.end();) {
+    auto s = sessions_.find(*it);
+    const bool done = s == sessions_.end() || s->second->finished();
+    if (!done) {
+      ++it;
+      continue;
+    }
+    if (s != sessions_.end()) {
+      if (s->second->kept && !forget(*it)) break;  // it would come back: keep it
+      sessions_.erase(s);
+    }
+    it = runs_.erase(it);
+  }
+}
+
+std::vector<long> SessionRegistry::load_locked(int steppers) const {
+  std::vector<long> load(static_cast<std::size_t>(steppers), 0);
+  for (auto& [id, e] : sessions_)
+    if (e->unfinished()) ++load[static_cast<std::size_t>(e->stepper)];
+  return load;
+}
+
+std::vector<long> SessionRegistry::load(int steppers) const {
+  std::shared_lock lock(m_);
+  return load_locked(steppers);
+}
+
+void SessionRegistry::add(const std::shared_ptr<Entry>& e, int steppers,
+                          const std::function<bool(const std::string&)>& forget,
+                          const Admit& admit) {
+  std::unique_lock lock(m_);
+  make_room(forget);
+  if (sessions_.size() >= max_sessions_)
+    throw HttpError{429, "too_many_sessions",
+                    "at most " + std::to_string(max_sessions_) + " sessions", ""};
+  e->stepper = admit(load_locked(steppers));
+  sessions_[e->id] = e;
+  if (e->run) runs_.push_back(e->id);
+}
+
+void SessionRegistry::restore(const std::shared_ptr<Entry>& e) {
+  std::unique_lock lock(m_);
+  sessions_[e->id] = e;
+  if (e->run) runs_.push_back(e->id);
+}
+
+void SessionRegistry::erase(const std::string& id) {
+  std::unique_lock lock(m_);
+  sessions_.erase(id);
+}
+
+std::vector<std::shared_ptr<Entry>> SessionRegistry::entries(int stepper) const {
+  std::vector<std::shared_ptr<Entry>> out;
+  std::shared_lock lock(m_);
+  for (auto& [id, e] : sessions_)
+    if (stepper < 0 || e->stepper == stepper) out.push_back(e);
+  return out;
+}
+
+void SessionRegistry::each(const std::function<void(Entry&)>& f) const {
+  std::shared_lock lock(m_);
+  for (auto& [id, e] : sessions_) f(*e);
+}
+
+}  // namespace tubeguard::server

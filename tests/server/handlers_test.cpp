@@ -1,0 +1,202 @@
+// The route handlers in process, without sockets: each class made with the collaborators it
+// uses (a registry, a stepper pool, a store without a database, the metrics), driven through a
+// Call as the router gives one, and through the route table for what the table decides.
+#include <gtest/gtest.h>
+
+#include <chrono>
+#include <condition_variable>
+#include <filesystem>
+#include <memory>
+#include <mutex>
+#include <nlohmann/json.hpp>
+#include <optional>
+#include <string>
+
+#include "server/campaigns.hpp"
+#include "server/handlers.hpp"
+#include "server/log.hpp"
+#include "server/routes.hpp"
+#include "server/service.hpp"
+
+namespace tubeguard::server {
+namespace {
+
+using nlohmann::json;
+
+// The answer a Reply receives, from whichever thread sends it.
+struct Answer {
+  std::mutex m;
+  std::condition_variable cv;
+  std::optional<Response> response;
+
+  Reply reply() {
+    return [this](Response r) {
+      std::lock_guard lock(m);
+      response = std::move(r);
+      cv.notify_all();
+    };
+  }
+  // Waits for it (bounded, so that a lost reply fails the test instead of hanging it).
+  Response get() {
+    std::unique_lock lock(m);
+    cv.wait_for(lock, std::chrono::seconds(60), [this] { return response.has_value(); });
+    EXPECT_TRUE(response.has_value()) << "no reply came";
+    return response.value_or(Response{});
+  }
+};
+
+Request post(const std::string& path, const json& body) {
+  Request r;
+  r.method = "POST";
+  r.path = path;
+  r.content_type = "application/json";
+  r.body = body.dump();
+  return r;
+}
+
+// A manual-pace session on the default plant: it steps only when told.
+const json kManual = {{"name", "manual"}, {"pace", "manual"}};
+
+class HandlersTest : public ::testing::Test {
+ protected:
+  HandlersTest()
+      : registry_(options_.max_sessions),
+        store_(options_),
+        steppers_(1, registry_, store_, metrics_),
+        factory_(options_, steppers_.interrupt()),
+        sessions_(registry_, steppers_, store_, factory_, options_),
+        outputs_(renderer_),
+        service_(registry_, metrics_, steppers_.size(), streams_) {
+    log::configure(log::Format::text, log::Level::error);
+    steppers_.start();
+  }
+  ~HandlersTest() override {
+    steppers_.stop();
+    renderer_.stop();
+  }
+
+  // A Call as the router makes one for a matched row.
+  Call call(Request& req, Answer& a, const std::string& label) {
+    Call c{req, a.reply(), metrics_};
+    c.label = label;
+    return c;
+  }
+  std::shared_ptr<Entry> created(Answer& a) {
+    const Response r = a.get();
+    EXPECT_EQ(r.status, 201) << r.body;
+    return registry_.find(json::parse(r.body).value("id", ""));
+  }
+
+  ServiceOptions options_;
+  Metrics metrics_;
+  SessionRegistry registry_;
+  SessionStore store_;
+  StepperPool steppers_;
+  SessionFactory factory_;
+  RenderWorker renderer_;
+  std::atomic<std::size_t> streams_{0};
+  SessionHandlers sessions_;
+  OutputHandlers outputs_;
+  ServiceHandlers service_;
+};
+
+TEST_F(HandlersTest, ACreatedSessionStepsOnCommandAndServesItsSamples) {
+  Request create = post("/v1/sessions", kManual);
+  Answer made;
+  Call c = call(create, made, "/v1/sessions");
+  sessions_.create_session(c);
+  const auto e = created(made);
+  ASSERT_TRUE(e);
+  EXPECT_EQ(e->current_state(), api::State::running);
+
+  Request step = post("/v1/sessions/" + e->id + "/commands", {{"cmd", "step"}, {"n", 5}});
+  Answer stepped;
+  Call s = call(step, stepped, "/v1/sessions/{id}/commands");
+  s.entry = e;
+  s.session = e->id;
+  sessions_.command(s);
+  const Response answer = stepped.get();
+  EXPECT_EQ(answer.status, 200) << answer.body;
+  EXPECT_EQ(json::parse(answer.body).value("k_end", -1L), 5) << answer.body;
+
+  Request read;
+  read.method = "GET";
+  Answer samples;
+  Call r = call(read, samples, "/v1/sessions/{id}/samples");
+  r.entry = e;
+  r.query = {{"format", "json"}};
+  outputs_.samples(r);
+  const json body = json::parse(samples.get().body);
+  ASSERT_TRUE(body.contains("samples")) << body.dump();
+  ASSERT_EQ(body["samples"].size(), 5u) << body.dump();
+  EXPECT_EQ(body["samples"][0]["k"], 0);
+  EXPECT_EQ(body["samples"][4]["k"], 4);
+}
+
+TEST_F(HandlersTest, ABadDocumentIsRefusedNamingItsField) {
+  Request create = post("/v1/sessions",
+                        {{"name", "bad"}, {"pace", "manual"}, {"controller", {{"horizon", -3}}}});
+  Answer a;
+  Call c = call(create, a, "/v1/sessions");
+  try {
+    sessions_.create_session(c);
+    ADD_FAILURE() << "created";
+  } catch (...) {
+    const HttpError e = http_error(std::current_exception());
+    EXPECT_EQ(e.status, 422);
+    EXPECT_EQ(e.path, "controller.horizon") << e.message;
+  }
+  EXPECT_EQ(registry_.entries().size(), 0u);
+}
+
+TEST_F(HandlersTest, TheRouteTableAnswers404And4xxWithTheFieldAndCountsEachReply) {
+  StreamHandlers streams(options_, std::make_shared<std::atomic<std::size_t>>(0));
+  const auto dir = std::filesystem::temp_directory_path() / ("tubeguard-handlers-" + new_id());
+  Campaigns held(dir, CampaignLimits{}, api::ParseOptions{}, [] { return false; });
+  CampaignHandlers campaigns(held);
+  const Router router(route_table(service_, sessions_, streams, outputs_, campaigns), "", registry_,
+                      metrics_);
+
+  Request missing;
+  missing.method = "GET";
+  missing.path = "/v1/sessions/0123456789abcdef";
+  Answer a404;
+  router.handle(missing, a404.reply());
+  const Response r404 = a404.get();
+  EXPECT_EQ(r404.status, 404);
+  EXPECT_EQ(json::parse(r404.body)["error"]["path"], "id") << r404.body;
+
+  Request bad = post("/v1/sessions",
+                     {{"name", "bad"}, {"pace", "manual"}, {"controller", {{"horizon", 1.5}}}});
+  Answer a422;
+  router.handle(bad, a422.reply());
+  const Response r422 = a422.get();
+  EXPECT_EQ(r422.status, 422) << r422.body;
+  EXPECT_EQ(json::parse(r422.body)["error"]["path"], "controller.horizon") << r422.body;
+
+  Request good = post("/v1/sessions", kManual);
+  Answer a201;
+  router.handle(good, a201.reply());
+  EXPECT_EQ(a201.get().status, 201);
+
+  EXPECT_EQ(metrics_.requests("/v1/sessions/{id}", 404), 1);
+  EXPECT_EQ(metrics_.requests("/v1/sessions", 422), 1);
+  EXPECT_EQ(metrics_.requests("/v1/sessions", 201), 1);
+
+  Request scrape;
+  scrape.method = "GET";
+  scrape.path = "/metrics";
+  Answer text;
+  router.handle(scrape, text.reply());
+  const std::string m = text.get().body;
+  EXPECT_NE(m.find("tubeguard_http_requests_total{route=\"/v1/sessions\",status=\"201\"} 1\n"),
+            std::string::npos)
+      << m;
+  EXPECT_NE(m.find("tubeguard_sessions{state=\"running\"} 1\n"), std::string::npos) << m;
+  EXPECT_EQ(metrics_.requests("/metrics", 200), 1) << "counted once sent";
+  held.stop();
+  std::filesystem::remove_all(dir);
+}
+
+}  // namespace
+}  // namespace tubeguard::server
