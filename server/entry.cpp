@@ -144,8 +144,7 @@ void Entry::watch() {
   refresh();
 }
 
-std::unique_ptr<api::LiveSession> SessionFactory::make_live(const std::string& id, const json& doc,
-                                                            bool run) const {
+api::Scenario SessionFactory::scenario(const json& doc, bool run) const {
   api::ParseOptions po;
   po.require_duration = run;
   po.allow_pace = !run;
@@ -153,6 +152,12 @@ std::unique_ptr<api::LiveSession> SessionFactory::make_live(const std::string& i
   if (run) po.max_work = options_.max_run_work;
   api::Scenario scenario = api::parse_scenario(doc, po);
   if (run) scenario.pace = {api::Pace::max, 0.0};
+  return scenario;
+}
+
+std::unique_ptr<api::LiveSession> SessionFactory::make_live(const std::string& id,
+                                                            api::Scenario scenario,
+                                                            bool run) const {
   api::LiveOptions lo;
   // A run keeps its samples (up to a bound), so that they can be fetched afterwards.
   lo.max_samples = run ? std::clamp<std::size_t>(scenario.steps, 1, options_.max_run_samples)

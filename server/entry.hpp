@@ -76,14 +76,23 @@ struct Entry {
   void watch();
 };
 
-// Makes sessions from scenario documents within the service's bounds: on an I/O thread for
-// POST /v1/sessions and /v1/runs, on the main thread and the steppers for recovery.
+// Makes sessions from scenario documents within the service's bounds: the document is checked on
+// the I/O thread that received it, the session made on its stepper (on the main thread and the
+// steppers for recovery).
 class SessionFactory {
  public:
   SessionFactory(const ServiceOptions& options, const std::atomic<bool>& interrupt)
       : options_(options), interrupt_(interrupt) {}
-  std::unique_ptr<api::LiveSession> make_live(const std::string& id, const nlohmann::json& doc,
+  // The document checked (api::ScenarioError naming its field), on the thread that received it.
+  api::Scenario scenario(const nlohmann::json& doc, bool run) const;
+  // The session itself, with its controller's Ipopt objects: on a stepper (or, at start, the
+  // main thread), never on an I/O thread.
+  std::unique_ptr<api::LiveSession> make_live(const std::string& id, api::Scenario scenario,
                                               bool run) const;
+  std::unique_ptr<api::LiveSession> make_live(const std::string& id, const nlohmann::json& doc,
+                                              bool run) const {
+    return make_live(id, scenario(doc, run), run);
+  }
   std::shared_ptr<Entry> make_entry(const std::string& id, const nlohmann::json& doc,
                                     bool run) const;
 

@@ -5,6 +5,8 @@
 #pragma once
 
 #include <atomic>
+#include <exception>
+#include <functional>
 #include <memory>
 #include <nlohmann/json.hpp>
 #include <optional>
@@ -51,9 +53,16 @@ class SessionHandlers {
         factory_(factory),
         options_(options) {}
 
-  // Service::create: with `run_reply`, a run to completion answered through it; `keep` false:
-  // not stored.
-  std::string create(const nlohmann::json& doc, std::optional<Reply> run_reply, bool keep);
+  // Checks the document here (what is wrong with it thrown, as api::ScenarioError) and makes the
+  // session on the stepper it goes to: its LiveSession (and the controller's Ipopt objects), its
+  // place in the registry (429 when full) and its row, in that stepper's round. `made` gets it
+  // once it is in the registry and its row committed; `failed` what went wrong after this
+  // returned. With `run_reply`, a run to completion answered through it; `keep` false: not
+  // stored.
+  using Made = std::function<void(const std::shared_ptr<Entry>& e)>;
+  using Failed = std::function<void(const std::exception_ptr& error)>;
+  void create(const nlohmann::json& doc, std::optional<Reply> run_reply, bool keep, Made made,
+              Failed failed);
 
   void create_run(Call& c);
   void list_sessions(Call& c);
@@ -67,6 +76,10 @@ class SessionHandlers {
 
  private:
   using Round = SessionStore::Round;
+  // On the stepper: the rest of create().
+  void make(Round& round, const std::string& id, int stepper, api::Scenario scenario,
+            const nlohmann::json& doc, std::optional<Reply> run_reply, bool keep, const Made& made,
+            const Failed& failed);
   // On the stepper. `key`: its Idempotency-Key, or empty.
   void run_command(Round& round, const std::shared_ptr<Entry>& e, const nlohmann::json& cmd,
                    const std::string& key, const Responder& reply);

@@ -185,7 +185,7 @@ void Service::recover() {
       ++r.lost;
       continue;
     }
-    if (e->live) e->stepper = StepperPool::pick(*e->live, registry_.load(steppers_.size()));
+    if (e->live) e->stepper = steppers_.pick(e->live->scenario(), registry_.load(steppers_.size()));
     registry_.restore(e);
     if (rec) steppers_.later(e->stepper, [this, e, rec] { recover_next(e, *rec); });
   }

@@ -76,4 +76,17 @@ void Responder::error(int status, const char* code, const std::string& message,
 
 void Responder::error(const HttpError& e) const { error(e.status, e.code, e.message, e.path); }
 
+void Responder::fail(const std::exception_ptr& thrown) const {
+  const HttpError e = http_error(thrown);
+  Responder with_headers = *this;
+  with_headers.reply_ = [reply = reply_, headers = e.headers,
+                         close = e.status >= 500 &&
+                                 std::string_view(e.code) == "internal"](Response r) {
+    for (auto& h : headers) r.headers.push_back(h);
+    r.close = close;
+    reply(std::move(r));
+  };
+  with_headers.error(e.status, e.code, echo(e.message), e.path.empty() ? "" : echo(e.path));
+}
+
 }  // namespace tubeguard::server

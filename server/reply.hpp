@@ -53,6 +53,9 @@ class Responder {
   void error(int status, const char* code, const std::string& message,
              const std::string& path = "") const;
   void error(const HttpError& e) const;
+  // What was thrown while answering, as one error reply: its headers, the client text in it
+  // quoted back bounded, and a 500 of the server's own on a connection that is then closed.
+  void fail(const std::exception_ptr& thrown) const;
   const std::string& label() const { return label_; }
 
  private:

@@ -126,16 +126,7 @@ void Router::handle(Request req, Reply reply) const {
     route(call);
   } catch (...) {
     if (state->sent) return;
-    const HttpError e = http_error(std::current_exception());
-    Reply with_headers = [once, headers = e.headers,
-                          close = e.status >= 500 &&
-                                  std::string_view(e.code) == "internal"](Response r) {
-      for (auto& h : headers) r.headers.push_back(h);
-      r.close = close;
-      once(std::move(r));
-    };
-    Responder(with_headers, metrics_, call.label, call.session)
-        .error(e.status, e.code, echo(e.message), e.path.empty() ? "" : echo(e.path));
+    Responder(once, metrics_, call.label, call.session).fail(std::current_exception());
   }
 }
 

@@ -2,6 +2,7 @@
 #include "server/service.hpp"
 
 #include <algorithm>
+#include <future>
 #include <thread>
 
 #include "server/log.hpp"
@@ -53,6 +54,16 @@ Service::Service(ServiceOptions options)
 }
 
 Service::~Service() { shutdown(); }
+
+std::string Service::create(const nlohmann::json& doc, std::optional<Reply> run_reply, bool keep) {
+  auto made = std::make_shared<std::promise<std::string>>();
+  std::future<std::string> id = made->get_future();
+  sessions_->create(
+      doc, std::move(run_reply), keep,
+      [made](const std::shared_ptr<Entry>& e) { made->set_value(e->id); },
+      [made](const std::exception_ptr& error) { made->set_exception(error); });
+  return id.get();  // a task dropped at shutdown breaks the promise
+}
 
 void Service::shutdown() {
   std::call_once(shut_down_, [this] { stop(); });

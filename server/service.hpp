@@ -1,7 +1,7 @@
 // The detection service: a registry of live sessions, a pool of stepper threads that run every
 // engine solve, and the /v1 routes. Each session is pinned to one stepper for its life, so its
-// steps and commands run in one order on one thread, as in a solo run; the I/O threads parse,
-// make sessions from their documents, look up and serialize.
+// steps and commands run in one order on one thread, as in a solo run, and it is made there too;
+// the I/O threads only parse, check documents, look up and serialize.
 #pragma once
 
 #include <atomic>
@@ -77,13 +77,12 @@ class Service {
   ~Service();
 
   void handle(Request req, Reply reply) { router_->handle(std::move(req), std::move(reply)); }
-  // Creates a session from a scenario document (as POST /v1/sessions) and returns its id; with
-  // `run_reply`, a run to completion at full speed (POST /v1/runs) answered through it. With
-  // `keep` false it is not stored (the demo: every start makes its own).
+  // Creates a session from a scenario document (as POST /v1/sessions) and returns its id once
+  // its stepper has made it (throws what the request would be answered with); with `run_reply`,
+  // a run to completion at full speed (POST /v1/runs) answered through it. With `keep` false it
+  // is not stored (the demo: every start makes its own). Not from an I/O thread: it waits.
   std::string create(const nlohmann::json& doc, std::optional<Reply> run_reply = std::nullopt,
-                     bool keep = true) {
-    return sessions_->create(doc, std::move(run_reply), keep);
-  }
+                     bool keep = true);
   // Finishes the current steps, closes every stream and stops the steppers.
   void shutdown();
   int steppers() const { return steppers_.size(); }

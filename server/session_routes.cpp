@@ -8,29 +8,62 @@ namespace tubeguard::server {
 
 using nlohmann::json;
 
-std::string SessionHandlers::create(const json& doc, std::optional<Reply> run_reply, bool keep) {
+void SessionHandlers::create(const json& doc, std::optional<Reply> run_reply, bool keep, Made made,
+                             Failed failed) {
   const bool run = run_reply.has_value();
-  std::string id = new_id();
-  auto e = factory_.make_entry(id, doc, run);
+  auto scenario = std::make_shared<api::Scenario>(factory_.scenario(doc, run));
+  const int stepper = steppers_.pick(*scenario, registry_.load(steppers_.size()));
+  steppers_.making(stepper, 1);
+  steppers_.post(stepper, [this, id = new_id(), stepper, scenario, doc, run_reply, keep,
+                           made = std::move(made), failed = std::move(failed)](Round& round) {
+    steppers_.making(stepper, -1);
+    try {
+      make(round, id, stepper, std::move(*scenario), doc, run_reply, keep, made, failed);
+    } catch (...) {
+      failed(std::current_exception());
+    }
+  });
+}
+
+void SessionHandlers::make(Round& round, const std::string& id, int stepper, api::Scenario scenario,
+                           const json& doc, std::optional<Reply> run_reply, bool keep,
+                           const Made& made, const Failed& failed) {
+  const bool run = run_reply.has_value();
+  auto e = std::make_shared<Entry>();
+  e->id = id;
+  e->run = run;
+  e->live = factory_.make_live(id, std::move(scenario), run);
   e->watch();
   e->run_reply = std::move(run_reply);
+  // In the round, which holds the store: a run evicted to make room is forgotten through it.
   registry_.add(
-      e, steppers_.size(), [this](const std::string& gone) { return store_.forget(gone); },
-      [&](const std::vector<long>& load) {
-        // Logged before the stepper can see it, so that this line comes before its events.
+      e, steppers_.size(), [&round](const std::string& gone) { return round.forget(gone); },
+      [&](const std::vector<long>&) {
+        // Logged before the stepper steps it, so that this line comes before its events.
         json fields = {{"session", id}, {"name", e->live->scenario().name}};
         if (!run) fields["pace"] = api::pace_json(e->live->pace());
         if (e->live->scenario().steps > 0) fields["steps"] = e->live->scenario().steps;
-        if (store_ && keep) store_.put_session(*e, doc, run);
+        if (store_ && keep) round.put_session(*e, doc, run);
         log::info(run ? "run started" : "session created", fields);
-        return StepperPool::pick(*e->live, load);
+        return stepper;
       });
-  steppers_.post(*e, [](Round&) {});  // wake its stepper
-  return id;
+  if (!e->kept) return made(e);
+  // Answered once it would come back after a crash.
+  round.on_commit([made, e] { made(e); },
+                  [this, e, failed](const std::string& why) {
+                    log::error("cannot store a session", {{"session", e->id}, {"error", why}});
+                    registry_.erase(e->id);
+                    e->close_streams();
+                    failed(std::make_exception_ptr(
+                        HttpError{503, "unavailable", "the session could not be stored", ""}));
+                  });
 }
 
 void SessionHandlers::create_run(Call& c) {
-  create(parse_body(c.req), c.reply, true);  // the stepper answers when the last step is done
+  // The stepper answers when the last step is done.
+  create(
+      parse_body(c.req), c.reply, true, [](const std::shared_ptr<Entry>&) {},
+      [reply = c.responder()](const std::exception_ptr& error) { reply.fail(error); });
 }
 
 void SessionHandlers::list_sessions(Call& c) {
@@ -48,13 +81,16 @@ void SessionHandlers::list_sessions(Call& c) {
 }
 
 void SessionHandlers::create_session(Call& c) {
-  const std::string id = create(parse_body(c.req), std::nullopt, true);
-  auto e = registry_.find(id);
-  Response r;
-  r.status = 201;
-  r.body = e ? e->current_snapshot() : text({{"id", id}});  // already deleted by another client
-  r.headers.push_back({"Location", "/v1/sessions/" + id});
-  c.send(std::move(r));
+  create(
+      parse_body(c.req), std::nullopt, true,
+      [reply = c.responder()](const std::shared_ptr<Entry>& e) {
+        Response r;
+        r.status = 201;
+        r.body = e->current_snapshot();
+        r.headers.push_back({"Location", "/v1/sessions/" + e->id});
+        reply.send(std::move(r));
+      },
+      [reply = c.responder()](const std::exception_ptr& error) { reply.fail(error); });
 }
 
 void SessionHandlers::get_session(Call& c) {

@@ -26,12 +26,16 @@ SessionStore::SessionStore(const ServiceOptions& options) : options_(options) {
 }
 
 void SessionStore::put_session(Entry& e, const json& doc, bool run) {
+  std::lock_guard l(m_);
+  put_session_locked(e, doc, run);
+}
+
+void SessionStore::put_session_locked(Entry& e, const json& doc, bool run) {
   // Stored before anyone can see it: its commands are stored after it, and its creation is
   // answered only once it would come back after a crash.
   const double created =
       std::chrono::duration<double>(std::chrono::system_clock::now().time_since_epoch()).count();
   try {
-    std::lock_guard l(m_);
     db_->put_session(e.id, e.live->scenario().name, text(doc), text(api::pace_json(e.live->pace())),
                      created, run);
   } catch (const StoreError& ex) {
@@ -68,8 +72,12 @@ void SessionStore::put_end(const EndRecord& r) {
 }
 
 bool SessionStore::forget(const std::string& id) {
+  std::lock_guard l(m_);
+  return forget_locked(id);
+}
+
+bool SessionStore::forget_locked(const std::string& id) {
   try {
-    std::lock_guard l(m_);
     db_->delete_session(id);
     return true;
   } catch (const StoreError& ex) {
@@ -99,6 +107,15 @@ void SessionStore::Round::append_command(const Entry& e, long seq, long k, const
 void SessionStore::Round::put_end(const EndRecord& r) {
   if (open_) return store_.put_end_locked(r);
   store_.put_end(r);
+}
+
+void SessionStore::Round::put_session(Entry& e, const json& doc, bool run) {
+  if (open_) return store_.put_session_locked(e, doc, run);
+  store_.put_session(e, doc, run);
+}
+
+bool SessionStore::Round::forget(const std::string& id) {
+  return open_ ? store_.forget_locked(id) : store_.forget(id);
 }
 
 void SessionStore::Round::on_commit(std::function<void()> answer,

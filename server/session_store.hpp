@@ -1,7 +1,8 @@
 // The service's side of the state database (state.hpp): one StateStore under a plain mutex,
 // what the service stores as sessions change, and the round transaction a stepper holds over
-// one round of commands. Locks: the registry's may be held when this one is taken, an entry's
-// never (a session's end is read under its lock and stored after).
+// one round of its tasks. Locks: this one is the outermost (a round makes sessions, which takes
+// the registry's, and applies commands, which take their entries'); it is never taken under the
+// registry's or an entry's (a session's end is read under its lock and stored after).
 #pragma once
 
 #include <functional>
@@ -64,6 +65,8 @@ class SessionStore {
     void append_command(const Entry& e, long seq, long k, const nlohmann::json& cmd,
                         const std::string& key);
     void put_end(const EndRecord& r);
+    void put_session(Entry& e, const nlohmann::json& doc, bool run);  // as SessionStore's
+    bool forget(const std::string& id);
     void on_commit(std::function<void()> answer, std::function<void(const std::string&)> refuse);
     // Commits, lets the store go, then answers (or refuses) what waited on the commit.
     void finish();
@@ -85,6 +88,8 @@ class SessionStore {
   void store_progress(const Progress& p);
   static void kept_progress(const Progress& p);
   void put_end_locked(const EndRecord& r);
+  void put_session_locked(Entry& e, const nlohmann::json& doc, bool run);
+  bool forget_locked(const std::string& id);
 
   const ServiceOptions& options_;
   std::mutex m_;

@@ -38,8 +38,8 @@ void StepperPool::stop() {
   });
 }
 
-void StepperPool::post(const Entry& e, Task task) {
-  Stepper& st = *steppers_[static_cast<std::size_t>(e.stepper)];
+void StepperPool::post(int stepper, Task task) {
+  Stepper& st = *steppers_[static_cast<std::size_t>(stepper)];
   {
     std::lock_guard lock(st.m);
     st.tasks.push_back(std::move(task));
@@ -51,8 +51,9 @@ void StepperPool::later(int stepper, std::function<void()> work) {
   steppers_[static_cast<std::size_t>(stepper)]->later.push_back(std::move(work));
 }
 
-int StepperPool::pick(const api::LiveSession& live, const std::vector<long>& load) {
-  if (live.scenario().run.controller.solver.process_exclusive()) return 0;
+int StepperPool::pick(const api::Scenario& scenario, std::vector<long> load) const {
+  if (scenario.run.controller.solver.process_exclusive()) return 0;
+  for (std::size_t i = 0; i < load.size(); ++i) load[i] += steppers_[i]->making.load();
   return static_cast<int>(std::min_element(load.begin(), load.end()) - load.begin());
 }
 

@@ -35,14 +35,17 @@ class StepperPool {
   const std::atomic<bool>& interrupt() const { return interrupt_; }
   bool stopping() const { return stopping_; }
 
-  void post(const Entry& e, Task task);
+  void post(const Entry& e, Task task) { post(e.stepper, std::move(task)); }
+  void post(int stepper, Task task);
   // Work of one stepper's, one a round before its sessions' steps (bringing a session back
   // after a start), given before start().
   void later(int stepper, std::function<void()> work);
-  // The stepper a new session goes to: the one with the fewest unfinished sessions (`load`), ties
-  // to the first. MUMPS (Ipopt's interface to it) is not thread-safe, so every session that asks
-  // for it goes to the first.
-  static int pick(const api::LiveSession& live, const std::vector<long>& load);
+  // The stepper a new session goes to: the one with the fewest unfinished sessions (`load`, and
+  // those being made there), ties to the first. MUMPS (Ipopt's interface to it) is not
+  // thread-safe, so every session that asks for it goes to the first.
+  int pick(const api::Scenario& scenario, std::vector<long> load) const;
+  // A session posted to `stepper` to be made there counts toward its load until it is made.
+  void making(int stepper, long n) { steppers_[static_cast<std::size_t>(stepper)]->making += n; }
   // Steppers stepping a session right now: campaign threads wait while any is.
   bool busy() const { return stepping_.load() > 0; }
   // Counts as stepping while it lives (a session being brought back, too).
@@ -65,6 +68,7 @@ class StepperPool {
     std::deque<Task> tasks;
     double progress_kept = 0.0;               // when the steps reached were last stored (its own)
     std::deque<std::function<void()>> later;  // its own once it runs
+    std::atomic<long> making{0};
     std::thread thread;
   };
 
