@@ -11,6 +11,7 @@
 #include <nlohmann/json.hpp>
 #include <optional>
 #include <string>
+#include <utility>
 
 #include "server/campaigns.hpp"
 #include "server/handlers.hpp"
@@ -59,8 +60,9 @@ const json kManual = {{"name", "manual"}, {"pace", "manual"}};
 
 class HandlersTest : public ::testing::Test {
  protected:
-  HandlersTest()
-      : registry_(options_.max_sessions),
+  explicit HandlersTest(ServiceOptions options = {})
+      : options_(std::move(options)),
+        registry_(options_.max_sessions),
         store_(options_),
         steppers_(1, registry_, store_, metrics_),
         factory_(options_, steppers_.interrupt()),
@@ -131,6 +133,53 @@ TEST_F(HandlersTest, ACreatedSessionStepsOnCommandAndServesItsSamples) {
   ASSERT_EQ(body["samples"].size(), 5u) << body.dump();
   EXPECT_EQ(body["samples"][0]["k"], 0);
   EXPECT_EQ(body["samples"][4]["k"], 4);
+}
+
+// With a state folder: the session and its commands are stored in their stepper's round and
+// answered once it has committed.
+class StoredHandlersTest : public HandlersTest {
+ protected:
+  StoredHandlersTest() : HandlersTest(in(folder())) {}
+  ~StoredHandlersTest() override {
+    steppers_.stop();
+    std::filesystem::remove_all(folder());
+  }
+  static std::filesystem::path folder() {
+    static const auto dir =
+        std::filesystem::temp_directory_path() / ("tubeguard-handlers-state-" + new_id());
+    return dir;
+  }
+  static ServiceOptions in(const std::filesystem::path& dir) {
+    ServiceOptions o;
+    o.state_dir = dir.string();
+    return o;
+  }
+};
+
+TEST_F(StoredHandlersTest, ASessionAndItsCommandAreStoredBeforeTheyAreAnswered) {
+  Request create = post("/v1/sessions", kManual);
+  Answer made;
+  Call c = call(create, made, "/v1/sessions");
+  sessions_.create_session(c);
+  const auto e = created(made);
+  ASSERT_TRUE(e);
+  EXPECT_TRUE(e->kept);
+
+  Request pause = post("/v1/sessions/" + e->id + "/commands", {{"cmd", "pause"}});
+  Answer paused;
+  Call p = call(pause, paused, "/v1/sessions/{id}/commands");
+  p.entry = e;
+  p.session = e->id;
+  sessions_.command(p);
+  EXPECT_EQ(paused.get().status, 200);
+
+  const auto stored = store_.with([](StateStore& db) { return db.load(); });
+  ASSERT_EQ(stored.size(), 1u);
+  EXPECT_EQ(stored[0].id, e->id);
+  ASSERT_EQ(stored[0].commands.size(), 1u);
+  EXPECT_EQ(json::parse(stored[0].commands[0].command), json({{"cmd", "pause"}}));
+  EXPECT_EQ(metrics_.requests("/v1/sessions", 201), 1);
+  EXPECT_EQ(metrics_.requests("/v1/sessions/{id}/commands", 200), 1);
 }
 
 TEST_F(HandlersTest, ABadDocumentIsRefusedNamingItsField) {
