@@ -14,15 +14,16 @@ void SessionHandlers::create(const json& doc, std::optional<Reply> run_reply, bo
   auto scenario = std::make_shared<api::Scenario>(factory_.scenario(doc, run));
   const int stepper = steppers_.pick(*scenario, registry_.load(steppers_.size()));
   steppers_.making(stepper, 1);
-  steppers_.post(stepper, [this, id = new_id(), stepper, scenario, doc, run_reply, keep,
-                           made = std::move(made), failed = std::move(failed)](Round& round) {
-    steppers_.making(stepper, -1);
-    try {
-      make(round, id, stepper, std::move(*scenario), doc, run_reply, keep, made, failed);
-    } catch (...) {
-      failed(std::current_exception());
-    }
-  });
+  steppers_.post(
+      stepper, [this, id = new_id(), stepper, scenario, doc, run_reply = std::move(run_reply), keep,
+                made = std::move(made), failed = std::move(failed)](Round& round) {
+        steppers_.making(stepper, -1);
+        try {
+          make(round, id, stepper, std::move(*scenario), doc, run_reply, keep, made, failed);
+        } catch (...) {
+          failed(std::current_exception());
+        }
+      });
 }
 
 void SessionHandlers::make(Round& round, const std::string& id, int stepper, api::Scenario scenario,
