@@ -17,7 +17,7 @@
 
 #include "server/http.hpp"
 #include "server/log.hpp"
-#include "server/service.hpp"
+#include "server/service_options.hpp"
 
 namespace tubeguard::app {
 

@@ -7,7 +7,7 @@
 #include <random>
 
 #include "server/log.hpp"
-#include "server/service.hpp"
+#include "server/service_options.hpp"
 
 namespace tubeguard::server {
 

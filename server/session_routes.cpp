@@ -2,7 +2,7 @@
 // commands, which run on the session's stepper between two steps.
 #include "server/handlers.hpp"
 #include "server/log.hpp"
-#include "server/service.hpp"
+#include "server/service_options.hpp"
 
 namespace tubeguard::server {
 

@@ -5,7 +5,7 @@
 #include <chrono>
 
 #include "server/log.hpp"
-#include "server/service.hpp"
+#include "server/service_options.hpp"
 
 namespace tubeguard::server {
 

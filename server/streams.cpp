@@ -2,7 +2,7 @@
 #include <algorithm>
 
 #include "server/handlers.hpp"
-#include "server/service.hpp"
+#include "server/service_options.hpp"
 
 namespace tubeguard::server {
 
