@@ -8,53 +8,83 @@
 
 #include "api/paths.hpp"
 #include "api/version.hpp"
+#include "server/handlers.hpp"
 #include "server/openapi.hpp"
-#include "server/service.hpp"
-#include "server/service_parts.hpp"
+#include "server/routes.hpp"
 #include "server/uri.hpp"
 
 namespace tubeguard::server {
 
-using nlohmann::json;
 namespace paths = api::paths;
 
-const Service::Routes::Row* Service::Routes::table(std::size_t& n) {
-  static const Row rows[] = {
-      {"GET", paths::health, health, true, {}, false},
-      {"GET", paths::metrics, metrics, false, {}, false},
-      {"GET", paths::openapi, openapi, false, {}, false},
-      {"POST", paths::runs, create_run, false, {}, false},
-      {"GET", paths::sessions, list_sessions, false, {}, false},
-      {"POST", paths::sessions, create_session, false, {}, false},
-      {"GET", paths::session, get_session, false, {}, false},
-      {"DELETE", paths::session, delete_session, false, {}, false},
-      {"GET", paths::session_commands, list_commands, false, {}, false},
-      {"POST", paths::session_commands, command, false, {}, false},
-      {"GET", paths::session_samples, samples, false, {"from", "to", "every", "format"}, false},
-      {"GET", paths::session_result, result, false, {}, false},
-      {"GET", paths::session_alarms, alarms, false, {}, false},
-      {"GET", paths::session_stream, stream, false, {"every"}, false},
-      {"GET", paths::session_plot, plot, false, {}, true},
-      {"GET", paths::campaigns, list_campaigns, false, {}, false},
-      {"POST", paths::campaigns, create_campaign, false, {}, false},
-      {"GET", paths::campaign, get_campaign, false, {}, false},
-      {"DELETE", paths::campaign, delete_campaign, false, {}, false},
-      {"GET", paths::campaign_runs_csv, campaign_runs_csv, false, {}, false},
-      {"GET", paths::campaign_summary_csv, campaign_summary_csv, false, {}, false},
-      {"GET", paths::campaign_summary_json, campaign_summary_json, false, {}, false},
-      {"GET", paths::campaign_figure, campaign_figure, false, {"name"}, false},
-  };
-  n = std::size(rows);
-  return rows;
-}
+using nlohmann::json;
 
-std::vector<std::string> Service::operations() {
-  std::size_t n = 0;
-  const Routes::Row* rows = Routes::table(n);
-  std::vector<std::string> out;
-  for (std::size_t i = 0; i < n; ++i)
-    out.push_back(std::string(rows[i].method) + ' ' + rows[i].pattern);
-  return out;
+std::vector<Route> route_table(ServiceHandlers& service, SessionHandlers& sessions,
+                               StreamHandlers& streams, OutputHandlers& outputs,
+                               CampaignHandlers& campaigns) {
+  // Each row's handler, bound to its class's object.
+  auto to = [](auto& handlers, auto member) {
+    return [&handlers, member](Call& c) { (handlers.*member)(c); };
+  };
+  using Se = ServiceHandlers;
+  using S = SessionHandlers;
+  using C = CampaignHandlers;
+  return {
+      {.method = "GET", .pattern = paths::health, .handler = to(service, &Se::health), .open = true},
+      {.method = "GET", .pattern = paths::metrics, .handler = to(service, &Se::metrics)},
+      {.method = "GET", .pattern = paths::openapi, .handler = to(service, &Se::openapi)},
+      {.method = "POST", .pattern = paths::runs, .handler = to(sessions, &S::create_run)},
+      {.method = "GET", .pattern = paths::sessions, .handler = to(sessions, &S::list_sessions)},
+      {.method = "POST", .pattern = paths::sessions, .handler = to(sessions, &S::create_session)},
+      {.method = "GET",
+       .pattern = paths::session,
+       .handler = to(sessions, &S::get_session),
+       .while_recovering = true},
+      {.method = "DELETE",
+       .pattern = paths::session,
+       .handler = to(sessions, &S::delete_session)},
+      {.method = "GET",
+       .pattern = paths::session_commands,
+       .handler = to(sessions, &S::list_commands)},
+      {.method = "POST",
+       .pattern = paths::session_commands,
+       .handler = to(sessions, &S::command)},
+      {.method = "GET",
+       .pattern = paths::session_samples,
+       .handler = to(outputs, &OutputHandlers::samples),
+       .keys = {"from", "to", "every", "format"}},
+      {.method = "GET", .pattern = paths::session_result, .handler = to(sessions, &S::result)},
+      {.method = "GET", .pattern = paths::session_alarms, .handler = to(sessions, &S::alarms)},
+      {.method = "GET",
+       .pattern = paths::session_stream,
+       .handler = to(streams, &StreamHandlers::stream),
+       .keys = {"every"}},
+      {.method = "GET",
+       .pattern = paths::session_plot,
+       .handler = to(outputs, &OutputHandlers::plot),
+       .any_keys = true},
+      {.method = "GET", .pattern = paths::campaigns, .handler = to(campaigns, &C::list_campaigns)},
+      {.method = "POST", .pattern = paths::campaigns, .handler = to(campaigns, &C::create_campaign)},
+      {.method = "GET",
+       .pattern = paths::campaign,
+       .handler = to(campaigns, &C::get_campaign)},
+      {.method = "DELETE",
+       .pattern = paths::campaign,
+       .handler = to(campaigns, &C::delete_campaign)},
+      {.method = "GET",
+       .pattern = paths::campaign_runs_csv,
+       .handler = to(campaigns, &C::campaign_runs_csv)},
+      {.method = "GET",
+       .pattern = paths::campaign_summary_csv,
+       .handler = to(campaigns, &C::campaign_summary_csv)},
+      {.method = "GET",
+       .pattern = paths::campaign_summary_json,
+       .handler = to(campaigns, &C::campaign_summary_json)},
+      {.method = "GET",
+       .pattern = paths::campaign_figure,
+       .handler = to(campaigns, &C::campaign_figure),
+       .keys = {"name"}},
+  };
 }
 
 namespace {
@@ -87,64 +117,55 @@ bool constant_time_equal(const std::string& a, const std::string& b) {
 
 }  // namespace
 
-void Service::handle(Request req, Reply reply) {
-  // The last line of defence: whatever a handler throws becomes one error reply (a 500 on a
-  // connection that is then closed, for a fault of the server's), and a reply is sent exactly
-  // once.
+void Router::handle(Request req, Reply reply) const {
+  // The last line of defence.
   auto state = std::make_shared<ReplyOnce>();
   state->reply = std::move(reply);
   Reply once = [state](Response r) {
     if (!state->sent.exchange(true)) state->reply(std::move(r));
   };
-  Call call{req, once};
+  Call call{req, once, metrics_};
   try {
     route(call);
   } catch (...) {
     if (state->sent) return;
-    const HttpError e = http_error(std::current_exception());
-    Reply with_headers = [once, headers = e.headers,
-                          close = e.status >= 500 &&
-                                  std::string_view(e.code) == "internal"](Response r) {
-      for (auto& h : headers) r.headers.push_back(h);
-      r.close = close;
-      once(std::move(r));
-    };
-    reply_error(with_headers, e.status, e.code, echo(e.message), e.path.empty() ? "" : echo(e.path),
-                call.label, call.session);
+    Responder(once, metrics_, call.label, call.session).fail(std::current_exception());
   }
 }
 
-void Service::route(Call& c) {
+void Router::route(Call& c) const {
   const Request& req = c.req;
   auto parts = split_path(req.path);
   if (!parts) throw HttpError{400, "bad_request", "the path is not percent-encoded UTF-8", ""};
   c.parts = std::move(*parts);
   c.head = req.method == "HEAD";
   std::string allow;
-  const Routes::Row* row = Routes::match(c, c.head ? "GET" : req.method, allow);
+  const Route* row = match(c, c.head ? "GET" : req.method, allow);
   if (c.parts.size() >= 3 && c.parts[0] == "v1" && c.parts[1] == "sessions") c.session = c.parts[2];
-  Routes::check_token(*this, c, row);
+  check_token(c, row);
   if (allow.empty()) throw HttpError{404, "not_found", "no route " + echo(req.path, 120), ""};
   if (!row)
     throw HttpError{
         405, "method_not_allowed", req.method + " is not allowed here", "", {{"Allow", allow}}};
-  Routes::take_query(c, *row);
+  take_query(c, *row);
   if (std::string_view(row->pattern).find("{id}") != std::string_view::npos &&
       c.parts[1] == "sessions") {
-    c.entry = find(c.session);
+    c.entry = registry_.find(c.session);
     if (!c.entry) throw HttpError{404, "not_found", "no session " + echo(c.session, 120), "id"};
     // Only its description is there until it is back (from its checkpoint, replayed).
-    if (c.entry->recovering && row->handler != Routes::get_session)
+    if (c.entry->recovering && !row->while_recovering)
       throw HttpError{503,
                       "recovering",
                       "the session is being brought back after a restart; try again shortly",
                       "",
                       {{"Retry-After", "1"}}};
   }
-  row->handler(*this, c);
+  row->handler(c);
 }
 
-bool Service::Routes::matches(const char* pattern, const std::vector<std::string>& parts) {
+namespace {
+
+bool matches(const char* pattern, const std::vector<std::string>& parts) {
   std::string_view p = pattern;
   std::size_t i = 0;
   while (!p.empty()) {
@@ -158,24 +179,23 @@ bool Service::Routes::matches(const char* pattern, const std::vector<std::string
   return i == parts.size();
 }
 
-const Service::Routes::Row* Service::Routes::match(Call& c, const std::string& method,
-                                                   std::string& allow) {
-  std::size_t n = 0;
-  const Row* rows = table(n);
-  const Row* row = nullptr;
-  for (std::size_t i = 0; i < n; ++i) {
-    if (!matches(rows[i].pattern, c.parts)) continue;
-    c.label = rows[i].pattern;
-    allow += (allow.empty() ? "" : ", ") + std::string(rows[i].method);
-    if (std::string_view(rows[i].method) == "GET") allow += ", HEAD";
-    if (method == rows[i].method) row = &rows[i];
+}  // namespace
+
+const Route* Router::match(Call& c, const std::string& method, std::string& allow) const {
+  const Route* row = nullptr;
+  for (const Route& r : table_) {
+    if (!matches(r.pattern, c.parts)) continue;
+    c.label = r.pattern;
+    allow += (allow.empty() ? "" : ", ") + std::string(r.method);
+    if (std::string_view(r.method) == "GET") allow += ", HEAD";
+    if (method == r.method) row = &r;
   }
   return row;
 }
 
-void Service::Routes::check_token(const Service& s, Call& c, const Row* row) {
-  if ((row && row->open) || s.options_.token.empty() ||
-      constant_time_equal(c.req.authorization, "Bearer " + s.options_.token))
+void Router::check_token(Call& c, const Route* row) const {
+  if ((row && row->open) || token_.empty() ||
+      constant_time_equal(c.req.authorization, "Bearer " + token_))
     return;
   c.label = "unauthorized";
   throw HttpError{401,
@@ -185,14 +205,14 @@ void Service::Routes::check_token(const Service& s, Call& c, const Row* row) {
                   {{"WWW-Authenticate", "Bearer realm=\"tubeguard\""}}};
 }
 
-void Service::Routes::take_query(Call& c, const Row& row) {
+void Router::take_query(Call& c, const Route& row) {
   std::optional<QueryError> qerr;
   c.query = parse_query(c.req.query, qerr);
   if (qerr) throw HttpError{400, "bad_request", qerr->message, qerr->key};
   if (row.any_keys) return;
   for (const auto& kv : c.query)
     if (std::find_if(row.keys.begin(), row.keys.end(),
-                     [&](const char* k) { return kv.first == k; }) == row.keys.end())
+                     [&](const std::string& k) { return kv.first == k; }) == row.keys.end())
       throw HttpError{422, "invalid", "unknown query parameter", kv.first};
 }
 
@@ -248,27 +268,23 @@ HttpError not_kept() {
 
 // ---- Handlers of the service itself -----------------------------------------------------------
 
-void Service::Routes::health(Service& s, Call& c) {
-  std::size_t n, recovering = 0;
-  {
-    std::shared_lock lock(s.registry_m_);
-    n = s.sessions_.size();
-    for (const auto& [id, e] : s.sessions_) recovering += e->recovering ? 1 : 0;
-  }
-  s.reply_json(c.reply, 200,
-               {{"status", "ok"},
-                {"version", TUBEGUARD_VERSION},
-                {"sessions", n},
-                {"recovering", recovering}},
-               c.label);
+void ServiceHandlers::health(Call& c) {
+  std::size_t n = 0, recovering = 0;
+  registry_.each([&](Entry& e) {
+    ++n;
+    recovering += e.recovering ? 1 : 0;
+  });
+  c.send_json(200, {{"status", "ok"},
+                    {"version", TUBEGUARD_VERSION},
+                    {"sessions", n},
+                    {"recovering", recovering}});
 }
 
-void Service::Routes::openapi(Service& s, Call& c) {
+void ServiceHandlers::openapi(Call& c) {
   Response r;
   r.content_type = "application/yaml";
   r.body = openapi_yaml();
-  s.metrics_->request(c.label, 200);
-  c.reply(std::move(r));
+  c.send(std::move(r));
 }
 
 }  // namespace tubeguard::server

@@ -48,3 +48,9 @@ target_compile_definitions(contract_tests PRIVATE
   TUBEGUARD_OPENAPI="${PROJECT_SOURCE_DIR}/api/openapi.yaml"
   TUBEGUARD_HELP="${PROJECT_SOURCE_DIR}/app/help.txt")
 tubeguard_gtests(contract_tests)
+
+# The route handlers in process (server_lib, no sockets): each handler class with the
+# collaborators it is made with, and the route table over them.
+add_executable(handlers_tests handlers_test.cpp)
+target_link_libraries(handlers_tests PRIVATE server_lib GTest::gtest_main)
+tubeguard_gtests(handlers_tests LABELS server)

@@ -55,7 +55,10 @@ std::vector<std::string> documented_operations() {
 TEST(Contract, OpenApiPathsAreTheRouteTable) {
   const std::vector<std::string> documented = documented_operations();
   ASSERT_FALSE(documented.empty()) << "no paths in openapi.yaml";
-  EXPECT_EQ(sorted(documented), sorted(Service::operations()))
+  ServiceOptions o;
+  o.steppers = 1;
+  const Service service(o);
+  EXPECT_EQ(sorted(documented), sorted(service.operations()))
       << "openapi.yaml: " << joined(documented, ", ");
 }
 
