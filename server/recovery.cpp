@@ -24,6 +24,9 @@ struct Service::Recovery {
   long running = 0, ended = 0, dropped = 0, lost = 0, damaged = 0, steps = 0, commands = 0;
   long from_checkpoints = 0;  // restored from a checkpoint rather than replayed from the start
   long pending = 0;           // still to bring back
+  // Read on the main thread: the totals are logged under m, which is taken under a session's
+  // lock, so the store's may not be taken there (its rounds take sessions' locks under it).
+  std::string state_db;
 };
 
 // ---- Recovery ---------------------------------------------------------------------------------
@@ -159,7 +162,10 @@ struct Service::Recovering {
 void Service::recover() {
   recovery_ = std::make_shared<Recovery>();
   Recovery& r = *recovery_;
-  const std::vector<StoredSession> stored = store_.with([](StateStore& db) { return db.load(); });
+  const std::vector<StoredSession> stored = store_.with([&r](StateStore& db) {
+    r.state_db = db.path().string();
+    return db.load();
+  });
   log_wal_damage(stored);
   for (const StoredSession& s : stored) {
     if (s.run && s.stored_state() == api::State::running) {
@@ -195,8 +201,7 @@ void Service::recover() {
 
 void Service::log_recovered() {
   const Recovery& r = *recovery_;
-  const std::string path = store_.with([](StateStore& db) { return db.path().string(); });
-  log::info("sessions recovered", {{"state_db", path},
+  log::info("sessions recovered", {{"state_db", r.state_db},
                                    {"sessions", r.running + r.ended},
                                    {"running", r.running},
                                    {"ended", r.ended},
