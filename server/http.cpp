@@ -1,5 +1,7 @@
 #include "server/http.hpp"
 
+#include "server/connection.hpp"
+
 #include <array>
 #include <atomic>
 #include <boost/asio/steady_timer.hpp>
@@ -16,76 +18,9 @@ namespace beast = boost::beast;
 namespace http = beast::http;
 namespace net = boost::asio;
 using tcp = net::ip::tcp;
-
-// ---- EventStream ----------------------------------------------------------------------------
-
-EventStream::~EventStream() {
-  if (on_close_) on_close_();
-}
-
-void EventStream::push(std::string event) {
-  std::function<void()> wake;
-  {
-    std::lock_guard lock(m_);
-    if (closed_) return;
-    if (event.size() > max_bytes_) {
-      ++dropped_;
-      return;
-    }
-    while (bytes_ + event.size() > max_bytes_ && !q_.empty()) {
-      bytes_ -= q_.front().size();
-      q_.pop_front();
-      ++dropped_;
-    }
-    bytes_ += event.size();
-    q_.push_back(std::move(event));
-    wake = wake_;
-  }
-  if (wake) wake();
-}
-
-void EventStream::close() {
-  std::function<void()> wake, closed;
-  {
-    std::lock_guard lock(m_);
-    if (!closed_) closed = std::move(on_close_);
-    on_close_ = nullptr;
-    closed_ = true;
-    wake = wake_;
-  }
-  if (closed) closed();
-  if (wake) wake();
-}
-
-void EventStream::on_close(std::function<void()> f) {
-  std::lock_guard lock(m_);
-  on_close_ = std::move(f);
-}
-
-bool EventStream::pop_all(std::string& out) {
-  std::lock_guard lock(m_);
-  for (auto& e : q_) out += e;
-  q_.clear();
-  bytes_ = 0;
-  return !closed_ || !out.empty();
-}
-
-void EventStream::set_wake(std::function<void()> wake) {
-  std::lock_guard lock(m_);
-  wake_ = std::move(wake);
-}
-
-bool EventStream::closed() const {
-  std::lock_guard lock(m_);
-  return closed_;
-}
-
-long EventStream::dropped() const {
-  std::lock_guard lock(m_);
-  return dropped_;
-}
-
-// ---- Sessions -------------------------------------------------------------------------------
+using connection::Registry;
+using connection::Session;
+using connection::SseSession;
 
 namespace {
 
@@ -97,157 +32,6 @@ std::string error_body(const char* code, const char* message) {
 double monotonic_s() {
   return std::chrono::duration<double>(std::chrono::steady_clock::now().time_since_epoch()).count();
 }
-
-// One open connection, whichever kind holds it now: what the server's connection bound and
-// stop() see of it.
-class Session {
- public:
-  virtual ~Session() = default;
-  // Waiting for a request (none in progress, no stream): the first to go when the server is
-  // full. Negative when busy.
-  virtual double idle_since() const { return -1.0; }
-  virtual void close_idle() {}
-  // At stop: a stream ends, a request connection shuts.
-  virtual void close() = 0;
-};
-
-// The open connections. A connection handed from one session to another keeps its place, so
-// that it counts once against max_connections throughout.
-class Registry {
- public:
-  // Whether one more may open: fewer than `max` are open, or the one idle the longest is
-  // closed to make room.
-  bool make_room(std::size_t max) {
-    std::lock_guard lock(m_);
-    std::erase_if(list_, [](auto& w) { return w.expired(); });
-    return list_.size() < max || evict_idle_locked();
-  }
-  void add(const std::shared_ptr<Session>& s) {
-    std::lock_guard lock(m_);
-    list_.push_back(s);
-  }
-  // `from`'s place goes to `to`; after close_all(), `to` is closed at once.
-  void hand_over(const Session* from, const std::shared_ptr<Session>& to) {
-    std::lock_guard lock(m_);
-    if (stopped_) to->close();
-    for (auto& w : list_)
-      if (w.lock().get() == from) {
-        w = to;
-        return;
-      }
-    list_.push_back(to);
-  }
-  bool evict_idle() {
-    std::lock_guard lock(m_);
-    return evict_idle_locked();
-  }
-  void close_all() {
-    std::lock_guard lock(m_);
-    stopped_ = true;
-    for (auto& w : list_)
-      if (auto c = w.lock()) c->close();
-  }
-
- private:
-  // Closes the connection idle the longest; false if none is idle.
-  bool evict_idle_locked() {
-    std::shared_ptr<Session> oldest;
-    double since = 0.0;
-    for (auto& w : list_)
-      if (auto c = w.lock()) {
-        const double t = c->idle_since();
-        if (t >= 0.0 && (!oldest || t < since)) {
-          oldest = c;
-          since = t;
-        }
-      }
-    if (!oldest) return false;
-    oldest->close_idle();
-    return true;
-  }
-
-  std::mutex m_;
-  std::vector<std::weak_ptr<Session>> list_;
-  bool stopped_ = false;
-};
-
-// A connection given to Server-Sent Events, after Beast's websocket_session: its request is
-// read, so it only writes (the head once, then events as they come, a ping every 15 s) and
-// closes with its stream.
-class SseSession : public Session, public std::enable_shared_from_this<SseSession> {
- public:
-  SseSession(tcp::socket socket, std::shared_ptr<EventStream> events, const HttpLimits& limits)
-      : stream_(std::move(socket)),
-        events_(std::move(events)),
-        limits_(limits),
-        ping_(stream_.get_executor()) {}
-
-  void start() {
-    std::weak_ptr<SseSession> weak = shared_from_this();
-    events_->set_wake([weak] {
-      if (auto self = weak.lock())
-        net::post(self->stream_.get_executor(), [self] { self->pump(); });
-    });
-    pending_ =
-        "HTTP/1.1 200 OK\r\nServer: tubeguard\r\nContent-Type: text/event-stream\r\n"
-        "Cache-Control: no-cache\r\nConnection: close\r\n\r\n: stream open\n\n";
-    ping();
-    pump();
-  }
-
-  void close() override {
-    net::post(stream_.get_executor(), [self = shared_from_this()] { self->events_->close(); });
-  }
-
- private:
-  void ping() {
-    ping_.expires_after(std::chrono::seconds(15));
-    ping_.async_wait([self = shared_from_this()](beast::error_code ec) {
-      if (ec || self->done_) return;
-      self->pending_ += ": ping\n\n";  // finds a vanished client, keeps proxies open
-      self->pump();
-      self->ping();
-    });
-  }
-
-  void pump() {
-    if (writing_ || done_) return;
-    const bool open = events_->pop_all(pending_);
-    if (pending_.empty()) {
-      if (!open) end();
-      return;
-    }
-    writing_ = true;
-    auto data = std::make_shared<std::string>(std::move(pending_));
-    pending_.clear();
-    stream_.expires_after(std::chrono::seconds(limits_.idle_timeout_s));
-    net::async_write(stream_, net::buffer(*data),
-                     [self = shared_from_this(), data](beast::error_code ec, std::size_t) {
-                       self->writing_ = false;
-                       if (ec) {
-                         self->events_->close();
-                         return self->end();
-                       }
-                       self->pump();
-                     });
-  }
-
-  void end() {
-    done_ = true;
-    ping_.cancel();
-    beast::error_code ec;
-    stream_.socket().shutdown(tcp::socket::shutdown_send, ec);
-    stream_.socket().close(ec);
-  }
-
-  beast::tcp_stream stream_;
-  std::shared_ptr<EventStream> events_;
-  const HttpLimits& limits_;
-  net::steady_timer ping_;
-  std::string pending_;   // written next
-  bool writing_ = false;  // a write is under way
-  bool done_ = false;     // the stream ended and the socket is closed
-};
 
 // A connection reading requests and writing their answers, until it closes or a stream is
 // asked for: then it hands its socket to an SseSession and goes.

@@ -7,13 +7,9 @@ set -euo pipefail
 root=$1
 limit=600
 
-# Files over the limit until their split lands, each with its length today: one may not grow.
+# Files over the limit until their split lands, each with its length today ("server/x.cpp 640"
+# a line): one may not grow. None is over it now.
 allowed='
-api/campaign.cpp 1067
-api/scenario.cpp 840
-engine/controller.cpp 821
-server/state.cpp 695
-server/store.cpp 639
 '
 
 failed=0
