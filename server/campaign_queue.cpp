@@ -72,9 +72,13 @@ std::optional<CampaignState> campaign_state_of(const std::string& name) {
   return std::nullopt;
 }
 
-CampaignQueue::CampaignQueue(fs::path dir, CampaignLimits limits, api::ParseOptions scenario,
-                             std::function<bool()> busy, bool durable)
-    : dir_(std::move(dir)), limits_(limits), scenario_(scenario), busy_(std::move(busy)) {
+CampaignQueue::CampaignQueue(fs::path dir, CampaignLimits limits, CampaignSolveBounds solve,
+                             api::ParseOptions scenario, std::function<bool()> busy, bool durable)
+    : dir_(std::move(dir)),
+      limits_(limits),
+      solve_(solve),
+      scenario_(scenario),
+      busy_(std::move(busy)) {
   if (durable) recover();
   thread_ = std::thread([this] { run(); });
   intake_ = std::thread([this] { intake(); });
@@ -113,8 +117,8 @@ std::shared_ptr<CampaignQueue::Job> CampaignQueue::recover_one(const fs::path& f
   // Taken back as it was accepted; one still to run must also be within today's limits.
   const std::string text = j->dir->read_text("campaign.json");
   j->campaign = campaign::parse_campaign_text(text);
-  j->campaign.max_solve_seconds = limits_.max_solve_seconds;
-  j->campaign.max_solve_iterations = limits_.max_solve_iterations;
+  j->campaign.max_solve_seconds = solve_.max_seconds;
+  j->campaign.max_solve_iterations = solve_.max_iterations;
   if (j->state == CampaignState::finished && !j->dir->has_file("summary.json"))
     j->state = CampaignState::queued;
   if (j->state == CampaignState::failed) j->error = st.value("error", "");
@@ -244,8 +248,8 @@ campaign::CampaignOptions CampaignQueue::options() const {
 json CampaignQueue::create(const json& doc) {
   auto j = std::make_shared<Job>();
   j->campaign = campaign::parse_campaign(doc, options());  // ScenarioError: 422 naming the field
-  j->campaign.max_solve_seconds = limits_.max_solve_seconds;
-  j->campaign.max_solve_iterations = limits_.max_solve_iterations;
+  j->campaign.max_solve_seconds = solve_.max_seconds;
+  j->campaign.max_solve_iterations = solve_.max_iterations;
   {
     const std::lock_guard lock(m_);
     if (jobs_.size() >= limits_.max_campaigns) {

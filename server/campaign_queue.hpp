@@ -22,15 +22,20 @@
 namespace tubeguard::server {
 
 struct CampaignLimits {
-  std::size_t max_campaigns = 8;   // kept, finished or not; the oldest ended one makes room
-  long max_runs = 2000;            // per campaign
-  long max_steps = 5'000'000;      // per campaign, summed over its runs
-  int jobs = 1;                    // threads of the running campaign
-  double max_solve_seconds = 5.0;  // per solve, as for sessions
-  int max_solve_iterations = 1000;
+  std::size_t max_campaigns = 8;       // kept, finished or not; the oldest ended one makes room
+  long max_runs = 2000;                // per campaign
+  long max_steps = 5'000'000;          // per campaign, summed over its runs
+  int jobs = 1;                        // threads of the running campaign
   int nice = 19;                       // of the campaign's threads
   double max_output_bytes = 64e6;      // what its outputs may take (campaign::output_bytes)
   double max_validation_bytes = 64e6;  // scenario text checked: the base's size x the points
+};
+
+// Caps on each solve of a campaign's runs over its document's: the sessions' bounds
+// (ServiceOptions::solve_time_limit, solve_iteration_limit), which are the only setting of them.
+struct CampaignSolveBounds {
+  double max_seconds = 0.0;  // 0: the document's own
+  int max_iterations = 0;
 };
 
 // Where a campaign of the queue is; status.json and the API spell it as campaign_state_name().
@@ -44,8 +49,8 @@ class CampaignQueue {
   // is being stepped, when campaign threads wait. `durable`: the folders outlive the process
   // (a state folder): those there are taken back first, finished ones listed and unfinished
   // ones resumed from their records.
-  CampaignQueue(std::filesystem::path dir, CampaignLimits limits, api::ParseOptions scenario,
-                std::function<bool()> busy, bool durable = false);
+  CampaignQueue(std::filesystem::path dir, CampaignLimits limits, CampaignSolveBounds solve,
+                api::ParseOptions scenario, std::function<bool()> busy, bool durable = false);
   ~CampaignQueue();  // cancels the running one and joins
 
   // Validates and queues; returns the new campaign's description. Throws ScenarioError (422)
@@ -87,6 +92,7 @@ class CampaignQueue {
 
   std::filesystem::path dir_;
   CampaignLimits limits_;
+  CampaignSolveBounds solve_;
   api::ParseOptions scenario_;
   std::function<bool()> busy_;
   mutable std::mutex m_;

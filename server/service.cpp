@@ -34,14 +34,14 @@ Service::Service(ServiceOptions options)
         std::filesystem::temp_directory_path() / ("tubeguard-campaigns-" + new_id());
   CampaignLimits limits = options_.campaigns;
   if (limits.jobs <= 0) limits.jobs = options_.steppers;
-  limits.max_solve_seconds = options_.solve_time_limit;
-  limits.max_solve_iterations = options_.solve_iteration_limit;
+  const CampaignSolveBounds solve{options_.solve_time_limit, options_.solve_iteration_limit};
   api::ParseOptions po;
   po.max_horizon = options_.max_horizon;
   po.max_work = options_.max_run_work;
   // In a state folder they outlive the process, and are taken back here.
   campaigns_ = std::make_unique<CampaignQueue>(
-      campaign_dir, limits, po, [this] { return steppers_.busy(); }, temp_campaign_dir_.empty());
+      campaign_dir, limits, solve, po, [this] { return steppers_.busy(); },
+      temp_campaign_dir_.empty());
   service_h_ = std::make_unique<ServiceHandlers>(registry_, metrics_, steppers_.size(), *streams_);
   sessions_ = std::make_unique<SessionHandlers>(registry_, steppers_, store_, factory_, options_);
   streams_h_ = std::make_unique<StreamHandlers>(options_, streams_);

@@ -166,6 +166,16 @@ TEST_F(ServeConfigTest, TokenFilesAreBoundedRegularFiles) {
             "--token-file: cannot read " + big + ": larger than 4096 bytes");
 }
 
+// Whether T keeps a solve bound of its own.
+template <class T>
+concept HasSolveSeconds = requires(T l) {
+  l.max_solve_seconds;
+};
+template <class T>
+concept HasSolveIterations = requires(T l) {
+  l.max_solve_iterations;
+};
+
 TEST_F(ServeConfigTest, LimitKeysAreReadAndChecked) {
   const ServeConfig c =
       parse({"--max-connections", "10", "--max-horizon", "30", "--max-run-work", "5000",
@@ -175,6 +185,10 @@ TEST_F(ServeConfigTest, LimitKeysAreReadAndChecked) {
   EXPECT_EQ(c.service.max_run_work, 5000);
   EXPECT_EQ(c.service.solve_time_limit, 0.5);
   EXPECT_EQ(c.service.solve_iteration_limit, 50);
+  // These are the campaigns' solve bounds too: their limits keep no second copy to set.
+  static_assert(!HasSolveSeconds<server::CampaignLimits> &&
+                !HasSolveIterations<server::CampaignLimits>);
+  static_assert(HasSolveSeconds<campaign::Campaign>);  // where the queue puts them
   EXPECT_NE(error_of({"--max-horizon", "501"}).find("from 2 to 500"), std::string::npos);
   EXPECT_NE(error_of({"--solve-time-limit", "0"}).find("0.001 to 3600"), std::string::npos);
   EXPECT_NE(error_of({"--max-connections", "0"}).find("from 1"), std::string::npos);

@@ -201,7 +201,8 @@ TEST_F(HandlersTest, ABadDocumentIsRefusedNamingItsField) {
 TEST_F(HandlersTest, TheRouteTableAnswers404And4xxWithTheFieldAndCountsEachReply) {
   StreamHandlers streams(options_, std::make_shared<std::atomic<std::size_t>>(0));
   const auto dir = std::filesystem::temp_directory_path() / ("tubeguard-handlers-" + new_id());
-  CampaignQueue held(dir, CampaignLimits{}, api::ParseOptions{}, [] { return false; });
+  CampaignQueue held(dir, CampaignLimits{}, CampaignSolveBounds{}, api::ParseOptions{},
+                     [] { return false; });
   CampaignHandlers campaigns(held);
   const Router router(route_table(service_, sessions_, streams, outputs_, campaigns), "", registry_,
                       metrics_);
