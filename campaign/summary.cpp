@@ -144,16 +144,10 @@ json setting_json(const SettingSummary& x) {
 json point_json(const PointSummary& p) {
   json settings = json::array();
   for (const SettingSummary& x : p.settings) settings.push_back(setting_json(x));
-  return {{"point", p.point},
-          {"values", p.values},
-          {"runs", p.runs},
-          {"overflows", p.overflows},
-          {"overflow_rate", p.overflow_rate},
-          {"iae_mean", p.iae_mean},
-          {"ise_mean", p.ise_mean},
-          {"solver_failures", p.solver_failures},
-          {"failed_runs", p.failed_runs},
-          {"settings", settings}};
+  json o = {{"point", p.point}, {"values", p.values}, {"settings", std::move(settings)}};
+  for (const PointField& f : point_fields)
+    std::visit([&](auto m) { o[std::string(f.json)] = value_json(p.*m); }, f.member);
+  return o;
 }
 
 json summary_head(const CampaignSummary& s, json points) {
@@ -199,7 +193,9 @@ std::string summary_csv(const CampaignSummary& s) {
   for (const auto& a : s.axes) out += "," + a;
   for (const SettingField& f : setting_fields)
     if (!f.column.empty()) out += "," + std::string(f.column);
-  out += ",overflow_rate,iae_mean,ise_mean,solver_failures,failed_runs\n";
+  for (const PointField& f : point_fields)
+    if (!f.column.empty()) out += "," + std::string(f.column);
+  out += '\n';
   for (const PointSummary& p : s.points)
     for (const SettingSummary& x : p.settings) {
       out += std::to_string(p.point);
@@ -209,8 +205,9 @@ std::string summary_csv(const CampaignSummary& s) {
       }
       for (const SettingField& f : setting_fields)
         std::visit([&](auto m) { cell(out, x.*m); }, f.member);
-      for (double v : {p.overflow_rate, p.iae_mean, p.ise_mean}) cell(out, v);
-      out += ',' + std::to_string(p.solver_failures) + ',' + std::to_string(p.failed_runs) + '\n';
+      for (const PointField& f : point_fields)
+        if (!f.column.empty()) std::visit([&](auto m) { cell(out, p.*m); }, f.member);
+      out += '\n';
     }
   return out;
 }

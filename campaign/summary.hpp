@@ -1,5 +1,6 @@
 // A campaign's summary: each detector setting at each grid point over its runs, from the records
-// in index order; written as summary.json and summary.csv from one table of a setting's fields.
+// in index order; written as summary.json and summary.csv from the tables of a setting's fields
+// and of a point's.
 #pragma once
 
 #include <nlohmann/json.hpp>
@@ -70,6 +71,26 @@ struct PointSummary {
   long runs = 0, overflows = 0, solver_failures = 0, failed_runs = 0;
   double overflow_rate = 0.0, iae_mean = 0.0, ise_mean = 0.0;
   std::vector<SettingSummary> settings;  // per Campaign::settings
+};
+
+// A point's totals. Its index, axis values and settings are the shape of both files (summary.csv
+// has a row per setting, keyed by the point and its values), written apart from this table.
+struct PointField {
+  using Member = std::variant<long PointSummary::*, double PointSummary::*>;
+  std::string_view column;  // summary.csv's column, after the setting's; empty: summary.json only
+  std::string_view json;    // the point's key in summary.json
+  Member member;
+};
+
+// In the order of summary.csv's last columns.
+inline constexpr PointField point_fields[] = {
+    {"", "runs", &PointSummary::runs},
+    {"", "overflows", &PointSummary::overflows},
+    {"overflow_rate", "overflow_rate", &PointSummary::overflow_rate},
+    {"iae_mean", "iae_mean", &PointSummary::iae_mean},
+    {"ise_mean", "ise_mean", &PointSummary::ise_mean},
+    {"solver_failures", "solver_failures", &PointSummary::solver_failures},
+    {"failed_runs", "failed_runs", &PointSummary::failed_runs},
 };
 
 struct CampaignSummary {

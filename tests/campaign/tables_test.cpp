@@ -1,7 +1,7 @@
 // The tables of a campaign's records and summaries: every row of record_fields reaches the record
 // file and back and its runs.csv cells, every row of setting_fields its place in summary.json and
-// its summary.csv cell, so that a field added to a struct without its row (or the other way
-// round) fails here.
+// its summary.csv cell, and so every row of point_fields, so that a field added to a struct without
+// its row (or the other way round) fails here.
 #include <gtest/gtest.h>
 
 #include <algorithm>
@@ -127,6 +127,47 @@ TEST(SettingTable, EveryFieldHasItsPlaceInSummaryJsonAndItsCellInSummaryCsv) {
   EXPECT_EQ(row,
             "0,primary,primary#2,delta=0.01;threshold=0.2,4,3,2,0.6666666666666666,1.5,1.5,1.9,2,1,"
             "0.5,2,0.05,11.1,1800,0,0,0,0,0\n");
+}
+
+TEST(PointTable, EveryFieldIsAKeyOfThePointInSummaryJsonAndItsCellInSummaryCsv) {
+  CampaignSummary s;
+  s.name = "tables";
+  s.axes = {"controller.horizon"};
+  s.runs = 4;
+  PointSummary p;
+  p.point = 2;
+  p.values = {json(8)};
+  p.runs = 4;
+  p.overflows = 1;
+  p.overflow_rate = 0.25;
+  p.iae_mean = 0.5;
+  p.ise_mean = 0.125;
+  p.solver_failures = 3;
+  p.failed_runs = 1;
+  p.settings = {full_setting()};
+  s.points = {p};
+  const json point = summary_json(s)["points"][0];
+  // The table's keys and the point's shape (its index, values and settings), and no other.
+  EXPECT_EQ(point.size(), std::size(point_fields) + 3) << point.dump();
+  for (const PointField& f : point_fields) {
+    ASSERT_TRUE(point.contains(std::string(f.json))) << f.json;
+    std::visit([&](auto m) { EXPECT_EQ(point[std::string(f.json)], json(p.*m)) << f.json; },
+               f.member);
+  }
+  EXPECT_EQ(point["point"], 2);
+  EXPECT_EQ(point["values"], json({8}));
+  const std::string csv = summary_csv(s);
+  const std::string header = csv.substr(0, csv.find('\n') + 1), row = csv.substr(header.size());
+  EXPECT_EQ(commas(header), commas(row)) << csv;
+  for (const PointField& f : point_fields) {
+    if (!f.column.empty()) {
+      EXPECT_NE(header.find("," + std::string(f.column)), std::string::npos) << f.column;
+    }
+  }
+  EXPECT_EQ(header.substr(header.find(",arl0_s")),
+            ",arl0_s,overflow_rate,iae_mean,ise_mean,solver_failures,failed_runs\n");
+  EXPECT_EQ(row.substr(0, 2), "2,");
+  EXPECT_EQ(row.substr(row.find(",1800,")), ",1800,0.25,0.5,0.125,3,1\n");
 }
 
 }  // namespace
