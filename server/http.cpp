@@ -1,7 +1,5 @@
 #include "server/http.hpp"
 
-#include "server/connection.hpp"
-
 #include <array>
 #include <atomic>
 #include <boost/asio/steady_timer.hpp>
@@ -11,6 +9,8 @@
 #include <cerrno>
 #include <chrono>
 #include <optional>
+
+#include "server/connection.hpp"
 
 namespace tubeguard::server {
 
