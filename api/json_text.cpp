@@ -15,35 +15,6 @@ namespace {
 constexpr std::string_view kReplacement = "\xEF\xBF\xBD";  // U+FFFD
 constexpr std::string_view kEllipsis = "\xE2\x80\xA6";     // U+2026
 
-// Length of the well-formed UTF-8 sequence at s[i] and its code point, or 0 if ill-formed
-// (overlong forms, surrogates and code points above U+10FFFF included).
-std::size_t utf8_sequence(std::string_view s, std::size_t i, char32_t& cp) {
-  const auto b = [&](std::size_t j) { return static_cast<unsigned char>(s[j]); };
-  const unsigned char c = b(i);
-  if (c < 0x80) {
-    cp = c;
-    return 1;
-  }
-  std::size_t n;
-  char32_t min;
-  if ((c & 0xE0) == 0xC0) {
-    n = 2, cp = c & 0x1F, min = 0x80;
-  } else if ((c & 0xF0) == 0xE0) {
-    n = 3, cp = c & 0x0F, min = 0x800;
-  } else if ((c & 0xF8) == 0xF0) {
-    n = 4, cp = c & 0x07, min = 0x10000;
-  } else {
-    return 0;
-  }
-  if (i + n > s.size()) return 0;
-  for (std::size_t j = 1; j < n; ++j) {
-    if ((b(i + j) & 0xC0) != 0x80) return 0;
-    cp = (cp << 6) | (b(i + j) & 0x3F);
-  }
-  if (cp < min || cp > 0x10FFFF || (cp >= 0xD800 && cp <= 0xDFFF)) return 0;
-  return n;
-}
-
 // nlohmann's parse_error text, without the "last read: '...'" part that quotes input bytes.
 // What remains is nlohmann's own fixed vocabulary; anything else is masked all the same.
 std::string syntax_detail(const json::exception& e) {
@@ -237,6 +208,38 @@ std::string safe_excerpt(std::string_view s, std::size_t max_bytes) {
     i += n == 0 ? 1 : n;
   }
   return out;
+}
+
+std::size_t utf8_sequence(std::string_view s, std::size_t i, char32_t& cp) {
+  const auto b = [&](std::size_t j) { return static_cast<unsigned char>(s[j]); };
+  const unsigned char c = b(i);
+  if (c < 0x80) {
+    cp = c;
+    return 1;
+  }
+  std::size_t n;
+  char32_t min;
+  if ((c & 0xE0) == 0xC0) {
+    n = 2, cp = c & 0x1F, min = 0x80;
+  } else if ((c & 0xF0) == 0xE0) {
+    n = 3, cp = c & 0x0F, min = 0x800;
+  } else if ((c & 0xF8) == 0xF0) {
+    n = 4, cp = c & 0x07, min = 0x10000;
+  } else {
+    return 0;
+  }
+  if (i + n > s.size()) return 0;
+  for (std::size_t j = 1; j < n; ++j) {
+    if ((b(i + j) & 0xC0) != 0x80) return 0;
+    cp = (cp << 6) | (b(i + j) & 0x3F);
+  }
+  if (cp < min || cp > 0x10FFFF || (cp >= 0xD800 && cp <= 0xDFFF)) return 0;
+  return n;
+}
+
+std::size_t utf8_sequence(std::string_view s, std::size_t i) {
+  char32_t cp;
+  return utf8_sequence(s, i, cp);
 }
 
 std::size_t utf8_length(std::string_view s) {

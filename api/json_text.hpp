@@ -28,6 +28,12 @@ nlohmann::json parse_json_text(std::string_view text);
 // ended with "…" when longer.
 std::string safe_excerpt(std::string_view s, std::size_t max_bytes = 64);
 
+// Length of the well-formed UTF-8 sequence at s[i] and its code point, or 0 if ill-formed
+// (overlong forms, surrogates and code points above U+10FFFF included; RFC 3629). The one
+// decoder of the api and the service; render keeps its own, as it may include only render/.
+std::size_t utf8_sequence(std::string_view s, std::size_t i, char32_t& cp);
+std::size_t utf8_sequence(std::string_view s, std::size_t i);
+
 // Characters (code points) of a string from a parsed document, which is valid UTF-8: what the
 // contract's "N characters" limits count.
 std::size_t utf8_length(std::string_view s);

@@ -479,8 +479,7 @@ json LiveSession::describe() const {
 
 json LiveSession::alarms() const {
   json out = json::array();
-  for (const auto& a : result_.alarms())
-    out.push_back({{"t", a.t}, {"k", a.k}, {"statistic", a.statistic}});
+  for (const auto& a : result_.alarms()) out.push_back(alarm_json(a));
   return out;
 }
 

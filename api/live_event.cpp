@@ -28,8 +28,8 @@ const char* event_name(const LiveEvent& event) {
 json event_data(const LiveEvent& event) {
   return std::visit(
       Overloaded{[](const SampleEvent& e) { return sample_json(e.sample, detector_names(e.run)); },
-                 [](const AlarmEvent& e) -> json {
-                   return {{"t", e.t}, {"k", e.k}, {"statistic", e.statistic}};
+                 [](const AlarmEvent& e) {
+                   return alarm_json({e.t, e.k, e.statistic});
                  },
                  [](const CommandEvent& e) { return e.entry; },
                  [](const StateEvent& e) -> json {

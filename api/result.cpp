@@ -22,6 +22,15 @@ std::string num(double v) {
   return s.str();
 }
 
+// One check of the result's "expectations".
+void check(json& out, const std::string& name, bool ok, std::string detail) {
+  out.push_back({{"check", name}, {"ok", ok}, {"detail", std::move(detail)}});
+}
+
+}  // namespace
+
+json alarm_json(const Alarm& a) { return {{"t", a.t}, {"k", a.k}, {"statistic", a.statistic}}; }
+
 double percentile(std::vector<double> v, double q) {
   if (v.empty()) return 0.0;
   std::sort(v.begin(), v.end());
@@ -30,13 +39,6 @@ double percentile(std::vector<double> v, double q) {
   const auto hi = std::min(lo + 1, v.size() - 1);
   return v[lo] + (pos - static_cast<double>(lo)) * (v[hi] - v[lo]);
 }
-
-// One check of the result's "expectations".
-void check(json& out, const std::string& name, bool ok, std::string detail) {
-  out.push_back({{"check", name}, {"ok", ok}, {"detail", std::move(detail)}});
-}
-
-}  // namespace
 
 std::optional<double> first_attack(const engine::RunConfig& run) {
   std::optional<double> first;
@@ -232,8 +234,7 @@ json ResultBuilder::detectors_json() const {
     const engine::DetectorSpec& spec = scenario_.run.detectors[i];
     const Watch& w = watch_[i];
     json list = json::array();
-    for (const auto& a : w.alarms)
-      list.push_back({{"t", a.t}, {"k", a.k}, {"statistic", a.statistic}});
+    for (const auto& a : w.alarms) list.push_back(alarm_json(a));
     const Detection d = w.tally.detection();
     detectors.push_back({{"name", spec.name},
                          {"type", detector_type_name(spec.type)},
@@ -280,8 +281,7 @@ json ResultBuilder::document(const RunOutcome& o, json expect) const {
   r["steps"] = o.steps;
   r["dt"] = scenario_.run.plant.dt;
   json alarms = json::array();
-  for (const auto& a : alarms_)
-    alarms.push_back({{"t", a.t}, {"k", a.k}, {"statistic", a.statistic}});
+  for (const auto& a : alarms_) alarms.push_back(alarm_json(a));
   r["alarms"] = alarms;
   r["first_alarm"] = opt(o.primary.first_alarm);
   r["detection_delay"] = opt(o.primary.delay);

@@ -18,6 +18,10 @@ struct Alarm {
   double statistic;
 };
 
+// An alarm as the contract writes it everywhere: the result's, a detector's, GET alarms, the
+// "alarm" event.
+nlohmann::json alarm_json(const Alarm& a);
+
 struct Overflow {
   double t;
   long k;
@@ -34,6 +38,10 @@ struct Detection {
 
   bool operator==(const Detection&) const = default;
 };
+
+// The q-quantile of v, interpolated linearly between the nearest two of its sorted values, 0 when
+// empty: the result's solver median and p90, a campaign's delay median and p90, the benches'.
+double percentile(std::vector<double> v, double q);
 
 // The start of the run's earliest attack; none without attacks.
 std::optional<double> first_attack(const engine::RunConfig& run);

@@ -3,7 +3,6 @@
 #include <unistd.h>
 
 #include <algorithm>
-#include <chrono>
 #include <cstdio>
 #include <filesystem>
 #include <fstream>
@@ -15,6 +14,8 @@
 
 #include "api/json_text.hpp"
 #include "app/cli.hpp"
+#include "app/options.hpp"
+#include "app/progress.hpp"
 #include "campaign/campaign.hpp"
 #include "campaign/folder.hpp"
 #include "campaign/runner.hpp"
@@ -67,36 +68,6 @@ std::optional<campaign::Campaign> load_campaign(const fs::path& file) {
   }
 }
 
-double now_s() {
-  return std::chrono::duration<double>(std::chrono::steady_clock::now().time_since_epoch()).count();
-}
-
-// Runs done and time left, on a terminal.
-class Progress {
- public:
-  explicit Progress(bool enabled) : enabled_(enabled), start_(now_s()) {}
-  void update(long done, long total) {
-    if (!enabled_) return;
-    const std::lock_guard lock(m_);
-    const double t = now_s(), elapsed = t - start_;
-    if (t - last_ < 0.2 && done != total) return;
-    last_ = t;
-    constexpr int kWidth = 30;
-    const int filled = static_cast<int>(kWidth * done / std::max(total, 1L));
-    const double left = done > 0 ? elapsed * static_cast<double>(total - done) / done : 0.0;
-    std::fprintf(stderr, "\r[%.*s%*s] %ld/%ld runs, %ldm%02lds left ", filled,
-                 "##############################", kWidth - filled, "", done, total,
-                 static_cast<long>(left) / 60, static_cast<long>(left) % 60);
-    if (done == total) std::fputc('\n', stderr);
-    std::fflush(stderr);
-  }
-
- private:
-  bool enabled_;
-  double start_, last_ = 0.0;
-  std::mutex m_;
-};
-
 // The figures, drawn with one renderer made at the first of them.
 campaign::FigureFiles figure_files(std::unique_ptr<render::Renderer>& renderer) {
   return [&renderer](const campaign::CampaignSummary& s) {
@@ -130,43 +101,50 @@ std::optional<std::pair<long, long>> shard_of(const std::string& v) {
   return std::pair{*i, *n};
 }
 
-// An option that takes a value: the reason it is wrong, if it is.
-std::optional<std::string> take_value(const std::string& x, const std::string& v, Args& a) {
-  if (x == "--out" || x == "-o") {
-    a.out = v;
-  } else if (x == "--jobs" || x == "-j") {
-    const auto n = number(v);
-    if (!n || *n < 1 || *n > 256) return "--jobs needs a number from 1 to 256";
-    a.jobs = static_cast<int>(*n);
-  } else if (x == "--shard") {
-    a.shard = shard_of(v);
-    if (!a.shard) return "--shard needs I/N with 0 <= I < N (e.g. 0/3)";
-  } else {
-    a.print_run = number(v);
-    if (!a.print_run) return "--print-run needs a run index";
-  }
-  return std::nullopt;
-}
-
-std::optional<std::string> take(int argc, char** argv, int& i, Args& a) {
-  const std::string x = argv[i];
-  if (x == "--out" || x == "-o" || x == "--jobs" || x == "-j" || x == "--shard" ||
-      x == "--print-run") {
-    if (i + 1 >= argc) return x + " needs a value";
-    return take_value(x, argv[++i], a);
-  }
-  if (x == "--resume") {
-    a.resume = true;
-  } else if (x == "--quiet" || x == "-q") {
-    a.quiet = true;
-  } else if (x.size() > 1 && x[0] == '-') {
-    return "unknown option " + x;
-  } else if (a.file.empty()) {
-    a.file = x;
-  } else {
-    return "only one campaign file may be given";
-  }
-  return std::nullopt;
+// The command line of `tubeguard campaign FILE`.
+CliLine campaign_line(Args& a) {
+  const auto flag = [](bool& to) {
+    return [&to](const std::string&) -> Problem {
+      to = true;
+      return std::nullopt;
+    };
+  };
+  return {{{{"--out", "-o"},
+            "a value",
+            [&a](const std::string& v) -> Problem {
+              a.out = v;
+              return std::nullopt;
+            }},
+           {{"--jobs", "-j"},
+            "a value",
+            [&a](const std::string& v) -> Problem {
+              const auto n = number(v);
+              if (!n || *n < 1 || *n > 256) return "--jobs needs a number from 1 to 256";
+              a.jobs = static_cast<int>(*n);
+              return std::nullopt;
+            }},
+           {{"--shard"},
+            "a value",
+            [&a](const std::string& v) -> Problem {
+              a.shard = shard_of(v);
+              if (!a.shard) return "--shard needs I/N with 0 <= I < N (e.g. 0/3)";
+              return std::nullopt;
+            }},
+           {{"--print-run"},
+            "a value",
+            [&a](const std::string& v) -> Problem {
+              a.print_run = number(v);
+              if (!a.print_run) return "--print-run needs a run index";
+              return std::nullopt;
+            }},
+           {{"--resume"}, nullptr, flag(a.resume)},
+           {{"--quiet", "-q"}, nullptr, flag(a.quiet)}},
+          {},
+          [&a](const std::string& word) -> Problem {
+            if (!a.file.empty()) return "only one campaign file may be given";
+            a.file = word;
+            return std::nullopt;
+          }};
 }
 
 int run_local(const Args& a, const campaign::Campaign& c) {
@@ -185,7 +163,8 @@ int run_local(const Args& a, const campaign::Campaign& c) {
   campaign::RunnerOptions options;
   options.jobs =
       a.jobs > 0 ? a.jobs : static_cast<int>(std::max(1u, std::thread::hardware_concurrency()));
-  Progress progress(!a.quiet && isatty(STDERR_FILENO) && !todo.empty());
+  Progress progress(!a.quiet && isatty(STDERR_FILENO) && !todo.empty(),
+                    {30, "runs", 0.0, 0.2, true});
   options.progress = [&](long n, long total) { progress.update(n, total); };
   std::unique_ptr<render::Renderer> renderer;
   try {
@@ -227,17 +206,18 @@ bool same_campaign(const std::vector<std::string>& dirs, std::string& text) {
 int merge(int argc, char** argv) {
   std::vector<std::string> dirs;
   std::string out;
-  for (int i = 1; i < argc; ++i) {
-    const std::string x = argv[i];
-    if (x == "--out" || x == "-o") {
-      if (i + 1 >= argc) return usage(x + " needs a folder");
-      out = argv[++i];
-    } else if (x.size() > 1 && x[0] == '-') {
-      return usage("unknown option " + x);
-    } else {
-      dirs.push_back(x);
-    }
-  }
+  const CliLine line{{{{"--out", "-o"},
+                       "a folder",
+                       [&out](const std::string& v) -> Problem {
+                         out = v;
+                         return std::nullopt;
+                       }}},
+                     {},
+                     [&dirs](const std::string& word) -> Problem {
+                       dirs.push_back(word);
+                       return std::nullopt;
+                     }};
+  if (Problem p = parse_cli_line(argc, argv, line)) return usage(*p);
   if (dirs.empty()) return usage("merge needs the shards' folders");
   if (out.empty()) return usage("merge needs --out DIR");
   std::string text;
@@ -273,8 +253,7 @@ int merge(int argc, char** argv) {
 int cli_campaign(int argc, char** argv) {
   if (argc >= 2 && std::string(argv[1]) == "merge") return merge(argc - 1, argv + 1);
   Args a;
-  for (int i = 1; i < argc; ++i)
-    if (const auto message = take(argc, argv, i, a)) return usage(*message);
+  if (Problem p = parse_cli_line(argc, argv, campaign_line(a))) return usage(*p);
   if (a.file.empty()) return usage("no campaign file given");
   const std::optional<campaign::Campaign> c = load_campaign(a.file);
   if (!c) return 2;

@@ -7,6 +7,7 @@
 #include <thread>
 
 #include "app/cli.hpp"
+#include "app/options.hpp"
 #include "render/render.hpp"
 
 namespace tubeguard::app {
@@ -123,21 +124,21 @@ std::string write_plot(const api::Trace& trace, const ReportOptions& options,
 int cli_plot(int argc, char** argv) {
   std::string input, output;
   ReportOptions options;
+  const CliLine line{
+      {{{"-o", "--output"},
+        "a file name",
+        [&output](const std::string& v) -> Problem {
+          output = v;
+          return std::nullopt;
+        }}},
+      [&options](int n, char** args, int& i) { return take_plot_flag(n, args, i, options); },
+      [&input](const std::string& word) -> Problem {
+        if (!input.empty()) return "only one samples file may be given";
+        input = word;
+        return std::nullopt;
+      }};
   try {
-    for (int i = 1; i < argc; ++i) {
-      const std::string a = argv[i];
-      if (a == "-o" || a == "--output") {
-        if (i + 1 >= argc) return usage(a + " needs a file name");
-        output = argv[++i];
-      } else if (take_plot_flag(argc, argv, i, options)) {
-      } else if (a.size() > 1 && a[0] == '-') {
-        return usage("unknown option " + a);
-      } else if (input.empty()) {
-        input = a;
-      } else {
-        return usage("only one samples file may be given");
-      }
-    }
+    if (Problem p = parse_cli_line(argc, argv, line)) return usage(*p);
   } catch (const render::RenderError& e) {
     return usage(e.what());
   }

@@ -1,7 +1,6 @@
 // `tubeguard run FILE`: one scenario to completion, the result JSON on stdout.
 #include <unistd.h>
 
-#include <chrono>
 #include <cstdio>
 #include <fstream>
 #include <iostream>
@@ -14,6 +13,9 @@
 #include "api/run.hpp"
 #include "api/scenario.hpp"
 #include "app/cli.hpp"
+#include "app/options.hpp"
+#include "app/progress.hpp"
+#include "campaign/clock.hpp"
 #include "render/figure.hpp"
 #include "report/figure.hpp"
 
@@ -31,48 +33,7 @@ int usage(const char* message) {
   return 2;
 }
 
-double now_ms() {
-  return std::chrono::duration<double, std::milli>(
-             std::chrono::steady_clock::now().time_since_epoch())
-      .count();
-}
-
-// A progress bar on stderr, for runs long enough to wait for, when a person is watching.
-class Progress {
- public:
-  explicit Progress(bool enabled) : enabled_(enabled), start_(now_ms()) {}
-  void update(long done, long total) {
-    if (!enabled_) return;
-    const double t = now_ms();
-    if (t - start_ < 1000.0 || (t - last_ < 100.0 && done != total)) return;
-    last_ = t;
-    constexpr int kWidth = 40;
-    const int filled = static_cast<int>(kWidth * done / total);
-    const double rate = done / ((t - start_) / 1000.0);
-    std::fprintf(stderr, "\r[%.*s%*s] %ld/%ld steps, %.0f steps/s", filled,
-                 "########################################", kWidth - filled, "", done, total,
-                 rate);
-    if (done == total) std::fputc('\n', stderr);
-    shown_ = true;
-  }
-  ~Progress() {
-    if (shown_) std::fflush(stderr);
-  }
-
- private:
-  bool enabled_;
-  double start_, last_ = 0.0;
-  bool shown_ = false;
-};
-
-// The plot flags over what the scenario implies: a --title replaces its name.
-ReportOptions with_scenario(ReportOptions plot, const api::Scenario& scenario) {
-  const ReportOptions implied = report::options_for(scenario);
-  if (plot.title.empty()) plot.title = implied.title;
-  plot.u_bounds = implied.u_bounds;
-  plot.brim = implied.brim;
-  return plot;
-}
+using campaign::now_ms;
 
 struct RunArgs {
   std::string file, samples_path, result_path, png_path;
@@ -80,36 +41,35 @@ struct RunArgs {
   ReportOptions plot;
 };
 
-// One argument that is no plot flag: the reason it is wrong, if it is.
-std::optional<std::string> take_arg(int argc, char** argv, int& i, RunArgs& r) {
-  const std::string a = argv[i];
-  if (a == "--samples" || a == "--result" || a == "--png") {
-    if (i + 1 >= argc) return a + " needs a file name";
-    (a == "--samples" ? r.samples_path : a == "--result" ? r.result_path : r.png_path) = argv[++i];
-  } else if (a == "--quiet" || a == "-q") {
-    r.quiet = true;
-  } else if (a.size() > 1 && a[0] == '-') {
-    return "unknown option " + a;
-  } else if (r.file.empty()) {
-    r.file = a;
-  } else {
-    return "only one scenario file may be given";
-  }
-  return std::nullopt;
-}
-
 // The reason the command line is wrong, if it is.
 std::optional<std::string> parse_args(int argc, char** argv, RunArgs& r) {
-  for (int i = 1; i < argc; ++i) {
-    try {
-      if (take_plot_flag(argc, argv, i, r.plot)) {
-        r.plot_flags = true;
-        continue;
-      }
-    } catch (const render::RenderError& e) {
-      return e.what();
-    }
-    if (auto error = take_arg(argc, argv, i, r)) return error;
+  const auto path = [](std::string& to) {
+    return [&to](const std::string& v) -> Problem {
+      to = v;
+      return std::nullopt;
+    };
+  };
+  const CliLine line{{{{"--samples"}, "a file name", path(r.samples_path)},
+                      {{"--result"}, "a file name", path(r.result_path)},
+                      {{"--png"}, "a file name", path(r.png_path)},
+                      {{"--quiet", "-q"},
+                       nullptr,
+                       [&r](const std::string&) -> Problem {
+                         r.quiet = true;
+                         return std::nullopt;
+                       }}},
+                     [&r](int n, char** args, int& i) {
+                       return take_plot_flag(n, args, i, r.plot) && (r.plot_flags = true);
+                     },
+                     [&r](const std::string& word) -> Problem {
+                       if (!r.file.empty()) return "only one scenario file may be given";
+                       r.file = word;
+                       return std::nullopt;
+                     }};
+  try {
+    if (Problem p = parse_cli_line(argc, argv, line)) return p;
+  } catch (const render::RenderError& e) {
+    return e.what();
   }
   if (r.file.empty()) return "no scenario file given";
   if (r.plot_flags && r.png_path.empty()) return "plot options need --png FIG.png";
@@ -195,7 +155,7 @@ bool write_files(const RunArgs& args, SampleSink& sink, const std::string& resul
   }
   if (!args.png_path.empty()) {
     const std::string error =
-        write_plot(sink.trace(), with_scenario(args.plot, scenario), args.png_path);
+        write_plot(sink.trace(), report::with_scenario(args.plot, scenario), args.png_path);
     if (!error.empty()) {
       std::fprintf(stderr, "tubeguard: %s\n", error.c_str());
       return false;
@@ -237,7 +197,8 @@ int cli_run(int argc, char** argv) {
     return 2;
   }
 
-  Progress progress(!args.quiet && isatty(STDERR_FILENO));
+  // For runs long enough to wait for.
+  Progress progress(!args.quiet && isatty(STDERR_FILENO), {40, "steps", 1.0, 0.1, false});
   api::RunHooks hooks;
   hooks.clock = now_ms;
   hooks.progress = [&](long done, long total) { progress.update(done, total); };

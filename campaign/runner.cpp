@@ -4,11 +4,11 @@
 #include <unistd.h>
 
 #include <algorithm>
-#include <chrono>
 #include <exception>
 #include <mutex>
 #include <thread>
 
+#include "campaign/clock.hpp"
 #include "campaign/run.hpp"
 
 namespace tubeguard::campaign {
@@ -47,11 +47,7 @@ struct Pool {
     // behind any other process of the machine, not just the service's sessions.
     if (options.nice > 0) setpriority(PRIO_PROCESS, static_cast<id_t>(gettid()), options.nice);
     api::RunHooks hooks;
-    hooks.clock = [] {  // the solve times of timings.csv, and nothing else
-      return std::chrono::duration<double, std::milli>(
-                 std::chrono::steady_clock::now().time_since_epoch())
-          .count();
-    };
+    hooks.clock = now_ms;  // the solve times of timings.csv, and nothing else
     hooks.progress = [this](long, long) {
       if (cancelled()) throw Cancelled{};
       if (options.yield) options.yield();

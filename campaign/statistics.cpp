@@ -56,11 +56,4 @@ std::pair<double, double> poisson_interval(long n) {
   return {lo, gamma_quantile(static_cast<double>(n) + 1.0, 0.975)};
 }
 
-double percentile_of(const std::vector<double>& sorted, double q) {
-  const double pos = q * static_cast<double>(sorted.size() - 1);
-  const auto lo = static_cast<std::size_t>(std::floor(pos));
-  const auto hi = std::min(lo + 1, sorted.size() - 1);
-  return sorted[lo] + (pos - static_cast<double>(lo)) * (sorted[hi] - sorted[lo]);
-}
-
 }  // namespace tubeguard::campaign

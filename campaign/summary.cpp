@@ -3,6 +3,7 @@
 #include <algorithm>
 #include <stdexcept>
 
+#include "api/result.hpp"
 #include "campaign/cells.hpp"
 #include "campaign/statistics.hpp"
 
@@ -58,8 +59,8 @@ SettingSummary SummaryBuilder::setting(std::size_t point, std::size_t i) const {
   std::sort(x.delays.begin(), x.delays.end());
   if (!x.delays.empty()) {
     x.delay_mean = sum / static_cast<double>(x.delays.size());
-    x.delay_median = percentile_of(x.delays, 0.5);
-    x.delay_p90 = percentile_of(x.delays, 0.9);
+    x.delay_median = api::percentile(x.delays, 0.5);
+    x.delay_p90 = api::percentile(x.delays, 0.9);
     x.delay_max = x.delays.back();
   }
   x.false_alarms = a.false_alarms[i];

@@ -15,6 +15,7 @@
 namespace tubeguard::render {
 namespace {
 
+// campaign::now_ms, which render may not include (render includes only render/).
 double now_ms() {
   return std::chrono::duration<double, std::milli>(
              std::chrono::steady_clock::now().time_since_epoch())

@@ -26,7 +26,8 @@ struct Decoded {
   std::size_t size;
 };
 
-// The code point of the sequence at s[i], or U+FFFD over one byte if it is malformed.
+// The code point of the sequence at s[i], or U+FFFD over one byte if it is malformed. Not
+// api::utf8_sequence: render may include only render/, and a label's pixels stay as they are.
 Decoded decode_at(std::string_view s, std::size_t i) {
   static constexpr unsigned char kLeadBits[] = {0xff, 0x1f, 0x0f, 0x07};
   const auto c = static_cast<unsigned char>(s[i]);

@@ -508,4 +508,13 @@ ReportOptions options_for(const api::Scenario& scenario) {
   return o;
 }
 
+ReportOptions with_scenario(ReportOptions asked, const api::Scenario& scenario) {
+  ReportOptions implied = options_for(scenario);
+  if (asked.title.empty()) asked.title = std::move(implied.title);
+  asked.u_bounds = std::move(implied.u_bounds);
+  asked.brim = implied.brim;
+  asked.measured = std::move(implied.measured);
+  return asked;
+}
+
 }  // namespace tubeguard::report

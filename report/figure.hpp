@@ -50,4 +50,9 @@ render::Figure report_figure(const api::Trace& trace, const ReportOptions& optio
 // bound (the default when it bounds no level), and the plant's measured states.
 ReportOptions options_for(const api::Scenario& scenario);
 
+// The options asked for (CLI flags, query parameters) over what the scenario implies: its input
+// bounds, brim and measured states; its name as the title unless a title was asked for. What
+// `tubeguard run --png` and a session's plot.png both draw.
+ReportOptions with_scenario(ReportOptions asked, const api::Scenario& scenario);
+
 }  // namespace tubeguard::report

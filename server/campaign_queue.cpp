@@ -7,15 +7,16 @@
 #include <cstdio>
 #include <fstream>
 #include <iterator>
-#include <random>
 
 #include "api/json_text.hpp"
 #include "api/live.hpp"
 #include "api/paths.hpp"
+#include "campaign/clock.hpp"
 #include "campaign/runner.hpp"
 #include "render/render.hpp"
 #include "report/campaign_figure.hpp"
 #include "server/errors.hpp"
+#include "server/id.hpp"
 #include "server/log.hpp"
 
 namespace tubeguard::server {
@@ -36,15 +37,6 @@ struct CampaignQueue::Job {
 };
 
 namespace {
-
-std::string campaign_id() {
-  static std::mutex m;
-  static std::mt19937_64 rng{std::random_device{}()};
-  const std::lock_guard lock(m);
-  char buf[20];
-  std::snprintf(buf, sizeof buf, "c%016llx", static_cast<unsigned long long>(rng()));
-  return buf;
-}
 
 bool ended(CampaignState s) { return s != CampaignState::queued && s != CampaignState::running; }
 
@@ -260,7 +252,7 @@ json CampaignQueue::create(const json& doc) {
       jobs_.erase(*old);
       order_.erase(old);
     }
-    j->id = campaign_id();
+    j->id = "c" + new_id();
     j->seq = next_id_++;
     j->dir = std::make_unique<campaign::CampaignDir>(dir_ / j->id);
     prepare(*j);
@@ -393,11 +385,11 @@ double& CampaignQueue::waited_in_step() {
 
 void CampaignQueue::give_way(const Job& j, double budget_s) const {
   if (!busy_ || !busy_()) return;
-  const auto t0 = std::chrono::steady_clock::now();
+  const double t0 = campaign::now_s();
   double waited = 0.0;
   while (busy_() && !j.cancel.load() && waited_in_step() + waited < budget_s) {
     std::this_thread::sleep_for(std::chrono::microseconds(100));
-    waited = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+    waited = campaign::now_s() - t0;
   }
   waited_in_step() += waited;
 }

@@ -65,8 +65,8 @@ void CampaignHandlers::delete_campaign(Call& c) {
 namespace {
 
 // One output file of a finished campaign: 404 when unknown, 409 while it runs.
-Response file_response(const std::string& id, const CampaignQueue& campaigns, const std::string& name,
-                       const char* content_type) {
+Response file_response(const std::string& id, const CampaignQueue& campaigns,
+                       const std::string& name, const char* content_type) {
   bool ready = false;
   const auto bytes = campaigns.file(id, name, ready);
   if (!bytes && !ready) throw no_campaign(id);

@@ -4,7 +4,6 @@
 
 #include <algorithm>
 #include <cstdio>
-#include <random>
 
 #include "server/log.hpp"
 #include "server/service_options.hpp"
@@ -12,15 +11,6 @@
 namespace tubeguard::server {
 
 using nlohmann::json;
-
-std::string new_id() {
-  static std::mutex m;
-  static std::mt19937_64 rng{std::random_device{}()};
-  std::lock_guard lock(m);
-  char buf[17];
-  std::snprintf(buf, sizeof buf, "%016llx", static_cast<unsigned long long>(rng()));
-  return buf;
-}
 
 void Entry::remember(const std::string& key, long seq, std::size_t bound) {
   if (key.empty() || !keys.emplace(key, seq).second) return;

@@ -16,15 +16,13 @@
 
 #include "api/live.hpp"
 #include "server/http.hpp"
+#include "server/id.hpp"
 #include "server/reply.hpp"
 #include "server/state.hpp"
 
 namespace tubeguard::server {
 
 struct ServiceOptions;
-
-// 16 hex digits, random: a session's (or a temporary folder's) id.
-std::string new_id();
 
 struct Entry {
   std::string id;

@@ -1,10 +1,21 @@
 // The one mapping of exceptions to HTTP statuses.
 #include "server/errors.hpp"
 
+#include <nlohmann/json.hpp>
+
 #include "api/error.hpp"
 #include "render/figure.hpp"
 
 namespace tubeguard::server {
+
+std::string error_body(std::string_view code, std::string_view message, std::string_view path) {
+  const nlohmann::json body = {
+      {"error",
+       {{"code", code},
+        {"message", message},
+        {"path", path.empty() ? nlohmann::json(nullptr) : nlohmann::json(path)}}}};
+  return body.dump(-1, ' ', false, nlohmann::json::error_handler_t::replace);
+}
 
 HttpError http_error(const std::exception_ptr& error) {
   try {

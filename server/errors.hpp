@@ -6,6 +6,7 @@
 
 #include <exception>
 #include <string>
+#include <string_view>
 #include <utility>
 #include <vector>
 
@@ -23,5 +24,9 @@ struct HttpError {
 // a stored log that no longer fits 500); render::RenderError 422 at its field; anything else
 // 500 "internal" with what().
 HttpError http_error(const std::exception_ptr& error);
+
+// The body of every refusal, {"error":{"code","message","path"}} (path null when empty); text
+// that is not UTF-8 becomes U+FFFD.
+std::string error_body(std::string_view code, std::string_view message, std::string_view path = {});
 
 }  // namespace tubeguard::server

@@ -10,6 +10,9 @@
 #include <chrono>
 #include <optional>
 
+#include "campaign/clock.hpp"
+#include "server/errors.hpp"
+
 namespace tubeguard::server {
 
 namespace beast = boost::beast;
@@ -88,15 +91,6 @@ long EventStream::dropped() const {
 // ---- Sessions -------------------------------------------------------------------------------
 
 namespace {
-
-std::string error_body(const char* code, const char* message) {
-  return std::string("{\"error\":{\"code\":\"") + code + "\",\"message\":\"" + message +
-         "\",\"path\":null}}";
-}
-
-double monotonic_s() {
-  return std::chrono::duration<double>(std::chrono::steady_clock::now().time_since_epoch()).count();
-}
 
 // One open connection, whichever kind holds it now: what the server's connection bound and
 // stop() see of it.
@@ -298,7 +292,7 @@ class HttpSession : public Session, public std::enable_shared_from_this<HttpSess
     parser_->body_limit(limits_.max_body);
     parser_->header_limit(static_cast<std::uint32_t>(limits_.max_header));
     head_bytes_ = body_bytes_ = 0;
-    idle_since_ = monotonic_s();
+    idle_since_ = campaign::now_s();
     const bool started = first || buffer_.size() > 0;
     awaiting_first_byte_ = !started;
     stream_.expires_after(
@@ -584,14 +578,15 @@ struct HttpServer::Impl : std::enable_shared_from_this<HttpServer::Impl> {
     // Only the acceptor's strand adds connections, so the room made stays until the add.
     if (!registry.make_room(limits.max_connections)) {
       // Full of busy connections: a short answer instead of a silent drop.
-      static const char kFull[] =
-          "HTTP/1.1 503 Service Unavailable\r\nContent-Type: application/json\r\n"
-          "Connection: close\r\nRetry-After: 1\r\nContent-Length: 82\r\n\r\n"
-          "{\"error\":{\"code\":\"unavailable\",\"message\":\"too many open connections\","
-          "\"path\":null}}";
+      static const std::string kFull = [] {
+        const std::string body = error_body("unavailable", "too many open connections");
+        return "HTTP/1.1 503 Service Unavailable\r\nContent-Type: application/json\r\n"
+               "Connection: close\r\nRetry-After: 1\r\nContent-Length: " +
+               std::to_string(body.size()) + "\r\n\r\n" + body;
+      }();
       beast::error_code ec;
       socket.non_blocking(true, ec);
-      socket.write_some(net::buffer(kFull, sizeof kFull - 1), ec);
+      socket.write_some(net::buffer(kFull), ec);
       socket.shutdown(tcp::socket::shutdown_both, ec);
       socket.close(ec);
       return;

@@ -65,10 +65,8 @@ void OutputHandlers::plot(Call& c) {
     std::lock_guard lock(c.entry->m);
     const api::LiveSession& live = *c.entry->live;
     // What the scenario says, as `tubeguard run --png` draws it; the query chose the rest.
-    report::ReportOptions drawn = report::options_for(live.scenario());
-    options.title = drawn.title.empty() ? live.id() : drawn.title;
-    options.u_bounds = std::move(drawn.u_bounds);
-    options.brim = drawn.brim;
+    options = report::with_scenario(std::move(options), live.scenario());
+    if (options.title.empty()) options.title = live.id();
     trace = live.trace(options.from.value_or(-INFINITY), options.to.value_or(INFINITY));
   }
   if (trace.size() == 0) throw HttpError{409, "no_samples", "the session has no samples yet", ""};

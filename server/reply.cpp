@@ -68,10 +68,10 @@ void Responder::error(int status, const char* code, const std::string& message,
     log::write(status >= 500 ? log::Level::error : log::Level::debug,
                status >= 500 ? "request failed" : "request rejected", f);
   }
-  json(status, {{"error",
-                 {{"code", code},
-                  {"message", message},
-                  {"path", path.empty() ? nlohmann::json(nullptr) : nlohmann::json(path)}}}});
+  Response r;
+  r.status = status;
+  r.body = error_body(code, message, path);
+  send(std::move(r));
 }
 
 void Responder::error(const HttpError& e) const { error(e.status, e.code, e.message, e.path); }

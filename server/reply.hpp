@@ -3,7 +3,6 @@
 // table with the Responder that answers it.
 #pragma once
 
-#include <chrono>
 #include <map>
 #include <memory>
 #include <nlohmann/json.hpp>
@@ -12,6 +11,7 @@
 #include <vector>
 
 #include "api/json_text.hpp"
+#include "campaign/clock.hpp"
 #include "server/errors.hpp"
 #include "server/http.hpp"
 #include "server/metrics.hpp"
@@ -20,11 +20,8 @@ namespace tubeguard::server {
 
 struct Entry;
 
-inline double now_s() {
-  return std::chrono::duration<double>(std::chrono::steady_clock::now().time_since_epoch()).count();
-}
-
-inline double now_ms() { return now_s() * 1000.0; }
+using campaign::now_ms;
+using campaign::now_s;
 
 // Every body the service writes goes through here: text that is not UTF-8 becomes U+FFFD
 // instead of an exception, so no client input can make serialising a reply fail.

@@ -30,7 +30,10 @@ std::vector<Route> route_table(ServiceHandlers& service, SessionHandlers& sessio
   using S = SessionHandlers;
   using C = CampaignHandlers;
   return {
-      {.method = "GET", .pattern = paths::health, .handler = to(service, &Se::health), .open = true},
+      {.method = "GET",
+       .pattern = paths::health,
+       .handler = to(service, &Se::health),
+       .open = true},
       {.method = "GET", .pattern = paths::metrics, .handler = to(service, &Se::metrics)},
       {.method = "GET", .pattern = paths::openapi, .handler = to(service, &Se::openapi)},
       {.method = "POST", .pattern = paths::runs, .handler = to(sessions, &S::create_run)},
@@ -40,15 +43,11 @@ std::vector<Route> route_table(ServiceHandlers& service, SessionHandlers& sessio
        .pattern = paths::session,
        .handler = to(sessions, &S::get_session),
        .while_recovering = true},
-      {.method = "DELETE",
-       .pattern = paths::session,
-       .handler = to(sessions, &S::delete_session)},
+      {.method = "DELETE", .pattern = paths::session, .handler = to(sessions, &S::delete_session)},
       {.method = "GET",
        .pattern = paths::session_commands,
        .handler = to(sessions, &S::list_commands)},
-      {.method = "POST",
-       .pattern = paths::session_commands,
-       .handler = to(sessions, &S::command)},
+      {.method = "POST", .pattern = paths::session_commands, .handler = to(sessions, &S::command)},
       {.method = "GET",
        .pattern = paths::session_samples,
        .handler = to(outputs, &OutputHandlers::samples),
@@ -64,10 +63,10 @@ std::vector<Route> route_table(ServiceHandlers& service, SessionHandlers& sessio
        .handler = to(outputs, &OutputHandlers::plot),
        .any_keys = true},
       {.method = "GET", .pattern = paths::campaigns, .handler = to(campaigns, &C::list_campaigns)},
-      {.method = "POST", .pattern = paths::campaigns, .handler = to(campaigns, &C::create_campaign)},
-      {.method = "GET",
-       .pattern = paths::campaign,
-       .handler = to(campaigns, &C::get_campaign)},
+      {.method = "POST",
+       .pattern = paths::campaigns,
+       .handler = to(campaigns, &C::create_campaign)},
+      {.method = "GET", .pattern = paths::campaign, .handler = to(campaigns, &C::get_campaign)},
       {.method = "DELETE",
        .pattern = paths::campaign,
        .handler = to(campaigns, &C::delete_campaign)},
@@ -99,7 +98,7 @@ struct ReplyOnce {
     Response r;
     r.status = 503;
     r.close = true;
-    r.body = R"({"error":{"code":"unavailable","message":"the request was dropped","path":null}})";
+    r.body = error_body("unavailable", "the request was dropped");
     try {
       reply(std::move(r));
     } catch (...) {

@@ -115,7 +115,7 @@ void SessionHandlers::delete_session(Call& c) {
     if (e->run_reply) {
       Response r;
       r.status = 410;
-      r.body = R"({"error":{"code":"gone","message":"the run was deleted","path":null}})";
+      r.body = error_body("gone", "the run was deleted");
       (*e->run_reply)(std::move(r));
       e->run_reply.reset();
     }

@@ -1,35 +1,12 @@
 #include "server/uri.hpp"
 
+#include "api/json_text.hpp"
+
 namespace tubeguard::server {
 
-namespace {
+using api::utf8_sequence;
 
-// Length of the well-formed UTF-8 sequence at s[i], or 0 (RFC 3629, Table 3-7 of Unicode).
-std::size_t utf8_sequence(std::string_view s, std::size_t i) {
-  const auto b = [&](std::size_t j) { return static_cast<unsigned char>(s[j]); };
-  const unsigned char c = b(i);
-  if (c < 0x80) return 1;
-  std::size_t n;
-  unsigned char lo = 0x80, hi = 0xBF;
-  if (c >= 0xC2 && c <= 0xDF) {
-    n = 2;
-  } else if (c >= 0xE0 && c <= 0xEF) {
-    n = 3;
-    if (c == 0xE0) lo = 0xA0;
-    if (c == 0xED) hi = 0x9F;  // no surrogates
-  } else if (c >= 0xF0 && c <= 0xF4) {
-    n = 4;
-    if (c == 0xF0) lo = 0x90;
-    if (c == 0xF4) hi = 0x8F;
-  } else {
-    return 0;
-  }
-  if (i + n > s.size()) return 0;
-  if (b(i + 1) < lo || b(i + 1) > hi) return 0;
-  for (std::size_t j = 2; j < n; ++j)
-    if (b(i + j) < 0x80 || b(i + j) > 0xBF) return 0;
-  return n;
-}
+namespace {
 
 int hex(char c) {
   return c >= '0' && c <= '9'   ? c - '0'

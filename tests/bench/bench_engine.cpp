@@ -12,7 +12,6 @@
 // --trace writes one line per step (k, t, x, y, u, residual, cusum, alarm, iterations, status), to
 // check that a solver change leaves the closed loop as it was.
 #include <algorithm>
-#include <chrono>
 #include <cstdio>
 #include <cstdlib>
 #include <cstring>
@@ -20,17 +19,18 @@
 #include <utility>
 #include <vector>
 
+#include "api/result.hpp"
 #include "app/process_tuning.hpp"
+#include "campaign/clock.hpp"
 #include "engine/session.hpp"
 
 using namespace tubeguard::engine;
 
 namespace {
 
-double now_ms() {
-  using namespace std::chrono;
-  return duration<double, std::milli>(steady_clock::now().time_since_epoch()).count();
-}
+using tubeguard::campaign::now_ms;
+// The result's quantile, so that the bench's median and p90 are the result's.
+using tubeguard::api::percentile;
 
 RunConfig paper_scenario(bool tube, double noise_std) {
   RunConfig c;
@@ -78,13 +78,6 @@ RunConfig quadruple_scenario(bool tube, double noise_std) {
   a.profile = Ramp{-0.02, -0.45};
   c.attacks.push_back(a);
   return c;
-}
-
-double quantile(std::vector<double> v, double q) {
-  if (v.empty()) return 0.0;
-  const auto i = static_cast<std::size_t>(q * static_cast<double>(v.size() - 1) + 0.5);
-  std::nth_element(v.begin(), v.begin() + i, v.end());
-  return v[i];
 }
 
 struct Figures {
@@ -185,8 +178,8 @@ int main(int argc, char** argv) {
     for (const Figures& f : figures) std::printf("%16.3f", static_cast<double>(value(f)));
     std::printf("\n");
   };
-  row("median solve ms", [](const Figures& f) { return quantile(f.ms, 0.5); });
-  row("p90 solve ms", [](const Figures& f) { return quantile(f.ms, 0.9); });
+  row("median solve ms", [](const Figures& f) { return percentile(f.ms, 0.5); });
+  row("p90 solve ms", [](const Figures& f) { return percentile(f.ms, 0.9); });
   row("max solve ms", [](const Figures& f) { return *std::max_element(f.ms.begin(), f.ms.end()); });
   row("mean iterations", [&](const Figures& f) { return static_cast<double>(f.iterations) / n; });
   row("solver failures", [](const Figures& f) { return f.failures; });

@@ -696,6 +696,24 @@ TEST(OptionsFor, TakesThePlantsMeasuredStates) {
   EXPECT_EQ(options_for(sc).measured, (std::vector<int>{0, 1}));
 }
 
+TEST(WithScenario, KeepsWhatWasAskedAndTakesTheScenariosBoundsAndMeasuredStates) {
+  api::Scenario sc;
+  sc.name = "tank";
+  sc.run.plant.model = "quadruple_tank";
+  sc.run.controller.u_bounds = {{0.0, 1.0}};
+  ReportOptions asked;
+  asked.width = 800;
+  asked.measured = {3};
+  const ReportOptions o = with_scenario(asked, sc);
+  EXPECT_EQ(o.width, 800);
+  EXPECT_EQ(o.title, "tank");
+  ASSERT_EQ(o.u_bounds.size(), 1u);
+  EXPECT_EQ(o.u_bounds[0].hi, 1.0);
+  EXPECT_EQ(o.measured, (std::vector<int>{0, 1}));
+  asked.title = "mine";
+  EXPECT_EQ(with_scenario(asked, sc).title, "mine");
+}
+
 }  // namespace
 }  // namespace tubeguard::report
 

@@ -6,10 +6,10 @@ find_package(Boost 1.74 REQUIRED)
 
 add_executable(server_tests server_test.cpp operations_test.cpp hostile_test.cpp campaign_test.cpp
   harness.cpp
-  ${PROJECT_SOURCE_DIR}/server/uri.cpp)
+  ${PROJECT_SOURCE_DIR}/server/uri.cpp)  # with api::utf8_sequence, from api
 target_include_directories(server_tests PRIVATE ${PROJECT_SOURCE_DIR})
 target_link_libraries(server_tests PRIVATE
-  GTest::gtest_main nlohmann_json::nlohmann_json Threads::Threads Boost::boost render)
+  GTest::gtest_main nlohmann_json::nlohmann_json Threads::Threads Boost::boost render api)
 target_compile_definitions(server_tests PRIVATE
   TUBEGUARD_BIN="$<TARGET_FILE:tubeguard>"
   TUBEGUARD_SCENARIO_DIR="${PROJECT_SOURCE_DIR}/tests/scenarios"

@@ -16,7 +16,6 @@
 #include <time.h>
 
 #include <algorithm>
-#include <chrono>
 #include <cstdio>
 #include <cstdlib>
 #include <cstring>
@@ -25,7 +24,9 @@
 #include <string>
 #include <vector>
 
+#include "api/result.hpp"
 #include "api/trace.hpp"
+#include "campaign/clock.hpp"
 #include "render/render.hpp"
 #include "report/figure.hpp"
 
@@ -33,22 +34,13 @@ using namespace tubeguard;
 
 namespace {
 
-double now_ms() {
-  using namespace std::chrono;
-  return duration<double, std::milli>(steady_clock::now().time_since_epoch()).count();
-}
+using api::percentile;
+using campaign::now_ms;
 
 double cpu_ms() {
   timespec ts{};
   clock_gettime(CLOCK_PROCESS_CPUTIME_ID, &ts);
   return ts.tv_sec * 1e3 + ts.tv_nsec * 1e-6;
-}
-
-double quantile(std::vector<double> v, double q) {
-  if (v.empty()) return 0.0;
-  const auto i = static_cast<std::size_t>(q * static_cast<double>(v.size() - 1) + 0.5);
-  std::nth_element(v.begin(), v.begin() + i, v.end());
-  return v[i];
 }
 
 int usage(const char* argv0) {
@@ -105,8 +97,8 @@ Measure once(render::Renderer& renderer, const api::Trace& trace,
 }
 
 void row(const char* name, const std::vector<double>& v) {
-  std::printf("%-14s median %8.2f  p90 %8.2f  min %8.2f\n", name, quantile(v, 0.5),
-              quantile(v, 0.9), *std::min_element(v.begin(), v.end()));
+  std::printf("%-14s median %8.2f  p90 %8.2f  min %8.2f\n", name, percentile(v, 0.5),
+              percentile(v, 0.9), *std::min_element(v.begin(), v.end()));
 }
 
 }  // namespace
@@ -213,10 +205,10 @@ int main(int argc, char** argv) {
         "cpu_median_ms=%.3f "
         "build_ms=%.3f layout_ms=%.3f draw_ms=%.3f readback_ms=%.3f encode_ms=%.3f "
         "cold_ms=%.3f png_bytes=%zu\n",
-        trace.size(), repeat, quantile(total, 0.5), quantile(total, 0.9),
-        *std::min_element(total.begin(), total.end()), quantile(cpu, 0.5), quantile(build, 0.5),
-        quantile(layout, 0.5), quantile(draw, 0.5), quantile(readback, 0.5), quantile(encode, 0.5),
-        cold.total, png.size());
+        trace.size(), repeat, percentile(total, 0.5), percentile(total, 0.9),
+        *std::min_element(total.begin(), total.end()), percentile(cpu, 0.5), percentile(build, 0.5),
+        percentile(layout, 0.5), percentile(draw, 0.5), percentile(readback, 0.5),
+        percentile(encode, 0.5), cold.total, png.size());
 
     if (out_path) {
       std::ofstream out(out_path, std::ios::binary | std::ios::trunc);
