@@ -98,7 +98,7 @@ struct ReplyOnce {
     Response r;
     r.status = 503;
     r.close = true;
-    r.body = R"({"error":{"code":"unavailable","message":"the request was dropped","path":null}})";
+    r.body = error_body("unavailable", "the request was dropped");
     try {
       reply(std::move(r));
     } catch (...) {
