@@ -102,9 +102,10 @@ std::shared_ptr<CampaignQueue::Job> CampaignQueue::recover_one(const fs::path& f
   const json st = api::parse_json_text(j->dir->read_text("status.json"));
   j->seq = st.at("seq").get<long>();
   const std::string state = st.at("state").get<std::string>();
+  // A state this version does not know (a newer one's, an edit) is shown failed, saying so:
+  // the folder and its records are kept, never removed.
   const std::optional<CampaignState> known = campaign_state_of(state);
-  if (!known) throw std::runtime_error("status.json holds the unknown state " + state);
-  j->state = *known;
+  j->state = known.value_or(CampaignState::failed);
   if (j->state == CampaignState::cancelled) return nullptr;
   // Taken back as it was accepted; one still to run must also be within today's limits.
   const std::string text = j->dir->read_text("campaign.json");
@@ -113,7 +114,8 @@ std::shared_ptr<CampaignQueue::Job> CampaignQueue::recover_one(const fs::path& f
   j->campaign.max_solve_iterations = solve_.max_iterations;
   if (j->state == CampaignState::finished && !j->dir->has_file("summary.json"))
     j->state = CampaignState::queued;
-  if (j->state == CampaignState::failed) j->error = st.value("error", "");
+  if (j->state == CampaignState::failed)
+    j->error = known ? st.value("error", "") : "status.json holds the unknown state " + state;
   if (!ended(j->state)) {
     j->state = CampaignState::queued;
     try {

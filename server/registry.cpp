@@ -1,5 +1,6 @@
 #include "server/registry.hpp"
 
+#include <algorithm>
 #include <mutex>
 
 namespace tubeguard::server {
@@ -26,6 +27,21 @@ void SessionRegistry::make_room(const std::function<bool(const std::string&)>& f
   }
 }
 
+bool SessionRegistry::has_room(long pending) const {
+  std::shared_lock lock(m_);
+  std::size_t free = max_sessions_ > sessions_.size() ? max_sessions_ - sessions_.size() : 0;
+  for (const std::string& id : runs_) {
+    const auto s = sessions_.find(id);
+    if (s == sessions_.end() || s->second->finished()) ++free;
+  }
+  return static_cast<std::size_t>(std::max(pending, 0L)) < free;
+}
+
+HttpError SessionRegistry::full() const {
+  return HttpError{429, "too_many_sessions",
+                   "at most " + std::to_string(max_sessions_) + " sessions", ""};
+}
+
 std::vector<long> SessionRegistry::load_locked(int steppers) const {
   std::vector<long> load(static_cast<std::size_t>(steppers), 0);
   for (auto& [id, e] : sessions_)
@@ -43,9 +59,7 @@ void SessionRegistry::add(const std::shared_ptr<Entry>& e, int steppers,
                           const Admit& admit) {
   std::unique_lock lock(m_);
   make_room(forget);
-  if (sessions_.size() >= max_sessions_)
-    throw HttpError{429, "too_many_sessions",
-                    "at most " + std::to_string(max_sessions_) + " sessions", ""};
+  if (sessions_.size() >= max_sessions_) throw full();
   e->stepper = admit(load_locked(steppers));
   sessions_[e->id] = e;
   if (e->run) runs_.push_back(e->id);

@@ -11,6 +11,7 @@
 #include <vector>
 
 #include "server/entry.hpp"
+#include "server/errors.hpp"
 
 namespace tubeguard::server {
 
@@ -26,6 +27,11 @@ class SessionRegistry {
   using Admit = std::function<int(const std::vector<long>& load)>;
   void add(const std::shared_ptr<Entry>& e, int steppers,
            const std::function<bool(const std::string&)>& forget, const Admit& admit);
+  // Whether `pending` sessions being made and one more would find a place: a free one, or a
+  // finished run's. Checked before a session is built, so that a full server refuses a flood
+  // of documents at once instead of building each one's controller first.
+  bool has_room(long pending) const;
+  HttpError full() const;  // the 429 of a full server
   // Taken back at start: no bound, no eviction.
   void restore(const std::shared_ptr<Entry>& e);
   void erase(const std::string& id);

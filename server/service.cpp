@@ -62,7 +62,7 @@ std::string Service::create(const nlohmann::json& doc, std::optional<Reply> run_
       doc, std::move(run_reply), keep,
       [made](const std::shared_ptr<Entry>& e) { made->set_value(e->id); },
       [made](const std::exception_ptr& error) { made->set_exception(error); });
-  return id.get();  // a task dropped at shutdown breaks the promise
+  return id.get();  // before shutdown only: a task posted after it waits for ~StepperPool
 }
 
 void Service::shutdown() {

@@ -53,7 +53,8 @@ class Service {
   // Creates a session from a scenario document (as POST /v1/sessions) and returns its id once
   // its stepper has made it (throws what the request would be answered with); with `run_reply`,
   // a run to completion at full speed (POST /v1/runs) answered through it. With `keep` false it
-  // is not stored (the demo: every start makes its own). Not from an I/O thread: it waits.
+  // is not stored (the demo: every start makes its own). Not from an I/O thread, nor after
+  // shutdown(): it waits for a stepper.
   std::string create(const nlohmann::json& doc, std::optional<Reply> run_reply = std::nullopt,
                      bool keep = true);
   // Finishes the current steps, closes every stream and stops the steppers.

@@ -13,6 +13,7 @@ void SessionHandlers::create(const json& doc, std::optional<Reply> run_reply, bo
                              Failed failed) {
   const bool run = run_reply.has_value();
   auto scenario = std::make_shared<api::Scenario>(factory_.scenario(doc, run));
+  if (!registry_.has_room(steppers_.making())) throw registry_.full();
   const int stepper = steppers_.pick(*scenario, registry_.load(steppers_.size()));
   steppers_.making(stepper, 1);
   steppers_.post(
@@ -31,6 +32,7 @@ void SessionHandlers::make(Round& round, const std::string& id, int stepper, api
                            const json& doc, std::optional<Reply> run_reply, bool keep,
                            const Made& made, const Failed& failed) {
   const bool run = run_reply.has_value();
+  if (!registry_.has_room(0)) throw registry_.full();  // filled while it waited
   auto e = std::make_shared<Entry>();
   e->id = id;
   e->run = run;

@@ -46,6 +46,12 @@ class StepperPool {
   int pick(const api::Scenario& scenario, std::vector<long> load) const;
   // A session posted to `stepper` to be made there counts toward its load until it is made.
   void making(int stepper, long n) { steppers_[static_cast<std::size_t>(stepper)]->making += n; }
+  // Sessions posted to any stepper and not yet made.
+  long making() const {
+    long n = 0;
+    for (const auto& st : steppers_) n += st->making.load();
+    return n;
+  }
   // Steppers stepping a session right now: campaign threads wait while any is.
   bool busy() const { return stepping_.load() > 0; }
   // Counts as stepping while it lives (a session being brought back, too).

@@ -6,6 +6,7 @@
 #include <chrono>
 #include <condition_variable>
 #include <filesystem>
+#include <fstream>
 #include <memory>
 #include <mutex>
 #include <nlohmann/json.hpp>
@@ -245,6 +246,66 @@ TEST_F(HandlersTest, TheRouteTableAnswers404And4xxWithTheFieldAndCountsEachReply
   EXPECT_NE(m.find("tubeguard_sessions{state=\"running\"} 1\n"), std::string::npos) << m;
   EXPECT_EQ(metrics_.requests("/metrics", 200), 1) << "counted once sent";
   held.stop();
+  std::filesystem::remove_all(dir);
+}
+
+// Room for two sessions: a third document is refused on the thread that received it, before a
+// stepper is asked to build its controller (a flood of them costs the steppers nothing).
+class FullHandlersTest : public HandlersTest {
+ protected:
+  FullHandlersTest() : HandlersTest(two()) {}
+  static ServiceOptions two() {
+    ServiceOptions o;
+    o.max_sessions = 2;
+    return o;
+  }
+};
+
+TEST_F(FullHandlersTest, AFullServerRefusesANewSessionBeforeAStepperBuildsIt) {
+  for (int i = 0; i < 2; ++i) {
+    Request create = post("/v1/sessions", kManual);
+    Answer made;
+    Call c = call(create, made, "/v1/sessions");
+    sessions_.create_session(c);
+    ASSERT_TRUE(created(made));
+  }
+  Request more = post("/v1/sessions", kManual);
+  Answer refused;
+  Call c = call(more, refused, "/v1/sessions");
+  try {
+    sessions_.create_session(c);
+    ADD_FAILURE() << "a third session was handed to a stepper";
+  } catch (const HttpError& e) {
+    EXPECT_EQ(e.status, 429);
+    EXPECT_STREQ(e.code, "too_many_sessions");
+  }
+  EXPECT_EQ(steppers_.making(), 0);
+  EXPECT_EQ(registry_.entries().size(), 2u);
+}
+
+// A campaign folder whose status.json names a state this version does not know (a newer
+// one's, an edit) is kept with its records and listed failed, saying why; never removed.
+TEST(CampaignRecovery, AFolderWithAnUnknownStateIsKeptAndShownFailed) {
+  log::configure(log::Format::text, log::Level::error);
+  const auto dir = std::filesystem::temp_directory_path() / ("tubeguard-campaigns-" + new_id());
+  const std::string id = "c" + new_id();
+  const auto folder = dir / id;
+  std::filesystem::create_directories(folder);
+  const json campaign = {{"name", "kept"},
+                         {"base", {{"name", "short"}, {"duration", 1.0}}},
+                         {"seeds", {{"from", 1}, {"count", 2}}}};
+  std::ofstream(folder / "campaign.json") << campaign.dump();
+  std::ofstream(folder / "status.json") << R"({"seq":1,"state":"archived"})";
+  {
+    CampaignQueue q(
+        dir, CampaignLimits{}, CampaignSolveBounds{}, api::ParseOptions{}, [] { return false; },
+        true);
+    const auto d = q.describe(id);
+    ASSERT_TRUE(d) << q.list().dump();
+    EXPECT_EQ(d->value("state", ""), "failed") << d->dump();
+    EXPECT_NE(d->value("error", "").find("unknown state archived"), std::string::npos) << d->dump();
+  }
+  EXPECT_TRUE(std::filesystem::exists(folder / "campaign.json"));
   std::filesystem::remove_all(dir);
 }
 
