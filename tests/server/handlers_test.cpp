@@ -19,33 +19,14 @@
 #include "server/log.hpp"
 #include "server/routes.hpp"
 #include "server/service.hpp"
+#include "tests/server/answer.hpp"
 
 namespace tubeguard::server {
 namespace {
 
 using nlohmann::json;
 
-// The answer a Reply receives, from whichever thread sends it.
-struct Answer {
-  std::mutex m;
-  std::condition_variable cv;
-  std::optional<Response> response;
-
-  Reply reply() {
-    return [this](Response r) {
-      std::lock_guard lock(m);
-      response = std::move(r);
-      cv.notify_all();
-    };
-  }
-  // Waits for it (bounded, so that a lost reply fails the test instead of hanging it).
-  Response get() {
-    std::unique_lock lock(m);
-    cv.wait_for(lock, std::chrono::seconds(60), [this] { return response.has_value(); });
-    EXPECT_TRUE(response.has_value()) << "no reply came";
-    return response.value_or(Response{});
-  }
-};
+using test::Answer;
 
 Request post(const std::string& path, const json& body) {
   Request r;

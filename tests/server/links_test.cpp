@@ -17,6 +17,7 @@
 #include "api/paths.hpp"
 #include "server/log.hpp"
 #include "server/service.hpp"
+#include "tests/server/answer.hpp"
 
 namespace tubeguard::server {
 namespace {
@@ -25,29 +26,7 @@ using nlohmann::json;
 using namespace std::chrono_literals;
 namespace paths = api::paths;
 
-struct Answer {
-  std::mutex m;
-  std::condition_variable cv;
-  std::optional<Response> response;
-
-  Reply reply() {
-    return [this](Response r) {
-      std::lock_guard lock(m);
-      response = std::move(r);
-      cv.notify_all();
-    };
-  }
-  Response wait() {
-    std::unique_lock lock(m);
-    cv.wait_for(lock, 120s, [&] { return response.has_value(); });
-    if (!response) {
-      Response none;
-      none.status = 0;  // no answer
-      return none;
-    }
-    return *response;
-  }
-};
+using test::Answer;
 
 Response call(Service& s, const std::string& method, const std::string& target,
               const std::string& body = "") {
@@ -62,7 +41,7 @@ Response call(Service& s, const std::string& method, const std::string& target,
   }
   Answer a;
   s.handle(std::move(req), a.reply());
-  Response r = a.wait();
+  Response r = a.get();
   if (r.stream) r.stream->close();  // a stream link: open is all it has to show
   return r;
 }
