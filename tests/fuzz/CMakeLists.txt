@@ -61,6 +61,8 @@ endfunction()
 # the server library.
 add_library(fuzz_uri_lib OBJECT ${PROJECT_SOURCE_DIR}/server/uri.cpp)
 target_include_directories(fuzz_uri_lib PUBLIC ${PROJECT_SOURCE_DIR})
+# uri.cpp decodes UTF-8 with api/json_text.hpp's decoder.
+target_link_libraries(fuzz_uri_lib PUBLIC api)
 
 # The WAL reader of server/state.cpp on its own (it needs no SQLite).
 add_library(fuzz_wal_lib OBJECT ${PROJECT_SOURCE_DIR}/server/wal.cpp)
