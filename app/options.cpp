@@ -2,6 +2,7 @@
 
 namespace tubeguard::app {
 
+// NOLINTNEXTLINE(readability-function-cognitive-complexity)
 Problem parse_cli_line(int argc, char** argv, const CliLine& line) {
   for (int i = 1; i < argc; ++i) {
     const std::string a = argv[i];

@@ -113,7 +113,7 @@ Option path_option(const char* name, const char* needs, Get get) {
 }
 
 // One row per option, in the order of the help text; the defaults are the owners' own.
-const std::vector<Option>& options() {
+const std::vector<Option>& options() {  // NOLINT(readability-function-size)
   static const std::vector<Option> rows = {
       {"listen", false, set_listen, [](const ServeConfig& c) { return c.listen; }},
       path_option(

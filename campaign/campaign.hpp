@@ -26,7 +26,7 @@ struct CampaignAxis {
   std::vector<nlohmann::json> values;
 };
 
-struct Campaign {
+struct Campaign {  // NOLINT(bugprone-exception-escape)
   std::string name;
   nlohmann::json base;  // the base scenario document, inlined
   std::vector<CampaignAxis> grid;

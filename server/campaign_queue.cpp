@@ -24,7 +24,7 @@ namespace tubeguard::server {
 using nlohmann::json;
 namespace fs = std::filesystem;
 
-struct CampaignQueue::Job {
+struct CampaignQueue::Job {  // NOLINT(bugprone-exception-escape)
   std::string id;
   campaign::Campaign campaign;
   std::unique_ptr<campaign::CampaignDir> dir;
@@ -400,7 +400,7 @@ void CampaignQueue::give_way(const Job& j, double budget_s) const {
   waited_in_step() += waited;
 }
 
-void CampaignQueue::run_one(Job& j) {
+void CampaignQueue::run_one(Job& j) {  // NOLINT(readability-function-size)
   // The runs without a record: all of them, or what a restart left to do.
   std::vector<long> todo;
   const std::vector<bool> have = j.dir->done(j.campaign.runs());

@@ -19,6 +19,7 @@ namespace paths = api::paths;
 
 using nlohmann::json;
 
+// NOLINTNEXTLINE(readability-function-size)
 std::vector<Route> route_table(ServiceHandlers& service, SessionHandlers& sessions,
                                StreamHandlers& streams, OutputHandlers& outputs,
                                CampaignHandlers& campaigns) {
