@@ -401,11 +401,41 @@ struct Evaluator::Impl {
         break;
       default: {
         const double da = dot[a], db = e.b >= 0 ? dot[b] : 0.0;
+        if (squared_lost(e.op, i)) {
+          second_squared(e, va, vb, g, gd, da, db, i);
+          break;
+        }
         if (va) adjdot[a] += term(gd, fa[i]) + term(g, term(da, faa[i]) + term(db, fab[i]));
         if (vb) adjdot[b] += term(gd, fb[i]) + term(g, term(da, fab[i]) + term(db, fbb[i]));
         break;
       }
     }
+  }
+
+  // log's f'' = -f'^2 and div's -1/b^2 and 2c/b^2 lose everything to underflow (or overflow)
+  // where f' or 1/b is far from 1 while the tangent it multiplies is not: log of 2^-x^7 has
+  // f' = 1e218 and a tangent of 1e-218. There the products are taken a factor at a time; only
+  // there, so that every other result keeps its bits.
+  [[nodiscard]] bool squared_lost(Op op, std::size_t i) const {
+    if (op != Op::log && op != Op::div) return false;
+    const double f = fa[i], ff = op == Op::log ? faa[i] : fab[i];
+    return f != 0.0 && std::isfinite(f) && (ff == 0.0 || !std::isfinite(ff));
+  }
+
+  void second_squared(const Item& e, bool va, bool vb, double g, double gd, double da, double db,
+                      std::size_t i) {
+    const auto a = static_cast<std::size_t>(e.a), b = static_cast<std::size_t>(e.b);
+    const double f = fa[i];  // log: 1/a; div: 1/b
+    if (e.op == Op::log) {
+      if (va) adjdot[a] += term(gd, f) - term(g, term(term(da, f), f));
+      return;
+    }
+    // d/da = f, d/db = -c f; second: fab = -f^2, fbb = 2 c f^2.
+    const double c = val[i];
+    if (va) adjdot[a] += term(gd, f) - term(g, term(term(db, f), f));
+    if (vb)
+      adjdot[b] += term(gd, fb[i]) +
+                   term(g, -term(term(da, f), f) + 2.0 * term(term(term(db, f), f), c));
   }
 
   // Column v of the Hessian into adjdot at the vars' entries (0 where no second derivative
