@@ -58,6 +58,12 @@
 // nothing whatever it meets, so an infinite partial off the path to an output (the exact root
 // at a tiny level) does not make a NaN.
 //
+// Derivatives are those of the double function computed in double: where an intermediate's
+// magnitude passes about 1e150 (or a nonzero one falls below 1e-150), a product of partials may
+// under- or overflow and a derivative be lost (log's and div's second derivatives are taken a
+// factor at a time there, which keeps the common case, one huge operand, but not every case).
+// Models whose values stay within that range, every physical model in its units, are exact.
+//
 // Errors: parse() throws Error with the 1-based byte position of the offending token's start
 // (the end of the text counts as the byte after it) and a message: "unknown function 'sqr'",
 // "unknown name 'x'", "'pow' takes 2 arguments, not 1", "unexpected ')'", "unexpected end of

@@ -483,13 +483,18 @@ void check_tape(const Graph& g, const std::vector<Node>& outputs, Domain domain,
   // Differences judge the AD of the double function only where that function is the
   // mathematical one to first order: every intermediate within 8 times its error bound of the
   // long double evaluation's, and no bound over 1e-8 of its value (an underflow to 0 that a
-  // later 0^y or a cancellation turns into a jump, a smooth min of operands 1e18 apart).
+  // later 0^y or a cancellation turns into a jump, a smooth min of operands 1e18 apart); and
+  // every intermediate within kMagnitude (expr.hpp: beyond it a product of partials may under-
+  // or overflow, -x/abs(2^933/x) loses its second derivative so).
   {
+    constexpr long double kMagnitude = 1e150L;
     long double lx[kVars];
     std::copy(x, x + kVars, lx);
     const Reference<long double> precise = interpret(g, domain, lx, p);
     for (std::size_t i = 0; i < g.size(); ++i) {
       const long double vd = ref.value[i], vl = precise.value[i], err = ref.err[i];
+      const long double av = std::fabs(vd);
+      if (av > kMagnitude || (av != 0 && av < 1 / kMagnitude)) return;
       if (!(err <= 1e-8L * (1 + std::fabs(vd)))) return;
       if (vd == vl || (std::isnan(vd) && std::isnan(vl))) continue;
       if (!(std::fabs(vd - vl) <= 8 * err + 1e-280L)) return;
