@@ -106,6 +106,8 @@ nlohmann::json model_report_json(const engine::ModelReport& r, const ModelNames&
   for (const engine::Eigenvalue& l : r.eigenvalues)
     eigenvalues.push_back(
         {{"re", number(l.re)}, {"im", number(l.im)}, {"modulus", number(l.modulus)}});
+  json held = json::array();
+  for (const int i : r.held) held.push_back(names.outputs[static_cast<std::size_t>(i)]);
   json points = json::array();
   for (const engine::CheckPoint& p : r.derivatives.points)
     points.push_back({{"name", point_name(p)},
@@ -118,7 +120,8 @@ nlohmann::json model_report_json(const engine::ModelReport& r, const ModelNames&
       {"outputs", names.outputs},
       {"setpoint", named(names.outputs, r.setpoint)},
       {"equilibrium",
-       {{"converged", eq.converged},
+       {{"held", std::move(held)},
+        {"converged", eq.converged},
         {"residual", number(eq.residual)},
         {"iterations", eq.iterations},
         {"x", named(names.states, eq.x)},
@@ -194,6 +197,7 @@ engine::ModelReport check_model_document(const std::shared_ptr<const engine::Com
   setup.clamp = clamp;
   setup.x_box = box;
   setup.u_box = u_box;
+  setup.tracked_output = s.tracked_output;
   return engine::check_model(*plant, sp.data(), static_cast<int>(sp.size()), setup);
 }
 

@@ -189,13 +189,18 @@ void parse_outputs(const json& o, const std::string& path, eng::ModelSpec& m) {
         fail(join(p, "name"),
              "repeats " + in_quotes(out.name) + ", the name of " + at("outputs", j));
     out.unit = unit(s, p);
+    // Without `expr` the output measures the state of its name; with it, any expression of
+    // the states (compile_model checks it).
     out.expr = out.name;
-    if (const json* x = field(s, "expr")) out.expr = expression(*x, join(p, "expr"));
-    bool state = false;
-    for (const eng::ModelState& st : m.states) state = state || st.name == out.expr;
-    if (!state)
-      fail(field(s, "expr") ? join(p, "expr") : join(p, "name"),
-           "must name a state (an output measures one state), not " + in_quotes(out.expr));
+    if (const json* x = field(s, "expr")) {
+      out.expr = expression(*x, join(p, "expr"));
+    } else {
+      bool state = false;
+      for (const eng::ModelState& st : m.states) state = state || st.name == out.name;
+      if (!state)
+        fail(join(p, "name"), "is not the name of a state: an output that computes its value "
+                              "from the states needs `expr`");
+    }
     if (const json* x = field(s, "setpoint")) out.setpoint = magnitude(*x, join(p, "setpoint"));
     if (const json* x = field(s, "bounds")) out.bounds = open_interval(*x, join(p, "bounds"));
     m.outputs.push_back(std::move(out));

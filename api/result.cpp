@@ -65,7 +65,8 @@ ResultBuilder::ResultBuilder(const Scenario& scenario, const engine::Plant& plan
     : scenario_(scenario),
       first_attack_(first_attack(scenario.run)),
       primary_(first_attack_),
-      max_level_(plant.nx(), -std::numeric_limits<double>::infinity()) {
+      max_level_(plant.nx(), -std::numeric_limits<double>::infinity()),
+      plant_(&plant) {
   if (const auto& m = scenario.expect.max_tracking_error)
     tracked_state_ = plant.measured(m->component);
   for (int i = 0; i < plant.nx(); ++i) limit_.push_back(plant.safety_limit(i));
@@ -91,8 +92,15 @@ void ResultBuilder::add(const engine::Sample& s) {
   failures_ += s.solver_ok ? 0 : 1;
   slack_active_ += s.slack > kSlackActive ? 1 : 0;
   if (const auto& m = scenario_.expect.max_tracking_error; m && s.t >= m->after - kTimeTolerance) {
-    tracking_error_ =
-        std::max(tracking_error_, std::abs(s.x[tracked_state_] - s.setpoint[m->component]));
+    double y = 0.0;
+    if (tracked_state_ >= 0) {
+      y = s.x[tracked_state_];
+    } else {
+      double h[engine::kMaxDim];
+      plant_->true_output(s.x.data(), h);
+      y = h[m->component];
+    }
+    tracking_error_ = std::max(tracking_error_, std::abs(y - s.setpoint[m->component]));
     tracking_seen_ = true;
   }
   if (const auto& m = scenario_.expect.max_residual;
@@ -202,7 +210,10 @@ void ResultBuilder::check_extremes(json& out) const {
     const bool ok = tracking_error_ <= m->value;
     check(out, "max_tracking_error", ok,
           tracking_seen_
-              ? "largest |h" + std::to_string(tracked_state_ + 1) + " - setpoint| after " +
+              ? "largest |" +
+                    (tracked_state_ >= 0 ? "h" + std::to_string(tracked_state_ + 1)
+                                         : "y" + std::to_string(m->component + 1)) +
+                    " - setpoint| after " +
                     num(m->after) + " s is " + num(tracking_error_) + ", limit " + num(m->value)
               : "no step after " + num(m->after) + " s");
   }

@@ -135,7 +135,8 @@ class ResultBuilder {
   std::vector<double> solve_ms_;
   long iterations_ = 0, failures_ = 0, slack_active_ = 0;
   double tracking_error_ = 0.0;  // max |h - setpoint| after expect.max_tracking_error.after
-  int tracked_state_ = 0;        // the state that output (its component) measures
+  int tracked_state_ = 0;        // the state that output (its component) measures, -1: computed
+  const engine::Plant* plant_;   // of the computed one
   bool tracking_seen_ = false;
   double max_residual_ = 0.0;  // after expect.max_residual's start
   std::optional<double> max_residual_t_;

@@ -199,7 +199,17 @@ std::string model_report_text(const json& r) {
   const int nx = r["dims"]["nx"].get<int>();
   std::string out;
   const json& eq = r["equilibrium"];
-  out += "equilibrium at " + assignments(r["outputs"], r["setpoint"]) + ": ";
+  // The outputs it holds, and with fewer inputs than outputs which ones: the tracked first.
+  json held_names = json::array(), held_setpoints = json::object();
+  for (const json& name : eq["held"]) {
+    held_names.push_back(name);
+    held_setpoints[name.get<std::string>()] = r["setpoint"][name.get<std::string>()];
+  }
+  out += "equilibrium at " + assignments(held_names, held_setpoints);
+  if (held_names.size() < r["outputs"].size())
+    out += " (" + count(static_cast<int>(held_names.size()), "output") + " of " +
+           std::to_string(r["outputs"].size()) + " held, as many as there are inputs, the tracked one first)";
+  out += ": ";
   out += eq["converged"].get<bool>()
              ? "found in " + count(eq["iterations"].get<int>(), "iteration")
              : "none found (residual " + g(eq["residual"], "%.3g") + " after " +

@@ -271,7 +271,10 @@ Nmpc::Layout Nmpc::layout(bool tube) const {
   L.nx = nx_;
   L.ny = ny_;
   L.nu = nu_;
-  for (int i = 0; i < ny_; ++i) L.out[i] = plant_.measured(i);
+  for (int i = 0; i < ny_; ++i) {
+    const int m = plant_.measured(i);
+    L.out[i] = m >= 0 ? m : nx_ + L.ne++;
+  }
   L.box = OutputBox(config_.y_bounds, config_.y_bounds_penalty);
   L.has_tube = tube;
   L.tube = Tube(config_.tube, ny_);
@@ -299,6 +302,10 @@ void Nmpc::start_primal(const Layout& L, const double* x0, const double* refs) {
     for (int i = 0; i < nx_; ++i) z[L.x(j + 1, i)] = xs[i] = xn[i];
   }
   double y[kMaxDim];
+  for (int j = 1; j <= N && L.ne > 0; ++j) {
+    plant_.output_values(&z[L.x(j, 0)], y, nullptr);
+    std::copy_n(y, L.ne, &z[L.w(j, 0)]);
+  }
   for (int j = 1; j <= N && L.box.soft(); ++j) {
     L.outputs(z.data(), j, y);
     L.box.slack_start(y, &z[L.sy(j)]);
@@ -320,6 +327,7 @@ void Nmpc::start_dual(const Layout& L) {
   auto shift_vars = [&](std::vector<double>& w) {
     shift(w, 0, N, nu_);
     shift(w, L.base_x, N, nx_);
+    if (L.ne > 0) shift(w, L.base_w, N, L.ne);
     if (L.box.soft()) shift(w, L.base_sy, N, L.box.slacks());
     if (L.has_tube && L.tube.soft()) shift(w, L.base_st, N - 1, L.tube.slacks());
   };
@@ -327,6 +335,7 @@ void Nmpc::start_dual(const Layout& L) {
   shift_vars(nlp.z_l);
   shift_vars(nlp.z_u);
   shift(nlp.lambda, 0, N, nx_);
+  if (L.ne > 0) shift(nlp.lambda, L.row_w, N, L.ne);
   if (L.box.soft()) shift(nlp.lambda, L.row_y, N, L.box.rows());
   if (L.has_tube) shift(nlp.lambda, L.row_tube, N - 1, L.tube.rows());
 }

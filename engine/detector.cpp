@@ -89,7 +89,8 @@ Ekf::Ekf(const Plant& plant, const Vec& process_std, const Vec& sensor_std) : pl
   W_ = process_std.array().square().matrix().asDiagonal();
   V_ = sensor_std.array().square().matrix().asDiagonal();
   H_ = Mat::Zero(ny, nx);
-  for (int i = 0; i < ny; ++i) H_(i, plant.measured(i)) = 1.0;
+  for (int i = 0; i < ny; ++i)
+    if (const int m = plant.measured(i); m >= 0) H_(i, m) = 1.0;
   x_ = Vec::Zero(nx);
   nu_ = Vec::Zero(ny);
   P_ = W_;
@@ -99,14 +100,28 @@ Ekf::Ekf(const Plant& plant, const Vec& process_std, const Vec& sensor_std) : pl
 void Ekf::start(const Vec& x) {
   x_ = x;
   P_ = W_;
-  for (int i = 0; i < plant_.ny(); ++i) P_(plant_.measured(i), plant_.measured(i)) = V_(i, i);
+  for (int i = 0; i < plant_.ny(); ++i)
+    if (const int m = plant_.measured(i); m >= 0) P_(m, m) = V_(i, i);
   nu_ = Vec::Zero(plant_.ny());
   S_ = V_;
 }
 
 const Vec& Ekf::correct(const Vec& y) {
   const int nx = plant_.nx();
-  nu_ = y - H_ * x_;
+  if (const int ne = plant_.computed_outputs(); ne > 0) {
+    // Linearised at the prediction: the computed outputs' rows of H are their gradients.
+    double w[kMaxDim], jac[kMaxDim * kMaxDim], h[kMaxDim];
+    plant_.output_values(x_.data(), w, jac);
+    plant_.output(x_.data(), h);
+    for (int i = 0, e = 0; i < plant_.ny(); ++i) {
+      if (plant_.measured(i) >= 0) continue;
+      for (int c = 0; c < nx; ++c) H_(i, c) = jac[c * ne + e];
+      ++e;
+    }
+    nu_ = y - Eigen::Map<const Eigen::VectorXd>(h, plant_.ny());
+  } else {
+    nu_ = y - H_ * x_;
+  }
   const Mat PHt = P_ * H_.transpose();
   S_ = H_ * PHt + V_;
   // K = P H' S^-1, with S symmetric positive definite (V > 0).

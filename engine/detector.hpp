@@ -81,7 +81,8 @@ class Statistic {
 DetectorSpec primary_detector(const DetectorConfig& c);
 
 // The extended Kalman filter of the observer residual, on the controller's model f with
-// y = H x (H selects the measured states): x^- = f(x^, u), P^- = F P F' + W; nu = y - H x^-,
+// y = h(x): H selects the measured states and, for a computed output, is its Jacobian at x^-
+// (then nu = y - h(x^-)). x^- = f(x^, u), P^- = F P F' + W; nu = y - H x^-,
 // S = H P^- H' + V, K = P^- H' S^-1, x^ = x^- + K nu, P = (I - K H) P^- (I - K H)' + K V K'
 // (Joseph's form, symmetric and positive whatever the rounding).
 class Ekf {

@@ -24,7 +24,11 @@ class CompiledModel {
  public:
   ModelSpec spec;
   std::shared_ptr<const expr::Tape> model_step, true_step;
-  std::vector<int> measured;  // the state each output reads
+  std::vector<int> measured;  // the state each output reads, -1 for an expression
+  // The outputs that are expressions of the states (their indices, in order) on tapes over x:
+  // the controller's smooth copy and the simulated sensor's exact one (null when there are none).
+  std::vector<int> computed;
+  std::shared_ptr<const expr::Tape> model_out, true_out;
 };
 
 namespace {
@@ -143,6 +147,38 @@ class Recorder {
     return out;
   }
 
+  // The computed outputs at the states (the defines parsed with them, inputs as vars).
+  std::vector<Node> outputs(const std::vector<int>& computed) {
+    const std::vector<Node> x = vars();
+    std::vector<Node> defs;
+    for (std::size_t i = 0; i < s_.defines.size(); ++i)
+      defs.push_back(parse(s_.defines[i].expr, indexed("defines", i) + ".expr", x, defs));
+    std::vector<Node> out;
+    for (const int i : computed) {
+      const auto k = static_cast<std::size_t>(i);
+      out.push_back(parse(s_.outputs[k].expr, indexed("outputs", k) + ".expr", x, defs));
+    }
+    return out;
+  }
+
+  // The first input `node` depends on (-1: none), walking the graph once.
+  int input_in(Node node, std::vector<char>& seen) const {
+    const int nx = static_cast<int>(s_.states.size());
+    seen.resize(g_.size(), 0);
+    std::vector<Node> stack{node};
+    while (!stack.empty()) {
+      const Node n = stack.back();
+      stack.pop_back();
+      if (n < 0 || seen[static_cast<std::size_t>(n)]) continue;
+      seen[static_cast<std::size_t>(n)] = 1;
+      const expr::Graph::Entry& e = g_.at(n);
+      if (e.op == Op::var && e.n >= nx) return e.n - nx;
+      stack.push_back(e.a);
+      stack.push_back(e.b);
+    }
+    return -1;
+  }
+
   std::vector<Node> step(const ModelDynamics& d, const std::string& key) {
     std::vector<Node> x = vars();
     if (d.kind == ModelDynamics::Kind::map) return equations(d, key, x);
@@ -228,16 +264,23 @@ class Recorder {
   expr::Graph g_;
 };
 
+// An output that is a state's name measures that state; any other is an expression of the
+// states (computed).
 void check_outputs(const ModelSpec& s, const std::map<std::string, Symbol, std::less<>>& names,
-                   std::vector<int>& measured) {
+                   std::vector<int>& measured, std::vector<int>& computed) {
   for (std::size_t i = 0; i < s.outputs.size(); ++i) {
     const ModelOutput& o = s.outputs[i];
     const std::string& e = o.expr.empty() ? o.name : o.expr;
     const auto it = names.find(e);
-    if (it == names.end() || it->second.kind != Symbol::state)
-      throw ModelError(indexed("outputs", i) + ".expr", 1,
-                       "must name a state (an output is a measured state)");
-    measured.push_back(it->second.index);
+    if (it != names.end() && it->second.kind == Symbol::state) {
+      measured.push_back(it->second.index);
+    } else {
+      if (o.expr.empty())
+        throw ModelError(indexed("outputs", i) + ".expr", 0,
+                         "is needed: '" + o.name + "' is not the name of a state");
+      measured.push_back(-1);
+      computed.push_back(static_cast<int>(i));
+    }
   }
   if (s.tracked_output < 0 || s.tracked_output >= static_cast<int>(s.outputs.size()))
     throw ModelError("tracked_output", 0, "must be one of the outputs");
@@ -274,14 +317,42 @@ std::vector<std::shared_ptr<const expr::Tape>> record(
   }
 }
 
+// The computed outputs, a tape for each domain over the states alone: an output that depends
+// on an input is an error (y = h(x): the controller's rows and the filter are built on that).
+void record_outputs(CompiledModel& m, const ModelBounds& b,
+                    const std::map<std::string, Symbol, std::less<>>& names) {
+  if (m.computed.empty()) return;
+  const ModelSpec& s = m.spec;
+  Recorder rec(s, names,
+               {.max_text = b.max_text, .max_depth = b.max_depth, .max_nodes = 2 * b.max_tape});
+  const std::vector<Node> out = rec.outputs(m.computed);
+  std::vector<char> seen;
+  for (std::size_t k = 0; k < out.size(); ++k)
+    if (const int u = rec.input_in(out[k], seen); u >= 0)
+      throw ModelError(indexed("outputs", static_cast<std::size_t>(m.computed[k])) + ".expr", 0,
+                       "depends on the input '" + s.inputs[static_cast<std::size_t>(u)].name +
+                           "': an output is a function of the states alone");
+  const int nx = static_cast<int>(s.states.size()), nc = static_cast<int>(s.params.size()) + 1;
+  try {
+    m.model_out = std::make_shared<const expr::Tape>(rec.graph(), out, nx, nc,
+                                                     expr::Domain::smooth, s.smoothing, b.max_tape);
+    m.true_out = std::make_shared<const expr::Tape>(rec.graph(), out, nx, nc, expr::Domain::exact,
+                                                    s.smoothing, b.max_tape);
+  } catch (const expr::Error& e) {
+    throw ModelError("outputs", 0, e.message());
+  }
+}
+
 // Every expression of the document parsed once, at the states: the document's own size.
 void count_nodes(const ModelSpec& s, const ModelBounds& b,
-                 const std::map<std::string, Symbol, std::less<>>& names) {
+                 const std::map<std::string, Symbol, std::less<>>& names,
+                 const std::vector<int>& computed) {
   Recorder rec(s, names,
                {.max_text = b.max_text, .max_depth = b.max_depth, .max_nodes = b.max_nodes});
   const std::vector<Node> x = rec.vars();
   rec.equations(s.dynamics, "dynamics", x);
   if (s.true_dynamics) rec.equations(*s.true_dynamics, "true_dynamics", x);
+  if (!computed.empty()) rec.outputs(computed);
 }
 
 }  // namespace
@@ -295,8 +366,8 @@ std::shared_ptr<const CompiledModel> compile_model(ModelSpec spec, const ModelBo
   if (!(spec.smoothing > 0.0) || !std::isfinite(spec.smoothing))
     throw ModelError("smoothing", 0, "must be > 0");
   auto m = std::make_shared<CompiledModel>();
-  check_outputs(spec, names, m->measured);
-  count_nodes(spec, bounds, names);
+  check_outputs(spec, names, m->measured, m->computed);
+  count_nodes(spec, bounds, names, m->computed);
   if (spec.true_dynamics) {
     m->model_step =
         record(spec, bounds, names, spec.dynamics, "dynamics", {expr::Domain::smooth})[0];
@@ -310,6 +381,7 @@ std::shared_ptr<const CompiledModel> compile_model(ModelSpec spec, const ModelBo
     m->true_step = tapes[1];
   }
   m->spec = std::move(spec);
+  record_outputs(*m, bounds, names);
   return m;
 }
 
@@ -350,12 +422,31 @@ class ModelPlant final : public Plant {
         z_(static_cast<std::size_t>(nx_ + nu_)),
         jac_(static_cast<std::size_t>(nx_ * (nx_ + nu_))) {
     for (const ModelState& s : m_->spec.states) clamp_.push_back(s.clamp);
+    if (m_->model_out) {
+      out_model_.emplace(m_->model_out, with_dt(params, dt));
+      out_true_.emplace(m_->true_out, with_dt(params, dt));
+    }
   }
 
   int nx() const override { return nx_; }
   int nu() const override { return nu_; }
   int ny() const override { return static_cast<int>(m_->measured.size()); }
   int measured(int i) const override { return m_->measured[static_cast<std::size_t>(i)]; }
+  int computed_outputs() const override { return static_cast<int>(m_->computed.size()); }
+
+  void output_values(const double* x, double* w, double* jac) const override {
+    if (!out_model_) return;
+    if (jac)
+      out_model_->jacobian(x, w, jac);
+    else
+      out_model_->value(x, w);
+  }
+  void output_hessian(const double* x, const double* lambda, double* h) const override {
+    if (out_model_) out_model_->hessian(x, lambda, h);
+  }
+  void true_output_values(const double* x, double* w) const override {
+    if (out_true_) out_true_->value(x, w);
+  }
 
   void f(const double* x, const double* u, double* xn) const override {
     model_.value(load(x, u), xn);
@@ -385,15 +476,13 @@ class ModelPlant final : public Plant {
   // The equilibrium of the simulated plant's exact step at the setpoint (engine/steady_state).
   void steady_input(const double* setpoint, double* u) const override {
     const ModelSpec& s = m_->spec;
-    // With more outputs than inputs not every setpoint is an equilibrium: the tracked output is
-    // held first, then the others in order, as many as there are inputs.
-    std::vector<int> held;
+    std::vector<int> held, held_computed;  // the state, or -1 and the computed output's place
     std::vector<double> target;
     const int ny = static_cast<int>(m_->measured.size());
-    for (int k = -1; k < ny && static_cast<int>(held.size()) < std::max(nu_, 1); ++k) {
-      const int i = k < 0 ? s.tracked_output : k;
-      if (k >= 0 && i == s.tracked_output) continue;
+    for (const int i : held_outputs(ny, nu_, s.tracked_output)) {
       held.push_back(m_->measured[static_cast<std::size_t>(i)]);
+      const auto e = std::find(m_->computed.begin(), m_->computed.end(), i);
+      held_computed.push_back(static_cast<int>(e - m_->computed.begin()));
       target.push_back(setpoint[i]);
     }
     SteadyProblem p;
@@ -402,6 +491,21 @@ class ModelPlant final : public Plant {
     p.measured = held;
     p.setpoint = target;
     p.clamp = clamp_;
+    const auto ne = static_cast<int>(m_->computed.size());
+    std::vector<double> w(static_cast<std::size_t>(ne)),
+        wj(static_cast<std::size_t>(ne) * static_cast<std::size_t>(nx_));
+    if (ne > 0)
+      p.outputs = [&](const double* x, double* y, double* grad) {
+        out_true_->jacobian(x, w.data(), wj.data());
+        for (std::size_t k = 0; k < held.size(); ++k) {
+          if (held[k] >= 0) continue;
+          const int e = held_computed[k];
+          y[k] = w[static_cast<std::size_t>(e)];
+          for (int c = 0; grad && c < nx_; ++c)
+            grad[static_cast<std::ptrdiff_t>(k) * nx_ + c] =
+                wj[static_cast<std::size_t>(c * ne + e)];
+        }
+      };
     p.step = [this](const double* x, const double* uu, double* xn, double* fx, double* fu) {
       truth_.jacobian(load(x, uu), xn, jac_.data());
       split(fx, fu);
@@ -450,6 +554,7 @@ class ModelPlant final : public Plant {
   std::shared_ptr<const CompiledModel> m_;
   int nx_, nu_;
   mutable expr::Evaluator model_, truth_;
+  mutable std::optional<expr::Evaluator> out_model_, out_true_;
   mutable std::vector<double> z_, jac_;
   std::vector<Interval> clamp_;
 };

@@ -136,6 +136,8 @@ void check_sizes(const Plant& plant, int ny, const ModelCheckSetup& s) {
   if (!s.u_box.empty() && s.u_box.size() != nu)
     throw std::invalid_argument("check_model: u_box needs one interval per input");
   if (s.samples < 0) throw std::invalid_argument("check_model: samples must be >= 0");
+  if (s.tracked_output < 0 || s.tracked_output >= ny)
+    throw std::invalid_argument("check_model: tracked_output is not an output");
 }
 
 std::vector<Eigenvalue> eigenvalues(const Eigen::MatrixXd& A) {
@@ -182,15 +184,41 @@ ModelReport check_model(const Plant& plant, const double* setpoint, int ny,
     u_mid[j] = 0.5 * (u_box[j].lo + u_box[j].hi);
   }
 
-  // The equilibrium of the controller's model.
-  std::vector<int> measured(static_cast<std::size_t>(ny));
-  for (int i = 0; i < ny; ++i) measured[static_cast<std::size_t>(i)] = plant.measured(i);
+  // The equilibrium of the controller's model, holding the outputs u_ss holds.
+  const std::vector<int> held = held_outputs(ny, nu, setup.tracked_output);
+  report.held = held;
+  std::vector<int> measured;
+  std::vector<double> target;
+  for (const int i : held) {
+    measured.push_back(plant.measured(i));
+    target.push_back(setpoint[i]);
+  }
+  const int ne = plant.computed_outputs();
+  std::vector<double> w(static_cast<std::size_t>(ne)),
+      wj(static_cast<std::size_t>(ne) * static_cast<std::size_t>(nx));
+  // A computed output's place among the computed ones.
+  auto computed_index = [&plant](int output) {
+    int e = 0;
+    for (int i = 0; i < output; ++i) e += plant.measured(i) < 0 ? 1 : 0;
+    return e;
+  };
   SteadyProblem problem;
   problem.nx = nx;
   problem.nu = nu;
   problem.measured = measured;
-  problem.setpoint = std::span<const double>(setpoint, static_cast<std::size_t>(ny));
+  problem.setpoint = target;
   problem.clamp = setup.clamp;
+  if (ne > 0)
+    problem.outputs = [&](const double* x, double* y, double* grad) {
+      plant.output_values(x, w.data(), wj.data());
+      for (std::size_t k = 0; k < held.size(); ++k) {
+        if (measured[k] >= 0) continue;
+        const int e = computed_index(held[k]);
+        y[k] = w[static_cast<std::size_t>(e)];
+        for (int c = 0; grad && c < nx; ++c)
+          grad[static_cast<std::ptrdiff_t>(k) * nx + c] = wj[static_cast<std::size_t>(c * ne + e)];
+      }
+    };
   problem.step = [&plant](const double* x, const double* u, double* xn, double* fx, double* fu) {
     plant.f(x, u, xn);
     plant.jacobian(x, u, fx, fu);
@@ -206,7 +234,15 @@ ModelReport check_model(const Plant& plant, const double* setpoint, int ny,
   report.B.resize(nx, nu);
   plant.jacobian(eq.x.data(), eq.u.data(), report.A.data(), report.B.data());
   report.C = Eigen::MatrixXd::Zero(ny, nx);
-  for (int i = 0; i < ny; ++i) report.C(i, measured[static_cast<std::size_t>(i)]) = 1.0;
+  if (ne > 0) plant.output_values(eq.x.data(), w.data(), wj.data());
+  for (int i = 0; i < ny; ++i) {
+    if (const int m = plant.measured(i); m >= 0) {
+      report.C(i, m) = 1.0;
+    } else {
+      const int e = computed_index(i);
+      for (int c = 0; c < nx; ++c) report.C(i, c) = wj[static_cast<std::size_t>(c * ne + e)];
+    }
+  }
   report.eigenvalues = eigenvalues(report.A);
   report.spectral_radius = report.eigenvalues.empty() ? 0.0 : report.eigenvalues.front().modulus;
   report.stable = report.spectral_radius < 1.0;

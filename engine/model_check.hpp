@@ -27,6 +27,7 @@ struct ModelCheckSetup {
   std::span<const Interval> u_box;  // nu: the inputs' bounds (empty: [0, 1])
   int samples = 4;                  // sampled points beyond the equilibrium and x0
   std::uint64_t seed = 0x5eed;      // of the sampled points and the multipliers lambda
+  int tracked_output = 0;           // held first at the equilibrium (held_outputs)
 };
 
 // Singular values below this, relative to the largest, count as zero in both ranks.
@@ -75,6 +76,7 @@ struct ModelReport {
   Dims dims;
   Vec setpoint;
   SteadyResult equilibrium;  // of the controller's model f
+  std::vector<int> held;     // the outputs it holds at their setpoints (held_outputs)
   Vec steady_input;          // the plant's own u_ss for the setpoint (Plant::steady_input)
   // The linearisation at the equilibrium (at the last iterate when it did not converge).
   Eigen::MatrixXd A, B, C;

@@ -27,6 +27,9 @@ void Nmpc::Nlp::prepare(const Layout& l) {
   hz_.resize(entries(nz, nz));
   hl_.resize(entries(nz, nz));
   tmp_.resize(plant_.nx());
+  wv_.resize(static_cast<std::size_t>(l.ne));
+  wjac_.resize(entries(l.ne, plant_.nx()));
+  wh_.resize(entries(plant_.nx(), plant_.nx()));
 }
 
 bool Nmpc::Nlp::get_nlp_info(Index& n, Index& m, Index& nnz_jac_g, Index& nnz_h_lag,
@@ -104,6 +107,7 @@ bool Nmpc::Nlp::eval_grad_f(Index n, const Number* v, bool, Number* g) {
     for (int a = 0; a < L.nu; ++a) g[L.u(j, a)] = 2.0 * c.R[a] * (v[L.u(j, a)] - u_ss_[a]);
     const double w = (j + 1 == L.N) ? c.terminal_weight : 1.0;
     for (int i = 0; i < L.nx; ++i) g[L.x(j + 1, i)] = 0.0;  // an unmeasured state costs nothing
+    for (int e = 0; e < L.ne; ++e) g[L.w(j + 1, e)] = 0.0;
     for (int i = 0; i < L.ny; ++i)
       g[L.y(j + 1, i)] += 2.0 * w * c.Q[i] * (v[L.y(j + 1, i)] - c.setpoint[i]);
   }
@@ -118,6 +122,10 @@ bool Nmpc::Nlp::eval_g(Index, const Number* v, bool, Index, Number* g) {
     const double* xj = (j == 0) ? x0 : v + L.x(j, 0);
     plant_.f(xj, v + L.u(j, 0), tmp_.data());
     for (int i = 0; i < L.nx; ++i) g[L.dyn(j, i)] = v[L.x(j + 1, i)] - tmp_[i];
+  }
+  for (int j = 1; j <= L.N && L.ne > 0; ++j) {
+    plant_.output_values(v + L.x(j, 0), wv_.data(), nullptr);
+    for (int e = 0; e < L.ne; ++e) g[L.out_row(j, e)] = v[L.w(j, e)] - wv_[e];
   }
   for (int j = 1; j <= L.N && L.box.soft(); ++j) {
     L.outputs(v, j, y_);
@@ -136,6 +144,7 @@ bool Nmpc::Nlp::eval_jac_g(Index, const Number* v, bool, Index, Index nele, Inde
   const int ny = L.ny;
   Triplets t{row, col, val};
   jacobian_dynamics(v, t);
+  jacobian_outputs(v, t);
   for (int j = 1; j <= L.N; ++j) {
     const Index r0 = L.box_row(j), sc = L.sy(j);
     L.box.jacobian([&](int r, int var, double d) {
@@ -174,10 +183,23 @@ bool Nmpc::Nlp::eval_h(Index, const Number* v, bool, Number sigma, Index, const 
     std::fill(hl_.begin(), hl_.end(), 0.0);
     for (int i = 0; i < L.ny; ++i) {
       const int q = L.out[i];
-      hl_[q * nz + q] += 2.0 * sigma * c.terminal_weight * c.Q[i];
+      if (q < nx) hl_[q * nz + q] += 2.0 * sigma * c.terminal_weight * c.Q[i];
     }
+    output_hessian(L.N, v, lam);
   }
   t.block(idx, nx, hl_.data(), nz);
+  // The computed outputs' own variables: the cost's and the tube's diagonal.
+  for (int j = 1; j <= L.N && L.ne > 0; ++j) {
+    const double w = j == L.N ? c.terminal_weight : 1.0;
+    double diag = 0.0;
+    if (val && j < L.N && L.has_tube) diag = L.tube.hessian_diagonal(lam + L.tube_row(j));
+    for (int i = 0; i < L.ny; ++i) {
+      const int q = L.out[i];
+      if (q < nx) continue;
+      const Index at = L.w(j, q - nx);
+      t.put(at, at, val ? 2.0 * sigma * w * c.Q[i] + diag : 0.0);
+    }
+  }
   return t.e == nele;
 }
 
@@ -226,6 +248,31 @@ void Nmpc::Nlp::jacobian_dynamics(const Number* v, Triplets& t) {
   }
 }
 
+void Nmpc::Nlp::jacobian_outputs(const Number* v, Triplets& t) {
+  const Layout& L = layout;
+  const int nx = L.nx, ne = L.ne;
+  const bool values = t.val != nullptr;
+  for (int j = 1; j <= L.N && ne > 0; ++j) {
+    if (values) plant_.output_values(v + L.x(j, 0), wv_.data(), wjac_.data());
+    for (int e = 0; e < ne; ++e) {
+      const Index r = L.out_row(j, e);
+      t.put(r, L.w(j, e), 1.0);
+      for (int c = 0; c < nx; ++c) t.put(r, L.x(j, c), values ? -wjac_[c * ne + e] : 0.0);
+    }
+  }
+}
+
+// Stage j's part of the computed outputs' rows, -sum_e lambda_{j,e} d2 h_e / dx2, into the
+// state block of hl_.
+void Nmpc::Nlp::output_hessian(int j, const Number* v, const Number* lam) {
+  const Layout& L = layout;
+  const int nx = L.nx, nz = nx + L.nu;
+  if (L.ne == 0) return;
+  plant_.output_hessian(v + L.x(j, 0), lam + L.out_row(j, 0), wh_.data());
+  for (int a = 0; a < nx; ++a)
+    for (int b = 0; b < nx; ++b) hl_[a * nz + b] -= wh_[a * nx + b];
+}
+
 void Nmpc::Nlp::stage_hessian(int j, const Number* v, Number sigma, const Number* lam) {
   const Layout& L = layout;
   const auto& c = config_;
@@ -239,8 +286,9 @@ void Nmpc::Nlp::stage_hessian(int j, const Number* v, Number sigma, const Number
     if (L.has_tube) diag = L.tube.hessian_diagonal(lam + L.tube_row(j));
     for (int i = 0; i < L.ny; ++i) {
       const int q = L.out[i];
-      hl_[q * nz + q] += 2.0 * sigma * c.Q[i] + diag;
+      if (q < nx) hl_[q * nz + q] += 2.0 * sigma * c.Q[i] + diag;
     }
+    output_hessian(j, v, lam);
   }
 }
 

@@ -69,6 +69,8 @@ class Nmpc::Nlp final : public Ipopt::TNLP {
 
  private:
   void jacobian_dynamics(const Number* v, nlp::Triplets& t);
+  void jacobian_outputs(const Number* v, nlp::Triplets& t);
+  void output_hessian(int j, const Number* v, const Number* lam);
 
   // hl_ := the Lagrangian's Hessian over stage j's (x_j, u_j), row-major nz x nz.
   void stage_hessian(int j, const Number* v, Number sigma, const Number* lam);
@@ -77,6 +79,7 @@ class Nmpc::Nlp final : public Ipopt::TNLP {
   const ControllerConfig& config_;
   const std::vector<double>& u_ss_;
   std::vector<double> fx_, fu_, hz_, hl_, tmp_;
+  std::vector<double> wv_, wjac_, wh_;  // the computed outputs: values, Jacobian, Hessian
   double y_[kMaxDim] = {};  // one stage's outputs (Layout::outputs)
   // derive()'s scratch, and the shape its Jacobian structure was taken for.
   ipopt_mirror::Deriver deriver_;

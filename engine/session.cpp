@@ -176,7 +176,8 @@ void Session::apply_events(double t) {
   }
 }
 
-// y = (the measured states of x) + noise + y^a. Noise is drawn every step, whatever its size, so
+// y = h(x) (the measured states of x, and the computed outputs of the physical plant) + noise
+// + y^a. Noise is drawn every step, whatever its size, so
 // that changing the standard deviation mid-run does not shift the sequence.
 void Session::measure(double t) {
   const int ny = plant_->ny();
@@ -185,8 +186,9 @@ void Session::measure(double t) {
   s.t = t;
   s.x = x_;
   s.y.resize(ny);
-  for (int i = 0; i < ny; ++i)
-    s.y[i] = x_[plant_->measured(i)] + config_.noise.sensor_std[i] * noise_.next();
+  double h[kMaxDim];
+  plant_->true_output(x_.data(), h);
+  for (int i = 0; i < ny; ++i) s.y[i] = h[i] + config_.noise.sensor_std[i] * noise_.next();
   for (int i = 0; i < ny; ++i) clean_y_[i].push_back(s.y[i]);
   s.sensor_attack = Vec::Zero(ny);
   s.attacks_active = 0;
@@ -231,7 +233,7 @@ void Session::filter() {
   if (k_ == 0) {
     Vec x(plant_->nx());
     for (int i = 0; i < plant_->nx(); ++i) x[i] = config_.plant.x0[i];
-    for (int i = 0; i < plant_->ny(); ++i) x[plant_->measured(i)] = sample_.y[i];
+    read_measured(x.data());
     filter_->start(x);
   } else {
     filter_->correct(sample_.y);
@@ -247,7 +249,13 @@ void Session::estimate(double* x) const {
     return;
   }
   for (int i = 0; i < plant_->nx(); ++i) x[i] = k_ == 0 ? config_.plant.x0[i] : nmpc_.x(1)[i];
-  for (int i = 0; i < plant_->ny(); ++i) x[plant_->measured(i)] = sample_.y[i];
+  read_measured(x);
+}
+
+// The states that outputs measure, from y_k (a computed output determines no one state).
+void Session::read_measured(double* x) const {
+  for (int i = 0; i < plant_->ny(); ++i)
+    if (const int m = plant_->measured(i); m >= 0) x[m] = sample_.y[i];
 }
 
 // Whether one of the response's triggers alarms at this step.

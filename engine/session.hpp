@@ -100,6 +100,7 @@ class Session {
   void filter();
   void detect();
   void estimate(double* x) const;
+  void read_measured(double* x) const;
   bool trigger_alarm() const;
   bool triggers_at_rest() const;
   void respond();

@@ -21,7 +21,13 @@ class Equations {
         fu_(nx_, p.nu),
         r_(nr_),
         J_(Eigen::MatrixXd::Zero(nr_, p.nx + p.nu)) {
-    for (int i = nx_; i < nr_; ++i) J_(i, p.measured[static_cast<std::size_t>(i - nx_)]) = 1.0;
+    for (int i = nx_; i < nr_; ++i)
+      if (const int m = p.measured[static_cast<std::size_t>(i - nx_)]; m >= 0) J_(i, m) = 1.0;
+    for (const int m : p.measured) computed_ = computed_ || m < 0;
+    if (computed_) {
+      y_.resize(static_cast<Eigen::Index>(p.measured.size()));
+      grad_.resize(static_cast<Eigen::Index>(p.measured.size()) * nx_);
+    }
   }
 
   // Evaluates at z, the Jacobian too when asked for (or when the problem has no value alone);
@@ -37,9 +43,13 @@ class Equations {
       p_.value(x, x + nx_, xn_.data());
     }
     r_.head(nx_) = z.head(nx_) - xn_;
+    if (computed_) p_.outputs(x, y_.data(), jacobian_ ? grad_.data() : nullptr);
     for (int i = nx_; i < nr_; ++i) {
       const auto k = static_cast<std::size_t>(i - nx_);
-      r_[i] = z[p_.measured[k]] - p_.setpoint[k];
+      const int m = p_.measured[k];
+      r_[i] = (m >= 0 ? z[m] : y_[i - nx_]) - p_.setpoint[k];
+      if (m < 0 && jacobian_)
+        for (int c = 0; c < nx_; ++c) J_(i, c) = grad_[(i - nx_) * nx_ + c];
     }
     return r_.norm();  // NaN when anything is: no comparison takes it for a decrease
   }
@@ -56,6 +66,8 @@ class Equations {
   Eigen::VectorXd r_;
   Eigen::MatrixXd J_;
   bool jacobian_ = false;
+  bool computed_ = false;     // some held output is computed (p.outputs)
+  Eigen::VectorXd y_, grad_;  // their values and gradients
 };
 
 void check(const SteadyProblem& p) {
@@ -66,9 +78,12 @@ void check(const SteadyProblem& p) {
     throw std::invalid_argument("solve_steady: one setpoint per measured state");
   if (!p.clamp.empty() && p.clamp.size() != nx)
     throw std::invalid_argument("solve_steady: one clamp per state, or none");
-  for (int m : p.measured)
-    if (m < 0 || m >= p.nx)
+  for (int m : p.measured) {
+    if (m < -1 || m >= p.nx)
       throw std::invalid_argument("solve_steady: measured state out of range");
+    if (m < 0 && !p.outputs)
+      throw std::invalid_argument("solve_steady: a computed output needs outputs");
+  }
   if (!p.step) throw std::invalid_argument("solve_steady: no step");
 }
 
@@ -159,7 +174,7 @@ SteadyResult solve_steady(const SteadyProblem& p, const double* x_guess, const d
   for (int j = 0; j < p.nu; ++j) z[p.nx + j] = u_guess[j];
   double scale = 1.0;
   for (std::size_t k = 0; k < p.measured.size(); ++k) {
-    z[p.measured[k]] = p.setpoint[k];
+    if (p.measured[k] >= 0) z[p.measured[k]] = p.setpoint[k];
     scale = std::max(scale, std::abs(p.setpoint[k]));
   }
   clamp(p, z);
@@ -206,6 +221,16 @@ SteadyResult solve_steady(const SteadyProblem& p, const double* x_guess, const d
   result.iterations = iterations;
   result.converged = std::isfinite(norm) && norm <= tolerance;
   return result;
+}
+
+std::vector<int> held_outputs(int ny, int nu, int tracked) {
+  std::vector<int> held;
+  for (int k = -1; k < ny && static_cast<int>(held.size()) < std::max(nu, 1); ++k) {
+    const int i = k < 0 ? tracked : k;
+    if (k >= 0 && i == tracked) continue;
+    held.push_back(i);
+  }
+  return held;
 }
 
 }  // namespace tubeguard::engine

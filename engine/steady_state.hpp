@@ -1,6 +1,6 @@
 // The equilibrium of a discrete-time step at an output setpoint: the (x, u) with
 //   x = step(x, u)                 (nx equations)
-//   x[measured[i]] = setpoint[i]   (ny equations)
+//   y_i(x) = setpoint[i]           (ny equations: x[measured[i]], or a computed output)
 // in nx + nu unknowns, by Gauss-Newton with the minimum-norm least-squares step (a complete
 // orthogonal decomposition of the Jacobian), so that an underdetermined system (more inputs
 // than outputs) gives the smallest step and a singular one (no input sets the outputs apart)
@@ -22,6 +22,7 @@
 
 #include <functional>
 #include <span>
+#include <vector>
 
 #include "engine/types.hpp"
 
@@ -29,7 +30,11 @@ namespace tubeguard::engine {
 
 struct SteadyProblem {
   int nx = 0, nu = 0;
-  std::span<const int> measured;     // ny: the state each output reads
+  std::span<const int> measured;     // ny: the state each output reads, -1: computed
+  // The held outputs at x (one value per entry of measured; those of states are not read) and,
+  // when grad is not null, their gradients over x (grad[k * nx + i], a row per entry). Needed
+  // when some output is computed.
+  std::function<void(const double* x, double* y, double* grad)> outputs;
   std::span<const double> setpoint;  // ny
   // x+ = step(x, u), and its Jacobians fx (nx x nx) and fu (nx x nu), column-major.
   std::function<void(const double* x, const double* u, double* xn, double* fx, double* fu)> step;
@@ -60,5 +65,10 @@ inline constexpr double kSteadyRankThreshold = 1e-10;
 // kSteadyTolerance relative to the setpoint's scale. Throws std::invalid_argument on sizes that
 // do not fit (nx, nu above kMaxDim, spans of the wrong length, a measured index out of range).
 SteadyResult solve_steady(const SteadyProblem& p, const double* x_guess, const double* u_guess);
+
+// Which outputs an equilibrium holds at their setpoints: with more outputs than inputs not every
+// setpoint is one, so the tracked output first, then the others in order, as many as there are
+// inputs (at least one). The plants' u_ss and the model checker both take this rule.
+std::vector<int> held_outputs(int ny, int nu, int tracked);
 
 }  // namespace tubeguard::engine

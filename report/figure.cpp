@@ -165,7 +165,8 @@ void setpoints(render::Panel& p, const Source& s, const std::vector<int>& measur
   const int n = static_cast<int>(tr.setpoint.size());
   for (int i = 0; i < n && !(same && i > 0); ++i)
     parameter(p, tr.t, tr.setpoint[i], s.w, same ? "setpoint" : subscript("setpoint ", i, n),
-              same ? 7 : measured_state(measured, i), Dash::dotted);
+              same ? 7 : (measured_state(measured, i) >= 0 ? measured_state(measured, i) : i),
+              Dash::dotted);
 }
 
 // The name of entry i of a model's list, else the generic stem1, stem2, ... (`single`: the stem

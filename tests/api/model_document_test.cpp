@@ -237,11 +237,8 @@ const Case kCases[] = {
     {"output repeated", [](json& d) { d["outputs"][1]["name"] = "h1"; },
      "plant.model.outputs[1].name: repeats \"h1\", the name of outputs[0]"},
     {"output of no state", [](json& d) { d["outputs"][1]["name"] = "level"; },
-     "plant.model.outputs[1].name: must name a state (an output measures one state), not "
-     "\"level\""},
-    {"output expr not a state", [](json& d) { d["outputs"][1]["expr"] = "h1 + h2"; },
-     "plant.model.outputs[1].expr: must name a state (an output measures one state), not "
-     "\"h1 + h2\""},
+     "plant.model.outputs[1].name: is not the name of a state: an output that computes its "
+     "value from the states needs `expr`"},
     {"output bounds reversed",
      [](json& d) {
        d["outputs"][0]["bounds"] = {nullptr, -1e7};
@@ -499,6 +496,24 @@ TEST(ModelDocument, CompileErrorsNameTheExpressionsPathAndCharacter) {
   d = example();
   d["defines"][0]["expr"] = "alpha2*sqrt(h9)";
   EXPECT_EQ(load_error(d).rfind("plant.model.defines[0].expr: at 13: ", 0), 0u) << load_error(d);
+}
+
+// An output may be any expression of the states: not of an input, directly or through a define.
+TEST(ModelDocument, ComputedOutputErrorsNameTheOutput) {
+  json d = example();
+  d["outputs"][1]["expr"] = "h1 + h2";
+  EXPECT_EQ(load_error(d), "");
+  d["outputs"][1]["expr"] = "h1 + u";
+  EXPECT_EQ(load_error(d),
+            "plant.model.outputs[1].expr: depends on the input 'u': an output is a function of "
+            "the states alone");
+  d["defines"].push_back({{"name", "q"}, {"expr", "2 * u"}});
+  d["outputs"][1]["expr"] = "h2 + q";
+  EXPECT_EQ(load_error(d),
+            "plant.model.outputs[1].expr: depends on the input 'u': an output is a function of "
+            "the states alone");
+  d["outputs"][1]["expr"] = "h1 + level";
+  EXPECT_EQ(load_error(d), "plant.model.outputs[1].expr: at 6: unknown name 'level'");
 }
 
 TEST(ModelDocument, TheShippedModelsCompile) {

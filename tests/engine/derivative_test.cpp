@@ -80,6 +80,35 @@ TEST_P(DerivativeCheck, FindsNoErrorInTheQuadrupleTanksNlp) {
   EXPECT_NE(report.find(kNoErrors), std::string::npos) << report;
 }
 
+// The coupled tanks with computed outputs: one of both states beside a measured one, or both
+// outputs computed (the lifted variables, their rows, the cost and tube on them).
+std::unique_ptr<Plant> tanks_computing(const char* y1, const char* y2) {
+  PlantConfig pc = tanks_config().plant;
+  ModelSpec s = spec(*pc.compiled);
+  s.outputs[0].expr = y1;
+  s.outputs[1].expr = y2;
+  pc.compiled = compile_model(s);
+  return make_plant(pc);
+}
+
+TEST_P(DerivativeCheck, FindsNoErrorWithAComputedOutputBesideAMeasuredOne) {
+  const auto plant = tanks_computing("h1", "h2 + 0.5 * h1 * h2");
+  ASSERT_EQ(plant->computed_outputs(), 1);
+  const std::string report = check(*plant, controller(GetParam()));
+  EXPECT_NE(report.find(kNoErrors), std::string::npos) << report;
+}
+
+TEST_P(DerivativeCheck, FindsNoErrorWithEveryOutputComputed) {
+  // Near the states (as the check's references are), so that the soft tube's slacks and with
+  // them the objective stay as small as in the other tests: the checker's forward differences
+  // round in proportion to it.
+  const auto plant = tanks_computing("h1 + 0.1 * h1^2 - 0.05 * sin(h2)",
+                                     "h2 + 0.2 * (sqrt(h2 + 0.1) - sqrt(0.5))");
+  ASSERT_EQ(plant->computed_outputs(), 2);
+  const std::string report = check(*plant, controller(GetParam()));
+  EXPECT_NE(report.find(kNoErrors), std::string::npos) << report;
+}
+
 INSTANTIATE_TEST_SUITE_P(
     EveryShape, DerivativeCheck,
     ::testing::Values(Shape{TubeNorm::l2, true, true}, Shape{TubeNorm::l2, true, false},

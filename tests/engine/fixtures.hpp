@@ -21,6 +21,16 @@ class ForwardingPlant : public Plant {
   int nu() const override { return inner_->nu(); }
   int ny() const override { return inner_->ny(); }
   int measured(int i) const override { return inner_->measured(i); }
+  int computed_outputs() const override { return inner_->computed_outputs(); }
+  void output_values(const double* x, double* w, double* jac) const override {
+    inner_->output_values(x, w, jac);
+  }
+  void output_hessian(const double* x, const double* l, double* h) const override {
+    inner_->output_hessian(x, l, h);
+  }
+  void true_output_values(const double* x, double* w) const override {
+    inner_->true_output_values(x, w);
+  }
   void f(const double* x, const double* u, double* xn) const override { inner_->f(x, u, xn); }
   void jacobian(const double* x, const double* u, double* fx, double* fu) const override {
     inner_->jacobian(x, u, fx, fu);

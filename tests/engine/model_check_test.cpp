@@ -59,6 +59,7 @@ struct DocumentSetup {
     s.clamp = clamp;
     s.x_box = box;
     s.u_box = d->u_bounds;
+    s.tracked_output = d->tracked_output;
     return s;
   }
 };
@@ -112,7 +113,8 @@ TEST_P(CompiledPlants, EquilibriumIsStableAndTheLinearisationIsThere) {
   const auto plant = make(GetParam());
   const ModelReport r = check(*plant, GetParam());
   ASSERT_TRUE(r.equilibrium.converged) << r.equilibrium.residual;
-  for (int i = 0; i < r.dims.ny; ++i) EXPECT_EQ(r.equilibrium.x[plant->measured(i)], r.setpoint[i]);
+  for (const int i : r.held) EXPECT_EQ(r.equilibrium.x[plant->measured(i)], r.setpoint[i]);
+  EXPECT_EQ(r.held.size(), static_cast<std::size_t>(std::min(r.dims.ny, r.dims.nu)));
   ASSERT_EQ(r.eigenvalues.size(), static_cast<std::size_t>(r.dims.nx));
   for (const Eigenvalue& l : r.eigenvalues) {
     EXPECT_LT(l.modulus, 1.0);
@@ -235,9 +237,20 @@ TEST(ModelCheck, ALinearPlantHasTheRanksAndEigenvaluesItIsMadeOf) {
 }
 
 // Tank 2 drains only into itself: h1 = h2 at every equilibrium. The report is whole all the same.
-TEST(ModelCheck, ASetpointWithoutEquilibriumIsReportedAndTheRestIsChecked) {
+// One input holds one output, the tracked one (h2), as u_ss does: h1 is wherever h2 puts it.
+TEST(ModelCheck, TheEquilibriumHoldsTheOutputsUssHolds) {
   const auto plant = make("coupled_tanks");
   const ModelReport r = check(*plant, "coupled_tanks", {0.8, 0.5});
+  EXPECT_TRUE(r.equilibrium.converged);
+  EXPECT_EQ(r.held, (std::vector<int>{1}));
+  EXPECT_NEAR(r.equilibrium.x[1], 0.5, 1e-12);
+  EXPECT_GT(std::abs(r.equilibrium.x[0] - 0.8), 0.1);
+  EXPECT_NEAR(r.equilibrium.u[0], r.steady_input[0], 1e-9);
+}
+
+TEST(ModelCheck, ASetpointWithoutEquilibriumIsReportedAndTheRestIsChecked) {
+  const auto plant = make("coupled_tanks");
+  const ModelReport r = check(*plant, "coupled_tanks", {0.8, -0.5});  // below empty
   EXPECT_FALSE(r.equilibrium.converged);
   EXPECT_EQ(r.eigenvalues.size(), 2u);
   EXPECT_EQ(r.derivatives.points.size(), 6u);
