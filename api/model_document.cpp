@@ -198,8 +198,9 @@ void parse_outputs(const json& o, const std::string& path, eng::ModelSpec& m) {
       bool state = false;
       for (const eng::ModelState& st : m.states) state = state || st.name == out.name;
       if (!state)
-        fail(join(p, "name"), "is not the name of a state: an output that computes its value "
-                              "from the states needs `expr`");
+        fail(join(p, "name"),
+             "is not the name of a state: an output that computes its value "
+             "from the states needs `expr`");
     }
     if (const json* x = field(s, "setpoint")) out.setpoint = magnitude(*x, join(p, "setpoint"));
     if (const json* x = field(s, "bounds")) out.bounds = open_interval(*x, join(p, "bounds"));

@@ -209,13 +209,12 @@ void ResultBuilder::check_extremes(json& out) const {
   if (const auto& m = e.max_tracking_error) {
     const bool ok = tracking_error_ <= m->value;
     check(out, "max_tracking_error", ok,
-          tracking_seen_
-              ? "largest |" +
-                    (tracked_state_ >= 0 ? "h" + std::to_string(tracked_state_ + 1)
-                                         : "y" + std::to_string(m->component + 1)) +
-                    " - setpoint| after " +
-                    num(m->after) + " s is " + num(tracking_error_) + ", limit " + num(m->value)
-              : "no step after " + num(m->after) + " s");
+          tracking_seen_ ? "largest |" +
+                               (tracked_state_ >= 0 ? "h" + std::to_string(tracked_state_ + 1)
+                                                    : "y" + std::to_string(m->component + 1)) +
+                               " - setpoint| after " + num(m->after) + " s is " +
+                               num(tracking_error_) + ", limit " + num(m->value)
+                         : "no step after " + num(m->after) + " s");
   }
   if (e.no_response) {
     const bool ok = (response_steps_ == 0) == *e.no_response;

@@ -208,7 +208,8 @@ std::string model_report_text(const json& r) {
   out += "equilibrium at " + assignments(held_names, held_setpoints);
   if (held_names.size() < r["outputs"].size())
     out += " (" + count(static_cast<int>(held_names.size()), "output") + " of " +
-           std::to_string(r["outputs"].size()) + " held, as many as there are inputs, the tracked one first)";
+           std::to_string(r["outputs"].size()) +
+           " held, as many as there are inputs, the tracked one first)";
   out += ": ";
   out += eq["converged"].get<bool>()
              ? "found in " + count(eq["iterations"].get<int>(), "iteration")

@@ -334,8 +334,8 @@ void record_outputs(CompiledModel& m, const ModelBounds& b,
                            "': an output is a function of the states alone");
   const int nx = static_cast<int>(s.states.size()), nc = static_cast<int>(s.params.size()) + 1;
   try {
-    m.model_out = std::make_shared<const expr::Tape>(rec.graph(), out, nx, nc,
-                                                     expr::Domain::smooth, s.smoothing, b.max_tape);
+    m.model_out = std::make_shared<const expr::Tape>(rec.graph(), out, nx, nc, expr::Domain::smooth,
+                                                     s.smoothing, b.max_tape);
     m.true_out = std::make_shared<const expr::Tape>(rec.graph(), out, nx, nc, expr::Domain::exact,
                                                     s.smoothing, b.max_tape);
   } catch (const expr::Error& e) {

@@ -80,7 +80,7 @@ class Nmpc::Nlp final : public Ipopt::TNLP {
   const std::vector<double>& u_ss_;
   std::vector<double> fx_, fu_, hz_, hl_, tmp_;
   std::vector<double> wv_, wjac_, wh_;  // the computed outputs: values, Jacobian, Hessian
-  double y_[kMaxDim] = {};  // one stage's outputs (Layout::outputs)
+  double y_[kMaxDim] = {};              // one stage's outputs (Layout::outputs)
   // derive()'s scratch, and the shape its Jacobian structure was taken for.
   ipopt_mirror::Deriver deriver_;
   Layout pattern_;

@@ -89,8 +89,8 @@ struct Nmpc::Layout {
   }
   bool same_shape(const Layout& o) const {
     return N == o.N && nx == o.nx && ny == o.ny && nu == o.nu && ne == o.ne &&
-           std::equal(out, out + ny, o.out) &&
-           box.same_shape(o.box) && has_tube == o.has_tube && tube.same_shape(o.tube);
+           std::equal(out, out + ny, o.out) && box.same_shape(o.box) && has_tube == o.has_tube &&
+           tube.same_shape(o.tube);
   }
 
   int u(int j, int c) const { return j * nu + c; }

@@ -44,7 +44,9 @@ class Plant {
     (void)x, (void)lambda, (void)h;
   }
   // The computed outputs of the physical plant (what its sensors read; the exact domain).
-  virtual void true_output_values(const double* x, double* w) const { output_values(x, w, nullptr); }
+  virtual void true_output_values(const double* x, double* w) const {
+    output_values(x, w, nullptr);
+  }
   // y = the outputs of state x in the controller's model (ny() values).
   void output(const double* x, double* y) const { outputs(x, y, false); }
   // y = what the physical plant's sensors read at x, before noise.

@@ -30,7 +30,7 @@ namespace tubeguard::engine {
 
 struct SteadyProblem {
   int nx = 0, nu = 0;
-  std::span<const int> measured;     // ny: the state each output reads, -1: computed
+  std::span<const int> measured;  // ny: the state each output reads, -1: computed
   // The held outputs at x (one value per entry of measured; those of states are not read) and,
   // when grad is not null, their gradients over x (grad[k * nx + i], a row per entry). Needed
   // when some output is computed.

@@ -434,8 +434,8 @@ struct Evaluator::Impl {
     const double c = val[i];
     if (va) adjdot[a] += term(gd, f) - term(g, term(term(db, f), f));
     if (vb)
-      adjdot[b] += term(gd, fb[i]) +
-                   term(g, -term(term(da, f), f) + 2.0 * term(term(term(db, f), f), c));
+      adjdot[b] +=
+          term(gd, fb[i]) + term(g, -term(term(da, f), f) + 2.0 * term(term(term(db, f), f), c));
   }
 
   // Column v of the Hessian into adjdot at the vars' entries (0 where no second derivative

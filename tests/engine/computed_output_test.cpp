@@ -52,7 +52,7 @@ TEST(ComputedOutputs, ThePlantSaysWhichOutputsAreComputedAndEvaluatesThem) {
   plant->output(x, y);
   plant->true_output(x, yt);
   EXPECT_EQ(y[0], 0.3);
-  EXPECT_NEAR(y[1], kAlpha2 * 0.8, 1e-9);  // the smooth root, sqrt(h + 1e-9)
+  EXPECT_NEAR(y[1], kAlpha2 * 0.8, 1e-9);       // the smooth root, sqrt(h + 1e-9)
   EXPECT_EQ(yt[1], kAlpha2 * std::sqrt(0.64));  // the sensor's: exact
   double w[1], jac[2], h[4];
   plant->output_values(x, w, jac);
