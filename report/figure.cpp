@@ -160,13 +160,18 @@ int measured_state(const std::vector<int>& measured, int i) {
 // coupled tanks track h2; h1's entry is its steady state).
 void setpoints(render::Panel& p, const Source& s, const std::vector<int>& measured) {
   const Trace& tr = s.tr;
+  // A computed output's setpoint is in its own units, not the states': it is not drawn here.
+  std::vector<int> drawn;
+  for (int i = 0; i < static_cast<int>(tr.setpoint.size()); ++i)
+    if (measured_state(measured, i) >= 0) drawn.push_back(i);
   bool same = true;
-  for (const auto& c : tr.setpoint) same = same && c == tr.setpoint[0];
+  for (const int i : drawn) same = same && tr.setpoint[i] == tr.setpoint[drawn[0]];
   const int n = static_cast<int>(tr.setpoint.size());
-  for (int i = 0; i < n && !(same && i > 0); ++i)
+  for (std::size_t k = 0; k < drawn.size() && !(same && k > 0); ++k) {
+    const int i = drawn[k];
     parameter(p, tr.t, tr.setpoint[i], s.w, same ? "setpoint" : subscript("setpoint ", i, n),
-              same ? 7 : (measured_state(measured, i) >= 0 ? measured_state(measured, i) : i),
-              Dash::dotted);
+              same ? 7 : measured_state(measured, i), Dash::dotted);
+  }
 }
 
 // The name of entry i of a model's list, else the generic stem1, stem2, ... (`single`: the stem
