@@ -58,6 +58,13 @@ const BuiltinModel* find_model(std::string_view name) {
   return nullptr;
 }
 
+std::size_t run_model_bytes(const engine::CompiledModel& model) {
+  const engine::ModelMemory m = engine::memory_bytes(model);
+  for (const BuiltinModel& b : library())
+    if (b.compiled.get() == &model) return m.plant;
+  return m.compiled + m.plant;
+}
+
 std::vector<const BuiltinModel*> all_models() {
   std::vector<const BuiltinModel*> out;
   for (const BuiltinModel& m : library()) out.push_back(&m);

@@ -3,6 +3,7 @@
 // at first use, as any document is.
 #pragma once
 
+#include <cstddef>
 #include <memory>
 #include <nlohmann/json.hpp>
 #include <span>
@@ -26,6 +27,11 @@ struct BuiltinModel {
 const BuiltinModel* find_model(std::string_view name);
 // Every built-in model, sorted by name.
 std::vector<const BuiltinModel*> all_models();
+
+// The bytes of model memory one run of `model` holds (engine::memory_bytes): its plant's own,
+// and the compiled model's unless it is a built-in one, which the library holds once for the
+// process whatever runs of it there are (what the service's --max-model-memory counts).
+std::size_t run_model_bytes(const engine::CompiledModel& model);
 
 // What GET /v1/models lists of a model: its name, summary, source, dims and the names and units
 // of its states, inputs and outputs, and its parameters' defaults.

@@ -51,7 +51,10 @@ info:
     **Limits.** Whatever a client can make the server hold or do is bounded (defaults; each
     is a `tubeguard serve` option and configuration key):
     at most `--max-sessions` sessions (256) exist at once (429 beyond; finished sessions of
-    `POST /v1/runs` are evicted first, oldest first, to make room); a live session keeps its
+    `POST /v1/runs` are evicted first, oldest first, to make room); the model memory of every
+    session, run, model check and campaign run at once (compiled models and their plants'
+    work arrays) is at most `--max-model-memory` MiB (1024: 20 sessions of the largest model
+    document; 429 `model_memory` beyond, a campaign's run waits); a live session keeps its
     last `--max-samples` samples (36000, one hour at 10 Hz; older ones are dropped and
     counted), a run its last 200000; `controller.horizon` at most `--max-horizon` (100);
     a run at most `--max-run-work` horizon x steps (4000000, i.e. 200000 steps at N = 20),
@@ -125,6 +128,9 @@ paths:
         `tubeguard_streams` (gauge, open event streams),
         `tubeguard_stepper_sessions{stepper}` (gauge, unfinished sessions pinned to each
         stepper thread, numbered from 0),
+        `tubeguard_model_memory_bytes` and `tubeguard_model_memory_limit_bytes` (gauges, the
+        model memory held for sessions, runs, model checks and campaign runs, and its bound
+        `--max-model-memory`),
         `tubeguard_http_requests_total{route,status}` (counter; route is the path template
         of the route table such as `/v1/sessions/{id}`, or `unknown` for any path that
         matches none, or `unauthorized`: no text of a request becomes a label).
@@ -1092,6 +1098,8 @@ paths:
           $ref: '#/components/responses/UnsupportedMediaType'
         '422':
           $ref: '#/components/responses/Invalid'
+        '429':
+          $ref: '#/components/responses/ModelMemory'
 components:
   securitySchemes:
     bearerAuth:
@@ -1215,7 +1223,20 @@ components:
     TooManySessions:
       description: |
         `too_many_sessions`: `--max-sessions` sessions exist already and no finished run can
-        be evicted.
+        be evicted; or `model_memory` (`path` `plant.model`): the document's model does not fit
+        in what `--max-model-memory` leaves beside the model memory the server holds (its
+        sessions' and runs' compiled models and plants, its model checks under way, its
+        campaign's runs), once the finished runs that can be are evicted. The message says the
+        bytes the model needs and those held.
+      content:
+        application/json:
+          schema:
+            $ref: '#/components/schemas/Error'
+    ModelMemory:
+      description: |
+        `model_memory` (`path` `model`): the model's bytes do not fit in what
+        `--max-model-memory` leaves beside the model memory the server holds while it is
+        checked.
       content:
         application/json:
           schema:
@@ -1354,6 +1375,7 @@ components:
                 - unsupported_media_type
                 - invalid
                 - too_many_sessions
+                - model_memory
                 - too_many_streams
                 - limit
                 - no_samples

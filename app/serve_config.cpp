@@ -132,6 +132,9 @@ const std::vector<Option>& options() {  // NOLINT(readability-function-size)
       count_option(
           "max-samples", 1, 10'000'000, [](auto& c) -> auto& { return c.service.max_samples; }),
       count_option(
+          "max-model-memory", 1, 1 << 20,
+          [](auto& c) -> auto& { return c.service.max_model_memory; }, 1 << 20),
+      count_option(
           "max-connections", 1, 1'000'000, [](auto& c) -> auto& { return c.http.max_connections; }),
       count_option(
           "request-timeout", 1, 3600, [](auto& c) -> auto& { return c.http.header_timeout_s; }),

@@ -6,8 +6,10 @@
 
 namespace tubeguard::campaign {
 
-RunRecord run_campaign_run(const Campaign& c, long index, const api::RunHooks& hooks) {
+RunRecord run_campaign_run(const Campaign& c, long index, const api::RunHooks& hooks,
+                           const std::function<std::shared_ptr<void>(const api::Scenario&)>& hold) {
   api::Scenario s = api::parse_scenario(run_document(c, index));
+  const std::shared_ptr<void> held = hold ? hold(s) : nullptr;
   engine::SolverConfig& solver = s.run.controller.solver;
   if (c.max_solve_seconds > 0.0)
     solver.max_cpu_time = std::min(solver.max_cpu_time, c.max_solve_seconds);

@@ -35,7 +35,7 @@ struct Pool {
   bool cancelled() const { return stop.load() || (options.cancel && options.cancel->load()); }
 
   void one(std::size_t i, const api::RunHooks& hooks) {
-    const RunRecord r = run_campaign_run(c, todo[i], hooks);
+    const RunRecord r = run_campaign_run(c, todo[i], hooks, options.hold);
     dir.write_record(r);
     const long n = ++written;
     if (options.progress) options.progress(n, static_cast<long>(todo.size()));

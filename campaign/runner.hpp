@@ -3,6 +3,7 @@
 
 #include <atomic>
 #include <functional>
+#include <memory>
 #include <vector>
 
 #include "campaign/campaign.hpp"
@@ -22,6 +23,10 @@ struct RunnerOptions {
   // service gives way to a stepper that starts mid-solve.
   std::function<void()> between_iterations;
   int nice = 0;  // the threads (the caller's too) run at this nice value (0: as they are)
+  // Called with each run's scenario before its session is made, on its thread; what it returns
+  // is kept until the run has ended: where a campaign in the service holds its runs' share of
+  // the model memory (it may block; what it throws stops the campaign).
+  std::function<std::shared_ptr<void>(const api::Scenario&)> hold;
 };
 
 // Runs `todo` (run indices) on `jobs` threads, each run's record written as it ends. Returns how

@@ -331,6 +331,41 @@ TapeFigures tape_figures(const CompiledModel& model) {
 
 namespace {
 
+std::size_t text_bytes(const std::string& s) { return s.capacity() + 1; }
+
+std::size_t spec_bytes(const ModelSpec& s) {
+  std::size_t n =
+      sizeof(ModelSpec) + text_bytes(s.name) + text_bytes(s.summary) + text_bytes(s.source);
+  for (const ModelState& x : s.states) n += sizeof(x) + text_bytes(x.name) + text_bytes(x.unit);
+  for (const ModelInput& x : s.inputs) n += sizeof(x) + text_bytes(x.name) + text_bytes(x.unit);
+  for (const ModelOutput& x : s.outputs)
+    n += sizeof(x) + text_bytes(x.name) + text_bytes(x.unit) + text_bytes(x.expr);
+  for (const ModelParam& x : s.params) n += sizeof(x) + text_bytes(x.name) + text_bytes(x.unit);
+  for (const ModelDefine& x : s.defines) n += sizeof(x) + text_bytes(x.name) + text_bytes(x.expr);
+  for (const ModelDynamics* d : {&s.dynamics, s.true_dynamics ? &*s.true_dynamics : nullptr})
+    if (d)
+      for (const std::string& e : d->equations) n += sizeof(e) + text_bytes(e);
+  return n;
+}
+
+}  // namespace
+
+ModelMemory memory_bytes(const CompiledModel& model) {
+  ModelMemory m;
+  m.compiled = sizeof(CompiledModel) + spec_bytes(model.spec) + model.model_step->memory_bytes() +
+               model.measured.capacity() * sizeof(int);
+  if (model.true_step != model.model_step) m.compiled += model.true_step->memory_bytes();
+  // ModelPlant's own arrays are of nx + nu and nx (nx + nu) doubles and nx intervals.
+  const Dims d = dims(model);
+  const auto nz = static_cast<std::size_t>(d.nx + d.nu);
+  m.plant = model.model_step->evaluator_bytes() + model.true_step->evaluator_bytes() +
+            (nz + static_cast<std::size_t>(d.nx) * nz) * sizeof(double) +
+            static_cast<std::size_t>(d.nx) * sizeof(Interval);
+  return m;
+}
+
+namespace {
+
 std::vector<double> with_dt(std::span<const double> params, double dt) {
   std::vector<double> c(params.begin(), params.end());
   c.push_back(dt);
@@ -349,6 +384,7 @@ class ModelPlant final : public Plant {
         truth_(m_->true_step, with_dt(params, dt)),
         z_(static_cast<std::size_t>(nx_ + nu_)),
         jac_(static_cast<std::size_t>(nx_ * (nx_ + nu_))) {
+    clamp_.reserve(static_cast<std::size_t>(nx_));
     for (const ModelState& s : m_->spec.states) clamp_.push_back(s.clamp);
   }
 
@@ -425,6 +461,14 @@ class ModelPlant final : public Plant {
     return m_->spec.states[static_cast<std::size_t>(i)].limit;
   }
 
+  // Its own arrays (what memory_bytes(model).plant counts, without the object itself: the
+  // evaluators' work arrays and the step's buffers).
+  std::size_t own_bytes() const {
+    return model_.memory_bytes() + truth_.memory_bytes() +
+           (z_.capacity() + jac_.capacity()) * sizeof(double) +
+           clamp_.capacity() * sizeof(Interval);
+  }
+
  private:
   // A start inside the clamp, off its edges (where a root's slope is 0 or infinite).
   static double guess(double x0, const Interval& c) {
@@ -455,6 +499,11 @@ class ModelPlant final : public Plant {
 };
 
 }  // namespace
+
+std::size_t plant_memory_bytes(const Plant& plant) {
+  const auto* p = dynamic_cast<const ModelPlant*>(&plant);
+  return p ? p->own_bytes() : 0;
+}
 
 std::unique_ptr<Plant> make_plant(std::shared_ptr<const CompiledModel> model,
                                   std::span<const double> params, double dt) {

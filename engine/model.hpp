@@ -121,6 +121,18 @@ struct TapeFigures {
 };
 TapeFigures tape_figures(const CompiledModel& model);
 
+// The bytes a model holds, from its arrays' sizes (the same on every run): `compiled`, the
+// compiled model's (its two tapes and its description), shared by every plant of it; `plant`,
+// what each plant of it holds of its own (its two evaluators' work arrays, engine/expr). A
+// session holds one plant (its controller, estimator and detectors all read that one).
+struct ModelMemory {
+  std::size_t compiled = 0, plant = 0;
+};
+ModelMemory memory_bytes(const CompiledModel& model);
+// What a plant made by make_plant holds of its own, counted on the plant itself (what
+// memory_bytes(model).plant says); 0 for a plant of another kind.
+std::size_t plant_memory_bytes(const Plant& plant);
+
 // A plant of the model with these parameter values (in the order of spec().params) and step.
 std::unique_ptr<Plant> make_plant(std::shared_ptr<const CompiledModel> model,
                                   std::span<const double> params, double dt);

@@ -7,9 +7,11 @@
 #include <cstdio>
 #include <fstream>
 #include <iterator>
+#include <stdexcept>
 
 #include "api/json_text.hpp"
 #include "api/live.hpp"
+#include "api/models.hpp"
 #include "api/paths.hpp"
 #include "campaign/clock.hpp"
 #include "campaign/runner.hpp"
@@ -65,12 +67,14 @@ std::optional<CampaignState> campaign_state_of(const std::string& name) {
 }
 
 CampaignQueue::CampaignQueue(fs::path dir, CampaignLimits limits, CampaignSolveBounds solve,
-                             api::ParseOptions scenario, std::function<bool()> busy, bool durable)
+                             api::ParseOptions scenario, std::function<bool()> busy,
+                             ModelMemory& memory, bool durable)
     : dir_(std::move(dir)),
       limits_(limits),
       solve_(solve),
       scenario_(scenario),
-      busy_(std::move(busy)) {
+      busy_(std::move(busy)),
+      memory_(memory) {
   if (durable) recover();
   thread_ = std::thread([this] { run(); });
   intake_ = std::thread([this] { intake(); });
@@ -421,6 +425,16 @@ void CampaignQueue::run_one(Job& j) {  // NOLINT(readability-function-size)
     waited_in_step() = 0.0;
   };
   o.between_iterations = [this, &j] { give_way(j, kMaxWaitPerStep); };
+  // The sessions come first: a run waits until its model fits beside theirs.
+  o.hold = [this, &j](const api::Scenario& s) -> std::shared_ptr<void> {
+    const std::size_t bytes = api::run_model_bytes(*s.run.plant.compiled);
+    std::optional<ModelMemory::Lease> held = memory_.wait(bytes, j.cancel);
+    if (held) return std::make_shared<ModelMemory::Lease>(std::move(*held));
+    if (j.cancel) return nullptr;  // its first step stops it
+    throw std::runtime_error("a run's model needs " + std::to_string(bytes) +
+                             " bytes of model memory, more than --max-model-memory (" +
+                             std::to_string(memory_.limit()) + ")");
+  };
   CampaignState state = CampaignState::finished;
   std::string error;
   try {

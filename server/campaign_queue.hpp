@@ -18,6 +18,7 @@
 
 #include "campaign/campaign.hpp"
 #include "campaign/folder.hpp"
+#include "server/model_memory.hpp"
 
 namespace tubeguard::server {
 
@@ -46,11 +47,13 @@ std::optional<CampaignState> campaign_state_of(const std::string& name);
 class CampaignQueue {
  public:
   // `dir`: where the campaigns' folders go (made when needed). `busy`: true while a live session
-  // is being stepped, when campaign threads wait. `durable`: the folders outlive the process
+  // is being stepped, when campaign threads wait. `memory`: where each run holds its model's
+  // share while it runs (a runner waits for room). `durable`: the folders outlive the process
   // (a state folder): those there are taken back first, finished ones listed and unfinished
   // ones resumed from their records.
   CampaignQueue(std::filesystem::path dir, CampaignLimits limits, CampaignSolveBounds solve,
-                api::ParseOptions scenario, std::function<bool()> busy, bool durable = false);
+                api::ParseOptions scenario, std::function<bool()> busy, ModelMemory& memory,
+                bool durable = false);
   ~CampaignQueue();  // cancels the running one and joins
 
   // Validates and queues; returns the new campaign's description. Throws ScenarioError (422)
@@ -95,6 +98,7 @@ class CampaignQueue {
   CampaignSolveBounds solve_;
   api::ParseOptions scenario_;
   std::function<bool()> busy_;
+  ModelMemory& memory_;
   mutable std::mutex m_;
   std::condition_variable cv_;
   std::map<std::string, std::shared_ptr<Job>> jobs_;

@@ -17,6 +17,7 @@
 #include "api/live.hpp"
 #include "server/http.hpp"
 #include "server/id.hpp"
+#include "server/model_memory.hpp"
 #include "server/reply.hpp"
 #include "server/state.hpp"
 
@@ -27,7 +28,10 @@ struct ServiceOptions;
 struct Entry {
   std::string id;
   int stepper = 0;  // the one that runs it, for its whole life
-  std::mutex m;     // guards live
+  // Its share of the model memory (api::run_model_bytes), given back when it leaves the
+  // registry (SessionRegistry) or, if it never entered it, when it goes.
+  ModelMemory::Lease model_memory;
+  std::mutex m;  // guards live
   std::unique_ptr<api::LiveSession> live;
   double next_due = 0.0;
   std::mutex snap_m;     // guards snapshot and state

@@ -77,9 +77,10 @@ class SessionHandlers {
  private:
   using Round = SessionStore::Round;
   // On the stepper: the rest of create().
+  // `memory`: its share of the model memory, which the entry keeps.
   void make(Round& round, const std::string& id, int stepper, api::Scenario scenario,
-            const nlohmann::json& doc, std::optional<Reply> run_reply, bool keep, const Made& made,
-            const Failed& failed);
+            ModelMemory::Lease memory, const nlohmann::json& doc, std::optional<Reply> run_reply,
+            bool keep, const Made& made, const Failed& failed);
   // On the stepper. `key`: its Idempotency-Key, or empty.
   void run_command(Round& round, const std::shared_ptr<Entry>& e, const nlohmann::json& cmd,
                    const std::string& key, const Responder& reply);
@@ -148,11 +149,16 @@ class CampaignHandlers {
 // The built-in models: their list and each document (model_routes.cpp).
 class ModelHandlers {
  public:
+  explicit ModelHandlers(ModelMemory& memory) : memory_(memory) {}
   void list_models(Call& c);
   void get_model(Call& c);
   // The model checker (api/model_check_json.hpp) on a document or a built-in model, on the I/O
-  // thread: bounded by the model document's limits (a few ms for the built-in models).
+  // thread: bounded by the model document's limits (a few ms for the built-in models). The
+  // model's bytes are held in the model memory while it works (429 when they do not fit).
   void check_model(Call& c);
+
+ private:
+  ModelMemory& memory_;
 };
 
 }  // namespace tubeguard::server

@@ -55,6 +55,13 @@ std::string Metrics::text(const Gauges& g) {
     << "# TYPE tubeguard_stepper_sessions gauge\n";
   for (std::size_t i = 0; i < g.pinned.size(); ++i)
     m << "tubeguard_stepper_sessions{stepper=\"" << i << "\"} " << g.pinned[i] << "\n";
+  m << "# HELP tubeguard_model_memory_bytes Model memory held for sessions, runs, model checks "
+       "and campaign runs.\n"
+    << "# TYPE tubeguard_model_memory_bytes gauge\n"
+    << "tubeguard_model_memory_bytes " << g.model_memory << "\n"
+    << "# HELP tubeguard_model_memory_limit_bytes Its bound (--max-model-memory).\n"
+    << "# TYPE tubeguard_model_memory_limit_bytes gauge\n"
+    << "tubeguard_model_memory_limit_bytes " << g.max_model_memory << "\n";
   std::lock_guard lock(m_);
   m << "# HELP tubeguard_solve_seconds Time of one NMPC solve.\n"
     << "# TYPE tubeguard_solve_seconds histogram\n";
@@ -84,6 +91,8 @@ void ServiceHandlers::metrics(Call& c) {
       ++g.pinned[static_cast<std::size_t>(e.stepper)];
   });
   g.streams = streams_.load();
+  g.model_memory = registry_.memory().held();
+  g.max_model_memory = registry_.memory().limit();
   Response r;
   r.content_type = "text/plain; version=0.0.4";
   r.body = metrics_.text(g);

@@ -32,6 +32,7 @@ class Metrics {
     std::map<std::string, long> by_state;  // sessions by state name
     std::vector<long> pinned;              // unfinished sessions per stepper
     std::size_t streams = 0;
+    std::size_t model_memory = 0, max_model_memory = 0;  // bytes held, and the bound
   };
   std::string text(const Gauges& g);
 

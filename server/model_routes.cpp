@@ -31,6 +31,9 @@ void ModelHandlers::get_model(Call& c) {
 // What is wrong with the body is an api::ScenarioError naming its field: 422.
 void ModelHandlers::check_model(Call& c) {
   const api::ModelCheckRequest r = api::parse_model_check_request(parse_body(c.req));
+  const std::size_t bytes = api::run_model_bytes(*r.model);
+  const std::optional<ModelMemory::Lease> held = memory_.take(bytes);
+  if (!held) throw memory_.full(bytes, "model");
   const engine::ModelReport report = api::check_model_document(r.model, r.setpoint);
   c.send_json(200, api::model_report_json(report, api::model_names(engine::spec(*r.model))));
 }

@@ -3,6 +3,8 @@
 #include <algorithm>
 #include <mutex>
 
+#include "api/models.hpp"
+
 namespace tubeguard::server {
 
 std::shared_ptr<Entry> SessionRegistry::find(const std::string& id) const {
@@ -12,7 +14,8 @@ std::shared_ptr<Entry> SessionRegistry::find(const std::string& id) const {
 }
 
 void SessionRegistry::make_room(const std::function<bool(const std::string&)>& forget) {
-  for (auto it = runs_.begin(); sessions_.size() >= max_sessions_ && it != runs_.end();) {
+  for (auto it = runs_.begin();
+       (sessions_.size() >= max_sessions_ || memory_.over()) && it != runs_.end();) {
     auto s = sessions_.find(*it);
     const bool done = s == sessions_.end() || s->second->finished();
     if (!done) {
@@ -21,6 +24,7 @@ void SessionRegistry::make_room(const std::function<bool(const std::string&)>& f
     }
     if (s != sessions_.end()) {
       if (s->second->kept && !forget(*it)) break;  // it would come back: keep it
+      s->second->model_memory.release();
       sessions_.erase(s);
     }
     it = runs_.erase(it);
@@ -35,6 +39,16 @@ bool SessionRegistry::has_room(long pending) const {
     if (s == sessions_.end() || s->second->finished()) ++free;
   }
   return static_cast<std::size_t>(std::max(pending, 0L)) < free;
+}
+
+std::size_t SessionRegistry::spare_memory() const {
+  std::shared_lock lock(m_);
+  std::size_t bytes = 0;
+  for (const std::string& id : runs_) {
+    const auto s = sessions_.find(id);
+    if (s != sessions_.end() && s->second->finished()) bytes += s->second->model_memory.bytes();
+  }
+  return bytes;
 }
 
 HttpError SessionRegistry::full() const {
@@ -60,12 +74,15 @@ void SessionRegistry::add(const std::shared_ptr<Entry>& e, int steppers,
   std::unique_lock lock(m_);
   make_room(forget);
   if (sessions_.size() >= max_sessions_) throw full();
+  if (memory_.over()) throw memory_.full(e->model_memory.bytes(), "plant.model");
   e->stepper = admit(load_locked(steppers));
   sessions_[e->id] = e;
   if (e->run) runs_.push_back(e->id);
 }
 
 void SessionRegistry::restore(const std::shared_ptr<Entry>& e) {
+  if (e->live && e->model_memory.bytes() == 0)
+    e->model_memory = memory_.force(api::run_model_bytes(*e->live->scenario().run.plant.compiled));
   std::unique_lock lock(m_);
   sessions_[e->id] = e;
   if (e->run) runs_.push_back(e->id);
@@ -73,7 +90,10 @@ void SessionRegistry::restore(const std::shared_ptr<Entry>& e) {
 
 void SessionRegistry::erase(const std::string& id) {
   std::unique_lock lock(m_);
-  sessions_.erase(id);
+  const auto it = sessions_.find(id);
+  if (it == sessions_.end()) return;
+  it->second->model_memory.release();
+  sessions_.erase(it);
 }
 
 std::vector<std::shared_ptr<Entry>> SessionRegistry::entries(int stepper) const {

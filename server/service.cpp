@@ -21,10 +21,12 @@ ServiceOptions normalized(ServiceOptions o) {
 
 Service::Service(ServiceOptions options)
     : options_(normalized(std::move(options))),
-      registry_(options_.max_sessions),
+      model_memory_(options_.max_model_memory),
+      registry_(options_.max_sessions, model_memory_),
       store_(options_),
       steppers_(options_.steppers, registry_, store_, metrics_),
-      factory_(options_, steppers_.interrupt()) {
+      factory_(options_, steppers_.interrupt()),
+      models_h_(model_memory_) {
   if (store_) recover();  // before the steppers start, which then replay the running sessions
   std::filesystem::path campaign_dir = options_.campaign_dir;
   if (campaign_dir.empty() && !options_.state_dir.empty())
@@ -40,7 +42,7 @@ Service::Service(ServiceOptions options)
   po.max_work = options_.max_run_work;
   // In a state folder they outlive the process, and are taken back here.
   campaigns_ = std::make_unique<CampaignQueue>(
-      campaign_dir, limits, solve, po, [this] { return steppers_.busy(); },
+      campaign_dir, limits, solve, po, [this] { return steppers_.busy(); }, model_memory_,
       temp_campaign_dir_.empty());
   service_h_ = std::make_unique<ServiceHandlers>(registry_, metrics_, steppers_.size(), *streams_);
   sessions_ = std::make_unique<SessionHandlers>(registry_, steppers_, store_, factory_, options_);

@@ -89,6 +89,7 @@ class Service {
 
   ServiceOptions options_;
   Metrics metrics_;
+  ModelMemory model_memory_;  // before everything that holds a share of it
   SessionRegistry registry_;
   SessionStore store_;
   StepperPool steppers_;

@@ -1,5 +1,6 @@
 // The handlers of sessions and runs: creating, listing, reading and deleting them, and their
 // commands, which run on the session's stepper between two steps.
+#include "api/models.hpp"
 #include "api/paths.hpp"
 #include "server/handlers.hpp"
 #include "server/log.hpp"
@@ -14,14 +15,21 @@ void SessionHandlers::create(const json& doc, std::optional<Reply> run_reply, bo
   const bool run = run_reply.has_value();
   auto scenario = std::make_shared<api::Scenario>(factory_.scenario(doc, run));
   if (!registry_.has_room(steppers_.making())) throw registry_.full();
+  // Its model's bytes are held from here (the compiled model is), by the task and then the entry.
+  ModelMemory& memory = registry_.memory();
+  const std::size_t bytes = api::run_model_bytes(*scenario->run.plant.compiled);
+  auto lease = memory.take(bytes, registry_.spare_memory());
+  if (!lease) throw memory.full(bytes, "plant.model");
+  auto held = std::make_shared<ModelMemory::Lease>(std::move(*lease));
   const int stepper = steppers_.pick(*scenario, registry_.load(steppers_.size()));
   steppers_.making(stepper, 1);
   steppers_.post(
-      stepper, [this, id = new_id(), stepper, scenario, doc, run_reply = std::move(run_reply), keep,
-                made = std::move(made), failed = std::move(failed)](Round& round) {
+      stepper, [this, id = new_id(), stepper, scenario, held, doc, run_reply = std::move(run_reply),
+                keep, made = std::move(made), failed = std::move(failed)](Round& round) {
         steppers_.making(stepper, -1);
         try {
-          make(round, id, stepper, std::move(*scenario), doc, run_reply, keep, made, failed);
+          make(round, id, stepper, std::move(*scenario), std::move(*held), doc, run_reply, keep,
+               made, failed);
         } catch (...) {
           failed(std::current_exception());
         }
@@ -29,11 +37,13 @@ void SessionHandlers::create(const json& doc, std::optional<Reply> run_reply, bo
 }
 
 void SessionHandlers::make(Round& round, const std::string& id, int stepper, api::Scenario scenario,
-                           const json& doc, std::optional<Reply> run_reply, bool keep,
-                           const Made& made, const Failed& failed) {
+                           ModelMemory::Lease memory, const json& doc,
+                           std::optional<Reply> run_reply, bool keep, const Made& made,
+                           const Failed& failed) {
   const bool run = run_reply.has_value();
   if (!registry_.has_room(0)) throw registry_.full();  // filled while it waited
   auto e = std::make_shared<Entry>();
+  e->model_memory = std::move(memory);
   e->id = id;
   e->run = run;
   e->live = factory_.make_live(id, std::move(scenario), run);

@@ -186,6 +186,11 @@ class Tape {
   std::size_t length() const;          // entries of the tape
   std::size_t varying_length() const;  // of them, those that depend on a var
   Domain domain() const;
+  // Bytes it holds (its arrays' capacities and itself), and those one Evaluator of it holds:
+  // figures of the arrays' sizes alone, so that a caller can bound what a tape costs before it
+  // makes an evaluator.
+  std::size_t memory_bytes() const;
+  std::size_t evaluator_bytes() const;
 
  private:
   friend class Evaluator;
@@ -214,7 +219,12 @@ class Evaluator {
   // sum_o weights[o] * out_o.
   void hessian(const double* vars, const double* weights, double* h);
 
+  // Bytes of its work arrays (their capacities) and itself, the tape's aside: what
+  // Tape::evaluator_bytes() says.
+  std::size_t memory_bytes() const;
+
  private:
+  friend class Tape;  // evaluator_bytes()
   struct Impl;
   std::unique_ptr<Impl> impl_;
 };

@@ -188,6 +188,26 @@ std::size_t Tape::length() const { return impl_->items.size(); }
 std::size_t Tape::varying_length() const { return impl_->items.size() - impl_->first_varying; }
 Domain Tape::domain() const { return impl_->domain; }
 
+namespace {
+
+template <class T>
+std::size_t bytes_of(const std::vector<T>& v) {
+  return v.capacity() * sizeof(T);
+}
+
+// Evaluator::Impl's arrays: nine of a value per entry, and the vars of the last forward sweep.
+constexpr std::size_t kPerEntry = 9 * sizeof(double);
+
+}  // namespace
+
+std::size_t Tape::memory_bytes() const {
+  const Impl& t = *impl_;
+  std::size_t n = sizeof(Tape) + sizeof(Impl) + bytes_of(t.items) + bytes_of(t.nonlinear) +
+                  bytes_of(t.outputs) + bytes_of(t.var_at) + bytes_of(t.directions);
+  for (const Impl::Direction& d : t.directions) n += bytes_of(d.active) + bytes_of(d.tangent);
+  return n;
+}
+
 struct Evaluator::Impl {
   std::shared_ptr<const Tape> keep;
   const Tape::Impl& t;
@@ -438,8 +458,16 @@ struct Evaluator::Impl {
                    term(g, -term(term(da, f), f) + 2.0 * term(term(term(db, f), f), c));
   }
 
+  [[nodiscard]] std::size_t memory_bytes() const {
+    std::size_t b = sizeof(Evaluator) + sizeof(Impl);
+    for (const auto* v : {&val, &adj, &dot, &adjdot, &fa, &fb, &faa, &fab, &fbb, &last})
+      b += bytes_of(*v);
+    return b;
+  }
+
   // Column v of the Hessian into adjdot at the vars' entries (0 where no second derivative
   // reaches them). With the tape's lists, only the entries that direction can touch.
+
   void direction(int v, std::size_t pv) {
     for (const std::int32_t p : t.var_at)
       if (p >= 0) adjdot[static_cast<std::size_t>(p)] = 0.0;
@@ -530,6 +558,13 @@ void Evaluator::hessian(const double* vars, const double* weights, double* h) {
       h[w * nv + v] = x;
     }
   }
+}
+
+std::size_t Evaluator::memory_bytes() const { return impl_->memory_bytes(); }
+
+std::size_t Tape::evaluator_bytes() const {
+  return sizeof(Evaluator) + sizeof(Evaluator::Impl) + impl_->items.size() * kPerEntry +
+         static_cast<std::size_t>(impl_->n_vars) * sizeof(double);
 }
 
 }  // namespace tubeguard::engine::expr

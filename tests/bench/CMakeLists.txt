@@ -13,3 +13,9 @@ add_subdirectory(render)
 # The state folder of 256 day-old sessions, for recovery/recovery.sh.
 add_executable(make_recovery_state recovery/make_state.cpp)
 target_link_libraries(make_recovery_state PRIVATE server_lib process_tuning)
+
+# What one session holds through its model document, counted and measured (glibc's malloc: no
+# tcmalloc here, so that mallinfo2 sees every allocation).
+add_executable(bench_model_memory model_memory.cpp)
+target_include_directories(bench_model_memory PRIVATE ${PROJECT_SOURCE_DIR})
+target_link_libraries(bench_model_memory PRIVATE api)

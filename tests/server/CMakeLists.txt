@@ -5,7 +5,7 @@ find_package(Threads REQUIRED)
 find_package(Boost 1.74 REQUIRED)
 
 add_executable(server_tests server_test.cpp operations_test.cpp hostile_test.cpp campaign_test.cpp
-  models_test.cpp model_check_test.cpp
+  models_test.cpp model_check_test.cpp model_memory_test.cpp
   harness.cpp
   ${PROJECT_SOURCE_DIR}/server/uri.cpp)  # with api::utf8_sequence, from api
 target_include_directories(server_tests PRIVATE ${PROJECT_SOURCE_DIR})

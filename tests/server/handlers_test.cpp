@@ -44,7 +44,8 @@ class HandlersTest : public ::testing::Test {
  protected:
   explicit HandlersTest(ServiceOptions options = {})
       : options_(std::move(options)),
-        registry_(options_.max_sessions),
+        memory_(options_.max_model_memory),
+        registry_(options_.max_sessions, memory_),
         store_(options_),
         steppers_(1, registry_, store_, metrics_),
         factory_(options_, steppers_.interrupt()),
@@ -73,6 +74,7 @@ class HandlersTest : public ::testing::Test {
 
   ServiceOptions options_;
   Metrics metrics_;
+  ModelMemory memory_;
   SessionRegistry registry_;
   SessionStore store_;
   StepperPool steppers_;
@@ -183,10 +185,11 @@ TEST_F(HandlersTest, ABadDocumentIsRefusedNamingItsField) {
 TEST_F(HandlersTest, TheRouteTableAnswers404And4xxWithTheFieldAndCountsEachReply) {
   StreamHandlers streams(options_, std::make_shared<std::atomic<std::size_t>>(0));
   const auto dir = std::filesystem::temp_directory_path() / ("tubeguard-handlers-" + new_id());
-  CampaignQueue held(dir, CampaignLimits{}, CampaignSolveBounds{}, api::ParseOptions{},
-                     [] { return false; });
+  CampaignQueue held(
+      dir, CampaignLimits{}, CampaignSolveBounds{}, api::ParseOptions{}, [] { return false; },
+      memory_);
   CampaignHandlers campaigns(held);
-  ModelHandlers models;
+  ModelHandlers models(memory_);
   const Router router(route_table(service_, sessions_, streams, outputs_, campaigns, models), "",
                       registry_, metrics_);
 
@@ -279,9 +282,10 @@ TEST(CampaignRecovery, AFolderWithAnUnknownStateIsKeptAndShownFailed) {
   std::ofstream(folder / "campaign.json") << campaign.dump();
   std::ofstream(folder / "status.json") << R"({"seq":1,"state":"archived"})";
   {
+    ModelMemory memory(1 << 20);
     CampaignQueue q(
         dir, CampaignLimits{}, CampaignSolveBounds{}, api::ParseOptions{}, [] { return false; },
-        true);
+        memory, true);
     const auto d = q.describe(id);
     ASSERT_TRUE(d) << q.list().dump();
     EXPECT_EQ(d->value("state", ""), "failed") << d->dump();
@@ -289,6 +293,60 @@ TEST(CampaignRecovery, AFolderWithAnUnknownStateIsKeptAndShownFailed) {
   }
   EXPECT_TRUE(std::filesystem::exists(folder / "campaign.json"));
   std::filesystem::remove_all(dir);
+}
+
+// The model memory's leases: each gives its bytes back once, whichever way it goes.
+TEST(ModelMemoryLeases, GiveTheirBytesBackOnceWhicheverWayTheyGo) {
+  ModelMemory memory(100);
+  std::optional<ModelMemory::Lease> a = memory.take(60);
+  ASSERT_TRUE(a);
+  EXPECT_FALSE(memory.take(41)) << "60 + 41 is past 100";
+  EXPECT_FALSE(memory.take(101, 1000)) << "more than the bound never fits";
+  std::optional<ModelMemory::Lease> b = memory.take(41, 10);  // a finished run's 10 to evict
+  ASSERT_TRUE(b);
+  EXPECT_TRUE(memory.over());
+  EXPECT_EQ(memory.held(), 101u);
+  ModelMemory::Lease moved = std::move(*b);
+  b.reset();
+  EXPECT_EQ(memory.held(), 101u) << "a moved-from lease holds nothing";
+  moved.release();
+  moved.release();
+  EXPECT_EQ(memory.held(), 60u);
+  { const ModelMemory::Lease forced = memory.force(500); }
+  EXPECT_EQ(memory.held(), 60u);
+  const std::atomic<bool> stop{true};
+  EXPECT_FALSE(memory.wait(50, stop)) << "a stopped wait takes nothing";
+  a.reset();
+  EXPECT_EQ(memory.held(), 0u);
+  const HttpError e = memory.full(7, "plant.model");
+  EXPECT_EQ(e.status, 429);
+  EXPECT_STREQ(e.code, "model_memory");
+  EXPECT_EQ(e.path, "plant.model");
+}
+
+// POST /v1/models/check holds its model's bytes while it works: past the bound it is 429.
+TEST_F(HandlersTest, AModelCheckPastTheModelMemoryIs429) {
+  ModelMemory tiny(1000);  // less than a built-in model's plant (3,192 bytes)
+  ModelHandlers models(tiny);
+  Request req = post("/v1/models/check", {{"model", "coupled_tanks"}});
+  Answer a;
+  Call c = call(req, a, "/v1/models/check");
+  try {
+    models.check_model(c);
+    ADD_FAILURE() << "no 429";
+  } catch (const HttpError& e) {
+    EXPECT_EQ(e.status, 429);
+    EXPECT_STREQ(e.code, "model_memory");
+    EXPECT_EQ(e.path, "model");
+  }
+  EXPECT_EQ(tiny.held(), 0u);
+  ModelMemory room(1 << 20);
+  ModelHandlers checked(room);
+  Answer b;
+  Call d = call(req, b, "/v1/models/check");
+  checked.check_model(d);
+  EXPECT_EQ(b.get().status, 200);
+  EXPECT_EQ(room.held(), 0u) << "given back once answered";
 }
 
 }  // namespace
