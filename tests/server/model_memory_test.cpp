@@ -5,8 +5,11 @@
 #include <gtest/gtest.h>
 #include <signal.h>
 
+#include <chrono>
 #include <memory>
 #include <string>
+#include <thread>
+#include <vector>
 
 #include "api/model_document.hpp"
 #include "api/models.hpp"
@@ -166,6 +169,41 @@ TEST_F(ModelMemoryTest, FinishedRunsAreEvictedForTheBytesASessionNeeds) {
   EXPECT_EQ(held(), kFit * b);
   const json listed = client().get("/v1/sessions").json_body();
   EXPECT_EQ(listed["sessions"].size(), static_cast<std::size_t>(kFit)) << listed.dump();
+}
+
+TEST_F(ModelMemoryTest, ACampaignsRunWaitsForTheBytesTheSessionsHold) {
+  start();
+  const std::size_t b = maximal().bytes;
+  std::vector<std::string> ids;
+  for (int i = 0; i < kFit; ++i) ids.push_back(create(session(maximal().model)));
+  json base = session(maximal().model);
+  base.erase("pace");
+  base["duration"] = 0.1;
+  const json campaign = {{"name", "waits"}, {"base", base}, {"seeds", {{"from", 1}, {"count", 1}}}};
+  const HttpResponse c = client().post("/v1/campaigns", campaign, std::chrono::seconds(60));
+  ASSERT_EQ(c.status, 201) << c.describe();
+  const std::string path = "/v1/campaigns/" + c.json_body().value("id", "");
+  // Running, its run waiting: the bound is full of sessions, and no run starts past it.
+  json d = json::object();
+  for (int i = 0; i < 2000 && d.value("state", "") != "running"; ++i) {
+    d = client().get(path).json_body();
+    std::this_thread::sleep_for(std::chrono::milliseconds(20));
+  }
+  ASSERT_EQ(d.value("state", ""), "running") << d.dump();
+  for (int i = 0; i < 10; ++i) {
+    EXPECT_EQ(held(), kFit * b);
+    EXPECT_EQ(client().get(path).json_body().value("runs_done", -1), 0);
+    std::this_thread::sleep_for(std::chrono::milliseconds(20));
+  }
+  // A session's share back, and the run takes it.
+  ASSERT_EQ(client().del("/v1/sessions/" + ids[0]).status, 200);
+  for (int i = 0; i < 6000 && d.value("state", "") == "running"; ++i) {
+    d = client().get(path).json_body();
+    std::this_thread::sleep_for(std::chrono::milliseconds(20));
+  }
+  EXPECT_EQ(d.value("state", ""), "finished") << d.dump();
+  EXPECT_EQ(d.value("runs_done", -1), 1) << d.dump();
+  EXPECT_EQ(held(), (kFit - 1) * b) << "the run's share is back once it has ended";
 }
 
 }  // namespace
