@@ -324,6 +324,55 @@ TEST(ModelMemoryLeases, GiveTheirBytesBackOnceWhicheverWayTheyGo) {
   EXPECT_EQ(e.path, "plant.model");
 }
 
+// The registry gives an entry's share back as it leaves: a deletion, a finished run evicted for
+// the bytes a new one needs; and refuses an entry whose share would leave it over the bound.
+TEST(RegistryModelMemory, AnEntrysShareGoesBackAsItLeavesAndOneOverTheBoundIsRefused) {
+  ModelMemory memory(100);
+  SessionRegistry registry(10, memory);
+  const auto forget = [](const std::string&) { return true; };
+  const auto admit = [](const std::vector<long>&) { return 0; };
+  auto entry = [&](const std::string& id, std::size_t bytes, std::size_t spare) {
+    auto e = std::make_shared<Entry>();
+    e->id = id;
+    e->run = true;
+    std::optional<ModelMemory::Lease> l = memory.take(bytes, spare);
+    if (l) e->model_memory = std::move(*l);
+    return l ? e : nullptr;
+  };
+  auto a = entry("a", 60, registry.spare_memory());
+  registry.add(a, 1, forget, admit);
+  EXPECT_FALSE(entry("b", 50, registry.spare_memory())) << "a running run is no room";
+  {
+    std::lock_guard l(a->snap_m);
+    a->state = api::State::finished;
+  }
+  EXPECT_EQ(registry.spare_memory(), 60u);
+  auto b = entry("b", 50, registry.spare_memory());
+  ASSERT_TRUE(b) << "a finished run's bytes are room";
+  EXPECT_EQ(memory.held(), 110u);
+  registry.add(b, 1, forget, admit);
+  EXPECT_FALSE(registry.find("a")) << "evicted for the bytes";
+  EXPECT_EQ(a->model_memory.bytes(), 0u);
+  EXPECT_EQ(memory.held(), 50u) << "its share went with it, though the entry lives on here";
+  auto c = entry("c", 40, 0);
+  registry.add(c, 1, forget, admit);
+  auto over = std::make_shared<Entry>();
+  over->id = "d";
+  over->model_memory = memory.force(20);
+  try {
+    registry.add(over, 1, forget, admit);
+    ADD_FAILURE() << "added over the bound";
+  } catch (const HttpError& e) {
+    EXPECT_STREQ(e.code, "model_memory");
+  }
+  over.reset();
+  EXPECT_EQ(memory.held(), 90u) << "a refused entry's share goes with it";
+  registry.erase("b");
+  registry.erase("c");
+  EXPECT_EQ(memory.held(), 0u);
+  EXPECT_TRUE(b && c);  // the entries outlive their places, their shares do not
+}
+
 // POST /v1/models/check holds its model's bytes while it works: past the bound it is 429.
 TEST_F(HandlersTest, AModelCheckPastTheModelMemoryIs429) {
   ModelMemory tiny(1000);  // less than a built-in model's plant (3,192 bytes)
