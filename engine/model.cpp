@@ -331,7 +331,11 @@ TapeFigures tape_figures(const CompiledModel& model) {
 
 namespace {
 
-std::size_t text_bytes(const std::string& s) { return s.capacity() + 1; }
+// What a string holds beside itself: nothing while it fits in the string (the short-string
+// buffer), else its capacity and the terminating 0.
+std::size_t text_bytes(const std::string& s) {
+  return s.capacity() > std::string().capacity() ? s.capacity() + 1 : 0;
+}
 
 std::size_t spec_bytes(const ModelSpec& s) {
   std::size_t n =

@@ -53,8 +53,8 @@ void session_figures(const char* label, const json& doc) {
       mib(stepped - parsed));
 }
 
-json scenario(const json& model) {
-  json doc = {{"name", "memory"}, {"duration", 1.0}, {"controller", {{"horizon", 20}}}};
+json scenario(const json& model, int horizon = 20) {
+  json doc = {{"name", "memory"}, {"duration", 1.0}, {"controller", {{"horizon", horizon}}}};
   if (!model.is_null()) doc["plant"] = {{"model", model}};
   return doc;
 }
@@ -76,5 +76,11 @@ int main() {
   std::printf("maximal document, 8 states, 8 inputs: %d products over the equations, rk4 x 100\n",
               wide);
   session_figures("  8 states, 8 inputs", scenario(testing::maximal_document(8, 8, wide)));
+  // The controller's own memory at the bounds (not the model's: the model memory does not count
+  // it): the most states and inputs at the largest horizon a server allows, on a small model.
+  json small = testing::maximal_document(8, 8, 16);
+  small["dynamics"]["substeps"] = 1;
+  std::printf("controller at the bounds: 8 states, 8 inputs, horizon 100, a small model\n");
+  session_figures("  8 states, 8 inputs, N = 100", scenario(small, 100));
   return 0;
 }
