@@ -59,7 +59,7 @@ const BuiltinModel* find_model(std::string_view name) {
 }
 
 std::size_t run_model_bytes(const engine::CompiledModel& model) {
-  const engine::ModelMemory m = engine::memory_bytes(model);
+  const engine::ModelBytes m = engine::memory_bytes(model);
   for (const BuiltinModel& b : library())
     if (b.compiled.get() == &model) return m.plant;
   return m.compiled + m.plant;

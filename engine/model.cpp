@@ -354,8 +354,8 @@ std::size_t spec_bytes(const ModelSpec& s) {
 
 }  // namespace
 
-ModelMemory memory_bytes(const CompiledModel& model) {
-  ModelMemory m;
+ModelBytes memory_bytes(const CompiledModel& model) {
+  ModelBytes m;
   m.compiled = sizeof(CompiledModel) + spec_bytes(model.spec) + model.model_step->memory_bytes() +
                model.measured.capacity() * sizeof(int);
   if (model.true_step != model.model_step) m.compiled += model.true_step->memory_bytes();

@@ -125,10 +125,10 @@ TapeFigures tape_figures(const CompiledModel& model);
 // compiled model's (its two tapes and its description), shared by every plant of it; `plant`,
 // what each plant of it holds of its own (its two evaluators' work arrays, engine/expr). A
 // session holds one plant (its controller, estimator and detectors all read that one).
-struct ModelMemory {
+struct ModelBytes {
   std::size_t compiled = 0, plant = 0;
 };
-ModelMemory memory_bytes(const CompiledModel& model);
+ModelBytes memory_bytes(const CompiledModel& model);
 // What a plant made by make_plant holds of its own, counted on the plant itself (what
 // memory_bytes(model).plant says); 0 for a plant of another kind.
 std::size_t plant_memory_bytes(const Plant& plant);

@@ -31,7 +31,7 @@ void session_figures(const char* label, const json& doc) {
   api::Scenario s = api::parse_scenario(doc);
   const std::size_t parsed = allocated();
   const engine::CompiledModel& model = *s.run.plant.compiled;
-  const engine::ModelMemory m = engine::memory_bytes(model);
+  const engine::ModelBytes m = engine::memory_bytes(model);
   const std::size_t charged = api::run_model_bytes(model);
   std::size_t made = 0, stepped = 0;
   {

@@ -56,7 +56,7 @@ TEST_F(Maximal, PlantBytesAreCountedOnThePlantAndAreWhatTheAllocatorHolds) {
   const std::size_t before = allocated();
   auto plant = make_plant(m, params, 0.1);
   const std::size_t held = allocated() - before;
-  const ModelMemory bytes = memory_bytes(*m);
+  const ModelBytes bytes = memory_bytes(*m);
   // The figure admission uses, made before any plant, is the plant's own count exactly.
   EXPECT_EQ(bytes.plant, plant_memory_bytes(*plant));
   expect_near(bytes.plant, held, "a plant");
