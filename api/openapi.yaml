@@ -1955,7 +1955,11 @@ components:
                 $ref: '#/components/schemas/ModelUnit'
               expr:
                 type: string
-                description: the state it measures (default the output's name); a state's name
+                maxLength: 65536
+                description: >-
+                  what the sensor reads: a state's name (default the output's name, which must
+                  then be a state's), or an expression of the states, params, dt and defines, not
+                  of an input (a computed output, y = h(x))
               setpoint: {type: number, default: 0, minimum: -1000000, maximum: 1000000}
               bounds:
                 allOf:

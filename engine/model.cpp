@@ -431,12 +431,17 @@ ModelBytes memory_bytes(const CompiledModel& model) {
   m.compiled = sizeof(CompiledModel) + spec_bytes(model.spec) + model.model_step->memory_bytes() +
                model.measured.capacity() * sizeof(int);
   if (model.true_step != model.model_step) m.compiled += model.true_step->memory_bytes();
+  m.compiled += model.computed.capacity() * sizeof(int);
+  if (model.model_out)
+    m.compiled += model.model_out->memory_bytes() + model.true_out->memory_bytes();
   // ModelPlant's own arrays are of nx + nu and nx (nx + nu) doubles and nx intervals.
   const Dims d = dims(model);
   const auto nz = static_cast<std::size_t>(d.nx + d.nu);
   m.plant = model.model_step->evaluator_bytes() + model.true_step->evaluator_bytes() +
             (nz + static_cast<std::size_t>(d.nx) * nz) * sizeof(double) +
             static_cast<std::size_t>(d.nx) * sizeof(Interval);
+  if (model.model_out)
+    m.plant += model.model_out->evaluator_bytes() + model.true_out->evaluator_bytes();
   return m;
 }
 
@@ -573,6 +578,7 @@ class ModelPlant final : public Plant {
   // evaluators' work arrays and the step's buffers).
   std::size_t own_bytes() const {
     return model_.memory_bytes() + truth_.memory_bytes() +
+           (out_model_ ? out_model_->memory_bytes() + out_true_->memory_bytes() : 0) +
            (z_.capacity() + jac_.capacity()) * sizeof(double) +
            clamp_.capacity() * sizeof(Interval);
   }

@@ -4,6 +4,9 @@
 
 #include <gtest/gtest.h>
 
+#include <string>
+#include <vector>
+
 #include "engine/model.hpp"
 #include "engine/plant.hpp"
 #include "tests/engine/maximal_model.hpp"
@@ -68,6 +71,27 @@ TEST_F(Maximal, PlantBytesAreCountedOnThePlantAndAreWhatTheAllocatorHolds) {
   plant->hessian(x.data(), u.data(), lambda.data(), h.data());
   plant->true_step(x.data(), u.data(), xn.data());
   EXPECT_EQ(allocated(), used);
+}
+
+// Computed outputs hold tapes of their own (two, each up to the tape bound) and their plant two
+// evaluators: counted alike, and held to the allocator.
+TEST_F(Maximal, ComputedOutputsAreCountedToo) {
+  engine::ModelSpec spec = testing::maximal_spec(8, 2, terms);
+  const auto plain = compile_model(spec);
+  // Each output the sum of every state's step equation's first term: a long expression.
+  std::string sum;
+  for (const ModelState& x : spec.states) sum += (sum.empty() ? "" : " + ") + x.name + "^2";
+  for (ModelOutput& y : spec.outputs) y.expr = sum + " + " + y.name;
+  const std::size_t before = allocated();
+  auto m = compile_model(spec);
+  const std::size_t held = allocated() - before;
+  expect_near(memory_bytes(*m).compiled, held, "the compiled model");
+  EXPECT_GT(memory_bytes(*m).compiled, memory_bytes(*plain).compiled);
+  EXPECT_GT(memory_bytes(*m).plant, memory_bytes(*plain).plant);
+  const std::vector<double> params{0.01};
+  auto plant = make_plant(m, params, 0.1);
+  ASSERT_EQ(plant->computed_outputs(), static_cast<int>(spec.outputs.size()));
+  EXPECT_EQ(memory_bytes(*m).plant, plant_memory_bytes(*plant));
 }
 
 }  // namespace
