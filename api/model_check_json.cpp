@@ -42,15 +42,24 @@ json rank_json(int rank, int of, const std::vector<double>& singular_values) {
           {"tolerance", engine::kRankTolerance}};
 }
 
-// Where an entry is: first order, d x_row+ / d z_col; second order, d2 / d z_row d z_col.
+// Where an entry is: first order, d x_row+ / d z_col, or d y / d z_col for a computed output y's
+// row; second order, d2 / d z_row d z_col.
 json worst_json(const engine::DerivativeWorst& w, bool second, const ModelNames& names,
                 const engine::DerivativeCheck& d) {
   if (w.point < 0) return nullptr;
-  const std::string row =
-      second ? variable_name(names, w.row) : names.states[static_cast<std::size_t>(w.row)];
+  const auto nx = static_cast<int>(names.states.size());
+  std::string row_key = second ? "first" : "state", row;
+  if (second) {
+    row = variable_name(names, w.row);
+  } else if (w.row < nx) {
+    row = names.states[static_cast<std::size_t>(w.row)];
+  } else {
+    row_key = "output";
+    row = names.outputs[static_cast<std::size_t>(d.outputs[static_cast<std::size_t>(w.row - nx)])];
+  }
   return {{"error", number(w.error)},
           {"point", point_name(d.points[static_cast<std::size_t>(w.point)])},
-          {second ? "first" : "state", row},
+          {row_key, row},
           {second ? "second" : "by", variable_name(names, w.col)},
           {"analytic", number(w.analytic)},
           {"numeric", number(w.numeric)}};

@@ -1067,7 +1067,7 @@ paths:
         check: at the equilibrium, x0 and four points inside the bounds, the Jacobian against
         central differences of f and the Hessian of lambda^T f against central differences of the
         Jacobian, the worst relative error |a - b| / max(1, |a|, |b|) of each order and where it
-        was. Entries whose one-sided differences disagree by more than 1e-2 sit at a kink and are
+        was. Computed outputs are checked with f, both orders: their rows join f's. Entries whose one-sided differences disagree by more than 1e-2 sit at a kink and are
         counted, not compared. Deterministic: the same body gives the same answer.
       requestBody:
         required: true
@@ -1725,11 +1725,11 @@ components:
             first:
               allOf:
                 - $ref: '#/components/schemas/DerivativeOrder'
-              description: the Jacobian; an entry is d state+ / d by
+              description: the Jacobian of f and of the computed outputs; an entry is d state+ / d by, or d output / d by in a computed output's row
             second:
               allOf:
                 - $ref: '#/components/schemas/DerivativeOrder'
-              description: the Hessian of lambda^T f; an entry is d2 / d first d second
+              description: the Hessian of lambda^T (f, computed outputs); an entry is d2 / d first d second
     NamedValues:
       type: object
       additionalProperties: {type: number, nullable: true}
@@ -1770,6 +1770,7 @@ components:
         error: {type: number, nullable: true}
         point: {type: string}
         state: {type: string}
+        output: {type: string, description: a computed output's row (first order), instead of state}
         by: {type: string}
         first: {type: string}
         second: {type: string}

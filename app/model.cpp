@@ -104,8 +104,10 @@ std::string where(const json& w, bool second) {
   if (second)
     return "d2/d" + w["first"].get<std::string>() + " d" + w["second"].get<std::string>() + " at " +
            w["point"].get<std::string>();
-  return "d " + w["state"].get<std::string>() + "+ / d " + w["by"].get<std::string>() + " at " +
-         w["point"].get<std::string>();
+  // A state's row is its step x+, a computed output's the output itself.
+  const std::string row =
+      w.contains("output") ? w["output"].get<std::string>() : w["state"].get<std::string>() + "+";
+  return "d " + row + " / d " + w["by"].get<std::string>() + " at " + w["point"].get<std::string>();
 }
 
 void order_text(std::string& out, const json& o, const char* name, bool second) {

@@ -58,39 +58,62 @@ int rank(const Eigen::MatrixXd& m, std::vector<double>& singular_values) {
   return r;
 }
 
-// The plant's functions at z = (x, u), as the checks read them.
+// The plant's functions at z = (x, u), as the checks read them: F(z) = (f(x, u), w(x)), the step
+// and the computed outputs, so that h's derivatives are checked as f's are.
 class Functions {
  public:
   explicit Functions(const Plant& plant)
-      : plant_(plant), nx_(plant.nx()), nu_(plant.nu()), fx_(nx_, nx_), fu_(nx_, nu_) {}
+      : plant_(plant),
+        nx_(plant.nx()),
+        nu_(plant.nu()),
+        ne_(plant.computed_outputs()),
+        fx_(nx_, nx_),
+        fu_(nx_, nu_),
+        w_(ne_),
+        wx_(ne_, nx_),
+        hw_(nx_, nx_) {}
   int nz() const { return nx_ + nu_; }
+  int rows() const { return nx_ + ne_; }
 
   Eigen::VectorXd f(const Eigen::VectorXd& z) const {
-    Eigen::VectorXd xn(nx_);
-    plant_.f(z.data(), z.data() + nx_, xn.data());
-    return xn;
+    Eigen::VectorXd F(rows());
+    plant_.f(z.data(), z.data() + nx_, F.data());
+    if (ne_ > 0) plant_.output_values(z.data(), F.data() + nx_, nullptr);
+    return F;
   }
-  // J = [fx fu], nx x nz.
+  // J = [fx fu; wx 0], rows() x nz.
   Eigen::MatrixXd jacobian(const Eigen::VectorXd& z) {
     plant_.jacobian(z.data(), z.data() + nx_, fx_.data(), fu_.data());
-    Eigen::MatrixXd J(nx_, nz());
-    J << fx_, fu_;
+    Eigen::MatrixXd J(rows(), nz());
+    if (ne_ == 0) {
+      J << fx_, fu_;
+    } else {
+      plant_.output_values(z.data(), w_.data(), wx_.data());
+      J << fx_, fu_, wx_, Eigen::MatrixXd::Zero(ne_, nu_);
+    }
     return J;
   }
-  // g = J^T lambda, the gradient of lambda^T f.
+  // g = J^T lambda, the gradient of lambda^T F.
   Eigen::VectorXd gradient(const Eigen::VectorXd& z, const Eigen::VectorXd& lambda) {
     return jacobian(z).transpose() * lambda;
   }
-  Eigen::MatrixXd hessian(const Eigen::VectorXd& z, const Eigen::VectorXd& lambda) const {
+  // f's part of lambda^T F over z, plus w's, which lies in the x block.
+  Eigen::MatrixXd hessian(const Eigen::VectorXd& z, const Eigen::VectorXd& lambda) {
     Eigen::MatrixXd H(nz(), nz());
     plant_.hessian(z.data(), z.data() + nx_, lambda.data(), H.data());
+    if (ne_ > 0) {
+      plant_.output_hessian(z.data(), lambda.data() + nx_, hw_.data());
+      H.topLeftCorner(nx_, nx_) += hw_;
+    }
     return H;
   }
 
  private:
   const Plant& plant_;
-  int nx_, nu_;
+  int nx_, nu_, ne_;
   Eigen::MatrixXd fx_, fu_;
+  Eigen::VectorXd w_;
+  Eigen::MatrixXd wx_, hw_;
 };
 
 // Compares analytic[:, c] with central differences of fn along variable c, for every c,
@@ -270,13 +293,16 @@ ModelReport check_model(const Plant& plant, const double* setpoint, int ny,
     for (int j = 0; j < nu; ++j) p.u[j] = sampler.inside(u_box[static_cast<std::size_t>(j)]);
     d.points.push_back(p);
   }
+  for (int i = 0; i < ny; ++i)
+    if (plant.measured(i) < 0) d.outputs.push_back(i);
   Functions fn(plant);
   for (std::size_t k = 0; k < d.points.size(); ++k) {
     const int point = static_cast<int>(k);
     Eigen::VectorXd z(fn.nz());
     z << d.points[k].x, d.points[k].u;
-    Eigen::VectorXd lambda(nx);
-    for (int i = 0; i < nx; ++i) lambda[i] = 2.0 * sampler.uniform() - 1.0;
+    // f's multipliers first, then w's: without computed outputs, the draws of f alone.
+    Eigen::VectorXd lambda(fn.rows());
+    for (int i = 0; i < fn.rows(); ++i) lambda[i] = 2.0 * sampler.uniform() - 1.0;
     compare(
         fn.jacobian(z), z, point, [&](const Eigen::VectorXd& v) { return fn.f(v); }, d.first);
     compare(

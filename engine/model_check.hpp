@@ -2,8 +2,9 @@
 // linearisation there (x+ = A x + B u, y = C x) with the eigenvalues of A, whether every state
 // can be steered (the rank of [B AB .. A^{n-1}B]) and seen from the outputs (the rank of
 // [C; CA; ..; CA^{n-1}]), and whether the plant's derivatives are its function's: the Jacobian
-// against central differences of f, the Hessian of lambda^T f against central differences of
-// the Jacobian, at a few deterministic points.
+// against central differences of F = (f, w), the step and the computed outputs w = h(x), the
+// Hessian of lambda^T F against central differences of the Jacobian, at a few deterministic
+// points.
 //
 // Pure and deterministic: the sampled points come from a fixed-seed generator of this file.
 #pragma once
@@ -50,8 +51,9 @@ struct CheckPoint {
 };
 
 // The worst entry of one order: |analytic - numeric| / max(1, |analytic|, |numeric|).
-// First order: row = the state of f, col = the variable of z = (x, u) (col >= nx: input col - nx).
-// Second order: row and col = the two variables of z.
+// First order: row = the row of F = (f, w) (row >= nx: computed output row - nx, which is output
+// DerivativeCheck::outputs[row - nx]), col = the variable of z = (x, u) (col >= nx: input
+// col - nx). Second order: row and col = the two variables of z.
 struct DerivativeWorst {
   double error = 0;
   int point = -1;  // into DerivativeCheck::points; -1 when nothing was compared
@@ -69,6 +71,7 @@ struct DerivativeOrder {
 
 struct DerivativeCheck {
   std::vector<CheckPoint> points;
+  std::vector<int> outputs;  // the output each computed output is (the rows of F beyond f)
   DerivativeOrder first, second;
 };
 

@@ -7,6 +7,7 @@
 #include <memory>
 #include <vector>
 
+#include "api/model_document.hpp"
 #include "api/models.hpp"
 #include "api/scenario.hpp"
 
@@ -78,6 +79,34 @@ TEST(ModelCheckJson, NotFiniteNumbersAreNull) {
   c.report.equilibrium.residual = std::numeric_limits<double>::quiet_NaN();
   const nlohmann::json j = model_report_json(c.report, numbered_names(c.report.dims));
   EXPECT_TRUE(j["equilibrium"]["residual"].is_null());
+}
+
+// The coupled tanks with a flow sensor on tank 2: an output computed from the states.
+TEST(ModelCheckJson, AComputedOutputsRowIsNamedByTheOutput) {
+  nlohmann::json document = find_model("coupled_tanks")->document;
+  document["outputs"][1] = {{"name", "flow"},
+                            {"expr", "alpha2 * sqrt(h2)"},
+                            {"setpoint", 0.1},
+                            {"bounds", {0.0, 0.1544}}};
+  document["tracked_output"] = "flow";
+  const auto model = load_model_document(document, "model");
+  engine::ModelReport r = check_model_document(model, {});
+  const nlohmann::json j = model_report_json(r, model_names(engine::spec(*model)));
+  const nlohmann::json& first = j["derivatives"]["first"];
+  // 6 points of 3 variables (h1, h2, u), for f's 2 rows and the flow's.
+  EXPECT_EQ(first["compared"].get<int>() + first["kinks"].get<int>(), 6 * 3 * 3);
+  EXPECT_LT(first["worst"]["error"].get<double>(), 1e-9);
+  // The flow's row (nx + 0) is the output's, d flow / d h2; f's rows stay their states'.
+  r.derivatives.first.worst.row = 2;
+  r.derivatives.first.worst.col = 1;
+  const nlohmann::json flow = model_report_json(r, model_names(engine::spec(*model)));
+  EXPECT_EQ(flow["derivatives"]["first"]["worst"]["output"], "flow");
+  EXPECT_EQ(flow["derivatives"]["first"]["worst"]["by"], "h2");
+  EXPECT_FALSE(flow["derivatives"]["first"]["worst"].contains("state"));
+  r.derivatives.first.worst.row = 1;
+  const nlohmann::json h2 = model_report_json(r, model_names(engine::spec(*model)));
+  EXPECT_EQ(h2["derivatives"]["first"]["worst"]["state"], "h2");
+  EXPECT_FALSE(h2["derivatives"]["first"]["worst"].contains("output"));
 }
 
 // The error of a request, as "path: message".

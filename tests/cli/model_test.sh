@@ -52,6 +52,18 @@ check file 0 $? "$work/out" "inputs: q = 0.1"
 "$bin" model - <"$work/m.json" >"$work/out" 2>&1
 check stdin 0 $? "$work/out" "model leaky: 1 state, 1 input, 1 output"
 
+# A computed output: its row of the Jacobian is named by the output. exp(10 h) bends the most, so
+# its central differences are the least exact: the worst entry is its.
+cat >"$work/computed.json" <<'JSON'
+{"name": "leaky", "states": [{"name": "h", "x0": 0.2}], "inputs": [{"name": "q", "bounds": [0, 1]}],
+ "outputs": [{"name": "y", "expr": "h", "setpoint": 0.5}, {"name": "e", "expr": "exp(10*h)"}],
+ "dynamics": {"ode": ["-0.2*h + q"]}, "dt": 0.1}
+JSON
+"$bin" model "$work/computed.json" >"$work/out" 2>&1
+check computed-output 0 $? "$work/out" "first order (Jacobian): worst relative error"
+check computed-output-named 0 0 "$work/out" "(d e / d h at "
+check computed-output-count 0 0 "$work/out" "24 entries compared"
+
 sed 's/-0.2\*h/-sqr(h)/' "$work/m.json" >"$work/bad.json"
 "$bin" model "$work/bad.json" >"$work/out" 2>&1
 check bad-document 2 $? "$work/out" "dynamics.ode[0]: at 2: unknown function 'sqr'"

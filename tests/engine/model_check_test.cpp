@@ -1,6 +1,6 @@
-// check_model on the built-in model documents and the hand-written plants they replaced, on
-// plants made wrong on purpose, and on a linear plant whose ranks and eigenvalues are known by
-// construction.
+// check_model on the built-in model documents and the hand-written plants they replaced, on a
+// model with a computed output, on plants made wrong on purpose, and on a linear plant whose ranks
+// and eigenvalues are known by construction.
 #include "engine/model_check.hpp"
 
 #include <gtest/gtest.h>
@@ -13,6 +13,7 @@
 #include <stdexcept>
 #include <vector>
 
+#include "engine/model.hpp"
 #include "engine/plant.hpp"
 #include "tests/engine/fixtures.hpp"
 #include "tests/engine/models.hpp"
@@ -182,6 +183,94 @@ TEST(ModelCheck, AWrongJacobianShowsAsALargeFirstOrderErrorWhereItIs) {
 TEST(ModelCheck, AWrongHessianShowsAsALargeSecondOrderErrorOnly) {
   const WrongHessian plant(make("coupled_tanks"));
   const ModelReport r = check(plant, "coupled_tanks");
+  EXPECT_LT(r.derivatives.first.worst.error, 1e-9);
+  EXPECT_GT(r.derivatives.second.worst.error, 0.1);
+  EXPECT_EQ(r.derivatives.second.worst.row, 1);
+  EXPECT_EQ(r.derivatives.second.worst.col, 1);
+}
+
+// The coupled tanks with a flow sensor on tank 2: y2 = alpha2 sqrt(h2), a computed output.
+std::unique_ptr<Plant> flow_sensor() {
+  ModelSpec s = testing::coupled_tanks_spec();
+  s.outputs[1].name = "flow";
+  s.outputs[1].expr = "alpha2 * sqrt(h2)";
+  const PlantDescriptor* d = find_plant("coupled_tanks");
+  return make_plant(compile_model(s), defaults(d), d->dt);
+}
+
+// The flow of tank 2 at a level of 0.8, the coupled tanks' setpoint.
+const std::vector<double> kFlowSetpoint{0.8, 0.1544 * std::sqrt(0.8)};
+
+// Off the empty tanks, where nothing is a kink: every entry is compared.
+ModelReport check_inside(const Plant& plant, std::vector<double> setpoint) {
+  const DocumentSetup setup("coupled_tanks");
+  ModelCheckSetup s = setup();
+  const std::vector<double> inside(2, 0.3);
+  s.x0 = inside;
+  return check_model(plant, setpoint.data(), plant.ny(), s);
+}
+
+// The output's row joins f's: its Jacobian row and its Hessian are checked as f's are.
+TEST(ModelCheck, AComputedOutputsDerivativesAreCheckedToo) {
+  const auto plain = make("coupled_tanks"), flow = flow_sensor();
+  ASSERT_EQ(flow->computed_outputs(), 1);
+  const ModelReport a = check_inside(*plain, find_plant("coupled_tanks")->setpoint),
+                    b = check_inside(*flow, kFlowSetpoint);
+  ASSERT_EQ(b.derivatives.points.size(), 6u);
+  EXPECT_EQ(b.derivatives.outputs, (std::vector<int>{1}));
+  EXPECT_TRUE(a.derivatives.outputs.empty());
+  for (const ModelReport* r : {&a, &b}) {
+    EXPECT_EQ(r->derivatives.first.kinks, 0);
+    EXPECT_EQ(r->derivatives.second.kinks, 0);
+  }
+  // 6 points of 3 variables (h1, h2, u): f's 2 rows, and the output's 1 row beside them.
+  EXPECT_EQ(a.derivatives.first.compared, 6 * 2 * 3);
+  EXPECT_EQ(b.derivatives.first.compared, a.derivatives.first.compared + 6 * 1 * 3);
+  EXPECT_EQ(b.derivatives.second.compared, 6 * 3 * 3);  // the Hessian over z, as before
+  EXPECT_EQ(b.derivatives.second.compared, a.derivatives.second.compared);
+  const DerivativeWorst &w1 = b.derivatives.first.worst, &w2 = b.derivatives.second.worst;
+  EXPECT_LT(w1.error, 1e-9) << "at point " << w1.point << " (" << w1.row << ", " << w1.col << ")";
+  EXPECT_LT(w2.error, 1e-7) << "at point " << w2.point << " (" << w2.row << ", " << w2.col << ")";
+  // As a document's check runs, from the empty tanks: the output's root bends there too.
+  const ModelReport c = check(*flow, "coupled_tanks", kFlowSetpoint);
+  EXPECT_EQ(c.derivatives.first.compared + c.derivatives.first.kinks, 6 * 3 * 3);
+  EXPECT_LT(c.derivatives.first.worst.error, 1e-9);
+  EXPECT_LT(c.derivatives.second.worst.error, 1e-7);
+}
+
+class WrongOutputJacobian final : public ForwardingPlant {
+ public:
+  using ForwardingPlant::ForwardingPlant;
+  void output_values(const double* x, double* w, double* jac) const override {
+    ForwardingPlant::output_values(x, w, jac);
+    if (jac) jac[1] *= 1.1;  // d flow / d h2, 10% off
+  }
+};
+
+class WrongOutputHessian final : public ForwardingPlant {
+ public:
+  using ForwardingPlant::ForwardingPlant;
+  void output_hessian(const double* x, const double* l, double* h) const override {
+    ForwardingPlant::output_hessian(x, l, h);
+    h[3] += 0.5;  // d2 / d h2^2
+  }
+};
+
+TEST(ModelCheck, AWrongOutputJacobianShowsAtTheOutputsRow) {
+  const WrongOutputJacobian plant(flow_sensor());
+  const ModelReport r = check_inside(plant, kFlowSetpoint);
+  const DerivativeWorst& w = r.derivatives.first.worst;
+  EXPECT_GT(w.error, 1e-3);
+  EXPECT_EQ(w.row, 2);  // nx + 0: the first computed output, output 1
+  EXPECT_EQ(w.col, 1);  // h2
+  EXPECT_NEAR(w.analytic, 1.1 * w.numeric, 1e-6);
+  EXPECT_EQ(r.derivatives.outputs[static_cast<std::size_t>(w.row - r.dims.nx)], 1);
+  EXPECT_GT(r.derivatives.second.worst.error, 1e-5);  // against differences of the wrong row
+}
+
+TEST(ModelCheck, AWrongOutputHessianShowsAsASecondOrderErrorOnly) {
+  const WrongOutputHessian plant(flow_sensor());
+  const ModelReport r = check_inside(plant, kFlowSetpoint);
   EXPECT_LT(r.derivatives.first.worst.error, 1e-9);
   EXPECT_GT(r.derivatives.second.worst.error, 0.1);
   EXPECT_EQ(r.derivatives.second.worst.row, 1);
