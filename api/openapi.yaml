@@ -53,7 +53,7 @@ info:
     at most `--max-sessions` sessions (256) exist at once (429 beyond; finished sessions of
     `POST /v1/runs` are evicted first, oldest first, to make room); the model memory of every
     session, run, model check and campaign run at once (compiled models and their plants'
-    work arrays) is at most `--max-model-memory` MiB (1024: 20 sessions of the largest model
+    work arrays) is at most `--max-model-memory` MiB (1024: 29 sessions of the largest model
     document; 429 `model_memory` beyond, a campaign's run waits); a live session keeps its
     last `--max-samples` samples (36000, one hour at 10 Hz; older ones are dropped and
     counted), a run its last 200000; `controller.horizon` at most `--max-horizon` (100);

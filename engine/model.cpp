@@ -308,9 +308,10 @@ std::vector<std::shared_ptr<const expr::Tape>> record(
   std::vector<std::shared_ptr<const expr::Tape>> tapes;
   try {
     for (const expr::Domain domain : domains)
-      tapes.push_back(std::make_shared<const expr::Tape>(rec.graph(), out, nx + nu,
-                                                         static_cast<int>(s.params.size()) + 1,
-                                                         domain, s.smoothing, b.max_tape));
+      // The simulated plant's step (exact) is never differentiated twice: no Hessian lists.
+      tapes.push_back(std::make_shared<const expr::Tape>(
+          rec.graph(), out, nx + nu, static_cast<int>(s.params.size()) + 1, domain, s.smoothing,
+          b.max_tape, domain == expr::Domain::smooth));
     return tapes;
   } catch (const expr::Error& e) {
     throw ModelError(key, 0, e.message() + " (fewer substeps, or a smaller model)");
@@ -337,7 +338,7 @@ void record_outputs(CompiledModel& m, const ModelBounds& b,
     m.model_out = std::make_shared<const expr::Tape>(rec.graph(), out, nx, nc, expr::Domain::smooth,
                                                      s.smoothing, b.max_tape);
     m.true_out = std::make_shared<const expr::Tape>(rec.graph(), out, nx, nc, expr::Domain::exact,
-                                                    s.smoothing, b.max_tape);
+                                                    s.smoothing, b.max_tape, false);
   } catch (const expr::Error& e) {
     throw ModelError("outputs", 0, e.message());
   }

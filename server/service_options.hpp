@@ -14,8 +14,8 @@ namespace tubeguard::server {
 struct ServiceOptions {
   std::size_t max_sessions = 256;
   // Bytes of model memory (compiled models and their plants' work arrays, api::run_model_bytes)
-  // held for every session, run, model check and campaign run at once: 1 GiB, 20 sessions of the
-  // largest document (50 MiB each) or max_sessions of the built-in models (3 KiB each).
+  // held for every session, run, model check and campaign run at once: 1 GiB, 29 sessions of the
+  // largest dynamics (34 MiB each) or max_sessions of the built-in models (3 KiB each).
   std::size_t max_model_memory = std::size_t{1} << 30;
   std::size_t max_samples = api::LiveOptions{}.max_samples;  // per session
   std::size_t max_run_samples = 200'000;  // per run (POST /v1/runs): the last ones are kept

@@ -182,8 +182,12 @@ class Tape {
   // The nodes reachable from `outputs`, topologically sorted. Throws Error(0, ...) when they are
   // more than max_length, naming both numbers; std::invalid_argument for a var or param index
   // past n_vars or n_consts, an output that is no node, or a smoothing that is not > 0.
+  // hessian_lists: build the per-direction lists that speed up hessian() (up to n_vars lists
+  // of the tape's length: most of a large tape's memory); without them hessian() sweeps the
+  // whole tape per direction, to the same values. A tape never differentiated twice (the
+  // simulated plant's) does without.
   Tape(const Graph& graph, std::span<const Node> outputs, int n_vars, int n_consts, Domain domain,
-       double smoothing = kSmoothing, std::size_t max_length = 100'000);
+       double smoothing = kSmoothing, std::size_t max_length = 100'000, bool hessian_lists = true);
   ~Tape();
 
   int n_vars() const;

@@ -102,7 +102,7 @@ void Tape::Impl::build_directions() {
 // The marking, the two parts' order and the bounds of one recording, as the header says them.
 // NOLINTNEXTLINE(readability-function-size,readability-function-cognitive-complexity)
 Tape::Tape(const Graph& graph, std::span<const Node> outputs, int n_vars, int n_consts,
-           Domain domain, double smoothing, std::size_t max_length)
+           Domain domain, double smoothing, std::size_t max_length, bool hessian_lists)
     : impl_(std::make_unique<Impl>()) {
   if (n_vars < 0 || n_consts < 0) throw std::invalid_argument("expr::Tape: negative count");
   if (!(smoothing > 0.0) || !std::isfinite(smoothing))
@@ -176,7 +176,7 @@ Tape::Tape(const Graph& graph, std::span<const Node> outputs, int n_vars, int n_
   for (std::size_t i = t.first_varying; i < length; ++i)
     if (ops::nonlinear(t.items[i].op)) t.nonlinear.push_back(static_cast<std::int32_t>(i));
   for (const Node o : outputs) t.outputs.push_back(position[static_cast<std::size_t>(o)]);
-  t.build_directions();
+  if (hessian_lists) t.build_directions();
 }
 
 Tape::~Tape() = default;

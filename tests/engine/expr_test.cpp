@@ -370,6 +370,24 @@ TEST(ExprDerivatives, ALargeTapesHessianWithoutDirectionLists) {
   EXPECT_EQ(wrong, 0);
 }
 
+// The lists only skip work: a tape built without them gives the same Hessian.
+TEST(ExprDerivatives, TheHessianListsOnlySkipWork) {
+  Graph g;
+  const Node x = g.var(0), y = g.var(1), z = g.var(2);
+  Node f = g.apply(Op::mul, g.apply(Op::sin, g.apply(Op::mul, x, y)), g.apply(Op::exp, z));
+  f = g.apply(Op::add, f, g.apply(Op::div, g.apply(Op::sqrt, y), g.apply(Op::add, x, z)));
+  const Node h2 = g.apply(Op::powi, g.apply(Op::log, g.apply(Op::add, y, z)), -1, 3);
+  const std::vector<Node> out{f, h2};
+  Evaluator with(std::make_shared<const Tape>(g, out, 3, 0, Domain::smooth), {});
+  Evaluator without(
+      std::make_shared<const Tape>(g, out, 3, 0, Domain::smooth, kSmoothing, 100'000, false), {});
+  const double v[] = {0.7, 1.3, 0.4}, w[] = {2.0, -0.5};
+  double a[9], b[9];
+  with.hessian(v, w, a);
+  without.hessian(v, w, b);
+  for (int i = 0; i < 9; ++i) EXPECT_EQ(a[i], b[i]) << i;
+}
+
 TEST(ExprTape, TheTapeLengthBoundAtItsLimit) {
   Model m;
   // x * y * y * ... (10 products): x, y and the products.
