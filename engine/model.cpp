@@ -421,7 +421,7 @@ std::size_t spec_bytes(const ModelSpec& s) {
   for (const ModelDefine& x : s.defines) n += sizeof(x) + text_bytes(x.name) + text_bytes(x.expr);
   for (const ModelDynamics* d : {&s.dynamics, s.true_dynamics ? &*s.true_dynamics : nullptr})
     if (d)
-      for (const std::string& e : d->equations) n += sizeof(e) + text_bytes(e);
+      for (const std::string& e : d->equations) n += sizeof(std::string) + text_bytes(e);
   return n;
 }
 
@@ -437,7 +437,7 @@ ModelBytes memory_bytes(const CompiledModel& model) {
     m.compiled += model.model_out->memory_bytes() + model.true_out->memory_bytes();
   // ModelPlant's own arrays are of nx + nu and nx (nx + nu) doubles and nx intervals.
   const Dims d = dims(model);
-  const auto nz = static_cast<std::size_t>(d.nx + d.nu);
+  const auto nz = static_cast<std::size_t>(d.nx) + static_cast<std::size_t>(d.nu);
   m.plant = model.model_step->evaluator_bytes() + model.true_step->evaluator_bytes() +
             (nz + static_cast<std::size_t>(d.nx) * nz) * sizeof(double) +
             static_cast<std::size_t>(d.nx) * sizeof(Interval);
@@ -549,7 +549,8 @@ class ModelPlant final : public Plant {
           y[k] = w[static_cast<std::size_t>(e)];
           for (int c = 0; grad && c < nx_; ++c)
             grad[static_cast<std::ptrdiff_t>(k) * nx_ + c] =
-                wj[static_cast<std::size_t>(c * ne + e)];
+                wj[static_cast<std::size_t>(c) * static_cast<std::size_t>(ne) +
+                   static_cast<std::size_t>(e)];
         }
       };
     p.step = [this](const double* x, const double* uu, double* xn, double* fx, double* fu) {

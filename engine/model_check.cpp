@@ -178,6 +178,63 @@ std::vector<Eigenvalue> eigenvalues(const Eigen::MatrixXd& A) {
   return out;
 }
 
+// The plant's computed outputs at a point: their values and gradients, by output index.
+class ComputedOutputs {
+ public:
+  explicit ComputedOutputs(const Plant& plant)
+      : plant_(plant),
+        nx_(plant.nx()),
+        ne_(plant.computed_outputs()),
+        w_(static_cast<std::size_t>(ne_)),
+        wj_(static_cast<std::size_t>(ne_) * static_cast<std::size_t>(nx_)) {}
+  int count() const { return ne_; }
+
+  // The held outputs' values at x (those of computed outputs) and, with grad, their gradients
+  // (a row of nx per held output), as SteadyProblem::outputs takes them.
+  void held(const double* x, const std::vector<int>& held, double* y, double* grad) {
+    plant_.output_values(x, w_.data(), wj_.data());
+    for (std::size_t k = 0; k < held.size(); ++k) {
+      if (plant_.measured(held[k]) >= 0) continue;
+      const int e = index(held[k]);
+      y[k] = w_[static_cast<std::size_t>(e)];
+      for (int c = 0; grad && c < nx_; ++c)
+        grad[static_cast<std::ptrdiff_t>(k) * nx_ + c] = gradient(e, c);
+    }
+  }
+
+  // C = dy/dx at x: a measured state's row selects it, a computed output's is its gradient.
+  Eigen::MatrixXd output_matrix(const double* x) {
+    const int ny = plant_.ny();
+    Eigen::MatrixXd C = Eigen::MatrixXd::Zero(ny, nx_);
+    if (ne_ > 0) plant_.output_values(x, w_.data(), wj_.data());
+    for (int i = 0; i < ny; ++i) {
+      if (const int m = plant_.measured(i); m >= 0) {
+        C(i, m) = 1.0;
+        continue;
+      }
+      const int e = index(i);
+      for (int c = 0; c < nx_; ++c) C(i, c) = gradient(e, c);
+    }
+    return C;
+  }
+
+ private:
+  // A computed output's place among the computed ones.
+  int index(int output) const {
+    int e = 0;
+    for (int i = 0; i < output; ++i) e += plant_.measured(i) < 0 ? 1 : 0;
+    return e;
+  }
+  double gradient(int e, int c) const {
+    return wj_[static_cast<std::size_t>(c) * static_cast<std::size_t>(ne_) +
+               static_cast<std::size_t>(e)];
+  }
+
+  const Plant& plant_;
+  int nx_, ne_;
+  std::vector<double> w_, wj_;
+};
+
 }  // namespace
 
 // One report in its order (equilibrium, linearisation, ranks, derivative check): its steps
@@ -216,31 +273,16 @@ ModelReport check_model(const Plant& plant, const double* setpoint, int ny,
     measured.push_back(plant.measured(i));
     target.push_back(setpoint[i]);
   }
-  const int ne = plant.computed_outputs();
-  std::vector<double> w(static_cast<std::size_t>(ne)),
-      wj(static_cast<std::size_t>(ne) * static_cast<std::size_t>(nx));
-  // A computed output's place among the computed ones.
-  auto computed_index = [&plant](int output) {
-    int e = 0;
-    for (int i = 0; i < output; ++i) e += plant.measured(i) < 0 ? 1 : 0;
-    return e;
-  };
+  ComputedOutputs computed(plant);
   SteadyProblem problem;
   problem.nx = nx;
   problem.nu = nu;
   problem.measured = measured;
   problem.setpoint = target;
   problem.clamp = setup.clamp;
-  if (ne > 0)
+  if (computed.count() > 0)
     problem.outputs = [&](const double* x, double* y, double* grad) {
-      plant.output_values(x, w.data(), wj.data());
-      for (std::size_t k = 0; k < held.size(); ++k) {
-        if (measured[k] >= 0) continue;
-        const int e = computed_index(held[k]);
-        y[k] = w[static_cast<std::size_t>(e)];
-        for (int c = 0; grad && c < nx; ++c)
-          grad[static_cast<std::ptrdiff_t>(k) * nx + c] = wj[static_cast<std::size_t>(c * ne + e)];
-      }
+      computed.held(x, held, y, grad);
     };
   problem.step = [&plant](const double* x, const double* u, double* xn, double* fx, double* fu) {
     plant.f(x, u, xn);
@@ -256,16 +298,7 @@ ModelReport check_model(const Plant& plant, const double* setpoint, int ny,
   report.A.resize(nx, nx);
   report.B.resize(nx, nu);
   plant.jacobian(eq.x.data(), eq.u.data(), report.A.data(), report.B.data());
-  report.C = Eigen::MatrixXd::Zero(ny, nx);
-  if (ne > 0) plant.output_values(eq.x.data(), w.data(), wj.data());
-  for (int i = 0; i < ny; ++i) {
-    if (const int m = plant.measured(i); m >= 0) {
-      report.C(i, m) = 1.0;
-    } else {
-      const int e = computed_index(i);
-      for (int c = 0; c < nx; ++c) report.C(i, c) = wj[static_cast<std::size_t>(c * ne + e)];
-    }
-  }
+  report.C = computed.output_matrix(eq.x.data());
   report.eigenvalues = eigenvalues(report.A);
   report.spectral_radius = report.eigenvalues.empty() ? 0.0 : report.eigenvalues.front().modulus;
   report.stable = report.spectral_radius < 1.0;

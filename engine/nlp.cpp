@@ -188,18 +188,7 @@ bool Nmpc::Nlp::eval_h(Index, const Number* v, bool, Number sigma, Index, const 
     output_hessian(L.N, v, lam);
   }
   t.block(idx, nx, hl_.data(), nz);
-  // The computed outputs' own variables: the cost's and the tube's diagonal.
-  for (int j = 1; j <= L.N && L.ne > 0; ++j) {
-    const double w = j == L.N ? c.terminal_weight : 1.0;
-    double diag = 0.0;
-    if (val && j < L.N && L.has_tube) diag = L.tube.hessian_diagonal(lam + L.tube_row(j));
-    for (int i = 0; i < L.ny; ++i) {
-      const int q = L.out[i];
-      if (q < nx) continue;
-      const Index at = L.w(j, q - nx);
-      t.put(at, at, val ? 2.0 * sigma * w * c.Q[i] + diag : 0.0);
-    }
-  }
+  output_diagonal(sigma, val ? lam : nullptr, t);
   return t.e == nele;
 }
 
@@ -258,6 +247,24 @@ void Nmpc::Nlp::jacobian_outputs(const Number* v, Triplets& t) {
       const Index r = L.out_row(j, e);
       t.put(r, L.w(j, e), 1.0);
       for (int c = 0; c < nx; ++c) t.put(r, L.x(j, c), values ? -wjac_[c * ne + e] : 0.0);
+    }
+  }
+}
+
+// The computed outputs' own variables' Hessian: the cost's and the tube's diagonal (lam null:
+// the structure).
+void Nmpc::Nlp::output_diagonal(Number sigma, const Number* lam, Triplets& t) {
+  const Layout& L = layout;
+  const auto& c = config_;
+  for (int j = 1; j <= L.N && L.ne > 0; ++j) {
+    const double w = j == L.N ? c.terminal_weight : 1.0;
+    double diag = 0.0;
+    if (lam && j < L.N && L.has_tube) diag = L.tube.hessian_diagonal(lam + L.tube_row(j));
+    for (int i = 0; i < L.ny; ++i) {
+      const int q = L.out[i];
+      if (q < L.nx) continue;
+      const Index at = L.w(j, q - L.nx);
+      t.put(at, at, lam ? 2.0 * sigma * w * c.Q[i] + diag : 0.0);
     }
   }
 }

@@ -71,6 +71,7 @@ class Nmpc::Nlp final : public Ipopt::TNLP {
   void jacobian_dynamics(const Number* v, nlp::Triplets& t);
   void jacobian_outputs(const Number* v, nlp::Triplets& t);
   void output_hessian(int j, const Number* v, const Number* lam);
+  void output_diagonal(Number sigma, const Number* lam, nlp::Triplets& t);
 
   // hl_ := the Lagrangian's Hessian over stage j's (x_j, u_j), row-major nz x nz.
   void stage_hessian(int j, const Number* v, Number sigma, const Number* lam);

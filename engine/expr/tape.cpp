@@ -393,6 +393,8 @@ struct Evaluator::Impl {
   }
 
   // Entry i's part of the tangents of the adjoints (adj: of sum_o w_o out_o; dot: the tangent).
+  // One switch over the operations, as reverse(): split, it would be read in two places.
+  // NOLINTNEXTLINE(readability-function-cognitive-complexity)
   void second_at(std::size_t i) {
     const double g = adj[i], gd = adjdot[i];
     if (g == 0.0 && gd == 0.0) return;
