@@ -16,6 +16,7 @@ add_library(engine STATIC
   detector.cpp
   ipopt_mirror.cpp
   model.cpp
+  model_plant.cpp
   model_check.cpp
   nlp.cpp
   noise.cpp

@@ -254,6 +254,11 @@ bool agrees(double ad, const Differences& d, long double noise, long double wigg
       std::max({std::fabs(d.forward - d.backward), std::fabs(d.central - d.forward),
                 std::fabs(d.central - d.backward)});
   if (noise > 1e-3L * fd || kink > 1e-2L * fd) return true;
+  // The two steps disagreeing by a tenth of what they say: the function varies on a scale below
+  // the step (sin(27/x^20) near x = 0.9 turns by a radian a step), which no difference resolves.
+  const long double apart = std::fabs(d.central2 - d.central);
+  if (apart > 1e-6L * fd && apart > 0.1L * std::max(std::fabs(d.central), std::fabs(d.central2)))
+    return true;
   ++compared;
   const long double scale = fd + std::fabs(static_cast<long double>(ad));
   const long double tolerance =
