@@ -177,8 +177,8 @@ void Session::apply_events(double t) {
 }
 
 // y = h(x) (the measured states of x, and the computed outputs of the physical plant) + noise
-// + y^a. Noise is drawn every step, whatever its size, so
-// that changing the standard deviation mid-run does not shift the sequence.
+// + y^a. Noise is drawn every step, whatever its size, so that changing the standard deviation
+// mid-run does not shift the sequence.
 void Session::measure(double t) {
   const int ny = plant_->ny();
   Sample& s = sample_;
