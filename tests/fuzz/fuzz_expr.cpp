@@ -371,7 +371,29 @@ void check_derivatives(const Precise& pr, Evaluator& e, std::string_view text) {
   for (std::size_t v = 0; v < kVars; ++v)
     for (std::size_t k = 0; k < 7; ++k)
       axis[v][k] = k == 3 ? f0 : pr.at(static_cast<int>(v), ks[k]);
+  // An axis along which the function turns faster than the step (sin(27/x^20) at x = 0.7, a
+  // radian and more a step) is not judged: its differences alias, in both steps alike. Such an
+  // axis shows as a central difference 256 times finer disagreeing with the step's.
+  bool fast[kVars] = {};
+  {
+    long double fine[kVars];
+    for (int v = 0; v < kVars; ++v) fine[v] = pr.h[v] / 256;
+    const Precise pf{pr.g, pr.outputs, pr.domain, pr.x, pr.p, fine};
+    for (int v = 0; v < kVars; ++v) {
+      const Precise::At plus = pf.at(v, 1), minus = pf.at(v, -1);
+      const auto& A = axis[static_cast<std::size_t>(v)];
+      for (std::size_t o = 0; o < uno; ++o) {
+        const long double cf = (plus.f[o] - minus.f[o]) / (2 * fine[v]);
+        const long double c = (A[5].f[o] - A[1].f[o]) / (2 * pr.h[v]);
+        const long double noise =
+            2 * (plus.err[o] + minus.err[o]) / fine[v] + 2 * (A[1].err[o] + A[5].err[o]) / pr.h[v];
+        if (!(std::fabs(cf - c) <= 1e-2L * (1 + std::fabs(cf) + std::fabs(c)) + 4 * noise))
+          fast[v] = true;
+      }
+    }
+  }
   for (int v = 0; v < kVars; ++v) {
+    if (fast[v]) continue;
     const auto& A = axis[static_cast<std::size_t>(v)];
     const long double h = pr.h[v], hp = kPhi * h;
     for (std::size_t o = 0; o < uno; ++o) {
@@ -391,6 +413,7 @@ void check_derivatives(const Precise& pr, Evaluator& e, std::string_view text) {
   // differences of the weighted sum would lose a small output's to a large one's rounding).
   for (int v = 0; v < kVars; ++v) {
     for (int u = v; u < kVars; ++u) {
+      if (fast[v] || fast[u]) continue;
       const long double hv = pr.h[v], hu = pr.h[u];
       const auto& V = axis[static_cast<std::size_t>(v)];
       const auto& U = axis[static_cast<std::size_t>(u)];
