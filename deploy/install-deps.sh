@@ -25,6 +25,7 @@ packages=(
   build-essential cmake pkg-config
   coinor-libipopt-dev libsuitesparse-dev libeigen3-dev nlohmann-json3-dev libboost-dev libsqlite3-dev
   libgoogle-perftools-dev libosmesa6-dev libfreetype-dev libpng-dev zlib1g-dev fonts-dejavu-core
+  libmodbus-dev
   curl
 )
 if [ "$set_name" = test ]; then
