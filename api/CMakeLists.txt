@@ -24,7 +24,7 @@ set_source_files_properties(${CMAKE_CURRENT_BINARY_DIR}/generated/embedded_model
   COMPILE_OPTIONS -Wno-overlength-strings)
 
 add_library(api STATIC scenario.cpp scenario_detectors.cpp scenario_attacks.cpp validate.cpp
-  json_text.cpp result.cpp csv.cpp run.cpp live.cpp live_event.cpp live_checkpoint.cpp trace.cpp replay.cpp
+  json_text.cpp scenario_external.cpp result.cpp csv.cpp run.cpp live.cpp live_external.cpp sample_store.cpp live_event.cpp live_checkpoint.cpp trace.cpp replay.cpp
   model_document.cpp models.cpp ${CMAKE_CURRENT_BINARY_DIR}/generated/embedded_models.cpp)
 # The model check's report as JSON (api/model_check_json.hpp).
 target_sources(api PRIVATE model_check_json.cpp)

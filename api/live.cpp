@@ -16,71 +16,6 @@ namespace tubeguard::api {
 
 using nlohmann::json;
 
-// ---- SampleStore ----------------------------------------------------------------------------
-// A row holds every value of engine::sample_fields, in its order (k first).
-
-SampleStore::SampleStore(const engine::Dims& dims, std::size_t capacity, int detectors)
-    : dims_(dims),
-      detectors_(detectors),
-      width_(engine::sample_width(dims) + engine::kReadingWidth * detectors),
-      capacity_(std::max<std::size_t>(capacity, 1)) {}
-
-void SampleStore::push(const engine::Sample& s) {
-  if (data_.size() < capacity_ * width_) data_.resize(std::min(capacity_, size_ + 1) * width_);
-  const std::size_t slot = (head_ + size_) % capacity_;
-  if (size_ == capacity_) {
-    head_ = (head_ + 1) % capacity_;
-    ++dropped_;
-  } else {
-    ++size_;
-  }
-  double* r = data_.data() + slot * width_;
-  for (const engine::SampleField& f : engine::sample_fields)
-    for (int i = 0, n = f.width(dims_); i < n; ++i) *r++ = f.get(s, i);
-  for (int i = 0; i < detectors_; ++i)
-    for (const engine::ReadingField& f : engine::reading_fields)
-      *r++ = f.get(s.detectors[static_cast<std::size_t>(i)]);
-}
-
-engine::Sample SampleStore::at(std::size_t i) const {
-  const double* r = data_.data() + ((head_ + i) % capacity_) * width_;
-  engine::Sample s;
-  for (const engine::SampleField& f : engine::sample_fields) {
-    f.resize(s, dims_);
-    for (int j = 0, n = f.width(dims_); j < n; ++j) f.set(s, j, *r++);
-  }
-  s.detectors.resize(static_cast<std::size_t>(detectors_));
-  for (engine::DetectorReading& d : s.detectors)
-    for (const engine::ReadingField& f : engine::reading_fields) f.set(d, *r++);
-  return s;
-}
-
-std::size_t SampleStore::lower_bound(long k0) const {
-  if (size_ == 0) return 0;
-  const long first = static_cast<long>(data_[head_ * width_]);
-  if (k0 <= first) return 0;
-  return std::min(size_, static_cast<std::size_t>(k0 - first));  // rows are consecutive steps
-}
-
-long SampleStore::rows(long from, std::vector<double>& out) const {
-  const std::size_t first = lower_bound(from);
-  for (std::size_t i = first; i < size_; ++i) {
-    const double* r = data_.data() + ((head_ + i) % capacity_) * width_;
-    out.insert(out.end(), r, r + width_);
-  }
-  return first < size_ ? static_cast<long>(data_[((head_ + first) % capacity_) * width_]) : from;
-}
-
-void SampleStore::restore(std::span<const double> rows, long dropped) {
-  const std::size_t n = rows.size() / static_cast<std::size_t>(width_);
-  data_.assign(rows.begin(), rows.begin() + static_cast<std::ptrdiff_t>(n * width_));
-  head_ = 0;
-  size_ = std::min(n, capacity_);
-  dropped_ = dropped;
-}
-
-// ---- LiveSession ----------------------------------------------------------------------------
-
 const char* state_name(State s) {
   switch (s) {
     case State::running:
@@ -170,6 +105,7 @@ void LiveSession::fail(const std::string& why) {
 const engine::Sample& LiveSession::step() {
   if (state_ == State::finished || state_ == State::failed)
     throw StateError(std::string("session is ") + state_name(state_));
+  if (external()) throw StateError("an external plant steps the session with its measurements");
   const engine::Sample* next = nullptr;
   try {
     next = &session_.step();
@@ -180,7 +116,11 @@ const engine::Sample& LiveSession::step() {
     interrupted_ = true;
     throw;
   }
-  const engine::Sample& s = *next;
+  took(*next);
+  return *next;
+}
+
+void LiveSession::took(const engine::Sample& s) {
   result_.add(s);
   samples_.push(s);
   if (s.alarm) ++unacknowledged_;
@@ -199,7 +139,6 @@ const engine::Sample& LiveSession::step() {
     }
     set_state(State::finished);
   }
-  return s;
 }
 
 bool LiveSession::run_pending_step() {
@@ -415,6 +354,7 @@ void LiveSession::resume_command(const json& cmd, json&) {
 
 void LiveSession::step_command(const json& cmd, json& answer) {
   only(cmd, {"n"});
+  if (external()) throw StateError("an external plant steps the session with its measurements");
   long n = 1;
   if (cmd.contains("n")) {
     const json& v = cmd["n"];
@@ -437,6 +377,7 @@ void LiveSession::step_command(const json& cmd, json& answer) {
 }
 
 void LiveSession::pace_command(const json& cmd, json& answer) {
+  if (external()) throw StateError("an external plant paces the session itself");
   only(cmd, {"pace"});
   pace_ = parse_pace(need(cmd, "pace"), "pace");
   answer["pace"] = pace_json(pace_);
@@ -485,6 +426,12 @@ json LiveSession::describe() const {
               {"stream", paths::of(paths::session_stream, id_)}}}};
   if (!failure_.empty()) d["failure"] = failure_;
   if (!recovery_.is_null()) d["recovery"] = recovery_;
+  if (external()) {
+    d["external"] = external_json();
+    d["links"]["measurements"] = paths::of(paths::session_measurements, id_);
+    d["links"]["record"] = paths::of(paths::session_record, id_);
+    d["links"]["ws"] = paths::of(paths::session_ws, id_);
+  }
   return d;
 }
 

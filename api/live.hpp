@@ -29,6 +29,17 @@ class StateError : public Error {
   explicit StateError(const std::string& message) : Error(ErrorKind::state, "", message, message) {}
 };
 
+// A measurement of an external plant for another step than the one expected (HTTP 409, with
+// expected_k in its body).
+class StepError : public StateError {
+ public:
+  StepError(const std::string& message, long expected) : StateError(message), expected_(expected) {}
+  long expected_k() const { return expected_; }
+
+ private:
+  long expected_;
+};
+
 // A bound of LiveOptions that a command (or the document) would exceed (HTTP 409 "limit").
 // what() is the message alone; path() names the field, e.g. "profile.values", or is "".
 class LimitError : public Error {
@@ -109,6 +120,8 @@ struct LiveOptions {
   // (when the document asked for more) fails the session.
   double solver_max_seconds = 1.0;
   int solver_max_iter = 1000;
+  // The bytes of an external session's record (its exchanges, packed): it finishes when full.
+  std::size_t max_record_bytes = 16u << 20;
 };
 
 class LiveSession {
@@ -123,8 +136,46 @@ class LiveSession {
   long k() const { return session_.k(); }
   double t() const { return session_.t(); }
   double dt() const { return scenario_.run.plant.dt; }
-  // Whether the server's pacer should step it.
-  bool paced() const { return state_ == State::running && pace_.kind != Pace::manual; }
+  // Whether the server's pacer should step it (an external plant paces itself).
+  bool paced() const {
+    return state_ == State::running && pace_.kind != Pace::manual && !external();
+  }
+
+  // ---- A plant outside the process (api/external.hpp, live_external.cpp) ----
+  bool external() const { return scenario_.external.has_value(); }
+  // The step the plant's next measurement is for.
+  long expected_k() const { return k(); }
+  // One exchange, {"k", "y", "x_true"?}: runs step k on the measurement and answers with
+  // {"k", "u", "alarm", "statistic", "response", "missed"}, u the input to apply. The last k
+  // again answers the same (nothing is run); another k throws StepError; an invalid field
+  // ScenarioError; a session that is not external or not running StateError. A step's failure
+  // is the session's, as in step().
+  nlohmann::json measure(const nlohmann::json& msg);
+  // The plant's deadline passed: records step k as missed (the safe input, else the last input
+  // held) and says whether it did: not before the first measurement, once the session waits
+  // (max_missed misses in a row: stalled()) or once it is not running.
+  bool miss();
+  long missed() const { return missed_; }
+  bool stalled() const {
+    return external() && consecutive_missed_ >= scenario_.external->max_missed;
+  }
+  // The input the plant should apply now: the last answer's, or the one held by a miss.
+  const std::vector<double>& current_input() const { return current_input_; }
+  // The exchanges as rows of exchange_width() values (k, missed, y, x_true, u; NaN where a miss
+  // has no y or the plant told no x_true), those with k >= from appended to out; returns the
+  // first one's k (from when there is none).
+  long exchange_rows(long from, std::vector<double>& out) const;
+  int exchange_width() const;
+  // The exchanges of rows written by exchange_rows, for a plant of `dims`.
+  static std::vector<Exchange> exchanges_of_rows(std::span<const double> rows,
+                                                 const engine::Dims& dims);
+  // The exchanges so far, k = 0, 1, ... (empty for a simulated plant).
+  const std::vector<Exchange>& exchanges() const { return exchanges_; }
+  // The record of the experiment: `document`, the scenario as it was sent, the command log and
+  // the exchanges (api::record_json writes it).
+  Record record(const nlohmann::json& document) const;
+  // describe()'s "external": the step expected, the misses, the input in force, the record.
+  nlohmann::json external_json() const;
 
   // Runs one step (the pacer). Finishes the session at its duration. A step whose numbers
   // become non-finite fails the session and throws engine::NonFinite; an interrupted one throws
@@ -180,7 +231,8 @@ class LiveSession {
                std::span<const double> history);
 
   nlohmann::json describe() const;
-  nlohmann::json result() const { return result_.to_json(); }
+  // The result so far; an external session's also says how many steps it measured and missed.
+  nlohmann::json result() const;
   nlohmann::json alarms() const;
   nlohmann::json commands() const { return log_; }
   // Samples with from <= k < to, every `every`-th one.
@@ -211,6 +263,9 @@ class LiveSession {
   // Refuses an attack the session has no room for, or one that replays values no longer kept.
   void admit(const engine::AttackConfig& attack) const;
   void set_state(State s);
+  // What every step records, whatever ran it.
+  void took(const engine::Sample& s);
+  void record_exchange(const engine::Sample& s, const double* y_received, const double* x_true);
   void close_step_answer();
   void restore_state(engine::ByteReader& r);
   void restore_samples(std::span<const double> rows);
@@ -236,6 +291,13 @@ class LiveSession {
   std::size_t series_values_ = 0;
   nlohmann::json recovery_;
   bool interrupted_ = false;  // a step stopped midway: the engine's state is not to be saved
+  // An external plant's: its exchanges, the last answer, the misses.
+  std::vector<Exchange> exchanges_;
+  std::size_t record_bytes_ = 0;
+  nlohmann::json last_answer_;
+  std::vector<double> current_input_;
+  long missed_ = 0, consecutive_missed_ = 0;
+  bool record_full_ = false;
 };
 
 }  // namespace tubeguard::api

@@ -28,6 +28,9 @@ LiveSession::CheckpointInfo read_info(engine::ByteReader& r) {
 
 std::vector<unsigned char> LiveSession::checkpoint() const {
   if (interrupted_ || (state_ != State::running && state_ != State::paused)) return {};
+  // An external plant's session comes back by replaying its stored exchanges from the start, so
+  // that its record is whole again.
+  if (external()) return {};
   engine::ByteWriter w(kMagic, kVersion);
   w.i64(k());
   w.i64(session_.history_first_step());

@@ -21,6 +21,10 @@ inline constexpr const char* session_result = "/v1/sessions/{id}/result";
 inline constexpr const char* session_alarms = "/v1/sessions/{id}/alarms";
 inline constexpr const char* session_stream = "/v1/sessions/{id}/stream";
 inline constexpr const char* session_plot = "/v1/sessions/{id}/plot.png";
+// An external plant's (api/external.hpp): its measurements, its record, its WebSocket.
+inline constexpr const char* session_measurements = "/v1/sessions/{id}/measurements";
+inline constexpr const char* session_record = "/v1/sessions/{id}/record";
+inline constexpr const char* session_ws = "/v1/sessions/{id}/ws";
 inline constexpr const char* campaigns = "/v1/campaigns";
 inline constexpr const char* campaign = "/v1/campaigns/{id}";
 inline constexpr const char* campaign_runs_csv = "/v1/campaigns/{id}/runs.csv";

@@ -11,12 +11,26 @@ bool ended(const LiveSession& live) {
   return live.state() == State::finished || live.state() == State::failed;
 }
 
+// An external plant's step k as it happened; false when the exchanges end before it.
+bool exchange(LiveSession& live, const std::vector<Exchange>& exchanges) {
+  const auto k = static_cast<std::size_t>(live.k());
+  if (k >= exchanges.size()) return false;
+  const Exchange& e = exchanges[k];
+  if (e.missed) return live.miss();
+  nlohmann::json msg = {{"k", e.k}, {"y", e.y}};
+  if (!e.x_true.empty()) msg["x_true"] = e.x_true;
+  live.measure(msg);
+  return true;
+}
+
 // Steps to k, or until the run ends.
 void advance(LiveSession& live, long k, ReplayStats& stats,
-             const std::function<void(long)>& progress) {
+             const std::function<void(long)>& progress, const std::vector<Exchange>* exchanges) {
   while (live.k() < k && !ended(live)) {
     try {
-      if (live.pending_steps() > 0) {
+      if (live.external()) {
+        if (!exchanges || !exchange(live, *exchanges)) return;
+      } else if (live.pending_steps() > 0) {
         live.run_pending_step();
       } else {
         live.step();
@@ -35,7 +49,8 @@ void advance(LiveSession& live, long k, ReplayStats& stats,
 }  // namespace
 
 ReplayStats replay(LiveSession& live, const std::vector<LoggedCommand>& log, long target,
-                   const std::function<void(long k)>& progress) {
+                   const std::function<void(long k)>& progress,
+                   const std::vector<Exchange>* exchanges) {
   ReplayStats stats;
   const long start = live.k();
   const long seq0 = static_cast<long>(live.commands().size());
@@ -46,7 +61,7 @@ ReplayStats replay(LiveSession& live, const std::vector<LoggedCommand>& log, lon
       throw ReplayError(where + ": expected seq " + std::to_string(seq0 + static_cast<long>(i)));
     if (c.k < live.k())
       throw ReplayError(where + ": the session is already at k = " + std::to_string(live.k()));
-    advance(live, c.k, stats, progress);
+    advance(live, c.k, stats, progress, exchanges);
     if (live.k() != c.k || ended(live))
       throw ReplayError(
           where + ": the session " +
@@ -63,7 +78,7 @@ ReplayStats replay(LiveSession& live, const std::vector<LoggedCommand>& log, lon
     }
     ++stats.commands;
   }
-  advance(live, std::max(target, start), stats, progress);
+  advance(live, std::max(target, start), stats, progress, exchanges);
   return stats;
 }
 

@@ -45,7 +45,10 @@ struct ReplayStats {
 // `live` is: one restored from a checkpoint takes the commands after it. Uses only
 // LiveSession's public interface; on_event, if set, sees every replayed event. `progress`, if
 // given, is called with k every 1000 steps (a long replay can say that it is alive).
+// An external plant's session steps on `exchanges` (k = 0, 1, ...: its measurements and misses,
+// as measure() and miss() took them), and stops where they end.
 ReplayStats replay(LiveSession& live, const std::vector<LoggedCommand>& log, long target,
-                   const std::function<void(long k)>& progress = {});
+                   const std::function<void(long k)>& progress = {},
+                   const std::vector<Exchange>* exchanges = nullptr);
 
 }  // namespace tubeguard::api

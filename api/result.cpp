@@ -87,10 +87,12 @@ void ResultBuilder::add(const engine::Sample& s) {
     max_level_[i] = std::max(max_level_[i], s.x[i]);
     if (!overflow_ && s.x[i] > limit_[i]) overflow_ = Overflow{s.t, s.k, i, s.x[i]};
   }
-  solve_ms_.push_back(s.solve_ms);
-  iterations_ += s.iterations;
-  failures_ += s.solver_ok ? 0 : 1;
-  slack_active_ += s.slack > kSlackActive ? 1 : 0;
+  if (!s.missed) {  // nothing was solved at a missed step
+    solve_ms_.push_back(s.solve_ms);
+    iterations_ += s.iterations;
+    failures_ += s.solver_ok ? 0 : 1;
+    slack_active_ += s.slack > kSlackActive ? 1 : 0;
+  }
   if (const auto& m = scenario_.expect.max_tracking_error; m && s.t >= m->after - kTimeTolerance) {
     double y = 0.0;
     if (tracked_state_ >= 0) {

@@ -73,10 +73,11 @@ std::vector<double> plant_params(const json* params, const eng::ModelSpec& model
   return out;
 }
 
-void parse_plant(const json* v, Scenario& s, Model& model) {
+void parse_plant(const json* v, Scenario& s, Model& model, const ParseOptions& options) {
   eng::PlantConfig& p = s.run.plant;
   static const json empty = json::object();
-  const json& o = object(v ? *v : empty, "plant", {"model", "params", "dt", "x0"});
+  const json& o =
+      object(v ? *v : empty, "plant", {"model", "params", "dt", "x0", "external", "recorded"});
   p.compiled = plant_model(field(o, "model"), p.model);
   model = Model(*p.compiled);
   const eng::ModelSpec& m = *model.spec;
@@ -94,6 +95,22 @@ void parse_plant(const json* v, Scenario& s, Model& model) {
   }
   for (const eng::ModelOutput& y : m.outputs) s.labels.outputs.push_back({y.name, y.unit});
   for (const eng::ModelInput& u : m.inputs) s.labels.inputs.push_back({u.name, u.unit});
+  const json* external = field(o, "external");
+  const json* recorded = field(o, "recorded");
+  if (external && recorded) fail("plant.recorded", "a plant is external or recorded, not both");
+  if (external) {
+    if (!options.allow_external)
+      fail("plant.external",
+           "an external plant is a live session's (POST /v1/sessions of tubeguard serve); its "
+           "record replays with tubeguard replay");
+    s.external = parse_external(*external, "plant.external", p.dt, model.ny, model.nu);
+  }
+  if (recorded) {
+    if (recorded->is_string())
+      fail("plant.recorded", "a record file is read by the command line; here give the record");
+    s.recorded = std::make_shared<const Record>(
+        parse_record(*recorded, "plant.recorded", model.nx, model.ny, model.nu));
+  }
 }
 
 void parse_tube(const json& v, eng::TubeConfig& t) {
@@ -434,7 +451,7 @@ Scenario parse_scenario(const json& doc, const ParseOptions& options) {
   if (const json* d = field(o, "description")) s.description = string(*d, "description");
 
   Model model;
-  parse_plant(field(o, "plant"), s, model);
+  parse_plant(field(o, "plant"), s, model, options);
   parse_controller(field(o, "controller"), s, model, options);
   parse_detector(field(o, "detector"), s);
   parse_noise(field(o, "noise"), s, model.ny);
@@ -445,7 +462,14 @@ Scenario parse_scenario(const json& doc, const ParseOptions& options) {
   parse_expect(field(o, "expect"), s, model);
 
   const json* duration = field(o, "duration");
-  if (!duration && options.require_duration) fail("duration", "is required");
+  if (s.recorded && !duration) {
+    s.steps = static_cast<long>(s.recorded->exchanges.size());
+    if (s.steps > options.max_steps)
+      fail("plant.recorded.exchanges", "holds " + std::to_string(s.steps) + " steps; at most " +
+                                           std::to_string(options.max_steps) + " are allowed");
+    s.duration = static_cast<double>(s.steps) * s.run.plant.dt;
+  }
+  if (!duration && options.require_duration && !s.recorded) fail("duration", "is required");
   if (duration && !(duration->is_null() && !options.require_duration)) {
     s.duration = positive(*duration, "duration");
     const double steps = std::round(*s.duration / s.run.plant.dt);
@@ -454,12 +478,15 @@ Scenario parse_scenario(const json& doc, const ParseOptions& options) {
       fail("duration", "asks for " + fmt(steps) + " steps; at most " +
                            std::to_string(options.max_steps) + " are allowed");
     s.steps = static_cast<long>(steps);
-    const double work = static_cast<double>(s.run.controller.horizon) * steps;
-    if (options.max_work > 0.0 && work > options.max_work)
-      fail("duration", "asks for " + std::to_string(s.run.controller.horizon) + " \u00d7 " +
-                           std::to_string(s.steps) + " horizon-steps; this server allows " +
-                           count(options.max_work));
+    if (s.recorded && s.steps > static_cast<long>(s.recorded->exchanges.size()))
+      fail("duration", "asks for " + std::to_string(s.steps) + " steps; the record holds " +
+                           std::to_string(s.recorded->exchanges.size()));
   }
+  const double work = static_cast<double>(s.run.controller.horizon) * static_cast<double>(s.steps);
+  if (options.max_work > 0.0 && work > options.max_work)
+    fail("duration", "asks for " + std::to_string(s.run.controller.horizon) + " \u00d7 " +
+                         std::to_string(s.steps) + " horizon-steps; this server allows " +
+                         count(options.max_work));
   if (const json* pace = field(o, "pace")) s.pace = parse_pace(*pace, "pace");
   add_warnings(s, model.ny);
   return s;

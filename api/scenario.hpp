@@ -13,6 +13,7 @@
 #include <vector>
 
 #include "api/error.hpp"
+#include "api/external.hpp"
 #include "engine/config.hpp"
 #include "engine/model.hpp"
 
@@ -79,11 +80,16 @@ struct Scenario {
   Pace pace;                          // live sessions only
   std::vector<int> measured;          // the state each output reads
   PlantLabels labels;
+  // plant.external: the plant is outside the process (a live session only).
+  std::optional<ExternalConfig> external;
+  // plant.recorded: the plant is a record's measurements, replayed (a run to completion).
+  std::shared_ptr<const Record> recorded;
 };
 
 struct ParseOptions {
   bool require_duration = true;
-  bool allow_pace = false;  // live sessions take a top-level "pace"
+  bool allow_pace = false;      // live sessions take a top-level "pace"
+  bool allow_external = false;  // and may have a plant outside the process
   // Upper bound on steps, so that a hostile document cannot ask for a run without end.
   long max_steps = 10'000'000;
   // Upper bound on controller.horizon.

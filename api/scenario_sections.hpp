@@ -4,6 +4,7 @@
 
 #include <nlohmann/json.hpp>
 
+#include "api/external.hpp"
 #include "api/scenario.hpp"
 #include "engine/plant.hpp"
 
@@ -14,5 +15,10 @@ namespace tubeguard::api {
 void parse_detectors(const nlohmann::json* v, Scenario& s, int nx, int ny);
 // "attacks" (api/scenario_attacks.cpp).
 void parse_attacks(const nlohmann::json* v, Scenario& s, int ny, int nu);
+
+// "plant.external" (`path`), for a plant of dt, ny outputs and nu inputs
+// (api/scenario_external.cpp).
+ExternalConfig parse_external(const nlohmann::json& v, const std::string& path, double dt, int ny,
+                              int nu);
 
 }  // namespace tubeguard::api

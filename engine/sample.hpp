@@ -54,6 +54,9 @@ struct Sample {
   double delta = 0.0;      // CUSUM drift
   double threshold = 0.0;  // gamma
   int response = 0;        // where the solve started: 0 the sensors, 1 the model (a response)
+  // An external plant's step whose measurement never came (Session::miss): x and y are the
+  // controller's prediction, u the input held.
+  bool missed = false;
   // One reading per watching detector, in the order of RunConfig::detectors. Not in
   // sample_fields: their columns are named after the detectors (reading_fields, api/csv.hpp).
   std::vector<DetectorReading> detectors;
@@ -168,6 +171,7 @@ inline constexpr SampleField sample_fields[] = {
     {"threshold", &Sample::threshold},
     {"setpoint", &Sample::setpoint, Extent::outputs},
     {"response", &Sample::response},
+    {"missed", &Sample::missed},
     {"tube_active", &Sample::tube_active, Extent::one, Forms::store},
     {"solver_ok", &Sample::solver_ok, Extent::one, Forms::store},
     {"solve_ms", &Sample::solve_ms, Extent::one, Forms::store},

@@ -143,28 +143,104 @@ void Session::stop_attack(std::size_t index) {
   }
 }
 
-const Sample& Session::step() {
+const Sample& Session::step() { return advance(nullptr); }
+
+const Sample& Session::step_external(const double* y, const double* x_true) {
+  const Received received{y, x_true};
+  return advance(&received);
+}
+
+const Sample& Session::advance(const Received* received) {
   const double t = step_time(k_, config_.plant.dt);
   apply_events(t);
-  measure(t);
+  measure(t, received);
   filter();
+  // Without the plant's own state the sample's x is what the controller believes.
+  if (received && !received->x_true) {
+    estimate(sample_.x.data());
+    plant_->project(sample_.x.data());
+  }
   detect();
   respond();
   solve();
   commit_reference();
   double xn[kMaxDim];
-  actuate(xn);
+  actuate(xn, received != nullptr);
+  finish_step(xn);
+  return sample_;
+}
+
+// No inf or NaN leaves the engine: they would print as null (JSON) or inf (CSV) where a number is
+// promised. The state it came from is finite, so this step is the one to refuse.
+void Session::finish_step(const double* next_x) {
   trim_history();
-  // No inf or NaN leaves the engine: they would print as null (JSON) or inf (CSV) where a
-  // number is promised. The state it came from is finite, so this step is the one to refuse.
   const int nx = plant_->nx();
-  if (const char* what = non_finite(sample_, xn, nx)) {
+  if (const char* what = non_finite(sample_, next_x, nx)) {
     std::ostringstream why;
-    why << what << " became non-finite at step " << k_ << " (t = " << t << " s)";
+    why << what << " became non-finite at step " << k_ << " (t = " << sample_.t << " s)";
     throw NonFinite(why.str());
   }
-  for (int i = 0; i < nx; ++i) x_[i] = xn[i];
+  for (int i = 0; i < nx; ++i) x_[i] = next_x[i];
   ++k_;
+}
+
+const Sample& Session::miss(const double* u_hold) {
+  if (k_ == 0) throw std::logic_error("Session::miss: no step before");
+  const int nx = plant_->nx(), ny = plant_->ny(), nu = plant_->nu(), N = nmpc_.horizon();
+  const double t = step_time(k_, config_.plant.dt);
+  apply_events(t);
+  Sample& s = sample_;
+  s.k = k_;
+  s.t = t;
+  s.missed = true;
+  s.x.resize(nx);
+  if (filter_) {
+    s.x = filter_->estimate();
+  } else {
+    for (int i = 0; i < nx; ++i) s.x[i] = nmpc_.x(1)[i];
+  }
+  plant_->project(s.x.data());
+  s.y.resize(ny);
+  plant_->output(s.x.data(), s.y.data());
+  for (int i = 0; i < ny; ++i) clean_y_[i].push_back(s.y[i]);
+  s.sensor_attack = Vec::Zero(ny);
+  s.attacks_active = 0;
+  s.ref = Eigen::Map<const Eigen::VectorXd>(refs_.get(k_), ny);
+  s.residual = 0.0;
+  s.cusum = primary_.statistic();
+  s.alarm = false;
+  s.delta = config_.detector.delta;
+  s.threshold = config_.detector.threshold;
+  for (DetectorReading& d : s.detectors) d.alarm = false;
+  s.response = responding_ ? 1 : 0;
+  const ControllerConfig& cc = nmpc_.config();
+  s.tube_active = false;
+  s.tube_enabled = cc.tube.enabled;
+  s.radius = cc.tube.radius;
+  s.solver_ok = true;
+  s.solver_status = 0;
+  s.iterations = 0;
+  s.solve_ms = 0.0;
+  s.slack = 0.0;
+  // ref[k+N] := ref[k+N-1]: no solve laid it down.
+  double last[kMaxDim];
+  std::copy_n(refs_.get(k_ + N - 1), ny, last);
+  refs_.set(k_ + N, last);
+  s.u.resize(nu);
+  s.u_applied.resize(nu);
+  for (int c = 0; c < nu; ++c) {
+    s.u[c] = u_hold[c];
+    s.u_applied[c] = std::clamp(u_hold[c], cc.u_bounds[c].lo, cc.u_bounds[c].hi);
+  }
+  for (int c = 0; c < nu; ++c) clean_u_[c].push_back(s.u_applied[c]);
+  for (Detector& d : detectors_) d.commanded(s.u_applied);
+  if (filter_) filter_->predict(s.u_applied.data());
+  double model_next[kMaxDim];
+  plant_->f(x_model_.data(), s.u_applied.data(), model_next);
+  for (int i = 0; i < nx; ++i) x_model_[i] = model_next[i];
+  s.actuator_attack = Vec::Zero(nu);
+  s.setpoint = cc.setpoint;
+  finish_step(s.x.data());
   return sample_;
 }
 
@@ -179,16 +255,24 @@ void Session::apply_events(double t) {
 // y = h(x) (the measured states of x, and the computed outputs of the physical plant) + noise
 // + y^a. Noise is drawn every step, whatever its size, so that changing the standard deviation
 // mid-run does not shift the sequence.
-void Session::measure(double t) {
+void Session::measure(double t, const Received* received) {
   const int ny = plant_->ny();
   Sample& s = sample_;
   s.k = k_;
   s.t = t;
-  s.x = x_;
+  s.missed = false;
   s.y.resize(ny);
-  double h[kMaxDim];
-  plant_->true_output(x_.data(), h);
-  for (int i = 0; i < ny; ++i) s.y[i] = h[i] + config_.noise.sensor_std[i] * noise_.next();
+  if (received) {
+    s.x.resize(plant_->nx());
+    if (received->x_true)
+      for (int i = 0; i < plant_->nx(); ++i) s.x[i] = received->x_true[i];
+    for (int i = 0; i < ny; ++i) s.y[i] = received->y[i];
+  } else {
+    s.x = x_;
+    double h[kMaxDim];
+    plant_->true_output(x_.data(), h);
+    for (int i = 0; i < ny; ++i) s.y[i] = h[i] + config_.noise.sensor_std[i] * noise_.next();
+  }
   for (int i = 0; i < ny; ++i) clean_y_[i].push_back(s.y[i]);
   s.sensor_attack = Vec::Zero(ny);
   s.attacks_active = 0;
@@ -356,8 +440,9 @@ void Session::commit_reference() {
   }
 }
 
-// u_k + u^a_k, saturated by the actuator, drives the true plant from x_k to xn.
-void Session::actuate(double* xn) {
+// u_k + u^a_k, saturated by the actuator, drives the true plant from x_k to xn (an external
+// plant steps itself: xn is the sample's x).
+void Session::actuate(double* xn, bool external) {
   const int nu = plant_->nu();
   Sample& s = sample_;
   const ControllerConfig& cc = nmpc_.config();
@@ -379,7 +464,11 @@ void Session::actuate(double* xn) {
     s.u_applied[c] =
         std::clamp(s.u[c] + s.actuator_attack[c], cc.u_bounds[c].lo, cc.u_bounds[c].hi);
   s.setpoint = cc.setpoint;
-  plant_->true_step(x_.data(), s.u_applied.data(), xn);
+  if (external) {
+    std::copy_n(s.x.data(), plant_->nx(), xn);
+  } else {
+    plant_->true_step(x_.data(), s.u_applied.data(), xn);
+  }
 }
 
 // Drops the oldest half at a time, so that the cost per step stays constant.

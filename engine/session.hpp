@@ -42,6 +42,17 @@ class Session {
   // and the next true state are finite, or the step throws NonFinite and returns no sample; an
   // interrupted solve throws Interrupted. After either, the session is not to be stepped again.
   const Sample& step();
+  // Step k of a plant outside the process: y is its measurement y_k as received (ny values; the
+  // sensor attacks are added to it, no noise is drawn), x_true its own state when it tells it
+  // (nx values, for evaluation: the controller never reads it; null: the sample's x is the
+  // controller's estimate). The input to apply is the sample's u_applied; the plant is not
+  // stepped. Same contract as step() otherwise.
+  const Sample& step_external(const double* y, const double* x_true);
+  // Step k of an external plant whose measurement never came: the plant is taken to have
+  // applied u_hold (nu values, saturated), nothing is solved or detected (the statistics hold,
+  // no alarm), the reference buffer's new end repeats its last, and the sample (missed) shows
+  // the controller's prediction as x and y. Not at k = 0.
+  const Sample& miss(const double* u_hold);
 
   // See Nmpc::set_interrupt.
   void set_interrupt(const std::atomic<bool>* flag) { nmpc_.set_interrupt(flag); }
@@ -95,8 +106,14 @@ class Session {
 
  private:
   // The phases of step(), in order.
+  struct Received {  // an external plant's step (step_external)
+    const double* y;
+    const double* x_true;
+  };
+  const Sample& advance(const Received* received);
+  void finish_step(const double* next_x);
   void apply_events(double t);
-  void measure(double t);
+  void measure(double t, const Received* received);
   void filter();
   void detect();
   void estimate(double* x) const;
@@ -106,7 +123,7 @@ class Session {
   void respond();
   void solve();
   void commit_reference();
-  void actuate(double* next_x);
+  void actuate(double* next_x, bool external);
   void trim_history();
   // Parts of save() and restore().
   std::array<long, 7> shape() const;

@@ -18,7 +18,7 @@ set_source_files_properties(${CMAKE_CURRENT_BINARY_DIR}/generated/openapi.cpp PR
 add_library(server_lib STATIC http.cpp sse_session.cpp uri.cpp render_worker.cpp log.cpp state.cpp state_rows.cpp wal.cpp
   service.cpp entry.cpp registry.cpp session_store.cpp stepper.cpp recovery.cpp metrics.cpp
   errors.cpp reply.cpp routes.cpp session_routes.cpp output_routes.cpp streams.cpp
-  campaign_queue.cpp campaign_routes.cpp model_routes.cpp model_memory.cpp ${CMAKE_CURRENT_BINARY_DIR}/generated/openapi.cpp)
+  campaign_queue.cpp campaign_routes.cpp model_routes.cpp model_memory.cpp external_routes.cpp ${CMAKE_CURRENT_BINARY_DIR}/generated/openapi.cpp)
 target_include_directories(server_lib PUBLIC ${PROJECT_SOURCE_DIR})
 target_link_libraries(server_lib PUBLIC campaign_lib api report render Boost::boost Threads::Threads
   SQLite::SQLite3 ZLIB::ZLIB)

@@ -4,6 +4,7 @@
 
 #include <algorithm>
 #include <cstdio>
+#include <string_view>
 
 #include "server/log.hpp"
 #include "server/service_options.hpp"
@@ -132,14 +133,42 @@ void Entry::watch() {
   refresh();
 }
 
+namespace {
+
+// A pattern is HOST:PORT, each side an exact value or a '*' glob (e.g. "127.*:*", "10.0.0.5:502").
+bool glob(std::string_view pattern, std::string_view text) {
+  if (pattern.empty()) return text.empty();
+  if (pattern[0] == '*')
+    for (std::size_t i = 0; i <= text.size(); ++i)
+      if (glob(pattern.substr(1), text.substr(i))) return true;
+  return !text.empty() && pattern[0] == text[0] && glob(pattern.substr(1), text.substr(1));
+}
+
+}  // namespace
+
+void SessionFactory::check_modbus_allowed(const api::ModbusConfig& m) const {
+  const std::string target = m.host + ":" + std::to_string(m.port);
+  for (const std::string& p : options_.modbus_allow)
+    if (glob(p, target)) return;
+  std::string allowed;
+  for (const std::string& p : options_.modbus_allow) allowed += (allowed.empty() ? "" : ", ") + p;
+  throw api::ScenarioError(
+      "plant.external.modbus.host",
+      target + " is not among the Modbus targets this server may connect to (" +
+          (allowed.empty() ? std::string("none") : allowed) + "; the server's modbus-allow)");
+}
+
 api::Scenario SessionFactory::scenario(const json& doc, bool run) const {
   api::ParseOptions po;
   po.require_duration = run;
   po.allow_pace = !run;
+  po.allow_external = !run;
   po.max_horizon = options_.max_horizon;
   if (run) po.max_work = options_.max_run_work;
   api::Scenario scenario = api::parse_scenario(doc, po);
   if (run) scenario.pace = {api::Pace::max, 0.0};
+  if (scenario.external && scenario.external->modbus)
+    check_modbus_allowed(*scenario.external->modbus);
   return scenario;
 }
 
@@ -152,6 +181,7 @@ std::unique_ptr<api::LiveSession> SessionFactory::make_live(const std::string& i
                        : options_.max_samples;
   lo.solver_max_seconds = options_.solve_time_limit;
   lo.solver_max_iter = options_.solve_iteration_limit;
+  lo.max_record_bytes = options_.max_record_bytes;
   auto live = std::make_unique<api::LiveSession>(id, std::move(scenario), now_ms, lo);
   live->set_interrupt(&interrupt_);
   return live;

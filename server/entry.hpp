@@ -66,6 +66,14 @@ struct Entry {
   };
   std::unique_ptr<Ended> ended;
 
+  // An external plant's (api/external.hpp): the document as sent (its record's), its exchanges
+  // stored so far (the stepper's), and the earliest its next measurement may come (rate_m).
+  nlohmann::json document;
+  double max_rate = 0.0;  // external.max_rate, 0 for a simulated plant; set before it is shared
+  long exchanges_kept = 0;
+  std::mutex rate_m;
+  double rate_next = 0.0;
+
   void refresh();
   std::string current_snapshot();
   api::State current_state();
@@ -97,6 +105,9 @@ class SessionFactory {
   }
   std::shared_ptr<Entry> make_entry(const std::string& id, const nlohmann::json& doc,
                                     bool run) const;
+  // A Modbus target outside the server's allow list (ServiceOptions::modbus_allow) is refused,
+  // naming plant.external.modbus.host.
+  void check_modbus_allowed(const api::ModbusConfig& m) const;
 
  private:
   const ServiceOptions& options_;

@@ -13,6 +13,7 @@
 #include <string>
 
 #include "server/entry.hpp"
+#include "server/external.hpp"
 #include "server/registry.hpp"
 #include "server/render_worker.hpp"
 #include "server/reply.hpp"
@@ -144,6 +145,30 @@ class CampaignHandlers {
 
  private:
   CampaignQueue& campaigns_;
+};
+
+// External plants' sessions (api/external.hpp): their measurements over HTTP, and the one exchange
+// every transport calls; their records (external_routes.cpp).
+class ExternalHandlers : public ExternalExchange {
+ public:
+  ExternalHandlers(SessionRegistry& registry, StepperPool& steppers, SessionStore& store,
+                   Metrics& metrics)
+      : registry_(registry), steppers_(steppers), store_(store), metrics_(metrics) {}
+  void measurements(Call& c);
+  void record(Call& c);
+  void exchange(const std::string& id, std::string body, ExchangeDone done) override;
+  // The exchange of a message already parsed, for session e.
+  void exchange(const std::shared_ptr<Entry>& e, nlohmann::json msg, ExchangeDone done);
+
+ private:
+  // On e's stepper.
+  void run(SessionStore::Round& round, const std::shared_ptr<Entry>& e, const nlohmann::json& msg,
+           const ExchangeDone& done);
+
+  SessionRegistry& registry_;
+  StepperPool& steppers_;
+  SessionStore& store_;
+  Metrics& metrics_;
 };
 
 // The built-in models: their list and each document (model_routes.cpp).

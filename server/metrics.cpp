@@ -51,6 +51,13 @@ void write_counters(std::ostream& m, const std::map<std::string, long>& by_state
 std::string Metrics::text(const Gauges& g) {
   std::ostringstream m;
   write_counters(m, g.by_state, steps_, alarms_, missed_, g.streams);
+  m << "# HELP tubeguard_measurements_total Measurements external plants sent that ran a step.\n"
+    << "# TYPE tubeguard_measurements_total counter\n"
+    << "tubeguard_measurements_total " << measurements_ << "\n"
+    << "# HELP tubeguard_external_missed_total Steps of external plants whose measurement did not "
+       "come by the deadline.\n"
+    << "# TYPE tubeguard_external_missed_total counter\n"
+    << "tubeguard_external_missed_total " << external_missed_ << "\n";
   m << "# HELP tubeguard_stepper_sessions Unfinished sessions pinned to each stepper thread.\n"
     << "# TYPE tubeguard_stepper_sessions gauge\n";
   for (std::size_t i = 0; i < g.pinned.size(); ++i)

@@ -22,6 +22,8 @@ class Metrics {
   void step() { ++steps_; }
   void alarm() { ++alarms_; }
   void missed() { ++missed_; }
+  void external_missed() { ++external_missed_; }
+  void measurement() { ++measurements_; }
   void solve(double seconds);
   // `route` is a pattern from the route table (or "unknown", "unauthorized"): a bounded set.
   void request(const std::string& route, int status);
@@ -38,6 +40,7 @@ class Metrics {
 
  private:
   std::atomic<long> steps_{0}, alarms_{0}, missed_{0};
+  std::atomic<long> measurements_{0}, external_missed_{0};
   std::mutex m_;
   long solve_count_ = 0;
   double solve_sum_ = 0.0;

@@ -22,7 +22,8 @@ using nlohmann::json;
 // NOLINTNEXTLINE(readability-function-size)
 std::vector<Route> route_table(ServiceHandlers& service, SessionHandlers& sessions,
                                StreamHandlers& streams, OutputHandlers& outputs,
-                               CampaignHandlers& campaigns, ModelHandlers& models) {
+                               CampaignHandlers& campaigns, ModelHandlers& models,
+                               ExternalHandlers& external) {
   // Each row's handler, bound to its class's object.
   auto to = [](auto& handlers, auto member) {
     return [&handlers, member](Call& c) { (handlers.*member)(c); };
@@ -63,6 +64,12 @@ std::vector<Route> route_table(ServiceHandlers& service, SessionHandlers& sessio
        .pattern = paths::session_plot,
        .handler = to(outputs, &OutputHandlers::plot),
        .any_keys = true},
+      {.method = "POST",
+       .pattern = paths::session_measurements,
+       .handler = to(external, &ExternalHandlers::measurements)},
+      {.method = "GET",
+       .pattern = paths::session_record,
+       .handler = to(external, &ExternalHandlers::record)},
       {.method = "GET", .pattern = paths::campaigns, .handler = to(campaigns, &C::list_campaigns)},
       {.method = "POST",
        .pattern = paths::campaigns,

@@ -20,6 +20,7 @@ class StreamHandlers;
 class OutputHandlers;
 class CampaignHandlers;
 class ModelHandlers;
+class ExternalHandlers;
 
 struct Route {
   const char* method;
@@ -34,7 +35,8 @@ struct Route {
 // One row per operation of api/openapi.yaml, bound to its handler.
 std::vector<Route> route_table(ServiceHandlers& service, SessionHandlers& sessions,
                                StreamHandlers& streams, OutputHandlers& outputs,
-                               CampaignHandlers& campaigns, ModelHandlers& models);
+                               CampaignHandlers& campaigns, ModelHandlers& models,
+                               ExternalHandlers& external);
 
 class Router {
  public:

@@ -49,9 +49,10 @@ Service::Service(ServiceOptions options)
   streams_h_ = std::make_unique<StreamHandlers>(options_, streams_);
   outputs_ = std::make_unique<OutputHandlers>(renderer_);
   campaigns_h_ = std::make_unique<CampaignHandlers>(*campaigns_);
-  router_ = std::make_unique<Router>(
-      route_table(*service_h_, *sessions_, *streams_h_, *outputs_, *campaigns_h_, models_h_),
-      options_.token, registry_, metrics_);
+  external_h_ = std::make_unique<ExternalHandlers>(registry_, steppers_, store_, metrics_);
+  router_ = std::make_unique<Router>(route_table(*service_h_, *sessions_, *streams_h_, *outputs_,
+                                                 *campaigns_h_, models_h_, *external_h_),
+                                     options_.token, registry_, metrics_);
   steppers_.start();
 }
 

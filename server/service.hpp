@@ -106,6 +106,7 @@ class Service {
   std::unique_ptr<StreamHandlers> streams_h_;
   std::unique_ptr<OutputHandlers> outputs_;
   std::unique_ptr<CampaignHandlers> campaigns_h_;
+  std::unique_ptr<ExternalHandlers> external_h_;
   ModelHandlers models_h_;
   std::unique_ptr<Router> router_;
   std::once_flag shut_down_;

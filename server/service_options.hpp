@@ -4,6 +4,7 @@
 #include <cstddef>
 #include <functional>
 #include <string>
+#include <vector>
 
 #include "api/live.hpp"
 #include "server/campaign_queue.hpp"
@@ -44,6 +45,10 @@ struct ServiceOptions {
   // and the second it had not stored. One larger than max_checkpoint_bytes is not stored.
   long checkpoint_steps = 200;
   std::size_t max_checkpoint_bytes = 16u << 20;
+  // External plants (api/external.hpp): the bytes of one session's record in memory (it finishes
+  // when full), and the HOST:PORT patterns ('*' globs) its Modbus client may connect to.
+  std::size_t max_record_bytes = api::LiveOptions{}.max_record_bytes;
+  std::vector<std::string> modbus_allow = {"127.*:*"};
 };
 
 }  // namespace tubeguard::server

@@ -46,6 +46,10 @@ void SessionHandlers::make(Round& round, const std::string& id, int stepper, api
   e->model_memory = std::move(memory);
   e->id = id;
   e->run = run;
+  if (scenario.external) {
+    e->document = doc;
+    e->max_rate = scenario.external->max_rate;
+  }
   e->live = factory_.make_live(id, std::move(scenario), run);
   e->watch();
   e->run_reply = std::move(run_reply);

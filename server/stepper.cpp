@@ -133,6 +133,7 @@ bool StepperPool::step_sessions(const std::vector<std::shared_ptr<Entry>>& entri
 
 bool StepperPool::due(Entry& e, double now, double& wake) {
   const api::LiveSession& live = *e.live;
+  if (live.external()) return missed(e, now, wake);
   if (live.pending_steps() > 0) {
     wake = now;  // explicit steps run one per round, like pace "max"
     return true;
@@ -155,10 +156,27 @@ bool StepperPool::due(Entry& e, double now, double& wake) {
   return true;
 }
 
+// An external plant paces its session; the stepper only records the steps whose measurement did
+// not come by the deadline, one every dt after it, until the session waits (stalled).
+bool StepperPool::missed(Entry& e, double now, double& wake) {
+  const api::LiveSession& live = *e.live;
+  if (live.state() != api::State::running || live.k() == 0 || live.stalled() || e.next_due == 0.0)
+    return false;
+  if (e.next_due > now) {
+    wake = std::min(wake, e.next_due);
+    return false;
+  }
+  e.next_due += live.dt();
+  wake = std::min(wake, e.next_due);
+  return true;
+}
+
 bool StepperPool::step_one(Entry& e) {
   api::LiveSession& live = *e.live;
   try {
-    if (live.pending_steps() > 0) {
+    if (live.external()) {
+      if (live.miss()) metrics_.external_missed();
+    } else if (live.pending_steps() > 0) {
       live.run_pending_step();
       metrics_.step();
     } else {

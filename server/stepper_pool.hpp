@@ -54,6 +54,9 @@ class StepperPool {
   }
   // Steppers stepping a session right now: campaign threads wait while any is.
   bool busy() const { return stepping_.load() > 0; }
+  // After a step of e (`lock` holds e.m; it is let go while a session's end is stored): its
+  // snapshot, a step command's answer, its end stored, a run's answer.
+  void after_step(Entry& e, std::unique_lock<std::mutex>& lock);
   // Counts as stepping while it lives (a session being brought back, too).
   class Stepping {
    public:
@@ -84,9 +87,8 @@ class StepperPool {
   bool step_sessions(const std::vector<std::shared_ptr<Entry>>& entries, double now, double& wake);
   // Whether `e` steps in this round; moves `wake` to when it is next due.
   bool due(Entry& e, double now, double& wake);
+  bool missed(Entry& e, double now, double& wake);
   bool step_one(Entry& e);  // false when interrupted
-  // `lock` holds e.m; it is let go while a session's end is stored.
-  void after_step(Entry& e, std::unique_lock<std::mutex>& lock);
   // Sends the result of a finished run to its waiting client.
   void answer_run(Entry& e);
 

@@ -190,8 +190,10 @@ TEST_F(HandlersTest, TheRouteTableAnswers404And4xxWithTheFieldAndCountsEachReply
       memory_);
   CampaignHandlers campaigns(held);
   ModelHandlers models(memory_);
-  const Router router(route_table(service_, sessions_, streams, outputs_, campaigns, models), "",
-                      registry_, metrics_);
+  ExternalHandlers external(registry_, steppers_, store_, metrics_);
+  const Router router(
+      route_table(service_, sessions_, streams, outputs_, campaigns, models, external), "",
+      registry_, metrics_);
 
   Request missing;
   missing.method = "GET";

@@ -1,0 +1,121 @@
+// External plants' sessions: the exchange of a measurement for an input, and the record.
+#include <algorithm>
+#include <cmath>
+
+#include "api/json_text.hpp"
+#include "server/handlers.hpp"
+#include "server/log.hpp"
+
+namespace tubeguard::server {
+
+using nlohmann::json;
+
+namespace {
+
+std::string conflict_body(const api::StepError& e) {
+  return text({{"error",
+                {{"code", "conflict"},
+                 {"message", e.message()},
+                 {"path", "k"},
+                 {"expected_k", e.expected_k()}}}});
+}
+
+std::string error_text(const HttpError& e) { return error_body(e.code, e.message, e.path); }
+
+// The earliest the next measurement may come: one per 1/max_rate seconds, with a burst of a
+// tenth of a second's worth (at least one), so that a plant that is briefly late may catch up.
+bool admitted(Entry& e, double max_rate, double now) {
+  const double interval = 1.0 / max_rate;
+  const double burst = std::max(interval, 0.1);
+  std::lock_guard lock(e.rate_m);
+  const double next = std::max(e.rate_next, now);
+  if (next - now > burst) return false;
+  e.rate_next = next + interval;
+  return true;
+}
+
+}  // namespace
+
+void ExternalHandlers::measurements(Call& c) {
+  json msg = parse_body(c.req);
+  exchange(c.entry, std::move(msg), [reply = c.responder()](int status, std::string body) {
+    Response r;
+    r.status = status;
+    r.body = std::move(body);
+    reply.send(std::move(r));
+  });
+}
+
+void ExternalHandlers::exchange(const std::string& id, std::string body, ExchangeDone done) {
+  auto e = registry_.find(id);
+  if (!e || e->recovering)
+    return done(404, error_body("not_found", "no session " + echo(id, 64), ""));
+  json msg;
+  try {
+    msg = api::parse_json_text(body);
+  } catch (const api::ScenarioError& ex) {
+    return done(ex.path().empty() ? 400 : 422,
+                error_body(ex.path().empty() ? "bad_request" : "invalid", ex.message(), ex.path()));
+  }
+  exchange(e, std::move(msg), std::move(done));
+}
+
+void ExternalHandlers::exchange(const std::shared_ptr<Entry>& e, json msg, ExchangeDone done) {
+  const double max_rate = e->max_rate;
+  if (max_rate > 0.0 && !admitted(*e, max_rate, now_s()))
+    return done(429, error_body("rate",
+                                "more measurements than external.max_rate (" +
+                                    std::to_string(static_cast<long>(max_rate)) + " a second)",
+                                "external.max_rate"));
+  steppers_.post(*e, [this, e, msg = std::move(msg), done = std::move(done)](
+                         SessionStore::Round& round) { run(round, e, msg, done); });
+}
+
+void ExternalHandlers::run(SessionStore::Round&, const std::shared_ptr<Entry>& e, const json& msg,
+                           const ExchangeDone& done) {
+  std::unique_lock lock(e->m);
+  int status = 200;
+  std::string body;
+  try {
+    if (!e->live) throw HttpError{409, "conflict", "the session has ended; it takes no measurements", ""};
+    const long k = e->live->k();
+    const json answer = e->live->measure(msg);
+    if (e->live->k() != k) {  // a step ran (not a retry)
+      e->next_due = now_s() + e->live->scenario().external->timeout;
+      metrics_.measurement();
+      metrics_.step();
+      if (answer.value("alarm", false)) metrics_.alarm();
+    }
+    body = text(answer);
+    steppers_.after_step(*e, lock);
+  } catch (const api::StepError& ex) {
+    status = 409;
+    body = conflict_body(ex);
+  } catch (...) {
+    const HttpError h = http_error(std::current_exception());
+    status = h.status;
+    body = error_text(h);
+    if (e->live && (e->live->state() == api::State::failed)) steppers_.after_step(*e, lock);
+  }
+  if (lock.owns_lock()) lock.unlock();
+  done(status, std::move(body));
+}
+
+void ExternalHandlers::record(Call& c) {
+  json body;
+  {
+    std::lock_guard lock(c.entry->m);
+    if (!c.entry->live)
+      throw HttpError{404, "not_found",
+                      "this session ended before the server restarted: its record is in the state "
+                      "database, not in memory",
+                      ""};
+    if (!c.entry->live->external())
+      throw HttpError{409, "conflict", "this session simulates its plant: it has no record", ""};
+    body = api::record_json(c.entry->live->record(c.entry->document));
+    body["session"] = c.entry->id;
+  }
+  c.send_json(200, body);
+}
+
+}  // namespace tubeguard::server
