@@ -6,6 +6,9 @@ find_package(Boost 1.74 REQUIRED)
 # Sessions survive a restart: their documents and command logs are kept in SQLite (state.cpp).
 find_package(SQLite3 REQUIRED)
 find_package(ZLIB REQUIRED)  # the blocks of samples kept are deflated
+# The Modbus/TCP client of plants behind a PLC (modbus_link.cpp); LGPL, linked
+# dynamically. GLOBAL: the tests' Modbus server uses it too.
+pkg_check_modules(MODBUS REQUIRED IMPORTED_TARGET GLOBAL libmodbus)
 
 # The OpenAPI document is compiled in, so the binary reads nothing from the tree at run time.
 set_property(DIRECTORY APPEND PROPERTY CMAKE_CONFIGURE_DEPENDS ${PROJECT_SOURCE_DIR}/api/openapi.yaml)
@@ -18,7 +21,8 @@ set_source_files_properties(${CMAKE_CURRENT_BINARY_DIR}/generated/openapi.cpp PR
 add_library(server_lib STATIC http.cpp sse_session.cpp uri.cpp render_worker.cpp log.cpp state.cpp state_rows.cpp wal.cpp
   service.cpp entry.cpp registry.cpp session_store.cpp stepper.cpp recovery.cpp metrics.cpp
   errors.cpp reply.cpp routes.cpp session_routes.cpp output_routes.cpp streams.cpp
-  campaign_queue.cpp campaign_routes.cpp model_routes.cpp model_memory.cpp ${CMAKE_CURRENT_BINARY_DIR}/generated/openapi.cpp)
+  campaign_queue.cpp campaign_routes.cpp model_routes.cpp model_memory.cpp modbus_link.cpp
+  modbus_driver.cpp ${CMAKE_CURRENT_BINARY_DIR}/generated/openapi.cpp)
 target_include_directories(server_lib PUBLIC ${PROJECT_SOURCE_DIR})
 target_link_libraries(server_lib PUBLIC campaign_lib api report render Boost::boost Threads::Threads
-  SQLite::SQLite3 ZLIB::ZLIB)
+  SQLite::SQLite3 ZLIB::ZLIB PRIVATE PkgConfig::MODBUS)

@@ -55,3 +55,15 @@ tubeguard_gtests(contract_tests)
 add_executable(handlers_tests handlers_test.cpp)
 target_link_libraries(handlers_tests PRIVATE server_lib GTest::gtest_main)
 tubeguard_gtests(handlers_tests LABELS server)
+
+# The server's Modbus/TCP client (server/modbus_link, server/modbus_driver) against a PLC of its
+# own on loopback: modbus_tanks_server, libmodbus' server API over the coupled tanks, started per
+# test as a child process.
+add_executable(modbus_tanks_server modbus_tanks_server.cpp)
+target_link_libraries(modbus_tanks_server PRIVATE server_lib PkgConfig::MODBUS)
+add_executable(modbus_tests modbus_test.cpp)
+target_link_libraries(modbus_tests PRIVATE server_lib GTest::gtest_main Threads::Threads)
+target_compile_definitions(modbus_tests PRIVATE
+  TUBEGUARD_MODBUS_TANKS="$<TARGET_FILE:modbus_tanks_server>")
+add_dependencies(modbus_tests modbus_tanks_server)
+tubeguard_gtests(modbus_tests LABELS server)
