@@ -154,6 +154,24 @@ bool ModbusDriver::exchange_once() {
   }
   const long k = hooks_.expected_k ? hooks_.expected_k() : k_;
   ++k_;
+  const std::optional<ModbusAnswer> a = ask(k);
+  if (!a) return true;
+  try {
+    link_.write_inputs(a->u);
+  } catch (const ModbusError& e) {
+    failed(e.what());
+    return false;
+  } catch (const std::invalid_argument& e) {
+    std::lock_guard lock(shared_->m);
+    shared_->status.last_error = "step " + std::to_string(k) + ": " + e.what();
+    return true;
+  }
+  std::lock_guard lock(shared_->m);
+  ++shared_->status.writes;
+  return true;
+}
+
+std::optional<ModbusAnswer> ModbusDriver::ask(long k) {
   std::uint64_t id = 0;
   {
     std::lock_guard lock(shared_->m);
@@ -175,37 +193,22 @@ bool ModbusDriver::exchange_once() {
     std::lock_guard lock(shared_->m);
     if (shared_->exchange == id && !shared_->answer) shared_->answer = ModbusAnswer{{}, e.what()};
   }
-  ModbusAnswer a;
-  {
-    std::unique_lock lock(shared_->m);
-    const bool answered = shared_->cv.wait_for(
-        lock, poll_, [this] { return shared_->stopping || shared_->answer.has_value(); });
-    ++shared_->exchange;  // an answer still to come is for an exchange given up
-    if (shared_->stopping) return true;
-    if (!answered) {
-      shared_->status.last_error = "step " + std::to_string(k) + ": no answer within the poll";
-      return true;
-    }
-    a = std::move(*shared_->answer);
-    shared_->answer.reset();
-    if (!a.error.empty()) {
-      shared_->status.last_error = "step " + std::to_string(k) + ": " + a.error;
-      return true;
-    }
+  std::unique_lock lock(shared_->m);
+  const bool answered = shared_->cv.wait_for(
+      lock, poll_, [this] { return shared_->stopping || shared_->answer.has_value(); });
+  ++shared_->exchange;  // an answer still to come is for an exchange given up
+  if (shared_->stopping) return std::nullopt;
+  if (!answered) {
+    shared_->status.last_error = "step " + std::to_string(k) + ": no answer within the poll";
+    return std::nullopt;
   }
-  try {
-    link_.write_inputs(a.u);
-  } catch (const ModbusError& e) {
-    failed(e.what());
-    return false;
-  } catch (const std::invalid_argument& e) {
-    std::lock_guard lock(shared_->m);
-    shared_->status.last_error = "step " + std::to_string(k) + ": " + e.what();
-    return true;
+  ModbusAnswer a = std::move(*shared_->answer);
+  shared_->answer.reset();
+  if (!a.error.empty()) {
+    shared_->status.last_error = "step " + std::to_string(k) + ": " + a.error;
+    return std::nullopt;
   }
-  std::lock_guard lock(shared_->m);
-  ++shared_->status.writes;
-  return true;
+  return a;
 }
 
 }  // namespace tubeguard::server

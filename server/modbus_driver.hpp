@@ -73,7 +73,9 @@ class ModbusDriver {
 
   void run();
   bool connect();
-  bool exchange_once();
+  bool exchange_once();  // false when the link failed
+  // Hands y_ to the exchange as step k and waits (a poll period at most) for the input to write.
+  std::optional<ModbusAnswer> ask(long k);
   void failed(const std::string& reason);
   bool sleep_until(Clock::time_point t);  // false when stopped
 

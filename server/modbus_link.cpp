@@ -118,6 +118,7 @@ bool modbus_encode(const api::ModbusRegister& r, double value, std::uint16_t* re
 std::vector<ModbusBlock> modbus_blocks(const std::vector<api::ModbusRegister>& regs, int max_gap,
                                        int max_count) {
   std::vector<ModbusBlock> spans;
+  spans.reserve(regs.size());
   for (const api::ModbusRegister& r : regs)
     spans.push_back({r.address, modbus_register_count(r.type)});
   std::sort(spans.begin(), spans.end(),

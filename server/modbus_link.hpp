@@ -10,7 +10,7 @@
 
 #include "api/external.hpp"
 
-struct _modbus;  // libmodbus' context (modbus_t)
+struct _modbus;  // NOLINT(bugprone-reserved-identifier): libmodbus' name of modbus_t
 
 namespace tubeguard::server {
 

@@ -11,11 +11,11 @@ root=$1
 # folder | project folders it may include | system headers it must not include (regex)
 rules=$(
   cat <<'RULES'
-engine|engine|^(nlohmann/|boost/|GL/|sys/|sqlite3|png\.h|ft2build|thread>|mutex>|chrono>|fstream>|iostream>|ctime>|random>)
-api|engine api|^(boost/|GL/|sys/|sqlite3|png\.h|ft2build|thread>|mutex>|chrono>|fstream>|ctime>|random>)
-campaign|campaign api engine|^(boost/|GL/|sqlite3|png\.h|ft2build|Ip[A-Z])
-render|render|^(nlohmann/|boost/|Eigen/|Ip[A-Z]|sqlite3)
-report|report render campaign api engine|^(boost/|GL/|sqlite3|Ip[A-Z])
+engine|engine|^(nlohmann/|boost/|GL/|sys/|sqlite3|png\.h|ft2build|thread>|mutex>|chrono>|fstream>|iostream>|ctime>|random>|modbus)
+api|engine api|^(boost/|GL/|sys/|sqlite3|png\.h|ft2build|thread>|mutex>|chrono>|fstream>|ctime>|random>|modbus)
+campaign|campaign api engine|^(boost/|GL/|sqlite3|png\.h|ft2build|Ip[A-Z]|modbus)
+render|render|^(nlohmann/|boost/|Eigen/|Ip[A-Z]|sqlite3|modbus)
+report|report render campaign api engine|^(boost/|GL/|sqlite3|Ip[A-Z]|modbus)
 server|server campaign api engine report render|^$
 app|app server campaign api engine report render|^$
 tests/engine|engine tests|^$
