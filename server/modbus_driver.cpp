@@ -211,4 +211,34 @@ std::optional<ModbusAnswer> ModbusDriver::ask(long k) {
   return a;
 }
 
+namespace {
+
+ModbusAnswer answer_of(int status, const std::string& body) {
+  const nlohmann::json j = nlohmann::json::parse(body, nullptr, false);
+  ModbusAnswer a;
+  if (status == 200 && j.is_object() && j.contains("u") && j["u"].is_array()) {
+    for (const nlohmann::json& v : j["u"]) {
+      if (!v.is_number()) return {{}, "an answer's u is not numbers"};
+      a.u.push_back(v.get<double>());
+    }
+    return a;
+  }
+  a.error = "status " + std::to_string(status);
+  if (j.is_object() && j.contains("error") && j["error"].is_object() &&
+      j["error"].contains("message") && j["error"]["message"].is_string())
+    a.error += ": " + j["error"]["message"].get<std::string>();
+  return a;
+}
+
+}  // namespace
+
+ModbusDriver::Exchange modbus_exchange(ExternalExchange& exchange, std::string id) {
+  return [&exchange, id = std::move(id)](long k, const std::vector<double>& y, ModbusDone done) {
+    exchange.exchange(id, nlohmann::json{{"k", k}, {"y", y}}.dump(),
+                      [done = std::move(done)](int status, const std::string& body) {
+                        done(answer_of(status, body));
+                      });
+  };
+}
+
 }  // namespace tubeguard::server

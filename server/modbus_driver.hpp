@@ -16,6 +16,7 @@
 #include <vector>
 
 #include "api/external.hpp"
+#include "server/external.hpp"
 #include "server/modbus_link.hpp"
 
 namespace tubeguard::server {
@@ -40,10 +41,12 @@ using ModbusDone = std::function<void(ModbusAnswer)>;
 
 class ModbusDriver {
  public:
+  // Step k with the measurements y; `done` is called once, from any thread, possibly after the
+  // driver stopped waiting (a late answer is dropped).
+  using Exchange = std::function<void(long k, const std::vector<double>& y, ModbusDone done)>;
+  // Called on the driver's thread; none may call stop().
   struct Hooks {
-    // Step k with the measurements y; `done` is called once, from any thread, possibly after the
-    // driver stopped waiting (a late answer is dropped).
-    std::function<void(long k, const std::vector<double>& y, ModbusDone done)> exchange;
+    Exchange exchange;
     // The k of the next exchange; absent: the driver's count of reads, from 0.
     std::function<long()> expected_k;
     // Whether a deadline was missed while the connection was down; absent: always after a loss.
@@ -90,5 +93,9 @@ class ModbusDriver {
   bool ever_connected_ = false, down_ = false;  // down_: a failure since the last connection
   std::thread thread_;
 };
+
+// The exchange of session `id` through the one every transport calls (server/external.hpp):
+// {"k", "y"} in; the 200 answer's "u" out, any other answer its status and error message.
+ModbusDriver::Exchange modbus_exchange(ExternalExchange& exchange, std::string id);
 
 }  // namespace tubeguard::server

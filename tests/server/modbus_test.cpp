@@ -26,6 +26,9 @@
 #include <thread>
 #include <vector>
 
+#include "api/models.hpp"
+#include "engine/model.hpp"
+#include "engine/plant.hpp"
 #include "server/modbus_driver.hpp"
 #include "server/modbus_link.hpp"
 
@@ -33,9 +36,12 @@ namespace {
 
 using tubeguard::api::ModbusConfig;
 using tubeguard::api::ModbusRegister;
+using tubeguard::server::ExchangeDone;
+using tubeguard::server::ExternalExchange;
 using tubeguard::server::modbus_blocks;
 using tubeguard::server::modbus_decode;
 using tubeguard::server::modbus_encode;
+using tubeguard::server::modbus_exchange;
 using tubeguard::server::ModbusAnswer;
 using tubeguard::server::ModbusDone;
 using tubeguard::server::ModbusDriver;
@@ -298,6 +304,54 @@ TEST(ModbusLinkTest, Float32LowWordFirstIsReadAsWritten) {
   EXPECT_THROW(link.write_inputs({0.1, 0.2}), std::invalid_argument);
 }
 
+TEST(ModbusLinkTest, TheSimulatedTanksAreTheEnginesTrueTanksBitForBit) {
+  const std::string steps = temp_path("modbus-engine");
+  {
+    TanksServer server({"--type", "float32", "--steps-file", steps});
+    ModbusLink link(tanks_config(server.port(), Type::float32), 1.0);
+    link.connect();
+    for (int i = 0; i < 300; ++i) link.write_inputs({(i % 7) / 6.0 * (i < 150 ? 1.0 : 0.3)});
+  }
+  const auto* model = tubeguard::api::find_model("coupled_tanks");
+  ASSERT_NE(model, nullptr);
+  const double params[2] = {1.75, 0.1544};
+  const auto plant = tubeguard::engine::make_plant(model->compiled, params, 0.1);
+  const auto rows = read_steps(steps);
+  ASSERT_EQ(rows.size(), 300u);
+  double x[2] = {0.0, 0.0};
+  for (const auto& row : rows) {
+    ASSERT_EQ(row[1], x[0]) << "h1 at step " << row[0];
+    ASSERT_EQ(row[2], x[1]) << "h2 at step " << row[0];
+    double next[2];
+    plant->true_step(x, &row[3], next);
+    x[0] = next[0];
+    x[1] = next[1];
+  }
+  EXPECT_GT(x[1], 0.1) << "the tanks filled";
+  std::filesystem::remove(steps);
+}
+
+// The measurements of five steps at u = 0.5 from a server with sensor noise seeded `seed`.
+std::vector<double> noisy_run(const std::string& seed) {
+  TanksServer server({"--noise", "0.001", "--seed", seed});
+  ModbusLink link(tanks_config(server.port()), 1.0);
+  link.connect();
+  std::vector<double> all, y;
+  for (int i = 0; i < 5; ++i) {
+    link.write_inputs({0.5});
+    link.read_measurements(y);
+    all.insert(all.end(), y.begin(), y.end());
+  }
+  return all;
+}
+
+TEST(ModbusLinkTest, TheSensorNoiseIsTheSeeds) {
+  const std::vector<double> a = noisy_run("7");
+  EXPECT_EQ(a, noisy_run("7")) << "the same seed, the same registers";
+  EXPECT_NE(a, noisy_run("8"));
+  EXPECT_NE(a[0], 0.1 * 1.75 * 0.5) << "noise on h1";
+}
+
 TEST(ModbusLinkTest, ARefusedConnectionSaysWhy) {
   int port = 0;
   {
@@ -457,6 +511,47 @@ TEST(ModbusDriverTest, AnUnansweredExchangeWritesNothing) {
   }
   EXPECT_EQ(driver.status().writes, 0);
   EXPECT_NE(driver.status().last_error.find("no answer"), std::string::npos);
+}
+
+// The adapter to the exchange every transport calls: the request it sends, the answers it reads.
+struct ScriptedExchange : ExternalExchange {
+  std::vector<std::string> ids, bodies;
+  int status = 200;
+  std::string answer;
+  void exchange(const std::string& id, std::string body, ExchangeDone done) override {
+    ids.push_back(id);
+    bodies.push_back(std::move(body));
+    done(status, answer);
+  }
+};
+
+TEST(ModbusDriverTest, TheSessionsExchangeIsAskedWithKAndYAndAnswersU) {
+  ScriptedExchange ex;
+  const ModbusDriver::Exchange f = modbus_exchange(ex, "abc");
+  std::vector<ModbusAnswer> got;
+  const auto keep = [&got](ModbusAnswer a) { got.push_back(std::move(a)); };
+  ex.answer = R"({"k": 17, "u": [0.25, 1], "alarm": false})";
+  f(17, {0.5, 0.75}, keep);
+  ex.status = 409;
+  ex.answer = R"({"error": {"code": "conflict", "message": "expected k 18", "expected_k": 18}})";
+  f(17, {0.5, 0.75}, keep);
+  ex.status = 200;
+  ex.answer = R"({"u": ["x"]})";
+  f(18, {0.5, 0.75}, keep);
+  ex.status = 503;
+  ex.answer = "not json";
+  f(18, {0.5, 0.75}, keep);
+  ASSERT_EQ(ex.bodies.size(), 4u);
+  EXPECT_EQ(ex.ids[0], "abc");
+  EXPECT_EQ(nlohmann::json::parse(ex.bodies[0]),
+            nlohmann::json::parse(R"({"k": 17, "y": [0.5, 0.75]})"));
+  ASSERT_EQ(got.size(), 4u);
+  EXPECT_EQ(got[0].u, (std::vector<double>{0.25, 1.0}));
+  EXPECT_EQ(got[0].error, "");
+  EXPECT_EQ(got[1].error, "status 409: expected k 18");
+  EXPECT_TRUE(got[1].u.empty());
+  EXPECT_EQ(got[2].error, "an answer's u is not numbers");
+  EXPECT_EQ(got[3].error, "status 503");
 }
 
 }  // namespace
