@@ -63,7 +63,8 @@ class ModbusDriver {
   ~ModbusDriver();  // stop()
 
   void start();
-  // Wakes the thread from any wait and joins it; the connection is closed. Idempotent.
+  // Wakes the thread from any wait and joins it (a request under way finishes first: a response
+  // timeout at most); the connection is closed. Idempotent.
   void stop();
   ModbusStatus status() const;
 
