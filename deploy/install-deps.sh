@@ -30,7 +30,7 @@ packages=(
 )
 if [ "$set_name" = test ]; then
   packages+=(
-    libgtest-dev valgrind clang libclang-rt-14-dev clang-tidy clang-format
+    libgtest-dev valgrind python3 clang libclang-rt-14-dev clang-tidy clang-format
     dpkg-dev file adduser systemd lintian
     slurmctld slurmd slurm-client munge
   )

@@ -60,6 +60,7 @@ endif()
 
 add_subdirectory(campaign)
 add_subdirectory(cli)
+add_subdirectory(client)
 add_subdirectory(render)
 add_subdirectory(report)
 add_subdirectory(server)
