@@ -110,7 +110,9 @@ class Attack:
     """One attack of the contract, evaluated as engine/attack.cpp does (the profiles a plant can
     compute alone: bias, ramp, sine, scale, series)."""
 
-    def __init__(self, a, dt):
+    def __init__(self, a, dt, here):
+        if not isinstance(a, dict) or not isinstance(a.get("profile"), dict):
+            raise UsageError("an attack needs a profile object: %s" % json.dumps(a)[:200])
         self.channel = a.get("channel", "sensor")
         self.index = int(a.get("index", 0))
         self.start = float(a.get("start", 0.0))
@@ -118,7 +120,7 @@ class Attack:
         self.profile = a["profile"]
         self.dt = dt
         kind = self.profile.get("type")
-        if kind not in ("bias", "ramp", "sine", "scale", "series"):
+        if here and kind not in ("bias", "ramp", "sine", "scale", "series"):
             raise UsageError("a %r attack needs the server's history: use --server-attack" % kind)
         self.first_step = 0 if self.start <= 0 else math.ceil((self.start - TIME_TOLERANCE) / dt)
 
@@ -233,8 +235,10 @@ def session_document(scenario, duration, timeout, safe_input):
 def parse_args(argv):
     p = argparse.ArgumentParser(
         description="The coupled tanks as an external plant of a tubeguard server (over HTTP).")
-    p.add_argument("--url", default=os.environ.get("TUBEGUARD_SERVER", "http://127.0.0.1:8080"))
-    p.add_argument("--token", default=os.environ.get("TUBEGUARD_TOKEN", ""))
+    p.add_argument("--url", default=os.environ.get("TUBEGUARD_SERVER", "http://127.0.0.1:8080"),
+                   help="the server (default $TUBEGUARD_SERVER or http://127.0.0.1:8080)")
+    p.add_argument("--token", default=os.environ.get("TUBEGUARD_TOKEN", ""),
+                   help="a Bearer token (default $TUBEGUARD_TOKEN)")
     p.add_argument("--scenario", help="a coupled tanks scenario document (default: the demo)")
     p.add_argument("--duration", type=float, default=100.0, help="plant time, s (default 100)")
     who = p.add_mutually_exclusive_group()
@@ -288,13 +292,13 @@ def run(args, out):
     if args.noise is not None:
         sigma = [args.noise, args.noise]
     rng = random.Random(args.seed if args.seed is not None else noise.get("seed", 0))
-    attacks = [Attack(a, dt) for a in scenario.get("attacks", [])] \
+    attacks = [Attack(a, dt, args.attack) for a in scenario.get("attacks", [])] \
         if (args.attack or args.server_attack) else []
     safe = None if args.safe_input is None else [args.safe_input]
     steps = int(round(args.duration / dt))
 
     client = Client(args.url, args.token)
-    doc = session_document(scenario, steps * dt, args.timeout, safe)
+    doc = session_document(scenario, step_time(steps, dt), args.timeout, safe)
     status, answer = client.request("POST", "/v1/sessions", doc)
     sid = client.expect(status, answer, "POST", "/v1/sessions", ok=(200, 201))["id"]
     base = "/v1/sessions/" + urllib.parse.quote(sid, safe="")
