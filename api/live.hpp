@@ -156,6 +156,7 @@ class LiveSession {
   // (max_missed misses in a row: stalled()) or once it is not running.
   bool miss();
   long missed() const { return missed_; }
+  long consecutive_missed() const { return consecutive_missed_; }
   bool stalled() const {
     return external() && consecutive_missed_ >= scenario_.external->max_missed;
   }
@@ -166,6 +167,7 @@ class LiveSession {
   // first one's k (from when there is none).
   long exchange_rows(long from, std::vector<double>& out) const;
   int exchange_width() const;
+  engine::Dims plant_dims() const { return session_.plant().dims(); }
   // The exchanges of rows written by exchange_rows, for a plant of `dims`.
   static std::vector<Exchange> exchanges_of_rows(std::span<const double> rows,
                                                  const engine::Dims& dims);

@@ -24,7 +24,9 @@ void Entry::remember(const std::string& key, long seq, std::size_t bound) {
 
 void Entry::refresh() {
   if (!live) return;
-  std::string s = text(live->describe());
+  json d = live->describe();
+  if (modbus && d.contains("external")) d["external"]["modbus"] = modbus->status();
+  std::string s = text(d);
   const api::State st = live->state();
   std::lock_guard lock(snap_m);
   snapshot = std::move(s);

@@ -17,6 +17,7 @@
 #include "api/live.hpp"
 #include "server/http.hpp"
 #include "server/id.hpp"
+#include "server/modbus_driver.hpp"
 #include "server/model_memory.hpp"
 #include "server/reply.hpp"
 #include "server/state.hpp"
@@ -69,6 +70,18 @@ struct Entry {
   // An external plant's (api/external.hpp): the document as sent (its record's), its exchanges
   // stored so far (the stepper's), and the earliest its next measurement may come (rate_m).
   nlohmann::json document;
+  // Its Modbus client, when plant.external.modbus says so: stopped (joined) before the entry
+  // leaves the registry or the service stops, so that its thread never holds the last reference.
+  std::unique_ptr<ModbusDriver> modbus;
+  // Joined outside e.m, which its thread's hooks take.
+  friend void stop_modbus(Entry& e) {
+    std::unique_ptr<ModbusDriver> driver;
+    {
+      std::lock_guard lock(e.m);
+      driver = std::move(e.modbus);
+    }
+    if (driver) driver->stop();
+  }
   double max_rate = 0.0;  // external.max_rate, 0 for a simulated plant; set before it is shared
   long exchanges_kept = 0;
   std::mutex rate_m;

@@ -101,6 +101,30 @@ void ExternalHandlers::run(SessionStore::Round&, const std::shared_ptr<Entry>& e
   done(status, std::move(body));
 }
 
+void ExternalHandlers::drive(const std::shared_ptr<Entry>& e) {
+  std::lock_guard lock(e->m);
+  if (!e->live || !e->live->external() || !e->live->scenario().external->modbus) return;
+  const api::ExternalConfig& x = *e->live->scenario().external;
+  ModbusDriver::Hooks hooks;
+  hooks.exchange = modbus_exchange(*this, e->id);
+  // By id, not by reference: the driver never keeps its session alive.
+  hooks.expected_k = [this, id = e->id]() -> long {
+    const auto s = registry_.find(id);
+    if (!s) return 0;
+    std::lock_guard l(s->m);
+    return s->live ? s->live->k() : 0;
+  };
+  hooks.deadline_missed = [this, id = e->id] {
+    const auto s = registry_.find(id);
+    if (!s) return false;
+    std::lock_guard l(s->m);
+    return s->live && s->live->consecutive_missed() > 0;
+  };
+  e->modbus = std::make_unique<ModbusDriver>(*x.modbus, x.modbus->poll.value_or(e->live->dt()),
+                                             x.safe_input, std::move(hooks), e->id);
+  e->modbus->start();
+}
+
 void ExternalHandlers::record(Call& c) {
   json body;
   {

@@ -23,6 +23,7 @@
 namespace tubeguard::server {
 
 class CampaignQueue;
+class ExternalHandlers;
 struct ServiceOptions;
 
 // GET /v1/health, /metrics and /v1/openapi.yaml (routes.cpp, metrics.cpp).
@@ -79,6 +80,8 @@ class SessionHandlers {
   using Round = SessionStore::Round;
   // On the stepper: the rest of create().
   // `memory`: its share of the model memory, which the entry keeps.
+  friend class Service;
+  ExternalHandlers* external_ = nullptr;  // starts the Modbus clients (set by the Service)
   void make(Round& round, const std::string& id, int stepper, api::Scenario scenario,
             ModelMemory::Lease memory, const nlohmann::json& doc, std::optional<Reply> run_reply,
             bool keep, const Made& made, const Failed& failed);
@@ -159,6 +162,8 @@ class ExternalHandlers : public ExternalExchange {
   void exchange(const std::string& id, std::string body, ExchangeDone done) override;
   // The exchange of a message already parsed, for session e.
   void exchange(const std::shared_ptr<Entry>& e, nlohmann::json msg, ExchangeDone done);
+  // Starts e's Modbus client (plant.external.modbus), once e is in the registry.
+  void drive(const std::shared_ptr<Entry>& e);
 
  private:
   // On e's stepper.

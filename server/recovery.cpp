@@ -258,11 +258,12 @@ namespace {
 // Replays the commands of `p` from `from` on (those before it are the checkpoint's); a command
 // the session refuses stops it there.
 void replay_plan(api::LiveSession& live, const StoredSession& s, Plan& p, std::size_t from,
+                 const std::vector<api::Exchange>* exchanges,
                  const std::function<void(long)>& progress) {
   try {
     const std::vector<api::LoggedCommand> after(p.commands.begin() + static_cast<long>(from),
                                                 p.commands.end());
-    api::replay(live, after, p.target, progress);
+    api::replay(live, after, p.target, progress, exchanges);
     // A step command answered before the crash said where its steps ended, and the progress
     // stored may lag it: its steps, all determined unless a command was lost, are run now.
     if (p.commands_complete)
@@ -301,6 +302,10 @@ json recovering_snapshot(const api::LiveSession& live, long target) {
 std::shared_ptr<Entry> Service::recover_running(const StoredSession& s, Recovery& r,
                                                 std::shared_ptr<Recovering>& rec) {
   auto e = factory_.make_entry(s.id, json::parse(s.document), false);
+  if (const auto& x = e->live->scenario().external) {
+    e->document = json::parse(s.document);
+    e->max_rate = x->max_rate;
+  }
   rec = std::make_shared<Recovering>(Recovering{s, plan(s, step_limit(e->live->scenario()))});
   e->recovering = true;
   {
@@ -327,15 +332,25 @@ void Service::bring_back(Entry& e, Recovering& rec) {
   Plan& p = rec.p;
   const std::size_t from = restore_newest(e, rec);
   long samples_end = 0, history_end = 0;  // what is stored: the rows after are written next
-  store_.with([&](StateStore& db) {       // never under an entry's lock
+  std::vector<api::Exchange> exchanges;     // an external plant's, all of them
+  const bool external = e.live->external();
+  store_.with([&](StateStore& db) {  // never under an entry's lock
     samples_end = db.rows_end(s.id, RowKind::samples);
     history_end = db.rows_end(s.id, RowKind::history);
+    if (!external) return;
+    const long end = db.rows_end(s.id, RowKind::exchanges);
+    long first = 0;
+    const auto w = static_cast<std::size_t>(e.live->exchange_width());
+    const auto rows = db.read_rows(s.id, RowKind::exchanges, 0, end, w, first);
+    if (first == 0)
+      exchanges = api::LiveSession::exchanges_of_rows(rows, e.live->plant_dims());
   });
+  if (external) p.target = std::max(p.target, static_cast<long>(exchanges.size()));
   std::lock_guard lock(e.m);
   api::LiveSession& live = *e.live;
   const long k0 = live.k();
   Recovery& r = *recovery_;
-  replay_plan(live, s, p, from, [&](long k) {
+  replay_plan(live, s, p, from, external ? &exchanges : nullptr, [&](long k) {
     std::lock_guard l(r.m);
     if (!options_.on_recovering || now_s() - r.told < 5.0) return;
     r.told = now_s();
@@ -347,6 +362,7 @@ void Service::bring_back(Entry& e, Recovering& rec) {
   conclude(e, rec, from, k0);
   e.rows_kept = std::max(samples_end, k0);
   e.history_kept = std::max(history_end, k0);
+  e.exchanges_kept = static_cast<long>(exchanges.size());
 }
 
 // Under e.m, once replayed from step k0 and command `from`: its "recovery", the totals, and
@@ -434,6 +450,7 @@ void Service::recovered(const std::shared_ptr<Entry>& e) {
   Recovery& r = *recovery_;
   settle(e, r);
   e->recovering = false;
+  if (external_h_) external_h_->drive(e);
   std::lock_guard l(r.m);
   if (--r.pending == 0) log_recovered();
 }

@@ -50,6 +50,7 @@ Service::Service(ServiceOptions options)
   outputs_ = std::make_unique<OutputHandlers>(renderer_);
   campaigns_h_ = std::make_unique<CampaignHandlers>(*campaigns_);
   external_h_ = std::make_unique<ExternalHandlers>(registry_, steppers_, store_, metrics_);
+  sessions_->external_ = external_h_.get();
   router_ = std::make_unique<Router>(route_table(*service_h_, *sessions_, *streams_h_, *outputs_,
                                                  *campaigns_h_, models_h_, *external_h_),
                                      options_.token, registry_, metrics_);
@@ -73,6 +74,7 @@ void Service::shutdown() {
 }
 
 void Service::stop() {
+  for (const auto& e : registry_.entries()) stop_modbus(*e);  // their exchanges need the steppers
   if (campaigns_) campaigns_->stop();
   if (!temp_campaign_dir_.empty()) {
     std::error_code ec;

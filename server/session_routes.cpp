@@ -65,9 +65,17 @@ void SessionHandlers::make(Round& round, const std::string& id, int stepper, api
         log::info(run ? "run started" : "session created", fields);
         return stepper;
       });
-  if (!e->kept) return made(e);
+  if (!e->kept) {
+    made(e);
+    if (external_) external_->drive(e);
+    return;
+  }
   // Answered once it would come back after a crash.
-  round.on_commit([made, e] { made(e); },
+  round.on_commit(
+      [this, made, e] {
+        made(e);
+        if (external_) external_->drive(e);
+      },
                   [this, e, failed](const std::string& why) {
                     log::error("cannot store a session", {{"session", e->id}, {"error", why}});
                     registry_.erase(e->id);
@@ -123,6 +131,7 @@ void SessionHandlers::delete_session(Call& c) {
   // Out of the store first: a deletion answered must not be undone by a restart.
   if (e->kept && !store_.forget(id))
     throw HttpError{503, "unavailable", "the session could not be deleted from the state", ""};
+  stop_modbus(*e);
   registry_.erase(id);
   e->close_streams();
   log::info("session deleted", {{"session", id}});

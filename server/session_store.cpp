@@ -153,6 +153,9 @@ struct SessionStore::Progress {
   long samples_k0 = 0, history_k0 = 0;  // the first step of the rows below
   std::vector<double> samples, history;
   long sample_width = 1, history_width = 1;
+  long exchanges_k0 = 0, exchange_width = 1;  // an external plant's
+  std::vector<double> exchanges;
+  bool external = false;
   std::vector<unsigned char> checkpoint;  // empty: none this time
   StoredCheckpoint taken;
 };
@@ -168,6 +171,11 @@ std::optional<SessionStore::Progress> SessionStore::progress_of(Entry& e, bool f
     p.history_width = live.history_width();
     p.samples_k0 = live.sample_rows(e.rows_kept, p.samples);
     p.history_k0 = live.history_rows(e.history_kept, p.history);
+    if (live.external()) {
+      p.external = true;
+      p.exchange_width = live.exchange_width();
+      p.exchanges_k0 = live.exchange_rows(e.exchanges_kept, p.exchanges);
+    }
     if (p.k > e.newest.k && (final || p.k - std::max(e.newest.k, 0L) >= options_.checkpoint_steps))
       p.checkpoint = live.checkpoint();
   }
@@ -184,7 +192,8 @@ std::optional<SessionStore::Progress> SessionStore::progress_of(Entry& e, bool f
     const auto info = api::LiveSession::checkpoint_info(p.checkpoint);
     p.taken = {info.k, info.commands, info.history_from};
   }
-  if (p.k == e.kept_k && p.samples.empty() && p.history.empty() && p.checkpoint.empty())
+  if (p.k == e.kept_k && p.samples.empty() && p.history.empty() && p.checkpoint.empty() &&
+      p.exchanges.empty())
     return std::nullopt;
   return p;
 }
@@ -200,6 +209,12 @@ void SessionStore::store_progress(const Progress& p) {
   if (!p.history.empty())
     db_->append_rows(p.id, RowKind::history, p.history_k0,
                      static_cast<long>(p.history.size()) / p.history_width, p.history);
+  if (!p.exchanges.empty())
+    db_->append_rows(p.id, RowKind::exchanges, p.exchanges_k0,
+                     static_cast<long>(p.exchanges.size()) / p.exchange_width, p.exchanges);
+  // An external plant's session comes back from its exchanges alone: of its samples the store
+  // keeps what a simulated one's window would, of its history nothing.
+  if (p.external) db_->prune(p.id, 0, p.k - static_cast<long>(options_.max_samples), p.k);
   if (p.checkpoint.empty()) return;
   db_->put_checkpoint(p.id, p.taken, p.checkpoint);
   const StoredCheckpoint& keep = p.e->newest.k >= 0 ? p.e->newest : p.taken;
@@ -213,6 +228,8 @@ void SessionStore::kept_progress(const Progress& p) {
     e.rows_kept = p.samples_k0 + static_cast<long>(p.samples.size()) / p.sample_width;
   if (!p.history.empty())
     e.history_kept = p.history_k0 + static_cast<long>(p.history.size()) / p.history_width;
+  if (!p.exchanges.empty())
+    e.exchanges_kept = p.exchanges_k0 + static_cast<long>(p.exchanges.size()) / p.exchange_width;
   if (p.checkpoint.empty()) return;
   e.previous = e.newest;
   e.newest = p.taken;

@@ -56,7 +56,9 @@ struct StoredCheckpoint {
 
 // The kinds of rows kept in blocks: a session's retained samples (api::SampleStore's rows) and
 // the engine's clean channel history (engine::Session::history_rows).
-enum class RowKind { samples = 0, history = 1 };
+// An external plant's exchanges (api::LiveSession::exchange_rows) are rows too, never pruned: they
+// are its record, and what a restart replays it from.
+enum class RowKind { samples = 0, history = 1, exchanges = 2 };
 
 struct StoredSession {
   std::string id;

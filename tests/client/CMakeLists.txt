@@ -10,4 +10,10 @@ elseif(NOT (TUBEGUARD_SANITIZE OR TUBEGUARD_TSAN))
     COMMAND ${Python3_EXECUTABLE} ${CMAKE_CURRENT_SOURCE_DIR}/external_plant_test.py
       $<TARGET_FILE:tubeguard> ${PROJECT_SOURCE_DIR}/tests/scenarios)
   set_tests_properties(client.external_plant PROPERTIES TIMEOUT 900 LABELS server)
+  # A session driving the simulated tanks over Modbus/TCP: the paper's attack detected as in a
+  # simulated run, and the Modbus server's restart survived.
+  add_test(NAME client.modbus_session
+    COMMAND ${Python3_EXECUTABLE} ${CMAKE_CURRENT_SOURCE_DIR}/modbus_session_test.py
+      $<TARGET_FILE:tubeguard> $<TARGET_FILE:modbus_tanks_server> ${PROJECT_SOURCE_DIR}/tests/scenarios)
+  set_tests_properties(client.modbus_session PROPERTIES TIMEOUT 900 LABELS server)
 endif()
