@@ -484,15 +484,15 @@ paths:
                 type: string
                 description: |
                   A header row, then one row per sample. For the coupled tanks the columns are
-                  t,x1,x2,y1,y2,u,u_applied,ref1,ref2,residual,cusum,alarm,slack,ya1,ya2,ua,solver_status,iterations,attacks,tube,radius,delta,threshold,setpoint1,setpoint2,response
+                  t,x1,x2,y1,y2,u,u_applied,ref1,ref2,residual,cusum,alarm,slack,ya1,ya2,ua,solver_status,iterations,attacks,tube,radius,delta,threshold,setpoint1,setpoint2,response,missed
                   (alarm, tube and response are 0 or 1; solver_status as in `Sample`), then
                   NAME_stat, NAME_level and NAME_alarm for each watching detector: the same
                   bytes as `tubeguard run --samples` (CONTRACT.md, "The samples CSV"). Other
                   plants have their own x, y, u, u_applied, ref, ya, ua and setpoint columns (a
                   single input is `u`, several are `u1`, `u2`, ...); for the quadruple tank
-                  t,x1,x2,x3,x4,y1,y2,u1,u2,u_applied1,u_applied2,ref1,ref2,residual,cusum,alarm,slack,ya1,ya2,ua1,ua2,solver_status,iterations,attacks,tube,radius,delta,threshold,setpoint1,setpoint2,response
+                  t,x1,x2,x3,x4,y1,y2,u1,u2,u_applied1,u_applied2,ref1,ref2,residual,cusum,alarm,slack,ya1,ya2,ua1,ua2,solver_status,iterations,attacks,tube,radius,delta,threshold,setpoint1,setpoint2,response,missed
               example: |
-                t,x1,x2,y1,y2,u,u_applied,ref1,ref2,residual,cusum,alarm,slack,ya1,ya2,ua,solver_status,iterations,attacks,tube,radius,delta,threshold,setpoint1,setpoint2,response
+                t,x1,x2,y1,y2,u,u_applied,ref1,ref2,residual,cusum,alarm,slack,ya1,ya2,ua,solver_status,iterations,attacks,tube,radius,delta,threshold,setpoint1,setpoint2,response,missed
                 0,0,0,-0.0003031454909542271,0.0016597941759385138,0.9999984765706001,0.9999984765706001,-0.0003031454909542271,0.0016597941759385138,0,0,0,0,0,0,0,solved,10,0,1,0.01,0.01,0.1,0.8,0.8,0
         '401':
           $ref: '#/components/responses/Unauthorized'
@@ -2818,6 +2818,7 @@ components:
         - threshold
         - setpoint
         - response
+        - missed
       additionalProperties: false
       properties:
         k:
@@ -2919,6 +2920,11 @@ components:
           type: integer
           enum: [0, 1]
           description: where this step's solve started -- 0 the sensors, 1 the model (a response)
+        missed:
+          type: boolean
+          description: >-
+            an external plant's step whose measurement did not come by the deadline: x and y are
+            the controller's prediction, u the input held; always false for a simulated plant
         detectors:
           type: object
           description: the watching detectors' readings by name, present when the scenario has some
