@@ -19,8 +19,8 @@ std::vector<double> values(const json& v, const char* key, int n) {
     throw ScenarioError(key, std::string("must be an array of ") + std::to_string(n) +
                                  " numbers, not " + validate::type_name(v));
   if (static_cast<int>(v.size()) != n)
-    throw ScenarioError(key, "must have " + std::to_string(n) + " values, not " +
-                                 std::to_string(v.size()));
+    throw ScenarioError(
+        key, "must have " + std::to_string(n) + " values, not " + std::to_string(v.size()));
   std::vector<double> out;
   out.reserve(v.size());
   for (std::size_t i = 0; i < v.size(); ++i)
@@ -45,12 +45,11 @@ json LiveSession::measure(const json& msg) {
   const long k_in = validate::integer(msg["k"], "k", 0, 1'000'000'000'000L);
   if (k_in + 1 == k() && !last_answer_.is_null() && last_answer_.value("k", -1L) == k_in)
     return last_answer_;  // a retry: the plant did not get the answer
-  if (state_ != State::running)
-    throw StateError(std::string("session is ") + state_name(state_));
+  if (state_ != State::running) throw StateError(std::string("session is ") + state_name(state_));
   if (k_in != k())
-    throw StepError("expected the measurement of step " + std::to_string(k()) + ", not " +
-                        std::to_string(k_in),
-                    k());
+    throw StepError(
+        "expected the measurement of step " + std::to_string(k()) + ", not " + std::to_string(k_in),
+        k());
   const engine::Dims d = session_.plant().dims();
   if (!msg.contains("y")) throw ScenarioError("y", "is required");
   const std::vector<double> y = values(msg["y"], "y", d.ny);

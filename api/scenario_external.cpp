@@ -26,16 +26,16 @@ constexpr TypeName kModbusTypes[] = {{ModbusRegister::Type::uint16, "uint16"},
 ModbusRegister parse_register(const json& v, const std::string& path) {
   const json& o = object(v, path, {"register", "type", "scale", "offset", "word_order"});
   ModbusRegister r;
-  r.address = static_cast<int>(integer(required(o, path, "register"), join(path, "register"), 0,
-                                       65535));
+  r.address =
+      static_cast<int>(integer(required(o, path, "register"), join(path, "register"), 0, 65535));
   if (const json* t = field(o, "type")) {
     const std::string name = string(*t, join(path, "type"));
     bool known = false;
     for (const TypeName& n : kModbusTypes)
       if (name == n.name) r.type = n.type, known = true;
     if (!known)
-      fail(join(path, "type"), "must be uint16, int16, uint32, int32 or float32, not " +
-                                   in_quotes(name));
+      fail(join(path, "type"),
+           "must be uint16, int16, uint32, int32 or float32, not " + in_quotes(name));
   }
   const bool wide = r.type != ModbusRegister::Type::uint16 && r.type != ModbusRegister::Type::int16;
   if (wide && r.address == 65535)
@@ -82,21 +82,23 @@ bool ipv4(const std::string& h) {
 }
 
 ModbusConfig parse_modbus(const json& v, const std::string& path, double dt, int ny, int nu) {
-  const json& o = object(v, path,
-                         {"host", "port", "unit", "measurements", "inputs", "poll",
-                          "response_timeout"});
+  const json& o = object(
+      v, path, {"host", "port", "unit", "measurements", "inputs", "poll", "response_timeout"});
   ModbusConfig m;
   m.host = string(required(o, path, "host"), join(path, "host"));
   if (!ipv4(m.host))
-    fail(join(path, "host"), "must be an IPv4 address (a name is not resolved), not " +
-                                 in_quotes(m.host));
-  if (const json* p = field(o, "port")) m.port = static_cast<int>(integer(*p, join(path, "port"), 1, 65535));
-  if (const json* u = field(o, "unit")) m.unit = static_cast<int>(integer(*u, join(path, "unit"), 0, 255));
+    fail(join(path, "host"),
+         "must be an IPv4 address (a name is not resolved), not " + in_quotes(m.host));
+  if (const json* p = field(o, "port"))
+    m.port = static_cast<int>(integer(*p, join(path, "port"), 1, 65535));
+  if (const json* u = field(o, "unit"))
+    m.unit = static_cast<int>(integer(*u, join(path, "unit"), 0, 255));
   m.measurements = parse_registers(field(o, "measurements"), join(path, "measurements"), ny);
   m.inputs = parse_registers(field(o, "inputs"), join(path, "inputs"), nu);
   if (const json* p = field(o, "poll")) {
     m.poll = positive(*p, join(path, "poll"));
-    if (*m.poll < 1e-3 || *m.poll > 3600.0) fail(join(path, "poll"), "must be between 0.001 and 3600 s");
+    if (*m.poll < 1e-3 || *m.poll > 3600.0)
+      fail(join(path, "poll"), "must be between 0.001 and 3600 s");
   }
   (void)dt;
   if (const json* t = field(o, "response_timeout")) {
@@ -125,31 +127,33 @@ const char* modbus_type_name(ModbusRegister::Type t) {
 }
 
 ExternalConfig parse_external(const json& v, const std::string& path, double dt, int ny, int nu) {
-  const json& o =
-      object(v, path, {"timeout", "safe_input", "max_rate", "max_missed", "modbus"});
+  const json& o = object(v, path, {"timeout", "safe_input", "max_rate", "max_missed", "modbus"});
   ExternalConfig e;
   e.timeout = 2.0 * dt;
   if (const json* t = field(o, "timeout")) {
     e.timeout = positive(*t, join(path, "timeout"));
     if (e.timeout > 3600.0) fail(join(path, "timeout"), "must be at most 3600 s");
   }
-  if (const json* u = field(o, "safe_input")) e.safe_input = numbers(*u, join(path, "safe_input"), nu);
+  if (const json* u = field(o, "safe_input"))
+    e.safe_input = numbers(*u, join(path, "safe_input"), nu);
   if (const json* r = field(o, "max_rate")) {
     e.max_rate = positive(*r, join(path, "max_rate"));
     if (e.max_rate > 1000.0) fail(join(path, "max_rate"), "must be at most 1000 a second");
   }
   if (const json* m = field(o, "max_missed"))
     e.max_missed = integer(*m, join(path, "max_missed"), 1, 1'000'000);
-  if (const json* m = field(o, "modbus")) e.modbus = parse_modbus(*m, join(path, "modbus"), dt, ny, nu);
+  if (const json* m = field(o, "modbus"))
+    e.modbus = parse_modbus(*m, join(path, "modbus"), dt, ny, nu);
   return e;
 }
 
 Record parse_record(const json& v, const std::string& path, int nx, int ny, int nu) {
-  const json& o = object(v, path, {"format", "version", "session", "scenario", "commands",
-                                   "exchanges", "replay"});
+  const json& o = object(
+      v, path, {"format", "version", "session", "scenario", "commands", "exchanges", "replay"});
   const std::string format = string(required(o, path, "format"), join(path, "format"));
   if (format != kRecordFormat)
-    fail(join(path, "format"), "must be " + in_quotes(kRecordFormat) + ", not " + in_quotes(format));
+    fail(join(path, "format"),
+         "must be " + in_quotes(kRecordFormat) + ", not " + in_quotes(format));
   if (const json* ver = field(o, "version"))
     integer(*ver, join(path, "version"), kRecordVersion, kRecordVersion);
   Record r;

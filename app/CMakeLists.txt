@@ -28,7 +28,7 @@ configure_file(help.cpp.in ${CMAKE_CURRENT_BINARY_DIR}/generated/help.cpp @ONLY)
 add_executable(tubeguard main.cpp run.cpp plot.cpp serve.cpp campaign.cpp progress.cpp options.cpp model_file.cpp
   ${CMAKE_CURRENT_BINARY_DIR}/generated/help.cpp)
 # `model`: the model checker.
-target_sources(tubeguard PRIVATE model.cpp)
+target_sources(tubeguard PRIVATE model.cpp replay.cpp)
 # `campaign` (and its Slurm shards) needs campaign_lib and report alone; `serve` the server.
 target_link_libraries(tubeguard PRIVATE campaign_lib report serve_config server_lib process_tuning)
 # At the top of the build folder (build/tubeguard), where scripts and the README look for it.

@@ -14,6 +14,7 @@ int cli_serve(int argc, char** argv);     // argv[0] is "serve"
 int cli_plot(int argc, char** argv);      // argv[0] is "plot"
 int cli_campaign(int argc, char** argv);  // argv[0] is "campaign"
 int cli_model(int argc, char** argv);     // argv[0] is "model"
+int cli_replay(int argc, char** argv);    // argv[0] is "replay"
 
 // Takes the plot flag at argv[i] (--panels, --from, --to, --inset, --width, --height,
 // --scale, --theme, --title) and its value, advancing i. Returns false when argv[i] is not a

@@ -28,6 +28,7 @@ int main(int argc, char** argv) {
   if (cmd == "plot") return tubeguard::app::cli_plot(argc - 1, argv + 1);
   if (cmd == "campaign") return tubeguard::app::cli_campaign(argc - 1, argv + 1);
   if (cmd == "model") return tubeguard::app::cli_model(argc - 1, argv + 1);
+  if (cmd == "replay") return tubeguard::app::cli_replay(argc - 1, argv + 1);
   std::fprintf(stderr, "tubeguard: unknown command '%s' (see tubeguard --help)\n", argv[1]);
   return 2;
 }

@@ -77,7 +77,8 @@ void ExternalHandlers::run(SessionStore::Round&, const std::shared_ptr<Entry>& e
   int status = 200;
   std::string body;
   try {
-    if (!e->live) throw HttpError{409, "conflict", "the session has ended; it takes no measurements", ""};
+    if (!e->live)
+      throw HttpError{409, "conflict", "the session has ended; it takes no measurements", ""};
     const long k = e->live->k();
     const json answer = e->live->measure(msg);
     if (e->live->k() != k) {  // a step ran (not a retry)

@@ -332,7 +332,7 @@ void Service::bring_back(Entry& e, Recovering& rec) {
   Plan& p = rec.p;
   const std::size_t from = restore_newest(e, rec);
   long samples_end = 0, history_end = 0;  // what is stored: the rows after are written next
-  std::vector<api::Exchange> exchanges;     // an external plant's, all of them
+  std::vector<api::Exchange> exchanges;   // an external plant's, all of them
   const bool external = e.live->external();
   store_.with([&](StateStore& db) {  // never under an entry's lock
     samples_end = db.rows_end(s.id, RowKind::samples);
@@ -342,8 +342,7 @@ void Service::bring_back(Entry& e, Recovering& rec) {
     long first = 0;
     const auto w = static_cast<std::size_t>(e.live->exchange_width());
     const auto rows = db.read_rows(s.id, RowKind::exchanges, 0, end, w, first);
-    if (first == 0)
-      exchanges = api::LiveSession::exchanges_of_rows(rows, e.live->plant_dims());
+    if (first == 0) exchanges = api::LiveSession::exchanges_of_rows(rows, e.live->plant_dims());
   });
   if (external) p.target = std::max(p.target, static_cast<long>(exchanges.size()));
   std::lock_guard lock(e.m);

@@ -76,13 +76,13 @@ void SessionHandlers::make(Round& round, const std::string& id, int stepper, api
         made(e);
         if (external_) external_->drive(e);
       },
-                  [this, e, failed](const std::string& why) {
-                    log::error("cannot store a session", {{"session", e->id}, {"error", why}});
-                    registry_.erase(e->id);
-                    e->close_streams();
-                    failed(std::make_exception_ptr(
-                        HttpError{503, "unavailable", "the session could not be stored", ""}));
-                  });
+      [this, e, failed](const std::string& why) {
+        log::error("cannot store a session", {{"session", e->id}, {"error", why}});
+        registry_.erase(e->id);
+        e->close_streams();
+        failed(std::make_exception_ptr(
+            HttpError{503, "unavailable", "the session could not be stored", ""}));
+      });
 }
 
 void SessionHandlers::create_run(Call& c) {

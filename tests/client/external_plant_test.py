@@ -124,13 +124,20 @@ def main():
         server, url = start_server(binary, tmp)
         try:
             record = os.path.join(tmp, "record.json")
-            attack_run(url, "attack by the plant", "--attack", "--record", record)
+            plant_alarms, _ = attack_run(url, "attack by the plant", "--attack", "--record", record)
             with open(record, encoding="utf-8") as f:
                 rec = json.load(f)
             ks = [e.get("k") for e in rec.get("exchanges", [])]
             check(rec.get("format") == "tubeguard-record" and ks == list(range(len(ks))) and
                   len(ks) == int(round(DURATION / 0.1)),
                   "the record: format tubeguard-record, exchanges k = 0..649 (got %d)" % len(ks))
+            # The record replayed offline: the same inputs, bit for bit, and the same alarms.
+            p = subprocess.run([binary, "replay", record], stdout=subprocess.PIPE, text=True)
+            replayed = json.loads(p.stdout) if p.stdout else {}
+            check(p.returncode == 0 and replayed.get("replay", {}).get("inputs_differ") == 0,
+                  "tubeguard replay: every input as answered (exit %d)" % p.returncode)
+            check([round(a["t"], 1) for a in replayed.get("alarms", [])] ==
+                  [t for t, _ in plant_alarms], "tubeguard replay: the alarms of the live run")
 
             attack_run(url, "attack by the server", "--server-attack")
 
