@@ -102,6 +102,27 @@ std::string set_solve_time(ServeConfig& c, const std::string& v, const std::stri
   return "";
 }
 
+// HOST:PORT patterns, comma-separated ('*' a glob on either side); "none" allows no target.
+std::string set_modbus_allow(ServeConfig& c, const std::string& v, const std::string&) {
+  std::vector<std::string> out;
+  if (v != "none") {
+    std::size_t at = 0;
+    while (at <= v.size()) {
+      const std::size_t end = std::min(v.find(',', at), v.size());
+      const std::string p = v.substr(at, end - at);
+      const std::size_t colon = p.rfind(':');
+      if (p.empty() || p.size() > 300 || colon == std::string::npos || colon == 0 ||
+          colon + 1 == p.size())
+        return "must be HOST:PORT patterns separated by commas (e.g. 127.*:*,10.0.0.5:502), "
+               "or none";
+      out.push_back(p);
+      at = end + 1;
+    }
+  }
+  c.service.modbus_allow = std::move(out);
+  return "";
+}
+
 // A file or folder, relative to the configuration file's directory.
 template <class Get>
 Option path_option(const char* name, const char* needs, Get get) {
@@ -134,6 +155,15 @@ const std::vector<Option>& options() {  // NOLINT(readability-function-size)
       count_option(
           "max-model-memory", 1, 1 << 20,
           [](auto& c) -> auto& { return c.service.max_model_memory; }, 1 << 20),
+      count_option(
+          "max-record-memory", 1, 1 << 14,
+          [](auto& c) -> auto& { return c.service.max_record_bytes; }, 1 << 20),
+      {"modbus-allow", false, set_modbus_allow,
+       [](const ServeConfig& c) {
+         std::string out;
+         for (const auto& p : c.service.modbus_allow) out += (out.empty() ? "" : ",") + p;
+         return out;
+       }},
       count_option(
           "max-connections", 1, 1'000'000, [](auto& c) -> auto& { return c.http.max_connections; }),
       count_option(
