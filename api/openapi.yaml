@@ -560,6 +560,81 @@ paths:
           $ref: '#/components/responses/MethodNotAllowed'
         '500':
           $ref: '#/components/responses/Internal'
+  /v1/sessions/{id}/measurements:
+    parameters:
+      - $ref: '#/components/parameters/SessionId'
+    post:
+      tags: [sessions]
+      operationId: postMeasurement
+      summary: An external plant's measurement of step k, answered with the input to apply
+      description: >-
+        Runs step k of a session whose plant is external (`plant.external`) on the measurement:
+        sensor attacks falsify it, the controller solves, actuator attacks change the answer. A
+        retry of the last k answers the same without running anything; another k is 409 with
+        `expected_k`.
+      requestBody:
+        required: true
+        content:
+          application/json:
+            schema:
+              $ref: '#/components/schemas/Measurement'
+      responses:
+        '200':
+          description: The input to apply.
+          content:
+            application/json:
+              schema:
+                $ref: '#/components/schemas/Exchange'
+        '400':
+          $ref: '#/components/responses/BadRequest'
+        '401':
+          $ref: '#/components/responses/Unauthorized'
+        '404':
+          $ref: '#/components/responses/NotFound'
+        '405':
+          $ref: '#/components/responses/MethodNotAllowed'
+        '409':
+          description: >-
+            Not the step expected (`error.expected_k` says which), or the session is not external
+            or not running.
+          content:
+            application/json:
+              schema:
+                $ref: '#/components/schemas/Error'
+        '422':
+          $ref: '#/components/responses/Invalid'
+        '429':
+          description: More than `external.max_rate` measurements a second (`rate`).
+          content:
+            application/json:
+              schema:
+                $ref: '#/components/schemas/Error'
+        '500':
+          $ref: '#/components/responses/Internal'
+  /v1/sessions/{id}/record:
+    parameters:
+      - $ref: '#/components/parameters/SessionId'
+    get:
+      tags: [sessions]
+      operationId: getRecord
+      summary: An external plant's recorded experiment (tubeguard replay runs it again)
+      responses:
+        '200':
+          description: The record.
+          content:
+            application/json:
+              schema:
+                $ref: '#/components/schemas/Record'
+        '401':
+          $ref: '#/components/responses/Unauthorized'
+        '404':
+          $ref: '#/components/responses/NotFound'
+        '405':
+          $ref: '#/components/responses/MethodNotAllowed'
+        '409':
+          $ref: '#/components/responses/Conflict'
+        '500':
+          $ref: '#/components/responses/Internal'
   /v1/sessions/{id}/plot.png:
     parameters:
       - $ref: '#/components/parameters/SessionId'
@@ -1660,6 +1735,211 @@ components:
           allOf:
             - $ref: '#/components/schemas/PerComponent'
           description: initial true state, per state (default zeros)
+        external:
+          $ref: '#/components/schemas/External'
+        recorded:
+          allOf:
+            - $ref: '#/components/schemas/Record'
+          description: >-
+            the plant is a record's measurements, replayed (a run to completion; the command
+            line also takes a record file's name). Not with `external`
+    External:
+      type: object
+      additionalProperties: false
+      description: >-
+        The plant is outside the process (a live session only): the model is the controller's;
+        the plant sends each step's measurement (`POST /v1/sessions/{id}/measurements`, the
+        WebSocket `/v1/sessions/{id}/ws`, or the server's Modbus/TCP client) and applies the input
+        it is answered with. The server never steps it on its own.
+      properties:
+        timeout:
+          type: number
+          exclusiveMinimum: true
+          minimum: 0
+          maximum: 3600
+          description: >-
+            seconds after a measurement before the next step is missed (default 2 dt); then one
+            missed step every dt (the safe input, else the last input held; `missed` in the
+            samples and the result), until `max_missed` in a row
+        safe_input:
+          type: array
+          items:
+            type: number
+          description: the input a missed step applies, one per input (default the last held)
+        max_rate:
+          type: number
+          exclusiveMinimum: true
+          minimum: 0
+          maximum: 1000
+          default: 1000
+          description: measurements a second at most (429 `rate` past it)
+        max_missed:
+          type: integer
+          minimum: 1
+          maximum: 1000000
+          default: 100
+          description: misses in a row recorded before the session waits (`external.stalled`)
+        modbus:
+          $ref: '#/components/schemas/Modbus'
+    Modbus:
+      type: object
+      additionalProperties: false
+      required: [host, measurements, inputs]
+      description: >-
+        The server is the Modbus/TCP client of a PLC: it reads the measurement holding registers
+        every poll, runs the step and writes the input registers; a lost connection is retried
+        with back-off (0.1 s doubling to 5 s) and shown in the session's `external.modbus`.
+      properties:
+        host:
+          type: string
+          description: an IPv4 address, within the server's --modbus-allow (default loopback)
+        port:
+          type: integer
+          minimum: 1
+          maximum: 65535
+          default: 502
+        unit:
+          type: integer
+          minimum: 0
+          maximum: 255
+          default: 1
+        measurements:
+          type: array
+          description: one register per output, in order
+          items:
+            $ref: '#/components/schemas/ModbusRegister'
+        inputs:
+          type: array
+          description: one register per input, in order
+          items:
+            $ref: '#/components/schemas/ModbusRegister'
+        poll:
+          type: number
+          minimum: 0.001
+          maximum: 3600
+          description: seconds between reads (default dt)
+        response_timeout:
+          type: number
+          exclusiveMinimum: true
+          minimum: 0
+          maximum: 60
+          description: seconds a request may take (default half the poll)
+    ModbusRegister:
+      type: object
+      additionalProperties: false
+      required: [register]
+      description: raw * scale + offset is the value; an input is written as round((u - offset) / scale), clamped
+      properties:
+        register:
+          type: integer
+          minimum: 0
+          maximum: 65535
+          description: 0-based holding register (32-bit types take two)
+        type:
+          type: string
+          enum: [uint16, int16, uint32, int32, float32]
+          default: uint16
+        scale:
+          type: number
+          default: 1
+        offset:
+          type: number
+          default: 0
+        word_order:
+          type: string
+          enum: [high, low]
+          default: high
+          description: which word of a 32-bit value the first register holds
+    Measurement:
+      type: object
+      additionalProperties: false
+      required: [k, y]
+      properties:
+        k:
+          type: integer
+          minimum: 0
+          description: the step, the session's `external.expected_k`
+        y:
+          type: array
+          items:
+            type: number
+          description: the measurement, one value per output, finite, |y| <= 1e6
+        x_true:
+          type: array
+          items:
+            type: number
+          description: the plant's own state, for evaluation only (the controller never reads it)
+    Exchange:
+      type: object
+      required: [k, u, alarm, statistic, response, missed]
+      additionalProperties: false
+      properties:
+        k:
+          type: integer
+        u:
+          type: array
+          items:
+            type: number
+          description: the input to apply (after any actuator attack, saturated)
+        alarm:
+          type: boolean
+        statistic:
+          type: number
+          description: the primary CUSUM's S at this step
+        response:
+          type: boolean
+        missed:
+          type: integer
+          description: steps missed so far
+    Record:
+      type: object
+      required: [format, exchanges]
+      additionalProperties: false
+      properties:
+        format:
+          type: string
+          enum: [tubeguard-record]
+        version:
+          type: integer
+          enum: [1]
+        session:
+          type: string
+        scenario:
+          type: object
+          description: the session's document as sent
+        commands:
+          type: array
+          description: the command log ({seq, k, t, command, answer})
+          items:
+            type: object
+        exchanges:
+          type: array
+          description: one per step, k = 0, 1, ...
+          items:
+            type: object
+            required: [k, u]
+            additionalProperties: false
+            properties:
+              k:
+                type: integer
+              y:
+                type: array
+                items:
+                  type: number
+                description: the measurement as received (before any sensor attack); absent on a miss
+              x_true:
+                type: array
+                items:
+                  type: number
+              missed:
+                type: boolean
+              u:
+                type: array
+                items:
+                  type: number
+                description: the input answered (on a miss, the one held)
+        replay:
+          type: object
     ModelCheckRequest:
       type: object
       required: [model]
