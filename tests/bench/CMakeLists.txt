@@ -19,3 +19,9 @@ target_link_libraries(make_recovery_state PRIVATE server_lib process_tuning)
 add_executable(bench_model_memory model_memory.cpp)
 target_include_directories(bench_model_memory PRIVATE ${PROJECT_SOURCE_DIR})
 target_link_libraries(bench_model_memory PRIVATE api)
+
+# An external plant's step over loopback, HTTP keep-alive against the WebSocket, for 1 and 100
+# sessions, against a running server (tests/bench/external/external.sh starts one).
+find_package(Threads REQUIRED)
+add_executable(bench_external external/bench_external.cpp)
+target_link_libraries(bench_external PRIVATE Boost::boost Threads::Threads nlohmann_json::nlohmann_json)
