@@ -728,6 +728,62 @@ paths:
                 $ref: '#/components/schemas/Error'
         '500':
           $ref: '#/components/responses/Internal'
+  /v1/sessions/{id}/ws:
+    parameters:
+      - $ref: '#/components/parameters/SessionId'
+    get:
+      tags: [sessions]
+      operationId: sessionWebSocket
+      summary: An external session's exchanges over a WebSocket
+      description: |
+        The opening handshake of a WebSocket (RFC 6455; `Connection: Upgrade`, `Upgrade:
+        websocket`, with the same token as any request), for a plant outside the process
+        that sends one measurement per step without paying an HTTP request for it. Each
+        text message in is one request body of `POST /v1/sessions/{id}/measurements`
+        (`{"k": 17, "y": [...]}`) and is answered by one text message: that request's answer
+        with its HTTP status as the first key, `{"status": 200, "k": 17, "u": [...], ...}` or
+        `{"status": 409, "error": {...}}`. The same rules hold (the expected k, a retry of the
+        last k answered again, the deadline, the rate). Answers come in order, one request
+        in flight at a time: a message sent before the last one's answer waits.
+
+        A binary message closes the socket with 1008 (policy), a message over 64 KiB with
+        1009 (too big), text that is not UTF-8 with 1007. The server pings a socket silent
+        for 30 s and closes one silent for 60 s; at shutdown it closes each with 1001 (going
+        away). At most 256 are open at once.
+      responses:
+        '101':
+          description: Switching Protocols; the connection is the WebSocket from here on.
+        '401':
+          $ref: '#/components/responses/Unauthorized'
+        '404':
+          $ref: '#/components/responses/NotFound'
+        '405':
+          $ref: '#/components/responses/MethodNotAllowed'
+        '426':
+          description: '`upgrade_required`: a GET that is not a WebSocket handshake.'
+          headers:
+            Upgrade:
+              schema:
+                type: string
+                example: websocket
+          content:
+            application/json:
+              schema:
+                $ref: '#/components/schemas/Error'
+        '503':
+          description: |
+            `unavailable`: 256 WebSockets are open already (retry after the `Retry-After`
+            seconds, 1), or `recovering`: the session is still being brought back after a
+            restart.
+          headers:
+            Retry-After:
+              $ref: '#/components/headers/RetryAfter'
+          content:
+            application/json:
+              schema:
+                $ref: '#/components/schemas/Error'
+        '500':
+          $ref: '#/components/responses/Internal'
   /v1/runs:
     post:
       tags: [runs]

@@ -20,6 +20,8 @@ inline constexpr const char* session_samples = "/v1/sessions/{id}/samples";
 inline constexpr const char* session_result = "/v1/sessions/{id}/result";
 inline constexpr const char* session_alarms = "/v1/sessions/{id}/alarms";
 inline constexpr const char* session_stream = "/v1/sessions/{id}/stream";
+inline constexpr const char* session_ws =
+    "/v1/sessions/{id}/ws";  // an external session's WebSocket
 inline constexpr const char* session_plot = "/v1/sessions/{id}/plot.png";
 inline constexpr const char* campaigns = "/v1/campaigns";
 inline constexpr const char* campaign = "/v1/campaigns/{id}";

@@ -15,7 +15,7 @@ configure_file(openapi.cpp.in ${CMAKE_CURRENT_BINARY_DIR}/generated/openapi.cpp 
 set_source_files_properties(${CMAKE_CURRENT_BINARY_DIR}/generated/openapi.cpp PROPERTIES
   COMPILE_OPTIONS -Wno-overlength-strings)
 
-add_library(server_lib STATIC http.cpp sse_session.cpp uri.cpp render_worker.cpp log.cpp state.cpp state_rows.cpp wal.cpp
+add_library(server_lib STATIC http.cpp sse_session.cpp ws_session.cpp uri.cpp render_worker.cpp log.cpp state.cpp state_rows.cpp wal.cpp
   service.cpp entry.cpp registry.cpp session_store.cpp stepper.cpp recovery.cpp metrics.cpp
   errors.cpp reply.cpp routes.cpp session_routes.cpp output_routes.cpp streams.cpp
   campaign_queue.cpp campaign_routes.cpp model_routes.cpp model_memory.cpp ${CMAKE_CURRENT_BINARY_DIR}/generated/openapi.cpp)

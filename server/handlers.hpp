@@ -13,6 +13,7 @@
 #include <string>
 
 #include "server/entry.hpp"
+#include "server/external.hpp"
 #include "server/registry.hpp"
 #include "server/render_worker.hpp"
 #include "server/reply.hpp"
@@ -104,18 +105,28 @@ class SessionHandlers {
   const ServiceOptions& options_;
 };
 
-// GET /v1/sessions/{id}/stream (streams.cpp).
+// GET /v1/sessions/{id}/stream, and /ws: an external session's exchanges over a WebSocket, each
+// text message one request to `exchange`, answered {"status": N, ...its body} (streams.cpp).
 class StreamHandlers {
  public:
-  StreamHandlers(const ServiceOptions& options, std::shared_ptr<std::atomic<std::size_t>> open)
-      : options_(options), open_(std::move(open)) {}
+  StreamHandlers(const ServiceOptions& options, std::shared_ptr<std::atomic<std::size_t>> open,
+                 ExternalExchange& exchange,
+                 std::shared_ptr<std::atomic<std::size_t>> sockets =
+                     std::make_shared<std::atomic<std::size_t>>(0))
+      : options_(options),
+        open_(std::move(open)),
+        exchange_(exchange),
+        sockets_(std::move(sockets)) {}
   void stream(Call& c);
+  void websocket(Call& c);
 
  private:
   const ServiceOptions& options_;
-  // Open streams; shared with each stream's close callback, which may run after the service
-  // is gone (a connection outliving it at exit).
+  // Open streams and WebSockets; shared with each one's close callback, which may run after the
+  // service is gone (a connection outliving it at exit).
   std::shared_ptr<std::atomic<std::size_t>> open_;
+  ExternalExchange& exchange_;
+  std::shared_ptr<std::atomic<std::size_t>> sockets_;
 };
 
 // What a session has produced: its samples, as JSON or CSV, and its plot (output_routes.cpp).

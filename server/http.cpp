@@ -6,6 +6,7 @@
 #include <boost/asio/strand.hpp>
 #include <boost/beast/core.hpp>
 #include <boost/beast/http.hpp>
+#include <boost/beast/websocket/rfc6455.hpp>
 #include <cerrno>
 #include <chrono>
 #include <optional>
@@ -13,6 +14,7 @@
 #include "campaign/clock.hpp"
 #include "server/connection.hpp"
 #include "server/errors.hpp"
+#include "server/ws_session.hpp"
 
 namespace tubeguard::server {
 
@@ -23,11 +25,12 @@ using tcp = net::ip::tcp;
 using connection::Registry;
 using connection::Session;
 using connection::SseSession;
+using connection::WsSession;
 
 namespace {
 
 // A connection reading requests and writing their answers, until it closes or a stream is
-// asked for: then it hands its socket to an SseSession and goes.
+// asked for (it hands its socket to an SseSession and goes) or a WebSocket (a WsSession).
 class HttpSession : public Session, public std::enable_shared_from_this<HttpSession> {
  public:
   HttpSession(tcp::socket socket, const Handler& handler, const HttpLimits& limits,
@@ -192,11 +195,12 @@ class HttpSession : public Session, public std::enable_shared_from_this<HttpSess
 
   void on_read(beast::error_code ec) {
     idle_since_ = -1.0;
-    head_ = false;
+    head_ = upgrade_ = false;
     if (ec) return on_read_error(ec);
     auto& req = parser_->get();
     after_ = req.keep_alive() ? After::read : After::close;
     head_ = req.method() == http::verb::head;
+    upgrade_ = beast::websocket::is_upgrade(req);
     // RFC 9112 3.2: an HTTP/1.1 request without exactly one Host is answered 400.
     if (req.version() >= 11 && req.count(http::field::host) != 1) {
       after_ = After::close;
@@ -216,6 +220,7 @@ class HttpSession : public Session, public std::enable_shared_from_this<HttpSess
     r.content_type = std::string(req[http::field::content_type]);
     r.idempotency_key = std::string(req["Idempotency-Key"]);
     r.body = std::move(req.body());
+    r.upgrade = upgrade_;
     stream_.expires_never();
     auto self = shared_from_this();
     try {
@@ -250,6 +255,7 @@ class HttpSession : public Session, public std::enable_shared_from_this<HttpSess
 
   void send(Response r) {
     if (r.stream && !head_) return hand_to_events(std::move(r.stream));
+    if (r.socket && upgrade_) return hand_to_socket(std::move(r.socket));
     if (r.close && after_ == After::read) after_ = After::close;
     const auto status = static_cast<http::status>(r.status);
     auto fill = [&](auto& res) {
@@ -278,6 +284,14 @@ class HttpSession : public Session, public std::enable_shared_from_this<HttpSess
     auto sse = std::make_shared<SseSession>(stream_.release_socket(), std::move(events), limits_);
     registry_.hand_over(this, sse);
     sse->start();
+  }
+
+  // Likewise a WebSocket: the upgrade request, read, goes with the socket for its answer.
+  void hand_to_socket(std::shared_ptr<MessageSocket> socket) {
+    auto ws = std::make_shared<WsSession>(stream_.release_socket(), parser_->release(),
+                                          std::move(socket), limits_);
+    registry_.hand_over(this, ws);
+    ws->start();
   }
 
   // Discards what the client still sends (bounded in bytes and time), then closes.
@@ -311,6 +325,7 @@ class HttpSession : public Session, public std::enable_shared_from_this<HttpSess
   std::size_t head_bytes_ = 0, body_bytes_ = 0;  // of the request being read, as sent
   bool awaiting_first_byte_ = false;             // the idle timeout runs, not the request's
   bool head_ = false;                            // the request is a HEAD
+  bool upgrade_ = false;                         // the request is a WebSocket upgrade
   After after_ = After::read;
   const Handler& handler_;
   const HttpLimits& limits_;

@@ -3,7 +3,7 @@
 // with shared_from_this. An HTTP session only translates bytes to Request and Response to bytes
 // (what a request means is the Handler's business); an answer that opens a stream hands the
 // socket to an SSE session, which only writes events, as Beast hands a socket to a websocket
-// session.
+// session, and an upgrade answered with a MessageSocket hands it to a WebSocket session.
 #pragma once
 
 #include <utility>  // before Asio: Boost 1.74's awaitable.hpp misses std::exchange under C++20
@@ -27,6 +27,7 @@ struct Request {
   std::string content_type;
   std::string idempotency_key;  // the Idempotency-Key header, if any
   std::string body;
+  bool upgrade = false;  // a WebSocket opening handshake (GET with Upgrade: websocket)
 };
 
 // Server-Sent Events for one client: the producer never waits; when the client reads too
@@ -56,13 +57,30 @@ class EventStream {
   std::function<void()> on_close_;
 };
 
+// A WebSocket for one client, after its upgrade: each text message in goes to `message` with
+// the function that answers it (once, from any thread) as one text message out; the next
+// message is given on only after that answer is written.
+struct MessageSocket {
+  using Answer = std::function<void(std::string text)>;
+  std::function<void(std::string text, Answer answer)> message;
+  std::function<void()> closed;  // once, when the socket goes
+  MessageSocket() = default;
+  MessageSocket(const MessageSocket&) = delete;
+  MessageSocket& operator=(const MessageSocket&) = delete;
+  ~MessageSocket() {
+    if (closed) closed();
+  }
+};
+
 struct Response {
   int status = 200;
   std::string content_type = "application/json";
   std::string body;
   std::vector<std::pair<std::string, std::string>> headers;
   std::shared_ptr<EventStream> stream;  // set: an SSE response that stays open
-  bool close = false;                   // close the connection after this response
+  // Set, on an upgrade request: the connection becomes this WebSocket (101 Switching Protocols).
+  std::shared_ptr<MessageSocket> socket;
+  bool close = false;  // close the connection after this response
 };
 
 // Called once per request on an I/O thread; `reply` may be called later, from any thread.
@@ -78,7 +96,9 @@ struct HttpLimits {
   std::size_t max_connections = 1024;  // past it the oldest idle connection is closed, or 503
   int header_timeout_s = 10;  // to send one request, head and body, from its first byte (the
                               // first request of a connection: from the connect)
-  int idle_timeout_s = 60;    // between requests, for the next one's first byte
+  int idle_timeout_s = 60;    // between requests, for the next one's first byte; on a
+                              // WebSocket, without a frame (a ping goes out at half of it)
+  std::size_t max_message = 64 << 10;  // one WebSocket message: closed with 1009 past it
 };
 
 class HttpServer {

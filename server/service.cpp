@@ -17,6 +17,14 @@ ServiceOptions normalized(ServiceOptions o) {
   return o;
 }
 
+// No session is external yet: each exchange is refused as for a simulated session.
+class NoExternalSessions : public ExternalExchange {
+ public:
+  void exchange(const std::string&, std::string, ExchangeDone done) override {
+    done(409, error_body("conflict", "the session is not external"));
+  }
+};
+
 }  // namespace
 
 Service::Service(ServiceOptions options)
@@ -46,7 +54,8 @@ Service::Service(ServiceOptions options)
       temp_campaign_dir_.empty());
   service_h_ = std::make_unique<ServiceHandlers>(registry_, metrics_, steppers_.size(), *streams_);
   sessions_ = std::make_unique<SessionHandlers>(registry_, steppers_, store_, factory_, options_);
-  streams_h_ = std::make_unique<StreamHandlers>(options_, streams_);
+  exchange_ = std::make_unique<NoExternalSessions>();
+  streams_h_ = std::make_unique<StreamHandlers>(options_, streams_, *exchange_, websockets_);
   outputs_ = std::make_unique<OutputHandlers>(renderer_);
   campaigns_h_ = std::make_unique<CampaignHandlers>(*campaigns_);
   router_ = std::make_unique<Router>(

@@ -20,6 +20,7 @@
 #include "server/campaign_queue.hpp"
 #include "server/entry.hpp"
 #include "server/errors.hpp"
+#include "server/external.hpp"
 #include "server/handlers.hpp"
 #include "server/http.hpp"
 #include "server/metrics.hpp"
@@ -98,6 +99,11 @@ class Service {
   // Open streams; shared with each stream's close callback, which may outlive the service.
   std::shared_ptr<std::atomic<std::size_t>> streams_ =
       std::make_shared<std::atomic<std::size_t>>(0);
+  // Open WebSockets, likewise.
+  std::shared_ptr<std::atomic<std::size_t>> websockets_ =
+      std::make_shared<std::atomic<std::size_t>>(0);
+  // The exchange of external sessions, for every transport (the WebSocket's among them).
+  std::unique_ptr<ExternalExchange> exchange_;
   std::shared_ptr<Recovery> recovery_;       // since the start; its totals logged once all are back
   std::filesystem::path temp_campaign_dir_;  // removed at exit
   std::unique_ptr<CampaignQueue> campaigns_;

@@ -22,11 +22,14 @@ struct ServiceOptions {
   std::size_t max_streams = 64;           // open SSE streams per session
   std::size_t max_streams_total = 256;    // open SSE streams in all
   std::size_t stream_buffer = 256 << 10;  // bytes queued for one slow SSE client
-  int max_horizon = 100;                  // controller.horizon
-  double max_run_work = 4e6;              // horizon x steps of one run
-  double solve_time_limit = 5.0;          // seconds per solve, whatever the document asks
-  int solve_iteration_limit = 1000;       // Ipopt iterations per solve, likewise
-  int steppers = 0;                       // stepper threads; 0: one per core
+  // Open WebSockets in all (GET /v1/sessions/{id}/ws): one per session at the default
+  // max_sessions, the rest of --max-connections left to HTTP (a WebSocket is never idle).
+  std::size_t max_websockets = 256;
+  int max_horizon = 100;             // controller.horizon
+  double max_run_work = 4e6;         // horizon x steps of one run
+  double solve_time_limit = 5.0;     // seconds per solve, whatever the document asks
+  int solve_iteration_limit = 1000;  // Ipopt iterations per solve, likewise
+  int steppers = 0;                  // stepper threads; 0: one per core
   // Idempotency-Key values remembered per session, the newest (each with its command).
   std::size_t max_idempotency_keys = 1000;
   std::string token;  // empty: no authentication

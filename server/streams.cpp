@@ -1,5 +1,7 @@
-// Server-Sent Events: GET /v1/sessions/{id}/stream.
+// Server-Sent Events, GET /v1/sessions/{id}/stream, and an external session's WebSocket,
+// GET /v1/sessions/{id}/ws.
 #include <algorithm>
+#include <atomic>
 
 #include "server/handlers.hpp"
 #include "server/service_options.hpp"
@@ -39,6 +41,76 @@ void StreamHandlers::stream(Call& c) {
   }
   Response r;
   r.stream = stream;
+  c.send(std::move(r));
+}
+
+namespace {
+
+// One answer as one message: {"status": N, ...the answer's fields}, "status" first and the
+// answer's bytes as they came.
+std::string message_of(int status, const std::string& body) {
+  std::string out = "{\"status\":" + std::to_string(status);
+  const std::size_t open = body.find_first_not_of(" \t\r\n");
+  if (open == std::string::npos || body[open] != '{')
+    return out +
+           ",\"error\":{\"code\":\"internal\",\"message\":\"an answer that is not an object\"," +
+           "\"path\":null}}";
+  const std::size_t first = body.find_first_not_of(" \t\r\n", open + 1);
+  return out + (first != std::string::npos && body[first] == '}' ? "" : ",") +
+         body.substr(open + 1);
+}
+
+// Answers a message once: an exchange dropped unanswered (a task gone at shutdown) is answered
+// 503 when the last copy of its callback goes, so the client is not left waiting.
+struct AnswerOnce {
+  MessageSocket::Answer answer;
+  std::atomic<bool> sent{false};
+  void send(int status, const std::string& body) {
+    if (!sent.exchange(true)) answer(message_of(status, body));
+  }
+  ~AnswerOnce() {
+    try {
+      send(503, error_body("unavailable", "the request was dropped"));
+    } catch (...) {
+    }
+  }
+};
+
+}  // namespace
+
+void StreamHandlers::websocket(Call& c) {
+  if (!c.req.upgrade || c.head)
+    throw HttpError{426,
+                    "upgrade_required",
+                    "a WebSocket: GET with 'Connection: Upgrade' and 'Upgrade: websocket'",
+                    "",
+                    {{"Upgrade", "websocket"}, {"Connection", "Upgrade"}}};
+  // Counted while open: the socket's end gives its place back.
+  if (sockets_->fetch_add(1) >= options_.max_websockets) {
+    --*sockets_;
+    throw HttpError{503,
+                    "unavailable",
+                    "at most " + std::to_string(options_.max_websockets) + " WebSockets in all",
+                    "",
+                    {{"Retry-After", "1"}}};
+  }
+  auto socket = std::make_shared<MessageSocket>();
+  socket->closed = [counter = sockets_] { --*counter; };
+  socket->message = [&exchange = exchange_, id = c.session](std::string text,
+                                                            MessageSocket::Answer answer) {
+    auto once = std::make_shared<AnswerOnce>();
+    once->answer = std::move(answer);
+    try {
+      exchange.exchange(id, std::move(text),
+                        [once](int status, std::string body) { once->send(status, body); });
+    } catch (...) {
+      const HttpError e = http_error(std::current_exception());
+      once->send(e.status, error_body(e.code, echo(e.message), e.path));
+    }
+  };
+  Response r;
+  r.status = 101;
+  r.socket = std::move(socket);
   c.send(std::move(r));
 }
 

@@ -183,7 +183,12 @@ TEST_F(HandlersTest, ABadDocumentIsRefusedNamingItsField) {
 }
 
 TEST_F(HandlersTest, TheRouteTableAnswers404And4xxWithTheFieldAndCountsEachReply) {
-  StreamHandlers streams(options_, std::make_shared<std::atomic<std::size_t>>(0));
+  struct NoExchange : ExternalExchange {
+    void exchange(const std::string&, std::string, ExchangeDone done) override {
+      done(409, error_body("conflict", "not external"));
+    }
+  } exchange;
+  StreamHandlers streams(options_, std::make_shared<std::atomic<std::size_t>>(0), exchange);
   const auto dir = std::filesystem::temp_directory_path() / ("tubeguard-handlers-" + new_id());
   CampaignQueue held(
       dir, CampaignLimits{}, CampaignSolveBounds{}, api::ParseOptions{}, [] { return false; },
