@@ -29,8 +29,13 @@ struct ServiceOptions;
 class ServiceHandlers {
  public:
   ServiceHandlers(const SessionRegistry& registry, Metrics& metrics, int steppers,
-                  const std::atomic<std::size_t>& streams)
-      : registry_(registry), metrics_(metrics), steppers_(steppers), streams_(streams) {}
+                  const std::atomic<std::size_t>& streams,
+                  const std::atomic<std::size_t>& websockets)
+      : registry_(registry),
+        metrics_(metrics),
+        steppers_(steppers),
+        streams_(streams),
+        websockets_(websockets) {}
   void health(Call& c);
   void metrics(Call& c);
   void openapi(Call& c);
@@ -40,6 +45,7 @@ class ServiceHandlers {
   Metrics& metrics_;
   int steppers_;
   const std::atomic<std::size_t>& streams_;
+  const std::atomic<std::size_t>& websockets_;
 };
 
 // Sessions and runs: creating, listing, reading and deleting them, and their commands, which run

@@ -51,6 +51,9 @@ void write_counters(std::ostream& m, const std::map<std::string, long>& by_state
 std::string Metrics::text(const Gauges& g) {
   std::ostringstream m;
   write_counters(m, g.by_state, steps_, alarms_, missed_, g.streams);
+  m << "# HELP tubeguard_websockets Open WebSockets of external sessions.\n"
+    << "# TYPE tubeguard_websockets gauge\n"
+    << "tubeguard_websockets " << g.websockets << "\n";
   m << "# HELP tubeguard_stepper_sessions Unfinished sessions pinned to each stepper thread.\n"
     << "# TYPE tubeguard_stepper_sessions gauge\n";
   for (std::size_t i = 0; i < g.pinned.size(); ++i)
@@ -91,6 +94,7 @@ void ServiceHandlers::metrics(Call& c) {
       ++g.pinned[static_cast<std::size_t>(e.stepper)];
   });
   g.streams = streams_.load();
+  g.websockets = websockets_.load();
   g.model_memory = registry_.memory().held();
   g.max_model_memory = registry_.memory().limit();
   Response r;

@@ -1,7 +1,7 @@
 // The service's counters: steps, alarms, missed steps, the solve-time histogram and the requests
 // by route and status, written out as GET /metrics' Prometheus text. Steppers and every thread
 // that answers a request add to them; only the gauges the caller reads (sessions by state, per
-// stepper, streams) are given to text().
+// stepper, streams, WebSockets) are given to text().
 #pragma once
 
 #include <atomic>
@@ -32,6 +32,7 @@ class Metrics {
     std::map<std::string, long> by_state;  // sessions by state name
     std::vector<long> pinned;              // unfinished sessions per stepper
     std::size_t streams = 0;
+    std::size_t websockets = 0;
     std::size_t model_memory = 0, max_model_memory = 0;  // bytes held, and the bound
   };
   std::string text(const Gauges& g);

@@ -52,7 +52,8 @@ Service::Service(ServiceOptions options)
   campaigns_ = std::make_unique<CampaignQueue>(
       campaign_dir, limits, solve, po, [this] { return steppers_.busy(); }, model_memory_,
       temp_campaign_dir_.empty());
-  service_h_ = std::make_unique<ServiceHandlers>(registry_, metrics_, steppers_.size(), *streams_);
+  service_h_ = std::make_unique<ServiceHandlers>(registry_, metrics_, steppers_.size(), *streams_,
+                                                 *websockets_);
   sessions_ = std::make_unique<SessionHandlers>(registry_, steppers_, store_, factory_, options_);
   exchange_ = std::make_unique<NoExternalSessions>();
   streams_h_ = std::make_unique<StreamHandlers>(options_, streams_, *exchange_, websockets_);

@@ -57,7 +57,7 @@ target_link_libraries(handlers_tests PRIVATE server_lib GTest::gtest_main)
 tubeguard_gtests(handlers_tests LABELS server)
 
 # GET /v1/sessions/{id}/ws in process, over loopback: the HTTP server and the router in front of
-# an exchange of the test's own, and a Beast WebSocket client.
+# an exchange of the test's own (and a whole Service), and a Beast WebSocket client.
 add_executable(ws_tests ws_test.cpp)
 target_link_libraries(ws_tests PRIVATE server_lib GTest::gtest_main)
 tubeguard_gtests(ws_tests LABELS server)

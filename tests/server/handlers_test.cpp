@@ -51,7 +51,7 @@ class HandlersTest : public ::testing::Test {
         factory_(options_, steppers_.interrupt()),
         sessions_(registry_, steppers_, store_, factory_, options_),
         outputs_(renderer_),
-        service_(registry_, metrics_, steppers_.size(), streams_) {
+        service_(registry_, metrics_, steppers_.size(), streams_, websockets_) {
     log::configure(log::Format::text, log::Level::error);
     steppers_.start();
   }
@@ -80,7 +80,7 @@ class HandlersTest : public ::testing::Test {
   StepperPool steppers_;
   SessionFactory factory_;
   RenderWorker renderer_;
-  std::atomic<std::size_t> streams_{0};
+  std::atomic<std::size_t> streams_{0}, websockets_{0};
   SessionHandlers sessions_;
   OutputHandlers outputs_;
   ServiceHandlers service_;

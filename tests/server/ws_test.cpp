@@ -1,7 +1,7 @@
 // GET /v1/sessions/{id}/ws in process, over loopback: the real HTTP server and router in front of
 // an exchange of the test's own (an echo of k), and a Beast WebSocket client. What is proved is
 // the transport: the upgrade behind the token and the session lookup, the answers in order with
-// their status first, and how a socket is closed.
+// their status first, and how a socket is closed. Last, the same through a whole Service.
 #include <gtest/gtest.h>
 
 #include <boost/asio/executor_work_guard.hpp>
@@ -23,6 +23,7 @@
 #include "server/handlers.hpp"
 #include "server/log.hpp"
 #include "server/routes.hpp"
+#include "server/service.hpp"
 #include "server/service_options.hpp"
 
 namespace tubeguard::server {
@@ -320,6 +321,76 @@ TEST_F(OneWebSocketTest, PastTheBoundTheUpgradeIs503UntilOneCloses) {
   Client third(port(), kToken);
   EXPECT_FALSE(third.ec) << third.ec.message();
   EXPECT_EQ(third.response.result_int(), 101);
+}
+
+// The socket as the service wires it: its route in the real table, its exchange the service's,
+// its count in /metrics. A session that is not external answers every message 409.
+class ServiceWebSocketTest : public ::testing::Test {
+ protected:
+  ServiceWebSocketTest()
+      : service_(options()),
+        work_(net::make_work_guard(ioc_)),
+        server_(ioc_, {net::ip::make_address("127.0.0.1"), 0}, [this](Request r, Reply reply) {
+          service_.handle(std::move(r), std::move(reply));
+        }) {
+    server_.start();
+    io_ = std::thread([this] { ioc_.run(); });
+  }
+  ~ServiceWebSocketTest() override {
+    server_.stop();
+    work_.reset();
+    ioc_.stop();
+    io_.join();
+  }
+  static ServiceOptions options() {
+    log::configure(log::Format::text, log::Level::error);
+    ServiceOptions o;
+    o.steppers = 1;
+    o.token = kToken;
+    return o;
+  }
+  // GET /metrics: the line of `name`.
+  std::string metric(const std::string& name) {
+    net::io_context ioc;
+    beast::tcp_stream s(ioc);
+    s.connect({net::ip::make_address("127.0.0.1"), server_.port()});
+    http::request<http::empty_body> req(http::verb::get, api::paths::metrics, 11);
+    req.set(http::field::host, "127.0.0.1");
+    req.set(http::field::authorization, "Bearer " + kToken);
+    http::write(s, req);
+    beast::flat_buffer b;
+    http::response<http::string_body> res;
+    http::read(s, b, res);
+    const std::string& body = res.body();
+    const auto at = body.find("\n" + name + " ");
+    return at == std::string::npos ? "" : body.substr(at + 1, body.find('\n', at + 1) - at - 1);
+  }
+
+  net::io_context ioc_;  // first: the service's replies hold its connections
+  Service service_;
+  net::executor_work_guard<net::io_context::executor_type> work_;
+  HttpServer server_;
+  std::thread io_;
+};
+
+TEST_F(ServiceWebSocketTest, ASimulatedSessionAnswersEachMessage409AndTheSocketIsCounted) {
+  const std::string id =
+      service_.create({{"name", "simulated"}, {"plant", {{"x0", {0.8, 0.8}}}}, {"pace", "manual"}});
+  Client c(server_.port(), kToken, id);
+  ASSERT_FALSE(c.ec) << c.ec.message();
+  EXPECT_EQ(metric("tubeguard_websockets"), "tubeguard_websockets 1");
+  for (int k = 0; k < 2; ++k) {
+    c.send(json{{"k", k}, {"y", {0.8, 0.8}}}.dump());
+    const std::string answer = c.receive();
+    EXPECT_EQ(answer.rfind("{\"status\":409,\"error\":{", 0), 0u) << answer;
+    EXPECT_EQ(json::parse(answer)["error"]["code"], "conflict") << answer;
+  }
+  c.ws.close(websocket::close_code::normal);
+  for (int i = 0; i < 500 && metric("tubeguard_websockets") != "tubeguard_websockets 0"; ++i)
+    std::this_thread::sleep_for(std::chrono::milliseconds(10));
+  EXPECT_EQ(metric("tubeguard_websockets"), "tubeguard_websockets 0");
+  EXPECT_NE(metric("tubeguard_http_requests_total{route=\"/v1/sessions/{id}/ws\",status=\"101\"}"),
+            "");
 }
 
 }  // namespace
