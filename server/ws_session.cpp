@@ -25,6 +25,7 @@ void WsSession::start() {
   ws_.set_option(websocket::stream_base::decorator(
       [](websocket::response_type& res) { res.set(http::field::server, "tubeguard"); }));
   ws_.read_message_max(limits_.max_message);
+  ws_.auto_fragment(false);  // an answer is one frame, however long
   ws_.async_accept(upgrade_,
                    [self = shared_from_this()](beast::error_code ec) { self->on_accept(ec); });
 }

@@ -1,9 +1,9 @@
 // Raw HTTP bytes through the server's own connection, on loopback: server/http.cpp's HTTP
 // session reads them (framing bounds, 100-continue, keep-alive, HEAD, pipelining, the hand-over
-// to an SSE session) into one in-process Service. Every request the connection hands on is
-// answered once, with a status of 100..599; a JSON answer parses, an error answer has the
-// documented {"error": {code, message}} shape, a PNG answer decodes; nothing ends in a 500
-// "internal" (an exception that no route expected); and what comes back on the socket, if
+// to an SSE session or a WebSocket session) into one in-process Service. Every request the
+// connection hands on is answered once, with a status of 100..599; a JSON answer parses, an error
+// answer has the documented {"error": {code, message}} shape, a PNG answer decodes; nothing ends in
+// a 500 "internal" (an exception that no route expected); and what comes back on the socket, if
 // anything, starts with a status line.
 //
 // Session ids are random, so a target may name the harness's own sessions: "{id}" is a live
@@ -150,6 +150,7 @@ void check(const std::string& request, server::Response& res) {
     }
     return;
   }
+  if (res.socket) return;  // a WebSocket upgrade (fuzz_ws_message fuzzes what follows it)
   const std::string ct = lower(res.content_type);
   if (ct.rfind("application/json", 0) == 0) {
     const json body = json::parse(res.body, nullptr, false);

@@ -6,7 +6,7 @@
 // byte. The handshake is answered 101; what comes back after it is whole server frames, never
 // masked, never over the message bound; each text frame is one answer, a JSON object whose first
 // key is "status" (100..599), and there are no more answers than messages the input completes;
-// nothing follows a close frame.
+// nothing follows a close frame, whose code is one that may be sent.
 #include <netinet/in.h>
 #include <poll.h>
 #include <sys/socket.h>
@@ -150,8 +150,10 @@ void check_answers(std::string_view out, long messages) {
       if (payload.size() >= 2) {
         const int code =
             static_cast<unsigned char>(payload[0]) << 8 | static_cast<unsigned char>(payload[1]);
-        require(code >= 1000 && code <= 1011, "the close code is a defined one",
-                std::to_string(code));
+        // Ours (1001, 1008), Beast's (1002, 1007, 1009) or the client's echoed (RFC 6455 5.5.1),
+        // never one reserved for no frame (1005, 1006, 1015) or below 1000.
+        require(code >= 1000 && code != 1004 && code != 1005 && code != 1006 && code != 1015,
+                "the close code may be sent", std::to_string(code));
       }
     }
   }
