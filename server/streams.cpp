@@ -102,7 +102,7 @@ void StreamHandlers::websocket(Call& c) {
     once->answer = std::move(answer);
     try {
       exchange.exchange(id, std::move(text),
-                        [once](int status, std::string body) { once->send(status, body); });
+                        [once](int status, const std::string& body) { once->send(status, body); });
     } catch (...) {
       const HttpError e = http_error(std::current_exception());
       once->send(e.status, error_body(e.code, echo(e.message), e.path));

@@ -114,7 +114,7 @@ void WsSession::on_write(beast::error_code ec) {
 
 // Sends the close frame (after the answer being written, if any); Beast then waits for the
 // client's, within the handshake timeout, and closes the socket.
-void WsSession::shut(websocket::close_reason reason) {
+void WsSession::shut(const websocket::close_reason& reason) {
   if (closing_ || done_) return;
   closing_ = true;
   if (writing_) {

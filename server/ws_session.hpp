@@ -38,7 +38,7 @@ class WsSession : public Session, public std::enable_shared_from_this<WsSession>
   void next();  // gives the message read ahead on, if none is in flight
   void write(std::string text);
   void on_write(beast::error_code ec);
-  void shut(websocket::close_reason reason);
+  void shut(const websocket::close_reason& reason);
   void end();
 
   websocket::stream<beast::tcp_stream> ws_;
