@@ -41,7 +41,7 @@ const std::string kToken = "s3cret";
 
 // Answers {"k": k, "u": [0]} from a thread of its own, as a session's stepper would, in the order
 // asked; 400 at once for a body that is not an object with an integer k. k 99 is dropped
-// unanswered (a task gone at shutdown).
+// unanswered (a task gone at shutdown); k 50 waits for release().
 class Echo : public ExternalExchange {
  public:
   Echo() : worker_([this] { run(); }) {}
@@ -60,7 +60,16 @@ class Echo : public ExternalExchange {
     std::lock_guard lock(m_);
     ids_.push_back(id);
     if (j["k"] == 99) return;
+    if (j["k"] == 50) {
+      held_ = std::move(done);
+      return;
+    }
     q_.emplace_back(j["k"].get<long>(), std::move(done));
+    cv_.notify_all();
+  }
+  void release() {
+    std::lock_guard lock(m_);
+    q_.emplace_back(50, std::move(held_));
     cv_.notify_all();
   }
   std::vector<std::string> ids() {
@@ -86,6 +95,7 @@ class Echo : public ExternalExchange {
   std::condition_variable cv_;
   std::deque<std::pair<long, ExchangeDone>> q_;
   std::vector<std::string> ids_;
+  ExchangeDone held_;
   bool stop_ = false;
   std::thread worker_;
 };
@@ -223,6 +233,23 @@ TEST_F(WebSocketTest, MessagesSentAheadWaitTheirTurnAndAreAnsweredInOrder) {
   for (int k = 0; k < 5; ++k) c.send(json{{"k", k}, {"y", {0.8, 0.8}}}.dump());
   for (int k = 0; k < 5; ++k)
     EXPECT_EQ(c.receive(), "{\"status\":200,\"k\":" + std::to_string(k) + ",\"u\":[0]}");
+}
+
+// The message after the one in flight is read ahead, so a ping is answered while an answer is
+// awaited: here the answer is released only by the pong.
+TEST_F(WebSocketTest, APingIsAnsweredWhileAnAnswerIsAwaited) {
+  Client c(port(), kToken);
+  ASSERT_FALSE(c.ec) << c.ec.message();
+  std::vector<std::string> seen;
+  c.ws.control_callback([&](websocket::frame_type kind, beast::string_view) {
+    if (kind != websocket::frame_type::pong) return;
+    seen.emplace_back("pong");
+    echo_.release();
+  });
+  c.send(json{{"k", 50}, {"y", {0.8, 0.8}}}.dump());
+  c.ws.ping("");
+  seen.push_back(c.receive());
+  EXPECT_EQ(seen, (std::vector<std::string>{"pong", "{\"status\":200,\"k\":50,\"u\":[0]}"}));
 }
 
 TEST_F(WebSocketTest, AWrongTokenIs401AndNoUpgrade) {
