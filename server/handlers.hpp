@@ -30,8 +30,13 @@ struct ServiceOptions;
 class ServiceHandlers {
  public:
   ServiceHandlers(const SessionRegistry& registry, Metrics& metrics, int steppers,
-                  const std::atomic<std::size_t>& streams)
-      : registry_(registry), metrics_(metrics), steppers_(steppers), streams_(streams) {}
+                  const std::atomic<std::size_t>& streams,
+                  const std::atomic<std::size_t>& websockets)
+      : registry_(registry),
+        metrics_(metrics),
+        steppers_(steppers),
+        streams_(streams),
+        websockets_(websockets) {}
   void health(Call& c);
   void metrics(Call& c);
   void openapi(Call& c);
@@ -41,6 +46,7 @@ class ServiceHandlers {
   Metrics& metrics_;
   int steppers_;
   const std::atomic<std::size_t>& streams_;
+  const std::atomic<std::size_t>& websockets_;
 };
 
 // Sessions and runs: creating, listing, reading and deleting them, and their commands, which run
@@ -108,18 +114,28 @@ class SessionHandlers {
   const ServiceOptions& options_;
 };
 
-// GET /v1/sessions/{id}/stream (streams.cpp).
+// GET /v1/sessions/{id}/stream, and /ws: an external session's exchanges over a WebSocket, each
+// text message one request to `exchange`, answered {"status": N, ...its body} (streams.cpp).
 class StreamHandlers {
  public:
-  StreamHandlers(const ServiceOptions& options, std::shared_ptr<std::atomic<std::size_t>> open)
-      : options_(options), open_(std::move(open)) {}
+  StreamHandlers(const ServiceOptions& options, std::shared_ptr<std::atomic<std::size_t>> open,
+                 ExternalExchange& exchange,
+                 std::shared_ptr<std::atomic<std::size_t>> sockets =
+                     std::make_shared<std::atomic<std::size_t>>(0))
+      : options_(options),
+        open_(std::move(open)),
+        exchange_(exchange),
+        sockets_(std::move(sockets)) {}
   void stream(Call& c);
+  void websocket(Call& c);
 
  private:
   const ServiceOptions& options_;
-  // Open streams; shared with each stream's close callback, which may run after the service
-  // is gone (a connection outliving it at exit).
+  // Open streams and WebSockets; shared with each one's close callback, which may run after the
+  // service is gone (a connection outliving it at exit).
   std::shared_ptr<std::atomic<std::size_t>> open_;
+  ExternalExchange& exchange_;
+  std::shared_ptr<std::atomic<std::size_t>> sockets_;
 };
 
 // What a session has produced: its samples, as JSON or CSV, and its plot (output_routes.cpp).

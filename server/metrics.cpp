@@ -58,6 +58,9 @@ std::string Metrics::text(const Gauges& g) {
        "come by the deadline.\n"
     << "# TYPE tubeguard_external_missed_total counter\n"
     << "tubeguard_external_missed_total " << external_missed_ << "\n";
+  m << "# HELP tubeguard_websockets Open WebSockets of external sessions.\n"
+    << "# TYPE tubeguard_websockets gauge\n"
+    << "tubeguard_websockets " << g.websockets << "\n";
   m << "# HELP tubeguard_stepper_sessions Unfinished sessions pinned to each stepper thread.\n"
     << "# TYPE tubeguard_stepper_sessions gauge\n";
   for (std::size_t i = 0; i < g.pinned.size(); ++i)
@@ -98,6 +101,7 @@ void ServiceHandlers::metrics(Call& c) {
       ++g.pinned[static_cast<std::size_t>(e.stepper)];
   });
   g.streams = streams_.load();
+  g.websockets = websockets_.load();
   g.model_memory = registry_.memory().held();
   g.max_model_memory = registry_.memory().limit();
   Response r;

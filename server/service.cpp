@@ -44,12 +44,13 @@ Service::Service(ServiceOptions options)
   campaigns_ = std::make_unique<CampaignQueue>(
       campaign_dir, limits, solve, po, [this] { return steppers_.busy(); }, model_memory_,
       temp_campaign_dir_.empty());
-  service_h_ = std::make_unique<ServiceHandlers>(registry_, metrics_, steppers_.size(), *streams_);
+  service_h_ = std::make_unique<ServiceHandlers>(registry_, metrics_, steppers_.size(), *streams_,
+                                                 *websockets_);
   sessions_ = std::make_unique<SessionHandlers>(registry_, steppers_, store_, factory_, options_);
-  streams_h_ = std::make_unique<StreamHandlers>(options_, streams_);
+  external_h_ = std::make_unique<ExternalHandlers>(registry_, steppers_, store_, metrics_);
+  streams_h_ = std::make_unique<StreamHandlers>(options_, streams_, *external_h_, websockets_);
   outputs_ = std::make_unique<OutputHandlers>(renderer_);
   campaigns_h_ = std::make_unique<CampaignHandlers>(*campaigns_);
-  external_h_ = std::make_unique<ExternalHandlers>(registry_, steppers_, store_, metrics_);
   sessions_->external_ = external_h_.get();
   router_ = std::make_unique<Router>(route_table(*service_h_, *sessions_, *streams_h_, *outputs_,
                                                  *campaigns_h_, models_h_, *external_h_),

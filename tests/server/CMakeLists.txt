@@ -67,3 +67,9 @@ target_compile_definitions(modbus_tests PRIVATE
   TUBEGUARD_MODBUS_TANKS="$<TARGET_FILE:modbus_tanks_server>")
 add_dependencies(modbus_tests modbus_tanks_server)
 tubeguard_gtests(modbus_tests LABELS server)
+
+# GET /v1/sessions/{id}/ws in process, over loopback: the HTTP server and the router in front of
+# an exchange of the test's own (and a whole Service), and a Beast WebSocket client.
+add_executable(ws_tests ws_test.cpp)
+target_link_libraries(ws_tests PRIVATE server_lib GTest::gtest_main)
+tubeguard_gtests(ws_tests LABELS server)
