@@ -113,7 +113,10 @@ json LiveSession::external_json() const {
             {"record_bytes", record_bytes_},
             {"max_record_bytes", options_.max_record_bytes},
             {"record_full", record_full_},
-            {"transport", e.modbus ? "modbus" : "http"}};
+            {"transport", e.modbus ? "modbus" : "http"},
+            // Attacks on a real rig are a red-team experiment: what it injects is in every
+            // sample's ya, ua and attacks columns.
+            {"red_team", !session_.attacks().empty()}};
   if (e.safe_input) j["safe_input"] = *e.safe_input;
   return j;
 }

@@ -30,8 +30,8 @@ std::vector<api::LoggedCommand> logged(const nlohmann::json& log) {
   for (std::size_t i = 0; i < log.size(); ++i) {
     const nlohmann::json& c = log[i];
     const std::string at = "record.commands[" + std::to_string(i) + "]";
-    if (!c.is_object() || !c.contains("command") || !c["command"].is_object() ||
-        !c.contains("k") || !c["k"].is_number_integer())
+    if (!c.is_object() || !c.contains("command") || !c["command"].is_object() || !c.contains("k") ||
+        !c["k"].is_number_integer())
       throw api::ScenarioError(at, "must be a command log entry {seq, k, command, answer}");
     out.push_back({static_cast<long>(i), c["k"].get<long>(), c["command"]});
   }
@@ -103,11 +103,11 @@ int cli_replay(int argc, char** argv) {
         if (first < 0) first = static_cast<long>(i);
       }
     nlohmann::json result = live.result();
-    result["replay"] = {{"steps", live.k()},
-                        {"recorded_steps", checked.exchanges.size()},
-                        {"inputs_differ", differ},
-                        {"first_input_difference", first >= 0 ? nlohmann::json(first)
-                                                              : nlohmann::json(nullptr)}};
+    result["replay"] = {
+        {"steps", live.k()},
+        {"recorded_steps", checked.exchanges.size()},
+        {"inputs_differ", differ},
+        {"first_input_difference", first >= 0 ? nlohmann::json(first) : nlohmann::json(nullptr)}};
     const std::string out = result.dump(2) + "\n";
     std::fwrite(out.data(), 1, out.size(), stdout);
     if (!write(result_path, out)) return 2;
