@@ -52,6 +52,10 @@ std::string seconds(double s) {
 // The document within the server's bounds: too many attacks or series values are refused, the
 // solver's limits are capped.
 Scenario bounded(Scenario s, const LiveOptions& o, bool& time_capped) {
+  if (s.recorded)
+    throw ScenarioError("plant.recorded",
+                        "a recorded plant is replayed by tubeguard run or tubeguard replay, not by "
+                        "a live session");
   const auto& attacks = s.run.attacks;
   if (attacks.size() > o.max_attacks)
     throw LimitError("attacks", "a session holds at most " + std::to_string(o.max_attacks) +

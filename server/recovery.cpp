@@ -356,6 +356,10 @@ void Service::bring_back(Entry& e, Recovering& rec) {
     options_.on_recovering("replaying session " + s.id + ": step " + std::to_string(k) + " of " +
                            std::to_string(p.target));
   });
+  if (external && live.k() < p.target && live.state() == api::State::running)
+    p.lose({{"what", "exchanges"},
+            {"reason", "its stored exchanges end at step " + std::to_string(live.k()) +
+                           ", before step " + std::to_string(p.target)}});
   for (std::size_t i = 0; i < live.commands().size() && i < s.commands.size(); ++i)
     e.remember(s.commands[i].key, s.commands[i].seq, options_.max_idempotency_keys);
   conclude(e, rec, from, k0);
