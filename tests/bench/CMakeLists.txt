@@ -24,4 +24,5 @@ target_link_libraries(bench_model_memory PRIVATE api)
 # sessions, against a running server (tests/bench/external/external.sh starts one).
 find_package(Threads REQUIRED)
 add_executable(bench_external external/bench_external.cpp)
-target_link_libraries(bench_external PRIVATE Boost::boost Threads::Threads nlohmann_json::nlohmann_json)
+# Beast through server_lib, which finds Boost.
+target_link_libraries(bench_external PRIVATE server_lib Threads::Threads)
