@@ -48,6 +48,21 @@ void advance(LiveSession& live, long k, ReplayStats& stats,
 
 }  // namespace
 
+std::vector<LoggedCommand> logged_commands(const nlohmann::json& log, const std::string& path) {
+  if (!log.is_array()) throw ScenarioError(path, "must be an array of command log entries");
+  std::vector<LoggedCommand> out;
+  for (std::size_t i = 0; i < log.size(); ++i) {
+    const nlohmann::json& c = log[i];
+    if (!c.is_object() || !c.contains("command") || !c["command"].is_object() || !c.contains("k") ||
+        !c["k"].is_number_integer() || c["k"].get<long>() < 0)
+      throw ScenarioError(path + "[" + std::to_string(i) + "]",
+                          "must be a command log entry {seq, k, command, answer}");
+    out.push_back({static_cast<long>(i), c["k"].get<long>(), c["command"]});
+  }
+  for (std::size_t i = out.size(); i-- > 1;) out[i - 1].k = std::min(out[i - 1].k, out[i].k);
+  return out;
+}
+
 ReplayStats replay(LiveSession& live, const std::vector<LoggedCommand>& log, long target,
                    const std::function<void(long k)>& progress,
                    const std::vector<Exchange>* exchanges) {

@@ -6,6 +6,7 @@
 #include <functional>
 #include <nlohmann/json.hpp>
 #include <stdexcept>
+#include <string>
 #include <vector>
 
 #include "api/error.hpp"
@@ -20,6 +21,14 @@ struct LoggedCommand {
   long k = 0;
   nlohmann::json command;
 };
+
+// The commands of a command log's entries ({seq, k, t, command, answer}: LiveSession::commands(),
+// a record's "commands"), in order, each at a step where it takes the effect it took; throws
+// ScenarioError naming `path`[i] for an entry that is not one. An entry's k is its answer's,
+// which for an attack starting later is its start step, not the step it was given at: each k
+// is brought back to at most the next command's, so that the steps never go back (an attack
+// given at any step up to its start is the same attack).
+std::vector<LoggedCommand> logged_commands(const nlohmann::json& log, const std::string& path);
 
 // The log does not fit the session: a gap in seq, a step that goes back or lies beyond the
 // end of the run, or a command the session now refuses (a document or engine that changed).

@@ -24,20 +24,6 @@ int usage(const char* message) {
   return 2;
 }
 
-// The live commands of the record's log, as they took effect.
-std::vector<api::LoggedCommand> logged(const nlohmann::json& log) {
-  std::vector<api::LoggedCommand> out;
-  for (std::size_t i = 0; i < log.size(); ++i) {
-    const nlohmann::json& c = log[i];
-    const std::string at = "record.commands[" + std::to_string(i) + "]";
-    if (!c.is_object() || !c.contains("command") || !c["command"].is_object() ||
-        !c.contains("k") || !c["k"].is_number_integer())
-      throw api::ScenarioError(at, "must be a command log entry {seq, k, command, answer}");
-    out.push_back({static_cast<long>(i), c["k"].get<long>(), c["command"]});
-  }
-  return out;
-}
-
 bool write(const std::string& path, const std::string& text) {
   if (path.empty()) return true;
   std::ofstream f(path, std::ios::binary | std::ios::trunc);
@@ -93,8 +79,8 @@ int cli_replay(int argc, char** argv) {
     lo.max_record_bytes = std::numeric_limits<std::size_t>::max();
     lo.max_commands = std::numeric_limits<std::size_t>::max();
     api::LiveSession live("replay", std::move(scenario), {}, lo);
-    api::replay(live, logged(checked.commands), static_cast<long>(checked.exchanges.size()), {},
-                &checked.exchanges);
+    api::replay(live, api::logged_commands(checked.commands, "record.commands"),
+                static_cast<long>(checked.exchanges.size()), {}, &checked.exchanges);
     // The controller answers as the recorded one did, bit for bit, unless the build differs.
     long differ = 0, first = -1;
     for (std::size_t i = 0; i < live.exchanges().size() && i < checked.exchanges.size(); ++i)
@@ -103,11 +89,11 @@ int cli_replay(int argc, char** argv) {
         if (first < 0) first = static_cast<long>(i);
       }
     nlohmann::json result = live.result();
-    result["replay"] = {{"steps", live.k()},
-                        {"recorded_steps", checked.exchanges.size()},
-                        {"inputs_differ", differ},
-                        {"first_input_difference", first >= 0 ? nlohmann::json(first)
-                                                              : nlohmann::json(nullptr)}};
+    result["replay"] = {
+        {"steps", live.k()},
+        {"recorded_steps", checked.exchanges.size()},
+        {"inputs_differ", differ},
+        {"first_input_difference", first >= 0 ? nlohmann::json(first) : nlohmann::json(nullptr)}};
     const std::string out = result.dump(2) + "\n";
     std::fwrite(out.data(), 1, out.size(), stdout);
     if (!write(result_path, out)) return 2;
