@@ -493,7 +493,7 @@ paths:
                   t,x1,x2,x3,x4,y1,y2,u1,u2,u_applied1,u_applied2,ref1,ref2,residual,cusum,alarm,slack,ya1,ya2,ua1,ua2,solver_status,iterations,attacks,tube,radius,delta,threshold,setpoint1,setpoint2,response,missed
               example: |
                 t,x1,x2,y1,y2,u,u_applied,ref1,ref2,residual,cusum,alarm,slack,ya1,ya2,ua,solver_status,iterations,attacks,tube,radius,delta,threshold,setpoint1,setpoint2,response,missed
-                0,0,0,-0.0003031454909542271,0.0016597941759385138,0.9999984765706001,0.9999984765706001,-0.0003031454909542271,0.0016597941759385138,0,0,0,0,0,0,0,solved,10,0,1,0.01,0.01,0.1,0.8,0.8,0
+                0,0,0,-0.0003031454909542271,0.0016597941759385138,0.9999984765706001,0.9999984765706001,-0.0003031454909542271,0.0016597941759385138,0,0,0,0,0,0,0,solved,10,0,1,0.01,0.01,0.1,0.8,0.8,0,0
         '401':
           $ref: '#/components/responses/Unauthorized'
         '404':

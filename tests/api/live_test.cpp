@@ -316,7 +316,7 @@ TEST(LiveQuadrupleTank, CommandsAreSizedByOutputsAndInputs) {
   EXPECT_EQ(csv.substr(0, csv.find('\n')),
             "t,x1,x2,x3,x4,y1,y2,u1,u2,u_applied1,u_applied2,ref1,ref2,residual,cusum,alarm,slack,"
             "ya1,ya2,ua1,ua2,solver_status,iterations,attacks,tube,radius,delta,threshold,"
-            "setpoint1,setpoint2,response");
+            "setpoint1,setpoint2,response,missed");
   const Trace tr = live->trace(0, 100);
   EXPECT_EQ(tr.dims(), (engine::Dims{4, 2, 2}));
   ASSERT_EQ(tr.ya.size(), 2u);

@@ -160,7 +160,7 @@ TEST(SampleFields, CsvRowWritesEveryCsvValueUnderItsColumn) {
 }
 
 // The CSV columns that no plot reads.
-const std::set<std::string_view> kNotInATrace = {"solver_status", "iterations"};
+const std::set<std::string_view> kNotInATrace = {"solver_status", "iterations", "missed"};
 
 TEST(SampleFields, CsvReadBackAsATraceGivesEveryKeptValue) {
   for (bool flag : {false, true}) {
