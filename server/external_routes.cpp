@@ -71,11 +71,12 @@ void ExternalHandlers::exchange(const std::shared_ptr<Entry>& e, json msg, Excha
                          SessionStore::Round& round) { run(round, e, msg, done); });
 }
 
-void ExternalHandlers::run(SessionStore::Round&, const std::shared_ptr<Entry>& e, const json& msg,
-                           const ExchangeDone& done) {
+void ExternalHandlers::run(SessionStore::Round& round, const std::shared_ptr<Entry>& e,
+                           const json& msg, const ExchangeDone& done) {
   std::unique_lock lock(e->m);
   int status = 200;
   std::string body;
+  bool stored = false;
   try {
     if (!e->live)
       throw HttpError{409, "conflict", "the session has ended; it takes no measurements", ""};
@@ -88,6 +89,18 @@ void ExternalHandlers::run(SessionStore::Round&, const std::shared_ptr<Entry>& e
       if (answer.value("alarm", false)) metrics_.alarm();
     }
     body = text(answer);
+    if (round.storing() && e->kept) {
+      try {
+        round.append_exchanges(*e);
+      } catch (const StoreError& ex) {
+        log::error("cannot store a measurement", {{"session", e->id}, {"error", ex.what()}});
+        e->live->fail(std::string("a measurement could not be stored: ") + ex.what());
+        e->refresh();
+        throw HttpError{503, "unavailable",
+                        "the measurement could not be stored; the session has stopped", ""};
+      }
+      stored = true;
+    }
     steppers_.after_step(*e, lock);
   } catch (const api::StepError& ex) {
     status = 409;
@@ -99,7 +112,23 @@ void ExternalHandlers::run(SessionStore::Round&, const std::shared_ptr<Entry>& e
     if (e->live && (e->live->state() == api::State::failed)) steppers_.after_step(*e, lock);
   }
   if (lock.owns_lock()) lock.unlock();
-  done(status, std::move(body));
+  if (!stored) return done(status, std::move(body));
+  // Answered once the round commits, as a command is: the plant applies only inputs that a
+  // restart would replay.
+  round.on_commit([done, body = std::move(body)] { done(200, body); },
+                  [this, e, done](const std::string& why) {
+                    std::unique_lock l(e->m);
+                    log::error("cannot store a measurement", {{"session", e->id}, {"error", why}});
+                    if (e->live) e->live->fail("a measurement could not be stored: " + why);
+                    e->refresh();
+                    auto end = SessionStore::end_record(*e);
+                    l.unlock();
+                    if (end) store_.put_end(*end);
+                    done(503, error_body("unavailable",
+                                         "the measurement could not be stored; the session has "
+                                         "stopped",
+                                         ""));
+                  });
 }
 
 void ExternalHandlers::drive(const std::shared_ptr<Entry>& e) {

@@ -99,9 +99,21 @@ SessionStore::Round::Round(SessionStore& store, bool open) : store_(store) {
   }
 }
 
-void SessionStore::Round::append_command(const Entry& e, long seq, long k, const json& cmd,
+void SessionStore::Round::append_command(Entry& e, long seq, long k, const json& cmd,
                                          const std::string& key) {
+  append_exchanges(e);
   store_.db_->append_command(e.live->id(), seq, k, text(cmd), key);
+}
+
+void SessionStore::Round::append_exchanges(Entry& e) {
+  if (!open_ || !e.kept || e.end_kept || !e.live || !e.live->external()) return;
+  std::vector<double> rows;
+  const long k0 = e.live->exchange_rows(e.exchanges_kept, rows);
+  if (rows.empty()) return;
+  const long n = static_cast<long>(rows.size()) / e.live->exchange_width();
+  store_.db_->append_rows(e.id, RowKind::exchanges, k0, n, rows);
+  // The stepper's keep_progress (the same thread) goes on from here.
+  e.exchanges_kept = k0 + n;
 }
 
 void SessionStore::Round::put_end(const EndRecord& r) {

@@ -62,8 +62,12 @@ class SessionStore {
 
     bool storing() const { return static_cast<bool>(store_); }
     // Under the round's transaction; throws StoreError.
-    void append_command(const Entry& e, long seq, long k, const nlohmann::json& cmd,
+    // An external plant's exchanges not stored yet go first: a command or a measurement is
+    // answered only once a restart would replay it from the steps it followed.
+    void append_command(Entry& e, long seq, long k, const nlohmann::json& cmd,
                         const std::string& key);
+    // Under e.m: the exchanges of an external plant's session not stored yet.
+    void append_exchanges(Entry& e);
     void put_end(const EndRecord& r);
     void put_session(Entry& e, const nlohmann::json& doc, bool run);  // as SessionStore's
     bool forget(const std::string& id);

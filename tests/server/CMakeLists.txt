@@ -41,6 +41,16 @@ target_compile_definitions(recovery_tests PRIVATE TUBEGUARD_BIN="$<TARGET_FILE:t
 add_dependencies(recovery_tests tubeguard)
 tubeguard_gtests(recovery_tests TIMEOUT 600 LABELS server)
 
+# External plants over HTTP: the exchange, its bounds, the deadline, the record, and recovery on
+# a restarted server (the real binary, as above).
+add_executable(external_tests external_test.cpp harness.cpp)
+target_include_directories(external_tests PRIVATE ${PROJECT_SOURCE_DIR})
+target_link_libraries(external_tests PRIVATE
+  GTest::gtest_main nlohmann_json::nlohmann_json Threads::Threads Boost::boost)
+target_compile_definitions(external_tests PRIVATE TUBEGUARD_BIN="$<TARGET_FILE:tubeguard>")
+add_dependencies(external_tests tubeguard)
+tubeguard_gtests(external_tests TIMEOUT 600 LABELS server)
+
 # api/openapi.yaml's paths and plot panels, and the help's panels, against the route table and
 # the report's panels.
 add_executable(contract_tests contract_test.cpp)
