@@ -13,7 +13,7 @@ hours=${1:?usage: deploy/fuzz.sh HOURS [CORPUS_DIR]}
 build=${BUILD_DIR:-$root/build-fuzz}
 out=${2:-$build/long-corpus}
 workers=${WORKERS:-1}
-targets=(${TARGETS:-fuzz_scenario fuzz_command fuzz_samples_csv fuzz_uri fuzz_http fuzz_png fuzz_wal fuzz_checkpoint fuzz_model fuzz_expr})
+targets=(${TARGETS:-fuzz_scenario fuzz_command fuzz_samples_csv fuzz_uri fuzz_http fuzz_png fuzz_wal fuzz_checkpoint fuzz_model fuzz_expr fuzz_measurement fuzz_record})
 
 BUILD_DIR=$build "$root/tests/fuzz/run.sh" --build-only
 export LSAN_OPTIONS="suppressions=$root/tests/lsan.supp:print_suppressions=0"
