@@ -171,6 +171,27 @@ const std::vector<Option>& options() {  // NOLINT(readability-function-size)
            .set},
       {"demo", true,
        [](ServeConfig& c, const std::string& v, const std::string&) { return truth(v, c.demo); }},
+      {"modbus-allow", false,
+       [](ServeConfig& c, const std::string& v, const std::string&) -> std::string {
+         std::vector<std::string> patterns;
+         std::size_t at = 0;
+         while (at <= v.size()) {
+           const std::size_t comma = std::min(v.find(',', at), v.size());
+           const std::string p = v.substr(at, comma - at);
+           if (p.empty() || p.find(':') == std::string::npos)
+             return "must be HOST:PORT patterns separated by commas ('*' any characters), e.g. "
+                    "127.*:*,10.0.0.5:502";
+           patterns.push_back(p);
+           at = comma + 1;
+         }
+         c.service.modbus_allow = std::move(patterns);
+         return "";
+       },
+       [](const ServeConfig& c) {
+         std::string out;
+         for (const std::string& p : c.service.modbus_allow) out += (out.empty() ? "" : ",") + p;
+         return out;
+       }},
       {"log-format", false,
        [](ServeConfig& c, const std::string& v, const std::string&) -> std::string {
          return log::parse_format(v, c.log_format) ? "" : "must be text or json";

@@ -4,10 +4,10 @@
 // (listen, token-file, state-dir, no-state, checkpoint-steps, max-sessions, max-samples,
 // max-model-memory, max-connections, request-timeout, max-horizon, max-run-work, solve-time-limit,
 // solve-iteration-limit, max-campaigns, max-campaign-runs, max-campaign-steps, campaign-nice,
-// max-campaign-output, threads, steppers, demo, log-format, log-level), '#' starts a comment,
-// and a relative token-file or state-dir is taken relative to the file's directory. Options on
-// the command line win over the file whatever their order; the file's values are checked all the
-// same, so that a broken file shows up before the override is dropped.
+// max-campaign-output, threads, steppers, demo, modbus-allow, log-format, log-level), '#' starts
+// a comment, and a relative token-file or state-dir is taken relative to the file's directory.
+// Options on the command line win over the file whatever their order; the file's values are
+// checked all the same, so that a broken file shows up before the override is dropped.
 #pragma once
 
 #include <boost/asio/ip/address.hpp>

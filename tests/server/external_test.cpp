@@ -304,6 +304,20 @@ TEST_F(ExternalTest, AModbusHostOutsideTheAllowListIs422) {
   EXPECT_FALSE(id.empty());
 }
 
+TEST_F(ExternalTest, ModbusAllowReplacesTheDefaultList) {
+  start({"--modbus-allow", "127.0.0.1:1502,192.168.*:502"});
+  EXPECT_FALSE(create(modbus_doc("127.0.0.1", 1502)).empty()) << "listed";
+  EXPECT_FALSE(create(modbus_doc("192.168.0.7", 502)).empty()) << "matched by a pattern";
+  for (const auto& [host, port] : std::vector<std::pair<std::string, int>>{
+           {"127.0.0.1", 1}, {"192.168.0.7", 503}, {"10.0.0.1", 502}}) {
+    const HttpResponse r = client().post("/v1/sessions", modbus_doc(host, port));
+    expect_error(r, 422, "invalid", "plant.external.modbus.host",
+                 host + ":" + std::to_string(port) + " not in --modbus-allow");
+    EXPECT_NE(r.body.find("127.0.0.1:1502, 192.168.*:502"), std::string::npos)
+        << "the message lists what is allowed: " << r.body;
+  }
+}
+
 // ---- Recovery ---------------------------------------------------------------------------------
 
 class ExternalRecoveryTest : public ExternalTest {
