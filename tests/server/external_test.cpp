@@ -140,10 +140,12 @@ TEST_F(ExternalTest, MeasurementsAreAnsweredInOrderAndARetryGetsTheSameBody) {
   expect_error(measure(id, {{"k", 5}}), 422, "invalid", "y", "no y");
   expect_error(measure(id, {{"k", 5}, {"y", {0.8, 0.8}}, {"x_true", {0.8}}}), 422, "invalid",
                "x_true", "one x_true of two");
-  {
-    const HttpResponse r = measure_text(id, R"({"k": 5, "y": [0.8, 1e999]})");
-    EXPECT_TRUE(r.status == 400 || r.status == 422) << "an infinite y: " << r.describe();
-  }
+  // JSON has no infinity or NaN: a number past a double's range is refused by the JSON parser,
+  // as in every request body.
+  expect_error(measure_text(id, R"({"k": 5, "y": [0.8, 1e999]})"), 400, "bad_request", std::nullopt,
+               "an infinite y[1]");
+  expect_error(measure_text(id, R"({"k": 5, "y": [0.8, NaN]})"), 400, "bad_request", std::nullopt,
+               "NaN");
   expect_error(measure_text(id, "{\"k\": 5, \"y\": [0.8,"), 400, "bad_request", std::nullopt,
                "not JSON");
   expect_error(measure_text(id, "k=5&y=0.8,0.8"), 400, "bad_request", std::nullopt,
