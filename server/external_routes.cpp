@@ -101,7 +101,7 @@ void ExternalHandlers::run(SessionStore::Round& round, const std::shared_ptr<Ent
       }
       stored = true;
     }
-    steppers_.after_step(*e, lock);
+    settle(round, *e, lock);
   } catch (const api::StepError& ex) {
     status = 409;
     body = conflict_body(ex);
@@ -109,7 +109,8 @@ void ExternalHandlers::run(SessionStore::Round& round, const std::shared_ptr<Ent
     const HttpError h = http_error(std::current_exception());
     status = h.status;
     body = error_text(h);
-    if (e->live && (e->live->state() == api::State::failed)) steppers_.after_step(*e, lock);
+    if (lock.owns_lock() && e->live && e->live->state() == api::State::failed)
+      settle(round, *e, lock);
   }
   if (lock.owns_lock()) lock.unlock();
   if (!stored) return done(status, std::move(body));
@@ -155,21 +156,60 @@ void ExternalHandlers::drive(const std::shared_ptr<Entry>& e) {
   e->modbus->start();
 }
 
+// After a step: the snapshot, and a session that ended stored through the round, which holds the
+// store's lock (StepperPool::after_step would take it again), with the entry let go.
+void ExternalHandlers::settle(SessionStore::Round& round, Entry& e,
+                              std::unique_lock<std::mutex>& lock) {
+  e.refresh();
+  const api::State st = e.live->state();
+  if (st != api::State::finished && st != api::State::failed) return;
+  if (auto end = SessionStore::end_record(e)) {
+    lock.unlock();
+    round.put_end(*end);
+    lock.lock();
+  }
+  e.close_streams();
+}
+
 void ExternalHandlers::record(Call& c) {
   json body;
   {
     std::lock_guard lock(c.entry->m);
-    if (!c.entry->live)
-      throw HttpError{404, "not_found",
-                      "this session ended before the server restarted: its record is in the state "
-                      "database, not in memory",
-                      ""};
-    if (!c.entry->live->external())
+    if (!c.entry->live && !c.entry->document.is_null()) {
+      body = api::record_json(stored_record(*c.entry));
+    } else if (!c.entry->live || !c.entry->live->external()) {
       throw HttpError{409, "conflict", "this session simulates its plant: it has no record", ""};
-    body = api::record_json(c.entry->live->record(c.entry->document));
+    } else {
+      body = api::record_json(c.entry->live->record(c.entry->document));
+    }
     body["session"] = c.entry->id;
   }
   c.send_json(200, body);
+}
+
+// An external session that had ended before a restart: its exchanges from the state database.
+api::Record ExternalHandlers::stored_record(Entry& e) {
+  if (!store_) throw HttpError{404, "not_found", "the record is not kept", ""};
+  api::ParseOptions po;
+  po.require_duration = false;
+  po.allow_pace = true;
+  po.allow_external = true;
+  const api::Scenario scenario = api::parse_scenario(e.document, po);
+  const engine::Dims d{static_cast<int>(scenario.run.plant.x0.size()),
+                       static_cast<int>(scenario.measured.size()),
+                       static_cast<int>(scenario.labels.inputs.size())};
+  const auto width = static_cast<std::size_t>(2 + d.ny + d.nx + d.nu);
+  std::vector<double> rows;
+  store_.with([&](StateStore& db) {
+    long first = 0;
+    rows = db.read_rows(e.id, RowKind::exchanges, 0, db.rows_end(e.id, RowKind::exchanges), width,
+                        first);
+  });
+  api::Record r;
+  r.scenario = e.document;
+  r.commands = e.ended ? e.ended->log : json::array();
+  r.exchanges = api::LiveSession::exchanges_of_rows(rows, d);
+  return r;
 }
 
 }  // namespace tubeguard::server

@@ -185,6 +185,8 @@ class ExternalHandlers : public ExternalExchange {
   // On e's stepper.
   void run(SessionStore::Round& round, const std::shared_ptr<Entry>& e, const nlohmann::json& msg,
            const ExchangeDone& done);
+  api::Record stored_record(Entry& e);
+  void settle(SessionStore::Round& round, Entry& e, std::unique_lock<std::mutex>& lock);
 
   SessionRegistry& registry_;
   StepperPool& steppers_;

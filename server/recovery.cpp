@@ -239,6 +239,11 @@ std::shared_ptr<Entry> Service::recover_ended(const StoredSession& s) {
   e->run = s.run;
   e->ended =
       std::make_unique<Entry::Ended>(Entry::Ended{json::parse(s.result), json::parse(s.log)});
+  // An external plant's: its record is read back from the database when asked for.
+  if (json doc = json::parse(s.document, nullptr, false);
+      doc.is_object() && doc.contains("plant") && doc["plant"].is_object() &&
+      doc["plant"].contains("external"))
+    e->document = std::move(doc);
   json d = json::parse(s.description);
   if (d.contains("samples") && d["samples"].is_object()) {
     d["samples"]["dropped"] =

@@ -401,5 +401,29 @@ TEST_F(ExternalRecoveryTest, AfterSigkillTheSessionIsBackWithItsRecordAndGoesOn)
   survives(SIGKILL);
 }
 
+// One that had finished comes back ended, and its record is read back from the database.
+TEST_F(ExternalRecoveryTest, AFinishedSessionsRecordIsExportedAfterARestart) {
+  start();
+  json doc = external_doc({}, "finished");
+  doc["duration"] = 0.3;
+  const std::string id = create(doc);
+  ASSERT_FALSE(id.empty());
+  for (long k = 0; k < 3; ++k) measure_ok(id, k);
+  const json d = describe(id);
+  ASSERT_EQ(d.value("state", ""), "finished") << d.dump();
+  const HttpResponse before = client().get("/v1/sessions/" + id + "/record");
+  ASSERT_EQ(before.status, 200) << before.describe();
+  ASSERT_EQ(before.json_body()["exchanges"].size(), 3u) << before.body;
+
+  client_.reset();
+  ASSERT_TRUE(server_->signal_and_wait(SIGTERM, 30s));
+  start();
+  wait_recovered();
+  EXPECT_EQ(describe(id).value("state", ""), "finished");
+  const HttpResponse after = client().get("/v1/sessions/" + id + "/record");
+  ASSERT_EQ(after.status, 200) << after.describe();
+  EXPECT_EQ(after.json_body(), before.json_body()) << after.body << "\nbefore:\n" << before.body;
+}
+
 }  // namespace
 }  // namespace tubeguard::test
