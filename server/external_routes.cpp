@@ -153,6 +153,8 @@ void ExternalHandlers::drive(const std::shared_ptr<Entry>& e) {
   };
   e->modbus = std::make_unique<ModbusDriver>(*x.modbus, x.modbus->poll.value_or(e->live->dt()),
                                              x.safe_input, std::move(hooks), e->id);
+  // A late answer is still the step's until the deadline, past which the session misses it.
+  e->modbus->set_answer_wait(x.timeout);
   e->modbus->start();
 }
 

@@ -194,8 +194,9 @@ std::optional<ModbusAnswer> ModbusDriver::ask(long k) {
     if (shared_->exchange == id && !shared_->answer) shared_->answer = ModbusAnswer{{}, e.what()};
   }
   std::unique_lock lock(shared_->m);
-  const bool answered = shared_->cv.wait_for(
-      lock, poll_, [this] { return shared_->stopping || shared_->answer.has_value(); });
+  const bool answered = shared_->cv.wait_for(lock, std::max(poll_, answer_wait_), [this] {
+    return shared_->stopping || shared_->answer.has_value();
+  });
   ++shared_->exchange;  // an answer still to come is for an exchange given up
   if (shared_->stopping) return std::nullopt;
   if (!answered) {

@@ -62,6 +62,12 @@ class ModbusDriver {
   ModbusDriver& operator=(const ModbusDriver&) = delete;
   ~ModbusDriver();  // stop()
 
+  // How long an exchange may take to answer before its step is given up (nothing written): at
+  // least the poll period. Before start().
+  void set_answer_wait(double seconds) {
+    answer_wait_ =
+        std::chrono::duration_cast<Clock::duration>(std::chrono::duration<double>(seconds));
+  }
   void start();
   // Wakes the thread from any wait and joins it (a request under way finishes first: a response
   // timeout at most); the connection is closed. Idempotent.
@@ -85,6 +91,7 @@ class ModbusDriver {
 
   ModbusLink link_;
   Clock::duration poll_;
+  Clock::duration answer_wait_{};
   std::optional<std::vector<double>> safe_input_;
   Hooks hooks_;
   std::string session_;

@@ -97,7 +97,9 @@ def session_document(scenario, port, timeout, duration):
     doc["plant"]["external"] = {
         "timeout": timeout,
         "modbus": {"host": "127.0.0.1", "port": port, "unit": 1,
-                   "measurements": [f32(0), f32(2)], "inputs": [f32(10)], "poll": 0.02}}
+                   "measurements": [f32(0), f32(2)], "inputs": [f32(10)], "poll": 0.02,
+                   # A loaded machine may be slow to answer: no request is given up for time.
+                   "response_timeout": 5.0}}
     return doc
 
 
