@@ -8,6 +8,7 @@
 #include <cstring>
 #include <ctime>
 #include <fstream>
+#include <limits>
 #include <map>
 #include <system_error>
 
@@ -381,7 +382,8 @@ void StateStore::put_result(const std::string& id, const std::string& state, lon
       b(result)(description)(log)(state)(k)(id);
       run(put_result_, "cannot store result");
     }
-    delete_kept(id);  // an ended session's samples are not kept
+    delete_kept(id,
+                true);  // an ended session's samples are not kept; an external plant's record is
   } catch (...) {
     if (own) rollback();
     throw;
@@ -389,11 +391,18 @@ void StateStore::put_result(const std::string& id, const std::string& state, lon
   if (own) commit();
 }
 
-void StateStore::delete_kept(const std::string& id) {
+void StateStore::delete_kept(const std::string& id, bool keep_exchanges) {
   for (sqlite3_stmt* st : {delete_checkpoints_, delete_rows_}) {
+    if (keep_exchanges && st == delete_rows_) break;
     Bound b(st);
     b(id);
     run(st, "cannot delete checkpoints");
+  }
+  if (!keep_exchanges) return;
+  for (const RowKind kind : {RowKind::samples, RowKind::history}) {
+    Bound b(prune_rows_);
+    b(id)(static_cast<long>(kind))(std::numeric_limits<long>::max());
+    run(prune_rows_, "cannot delete rows");
   }
 }
 

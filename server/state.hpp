@@ -172,7 +172,8 @@ class StateStore {
   void check_schema();
   void add_key_column();
   void add_checkpoint_tables();
-  void delete_kept(const std::string& id);  // its checkpoints and blocks
+  // Its checkpoints and blocks (but an external plant's exchanges, with keep_exchanges).
+  void delete_kept(const std::string& id, bool keep_exchanges = false);
   void load_checkpoints(std::vector<StoredSession>& out,
                         const std::map<std::string, std::size_t>& index);
   void use_wal();
