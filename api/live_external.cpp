@@ -169,7 +169,8 @@ long LiveSession::exchange_rows(long from, std::vector<double>& out) const {
 
 std::vector<Exchange> LiveSession::exchanges_of_rows(std::span<const double> rows,
                                                      const engine::Dims& d) {
-  const std::size_t w = static_cast<std::size_t>(2 + d.ny + d.nx + d.nu);
+  const std::size_t w = 2 + static_cast<std::size_t>(d.ny) + static_cast<std::size_t>(d.nx) +
+                        static_cast<std::size_t>(d.nu);
   std::vector<Exchange> out;
   for (std::size_t at = 0; at + w <= rows.size(); at += w) {
     const double* r = rows.data() + at;

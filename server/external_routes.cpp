@@ -200,7 +200,8 @@ api::Record ExternalHandlers::stored_record(Entry& e) {
   const engine::Dims d{static_cast<int>(scenario.run.plant.x0.size()),
                        static_cast<int>(scenario.measured.size()),
                        static_cast<int>(scenario.labels.inputs.size())};
-  const auto width = static_cast<std::size_t>(2 + d.ny + d.nx + d.nu);
+  const std::size_t width = 2 + static_cast<std::size_t>(d.ny) + static_cast<std::size_t>(d.nx) +
+                            static_cast<std::size_t>(d.nu);
   std::vector<double> rows;
   store_.with([&](StateStore& db) {
     long first = 0;
