@@ -55,6 +55,11 @@ double Attack::value(long k, double clean, std::span<const double> history, long
       if (m < n) return p.values[static_cast<std::size_t>(m)];
       return p.hold ? p.values.back() : 0.0;
     }
+    // Channel effects inject nothing (engine/channel.hpp).
+    double operator()(const Loss&) const { return 0.0; }
+    double operator()(const GilbertElliott&) const { return 0.0; }
+    double operator()(const Delay&) const { return 0.0; }
+    double operator()(const Dos&) const { return 0.0; }
   };
   return std::visit(
       Visitor{tau, clean, std::max(m, 0L), record_first_, record_end_, history_k0, history},

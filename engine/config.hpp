@@ -142,7 +142,32 @@ struct Series {
   std::vector<double> values;
   bool hold = true;
 };
-using Profile = std::variant<Bias, Ramp, Sine, Scale, Replay, Series>;
+// Channel effects: what the network between plant and controller does to a path's packets (one
+// packet a step carries every component of the channel; `index` means nothing to them). They
+// inject no value; engine/channel.hpp says what the loop does with a lost or late packet.
+struct Loss {  // Bernoulli: each packet lost with this probability
+  double probability;
+};
+struct GilbertElliott {  // two-state Markov chain, good at the start, stepped before each packet
+  double p_good_bad, p_bad_good;
+  double loss_good = 0.0, loss_bad = 1.0;  // the loss probability in each state
+};
+struct Delay {  // each packet arrives `steps` late, or uniformly between steps and max_steps
+  int steps;
+  int max_steps;  // == steps: a constant delay
+};
+struct Dos {};  // denial of service: nothing arrives
+using Profile =
+    std::variant<Bias, Ramp, Sine, Scale, Replay, Series, Loss, GilbertElliott, Delay, Dos>;
+
+// Whether a profile is a channel effect (no additive value).
+inline bool channel_effect(const Profile& p) {
+  return std::holds_alternative<Loss>(p) || std::holds_alternative<GilbertElliott>(p) ||
+         std::holds_alternative<Delay>(p) || std::holds_alternative<Dos>(p);
+}
+// The longest delay, in steps, a path holds packets for (the bound documents are held to, and
+// the depth of the history a late packet is judged and propagated with).
+inline constexpr int kMaxChannelDelay = 100;
 
 struct AttackConfig {
   Channel channel = Channel::sensor;

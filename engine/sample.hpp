@@ -57,6 +57,13 @@ struct Sample {
   // An external plant's step whose measurement never came (Session::miss): x and y are the
   // controller's prediction, u the input held.
   bool missed = false;
+  // The channels (engine/channel.hpp): the age in steps of the measurement the controller used
+  // (0 fresh; y and ref are of the step it was taken at) and whether no packet arrived at k (y is
+  // then the last one received, held); the same of the input the actuator applied.
+  int y_age = 0;
+  bool y_lost = false;
+  int u_age = 0;
+  bool u_lost = false;
   // One reading per watching detector, in the order of RunConfig::detectors. Not in
   // sample_fields: their columns are named after the detectors (reading_fields, api/csv.hpp).
   std::vector<DetectorReading> detectors;
@@ -172,6 +179,10 @@ inline constexpr SampleField sample_fields[] = {
     {"setpoint", &Sample::setpoint, Extent::outputs},
     {"response", &Sample::response},
     {"missed", &Sample::missed},
+    {"y_age", &Sample::y_age},
+    {"y_lost", &Sample::y_lost},
+    {"u_age", &Sample::u_age},
+    {"u_lost", &Sample::u_lost},
     {"tube_active", &Sample::tube_active, Extent::one, Forms::store},
     {"solver_ok", &Sample::solver_ok, Extent::one, Forms::store},
     {"solve_ms", &Sample::solve_ms, Extent::one, Forms::store},

@@ -24,6 +24,18 @@ double attack_time(ByteReader& r) {
   return t;
 }
 
+double probability(ByteReader& r) {
+  const double p = r.f64();
+  if (!(p >= 0.0 && p <= 1.0)) r.fail("a channel probability is " + std::to_string(p));
+  return p;
+}
+
+int delay_steps(ByteReader& r) {
+  const long d = r.i64();
+  if (d < 0 || d > kMaxChannelDelay) r.fail("a channel delay is " + std::to_string(d));
+  return static_cast<int>(d);
+}
+
 void save_profile(ByteWriter& w, const Profile& p) {
   w.u8(static_cast<std::uint8_t>(p.index()));
   std::visit(
@@ -44,9 +56,21 @@ void save_profile(ByteWriter& w, const Profile& p) {
         } else if constexpr (std::is_same_v<T, Replay>) {
           w.f64(v.record_start);
           w.f64(v.record_end);
-        } else {
+        } else if constexpr (std::is_same_v<T, Series>) {
           w.doubles(v.values);
           w.flag(v.hold);
+        } else if constexpr (std::is_same_v<T, Loss>) {
+          w.f64(v.probability);
+        } else if constexpr (std::is_same_v<T, GilbertElliott>) {
+          w.f64(v.p_good_bad);
+          w.f64(v.p_bad_good);
+          w.f64(v.loss_good);
+          w.f64(v.loss_bad);
+        } else if constexpr (std::is_same_v<T, Delay>) {
+          w.i64(v.steps);
+          w.i64(v.max_steps);
+        } else {
+          static_assert(std::is_same_v<T, Dos>);
         }
       },
       p);
@@ -84,6 +108,25 @@ Profile restore_profile(ByteReader& r) {
       p.hold = r.flag();
       return p;
     }
+    case 6:
+      return Loss{probability(r)};
+    case 7: {
+      GilbertElliott p{};
+      p.p_good_bad = probability(r);
+      p.p_bad_good = probability(r);
+      p.loss_good = probability(r);
+      p.loss_bad = probability(r);
+      return p;
+    }
+    case 8: {
+      Delay p{};
+      p.steps = delay_steps(r);
+      p.max_steps = delay_steps(r);
+      if (p.max_steps < p.steps) r.fail("a delay's max_steps is below its steps");
+      return p;
+    }
+    case 9:
+      return Dos{};
     default:
       r.fail("an attack profile of an unknown type");
   }
