@@ -11,6 +11,7 @@ add_library(tubeguard::kkt ALIAS kkt)
 
 add_library(engine STATIC
   attack.cpp
+  channel.cpp
   checkpoint.cpp
   controller.cpp
   detector.cpp

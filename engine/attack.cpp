@@ -11,8 +11,15 @@ long first_step_at(double t, double dt) {
   return static_cast<long>(std::ceil((t - kTimeTolerance) / dt));
 }
 
-Attack::Attack(AttackConfig config, double dt)
-    : config_(std::move(config)), dt_(dt), first_step_(first_step_at(config_.start, dt)) {
+std::uint64_t channel_seed(std::uint64_t noise_seed, std::size_t index) {
+  return noise_seed ^ (0xd1b54a32d192ed03ULL * (static_cast<std::uint64_t>(index) + 1));
+}
+
+Attack::Attack(AttackConfig config, double dt, std::uint64_t seed)
+    : config_(std::move(config)),
+      dt_(dt),
+      first_step_(first_step_at(config_.start, dt)),
+      rng_(seed) {
   if (const auto* r = std::get_if<Replay>(&config_.profile)) {
     record_first_ = first_step_at(r->record_start, dt);
     record_end_ = std::max(record_first_, first_step_at(r->record_end, dt));
@@ -64,6 +71,41 @@ double Attack::value(long k, double clean, std::span<const double> history, long
   return std::visit(
       Visitor{tau, clean, std::max(m, 0L), record_first_, record_end_, history_k0, history},
       config_.profile);
+}
+
+ChannelDraw Attack::draw(long /*k*/) {
+  ChannelDraw d;
+  if (const auto* p = std::get_if<Loss>(&config_.profile)) {
+    d.lost = rng_.uniform() < p->probability;
+  } else if (const auto* g = std::get_if<GilbertElliott>(&config_.profile)) {
+    const double move = rng_.uniform(), lose = rng_.uniform();
+    if (started_) bad_ = bad_ ? !(move < g->p_bad_good) : move < g->p_good_bad;
+    started_ = true;
+    d.lost = lose < (bad_ ? g->loss_bad : g->loss_good);
+  } else if (const auto* l = std::get_if<Delay>(&config_.profile)) {
+    d.delay = l->steps;
+    if (l->max_steps > l->steps) {
+      const int span = l->max_steps - l->steps + 1;
+      d.delay += std::min(span - 1, static_cast<int>(rng_.uniform() * span));
+    }
+  } else if (std::holds_alternative<Dos>(config_.profile)) {
+    d.lost = true;
+  }
+  return d;
+}
+
+void Attack::save_draws(ByteWriter& w) const {
+  if (!channel_effect(config_.profile)) return;
+  rng_.save(w);
+  w.flag(started_);
+  w.flag(bad_);
+}
+
+void Attack::restore_draws(ByteReader& r) {
+  if (!channel_effect(config_.profile)) return;
+  rng_.restore(r);
+  started_ = r.flag();
+  bad_ = r.flag();
 }
 
 }  // namespace tubeguard::engine

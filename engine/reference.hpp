@@ -1,5 +1,6 @@
 // The reference trajectory ref[k]: committed N steps ahead (ref[k+N] := y*_{N|k}) and read
-// back by the tube constraint and by the residual. A ring of N+1 slots holds ref[k..k+N].
+// back by the tube constraint and by the residual. A ring of N+1+past slots holds
+// ref[k-past..k+N]: the past ones judge late measurements (engine/channel.hpp).
 #pragma once
 
 #include <cstddef>
@@ -12,8 +13,10 @@ namespace tubeguard::engine {
 
 class ReferenceBuffer {
  public:
-  ReferenceBuffer(int horizon, int ny)
-      : slots_(horizon + 1), ny_(ny), data_(static_cast<std::size_t>(horizon + 1) * ny) {}
+  ReferenceBuffer(int horizon, int ny, int past = 0)
+      : slots_(horizon + 1 + past),
+        ny_(ny),
+        data_(static_cast<std::size_t>(horizon + 1 + past) * ny) {}
 
   void set(long k, const double* y) {
     double* dst = slot(k);

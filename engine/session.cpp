@@ -78,14 +78,20 @@ Session::Session(RunConfig config, Clock clock)
       clock_(std::move(clock)),
       plant_(checked(make_plant(config_.plant), config_)),
       nmpc_(*plant_, config_.controller),
-      refs_(config_.controller.horizon, plant_->ny()),
+      refs_(config_.controller.horizon, plant_->ny(), kMaxChannelDelay),
       primary_(primary_detector(config_.detector)),
       noise_(config_.noise.seed),
       x_(config_.plant.x0),
       clean_y_(plant_->ny()),
       clean_u_(plant_->nu()),
-      tube_refs_(static_cast<std::size_t>(config_.controller.horizon - 1) * plant_->ny()) {
-  for (const auto& a : config_.attacks) attacks_.emplace_back(a, config_.plant.dt);
+      tube_refs_(static_cast<std::size_t>(config_.controller.horizon - 1) * plant_->ny()),
+      sensor_path_(plant_->ny()),
+      actuator_path_(plant_->nu()),
+      past_priors_(static_cast<std::size_t>(kMaxChannelDelay + 1) * plant_->nx()),
+      past_inputs_(static_cast<std::size_t>(kMaxChannelDelay + 1) * plant_->nu()),
+      x_late_(Vec::Zero(plant_->nx())) {
+  for (const auto& a : config_.attacks)
+    attacks_.emplace_back(a, config_.plant.dt, channel_seed(config_.noise.seed, attacks_.size()));
   if (config_.noise.sensor_std.size() != plant_->ny())
     config_.noise.sensor_std = Vec::Zero(plant_->ny());
   detectors_.reserve(config_.detectors.size());
@@ -129,7 +135,8 @@ std::size_t Session::add_attack(AttackConfig attack) {
       attack.index >= (attack.channel == Channel::sensor ? plant_->ny() : plant_->nu()))
     throw std::invalid_argument("an attack's index is not a component of its channel");
   config_.attacks.push_back(attack);
-  attacks_.emplace_back(std::move(attack), config_.plant.dt);
+  attacks_.emplace_back(std::move(attack), config_.plant.dt,
+                        channel_seed(config_.noise.seed, attacks_.size()));
   return attacks_.size() - 1;
 }
 
@@ -154,6 +161,7 @@ const Sample& Session::advance(const Received* received) {
   const double t = step_time(k_, config_.plant.dt);
   apply_events(t);
   measure(t, received);
+  receive();
   filter();
   // Without the plant's own state the sample's x is what the controller believes.
   if (received && !received->x_true) {
@@ -193,6 +201,10 @@ const Sample& Session::miss(const double* u_hold) {
   s.k = k_;
   s.t = t;
   s.missed = true;
+  s.y_lost = true;
+  s.y_age = sensor_path_.age(k_);
+  s.u_lost = false;
+  s.u_age = 0;
   s.x.resize(nx);
   if (filter_) {
     s.x = filter_->estimate();
@@ -286,22 +298,83 @@ void Session::measure(double t, const Received* received) {
   s.y += s.sensor_attack;
 }
 
+// The packet y_k (noise and value attacks included: they act at the sensor) goes through the
+// sensor path; the sample's y becomes what the controller has. A late one comes with the
+// estimate it gives of x_k: the prior of its step corrected with it, propagated with the model
+// and the inputs commanded since.
+void Session::receive() {
+  Sample& s = sample_;
+  const int nx = plant_->nx(), ny = plant_->ny(), nu = plant_->nu();
+  const auto ring = [](long k) { return static_cast<std::size_t>(k % (kMaxChannelDelay + 1)); };
+  double* prior = &past_priors_[ring(k_) * nx];
+  for (int i = 0; i < nx; ++i) prior[i] = k_ == 0 ? config_.plant.x0[i] : nmpc_.x(1)[i];
+  sensor_path_.send(k_, s.y.data(), draw(Channel::sensor));
+  const bool arrived = sensor_path_.deliver(k_);
+  const long sent = sensor_path_.held_step();
+  arrival_ = !arrived ? Arrival::none : sent == k_ ? Arrival::fresh : Arrival::late;
+  s.y_lost = !arrived;
+  s.y_age = sensor_path_.age(k_);
+  if (arrival_ == Arrival::fresh) return;
+  if (sent >= 0) {
+    for (int i = 0; i < ny; ++i) s.y[i] = sensor_path_.held()[i];
+  } else {  // nothing yet: what the controller was told, the document's x0
+    plant_->output(config_.plant.x0.data(), s.y.data());
+  }
+  if (arrival_ != Arrival::late || filter_) return;
+  const double* then = &past_priors_[ring(sent) * nx];
+  for (int i = 0; i < nx; ++i) x_late_[i] = then[i];
+  read_measured(x_late_.data());
+  for (long j = sent; j < k_; ++j) {
+    double next[kMaxDim];
+    plant_->f(x_late_.data(), &past_inputs_[ring(j) * nu], next);
+    for (int i = 0; i < nx; ++i) x_late_[i] = next[i];
+  }
+}
+
+// The channel effects active at k on one path, drawn in the order of the attacks: lost if any
+// loses the packet, their delays added.
+ChannelDraw Session::draw(Channel path) {
+  ChannelDraw d;
+  for (Attack& a : attacks_) {
+    if (a.config().channel != path || !channel_effect(a.config().profile) || !a.active(k_))
+      continue;
+    const ChannelDraw one = a.draw(k_);
+    d.lost = d.lost || one.lost;
+    d.delay = std::min(kMaxChannelDelay, d.delay + one.delay);
+  }
+  return d;
+}
+
 // r_k = |y_k - ref[k]|, then CUSUM.
+// A measurement is judged once, when it arrives, against the reference of the step it was taken
+// at; without one the statistics hold. The watching detectors' residuals follow the loop step by
+// step, so they take fresh measurements only.
 void Session::detect() {
   Sample& s = sample_;
-  if (k_ == 0) {
+  s.delta = config_.detector.delta;
+  s.threshold = config_.detector.threshold;
+  if (arrival_ == Arrival::none) {
+    s.ref = k_ == 0 ? s.y : Eigen::Map<const Eigen::VectorXd>(refs_.get(k_), plant_->ny());
+    s.residual = 0.0;
+    s.cusum = primary_.statistic();
+    s.alarm = false;
+    for (DetectorReading& d : s.detectors) d.alarm = false;
+    return;
+  }
+  const long at = sensor_path_.held_step();
+  if (at == 0) {
     s.ref = s.y;
     s.residual = 0.0;
   } else {
-    s.ref = Eigen::Map<const Eigen::VectorXd>(refs_.get(k_), plant_->ny());
+    s.ref = Eigen::Map<const Eigen::VectorXd>(refs_.get(at), plant_->ny());
     s.residual = (s.y - s.ref).norm();
   }
   const Statistic::Update detection = primary_.update(s.residual);
   s.cusum = detection.statistic;
   s.alarm = detection.alarm;
-  s.delta = config_.detector.delta;
-  s.threshold = config_.detector.threshold;
-  if (!detectors_.empty()) {
+  if (arrival_ == Arrival::late) {
+    for (DetectorReading& d : s.detectors) d.alarm = false;
+  } else if (!detectors_.empty()) {
     Vec x_hat(plant_->nx());
     estimate(x_hat.data());
     plant_->project(x_hat.data());
@@ -317,9 +390,9 @@ void Session::filter() {
   if (k_ == 0) {
     Vec x(plant_->nx());
     for (int i = 0; i < plant_->nx(); ++i) x[i] = config_.plant.x0[i];
-    read_measured(x.data());
+    if (arrival_ == Arrival::fresh) read_measured(x.data());
     filter_->start(x);
-  } else {
+  } else if (arrival_ == Arrival::fresh) {  // a late or missing one: the prediction alone
     filter_->correct(sample_.y);
   }
 }
@@ -332,8 +405,12 @@ void Session::estimate(double* x) const {
     for (int i = 0; i < plant_->nx(); ++i) x[i] = filter_->estimate()[i];
     return;
   }
+  if (arrival_ == Arrival::late) {
+    for (int i = 0; i < plant_->nx(); ++i) x[i] = x_late_[i];
+    return;
+  }
   for (int i = 0; i < plant_->nx(); ++i) x[i] = k_ == 0 ? config_.plant.x0[i] : nmpc_.x(1)[i];
-  read_measured(x);
+  if (arrival_ == Arrival::fresh) read_measured(x);
 }
 
 // The states that outputs measure, from y_k (a computed output determines no one state).
@@ -376,7 +453,7 @@ void Session::respond() {
   }
   const bool alarm = trigger_alarm();
   if (!responding_ && alarm && r.mode == ResponseConfig::Mode::model) engage_response();
-  if (responding_ && r.auto_release && !alarm) {
+  if (responding_ && r.auto_release && !alarm && arrival_ == Arrival::fresh) {
     const double tolerance = r.tolerance.value_or(config_.detector.delta);
     double y_model[kMaxDim];
     plant_->output(x_model_.data(), y_model);
@@ -448,27 +525,45 @@ void Session::actuate(double* xn, bool external) {
   const ControllerConfig& cc = nmpc_.config();
   s.u = Eigen::Map<const Eigen::VectorXd>(nmpc_.u(0), nu);
   for (int c = 0; c < nu; ++c) clean_u_[c].push_back(s.u[c]);
+  std::copy_n(s.u.data(), nu,
+              &past_inputs_[static_cast<std::size_t>(k_ % (kMaxChannelDelay + 1)) * nu]);
   for (Detector& d : detectors_) d.commanded(s.u);
   if (filter_) filter_->predict(s.u.data());
   double model_next[kMaxDim];
   plant_->f(x_model_.data(), s.u.data(), model_next);
   for (int i = 0; i < plant_->nx(); ++i) x_model_[i] = model_next[i];
+  double delivered[kMaxDim];
+  deliver_input(delivered);
   s.actuator_attack = Vec::Zero(nu);
   for (const Attack& a : attacks_) {
     const auto& c = a.config();
     if (c.channel == Channel::actuator && a.active(k_))
-      s.actuator_attack[c.index] += a.value(k_, s.u[c.index], clean_u_[c.index], history_k0_);
+      s.actuator_attack[c.index] += a.value(k_, delivered[c.index], clean_u_[c.index], history_k0_);
   }
   s.u_applied.resize(nu);
   for (int c = 0; c < nu; ++c)
     s.u_applied[c] =
-        std::clamp(s.u[c] + s.actuator_attack[c], cc.u_bounds[c].lo, cc.u_bounds[c].hi);
+        std::clamp(delivered[c] + s.actuator_attack[c], cc.u_bounds[c].lo, cc.u_bounds[c].hi);
   s.setpoint = cc.setpoint;
   if (external) {
     std::copy_n(s.x.data(), plant_->nx(), xn);
   } else {
     plant_->true_step(x_.data(), s.u_applied.data(), xn);
   }
+}
+
+// The command u_k goes through the actuator path: the actuator applies the newest arrived, holds
+// the one it has when none did, and before any applies 0 within its bounds.
+void Session::deliver_input(double* u) {
+  Sample& s = sample_;
+  const int nu = plant_->nu();
+  actuator_path_.send(k_, s.u.data(), draw(Channel::actuator));
+  s.u_lost = !actuator_path_.deliver(k_);
+  s.u_age = actuator_path_.age(k_);
+  const std::vector<Interval>& bounds = nmpc_.config().u_bounds;
+  for (int c = 0; c < nu; ++c)
+    u[c] = actuator_path_.held_step() >= 0 ? actuator_path_.held()[c]
+                                           : std::clamp(0.0, bounds[c].lo, bounds[c].hi);
 }
 
 // Drops the oldest half at a time, so that the cost per step stays constant.

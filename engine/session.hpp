@@ -12,6 +12,7 @@
 #include <vector>
 
 #include "engine/attack.hpp"
+#include "engine/channel.hpp"
 #include "engine/checkpoint.hpp"
 #include "engine/config.hpp"
 #include "engine/controller.hpp"
@@ -114,6 +115,9 @@ class Session {
   void finish_step(const double* next_x);
   void apply_events(double t);
   void measure(double t, const Received* received);
+  void receive();
+  ChannelDraw draw(Channel path);
+  void deliver_input(double* u);
   void filter();
   void detect();
   void estimate(double* x) const;
@@ -133,6 +137,8 @@ class Session {
   void save_attacks(ByteWriter& w) const;
   void restore_attacks(ByteReader& r);
   void restore_history(std::span<const double> history);
+  void save_channels(ByteWriter& w) const;
+  void restore_channels(ByteReader& r);
 
   RunConfig config_;
   Clock clock_;
@@ -155,6 +161,13 @@ class Session {
   Vec x_model_;
   bool responding_ = false;
   long calm_steps_ = 0;  // consecutive steps with |y - x_model| within the release tolerance
+  // The channels (engine/channel.hpp) and what a late measurement is judged and propagated
+  // with: per step of the last kMaxChannelDelay + 1, the open-loop estimate before the
+  // measurement (the prior) and the commanded input.
+  ChannelPath sensor_path_, actuator_path_;
+  enum class Arrival { fresh, late, none } arrival_ = Arrival::fresh;  // this step's measurement
+  std::vector<double> past_priors_, past_inputs_;                      // rings, nx and nu a step
+  Vec x_late_;  // open loop: the estimate of x_k from a late measurement
   Sample sample_;
 };
 

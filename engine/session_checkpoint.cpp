@@ -13,7 +13,7 @@ namespace tubeguard::engine {
 namespace {
 
 constexpr const char* kMagic = "TGSN";
-constexpr std::uint32_t kVersion = 1;
+constexpr std::uint32_t kVersion = 2;  // 2: the channels
 
 enum : std::uint8_t { kUnset = 0, kNumber = 1, kFlag = 2, kVector = 3 };
 
@@ -194,12 +194,15 @@ void Session::save_attacks(ByteWriter& w) const {
     w.flag(c.end.has_value());
     w.f64(c.end.value_or(0.0));
     save_profile(w, c.profile);
+    a.save_draws(w);
   }
 }
 
 void Session::restore_attacks(ByteReader& r) {
   const std::size_t n = r.length(SIZE_MAX, 26);  // the smallest attack takes 26 bytes
   std::vector<AttackConfig> attacks(n);
+  std::vector<Attack> made;
+  made.reserve(n);
   for (AttackConfig& c : attacks) {
     const std::uint8_t channel = r.u8();
     if (channel > 1) r.fail("an attack's channel is " + std::to_string(channel));
@@ -211,10 +214,25 @@ void Session::restore_attacks(ByteReader& r) {
     const double end = attack_time(r);
     if (ends) c.end = end;
     c.profile = restore_profile(r);
+    made.emplace_back(c, config_.plant.dt, channel_seed(config_.noise.seed, made.size()));
+    made.back().restore_draws(r);
   }
-  config_.attacks = attacks;
-  attacks_.clear();
-  for (AttackConfig& c : attacks) attacks_.emplace_back(std::move(c), config_.plant.dt);
+  config_.attacks = std::move(attacks);
+  attacks_ = std::move(made);
+}
+
+void Session::save_channels(ByteWriter& w) const {
+  sensor_path_.save(w);
+  actuator_path_.save(w);
+  w.doubles(past_priors_);
+  w.doubles(past_inputs_);
+}
+
+void Session::restore_channels(ByteReader& r) {
+  sensor_path_.restore(r, k_);
+  actuator_path_.restore(r, k_);
+  r.doubles_into(past_priors_.data(), past_priors_.size());
+  r.doubles_into(past_inputs_.data(), past_inputs_.size());
 }
 
 std::vector<unsigned char> Session::save() const {
@@ -234,6 +252,7 @@ std::vector<unsigned char> Session::save() const {
   for (const Detector& d : detectors_) d.save(w);
   noise_.save(w);
   nmpc_.save(w);
+  save_channels(w);
   if (filter_) filter_->save(w);  // only sessions with one: the format of the others is as it was
   return w.seal();
 }
@@ -263,6 +282,7 @@ void Session::restore(std::span<const unsigned char> checkpoint, std::span<const
   for (Detector& d : detectors_) d.restore(r);
   noise_.restore(r);
   nmpc_.restore(r);
+  restore_channels(r);
   if (filter_) filter_->restore(r);
   r.finish();
   if (history.size() != static_cast<std::size_t>(k_ - history_k0_) * history_width())
