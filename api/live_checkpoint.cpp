@@ -11,7 +11,7 @@ using nlohmann::json;
 namespace {
 
 constexpr const char* kMagic = "TGLV";
-constexpr std::uint32_t kVersion = 1;
+constexpr std::uint32_t kVersion = 2;  // 2: the result counts the channels' steps
 constexpr const char* kWhat = "session checkpoint";
 
 constexpr long kMaxStep = 1L << 50;

@@ -83,6 +83,12 @@ void ResultBuilder::add(const engine::Sample& s) {
   }
   add_response(s);
   add_detectors(s);
+  if (!s.missed) {
+    sensor_lost_ += s.y_lost ? 1 : 0;
+    sensor_late_ += !s.y_lost && s.y_age > 0 ? 1 : 0;
+  }
+  actuator_lost_ += s.u_lost ? 1 : 0;
+  actuator_late_ += !s.u_lost && s.u_age > 0 ? 1 : 0;
   for (int i = 0; i < static_cast<int>(max_level_.size()); ++i) {
     max_level_[i] = std::max(max_level_[i], s.x[i]);
     if (!overflow_ && s.x[i] > limit_[i]) overflow_ = Overflow{s.t, s.k, i, s.x[i]};
@@ -316,6 +322,12 @@ json ResultBuilder::document(const RunOutcome& o, json expect) const {
         {"episodes", response_episodes_},
         {"first", first_response_ ? json(*first_response_)
                                   : json(nullptr)}};  // absent without watching detectors
+  const bool channels =
+      std::any_of(scenario_.run.attacks.begin(), scenario_.run.attacks.end(),
+                  [](const engine::AttackConfig& a) { return engine::channel_effect(a.profile); });
+  if (channels || sensor_lost_ + sensor_late_ + actuator_lost_ + actuator_late_ > 0)
+    r["channel"] = {{"sensor", {{"lost", sensor_lost_}, {"late", sensor_late_}}},
+                    {"actuator", {{"lost", actuator_lost_}, {"late", actuator_late_}}}};
   r["expect"] = std::move(expect);
   r["ok"] = o.ok;
   if (o.failure) r["failure"] = *o.failure;
@@ -403,6 +415,7 @@ void ResultBuilder::save(engine::ByteWriter& w) const {
   w.i64(response_episodes_);
   w.flag(last_response_);
   save_optional(w, first_response_);
+  for (long v : {sensor_lost_, sensor_late_, actuator_lost_, actuator_late_}) w.i64(v);
 }
 
 void ResultBuilder::restore(engine::ByteReader& r) {
@@ -441,6 +454,8 @@ void ResultBuilder::restore(engine::ByteReader& r) {
   response_episodes_ = r.i64();
   last_response_ = r.flag();
   first_response_ = restore_optional(r);
+  for (long* v : {&sensor_lost_, &sensor_late_, &actuator_lost_, &actuator_late_})
+    *v = r.bounded(0, steps_, "a channel's steps");
   solve_ms_.clear();
 }
 

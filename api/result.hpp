@@ -152,6 +152,8 @@ class ResultBuilder {
   // The response: steps run from the model, how many times it engaged, and when first.
   long response_steps_ = 0, response_episodes_ = 0;
   bool last_response_ = false;
+  // The channels' steps: without a packet, and with a late one (sensor, then actuator path).
+  long sensor_lost_ = 0, sensor_late_ = 0, actuator_lost_ = 0, actuator_late_ = 0;
   std::optional<double> first_response_;
 };
 

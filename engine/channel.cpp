@@ -24,7 +24,8 @@ bool ChannelPath::deliver(long k) {
     held_ = newest->values;
   }
   // What arrived is taken or too old to matter; so is anything in flight older than the held.
-  std::erase_if(in_flight_, [&](const Packet& p) { return p.arrives <= k || p.sent <= held_step_; });
+  std::erase_if(in_flight_,
+                [&](const Packet& p) { return p.arrives <= k || p.sent <= held_step_; });
   return arrived;
 }
 

@@ -284,7 +284,8 @@ TEST(Channel, ACheckpointTakesThePacketsInFlightAndTheDraws) {
     Session restored(c);
     restored.restore(saved[i].second, histories[i]);
     for (long k = saved[i].first; k < 150; ++k) {
-      if (k == 60) restored.add_attack(attack(Channel::sensor, 0, restored.t(), Dos{}, restored.t() + 1.0));
+      if (k == 60)
+        restored.add_attack(attack(Channel::sensor, 0, restored.t(), Dos{}, restored.t() + 1.0));
       const Sample& a = restored.step();
       const Sample& b = samples[static_cast<std::size_t>(k)];
       for (const SampleField& f : sample_fields)
