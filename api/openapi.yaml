@@ -484,16 +484,16 @@ paths:
                 type: string
                 description: |
                   A header row, then one row per sample. For the coupled tanks the columns are
-                  t,x1,x2,y1,y2,u,u_applied,ref1,ref2,residual,cusum,alarm,slack,ya1,ya2,ua,solver_status,iterations,attacks,tube,radius,delta,threshold,setpoint1,setpoint2,response,missed
+                  t,x1,x2,y1,y2,u,u_applied,ref1,ref2,residual,cusum,alarm,slack,ya1,ya2,ua,solver_status,iterations,attacks,tube,radius,delta,threshold,setpoint1,setpoint2,response,missed,y_age,y_lost,u_age,u_lost
                   (alarm, tube and response are 0 or 1; solver_status as in `Sample`), then
                   NAME_stat, NAME_level and NAME_alarm for each watching detector: the same
                   bytes as `tubeguard run --samples` (CONTRACT.md, "The samples CSV"). Other
                   plants have their own x, y, u, u_applied, ref, ya, ua and setpoint columns (a
                   single input is `u`, several are `u1`, `u2`, ...); for the quadruple tank
-                  t,x1,x2,x3,x4,y1,y2,u1,u2,u_applied1,u_applied2,ref1,ref2,residual,cusum,alarm,slack,ya1,ya2,ua1,ua2,solver_status,iterations,attacks,tube,radius,delta,threshold,setpoint1,setpoint2,response,missed
+                  t,x1,x2,x3,x4,y1,y2,u1,u2,u_applied1,u_applied2,ref1,ref2,residual,cusum,alarm,slack,ya1,ya2,ua1,ua2,solver_status,iterations,attacks,tube,radius,delta,threshold,setpoint1,setpoint2,response,missed,y_age,y_lost,u_age,u_lost
               example: |
-                t,x1,x2,y1,y2,u,u_applied,ref1,ref2,residual,cusum,alarm,slack,ya1,ya2,ua,solver_status,iterations,attacks,tube,radius,delta,threshold,setpoint1,setpoint2,response,missed
-                0,0,0,-0.0003031454909542271,0.0016597941759385138,0.9999984765706001,0.9999984765706001,-0.0003031454909542271,0.0016597941759385138,0,0,0,0,0,0,0,solved,10,0,1,0.01,0.01,0.1,0.8,0.8,0,0
+                t,x1,x2,y1,y2,u,u_applied,ref1,ref2,residual,cusum,alarm,slack,ya1,ya2,ua,solver_status,iterations,attacks,tube,radius,delta,threshold,setpoint1,setpoint2,response,missed,y_age,y_lost,u_age,u_lost
+                0,0,0,-0.0003031454909542271,0.0016597941759385138,0.9999984765706001,0.9999984765706001,-0.0003031454909542271,0.0016597941759385138,0,0,0,0,0,0,0,solved,10,0,1,0.01,0.01,0.1,0.8,0.8,0,0,0,0,0,0
         '401':
           $ref: '#/components/responses/Unauthorized'
         '404':
@@ -2663,7 +2663,9 @@ components:
       type: object
       required: [channel, start, profile]
       additionalProperties: false
-      description: active for start <= t < end; several attacks on one channel add up
+      description: |
+        active for start <= t < end; several value attacks on one component add up; a channel
+        effect (loss, gilbert_elliott, delay, dos) acts on the path's packets, every component
       properties:
         channel:
           type: string
@@ -2682,7 +2684,9 @@ components:
         profile:
           $ref: '#/components/schemas/Profile'
     Profile:
-      description: the injected signal as a function of tau = t - start
+      description: |
+        the injected signal as a function of tau = t - start, or a channel effect on the path's
+        packets (loss, gilbert_elliott, delay, dos), which injects nothing
       oneOf:
         - $ref: '#/components/schemas/BiasProfile'
         - $ref: '#/components/schemas/RampProfile'
@@ -2690,6 +2694,10 @@ components:
         - $ref: '#/components/schemas/ScaleProfile'
         - $ref: '#/components/schemas/ReplayProfile'
         - $ref: '#/components/schemas/SeriesProfile'
+        - $ref: '#/components/schemas/LossProfile'
+        - $ref: '#/components/schemas/GilbertElliottProfile'
+        - $ref: '#/components/schemas/DelayProfile'
+        - $ref: '#/components/schemas/DosProfile'
       discriminator:
         propertyName: type
         mapping:
@@ -2699,6 +2707,10 @@ components:
           scale: '#/components/schemas/ScaleProfile'
           replay: '#/components/schemas/ReplayProfile'
           series: '#/components/schemas/SeriesProfile'
+          loss: '#/components/schemas/LossProfile'
+          gilbert_elliott: '#/components/schemas/GilbertElliottProfile'
+          delay: '#/components/schemas/DelayProfile'
+          dos: '#/components/schemas/DosProfile'
     BiasProfile:
       type: object
       required: [type, value]
@@ -2789,6 +2801,79 @@ components:
           type: boolean
           default: true
           description: after the list, hold the last value (true) or inject zero
+    Probability:
+      type: number
+      minimum: 0
+      maximum: 1
+    LossProfile:
+      type: object
+      required: [type, probability]
+      additionalProperties: false
+      description: each packet of the path is lost independently (Bernoulli)
+      properties:
+        type:
+          type: string
+          enum: [loss]
+        probability:
+          $ref: '#/components/schemas/Probability'
+    GilbertElliottProfile:
+      type: object
+      required: [type, p_good_bad, p_bad_good]
+      additionalProperties: false
+      description: |
+        a two-state Markov chain, good at the attack's first step and stepped once before each
+        packet; the packet is lost with the probability of the state it is in
+      properties:
+        type:
+          type: string
+          enum: [gilbert_elliott]
+        p_good_bad:
+          allOf:
+            - $ref: '#/components/schemas/Probability'
+          description: the probability of going from good to bad at a step
+        p_bad_good:
+          allOf:
+            - $ref: '#/components/schemas/Probability'
+          description: the probability of going from bad to good at a step
+        loss_good:
+          allOf:
+            - $ref: '#/components/schemas/Probability'
+          default: 0
+          description: the loss probability in the good state
+        loss_bad:
+          allOf:
+            - $ref: '#/components/schemas/Probability'
+          default: 1
+          description: the loss probability in the bad state
+    DelayProfile:
+      type: object
+      required: [type, steps]
+      additionalProperties: false
+      description: |
+        each packet arrives `steps` steps late, or, with max_steps, a number of steps drawn
+        uniformly from steps to max_steps; several delays on one path add, capped at 100
+      properties:
+        type:
+          type: string
+          enum: [delay]
+        steps:
+          type: integer
+          minimum: 0
+          maximum: 100
+        max_steps:
+          type: integer
+          minimum: 0
+          maximum: 100
+          description: '>= steps; absent: steps (a constant delay)'
+    DosProfile:
+      type: object
+      required: [type]
+      additionalProperties: false
+      description: denial of service, nothing arrives on the path while it is active
+      properties:
+        type:
+          type: string
+          enum: [dos]
     Parameters:
       type: object
       minProperties: 1
@@ -3155,6 +3240,10 @@ components:
         - setpoint
         - response
         - missed
+        - y_age
+        - y_lost
+        - u_age
+        - u_lost
       additionalProperties: false
       properties:
         k:
@@ -3234,7 +3323,7 @@ components:
           type: integer
         attacks:
           type: integer
-          description: attacks injecting at this step
+          description: attacks active at this step, channel effects included
         tube:
           type: boolean
           description: whether the tube constraint is enabled
@@ -3261,6 +3350,28 @@ components:
           description: >-
             an external plant's step whose measurement did not come by the deadline: x and y are
             the controller's prediction, u the input held; always false for a simulated plant
+        y_age:
+          type: integer
+          minimum: 0
+          description: >-
+            the age in steps of the measurement the controller used: 0 fresh, else k minus the
+            step it was taken at (y and ref are of that step); k + 1 before any arrived
+        y_lost:
+          type: boolean
+          description: >-
+            no new measurement arrived at this step (sensor-path loss, delay or denial of service):
+            y is the last one received, held
+        u_age:
+          type: integer
+          minimum: 0
+          description: >-
+            the age in steps of the command the actuator applied: 0 fresh, else k minus the step
+            the controller sent it at
+        u_lost:
+          type: boolean
+          description: >-
+            no new command arrived at the actuator at this step: it held the last it applied (0
+            clamped to the input bounds before any arrived)
         detectors:
           type: object
           description: the watching detectors' readings by name, present when the scenario has some

@@ -1,4 +1,5 @@
-// The attacks of a scenario: the channel, the component, the window and the profile.
+// The attacks of a scenario: the channel, the component, the window and the profile (a value
+// injected, or a channel effect on the path's packets).
 #include <cmath>
 #include <optional>
 
@@ -72,17 +73,62 @@ eng::Profile parse_series(const json& v, const std::string& path, double /*start
   return s;
 }
 
+// A probability, in [0, 1].
+double probability(const json& v, const std::string& path) {
+  const double p = number(v, path);
+  if (!(p >= 0.0 && p <= 1.0)) fail(path, "must be in [0, 1]");
+  return p;
+}
+
+// Channel effects: they act on the path's packets, not on a value (engine/channel.hpp).
+eng::Profile parse_loss(const json& v, const std::string& path, double /*start*/) {
+  object(v, path, {"type", "probability"});
+  return eng::Loss{probability(required(v, path, "probability"), join(path, "probability"))};
+}
+
+eng::Profile parse_gilbert_elliott(const json& v, const std::string& path, double /*start*/) {
+  object(v, path, {"type", "p_good_bad", "p_bad_good", "loss_good", "loss_bad"});
+  eng::GilbertElliott g{probability(required(v, path, "p_good_bad"), join(path, "p_good_bad")),
+                        probability(required(v, path, "p_bad_good"), join(path, "p_bad_good"))};
+  if (const json* l = field(v, "loss_good")) g.loss_good = probability(*l, join(path, "loss_good"));
+  if (const json* l = field(v, "loss_bad")) g.loss_bad = probability(*l, join(path, "loss_bad"));
+  return g;
+}
+
+eng::Profile parse_delay(const json& v, const std::string& path, double /*start*/) {
+  object(v, path, {"type", "steps", "max_steps"});
+  eng::Delay d{};
+  d.steps = static_cast<int>(
+      integer(required(v, path, "steps"), join(path, "steps"), 0, eng::kMaxChannelDelay));
+  d.max_steps = d.steps;
+  if (const json* m = field(v, "max_steps")) {
+    const std::string mp = join(path, "max_steps");
+    d.max_steps = static_cast<int>(integer(*m, mp, 0, eng::kMaxChannelDelay));
+    if (d.max_steps < d.steps) fail(mp, "must be >= steps (" + std::to_string(d.steps) + ")");
+  }
+  return d;
+}
+
+eng::Profile parse_dos(const json& v, const std::string& path, double /*start*/) {
+  object(v, path, {"type"});
+  return eng::Dos{};
+}
+
 eng::Profile parse_profile(const json& v, const std::string& path, double start) {
   if (!v.is_object()) fail(path, std::string("must be an object, not ") + type_name(v));
   const std::string type = string(required(v, path, "type"), join(path, "type"));
   using Parse = eng::Profile (*)(const json&, const std::string&, double);
   static constexpr std::pair<const char*, Parse> kTypes[] = {
-      {"bias", parse_bias},   {"ramp", parse_ramp},     {"sine", parse_sine},
-      {"scale", parse_scale}, {"replay", parse_replay}, {"series", parse_series}};
+      {"bias", parse_bias},     {"ramp", parse_ramp},
+      {"sine", parse_sine},     {"scale", parse_scale},
+      {"replay", parse_replay}, {"series", parse_series},
+      {"loss", parse_loss},     {"gilbert_elliott", parse_gilbert_elliott},
+      {"delay", parse_delay},   {"dos", parse_dos}};
   for (const auto& [name, parse] : kTypes)
     if (type == name) return parse(v, path, start);
-  fail(join(path, "type"),
-       "must be one of bias, ramp, sine, scale, replay, series, not " + in_quotes(type));
+  std::string names;
+  for (const auto& row : kTypes) names += std::string(names.empty() ? "" : ", ") + row.first;
+  fail(join(path, "type"), "must be one of " + names + ", not " + in_quotes(type));
 }
 
 }  // namespace

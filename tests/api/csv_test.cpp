@@ -125,7 +125,7 @@ TEST(CsvHeader, StatesOutputsAndInputsEachHaveTheirOwnCount) {
   EXPECT_EQ(csv_header({4, 2, 2}),
             "t,x1,x2,x3,x4,y1,y2,u1,u2,u_applied1,u_applied2,ref1,ref2,residual,cusum,alarm,slack,"
             "ya1,ya2,ua1,ua2,solver_status,iterations,attacks,tube,radius,delta,threshold,"
-            "setpoint1,setpoint2,response,missed\n");
+            "setpoint1,setpoint2,response,missed,y_age,y_lost,u_age,u_lost\n");
 }
 
 std::string Trimmed(const std::string& line) {

@@ -137,6 +137,60 @@ TEST(LiveLimits, DocumentWithMoreSeriesValuesThanAllowedIsRefused) {
   EXPECT_EQ(e.path(), "attacks");
 }
 
+TEST(LiveCommands, ChannelEffectIsAddedByAnAttackCommand) {
+  auto live = Live(Doc());
+  live->step();
+  const json answer = live->command({{"cmd", "attack"},
+                                     {"channel", "sensor"},
+                                     {"profile", {{"type", "dos"}}},
+                                     {"duration", 0.15}});
+  EXPECT_EQ(answer["id"], 0);
+  EXPECT_EQ(answer["k"], 1) << "expected the attack to take effect from the next step";
+  EXPECT_EQ(answer["start"], 0.1);
+  EXPECT_NEAR(answer["end"].get<double>(), 0.25, 1e-12);
+  const json loss = live->command({{"cmd", "attack"},
+                                   {"channel", "actuator"},
+                                   {"profile", {{"type", "loss"}, {"probability", 0.5}}}});
+  EXPECT_EQ(loss["id"], 1);
+  EXPECT_TRUE(loss["end"].is_null()) << "expected no duration to mean to the end";
+  const json ge = live->command(
+      {{"cmd", "attack"},
+       {"channel", "sensor"},
+       {"profile", {{"type", "gilbert_elliott"}, {"p_good_bad", 0.1}, {"p_bad_good", 0.5}}}});
+  EXPECT_EQ(ge["id"], 2);
+  const json delay =
+      live->command({{"cmd", "attack"},
+                     {"channel", "sensor"},
+                     {"profile", {{"type", "delay"}, {"steps", 2}, {"max_steps", 4}}}});
+  EXPECT_EQ(delay["id"], 3);
+  EXPECT_EQ(live->describe()["attacks"], 4);
+  ASSERT_EQ(live->commands().size(), 4u);
+  EXPECT_EQ(live->commands()[0]["command"]["profile"], json({{"type", "dos"}}))
+      << "expected the command to be logged as sent";
+  for (int i = 0; i < 3; ++i) live->step();
+  const json samples = live->samples_json(1, 4, 1)["samples"];
+  ASSERT_EQ(samples.size(), 3u);
+  EXPECT_EQ(samples[0]["attacks"], 4) << "expected every channel effect to count as an attack";
+  EXPECT_EQ(samples[2]["attacks"], 3) << "expected the denial of service to end after 0.15 s";
+}
+
+TEST(LiveCommands, InvalidChannelEffectIsAFieldErrorAndIsNotLogged) {
+  auto live = Live(Doc());
+  const auto path_of = [&](const json& profile) {
+    return ErrorOf<ScenarioError>([&] {
+             live->command({{"cmd", "attack"}, {"channel", "sensor"}, {"profile", profile}});
+           })
+        .path();
+  };
+  EXPECT_EQ(path_of({{"type", "loss"}, {"probability", 1.5}}), "profile.probability");
+  EXPECT_EQ(path_of({{"type", "gilbert_elliott"}, {"p_good_bad", 0.1}}), "profile.p_bad_good");
+  EXPECT_EQ(path_of({{"type", "delay"}, {"steps", 101}}), "profile.steps");
+  EXPECT_EQ(path_of({{"type", "delay"}, {"steps", 3}, {"max_steps", 2}}), "profile.max_steps");
+  EXPECT_EQ(path_of({{"type", "dos"}, {"steps", 1}}), "profile.steps");
+  EXPECT_TRUE(live->commands().empty());
+  EXPECT_EQ(live->describe()["attacks"], 0);
+}
+
 TEST(LiveCommands, NumbersOutsideTheirRangeAreFieldErrors) {
   auto live = Live(Doc());
   EXPECT_EQ(ErrorOf<ScenarioError>([&] {
@@ -316,7 +370,7 @@ TEST(LiveQuadrupleTank, CommandsAreSizedByOutputsAndInputs) {
   EXPECT_EQ(csv.substr(0, csv.find('\n')),
             "t,x1,x2,x3,x4,y1,y2,u1,u2,u_applied1,u_applied2,ref1,ref2,residual,cusum,alarm,slack,"
             "ya1,ya2,ua1,ua2,solver_status,iterations,attacks,tube,radius,delta,threshold,"
-            "setpoint1,setpoint2,response,missed");
+            "setpoint1,setpoint2,response,missed,y_age,y_lost,u_age,u_lost");
   const Trace tr = live->trace(0, 100);
   EXPECT_EQ(tr.dims(), (engine::Dims{4, 2, 2}));
   ASSERT_EQ(tr.ya.size(), 2u);

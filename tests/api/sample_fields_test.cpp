@@ -160,7 +160,8 @@ TEST(SampleFields, CsvRowWritesEveryCsvValueUnderItsColumn) {
 }
 
 // The CSV columns that no plot reads.
-const std::set<std::string_view> kNotInATrace = {"solver_status", "iterations", "missed"};
+const std::set<std::string_view> kNotInATrace = {"solver_status", "iterations", "missed", "y_age",
+                                                 "y_lost",        "u_age",      "u_lost"};
 
 TEST(SampleFields, CsvReadBackAsATraceGivesEveryKeptValue) {
   for (bool flag : {false, true}) {

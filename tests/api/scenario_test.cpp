@@ -415,7 +415,9 @@ std::vector<InvalidCase> AttackCases() {
       {"MissingProfileTypeIsRequired", Erase(p + "/type"), "attacks[0].profile.type",
        "is required"},
       {"UnknownProfileTypeIsRejected", Set(p + "/type", R"("step")"), "attacks[0].profile.type",
-       "must be one of bias, ramp, sine, scale, replay, series, not \"step\""},
+       "must be one of bias, ramp, sine, scale, replay, series, loss, gilbert_elliott, delay, dos, "
+       "not "
+       "\"step\""},
       {"RampWithoutSlopeIsRejected", Erase(p + "/slope"), "attacks[0].profile.slope",
        "is required"},
       {"RampLimitWithTheOppositeSignIsRejected", Set(p + "/limit", "0.3"),
@@ -485,6 +487,73 @@ std::vector<InvalidCase> AttackCases() {
        "attacks[0].profile.record_start", "must be <= 1e9"},
       {"LongProfileTypeIsEchoedCutShort", Set(p + "/type", "\"" + std::string(100, 'x') + "\""),
        "attacks[0].profile.type", "not \"" + std::string(64, 'x') + "\u2026\""},
+      // Channel effects.
+      {"LossWithoutProbabilityIsRejected", Set(p, R"({"type": "loss"})"),
+       "attacks[0].profile.probability", "is required"},
+      {"LossProbabilityAboveOneIsRejected", Set(p, R"({"type": "loss", "probability": 1.5})"),
+       "attacks[0].profile.probability", "must be in [0, 1]"},
+      {"NegativeLossProbabilityIsRejected", Set(p, R"({"type": "loss", "probability": -0.1})"),
+       "attacks[0].profile.probability", "must be in [0, 1]"},
+      {"LossProbabilityThatIsAStringIsRejected",
+       Set(p, R"({"type": "loss", "probability": "0.1"})"), "attacks[0].profile.probability",
+       "must be a number, not a string"},
+      {"UnknownLossKeyIsNamedByPath", Set(p, R"({"type": "loss", "probability": 0.1, "p": 1})"),
+       "attacks[0].profile.p", "unknown key"},
+      {"GilbertElliottWithoutPGoodBadIsRejected",
+       Set(p, R"({"type": "gilbert_elliott", "p_bad_good": 0.5})"), "attacks[0].profile.p_good_bad",
+       "is required"},
+      {"GilbertElliottWithoutPBadGoodIsRejected",
+       Set(p, R"({"type": "gilbert_elliott", "p_good_bad": 0.5})"), "attacks[0].profile.p_bad_good",
+       "is required"},
+      {"GilbertElliottPGoodBadAboveOneIsRejected",
+       Set(p, R"({"type": "gilbert_elliott", "p_good_bad": 2, "p_bad_good": 0.5})"),
+       "attacks[0].profile.p_good_bad", "must be in [0, 1]"},
+      {"NegativeGilbertElliottPBadGoodIsRejected",
+       Set(p, R"({"type": "gilbert_elliott", "p_good_bad": 0.1, "p_bad_good": -1})"),
+       "attacks[0].profile.p_bad_good", "must be in [0, 1]"},
+      {"GilbertElliottLossGoodAboveOneIsRejected",
+       Set(p, R"({"type": "gilbert_elliott", "p_good_bad": 0.1, "p_bad_good": 0.5,
+                  "loss_good": 1.01})"),
+       "attacks[0].profile.loss_good", "must be in [0, 1]"},
+      {"GilbertElliottLossBadThatIsNullIsRejected",
+       Set(p, R"({"type": "gilbert_elliott", "p_good_bad": 0.1, "p_bad_good": 0.5,
+                  "loss_bad": null})"),
+       "attacks[0].profile.loss_bad", "must be a number, not null"},
+      {"UnknownGilbertElliottKeyIsNamedByPath",
+       Set(p, R"({"type": "gilbert_elliott", "p_good_bad": 0.1, "p_bad_good": 0.5,
+                  "probability": 0.1})"),
+       "attacks[0].profile.probability", "unknown key"},
+      {"DelayWithoutStepsIsRejected", Set(p, R"({"type": "delay", "max_steps": 3})"),
+       "attacks[0].profile.steps", "is required"},
+      {"NegativeDelayIsRejected", Set(p, R"({"type": "delay", "steps": -1})"),
+       "attacks[0].profile.steps", "must be between 0 and 100"},
+      {"DelayAbove100StepsIsRejected", Set(p, R"({"type": "delay", "steps": 101})"),
+       "attacks[0].profile.steps", "must be between 0 and 100"},
+      {"FractionalDelayIsRejected", Set(p, R"({"type": "delay", "steps": 2.5})"),
+       "attacks[0].profile.steps", "must be an integer"},
+      {"DelayInSecondsAsAStringIsRejected", Set(p, R"({"type": "delay", "steps": "5"})"),
+       "attacks[0].profile.steps", "must be a number, not a string"},
+      {"DelayMaxStepsBelowStepsIsRejected",
+       Set(p, R"({"type": "delay", "steps": 5, "max_steps": 4})"), "attacks[0].profile.max_steps",
+       "must be >= steps (5)"},
+      {"DelayMaxStepsAbove100IsRejected",
+       Set(p, R"({"type": "delay", "steps": 5, "max_steps": 1000})"),
+       "attacks[0].profile.max_steps", "must be between 0 and 100"},
+      {"FractionalDelayMaxStepsIsRejected",
+       Set(p, R"({"type": "delay", "steps": 1, "max_steps": 2.5})"), "attacks[0].profile.max_steps",
+       "must be an integer"},
+      {"UnknownDelayKeyIsNamedByPath", Set(p, R"({"type": "delay", "steps": 1, "seconds": 1})"),
+       "attacks[0].profile.seconds", "unknown key"},
+      {"DosWithAnyOtherKeyIsRejected", Set(p, R"({"type": "dos", "probability": 1})"),
+       "attacks[0].profile.probability", "unknown key"},
+      {"ChannelEffectOnASecondAttackIsNamedByItsIndex",
+       Set("/attacks/1", R"({"channel": "actuator", "start": 1,
+                             "profile": {"type": "loss", "probability": 7}})"),
+       "attacks[1].profile.probability", "must be in [0, 1]"},
+      {"ChannelEffectIndexIsStillBounded",
+       Set("/attacks/0", R"({"channel": "sensor", "index": 2, "start": 1,
+                             "profile": {"type": "dos"}})"),
+       "attacks[0].index", "must be between 0 and 1"},
   };
 }
 
@@ -1195,6 +1264,64 @@ TEST(ScenarioParse, EveryProfileTypeParsesWithItsFields) {
   EXPECT_EQ(std::get<eng::Series>(a[6].profile).values, (std::vector<double>{0.1, 0.2}));
   EXPECT_TRUE(std::get<eng::Series>(a[6].profile).hold) << "expected hold to default to true";
   EXPECT_FALSE(std::get<eng::Series>(a[7].profile).hold);
+  for (const auto& attack : a)
+    EXPECT_FALSE(eng::channel_effect(attack.profile)) << "expected a value, not a channel effect";
+}
+
+TEST(ScenarioParse, EveryChannelEffectParsesWithItsFieldsAndDefaults) {
+  json doc = Minimal();
+  doc["attacks"] = json::parse(R"([
+    {"channel": "sensor", "start": 0, "profile": {"type": "loss", "probability": 0.1}},
+    {"channel": "sensor", "start": 0, "profile": {"type": "loss", "probability": 0}},
+    {"channel": "actuator", "start": 0, "profile": {"type": "loss", "probability": 1}},
+    {"channel": "sensor", "start": 2,
+     "profile": {"type": "gilbert_elliott", "p_good_bad": 0.05, "p_bad_good": 0.4}},
+    {"channel": "actuator", "start": 2, "end": 9,
+     "profile": {"type": "gilbert_elliott", "p_good_bad": 1, "p_bad_good": 0,
+                 "loss_good": 0.01, "loss_bad": 0.75}},
+    {"channel": "sensor", "start": 0, "profile": {"type": "delay", "steps": 5}},
+    {"channel": "sensor", "start": 0, "profile": {"type": "delay", "steps": 2, "max_steps": 7}},
+    {"channel": "sensor", "start": 0, "profile": {"type": "delay", "steps": 0}},
+    {"channel": "actuator", "start": 0,
+     "profile": {"type": "delay", "steps": 100, "max_steps": 100.0}},
+    {"channel": "sensor", "index": 1, "start": 50, "end": 60, "profile": {"type": "dos"}}
+  ])");
+  const Scenario s = ParseOk(doc);
+  ASSERT_EQ(s.run.attacks.size(), 10u);
+  const auto& a = s.run.attacks;
+  for (const auto& attack : a)
+    EXPECT_TRUE(eng::channel_effect(attack.profile)) << "expected every one to be a channel effect";
+  ASSERT_TRUE(std::holds_alternative<eng::Loss>(a[0].profile));
+  EXPECT_EQ(std::get<eng::Loss>(a[0].profile).probability, 0.1);
+  EXPECT_EQ(std::get<eng::Loss>(a[1].profile).probability, 0.0) << "expected 0 to be allowed";
+  EXPECT_EQ(std::get<eng::Loss>(a[2].profile).probability, 1.0) << "expected 1 to be allowed";
+  EXPECT_EQ(a[2].channel, eng::Channel::actuator);
+  ASSERT_TRUE(std::holds_alternative<eng::GilbertElliott>(a[3].profile));
+  const auto& ge = std::get<eng::GilbertElliott>(a[3].profile);
+  EXPECT_EQ(ge.p_good_bad, 0.05);
+  EXPECT_EQ(ge.p_bad_good, 0.4);
+  EXPECT_EQ(ge.loss_good, 0.0) << "expected loss_good to default to 0";
+  EXPECT_EQ(ge.loss_bad, 1.0) << "expected loss_bad to default to 1";
+  const auto& ge2 = std::get<eng::GilbertElliott>(a[4].profile);
+  EXPECT_EQ(ge2.p_good_bad, 1.0);
+  EXPECT_EQ(ge2.p_bad_good, 0.0);
+  EXPECT_EQ(ge2.loss_good, 0.01);
+  EXPECT_EQ(ge2.loss_bad, 0.75);
+  EXPECT_EQ(a[4].end, std::optional<double>(9.0));
+  ASSERT_TRUE(std::holds_alternative<eng::Delay>(a[5].profile));
+  EXPECT_EQ(std::get<eng::Delay>(a[5].profile).steps, 5);
+  EXPECT_EQ(std::get<eng::Delay>(a[5].profile).max_steps, 5)
+      << "expected max_steps to default to steps (a constant delay)";
+  EXPECT_EQ(std::get<eng::Delay>(a[6].profile).steps, 2);
+  EXPECT_EQ(std::get<eng::Delay>(a[6].profile).max_steps, 7);
+  EXPECT_EQ(std::get<eng::Delay>(a[7].profile).steps, 0);
+  EXPECT_EQ(std::get<eng::Delay>(a[8].profile).steps, eng::kMaxChannelDelay);
+  EXPECT_EQ(std::get<eng::Delay>(a[8].profile).max_steps, eng::kMaxChannelDelay)
+      << "expected an integral number written as a double to be accepted";
+  ASSERT_TRUE(std::holds_alternative<eng::Dos>(a[9].profile));
+  EXPECT_EQ(a[9].index, 1) << "expected index to be accepted (and kept) for a channel effect";
+  EXPECT_EQ(a[9].start, 50.0);
+  EXPECT_EQ(a[9].end, std::optional<double>(60.0));
 }
 
 TEST(ScenarioParse, EveryContractParameterCanBeSetByAnEvent) {

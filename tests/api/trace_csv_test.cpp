@@ -150,7 +150,7 @@ TEST(ParseSamplesCsv, OutputsMayBeFewerThanStates) {
   // The quadruple tank's shape: four levels, two of them measured.
   const Trace tr = parse_samples_csv(csv_header({4, 2, 2}) +
                                      "0,1,2,3,4,5,6,0.1,0.2,0.3,0.4,7,8,0,0,0,0,0,0,0.5,0.6,"
-                                     "solved,3,0,1,0.01,0.01,0.1,0.7,0.8,0,0\n");
+                                     "solved,3,0,1,0.01,0.01,0.1,0.7,0.8,0,0,0,0,0,0\n");
   EXPECT_EQ(tr.nx, 4);
   EXPECT_EQ(tr.ny, 2);
   EXPECT_EQ(tr.nu, 2);
