@@ -41,9 +41,14 @@ double percentile(std::vector<double> v, double q) {
 }
 
 std::optional<double> first_attack(const engine::RunConfig& run) {
-  std::optional<double> first;
-  for (const auto& a : run.attacks) first = first ? std::min(*first, a.start) : a.start;
-  return first;
+  // A channel effect is the network a value attack is detected through (a sensor-path loss from
+  // t = 0 must not turn the Fig. 4 ramp's delay into its alarm time): it counts only alone.
+  std::optional<double> first, first_channel;
+  for (const auto& a : run.attacks) {
+    std::optional<double>& f = engine::channel_effect(a.profile) ? first_channel : first;
+    f = f ? std::min(*f, a.start) : a.start;
+  }
+  return first ? first : first_channel;
 }
 
 void AlarmTally::alarm(double t) {

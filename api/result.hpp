@@ -43,7 +43,8 @@ struct Detection {
 // empty: the result's solver median and p90, a campaign's delay median and p90, the benches'.
 double percentile(std::vector<double> v, double q);
 
-// The start of the run's earliest attack; none without attacks.
+// The start of the run's earliest value attack (the earliest channel effect's when it has none);
+// none without attacks.
 std::optional<double> first_attack(const engine::RunConfig& run);
 // t is before the attack (every t of a run without one).
 inline bool before_attack(const std::optional<double>& first_attack, double t) {

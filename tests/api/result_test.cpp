@@ -175,6 +175,32 @@ TEST(ResultAlarms, EarliestAttackStartCountsAsTheFirstAttack) {
   EXPECT_EQ(r["false_alarms"], 1);
 }
 
+TEST(ResultAlarms, ChannelEffectBeforeTheValueAttackDoesNotCountAsTheFirstAttack) {
+  json doc = WithAttacks({50.0});
+  doc["attacks"].push_back({{"channel", "sensor"},
+                            {"start", 0.0},
+                            {"profile", {{"type", "loss"}, {"probability", 0.1}}}});
+  RunOf run(doc);
+  run.Add(Alarm(200, 0.2));  // t = 20: under the loss, before the ramp, a false alarm
+  run.Add(Alarm(565, 0.2));  // t = 56.5
+  const json r = run.Result();
+  ASSERT_TRUE(r["detection_delay"].is_number()) << "got " << r["detection_delay"];
+  EXPECT_NEAR(r["detection_delay"].get<double>(), 6.5, 1e-9) << "expected 56.5 - 50, not - 0";
+  EXPECT_EQ(r["false_alarms"], 1);
+}
+
+TEST(ResultAlarms, ChannelEffectAloneCountsAsTheFirstAttack) {
+  RunOf run(json{
+      {"attacks",
+       {{{"channel", "sensor"}, {"start", 50.0}, {"end", 60.0}, {"profile", {{"type", "dos"}}}}}}});
+  run.Add(Alarm(200, 0.2));  // t = 20: false
+  run.Add(Alarm(610, 0.2));  // t = 61
+  const json r = run.Result();
+  ASSERT_TRUE(r["detection_delay"].is_number()) << "got " << r["detection_delay"];
+  EXPECT_NEAR(r["detection_delay"].get<double>(), 11.0, 1e-9);
+  EXPECT_EQ(r["false_alarms"], 1);
+}
+
 TEST(ResultAlarms, DelayIsNullWhenEveryAlarmPrecedesTheAttack) {
   RunOf run(WithAttacks({50.0}));
   run.Add(Alarm(100, 0.2));
