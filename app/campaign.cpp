@@ -18,6 +18,7 @@
 #include "app/options.hpp"
 #include "app/progress.hpp"
 #include "campaign/campaign.hpp"
+#include "campaign/dataset.hpp"
 #include "campaign/folder.hpp"
 #include "campaign/runner.hpp"
 #include "render/render.hpp"
@@ -29,12 +30,14 @@ namespace {
 namespace fs = std::filesystem;
 
 int usage(const std::string& message) {
-  std::fprintf(stderr,
-               "tubeguard campaign: %s\n"
-               "usage: tubeguard campaign FILE [--out DIR] [--jobs N] [--shard I/N] [--resume]\n"
-               "                              [--quiet] [--print-run K]\n"
-               "       tubeguard campaign merge DIR... --out DIR\n",
-               message.c_str());
+  std::fprintf(
+      stderr,
+      "tubeguard campaign: %s\n"
+      "usage: tubeguard campaign FILE [--out DIR] [--jobs N] [--shard I/N] [--resume]\n"
+      "                              [--quiet] [--print-run K]\n"
+      "                              [--samples [--samples-gzip] [--samples-limit BYTES]]\n"
+      "       tubeguard campaign merge DIR... --out DIR\n",
+      message.c_str());
   return 2;
 }
 
@@ -93,7 +96,8 @@ struct Args {
   std::string file, out;
   int jobs = 0;
   std::optional<std::pair<long, long>> shard;
-  bool resume = false, quiet = false;
+  bool resume = false, quiet = false, samples = false;
+  campaign::DatasetOptions dataset;
   std::optional<long> print_run;
 };
 
@@ -148,6 +152,16 @@ CliLine campaign_line(Args& a) {
               if (!a.print_run) return "--print-run needs a run index";
               return std::nullopt;
             }},
+           {{"--samples-limit"},
+            "a number of bytes",
+            [&a](const std::string& v) -> Problem {
+              const auto n = number(v);
+              if (!n || *n < 1) return "--samples-limit needs a number of bytes";
+              a.dataset.limit = static_cast<double>(*n);
+              return std::nullopt;
+            }},
+           {{"--samples"}, nullptr, flag(a.samples)},
+           {{"--samples-gzip"}, nullptr, flag(a.dataset.gzip)},
            {{"--resume"}, nullptr, flag(a.resume)},
            {{"--quiet", "-q"}, nullptr, flag(a.quiet)}},
           {},
@@ -160,28 +174,40 @@ CliLine campaign_line(Args& a) {
 
 int run_local(const Args& a, const campaign::Campaign& c) {
   const campaign::CampaignDir dir(a.out);
+  std::unique_ptr<campaign::Dataset> dataset;
   try {
-    dir.prepare(c, a.resume);
-  } catch (const campaign::CampaignIoError& e) {
+    // Refused before the folder is made: nothing is written for a dataset over its bound.
+    if (a.samples) dataset = campaign::plan_dataset(c, a.dataset);
+    dir.prepare(c, a.resume, a.samples);
+  } catch (const std::exception& e) {
     std::fprintf(stderr, "tubeguard: %s\n", e.what());
     return 2;
   }
   const std::vector<bool> done = dir.done(c.runs());
   std::vector<long> todo;
-  for (long i = 0; i < c.runs(); ++i)
-    if ((!a.shard || i % a.shard->second == a.shard->first) && !done[static_cast<std::size_t>(i)])
+  for (long i = 0; i < c.runs(); ++i) {
+    if (a.shard && i % a.shard->second != a.shard->first) continue;
+    // A run resumed without its samples file runs again (its record comes out the same).
+    const bool whole =
+        done[static_cast<std::size_t>(i)] && (!dataset || dir.has_samples(i, dataset->form));
+    if (!whole)
       todo.push_back(i);
+    else if (dataset)
+      dataset->written +=
+          static_cast<long long>(campaign::samples_text_bytes(dir.samples_path(i, dataset->form)));
+  }
   campaign::RunnerOptions options;
   options.jobs =
       a.jobs > 0 ? a.jobs : static_cast<int>(std::max(1u, std::thread::hardware_concurrency()));
   Progress progress(!a.quiet && isatty(STDERR_FILENO) && !todo.empty(),
                     {30, "runs", 0.0, 0.2, true});
   options.progress = [&](long n, long total) { progress.update(n, total); };
+  options.dataset = dataset.get();
   std::unique_ptr<render::Renderer> renderer;
   try {
     campaign::run_campaign(c, todo, dir, options);
     if (a.shard) return 0;
-    dir.finish(c, figure_files(renderer));
+    dir.finish(c, figure_files(renderer), dataset.get());
   } catch (const std::exception& e) {
     std::fprintf(stderr, "tubeguard: %s\n", e.what());
     return 2;
@@ -211,6 +237,40 @@ bool same_campaign(const std::vector<std::string>& dirs, std::string& text) {
     text = *t;
   }
   return true;
+}
+
+std::string file_bytes(const fs::path& p) {
+  std::ifstream in(p, std::ios::binary);
+  if (!in) throw campaign::CampaignIoError("cannot read " + p.string());
+  return {std::istreambuf_iterator<char>(in), std::istreambuf_iterator<char>()};
+}
+
+// The shards' dataset, if they hold one (a samples/ folder with files): its form is that of the
+// files, one for all of them.
+std::unique_ptr<campaign::Dataset> merged_dataset(const campaign::Campaign& c,
+                                                  const std::vector<std::string>& dirs) {
+  std::optional<campaign::SamplesForm> form;
+  for (const std::string& d : dirs) {
+    std::error_code ec;
+    for (const auto& e : fs::directory_iterator(fs::path(d) / "samples", ec)) {
+      const std::string n = e.path().filename().string();
+      const auto f = n.ends_with(".csv.gz") ? campaign::SamplesForm::gzip
+                     : n.ends_with(".csv")  ? campaign::SamplesForm::csv
+                                            : std::optional<campaign::SamplesForm>();
+      if (!f) continue;
+      if (form && *form != *f)
+        throw campaign::CampaignIoError(
+            "the shards' samples are .csv and .csv.gz: one form "
+            "for all of them (" +
+            e.path().string() + ")");
+      form = f;
+    }
+  }
+  if (!form) return nullptr;
+  auto dataset = std::make_unique<campaign::Dataset>();
+  dataset->form = *form;
+  dataset->estimate = campaign::samples_estimate(c);
+  return dataset;
 }
 
 // `campaign merge DIR... --out DIR`.
@@ -243,15 +303,22 @@ int merge(int argc, char** argv) {
   const campaign::CampaignDir target(out);
   std::unique_ptr<render::Renderer> renderer;
   try {
-    target.prepare(*c, true);
+    const std::unique_ptr<campaign::Dataset> dataset = merged_dataset(*c, dirs);
+    target.prepare(*c, true, dataset != nullptr);
     for (const std::string& d : dirs) {
       const campaign::CampaignDir shard(d);
       const std::vector<bool> have = shard.done(c->runs());
-      for (long i = 0; i < c->runs(); ++i)
-        if (have[static_cast<std::size_t>(i)] && !target.has_record(i))
-          target.write_record(shard.read_record(i));
+      for (long i = 0; i < c->runs(); ++i) {
+        if (!have[static_cast<std::size_t>(i)]) continue;
+        if (!target.has_record(i)) target.write_record(shard.read_record(i));
+        if (dataset && shard.has_samples(i, dataset->form) &&
+            !target.has_samples(i, dataset->form)) {
+          const fs::path p = shard.samples_path(i, dataset->form);
+          target.write_text("samples/" + p.filename().string(), file_bytes(p));
+        }
+      }
     }
-    target.finish(*c, figure_files(renderer));
+    target.finish(*c, figure_files(renderer), dataset.get());
   } catch (const std::exception& e) {
     std::fprintf(stderr, "tubeguard: %s\n", e.what());
     return 2;

@@ -4,9 +4,11 @@
 #include <optional>
 #include <set>
 
+#include "api/csv.hpp"
 #include "api/json_text.hpp"
 #include "api/validate.hpp"
 #include "campaign/json_path.hpp"
+#include "engine/model.hpp"
 
 namespace tubeguard::campaign {
 
@@ -23,6 +25,12 @@ namespace {
 std::string quoted(const std::string& s) { return "\"" + api::safe_excerpt(s, 120) + "\""; }
 
 std::string axis_path(const std::string& path) { return "grid[" + quoted(path) + "]"; }
+
+// Whether a merge patch sets (or removes) the field at `path` or one around it.
+bool patch_touches(const json& patch, const std::string& path) {
+  const std::string top = path.substr(0, path.find_first_of(".["));
+  return patch.is_object() && patch.contains(top);
+}
 
 constexpr long kMaxSeed = 1L << 53;
 
@@ -55,16 +63,20 @@ std::vector<CampaignAxis> parse_grid(const json* v) {
   if (v->size() > 8) fail("grid", "may have at most 8 axes");
   for (const auto& [path, values] : v->items()) {
     const std::string where = axis_path(path);
-    split_path(path, where);
+    if (path != kPatchAxis) split_path(path, where);
     if (path == "noise.seed") fail(where, "seeds are set by \"seeds\", not the grid");
     if (path == "name") fail(where, "the runs' names are the campaign's");
     if (!values.is_array() || values.empty() || values.size() > 1000)
       fail(where, "must be a list of 1 to 1000 values");
     // Every value is written into each of its runs' rows and its points' summaries.
-    for (std::size_t i = 0; i < values.size(); ++i)
+    for (std::size_t i = 0; i < values.size(); ++i) {
+      if (path == kPatchAxis && !values[i].is_object())
+        fail(where + "[" + std::to_string(i) + "]",
+             "must be a JSON merge patch of the scenario (an object)");
       if (values[i].dump().size() > limits::max_grid_value_bytes)
         fail(where + "[" + std::to_string(i) + "]",
              "is longer than " + std::to_string(limits::max_grid_value_bytes) + " bytes as JSON");
+    }
     grid.push_back({path, std::vector<json>(values.begin(), values.end())});
   }
   return grid;
@@ -72,7 +84,8 @@ std::vector<CampaignAxis> parse_grid(const json* v) {
 
 // What validating every grid point found that the rest of the parse needs.
 struct PointFacts {
-  double total_steps = 0.0;  // of every run
+  double total_steps = 0.0;    // of every run
+  double sample_values = 0.0;  // in every run's samples CSV
   SweepBounds sweeps;
 };
 
@@ -81,6 +94,13 @@ void add_triggers(const engine::RunConfig& run, std::set<std::string>& out) {
   if (run.response.trigger_primary) out.insert("primary");
   for (int i : run.response.trigger_detectors)
     out.insert(run.detectors[static_cast<std::size_t>(i)].name);
+}
+
+// The columns of a point's samples CSV (api/csv.hpp).
+long csv_columns(const Scenario& s) {
+  const std::string h =
+      api::csv_header(engine::dims(*s.run.plant.compiled), api::detector_names(s.run));
+  return static_cast<long>(std::count(h.begin(), h.end(), ',')) + 1;
 }
 
 bool sets_detector(const engine::RunConfig& run) {
@@ -102,6 +122,8 @@ bool sets_detector(const engine::RunConfig& run) {
   }
   for (std::size_t a = 0; a < c.grid.size(); ++a) {
     const std::string& path = c.grid[a].path;
+    if (path == kPatchAxis && patch_touches(values[a], e.path()))
+      fail(axis_path(path) + "[" + std::to_string(at[a]) + "]", e.what());
     if (e.path() == path || e.path().rfind(path + ".", 0) == 0 ||
         e.path().rfind(path + "[", 0) == 0)
       fail(axis_path(path) + "[" + std::to_string(at[a]) + "]", e.what());
@@ -114,9 +136,13 @@ bool sets_detector(const engine::RunConfig& run) {
 json point_document(const Campaign& c, long p) {
   json doc = c.base;
   const std::vector<json> values = c.point_values(p);
+  // The whole-scenario patches first, so that the other axes set fields of the patched document.
   for (std::size_t a = 0; a < c.grid.size(); ++a)
-    set_path(doc, split_path(c.grid[a].path, axis_path(c.grid[a].path)), values[a],
-             axis_path(c.grid[a].path));
+    if (c.grid[a].path == kPatchAxis) doc.merge_patch(values[a]);
+  for (std::size_t a = 0; a < c.grid.size(); ++a)
+    if (c.grid[a].path != kPatchAxis)
+      set_path(doc, split_path(c.grid[a].path, axis_path(c.grid[a].path)), values[a],
+               axis_path(c.grid[a].path));
   return doc;
 }
 
@@ -194,10 +220,18 @@ PointFacts check_points(Campaign& c, const Scenario& base, const CampaignOptions
     c.process_exclusive |= point->run.controller.solver.process_exclusive();
     add_triggers(point->run, facts.sweeps.triggers);
     facts.sweeps.events_set_detector |= sets_detector(point->run);
-    if (point->run.plant.model != base.run.plant.model ||
-        point->run.detectors.size() != base.run.detectors.size())
+    // The sweeps are the base's detectors' settings: a point may change the plant, not them.
+    if (point->run.detectors.size() != base.run.detectors.size() ||
+        api::detector_names(point->run) != api::detector_names(base.run))
       fail(c.grid.empty() ? "grid" : axis_path(c.grid.front().path),
-           "every grid point must keep the base's plant and detectors");
+           "every grid point must keep the base's detectors (their names and types)");
+    for (std::size_t d = 0; d < base.run.detectors.size(); ++d)
+      if (point->run.detectors[d].type != base.run.detectors[d].type)
+        fail(axis_path(c.grid.front().path),
+             "every grid point must keep the base's detectors (their names and types)");
+    c.nx = std::max(c.nx, static_cast<int>(point->run.plant.x0.size()));
+    facts.sample_values += static_cast<double>(point->steps) * static_cast<double>(c.seeds.size()) *
+                           static_cast<double>(csv_columns(*point));
   }
   if (options.max_total_steps > 0 &&
       facts.total_steps > static_cast<double>(options.max_total_steps))
@@ -227,8 +261,9 @@ Campaign parse_campaign(const json& doc, const CampaignOptions& options) {
   const Scenario base = parse_base(c, options);
   const PointFacts points = check_points(c, base, options);
   c.total_steps = static_cast<long>(points.total_steps);
+  c.sample_values = points.sample_values;
+  c.detectors = api::detector_names(base.run);
   c.steps_per_run = base.steps;
-  c.nx = static_cast<int>(base.run.plant.x0.size());
   c.settings = parse_settings(o.contains("sweeps") ? &o["sweeps"] : nullptr, base, points.sweeps,
                               options.max_settings);
   if (options.max_output_bytes > 0 && output_bytes(c) > options.max_output_bytes)

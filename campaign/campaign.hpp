@@ -20,9 +20,13 @@
 
 namespace tubeguard::campaign {
 
+// The grid axis whose values are JSON merge patches (RFC 7386) of the whole scenario, applied
+// before the other axes: a point may so change the plant, its controller and its noise at once.
+inline constexpr std::string_view kPatchAxis = "$";
+
 // One grid axis: a scenario field by its JSON path and the values it takes.
 struct CampaignAxis {
-  std::string path;  // "controller.tube.radius", "attacks[0].profile.slope"
+  std::string path;  // "controller.tube.radius", "attacks[0].profile.slope", or kPatchAxis
   std::vector<nlohmann::json> values;
 };
 
@@ -32,13 +36,15 @@ struct Campaign {  // NOLINT(bugprone-exception-escape)
   std::vector<CampaignAxis> grid;
   std::vector<std::uint64_t> seeds;
   std::vector<DetectorSetting> settings;  // per detector: as configured, then its sweep
+  std::vector<std::string> detectors;     // the watching detectors' names (every point's)
   nlohmann::json document;                // the campaign as run (base inlined)
   long steps_per_run = 0;                 // of the base scenario (the grid may change it)
   // Caps on each solve over the document's (the service's limits); 0: the document's own.
   double max_solve_seconds = 0.0;
   int max_solve_iterations = 0;
-  long total_steps = 0;  // summed over every run
-  int nx = 0;            // the plant's states (every grid point keeps the base's plant)
+  long total_steps = 0;        // summed over every run
+  int nx = 0;                  // the most states of any grid point's plant
+  double sample_values = 0.0;  // values in every run's samples CSV (rows times columns)
   // Some grid point solves with a process-exclusive solver (MUMPS): its runs go one at a time.
   bool process_exclusive = false;
 

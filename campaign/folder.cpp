@@ -50,7 +50,18 @@ fs::path CampaignDir::record_path(long index) const {
   return dir_ / "runs" / name;
 }
 
-void CampaignDir::prepare(const Campaign& c, bool resume) const {
+fs::path CampaignDir::samples_path(long index, SamplesForm form) const {
+  char name[32];
+  std::snprintf(name, sizeof name, "%08ld", index);
+  return dir_ / "samples" / (name + std::string(samples_extension(form)));
+}
+
+bool CampaignDir::has_samples(long index, SamplesForm form) const {
+  std::error_code ec;
+  return fs::exists(samples_path(index, form), ec);
+}
+
+void CampaignDir::prepare(const Campaign& c, bool resume, bool samples) const {
   const std::string text = campaign_json_text(c);
   std::error_code ec;
   if (fs::exists(dir_ / "campaign.json", ec)) {
@@ -62,6 +73,7 @@ void CampaignDir::prepare(const Campaign& c, bool resume) const {
     throw CampaignIoError(dir_.string() + " exists and is not empty");
   }
   make_dirs(dir_ / "runs");
+  if (samples) make_dirs(dir_ / "samples");
   if (!fs::exists(dir_ / "campaign.json", ec)) write_atomically(dir_ / "campaign.json", text);
 }
 
@@ -110,13 +122,19 @@ RunRecord CampaignDir::read_record(long index) const {
   }
 }
 
-void CampaignDir::finish(const Campaign& c, const FigureFiles& figures) const {
+void CampaignDir::finish(const Campaign& c, const FigureFiles& figures,
+                         const Dataset* dataset) const {
   const long runs = c.runs();
   const std::vector<bool> have = done(runs);
-  for (long i = 0; i < runs; ++i)
+  for (long i = 0; i < runs; ++i) {
     if (!have[static_cast<std::size_t>(i)])
       throw CampaignIoError(record_path(i).string() + " is missing (run " + std::to_string(i) +
                             " of " + std::to_string(runs) + " has not run)");
+    if (dataset && !has_samples(i, dataset->form))
+      throw CampaignIoError(samples_path(i, dataset->form).string() + " is missing (run " +
+                            std::to_string(i) + " of " + std::to_string(runs) +
+                            " ran without --samples)");
+  }
   SummaryBuilder summary(c);
   std::string csv = runs_csv_header(c), timings = "index,median_solve_ms\n";
   for (long i = 0; i < runs; ++i) {
@@ -132,6 +150,11 @@ void CampaignDir::finish(const Campaign& c, const FigureFiles& figures) const {
   write_atomically(dir_ / "timings.csv", timings);
   write_atomically(dir_ / "summary.csv", summary_csv(s));
   write_atomically(dir_ / "summary.json", summary_json_text(s));
+  try {
+    if (dataset) write_dataset_files(*this, c, *dataset);
+  } catch (const DatasetError& e) {
+    throw CampaignIoError(e.what());
+  }
   if (!figures) return;
   make_dirs(dir_ / "figures");
   for (const auto& [name, bytes] : figures(s)) write_atomically(dir_ / "figures" / name, bytes);

@@ -17,7 +17,10 @@ RunRecord run_campaign_run(const Campaign& c, long index, const api::RunHooks& h
     solver.max_iter = std::min(solver.max_iter, c.max_solve_iterations);
   Observer observer(c, s);
   api::RunHooks run_hooks = hooks;
-  run_hooks.sample = [&observer](const engine::Sample& x) { observer.add(x); };
+  run_hooks.sample = [&observer, &hooks](const engine::Sample& x) {
+    observer.add(x);
+    if (hooks.sample) hooks.sample(x);
+  };
   const api::RunOutcome result = api::run_scenario(s, run_hooks).outcome;
   RunRecord r;
   r.index = index;

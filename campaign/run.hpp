@@ -11,8 +11,9 @@
 
 namespace tubeguard::campaign {
 
-// `hold`, if given, is called with the run's scenario before its session is made, and what it
-// returns kept until the run has ended (RunnerOptions::hold).
+// `hooks.sample`, if given, sees every sample too (a dataset's samples file). `hold`, if given, is
+// called with the run's scenario before its session is made, and what it returns kept until the run
+// has ended (RunnerOptions::hold).
 RunRecord run_campaign_run(
     const Campaign& c, long index, const api::RunHooks& hooks = {},
     const std::function<std::shared_ptr<void>(const api::Scenario&)>& hold = {});

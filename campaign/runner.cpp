@@ -6,6 +6,7 @@
 #include <algorithm>
 #include <exception>
 #include <mutex>
+#include <optional>
 #include <thread>
 
 #include "campaign/clock.hpp"
@@ -35,7 +36,15 @@ struct Pool {
   bool cancelled() const { return stop.load() || (options.cancel && options.cancel->load()); }
 
   void one(std::size_t i, const api::RunHooks& hooks) {
-    const RunRecord r = run_campaign_run(c, todo[i], hooks, options.hold);
+    std::optional<SamplesFile> samples;
+    api::RunHooks run_hooks = hooks;
+    if (options.dataset) {
+      samples.emplace(dir.samples_path(todo[i], options.dataset->form), *options.dataset,
+                      c.detectors);
+      run_hooks.sample = [&samples](const engine::Sample& s) { samples->add(s); };
+    }
+    const RunRecord r = run_campaign_run(c, todo[i], run_hooks, options.hold);
+    if (samples) samples->close();  // the record says the run is done: its samples go first
     dir.write_record(r);
     const long n = ++written;
     if (options.progress) options.progress(n, static_cast<long>(todo.size()));

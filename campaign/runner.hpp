@@ -27,6 +27,8 @@ struct RunnerOptions {
   // is kept until the run has ended: where a campaign in the service holds its runs' share of
   // the model memory (it may block; what it throws stops the campaign).
   std::function<std::shared_ptr<void>(const api::Scenario&)> hold;
+  // With a dataset, each run's samples file is written (whole, before its record).
+  const Dataset* dataset = nullptr;
 };
 
 // Runs `todo` (run indices) on `jobs` threads, each run's record written as it ends. Returns how
