@@ -48,3 +48,14 @@ add_test(NAME cli.plot
 
 add_test(NAME cli.model
   COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/model_test.sh $<TARGET_FILE:tubeguard>)
+
+# The shipped dataset recipe (100 runs, both plants) with --samples, checked for consistency, and
+# the gzip'd, resumed, merged and refused forms of a small one. About a minute: the normal build
+# only (under the sanitizers it would take a quarter of an hour).
+find_package(Python3 COMPONENTS Interpreter)
+if(NOT TUBEGUARD_SANITIZE AND Python3_Interpreter_FOUND)
+  add_test(NAME cli.dataset
+    COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/dataset_test.sh $<TARGET_FILE:tubeguard>
+      ${Python3_EXECUTABLE} ${PROJECT_SOURCE_DIR}/tests/campaigns/dataset-two-plants.json
+      ${PROJECT_SOURCE_DIR}/tests/campaigns/small.json)
+endif()
