@@ -1424,7 +1424,10 @@ components:
           description: |
             Scenario fields by JSON path ("controller.tube.radius", "attacks[0].profile.slope"),
             each with a list of 1 to 1000 values; at most 8 axes, taken in the order of their
-            paths, the last varying fastest. Not noise.seed (that is `seeds`) nor name.
+            paths, the last varying fastest. Not noise.seed (that is `seeds`) nor name. The
+            axis "$" lists JSON merge patches (RFC 7386) of the whole scenario, objects applied
+            before the other axes (a grid over plants); every point keeps the base's watching
+            detectors.
           additionalProperties:
             type: array
             minItems: 1
