@@ -4,6 +4,7 @@
 find_package(Threads REQUIRED)
 find_package(ZLIB REQUIRED)  # a dataset's samples files, gzip'd when large
 add_library(campaign_lib STATIC campaign.cpp json_path.cpp settings.cpp observer.cpp run.cpp
-  record.cpp cells.cpp runs_csv.cpp statistics.cpp summary.cpp folder.cpp runner.cpp dataset.cpp)
+  record.cpp cells.cpp runs_csv.cpp statistics.cpp summary.cpp folder.cpp runner.cpp dataset.cpp
+  datasheet.cpp)
 target_include_directories(campaign_lib PUBLIC ${PROJECT_SOURCE_DIR})
 target_link_libraries(campaign_lib PUBLIC api Threads::Threads PRIVATE ZLIB::ZLIB)

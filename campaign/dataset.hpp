@@ -60,7 +60,7 @@ std::string_view samples_extension(SamplesForm form);  // ".csv", ".csv.gz"
 // (DatasetError past it).
 class SamplesFile {
  public:
-  SamplesFile(std::filesystem::path path, const Dataset& dataset,
+  SamplesFile(const std::filesystem::path& path, const Dataset& dataset,
               std::vector<std::string> detectors);
   ~SamplesFile();
   SamplesFile(const SamplesFile&) = delete;
