@@ -131,5 +131,23 @@ TEST(Dataset, AnEstimateOverTheLimitIsRefusedAndALargeOneCompressed) {
   EXPECT_EQ(plan_dataset(c, o)->form, SamplesForm::gzip);
 }
 
+TEST(Dataset, TheTextWrittenPastTheLimitStopsTheRunAndLeavesNoFile) {
+  Dataset d;
+  d.limit = 400;  // the header and a row or two
+  const auto path = std::filesystem::temp_directory_path() / "tubeguard-dataset-limit.csv";
+  engine::Sample s;
+  s.x = engine::Vec::Zero(2);
+  s.y = s.ref = s.setpoint = s.sensor_attack = engine::Vec::Zero(2);
+  s.u = s.u_applied = s.actuator_attack = engine::Vec::Zero(1);
+  {
+    SamplesFile f(path, d, {});
+    f.add(s);
+    EXPECT_THROW(for (int i = 0; i < 20; ++i) f.add(s), DatasetError);
+  }
+  EXPECT_FALSE(std::filesystem::exists(path));
+  EXPECT_FALSE(std::filesystem::exists(path.string() + ".tmp"));
+  EXPECT_GT(d.written.load(), 400);
+}
+
 }  // namespace
 }  // namespace tubeguard::campaign
