@@ -28,8 +28,16 @@ render::Shape shape_of(int i) {
   return kShapes[i % 4];
 }
 
+// A grid value in a legend: a whole-scenario patch (the "$" axis) by the plant it sets, else its
+// first 40 characters.
 std::string value_text(const nlohmann::json& v) {
-  return v.is_string() ? v.get<std::string>() : v.dump();
+  if (v.is_string()) return v.get<std::string>();
+  if (v.is_object() && v.contains("plant") && v["plant"].is_object() &&
+      v["plant"].contains("model") && v["plant"]["model"].is_string())
+    return v["plant"]["model"].get<std::string>();
+  std::string text = v.dump();
+  if (v.is_object() && text.size() > 40) text = text.substr(0, 37) + "...";
+  return text;
 }
 
 // "path=value, path=value" over the axes from `from` on.
