@@ -333,6 +333,8 @@ int cli_campaign(int argc, char** argv) {
   Args a;
   if (Problem p = parse_cli_line(argc, argv, campaign_line(a))) return usage(*p);
   if (a.file.empty()) return usage("no campaign file given");
+  if (!a.samples && (a.dataset.gzip || a.dataset.limit != campaign::kDefaultSamplesLimit))
+    return usage("--samples-gzip and --samples-limit need --samples");
   const std::optional<campaign::Campaign> c = load_campaign(a.file);
   if (!c) return 2;
   if (a.print_run) {

@@ -63,6 +63,12 @@ status=$?
 grep -qF -- "--samples-limit" "$work/err" || fail "over --samples-limit: stderr says $(cat "$work/err")"
 [ ! -e "$work/big" ] || fail "over --samples-limit: the folder was made"
 
+# The dataset's options without --samples: a mistake, said so.
+"$bin" campaign "$small" --samples-gzip --quiet --out "$work/nosamples" 2>"$work/err"
+status=$?
+[ "$status" = 2 ] || fail "--samples-gzip without --samples: exit $status, expected 2"
+grep -qF -- "need --samples" "$work/err" || fail "--samples-gzip alone: stderr says $(cat "$work/err")"
+
 if [ "$failures" -gt 0 ]; then
   echo "$failures failure(s)"
   exit 1
