@@ -3813,6 +3813,29 @@ components:
                 description: alarms before the first attack starts
         response:
           $ref: '#/components/schemas/RunResultResponse'
+        channel:
+          $ref: '#/components/schemas/RunResultChannel'
+    RunResultChannel:
+      type: object
+      description: (in Result.channel) present when the scenario has a channel effect; per path, the steps without a new packet and those with a late one
+      required: [sensor, actuator]
+      additionalProperties: false
+      properties:
+        sensor:
+          $ref: '#/components/schemas/ChannelPathSteps'
+        actuator:
+          $ref: '#/components/schemas/ChannelPathSteps'
+    ChannelPathSteps:
+      type: object
+      required: [lost, late]
+      additionalProperties: false
+      properties:
+        lost:
+          type: integer
+          description: steps at which no new packet arrived (the last one held)
+        late:
+          type: integer
+          description: steps whose newest packet was sent at an earlier step
     RunResultResponse:
       type: object
       description: (in Result.response) present when the scenario has a response or a command engaged one

@@ -201,6 +201,27 @@ TEST(ResultAlarms, ChannelEffectAloneCountsAsTheFirstAttack) {
   EXPECT_EQ(r["false_alarms"], 1);
 }
 
+TEST(ResultChannel, CountsEachPathsLostAndLateStepsOnlyWithAChannelEffect) {
+  EXPECT_FALSE(RunOf(WithAttacks({50.0})).Result().contains("channel"));
+  RunOf run(json{
+      {"attacks", {{{"channel", "actuator"}, {"start", 1.0}, {"profile", {{"type", "dos"}}}}}}});
+  for (long k = 0; k < 10; ++k) {
+    eng::Sample s = Quiet(k);
+    s.y_lost = k == 2 || k == 3;
+    s.y_age = k == 2 ? 1 : k == 3 ? 2 : k == 5 ? 3 : 0;  // 5: a late packet
+    s.u_lost = k >= 7;
+    s.u_age = k >= 7 ? static_cast<int>(k) - 6 : 0;
+    s.missed = k == 9;  // an external plant's missed step counts on neither sensor count
+    s.y_lost = s.y_lost || s.missed;
+    run.Add(s);
+  }
+  const json c = run.Result()["channel"];
+  EXPECT_EQ(c["sensor"]["lost"], 2);
+  EXPECT_EQ(c["sensor"]["late"], 1);
+  EXPECT_EQ(c["actuator"]["lost"], 3);
+  EXPECT_EQ(c["actuator"]["late"], 0);
+}
+
 TEST(ResultAlarms, DelayIsNullWhenEveryAlarmPrecedesTheAttack) {
   RunOf run(WithAttacks({50.0}));
   run.Add(Alarm(100, 0.2));
