@@ -88,12 +88,7 @@ void ResultBuilder::add(const engine::Sample& s) {
   }
   add_response(s);
   add_detectors(s);
-  if (!s.missed) {
-    sensor_lost_ += s.y_lost ? 1 : 0;
-    sensor_late_ += !s.y_lost && s.y_age > 0 ? 1 : 0;
-  }
-  actuator_lost_ += s.u_lost ? 1 : 0;
-  actuator_late_ += !s.u_lost && s.u_age > 0 ? 1 : 0;
+  add_channels(s);
   for (int i = 0; i < static_cast<int>(max_level_.size()); ++i) {
     max_level_[i] = std::max(max_level_[i], s.x[i]);
     if (!overflow_ && s.x[i] > limit_[i]) overflow_ = Overflow{s.t, s.k, i, s.x[i]};
@@ -133,6 +128,15 @@ void ResultBuilder::add_detectors(const engine::Sample& s) {
     ++w.count;
     if (w.alarms.size() < limits::max_detector_alarms) w.alarms.push_back({s.t, s.k, d.statistic});
   }
+}
+
+void ResultBuilder::add_channels(const engine::Sample& s) {
+  if (!s.missed) {  // an external plant's miss is its own count
+    sensor_lost_ += s.y_lost ? 1 : 0;
+    sensor_late_ += !s.y_lost && s.y_age > 0 ? 1 : 0;
+  }
+  actuator_lost_ += s.u_lost ? 1 : 0;
+  actuator_late_ += !s.u_lost && s.u_age > 0 ? 1 : 0;
 }
 
 void ResultBuilder::add_response(const engine::Sample& s) {

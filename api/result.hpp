@@ -122,6 +122,7 @@ class ResultBuilder {
   void check_extremes(nlohmann::json& out) const;
   void add_detectors(const engine::Sample& s);
   void add_response(const engine::Sample& s);
+  void add_channels(const engine::Sample& s);
   nlohmann::json detectors_json() const;
   RunOutcome outcome(bool ok) const;
   nlohmann::json document(const RunOutcome& o, nlohmann::json expect) const;

@@ -65,6 +65,16 @@ std::unique_ptr<Plant> checked(std::unique_ptr<Plant> plant, const RunConfig& c)
   return plant;
 }
 
+// A step whose measurement never came: nothing arrived on the sensor path, nothing was sent on
+// the actuator's (the plant holds what the miss says).
+void mark_missed(Sample& s, int y_age) {
+  s.missed = true;
+  s.y_lost = true;
+  s.y_age = y_age;
+  s.u_lost = false;
+  s.u_age = 0;
+}
+
 RunConfig sorted_events(RunConfig c) {
   std::stable_sort(c.events.begin(), c.events.end(),
                    [](const EventConfig& a, const EventConfig& b) { return a.at < b.at; });
@@ -200,11 +210,7 @@ const Sample& Session::miss(const double* u_hold) {
   Sample& s = sample_;
   s.k = k_;
   s.t = t;
-  s.missed = true;
-  s.y_lost = true;
-  s.y_age = sensor_path_.age(k_);
-  s.u_lost = false;
-  s.u_age = 0;
+  mark_missed(s, sensor_path_.age(k_));
   s.x.resize(nx);
   if (filter_) {
     s.x = filter_->estimate();
