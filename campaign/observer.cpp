@@ -21,6 +21,9 @@ Observer::Observer(const Campaign& c, const api::Scenario& s)
 void Observer::add(const engine::Sample& x) {
   if (api::before_attack(first_attack_, x.t)) ++free_steps_;
   for (Sweep& w : sweeps_) {
+    // Only where the detector it follows updated: the primary on every measurement that
+    // arrived, a watching one on fresh ones (api/CONTRACT.md, the channel).
+    if (x.y_lost || (w.watch >= 0 && x.y_age > 0)) continue;
     const double input =
         w.watch < 0 ? x.residual : x.detectors[static_cast<std::size_t>(w.watch)].input;
     if (w.statistic.update(input).alarm) w.tally.alarm(x.t);

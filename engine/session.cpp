@@ -251,6 +251,7 @@ const Sample& Session::miss(const double* u_hold) {
     s.u_applied[c] = std::clamp(u_hold[c], cc.u_bounds[c].lo, cc.u_bounds[c].hi);
   }
   for (int c = 0; c < nu; ++c) clean_u_[c].push_back(s.u_applied[c]);
+  remember(nmpc_.x(1), s.u_applied.data());
   for (Detector& d : detectors_) d.commanded(s.u_applied);
   if (filter_) filter_->predict(s.u_applied.data());
   double model_next[kMaxDim];
@@ -335,6 +336,13 @@ void Session::receive() {
     plant_->f(x_late_.data(), &past_inputs_[ring(j) * nu], next);
     for (int i = 0; i < nx; ++i) x_late_[i] = next[i];
   }
+}
+
+// Step k's prior and input in the rings a late packet from before k is propagated with.
+void Session::remember(const double* prior, const double* u) {
+  const auto at = static_cast<std::size_t>(k_ % (kMaxChannelDelay + 1));
+  std::copy_n(prior, plant_->nx(), &past_priors_[at * plant_->nx()]);
+  std::copy_n(u, plant_->nu(), &past_inputs_[at * plant_->nu()]);
 }
 
 // The channel effects active at k on one path, drawn in the order of the attacks: lost if any

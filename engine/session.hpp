@@ -117,6 +117,7 @@ class Session {
   void measure(double t, const Received* received);
   void receive();
   ChannelDraw draw(Channel path);
+  void remember(const double* prior, const double* u);
   void deliver_input(double* u);
   void filter();
   void detect();

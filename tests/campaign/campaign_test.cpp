@@ -392,6 +392,33 @@ TEST(Campaign, ASweepOfTheConfiguredParametersRepeatsTheirAlarms) {
   }
 }
 
+// The same through a lossy, late sensor path: a sweep updates where its detector does.
+TEST(Campaign, ASweepOfTheConfiguredParametersRepeatsTheirAlarmsThroughTheChannel) {
+  json doc = campaign_doc();
+  doc.erase("grid");
+  doc["seeds"] = {3};
+  doc["base"]["attacks"].push_back({{"channel", "sensor"},
+                                    {"start", 0.5},
+                                    {"profile", {{"type", "loss"}, {"probability", 0.3}}}});
+  doc["base"]["attacks"].push_back(
+      {{"channel", "sensor"},
+       {"start", 1.0},
+       {"profile", {{"type", "delay"}, {"steps", 1}, {"max_steps", 3}}}});
+  doc["sweeps"] = {{"primary", {{"threshold", {0.1}}, {"delta", {0.01}}}},
+                   {"chi2", {{"threshold", {40}}, {"window", {5}}}},
+                   {"ewma", {{"lambda", {0.3}}, {"threshold", {0.004}}}}};
+  const Campaign c = parse_campaign(doc);
+  const RunRecord r = run_campaign_run(c, 0);
+  ASSERT_EQ(r.detections.size(), 6u);
+  for (std::size_t i = 0; i < 6; i += 2) {
+    SCOPED_TRACE(c.settings[i].label);
+    EXPECT_EQ(r.detections[i].first_alarm, r.detections[i + 1].first_alarm);
+    EXPECT_EQ(r.detections[i].delay, r.detections[i + 1].delay);
+    EXPECT_EQ(r.detections[i].false_alarms, r.detections[i + 1].false_alarms);
+  }
+  EXPECT_TRUE(r.detections[0].first_alarm.has_value());
+}
+
 // Each run is the scenario `tubeguard run` runs: its record agrees with the result of
 // run_document's scenario, for runs picked at random.
 TEST(Campaign, ARunIsTheScenarioItsDocumentDescribes) {

@@ -258,6 +258,29 @@ TEST(Channel, AnExternalPlantsMeasurementsGoThroughTheSensorPath) {
   }
 }
 
+// A late packet sent before a missed step is carried over it with the input the miss held.
+TEST(Channel, AnExternalPlantsMissIsPartOfWhatALatePacketIsPropagatedWith) {
+  RunConfig c = tanks_config();
+  c.attacks.push_back(attack(Channel::sensor, 0, 1.0, Delay{3, 3}));
+  Session sim(c), ext(c);
+  for (long k = 0; k < 60; ++k) {
+    const Sample a = sim.step();
+    if (k == 30) {
+      const double hold = a.u_applied[0];
+      const Sample& m = ext.miss(&hold);
+      EXPECT_TRUE(m.missed && m.y_lost);
+      continue;
+    }
+    const Sample& b = ext.step_external(a.x.data(), a.x.data());
+    EXPECT_TRUE(b.u_applied.allFinite());
+    if (k > 34) {
+      EXPECT_EQ(b.y_age, 3) << "k = " << k;
+    }
+    // Without the miss the two would agree; with it, the external one stays close.
+    EXPECT_NEAR(b.u_applied[0], a.u_applied[0], 0.05) << "k = " << k;
+  }
+}
+
 bool same_bits(double a, double b) { return std::memcmp(&a, &b, sizeof a) == 0; }
 
 TEST(Channel, ACheckpointTakesThePacketsInFlightAndTheDraws) {
