@@ -80,10 +80,16 @@ void WsSession::next() {
   in_flight_ = true;
   std::string text = std::move(*ahead_);
   ahead_.reset();
-  auto self = shared_from_this();
-  handler_->message(std::move(text), [self](std::string answer) {
-    net::post(self->ws_.get_executor(),
-              [self, answer = std::move(answer)]() mutable { self->write(std::move(answer)); });
+  // The callback gives its hold on the session to the write it posts: a copy of it that
+  // outlives the call (kept by whichever thread answered) must not be the session's last owner,
+  // whose end would then run off the I/O threads, perhaps after the io_context.
+  handler_->message(std::move(text), [self = shared_from_this()](std::string answer) mutable {
+    auto session = std::move(self);
+    if (!session) return;
+    const auto executor = session->ws_.get_executor();
+    net::post(executor, [session = std::move(session), answer = std::move(answer)]() mutable {
+      session->write(std::move(answer));
+    });
   });
 }
 
