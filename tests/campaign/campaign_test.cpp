@@ -371,10 +371,10 @@ TEST(Campaign, SweptSettingsAreLabelledAndProductOrdered) {
   EXPECT_EQ(c.settings[7].spec.window, 8);
 }
 
-// A sweep that repeats the configured parameters raises the configured detector's alarms
-// exactly: the streamed statistic is the one the loop runs.
-TEST(Campaign, ASweepOfTheConfiguredParametersRepeatsTheirAlarms) {
-  json doc = campaign_doc();
+// Runs `doc` (seed 3, no grid) with sweeps that repeat the configured parameters of the primary,
+// chi2 and ewma, and checks that each raises its configured detector's alarms exactly (and that
+// the primary alarms; with `every`, each of the three).
+void expect_sweeps_repeat_the_configured_alarms(json doc, bool every) {
   doc.erase("grid");
   doc["seeds"] = {3};
   doc["sweeps"] = {{"primary", {{"threshold", {0.1}}, {"delta", {0.01}}}},
@@ -385,18 +385,24 @@ TEST(Campaign, ASweepOfTheConfiguredParametersRepeatsTheirAlarms) {
   ASSERT_EQ(r.detections.size(), 6u);
   for (std::size_t i = 0; i < 6; i += 2) {
     SCOPED_TRACE(c.settings[i].label);
-    EXPECT_TRUE(r.detections[i].first_alarm.has_value());
+    if (every || i == 0) {
+      EXPECT_TRUE(r.detections[i].first_alarm.has_value());
+    }
     EXPECT_EQ(r.detections[i].first_alarm, r.detections[i + 1].first_alarm);
     EXPECT_EQ(r.detections[i].delay, r.detections[i + 1].delay);
     EXPECT_EQ(r.detections[i].false_alarms, r.detections[i + 1].false_alarms);
   }
 }
 
+// A sweep that repeats the configured parameters raises the configured detector's alarms
+// exactly: the streamed statistic is the one the loop runs.
+TEST(Campaign, ASweepOfTheConfiguredParametersRepeatsTheirAlarms) {
+  expect_sweeps_repeat_the_configured_alarms(campaign_doc(), true);
+}
+
 // The same through a lossy, late sensor path: a sweep updates where its detector does.
 TEST(Campaign, ASweepOfTheConfiguredParametersRepeatsTheirAlarmsThroughTheChannel) {
   json doc = campaign_doc();
-  doc.erase("grid");
-  doc["seeds"] = {3};
   doc["base"]["attacks"].push_back({{"channel", "sensor"},
                                     {"start", 0.5},
                                     {"profile", {{"type", "loss"}, {"probability", 0.3}}}});
@@ -404,19 +410,7 @@ TEST(Campaign, ASweepOfTheConfiguredParametersRepeatsTheirAlarmsThroughTheChanne
       {{"channel", "sensor"},
        {"start", 1.0},
        {"profile", {{"type", "delay"}, {"steps", 1}, {"max_steps", 3}}}});
-  doc["sweeps"] = {{"primary", {{"threshold", {0.1}}, {"delta", {0.01}}}},
-                   {"chi2", {{"threshold", {40}}, {"window", {5}}}},
-                   {"ewma", {{"lambda", {0.3}}, {"threshold", {0.004}}}}};
-  const Campaign c = parse_campaign(doc);
-  const RunRecord r = run_campaign_run(c, 0);
-  ASSERT_EQ(r.detections.size(), 6u);
-  for (std::size_t i = 0; i < 6; i += 2) {
-    SCOPED_TRACE(c.settings[i].label);
-    EXPECT_EQ(r.detections[i].first_alarm, r.detections[i + 1].first_alarm);
-    EXPECT_EQ(r.detections[i].delay, r.detections[i + 1].delay);
-    EXPECT_EQ(r.detections[i].false_alarms, r.detections[i + 1].false_alarms);
-  }
-  EXPECT_TRUE(r.detections[0].first_alarm.has_value());
+  expect_sweeps_repeat_the_configured_alarms(doc, false);
 }
 
 // Each run is the scenario `tubeguard run` runs: its record agrees with the result of
