@@ -222,11 +222,17 @@ class HttpSession : public Session, public std::enable_shared_from_this<HttpSess
     r.body = std::move(req.body());
     r.upgrade = upgrade_;
     stream_.expires_never();
-    auto self = shared_from_this();
     try {
-      handler_(std::move(r), [self](Response res) {
-        net::post(self->stream_.get_executor(),
-                  [self, res = std::move(res)]() mutable { self->send(std::move(res)); });
+      // The callback hands its hold on the connection to the send it posts (as a WebSocket's
+      // does): a copy kept by the thread that answered must not end the connection off the I/O
+      // threads.
+      handler_(std::move(r), [self = shared_from_this()](Response res) mutable {
+        auto conn = std::move(self);
+        if (!conn) return;
+        const auto executor = conn->stream_.get_executor();
+        net::post(executor, [conn = std::move(conn), res = std::move(res)]() mutable {
+          conn->send(std::move(res));
+        });
       });
     } catch (...) {
       // The handler answers its own failures; this is for one that escaped it.

@@ -4,8 +4,10 @@
 // simulated plant steps once per input written, so every count here is exact whatever the load;
 // waits are bounded polls of a condition, never a duration asserted.
 #include <gtest/gtest.h>
+#include <netinet/in.h>
 #include <poll.h>
 #include <sys/prctl.h>
+#include <sys/socket.h>
 #include <sys/wait.h>
 #include <unistd.h>
 
@@ -227,6 +229,31 @@ class TanksServer {
   int port_ = 0;
 };
 
+// Keeps a port of 127.0.0.1 bound but not listening while a server there is down: connections
+// to it are refused, yet no other process's server (the tests run side by side) can be given
+// it, which would answer the driver in the stopped server's place. A server started there again
+// binds it beside this socket (both have SO_REUSEADDR, neither listening yet).
+class PortHold {
+ public:
+  explicit PortHold(int port) : fd_(socket(AF_INET, SOCK_STREAM, 0)) {
+    const int on = 1;
+    setsockopt(fd_, SOL_SOCKET, SO_REUSEADDR, &on, sizeof on);
+    sockaddr_in a{};
+    a.sin_family = AF_INET;
+    a.sin_port = htons(static_cast<std::uint16_t>(port));
+    a.sin_addr.s_addr = htonl(INADDR_LOOPBACK);
+    held_ = bind(fd_, reinterpret_cast<const sockaddr*>(&a), sizeof a) == 0;
+  }
+  PortHold(const PortHold&) = delete;
+  PortHold& operator=(const PortHold&) = delete;
+  ~PortHold() { close(fd_); }
+  bool held() const { return held_; }
+
+ private:
+  int fd_;
+  bool held_ = false;
+};
+
 ModbusConfig tanks_config(int port, Type type = Type::uint16, bool high = true) {
   const bool wide = type == Type::float32;
   const double scale = wide ? 1.0 : 2e-5;
@@ -439,6 +466,8 @@ TEST(ModbusDriverTest, AKilledServerIsRetriedAndTheSafeInputWrittenOnReconnectio
   driver.start();
   ASSERT_TRUE(wait_for([&] { return driver.status().writes >= 30; }));
   server->stop(SIGKILL);
+  auto hold = std::make_unique<PortHold>(port);
+  ASSERT_TRUE(hold->held()) << "the port was taken as the server died";
   ASSERT_TRUE(wait_for([&] { return driver.status().failures >= 2; })) << "retried while down";
   EXPECT_FALSE(driver.status().connected);
   const long writes_down = driver.status().writes;
@@ -446,19 +475,25 @@ TEST(ModbusDriverTest, AKilledServerIsRetriedAndTheSafeInputWrittenOnReconnectio
   server = std::make_unique<TanksServer>(
       std::vector<std::string>{"--port", std::to_string(port), "--steps-file", steps, "--resume"});
   ASSERT_EQ(server->port(), port);
+  hold.reset();
   ASSERT_TRUE(wait_for([&] { return driver.status().writes >= writes_down + 30; }));
   driver.stop();
   const auto s = driver.status();
-  EXPECT_EQ(s.reconnects, 1);
+  // At times twice: a dying process's sockets close in no set order, so its listener can take
+  // the driver's first reconnection just before it goes too. Every reconnection after a loss
+  // asks whether a deadline was missed.
+  EXPECT_GE(s.reconnects, 1);
   EXPECT_GE(s.failures, 2);
   EXPECT_FALSE(s.last_error.empty());
-  EXPECT_EQ(missed_asked.load(), 1) << "asked once, on the reconnection";
+  EXPECT_EQ(missed_asked.load(), s.reconnects) << "asked on each reconnection";
   server->stop(SIGTERM);
   const auto rows = read_steps(steps);
   ASSERT_GT(rows.size(), rows_before + 1);
   EXPECT_EQ(rows[rows_before][0], static_cast<double>(rows_before)) << "the plant resumed";
   EXPECT_EQ(rows[rows_before][3], 0.0) << "the safe input first";
-  EXPECT_GT(rows[rows_before + 1][3], 0.0) << "then the controller's";
+  EXPECT_TRUE(std::any_of(rows.begin() + static_cast<std::ptrdiff_t>(rows_before) + 1, rows.end(),
+                          [](const std::vector<double>& r) { return r[3] > 0.0; }))
+      << "then the controller's";
   std::lock_guard lock(p.m);
   for (std::size_t i = 0; i < p.ks.size(); ++i)
     ASSERT_EQ(p.ks[i], 100 + static_cast<long>(i)) << "k from expected_k()";
