@@ -1,0 +1,130 @@
+// tubeguard's stage-wise interior-point method ("stagewise"): a primal-dual barrier method for
+// the smooth NLP
+//     min f(x)   s.t.   g_l <= g(x) <= g_u,   x_l <= x <= x_u
+// whose variables and rows fall into stages such that every Jacobian and Hessian entry joins
+// stages at most one apart (multiple shooting: stage j's inputs and states meet only stage
+// j ± 1's). It takes the problem through Ipopt's callbacks (f, ∇f, g, its Jacobian, the
+// Lagrangian's Hessian as triplets) and states it as Ipopt does (Wächter & Biegler 2006):
+// an inequality row gets a slack s, g(x) − s = 0 with g_l <= s <= g_u, and every finite bound a
+// barrier term.
+//
+// What it implements:
+// - Newton steps on the primal-dual system of the barrier problem, with the exact Hessian. The
+//   bound multipliers and the inequality rows are eliminated, so the matrix is
+//       [ W + Σ_x + J_Iᵀ Σ_s J_I + δ_w I     J_Eᵀ   ]
+//       [ J_E                               −δ_c I ]
+//   over the variables and the equality rows, ordered stage by stage (each stage's variables,
+//   then its equality rows). In that order the matrix is block tridiagonal and its LDLᵀ (by
+//   engine/kkt's kernel, whose static pivots are corrected exactly) fills only within
+//   neighbouring stages: the elimination a Riccati recursion performs, at O(N) cost.
+// - The inertia kept right as Ipopt keeps it: the factorization must have exactly as many
+//   negative pivots as equality rows (Sylvester's law on LDLᵀ; engine/kkt counts them, static
+//   pivots included, by Haynsworth's theorem). If not, δ_w grows (1e-4 at first, then the last
+//   value / 3, ×8 per retry) until it does; a singular matrix also gets δ_c = 1e-8 μ^¼.
+// - Mehrotra's predictor-corrector for the barrier parameter: an affine step (μ = 0), then
+//   μ = σ·(the mean complementarity), σ = (μ_aff / μ)³, and the corrector with the affine step's
+//   second-order term, both solved with one factorization.
+// - A backtracking line search on the ℓ1 exact-penalty merit function
+//   φ(x, s) = f − μ Σ log(distance to the bounds) + ν ‖c‖₁ (ν above the multipliers, so the
+//   step is a descent direction when the inertia is right), after the fraction-to-the-boundary
+//   rule (τ = max(0.99, 1 − μ)). Bound multipliers take their own step length.
+// - Soft constraints as the problem states them (slack variables with bounds and a cost): the
+//   method needs nothing of its own for them.
+// - A warm start from the caller's primal and dual point (pushed inside the bounds by
+//   warm_bound_push), and an iteration budget: with max_iter small it is a real-time iteration
+//   scheme whose work per solve is fixed.
+// - The objective scaled as Ipopt's gradient-based scaling does (the largest gradient entry at
+//   the start at most 100), so that tol means what Ipopt's tol does.
+//
+// Deterministic: the same problem and start give the same bytes. Nothing allocates once a
+// Solver has solved a problem of the same structure.
+#pragma once
+
+#include <memory>
+#include <vector>
+
+namespace tubeguard::ipm {
+
+// Beyond Ipopt's nlp_{lower,upper}_bound_inf: no bound.
+inline constexpr double kInf = 1e19;
+
+struct Sizes {
+  int n = 0, m = 0;
+  int nnz_jac = 0;   // Jacobian entries
+  int nnz_hess = 0;  // the Hessian's lower triangle
+};
+
+// The problem, with Ipopt's TNLP callbacks (IpTNLP.hpp) under their own names. Every call
+// answers false if it cannot evaluate at x (the line search then backs off).
+class Problem {
+ public:
+  virtual ~Problem() = default;
+  virtual Sizes sizes() = 0;
+  virtual void bounds(double* x_l, double* x_u, double* g_l, double* g_u) = 0;
+  // Stage of each variable (n) and each row (m), from 0. The method checks the stages join.
+  virtual void stages(int* var_stage, int* row_stage) = 0;
+  virtual void jacobian_structure(int* row, int* col) = 0;
+  virtual void hessian_structure(int* row, int* col) = 0;  // lower triangle: row >= col
+  virtual bool f(const double* x, bool new_x, double& value) = 0;
+  virtual bool grad_f(const double* x, bool new_x, double* g) = 0;
+  virtual bool g(const double* x, bool new_x, double* g) = 0;
+  virtual bool jacobian(const double* x, bool new_x, double* val) = 0;
+  virtual bool hessian(const double* x, bool new_x, double sigma, const double* lambda,
+                       double* val) = 0;
+  // Once before each iteration: false stops the solve (Status::stopped).
+  virtual bool between_iterations() { return true; }
+};
+
+struct Options {
+  int max_iter = 100;
+  double tol = 1e-6;      // the scaled KKT error, as Ipopt's tol
+  double mu_init = 0.1;   // the first barrier parameter
+  bool warm = false;      // start from the given multipliers too
+  double bound_push = 1e-2;       // cold start: how far inside its bounds a variable starts
+  double warm_bound_push = 1e-9;  // warm start: the same, relative
+};
+
+enum class Status {
+  solved,      // to tol
+  max_iter,    // the budget spent: the point reached (a real-time iteration's answer)
+  stopped,     // between_iterations answered false
+  failed,      // no step (the line search or the inertia correction gave up)
+  eval_error,  // a callback failed at the start
+  structure,   // the stages do not join as the method needs
+};
+
+// A point of the primal-dual space, Ipopt's layout: x, the bound multipliers z_l, z_u >= 0
+// (n each) and the rows' multipliers lambda (m), with ∇f + Jᵀλ − z_l + z_u = 0 at a solution.
+struct Point {
+  std::vector<double> x, z_l, z_u, lambda;
+};
+
+struct Result {
+  Status status = Status::failed;
+  int iterations = 0;
+  double objective = 0.0;   // unscaled
+  double kkt_error = 0.0;   // the scaled error at the point returned
+  int regularizations = 0;  // factorizations retried with a larger δ_w
+  int backtracks = 0;       // line-search halvings
+};
+
+class Solver {
+ public:
+  Solver();
+  ~Solver();
+  Solver(const Solver&) = delete;
+  Solver& operator=(const Solver&) = delete;
+
+  // Solves p from pt (x always; z_l, z_u, lambda when o.warm) and leaves the point reached in
+  // pt, whatever the status. The structure is analysed again only when p's sizes or patterns
+  // change.
+  Result solve(Problem& p, const Options& o, Point& pt);
+
+ private:
+  struct Impl;
+  std::unique_ptr<Impl> impl_;
+};
+
+const char* status_name(Status s);
+
+}  // namespace tubeguard::ipm
