@@ -9,6 +9,12 @@ target_include_directories(kkt PUBLIC ${PROJECT_SOURCE_DIR} PRIVATE ${CAMD_INCLU
 target_link_libraries(kkt PUBLIC PkgConfig::IPOPT PRIVATE Eigen3::Eigen ${CAMD_LIBRARY})
 add_library(tubeguard::kkt ALIAS kkt)
 
+# The stage-wise interior-point method beside Ipopt (ipm/ipm.hpp), on engine/kkt's kernel.
+add_library(ipm STATIC ipm/ipm.cpp ipm/kkt_system.cpp)
+target_include_directories(ipm PUBLIC ${PROJECT_SOURCE_DIR})
+target_link_libraries(ipm PRIVATE kkt)
+add_library(tubeguard::ipm ALIAS ipm)
+
 add_library(engine STATIC
   attack.cpp
   channel.cpp
@@ -27,10 +33,10 @@ add_library(engine STATIC
   steady_state.cpp
   tube.cpp)
 target_include_directories(engine PUBLIC ${PROJECT_SOURCE_DIR})
-target_link_libraries(engine PUBLIC Eigen3::Eigen PRIVATE PkgConfig::IPOPT kkt)
+target_link_libraries(engine PUBLIC Eigen3::Eigen PRIVATE PkgConfig::IPOPT kkt ipm)
 
 add_library(engine_all INTERFACE)
-target_link_libraries(engine_all INTERFACE engine kkt Eigen3::Eigen PkgConfig::IPOPT)
+target_link_libraries(engine_all INTERFACE engine ipm kkt Eigen3::Eigen PkgConfig::IPOPT)
 add_library(tubeguard::engine ALIAS engine_all)
 
 # The expression language of model documents: parser, graph, tape and its derivatives

@@ -13,6 +13,7 @@
 #include <stdexcept>
 #include <string>
 
+#include "engine/ipm/ipm.hpp"
 #include "engine/ipopt_mirror.hpp"
 #include "engine/kkt/ma27.hpp"
 #include "engine/nlp.hpp"
@@ -96,7 +97,94 @@ struct Nmpc::Impl {
   // check_derivatives' journal, silent outside a check; Ipopt keeps it as long as the app.
   Ipopt::SmartPtr<Ipopt::StreamJournal> check_journal;
   std::ostringstream check_report;
+  // The stage-wise method's solver and its point (controller.solver.method = stagewise).
+  ipm::Solver stagewise;
+  ipm::Point point;
 };
+
+// The NLP Ipopt solves, through the same callbacks, for the stage-wise method: stage j holds
+// u_j, x_j, w_j and stage j's slacks and rows, except the dynamics x_{j+1} - f(x_j, u_j), which
+// stand with x_{j+1} (their identity there keeps each stage's rows of full rank).
+class Nmpc::StageProblem final : public ipm::Problem {
+ public:
+  using Index = Ipopt::Index;
+  StageProblem(Ipopt::TNLP& nlp, const Layout& L) : nlp_(nlp), L_(L) {}
+
+  ipm::Sizes sizes() override { return {L_.n, L_.m, L_.nnz_jac(), L_.nnz_hess()}; }
+  void bounds(double* x_l, double* x_u, double* g_l, double* g_u) override {
+    nlp_.get_bounds_info(L_.n, x_l, x_u, L_.m, g_l, g_u);
+  }
+  void stages(int* vs, int* rs) override {
+    const Layout& L = L_;
+    for (int j = 0; j <= L.N; ++j) {
+      for (int c = 0; c < L.nu && j < L.N; ++c) vs[L.u(j, c)] = j;
+      if (j == 0) continue;
+      for (int i = 0; i < L.nx; ++i) vs[L.x(j, i)] = j;
+      for (int e = 0; e < L.ne; ++e) vs[L.w(j, e)] = j;
+      for (int k = 0; k < L.box.slacks(); ++k) vs[L.sy(j) + k] = j;
+      for (int k = 0; k < L.tube.slacks() && L.has_tube && j < L.N; ++k) vs[L.st(j) + k] = j;
+      for (int i = 0; i < L.nx; ++i) rs[L.dyn(j - 1, i)] = j;
+      for (int e = 0; e < L.ne; ++e) rs[L.out_row(j, e)] = j;
+      for (int k = 0; k < L.box.rows(); ++k) rs[L.box_row(j) + k] = j;
+      for (int k = 0; k < L.tube.rows() && L.has_tube && j < L.N; ++k) rs[L.tube_row(j) + k] = j;
+    }
+  }
+  void jacobian_structure(int* row, int* col) override {
+    nlp_.eval_jac_g(L_.n, nullptr, false, L_.m, L_.nnz_jac(), row, col, nullptr);
+  }
+  void hessian_structure(int* row, int* col) override {
+    nlp_.eval_h(L_.n, nullptr, false, 1.0, L_.m, nullptr, false, L_.nnz_hess(), row, col, nullptr);
+  }
+  bool f(const double* x, bool new_x, double& value) override {
+    return nlp_.eval_f(L_.n, x, new_x, value);
+  }
+  bool grad_f(const double* x, bool new_x, double* g) override {
+    return nlp_.eval_grad_f(L_.n, x, new_x, g);
+  }
+  bool g(const double* x, bool new_x, double* g) override {
+    return nlp_.eval_g(L_.n, x, new_x, L_.m, g);
+  }
+  bool jacobian(const double* x, bool new_x, double* val) override {
+    return nlp_.eval_jac_g(L_.n, x, new_x, L_.m, L_.nnz_jac(), nullptr, nullptr, val);
+  }
+  bool hessian(const double* x, bool new_x, double sigma, const double* lambda,
+               double* val) override {
+    return nlp_.eval_h(L_.n, x, new_x, sigma, L_.m, lambda, true, L_.nnz_hess(), nullptr, nullptr,
+                       val);
+  }
+  bool between_iterations() override {
+    return nlp_.intermediate_callback(Ipopt::RegularMode, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, nullptr,
+                                      nullptr);
+  }
+
+ private:
+  Ipopt::TNLP& nlp_;
+  const Layout& L_;
+};
+
+namespace {
+
+// Ipopt's return status for the stage-wise method's, so that results and samples read one
+// code whichever method ran.
+int ipopt_status(ipm::Status s) {
+  switch (s) {
+    case ipm::Status::solved:
+      return Ipopt::Solve_Succeeded;
+    case ipm::Status::max_iter:
+      return Ipopt::Maximum_Iterations_Exceeded;
+    case ipm::Status::stopped:
+      return Ipopt::User_Requested_Stop;
+    case ipm::Status::failed:
+      return Ipopt::Error_In_Step_Computation;
+    case ipm::Status::eval_error:
+      return Ipopt::Invalid_Number_Detected;
+    case ipm::Status::structure:
+      return Ipopt::Invalid_Problem_Definition;
+  }
+  return Ipopt::Internal_Error;
+}
+
+}  // namespace
 
 Nmpc::Nmpc(const Plant& plant, ControllerConfig config)
     : plant_(plant),
@@ -240,6 +328,17 @@ SolveStats Nmpc::solve(const double* x0, const double* refs) {
   if (warm) start_dual(L);
 
   Impl& im = *impl_;
+  if (config_.solver.method == SolverConfig::Method::stagewise) {
+    const SolveStats stats = run_stagewise(warm);
+    im.have_last = stats.ok;
+    if (!stats.ok) {
+      fallback_plan(x0);
+      return stats;
+    }
+    im.last = L;
+    read_plan(L, x0);
+    return stats;
+  }
   ipopt_mirror::Derived derived = nlp.derive();
   const bool reuse = im.reuse_allowed && im.built && derived.consistent() &&
                      L.same_shape(im.built_layout) && derived == im.built_derived &&
@@ -338,6 +437,37 @@ void Nmpc::start_dual(const Layout& L) {
   if (L.ne > 0) shift(nlp.lambda, L.row_w, N, L.ne);
   if (L.box.soft()) shift(nlp.lambda, L.row_y, N, L.box.rows());
   if (L.has_tube) shift(nlp.lambda, L.row_tube, N - 1, L.tube.rows());
+}
+
+// The budget spent counts as solved: with a small max_iter the method is a real-time iteration
+// scheme, whose answer is the point its iterations reached.
+SolveStats Nmpc::run_stagewise(bool warm) {
+  Nlp& nlp = *impl_->nlp;
+  StageProblem problem(nlp, nlp.layout);
+  ipm::Options o;
+  o.max_iter = config_.solver.max_iter;
+  o.tol = config_.solver.tol;
+  o.warm = warm;
+  o.mu_init = config_.solver.mu_init;
+  ipm::Point& pt = impl_->point;
+  pt.x = nlp.z;
+  pt.z_l = nlp.z_l;
+  pt.z_u = nlp.z_u;
+  pt.lambda = nlp.lambda;
+  const ipm::Result r = impl_->stagewise.solve(problem, o, pt);
+  if (r.status == ipm::Status::stopped) throw Interrupted();
+  SolveStats stats;
+  stats.status = ipopt_status(r.status);
+  stats.iterations = r.iterations;
+  nlp.finite = std::all_of(pt.x.begin(), pt.x.end(), [](double v) { return std::isfinite(v); });
+  stats.ok = nlp.finite && (r.status == ipm::Status::solved || r.status == ipm::Status::max_iter);
+  if (stats.ok) {
+    nlp.z = pt.x;
+    nlp.z_l = pt.z_l;
+    nlp.z_u = pt.z_u;
+    nlp.lambda = pt.lambda;
+  }
+  return stats;
 }
 
 SolveStats Nmpc::run_ipopt(bool warm, bool reuse) {

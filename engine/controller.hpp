@@ -93,12 +93,14 @@ class Nmpc {
 
  private:
   class Nlp;
+  class StageProblem;  // Nlp for the stage-wise method
   struct Layout;
   // The phases of solve().
   Layout layout(bool tube) const;
   void start_primal(const Layout& L, const double* x0, const double* refs);
   void start_dual(const Layout& L);
   SolveStats run_ipopt(bool warm, bool reuse);
+  SolveStats run_stagewise(bool warm);
   void read_plan(const Layout& L, const double* x0);
   void fallback_plan(const double* x0);
   void rollout(const double* x0, const double* u, double* x) const;

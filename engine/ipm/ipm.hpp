@@ -77,9 +77,9 @@ class Problem {
 
 struct Options {
   int max_iter = 100;
-  double tol = 1e-6;      // the scaled KKT error, as Ipopt's tol
-  double mu_init = 0.1;   // the first barrier parameter
-  bool warm = false;      // start from the given multipliers too
+  double tol = 1e-6;              // the scaled KKT error, as Ipopt's tol
+  bool warm = false;              // start from the given multipliers too
+  double mu_init = 1e-5;          // warm start: the largest barrier parameter
   double bound_push = 1e-2;       // cold start: how far inside its bounds a variable starts
   double warm_bound_push = 1e-9;  // warm start: the same, relative
 };

@@ -1,0 +1,159 @@
+// The stage-wise method's state and phases, private to engine/ipm: the structure and the KKT
+// system (kkt_system.cpp), the iterations (ipm.cpp).
+#pragma once
+
+#include <algorithm>
+#include <cmath>
+#include <limits>
+#include <optional>
+#include <utility>
+#include <vector>
+
+#include "engine/ipm/ipm.hpp"
+#include "engine/kkt/ldl.hpp"
+
+namespace tubeguard::ipm {
+
+// Ipopt's values where it has one, so that the two methods mean the same by them.
+
+inline constexpr double kMaxGradient = 100.0;  // Ipopt's nlp_scaling_max_gradient
+inline constexpr double kBoundRelax = 1e-8;    // Ipopt's bound_relax_factor
+inline constexpr double kPivtol = 1e-8;        // Ipopt's ma27_pivtol
+inline constexpr double kSmax = 100.0;         // Ipopt's s_max, for the scaled error
+inline constexpr double kMuMin = 1e-11;        // Ipopt's mu_min
+inline constexpr double kKappaSigma = 1e10;    // Ipopt's kappa_sigma
+inline constexpr double kArmijo = 1e-4;
+inline constexpr int kMaxBacktracks = 30;
+inline constexpr int kMaxRegularizations = 40;
+inline constexpr int kRefinements = 5;
+
+inline double relax(double b, int sign) {
+  if (std::abs(b) >= kInf) return b;
+  return b + sign * kBoundRelax * std::max(1.0, std::abs(b));
+}
+
+// The largest step in (0, 1] that keeps w + a dw >= (1 - tau) w for every entry.
+inline double to_boundary(const std::vector<double>& w, const std::vector<double>& dw, double tau) {
+  double a = 1.0;
+  for (std::size_t i = 0; i < w.size(); ++i)
+    if (dw[i] < 0.0) a = std::min(a, -tau * w[i] / dw[i]);
+  return a;
+}
+
+inline double inf_norm(const std::vector<double>& v) {
+  double m = 0.0;
+  for (const double e : v) m = std::max(m, std::abs(e));
+  return m;
+}
+
+// A finite bound of a variable or of an inequality row's slack: one barrier term. `var` is the
+// variable (< n) or n + the slack's index; lower bounds have sign +1 (w = v - b), upper -1
+// (w = b - v).
+struct BoundTerm {
+  int var;
+  int sign;
+  double b;
+};
+
+struct Solver::Impl {
+  // The structure, and what it was analysed for.
+  Sizes sz;
+  std::vector<int> jr, jc, hr, hc, var_stage, row_stage;
+  bool analysed = false;
+  bool stages_join = true;
+  std::vector<double> xl, xu, gl, gu;
+  std::vector<int> eq, ineq;      // rows
+  std::vector<int> slack_of_row;  // ineq index, or -1
+  std::vector<int> eq_of_row;     // eq index, or -1
+  std::vector<BoundTerm> bterm;   // every finite bound
+  // The KKT matrix: its unknowns' positions, its upper triangle by columns, where each
+  // contribution goes.
+  int dim = 0;
+  std::vector<int> pos_var, pos_eq;
+  std::vector<int> cp, ci;
+  std::vector<double> cx;
+  std::vector<int> hslot, jslot, dslot_var, dslot_eq;
+  struct Pair {
+    int slot, a, b;  // Jacobian entries a, b of one inequality row
+    double factor;
+  };
+  std::vector<Pair> pairs;
+  std::vector<std::vector<int>> row_entries;  // Jacobian entries per row
+  // The factorization's workspace.
+  std::vector<int> parent, lnz, iwork, lp, rowptr, rowpat, li, upos;
+  std::vector<double> lx, d, delta, w, cinv, ywork;
+  kkt::Symbolic sym;
+  kkt::Factors fac;
+
+  // The iterate (scaled problem): x, slacks s, multipliers, bound duals (one per bound term).
+  std::vector<double> x, s, lam, zb;
+  double sf = 1.0;         // objective scale
+  std::vector<double> sg;  // row scales
+  std::vector<double> grad, gval, jval, hval;
+  double fval = 0.0;
+  // Steps and scratch.
+  std::vector<double> dx, ds, dlam, dzb, rhs, sigma_s, wb, dwb, x_trial, s_trial, g_trial;
+  std::vector<double> dwb_aff, dzb_aff, target;
+  std::vector<double> dx_keep, ds_keep, dlam_keep, dwb_keep, dzb_keep;
+  double delta_w_last = 0.0;
+
+  bool analyse(Problem& p);
+  bool same_structure(Problem& p);
+  void classify();
+  bool order_unknowns();
+  std::vector<std::pair<int, int>> entries() const;
+  void build_pattern();
+  bool symbolic();
+  void assemble(double delta_w, double delta_c);
+  bool factor(double mu, double& delta_w, int& regularizations);
+  // The residuals of the rows the step is to zero: equality rows (c_E) and g_I − s.
+  std::vector<double> re, ri, re_soc, ri_soc;
+  void residuals(const std::vector<double>& g, const std::vector<double>& sv,
+                 std::vector<double>& e, std::vector<double>& i) const {
+    for (std::size_t k = 0; k < eq.size(); ++k) e[k] = g[eq[k]] - gu[eq[k]] * sg[eq[k]];
+    for (std::size_t k = 0; k < ineq.size(); ++k) i[k] = g[ineq[k]] - sv[k];
+  }
+  void step(const std::vector<double>& t, const std::vector<double>& e,
+            const std::vector<double>& i);
+  // rhs := K⁻¹ rhs, refined against K itself while that reduces the residual: the barrier's
+  // Σ spans many orders of magnitude at a warm start, where one solve is not accurate.
+  std::vector<double> b_keep, resid, corr;
+  void solve_refined();
+  void multiply(const std::vector<double>& v, std::vector<double>& out) const;
+  double slack_or_x(int var, const std::vector<double>& xv, const std::vector<double>& sv) const {
+    return var < sz.n ? xv[var] : sv[var - sz.n];
+  }
+  double dvar(int var) const { return var < sz.n ? dx[var] : ds[var - sz.n]; }
+  void distances(const std::vector<double>& xv, const std::vector<double>& sv,
+                 std::vector<double>& out) const {
+    for (std::size_t k = 0; k < bterm.size(); ++k)
+      out[k] = bterm[k].sign * (slack_or_x(bterm[k].var, xv, sv) - bterm[k].b);
+  }
+  bool evaluate(Problem& p, const std::vector<double>& xv, bool new_x, double& f,
+                std::vector<double>& g);
+  // The phases of a solve.
+  struct Search {
+    double mu_t = 0.0, nu = 0.0, dphi = 0.0, tau = 0.0, phi0 = 0.0;
+  };
+  std::vector<double> wb_trial;
+  static double inside(double v, double lo, double hi, double push);
+  bool scale(Problem& p);
+  bool start(Problem& p, const Options& o, const Point& pt);
+  bool derivatives(Problem& p);
+  double kkt_error(double& mean_compl);
+  bool curvature(Problem& p);
+  double predict(double mu, double& mu_cap);
+  double slope(double mu_t) const;
+  double correct(double mu_t, double theta0, double& nu);
+  double trial(Problem& p, double a, double mu_t, double nu, double& f_trial);
+  bool second_order(Problem& p, const Search& ls, double& alpha, double& f_trial);
+  double line_search(Problem& p, const Search& ls, double& f_trial, int& backtracks);
+  void accept(double alpha, double f_trial, double tau, double mu_t);
+  std::optional<Status> iterate(Problem& p, double mu, double& mu_cap, Result& res);
+  void finish(Point& pt, Result& res) const;
+  double infeasibility(const std::vector<double>& g, const std::vector<double>& sv) const;
+  double barrier(double f, double mu, const std::vector<double>& xv,
+                 const std::vector<double>& sv) const;
+};
+
+}  // namespace tubeguard::ipm

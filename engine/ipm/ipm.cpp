@@ -1,0 +1,351 @@
+#include "engine/ipm/ipm.hpp"
+
+#include "engine/ipm/impl.hpp"
+
+namespace tubeguard::ipm {
+
+Solver::Solver() : impl_(std::make_unique<Impl>()) {}
+Solver::~Solver() = default;
+
+const char* status_name(Status s) {
+  switch (s) {
+    case Status::solved:
+      return "solved";
+    case Status::max_iter:
+      return "max_iter";
+    case Status::stopped:
+      return "stopped";
+    case Status::failed:
+      return "failed";
+    case Status::eval_error:
+      return "eval_error";
+    case Status::structure:
+      return "structure";
+  }
+  return "unknown";
+}
+
+bool Solver::Impl::evaluate(Problem& p, const std::vector<double>& xv, bool new_x, double& f,
+                            std::vector<double>& g) {
+  if (!p.f(xv.data(), new_x, f) || !std::isfinite(f)) return false;
+  f *= sf;
+  if (!p.g(xv.data(), false, g.data())) return false;
+  for (int r = 0; r < sz.m; ++r) {
+    g[r] *= sg[r];
+    if (!std::isfinite(g[r])) return false;
+  }
+  return true;
+}
+
+// ‖c‖₁ of the scaled rows: equality rows against their value, inequality rows against s.
+double Solver::Impl::infeasibility(const std::vector<double>& g,
+                                   const std::vector<double>& sv) const {
+  double t = 0.0;
+  for (const int r : eq) t += std::abs(g[r] - gu[r] * sg[r]);
+  for (std::size_t k = 0; k < ineq.size(); ++k) t += std::abs(g[ineq[k]] - sv[k]);
+  return t;
+}
+
+double Solver::Impl::barrier(double f, double mu, const std::vector<double>& xv,
+                             const std::vector<double>& sv) const {
+  double b = f;
+  for (const BoundTerm& bt : bterm) {
+    const double wv = bt.sign * (slack_or_x(bt.var, xv, sv) - bt.b);
+    if (!(wv > 0.0)) return std::numeric_limits<double>::infinity();
+    b -= mu * std::log(wv);
+  }
+  return b;
+}
+
+// x (or a row's value) inside its relaxed bounds by push, as Ipopt's bound_push and bound_frac.
+double Solver::Impl::inside(double v, double lo, double hi, double push) {
+  const double rl = relax(lo, -1), ru = relax(hi, 1);
+  if (rl > -kInf && ru < kInf) {
+    const double pl = std::min(push * std::max(1.0, std::abs(rl)), push * (ru - rl));
+    const double pu = std::min(push * std::max(1.0, std::abs(ru)), push * (ru - rl));
+    return std::clamp(v, rl + pl, ru - pu);
+  }
+  if (rl > -kInf) return std::max(v, rl + push * std::max(1.0, std::abs(rl)));
+  if (ru < kInf) return std::min(v, ru - push * std::max(1.0, std::abs(ru)));
+  return v;
+}
+
+// Ipopt's gradient-based scaling at the start: the objective's and each row's largest
+// derivative at most kMaxGradient.
+bool Solver::Impl::scale(Problem& p) {
+  if (!p.grad_f(x.data(), true, grad.data()) || !p.jacobian(x.data(), false, jval.data()))
+    return false;
+  sf = std::min(1.0, kMaxGradient / std::max(inf_norm(grad), 1e-300));
+  std::fill(sg.begin(), sg.end(), 0.0);
+  for (int e = 0; e < sz.nnz_jac; ++e) sg[jr[e]] = std::max(sg[jr[e]], std::abs(jval[e]));
+  for (double& v : sg) v = v > 0.0 ? std::min(1.0, kMaxGradient / v) : 1.0;
+  for (BoundTerm& bt : bterm)  // the slacks' bounds in scaled units
+    if (bt.var >= sz.n) bt.b *= sg[ineq[bt.var - sz.n]];
+  return true;
+}
+
+// The starting point: x and the slacks inside their bounds, the multipliers the caller's
+// (warm) or 0, the bound duals the caller's (warm, at least the push) or 1.
+bool Solver::Impl::start(Problem& p, const Options& o, const Point& pt) {
+  const int n = sz.n, m = sz.m;
+  const std::size_t nb = bterm.size();
+  const double push = o.warm ? o.warm_bound_push : o.bound_push;
+  for (int i = 0; i < n; ++i) x[i] = inside(pt.x[i], xl[i], xu[i], push);
+  if (!scale(p) || !evaluate(p, x, false, fval, gval)) return false;
+  for (std::size_t k = 0; k < ineq.size(); ++k) {
+    const int r = ineq[k];
+    s[k] = inside(gval[r] / sg[r], gl[r], gu[r], push) * sg[r];
+  }
+  for (int r = 0; r < m; ++r) lam[r] = o.warm ? pt.lambda[r] * sf / sg[r] : 0.0;
+  zb.assign(nb, 1.0);
+  wb.resize(nb), dwb.resize(nb), dzb.resize(nb), target.resize(nb), wb_trial.resize(nb);
+  dwb_aff.resize(nb), dzb_aff.resize(nb);
+  distances(x, s, wb);
+  for (std::size_t k = 0; k < nb && o.warm; ++k) {
+    const BoundTerm& bt = bterm[k];
+    double z = 0.0;
+    if (bt.var < n)
+      z = (bt.sign > 0 ? pt.z_l[bt.var] : pt.z_u[bt.var]) * sf;
+    else  // λ_I = v_u − v_l
+      z = std::max(0.0, -bt.sign * lam[ineq[bt.var - n]]);
+    zb[k] = std::max(z, o.warm_bound_push);
+  }
+  return true;
+}
+
+// The derivatives at the iterate (its values are the line search's), scaled.
+bool Solver::Impl::derivatives(Problem& p) {
+  if (!p.grad_f(x.data(), false, grad.data()) || !p.jacobian(x.data(), false, jval.data()))
+    return false;
+  for (double& g : grad) g *= sf;
+  for (int e = 0; e < sz.nnz_jac; ++e) jval[e] *= sg[jr[e]];
+  distances(x, s, wb);
+  return true;
+}
+
+// Ipopt's scaled error E_0 at the iterate: dual infeasibility, constraint violation and
+// complementarity; also the mean complementarity.
+double Solver::Impl::kkt_error(double& mean_compl) {
+  const int n = sz.n, m = sz.m;
+  const std::size_t nb = bterm.size();
+  std::vector<double>& rd = dx;  // scratch until the step
+  std::vector<double>& rsd = ds;
+  for (int i = 0; i < n; ++i) rd[i] = grad[i];
+  for (int e = 0; e < sz.nnz_jac; ++e) rd[jc[e]] += jval[e] * lam[jr[e]];
+  for (std::size_t k = 0; k < ineq.size(); ++k) rsd[k] = -lam[ineq[k]];
+  double zsum = 0.0, compl_max = 0.0, compl_sum = 0.0;
+  for (std::size_t k = 0; k < nb; ++k) {
+    const BoundTerm& bt = bterm[k];
+    (bt.var < n ? rd[bt.var] : rsd[bt.var - n]) -= bt.sign * zb[k];
+    zsum += zb[k];
+    compl_max = std::max(compl_max, wb[k] * zb[k]);
+    compl_sum += wb[k] * zb[k];
+  }
+  double lsum = 0.0;
+  for (const double l : lam) lsum += std::abs(l);
+  const double count = std::max(1.0, static_cast<double>(nb));
+  const double s_d = std::max(kSmax, (lsum + zsum) / std::max(1, m + n)) / kSmax;
+  const double s_c = std::max(kSmax, zsum / count) / kSmax;
+  residuals(gval, s, re, ri);
+  const double viol = std::max(inf_norm(re), inf_norm(ri));
+  mean_compl = nb > 0 ? compl_sum / count : 0.0;
+  return std::max({std::max(inf_norm(rd), inf_norm(rsd)) / s_d, viol, compl_max / s_c});
+}
+
+// The Lagrangian's Hessian at the iterate, and the slacks' Σ.
+bool Solver::Impl::curvature(Problem& p) {
+  // Unscaled row multipliers for the callback: λ_r s_r (σ carries s_f).
+  for (int r = 0; r < sz.m; ++r) g_trial[r] = lam[r] * sg[r];
+  if (!p.hessian(x.data(), false, sf, g_trial.data(), hval.data())) return false;
+  std::fill(sigma_s.begin(), sigma_s.end(), 0.0);
+  for (std::size_t k = 0; k < bterm.size(); ++k)
+    if (bterm[k].var >= sz.n) sigma_s[bterm[k].var - sz.n] += zb[k] / wb[k];
+  return true;
+}
+
+// Mehrotra's predictor: the affine step, and the barrier parameter it suggests.
+double Solver::Impl::predict(double mu, double& mu_cap) {
+  const std::size_t nb = bterm.size();
+  std::fill(target.begin(), target.end(), 0.0);
+  step(target, re, ri);
+  const double ap = to_boundary(wb, dwb, 1.0);
+  const double ad = to_boundary(zb, dzb, 1.0);
+  double mu_aff = 0.0;
+  for (std::size_t k = 0; k < nb; ++k) mu_aff += (wb[k] + ap * dwb[k]) * (zb[k] + ad * dzb[k]);
+  mu_aff = nb > 0 ? mu_aff / static_cast<double>(nb) : 0.0;
+  const double sigma = mu > 0.0 ? std::clamp(std::pow(mu_aff / mu, 3.0), 0.0, 1.0) : 0.0;
+  // At most a tenfold decrease a step, superlinear near the end (Ipopt's monotone rule): far
+  // from the solution the affine step's prediction is a linear model's, and a barrier dropped
+  // at once leaves the iterates at the boundary. Never above the last target, and from a warm
+  // start never above mu_init: a warm point's mean complementarity is that of the pairs whose
+  // activity changed, and a target that large over a distance pushed to 1e-9 is a step of
+  // millions.
+  const double mu_t =
+      std::min(std::max({sigma * mu, std::min(0.1 * mu, std::pow(mu, 1.5)), kMuMin}), mu_cap);
+  mu_cap = mu_t;
+  return mu_t;
+}
+
+// The merit function's slope along the step, without its penalty term.
+double Solver::Impl::slope(double mu_t) const {
+  double d = 0.0;
+  for (int i = 0; i < sz.n; ++i) d += grad[i] * dx[i];
+  for (std::size_t k = 0; k < bterm.size(); ++k) d -= mu_t * dwb[k] / wb[k];
+  return d;
+}
+
+// The corrector for mu_t, or the plain Newton step where the correction makes it no descent
+// direction of the merit (the plain step is one, the inertia being right). Sets the merit's
+// penalty nu and returns the slope.
+double Solver::Impl::correct(double mu_t, double theta0, double& nu) {
+  const std::size_t nb = bterm.size();
+  dwb_aff = dwb;
+  dzb_aff = dzb;
+  for (std::size_t k = 0; k < nb; ++k) target[k] = mu_t - dwb_aff[k] * dzb_aff[k];
+  step(target, re, ri);
+  double lmax = 0.0;
+  for (int r = 0; r < sz.m; ++r) lmax = std::max(lmax, std::abs(lam[r] + dlam[r]));
+  // Above the multipliers of the step, this iteration's: a penalty kept from an iteration with
+  // a wild dual step would make every later step look like an increase.
+  nu = 1.1 * lmax + 1.0;
+  double dphi = slope(mu_t) - nu * theta0;
+  if (dphi >= 0.0) {
+    std::fill(target.begin(), target.end(), mu_t);
+    step(target, re, ri);
+    dphi = slope(mu_t) - nu * theta0;
+  }
+  return dphi;
+}
+
+// The merit at x + a dx, s + a ds (into the trial vectors); infinite where not evaluated.
+double Solver::Impl::trial(Problem& p, double a, double mu_t, double nu, double& f_trial) {
+  for (int i = 0; i < sz.n; ++i) x_trial[i] = x[i] + a * dx[i];
+  for (std::size_t k = 0; k < ineq.size(); ++k) s_trial[k] = s[k] + a * ds[k];
+  if (!evaluate(p, x_trial, true, f_trial, g_trial)) return std::numeric_limits<double>::infinity();
+  const double phi =
+      barrier(f_trial, mu_t, x_trial, s_trial) + nu * infeasibility(g_trial, s_trial);
+  return std::isfinite(phi) ? phi : std::numeric_limits<double>::infinity();
+}
+
+// Ipopt's second-order correction, against the Maratos effect (a full step that the rows'
+// curvature makes look worse): the step again for the rows' values at the trial point, through
+// the same factorization. Keeps it (true) if its point passes `accept`.
+bool Solver::Impl::second_order(Problem& p, const Search& ls, double& alpha, double& f_trial) {
+  residuals(g_trial, s_trial, re_soc, ri_soc);
+  for (std::size_t k = 0; k < re.size(); ++k) re_soc[k] += alpha * re[k];
+  for (std::size_t k = 0; k < ri.size(); ++k) ri_soc[k] += alpha * ri[k];
+  dx_keep = dx, ds_keep = ds, dlam_keep = dlam, dwb_keep = dwb, dzb_keep = dzb;
+  step(target, re_soc, ri_soc);
+  const double a_soc = to_boundary(wb, dwb, ls.tau);
+  if (trial(p, a_soc, ls.mu_t, ls.nu, f_trial) <= ls.phi0 + kArmijo * alpha * ls.dphi) {
+    alpha = a_soc;
+    return true;
+  }
+  dx.swap(dx_keep), ds.swap(ds_keep), dlam.swap(dlam_keep), dwb.swap(dwb_keep), dzb.swap(dzb_keep);
+  return false;
+}
+
+// Backtracking from the largest step to the boundary until the merit decreases enough
+// (Armijo). The step length taken, or 0.
+double Solver::Impl::line_search(Problem& p, const Search& ls, double& f_trial, int& backtracks) {
+  double alpha = to_boundary(wb, dwb, ls.tau);
+  for (int bt = 0; bt <= kMaxBacktracks; ++bt) {
+    if (trial(p, alpha, ls.mu_t, ls.nu, f_trial) <= ls.phi0 + kArmijo * alpha * ls.dphi)
+      return alpha;
+    if (bt == 0 && infeasibility(g_trial, s_trial) > 0.0 && second_order(p, ls, alpha, f_trial))
+      return alpha;
+    ++backtracks;
+    alpha *= 0.5;
+  }
+  return 0.0;
+}
+
+// The trial point as the iterate; the multipliers by alpha, the bound duals by their own step
+// to the boundary, kept within a factor kappa_sigma of mu_t / w (Ipopt's safeguard).
+void Solver::Impl::accept(double alpha, double f_trial, double tau, double mu_t) {
+  x.swap(x_trial);
+  s.swap(s_trial);
+  gval.swap(g_trial);
+  fval = f_trial;
+  for (int r = 0; r < sz.m; ++r) lam[r] += alpha * dlam[r];
+  distances(x, s, wb_trial);
+  const double a_dual = to_boundary(zb, dzb, tau);
+  for (std::size_t k = 0; k < bterm.size(); ++k)
+    zb[k] = std::clamp(zb[k] + a_dual * dzb[k], mu_t / (kKappaSigma * wb_trial[k]),
+                       kKappaSigma * mu_t / wb_trial[k]);
+}
+
+// One iteration from the iterate whose derivatives are taken: nullopt to go on.
+std::optional<Status> Solver::Impl::iterate(Problem& p, double mu, double& mu_cap, Result& res) {
+  if (!curvature(p)) return Status::eval_error;
+  double delta_w = 0.0;
+  if (!factor(std::max(mu, kMuMin), delta_w, res.regularizations)) return Status::failed;
+  Search ls;
+  ls.mu_t = predict(mu, mu_cap);
+  const double theta0 = infeasibility(gval, s);
+  ls.dphi = std::min(correct(ls.mu_t, theta0, ls.nu), 0.0);
+  ls.tau = std::max(0.99, 1.0 - ls.mu_t);
+  ls.phi0 = barrier(fval, ls.mu_t, x, s) + ls.nu * theta0;
+  double f_trial = 0.0;
+  const double alpha = line_search(p, ls, f_trial, res.backtracks);
+  if (alpha == 0.0) {
+    (void)evaluate(p, x, true, fval, gval);  // back to the iterate's own values
+    return Status::failed;
+  }
+  accept(alpha, f_trial, ls.tau, ls.mu_t);
+  return std::nullopt;
+}
+
+// The point reached, unscaled, in Ipopt's layout.
+void Solver::Impl::finish(Point& pt, Result& res) const {
+  const int n = sz.n;
+  std::copy(x.begin(), x.end(), pt.x.begin());
+  std::fill(pt.z_l.begin(), pt.z_l.end(), 0.0);
+  std::fill(pt.z_u.begin(), pt.z_u.end(), 0.0);
+  for (std::size_t k = 0; k < bterm.size(); ++k) {
+    const BoundTerm& bt = bterm[k];
+    if (bt.var < n) (bt.sign > 0 ? pt.z_l : pt.z_u)[bt.var] = zb[k] / sf;
+  }
+  for (int r = 0; r < sz.m; ++r) pt.lambda[r] = lam[r] * sg[r] / sf;
+  res.objective = fval / sf;
+}
+
+Result Solver::solve(Problem& p, const Options& o, Point& pt) {
+  Impl& im = *impl_;
+  Result res;
+  if (!im.analyse(p)) {
+    res.status = Status::structure;
+    return res;
+  }
+  im.delta_w_last = 0.0;  // a solve depends on its inputs alone (a restored session's too)
+  pt.x.resize(im.sz.n), pt.z_l.resize(im.sz.n), pt.z_u.resize(im.sz.n);
+  pt.lambda.resize(im.sz.m);
+  if (!im.start(p, o, pt)) {
+    res.status = Status::eval_error;
+    return res;
+  }
+  double mu_cap = o.warm ? o.mu_init : std::numeric_limits<double>::infinity();
+  for (int iter = 0;; ++iter) {
+    res.iterations = iter;
+    std::optional<Status> end;
+    double mu = 0.0;
+    if (!p.between_iterations())
+      end = Status::stopped;
+    else if (!im.derivatives(p))
+      end = Status::eval_error;
+    else if ((res.kkt_error = im.kkt_error(mu)) <= o.tol)
+      end = Status::solved;
+    else if (iter >= o.max_iter)
+      end = Status::max_iter;
+    else
+      end = im.iterate(p, mu, mu_cap, res);
+    if (end) {
+      res.status = *end;
+      break;
+    }
+  }
+  im.finish(pt, res);
+  return res;
+}
+
+}  // namespace tubeguard::ipm

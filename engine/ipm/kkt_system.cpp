@@ -1,0 +1,296 @@
+#include "engine/ipm/impl.hpp"
+
+namespace tubeguard::ipm {
+
+// Whether p's structure is the one analysed last; if not, it is taken as the new one.
+bool Solver::Impl::same_structure(Problem& p) {
+  const Sizes now = p.sizes();
+  std::vector<int> njr(now.nnz_jac), njc(now.nnz_jac), nhr(now.nnz_hess), nhc(now.nnz_hess);
+  std::vector<int> nvs(now.n), nrs(now.m);
+  p.jacobian_structure(njr.data(), njc.data());
+  p.hessian_structure(nhr.data(), nhc.data());
+  p.stages(nvs.data(), nrs.data());
+  xl.resize(now.n), xu.resize(now.n), gl.resize(now.m), gu.resize(now.m);
+  p.bounds(xl.data(), xu.data(), gl.data(), gu.data());
+  std::vector<int> neq;
+  for (int r = 0; r < now.m; ++r)
+    if (gl[r] == gu[r]) neq.push_back(r);
+  const bool same = analysed && now.n == sz.n && now.m == sz.m && now.nnz_jac == sz.nnz_jac &&
+                    now.nnz_hess == sz.nnz_hess && njr == jr && njc == jc && nhr == hr &&
+                    nhc == hc && nvs == var_stage && nrs == row_stage && neq == eq;
+  if (!same) {
+    sz = now;
+    jr = std::move(njr), jc = std::move(njc), hr = std::move(nhr), hc = std::move(nhc);
+    var_stage = std::move(nvs), row_stage = std::move(nrs), eq = std::move(neq);
+  }
+  return same;
+}
+
+// The rows' kinds and the barrier terms, from the bounds (which may change between solves of
+// one structure).
+void Solver::Impl::classify() {
+  const int n = sz.n, m = sz.m;
+  ineq.clear();
+  slack_of_row.assign(m, -1);
+  eq_of_row.assign(m, -1);
+  for (int k = 0; k < static_cast<int>(eq.size()); ++k) eq_of_row[eq[k]] = k;
+  for (int r = 0; r < m; ++r)
+    if (eq_of_row[r] < 0) {
+      slack_of_row[r] = static_cast<int>(ineq.size());
+      ineq.push_back(r);
+    }
+  bterm.clear();
+  auto add_bounds = [&](int var, double lo, double hi) {
+    if (lo > -kInf) bterm.push_back({var, 1, relax(lo, -1)});
+    if (hi < kInf) bterm.push_back({var, -1, relax(hi, 1)});
+  };
+  for (int i = 0; i < n; ++i) add_bounds(i, xl[i], xu[i]);
+  for (std::size_t k = 0; k < ineq.size(); ++k)
+    add_bounds(n + static_cast<int>(k), gl[ineq[k]], gu[ineq[k]]);
+}
+
+// Stage by stage: a stage's variables, then its equality rows. Whether every entry joins
+// stages at most one apart (the inequality rows' through their condensed pairs).
+bool Solver::Impl::order_unknowns() {
+  const int n = sz.n, m = sz.m, ne = static_cast<int>(eq.size());
+  dim = n + ne;
+  std::vector<std::pair<long, int>> order;  // (key, unknown): variables < n, rows n + k
+  order.reserve(dim);
+  for (int i = 0; i < n; ++i) order.emplace_back(2L * var_stage[i] * (n + m + 1) + i, i);
+  for (int k = 0; k < ne; ++k)
+    order.emplace_back((2L * row_stage[eq[k]] + 1) * (n + m + 1) + k, n + k);
+  std::sort(order.begin(), order.end());
+  pos_var.assign(n, 0);
+  pos_eq.assign(ne, 0);
+  for (int q = 0; q < dim; ++q) {
+    const int u = order[q].second;
+    (u < n ? pos_var[u] : pos_eq[u - n]) = q;
+  }
+  bool join = true;
+  auto joins = [](int a, int b) { return std::abs(a - b) <= 1; };
+  row_entries.assign(m, {});
+  for (int e = 0; e < sz.nnz_jac; ++e) {
+    row_entries[jr[e]].push_back(e);
+    join = join && joins(row_stage[jr[e]], var_stage[jc[e]]);
+  }
+  for (int e = 0; e < sz.nnz_hess; ++e) join = join && joins(var_stage[hr[e]], var_stage[hc[e]]);
+  for (const int r : ineq)
+    for (const int a : row_entries[r])
+      for (const int b : row_entries[r]) join = join && joins(var_stage[jc[a]], var_stage[jc[b]]);
+  return join;
+}
+
+namespace {
+
+std::pair<int, int> upper(int a, int b) { return {std::max(a, b), std::min(a, b)}; }
+
+}  // namespace
+
+// Every entry of the upper triangle as (column, row), with repeats.
+std::vector<std::pair<int, int>> Solver::Impl::entries() const {
+  std::vector<std::pair<int, int>> at;
+  at.reserve(static_cast<std::size_t>(dim) + hr.size() + jr.size());
+  for (int q = 0; q < dim; ++q) at.emplace_back(q, q);
+  for (int e = 0; e < sz.nnz_hess; ++e) at.push_back(upper(pos_var[hr[e]], pos_var[hc[e]]));
+  for (int e = 0; e < sz.nnz_jac; ++e)
+    if (eq_of_row[jr[e]] >= 0) at.push_back(upper(pos_eq[eq_of_row[jr[e]]], pos_var[jc[e]]));
+  for (const int r : ineq)
+    for (const int a : row_entries[r])
+      for (const int b : row_entries[r]) at.push_back(upper(pos_var[jc[a]], pos_var[jc[b]]));
+  return at;
+}
+
+// The upper triangle's pattern by columns, and where every contribution goes in it.
+void Solver::Impl::build_pattern() {
+  const int n = sz.n, ne = static_cast<int>(eq.size());
+  std::vector<std::pair<int, int>> pattern = entries();
+  std::sort(pattern.begin(), pattern.end());
+  pattern.erase(std::unique(pattern.begin(), pattern.end()), pattern.end());
+  cp.assign(dim + 1, 0);
+  ci.resize(pattern.size());
+  for (std::size_t k = 0; k < pattern.size(); ++k) {
+    ++cp[pattern[k].first + 1];
+    ci[k] = pattern[k].second;
+  }
+  for (int q = 0; q < dim; ++q) cp[q + 1] += cp[q];
+  cx.assign(pattern.size(), 0.0);
+  auto slot = [&](std::pair<int, int> key) {
+    return static_cast<int>(std::lower_bound(pattern.begin(), pattern.end(), key) -
+                            pattern.begin());
+  };
+  dslot_var.resize(n);
+  for (int i = 0; i < n; ++i) dslot_var[i] = slot({pos_var[i], pos_var[i]});
+  dslot_eq.resize(ne);
+  for (int k = 0; k < ne; ++k) dslot_eq[k] = slot({pos_eq[k], pos_eq[k]});
+  hslot.resize(sz.nnz_hess);
+  for (int e = 0; e < sz.nnz_hess; ++e) hslot[e] = slot(upper(pos_var[hr[e]], pos_var[hc[e]]));
+  jslot.assign(sz.nnz_jac, -1);
+  for (int e = 0; e < sz.nnz_jac; ++e)
+    if (eq_of_row[jr[e]] >= 0) jslot[e] = slot(upper(pos_eq[eq_of_row[jr[e]]], pos_var[jc[e]]));
+  pairs.clear();
+  for (const int r : ineq) {
+    const auto& es = row_entries[r];
+    for (std::size_t a = 0; a < es.size(); ++a)
+      for (std::size_t b = a; b < es.size(); ++b) {
+        const int ca = jc[es[a]], cb = jc[es[b]];
+        const double factor = a != b && ca == cb ? 2.0 : 1.0;
+        pairs.push_back({slot(upper(pos_var[ca], pos_var[cb])), es[a], es[b], factor});
+      }
+  }
+}
+
+// The symbolic factorization and every workspace, once per structure.
+bool Solver::Impl::symbolic() {
+  const auto kp = static_cast<std::size_t>(kkt::kMaxPerturbed);
+  const auto ud = static_cast<std::size_t>(dim);
+  const kkt::Csc csc{dim, cp.data(), ci.data(), cx.data()};
+  parent.resize(ud), lnz.resize(ud), iwork.resize(2 * ud);
+  const auto nnz_l =
+      static_cast<std::size_t>(kkt::etree(csc, parent.data(), lnz.data(), iwork.data()));
+  lp.resize(ud + 1), rowptr.resize(ud + 1), rowpat.resize(nnz_l), li.resize(nnz_l);
+  lx.resize(nnz_l), d.resize(ud), upos.resize(kp), delta.resize(kp), w.resize(kp * ud);
+  cinv.resize(kp * kp), ywork.resize(ud);
+  sym = {lp.data(), rowptr.data(), rowpat.data()};
+  fac = {li.data(), lx.data(), d.data(), upos.data(), delta.data(), w.data(), cinv.data(), 0};
+  if (!kkt::symbolic(csc, parent.data(), lnz.data(), sym, iwork.data())) return false;
+  const int n = sz.n, m = sz.m;
+  const std::size_t ni = ineq.size();
+  x.resize(n), s.resize(ni), lam.resize(m), grad.resize(n), gval.resize(m);
+  jval.resize(sz.nnz_jac), hval.resize(sz.nnz_hess), sg.resize(m);
+  dx.resize(n), ds.resize(ni), dlam.resize(m), rhs.resize(ud), sigma_s.resize(ni);
+  x_trial.resize(n), s_trial.resize(ni), g_trial.resize(m);
+  re.resize(eq.size()), ri.resize(ni), re_soc.resize(eq.size()), ri_soc.resize(ni);
+  resid.resize(ud), corr.resize(ud);
+  return true;
+}
+
+bool Solver::Impl::analyse(Problem& p) {
+  const bool same = same_structure(p);
+  classify();
+  if (same) return stages_join;
+  analysed = false;
+  stages_join = order_unknowns();
+  build_pattern();
+  if (!symbolic()) return false;
+  analysed = true;
+  return stages_join;
+}
+
+// The KKT matrix at the current iterate, with the barrier's Σ (sigma_s for the slacks, the
+// variables' from the bound terms) and the regularisation.
+void Solver::Impl::assemble(double delta_w, double delta_c) {
+  std::fill(cx.begin(), cx.end(), 0.0);
+  for (int e = 0; e < sz.nnz_hess; ++e) cx[hslot[e]] += hval[e];
+  for (int e = 0; e < sz.nnz_jac; ++e)
+    if (jslot[e] >= 0) cx[jslot[e]] += jval[e];
+  for (int i = 0; i < sz.n; ++i) cx[dslot_var[i]] += delta_w;
+  for (std::size_t k = 0; k < bterm.size(); ++k)
+    if (bterm[k].var < sz.n) cx[dslot_var[bterm[k].var]] += zb[k] / wb[k];
+  for (const Pair& pr : pairs) {
+    const int r = jr[pr.a];
+    cx[pr.slot] += pr.factor * sigma_s[slack_of_row[r]] * jval[pr.a] * jval[pr.b];
+  }
+  for (std::size_t k = 0; k < eq.size(); ++k) cx[dslot_eq[k]] -= delta_c;
+}
+
+// Factors with the inertia right (as many negative pivots as equality rows), regularising as
+// Ipopt does. False if no regularisation gives it.
+bool Solver::Impl::factor(double mu, double& delta_w, int& regularizations) {
+  const kkt::Csc csc{dim, cp.data(), ci.data(), cx.data()};
+  const int want = static_cast<int>(eq.size());
+  double delta_c = 0.0;
+  delta_w = 0.0;
+  for (int attempt = 0; attempt < kMaxRegularizations; ++attempt) {
+    assemble(delta_w, delta_c);
+    const kkt::Factored f = kkt::factor(csc, sym, kPivtol, fac, iwork.data(), ywork.data());
+    if (f.ok && f.negative == want) {
+      if (delta_w > 0.0) delta_w_last = delta_w;
+      return true;
+    }
+    if (!f.ok && delta_c == 0.0) {
+      delta_c = 1e-8 * std::pow(mu, 0.25);
+      continue;
+    }
+    ++regularizations;
+    if (delta_w == 0.0)
+      delta_w = delta_w_last == 0.0 ? 1e-4 : std::max(1e-20, delta_w_last / 3.0);
+    else
+      delta_w *= delta_w_last == 0.0 ? 100.0 : 8.0;
+    if (delta_w > 1e40) return false;
+  }
+  return false;
+}
+
+void Solver::Impl::multiply(const std::vector<double>& v, std::vector<double>& out) const {
+  std::fill(out.begin(), out.end(), 0.0);
+  for (int c = 0; c < dim; ++c)
+    for (int q = cp[c]; q < cp[c + 1]; ++q) {
+      const int r = ci[q];
+      out[r] += cx[q] * v[c];
+      if (r != c) out[c] += cx[q] * v[r];
+    }
+}
+
+void Solver::Impl::solve_refined() {
+  b_keep = rhs;
+  kkt::solve(dim, sym, fac, rhs.data());
+  double last = std::numeric_limits<double>::infinity();
+  for (int pass = 0; pass < kRefinements; ++pass) {
+    multiply(rhs, resid);
+    double rn = 0.0, bn = 0.0;
+    for (int i = 0; i < dim; ++i) {
+      resid[i] = b_keep[i] - resid[i];
+      rn = std::max(rn, std::abs(resid[i]));
+      bn = std::max(bn, std::abs(b_keep[i]));
+    }
+    if (rn <= 1e-10 * std::max(1.0, bn) || rn >= 0.5 * last) break;
+    last = rn;
+    corr = resid;
+    kkt::solve(dim, sym, fac, corr.data());
+    for (int i = 0; i < dim; ++i) rhs[i] += corr[i];
+  }
+}
+
+// The Newton step for the complementarity targets t (one per bound term): dx, ds, dlam, dwb,
+// dzb, from the factorization.
+void Solver::Impl::step(const std::vector<double>& t, const std::vector<double>& e_res,
+                        const std::vector<double>& ri) {
+  const int n = sz.n;
+  // The barrier gradient in x and in s (r̃_x, r̃_s), then the condensed right-hand side.
+  std::vector<double>& rx = dx;  // reused: overwritten by the solution below
+  for (int i = 0; i < n; ++i) rx[i] = grad[i];
+  for (int e = 0; e < sz.nnz_jac; ++e) rx[jc[e]] += jval[e] * lam[jr[e]];
+  std::vector<double> rts(ineq.size());
+  for (std::size_t k = 0; k < ineq.size(); ++k) rts[k] = -lam[ineq[k]];
+  for (std::size_t k = 0; k < bterm.size(); ++k) {
+    const double g = -bterm[k].sign * t[k] / wb[k];
+    if (bterm[k].var < n)
+      rx[bterm[k].var] += g;
+    else
+      rts[bterm[k].var - n] += g;
+  }
+  // J_Iᵀ (Σ_s r_I + r̃_s).
+  for (int e = 0; e < sz.nnz_jac; ++e) {
+    const int k = slack_of_row[jr[e]];
+    if (k >= 0) rx[jc[e]] += jval[e] * (sigma_s[k] * ri[k] + rts[k]);
+  }
+  for (int i = 0; i < n; ++i) rhs[pos_var[i]] = -rx[i];
+  for (std::size_t k = 0; k < eq.size(); ++k) rhs[pos_eq[k]] = -e_res[k];
+  solve_refined();
+  for (int i = 0; i < n; ++i) dx[i] = rhs[pos_var[i]];
+  std::fill(dlam.begin(), dlam.end(), 0.0);
+  for (std::size_t k = 0; k < eq.size(); ++k) dlam[eq[k]] = rhs[pos_eq[k]];
+  // Δs = J_I Δx + r_I, Δλ_I = Σ_s Δs + r̃_s.
+  for (std::size_t k = 0; k < ineq.size(); ++k) ds[k] = ri[k];
+  for (int e = 0; e < sz.nnz_jac; ++e) {
+    const int k = slack_of_row[jr[e]];
+    if (k >= 0) ds[k] += jval[e] * dx[jc[e]];
+  }
+  for (std::size_t k = 0; k < ineq.size(); ++k) dlam[ineq[k]] = sigma_s[k] * ds[k] + rts[k];
+  for (std::size_t k = 0; k < bterm.size(); ++k) {
+    dwb[k] = bterm[k].sign * dvar(bterm[k].var);
+    dzb[k] = t[k] / wb[k] - zb[k] - zb[k] / wb[k] * dwb[k];
+  }
+}
+
+}  // namespace tubeguard::ipm
