@@ -5,10 +5,13 @@
 // t = 30 s; 180 steps of dt = 0.5 s; noise 0.002, seed 1, unless --noise says otherwise).
 // Depends on engine/ only.
 //
-//   bench_engine [--quadruple] [--steps N] [--no-tube] [--noise STD] [--solver ldl|mumps|both]
-//                [--trace FILE] [--only loop|plants|compile]
+//   bench_engine [--quadruple] [--steps N] [--no-tube] [--noise STD]
+//                [--solver ldl|mumps|stagewise|both|all] [--steady] [--trace FILE]
+//                [--only loop|plants|compile]
 //
-// Both KKT solvers run by default, one after the other, and print side by side.
+// Ipopt with each of its KKT solvers and the stage-wise method (engine/ipm) run by default, one
+// after the other, and print side by side (both: Ipopt's two). --steady starts the tanks at the
+// setpoint with an actuator bias of 0.05 from t = 5 s instead of the sensor ramp.
 // Then two sections about model documents (plant_compare.hpp), unless --only picks one section:
 // "plants", the closed loop on each built-in document plant against the hand-written plant it
 // replaced (coupled tanks 600 steps, quadruple tank 180; --steps N: N each), in instructions per
@@ -118,7 +121,8 @@ Figures run(const RunConfig& config, long steps, FILE* trace) {
 int usage(const char* argv0) {
   std::fprintf(stderr,
                "usage: %s [--quadruple] [--steps N] [--no-tube] [--noise STD] "
-               "[--solver ldl|mumps|both] [--trace FILE] [--only loop|plants|compile]\n",
+               "[--solver ldl|mumps|stagewise|both|all] [--steady] [--trace FILE]\n"
+               "       [--only loop|plants|compile]\n",
                argv0);
   return 2;
 }
@@ -128,9 +132,9 @@ int usage(const char* argv0) {
 int main(int argc, char** argv) {
   tubeguard::app::tune_process();
   long steps = -1;
-  bool tube = true, quadruple = false;
+  bool tube = true, quadruple = false, steady = false;
   double noise_std = -1.0;
-  std::string solver = "both";
+  std::string solver = "all";
   const char* trace_path = nullptr;
   std::string only;
   for (int i = 1; i < argc; ++i) {
@@ -139,13 +143,17 @@ int main(int argc, char** argv) {
       quadruple = true;
     } else if (!std::strcmp(argv[i], "--steps") && has_value) {
       steps = std::atol(argv[++i]);
+    } else if (!std::strcmp(argv[i], "--steady")) {
+      steady = true;
     } else if (!std::strcmp(argv[i], "--no-tube")) {
       tube = false;
     } else if (!std::strcmp(argv[i], "--noise") && has_value) {
       noise_std = std::atof(argv[++i]);
     } else if (!std::strcmp(argv[i], "--solver") && has_value) {
       solver = argv[++i];
-      if (solver != "ldl" && solver != "mumps" && solver != "both") return usage(argv[0]);
+      if (solver != "ldl" && solver != "mumps" && solver != "stagewise" && solver != "both" &&
+          solver != "all")
+        return usage(argv[0]);
     } else if (!std::strcmp(argv[i], "--trace") && has_value) {
       trace_path = argv[++i];
     } else if (!std::strcmp(argv[i], "--only") && has_value) {
@@ -159,7 +167,14 @@ int main(int argc, char** argv) {
   if (steps < 0) steps = quadruple ? 180 : 1000;
   if (noise_std < 0.0) noise_std = quadruple ? 0.002 : 0.0;
   auto scenario = [&] {
-    return quadruple ? quadruple_scenario(tube, noise_std) : paper_scenario(tube, noise_std);
+    RunConfig c = quadruple ? quadruple_scenario(tube, noise_std) : paper_scenario(tube, noise_std);
+    if (steady) {  // at the setpoint, an actuator attack instead of the sensor's
+      c.plant.x0 = quadruple ? c.plant.x0 : Vec::Constant(2, 0.8);
+      c.attacks[0].channel = Channel::actuator;
+      c.attacks[0].start = 5.0;
+      c.attacks[0].profile = Bias{0.05};
+    }
+    return c;
   };
   if (!only.empty() && only != "loop") {
     if (only == "plants")
@@ -174,13 +189,24 @@ int main(int argc, char** argv) {
     std::perror(trace_path);
     return 1;
   }
-  std::vector<std::pair<const char*, SolverConfig::Linear>> solvers;
-  if (solver != "mumps") solvers.emplace_back("ldl", SolverConfig::Linear::ldl);
-  if (solver != "ldl") solvers.emplace_back("mumps", SolverConfig::Linear::mumps);
+  struct Column {
+    const char* name;
+    SolverConfig::Method method;
+    SolverConfig::Linear linear;
+  };
+  std::vector<Column> solvers;
+  const bool all = solver == "all";
+  if (all || solver == "ldl" || solver == "both")
+    solvers.push_back({"ipopt+ldl", SolverConfig::Method::ipopt, SolverConfig::Linear::ldl});
+  if (all || solver == "mumps" || solver == "both")
+    solvers.push_back({"ipopt+mumps", SolverConfig::Method::ipopt, SolverConfig::Linear::mumps});
+  if (all || solver == "stagewise")
+    solvers.push_back({"stagewise", SolverConfig::Method::stagewise, SolverConfig::Linear::ldl});
   std::vector<Figures> figures;
-  for (const auto& [name, which] : solvers) {
+  for (const Column& col : solvers) {
     RunConfig c = scenario();
-    c.controller.solver.linear_solver = which;
+    c.controller.solver.method = col.method;
+    c.controller.solver.linear_solver = col.linear;
     figures.push_back(run(c, steps, figures.empty() ? trace : nullptr));
   }
   if (trace) std::fclose(trace);
@@ -190,8 +216,8 @@ int main(int argc, char** argv) {
   const double dt_ms = scenario().plant.dt * 1e3;
   std::printf("scenario        %s sensor attack, N=20, %s, %ld steps\n",
               quadruple ? "quadruple tank" : "paper", tube ? "tube" : "no tube", steps);
-  std::printf("%-16s", "linear solver");
-  for (const auto& s : solvers) std::printf("%16s", s.first);
+  std::printf("%-16s", "solver");
+  for (const Column& col : solvers) std::printf("%16s", col.name);
   std::printf("\n");
   auto row = [&](const char* label, auto value) {
     std::printf("%-16s", label);
