@@ -26,6 +26,7 @@ inline constexpr double kArmijo = 1e-4;
 inline constexpr int kMaxBacktracks = 30;
 inline constexpr int kMaxRegularizations = 40;
 inline constexpr int kRefinements = 5;
+inline constexpr double kMinSigma = 1e-20;  // an inequality row without bounds
 
 inline double relax(double b, int sign) {
   if (std::abs(b) >= kInf) return b;
@@ -69,16 +70,10 @@ struct Solver::Impl {
   // The KKT matrix: its unknowns' positions, its upper triangle by columns, where each
   // contribution goes.
   int dim = 0;
-  std::vector<int> pos_var, pos_eq;
+  std::vector<int> pos_var, pos_row;
   std::vector<int> cp, ci;
   std::vector<double> cx;
-  std::vector<int> hslot, jslot, dslot_var, dslot_eq;
-  struct Pair {
-    int slot, a, b;  // Jacobian entries a, b of one inequality row
-    double factor;
-  };
-  std::vector<Pair> pairs;
-  std::vector<std::vector<int>> row_entries;  // Jacobian entries per row
+  std::vector<int> hslot, jslot, dslot_var, dslot_row;
   // The factorization's workspace.
   std::vector<int> parent, lnz, iwork, lp, rowptr, rowpat, li, upos;
   std::vector<double> lx, d, delta, w, cinv, ywork;
@@ -101,7 +96,6 @@ struct Solver::Impl {
   bool same_structure(Problem& p);
   void classify();
   bool order_unknowns();
-  std::vector<std::pair<int, int>> entries() const;
   void build_pattern();
   bool symbolic();
   void assemble(double delta_w, double delta_c);

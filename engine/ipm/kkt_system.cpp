@@ -49,34 +49,26 @@ void Solver::Impl::classify() {
     add_bounds(n + static_cast<int>(k), gl[ineq[k]], gu[ineq[k]]);
 }
 
-// Stage by stage: a stage's variables, then its equality rows. Whether every entry joins
-// stages at most one apart (the inequality rows' through their condensed pairs).
+// Stage by stage: a stage's variables, then its rows. Whether every entry joins stages at
+// most one apart.
 bool Solver::Impl::order_unknowns() {
-  const int n = sz.n, m = sz.m, ne = static_cast<int>(eq.size());
-  dim = n + ne;
-  std::vector<std::pair<long, int>> order;  // (key, unknown): variables < n, rows n + k
+  const int n = sz.n, m = sz.m;
+  dim = n + m;
+  std::vector<std::pair<long, int>> order;  // (key, unknown): variables < n, rows n + r
   order.reserve(dim);
   for (int i = 0; i < n; ++i) order.emplace_back(2L * var_stage[i] * (n + m + 1) + i, i);
-  for (int k = 0; k < ne; ++k)
-    order.emplace_back((2L * row_stage[eq[k]] + 1) * (n + m + 1) + k, n + k);
+  for (int r = 0; r < m; ++r) order.emplace_back((2L * row_stage[r] + 1) * (n + m + 1) + r, n + r);
   std::sort(order.begin(), order.end());
   pos_var.assign(n, 0);
-  pos_eq.assign(ne, 0);
+  pos_row.assign(m, 0);
   for (int q = 0; q < dim; ++q) {
     const int u = order[q].second;
-    (u < n ? pos_var[u] : pos_eq[u - n]) = q;
+    (u < n ? pos_var[u] : pos_row[u - n]) = q;
   }
   bool join = true;
   auto joins = [](int a, int b) { return std::abs(a - b) <= 1; };
-  row_entries.assign(m, {});
-  for (int e = 0; e < sz.nnz_jac; ++e) {
-    row_entries[jr[e]].push_back(e);
-    join = join && joins(row_stage[jr[e]], var_stage[jc[e]]);
-  }
+  for (int e = 0; e < sz.nnz_jac; ++e) join = join && joins(row_stage[jr[e]], var_stage[jc[e]]);
   for (int e = 0; e < sz.nnz_hess; ++e) join = join && joins(var_stage[hr[e]], var_stage[hc[e]]);
-  for (const int r : ineq)
-    for (const int a : row_entries[r])
-      for (const int b : row_entries[r]) join = join && joins(var_stage[jc[a]], var_stage[jc[b]]);
   return join;
 }
 
@@ -86,24 +78,14 @@ std::pair<int, int> upper(int a, int b) { return {std::max(a, b), std::min(a, b)
 
 }  // namespace
 
-// Every entry of the upper triangle as (column, row), with repeats.
-std::vector<std::pair<int, int>> Solver::Impl::entries() const {
-  std::vector<std::pair<int, int>> at;
-  at.reserve(static_cast<std::size_t>(dim) + hr.size() + jr.size());
-  for (int q = 0; q < dim; ++q) at.emplace_back(q, q);
-  for (int e = 0; e < sz.nnz_hess; ++e) at.push_back(upper(pos_var[hr[e]], pos_var[hc[e]]));
-  for (int e = 0; e < sz.nnz_jac; ++e)
-    if (eq_of_row[jr[e]] >= 0) at.push_back(upper(pos_eq[eq_of_row[jr[e]]], pos_var[jc[e]]));
-  for (const int r : ineq)
-    for (const int a : row_entries[r])
-      for (const int b : row_entries[r]) at.push_back(upper(pos_var[jc[a]], pos_var[jc[b]]));
-  return at;
-}
-
 // The upper triangle's pattern by columns, and where every contribution goes in it.
 void Solver::Impl::build_pattern() {
-  const int n = sz.n, ne = static_cast<int>(eq.size());
-  std::vector<std::pair<int, int>> pattern = entries();
+  const int n = sz.n, m = sz.m;
+  std::vector<std::pair<int, int>> pattern;  // (column, row)
+  pattern.reserve(static_cast<std::size_t>(dim) + hr.size() + jr.size());
+  for (int q = 0; q < dim; ++q) pattern.emplace_back(q, q);
+  for (int e = 0; e < sz.nnz_hess; ++e) pattern.push_back(upper(pos_var[hr[e]], pos_var[hc[e]]));
+  for (int e = 0; e < sz.nnz_jac; ++e) pattern.push_back(upper(pos_row[jr[e]], pos_var[jc[e]]));
   std::sort(pattern.begin(), pattern.end());
   pattern.erase(std::unique(pattern.begin(), pattern.end()), pattern.end());
   cp.assign(dim + 1, 0);
@@ -120,23 +102,12 @@ void Solver::Impl::build_pattern() {
   };
   dslot_var.resize(n);
   for (int i = 0; i < n; ++i) dslot_var[i] = slot({pos_var[i], pos_var[i]});
-  dslot_eq.resize(ne);
-  for (int k = 0; k < ne; ++k) dslot_eq[k] = slot({pos_eq[k], pos_eq[k]});
+  dslot_row.resize(m);
+  for (int r = 0; r < m; ++r) dslot_row[r] = slot({pos_row[r], pos_row[r]});
   hslot.resize(sz.nnz_hess);
   for (int e = 0; e < sz.nnz_hess; ++e) hslot[e] = slot(upper(pos_var[hr[e]], pos_var[hc[e]]));
-  jslot.assign(sz.nnz_jac, -1);
-  for (int e = 0; e < sz.nnz_jac; ++e)
-    if (eq_of_row[jr[e]] >= 0) jslot[e] = slot(upper(pos_eq[eq_of_row[jr[e]]], pos_var[jc[e]]));
-  pairs.clear();
-  for (const int r : ineq) {
-    const auto& es = row_entries[r];
-    for (std::size_t a = 0; a < es.size(); ++a)
-      for (std::size_t b = a; b < es.size(); ++b) {
-        const int ca = jc[es[a]], cb = jc[es[b]];
-        const double factor = a != b && ca == cb ? 2.0 : 1.0;
-        pairs.push_back({slot(upper(pos_var[ca], pos_var[cb])), es[a], es[b], factor});
-      }
-  }
+  jslot.resize(sz.nnz_jac);
+  for (int e = 0; e < sz.nnz_jac; ++e) jslot[e] = slot(upper(pos_row[jr[e]], pos_var[jc[e]]));
 }
 
 // The symbolic factorization and every workspace, once per structure.
@@ -177,27 +148,25 @@ bool Solver::Impl::analyse(Problem& p) {
 }
 
 // The KKT matrix at the current iterate, with the barrier's Σ (sigma_s for the slacks, the
-// variables' from the bound terms) and the regularisation.
+// variables' from the bound terms) and the regularisation. An inequality row's diagonal is
+// −1/Σ_s: near 0 where the row is active (it acts as an equality), large where it is not.
 void Solver::Impl::assemble(double delta_w, double delta_c) {
   std::fill(cx.begin(), cx.end(), 0.0);
   for (int e = 0; e < sz.nnz_hess; ++e) cx[hslot[e]] += hval[e];
-  for (int e = 0; e < sz.nnz_jac; ++e)
-    if (jslot[e] >= 0) cx[jslot[e]] += jval[e];
+  for (int e = 0; e < sz.nnz_jac; ++e) cx[jslot[e]] += jval[e];
   for (int i = 0; i < sz.n; ++i) cx[dslot_var[i]] += delta_w;
   for (std::size_t k = 0; k < bterm.size(); ++k)
     if (bterm[k].var < sz.n) cx[dslot_var[bterm[k].var]] += zb[k] / wb[k];
-  for (const Pair& pr : pairs) {
-    const int r = jr[pr.a];
-    cx[pr.slot] += pr.factor * sigma_s[slack_of_row[r]] * jval[pr.a] * jval[pr.b];
-  }
-  for (std::size_t k = 0; k < eq.size(); ++k) cx[dslot_eq[k]] -= delta_c;
+  for (const int r : eq) cx[dslot_row[r]] -= delta_c;
+  for (std::size_t k = 0; k < ineq.size(); ++k)
+    cx[dslot_row[ineq[k]]] -= 1.0 / std::max(sigma_s[k], kMinSigma) + delta_c;
 }
 
-// Factors with the inertia right (as many negative pivots as equality rows), regularising as
+// Factors with the inertia right (as many negative pivots as rows), regularising as
 // Ipopt does. False if no regularisation gives it.
 bool Solver::Impl::factor(double mu, double& delta_w, int& regularizations) {
   const kkt::Csc csc{dim, cp.data(), ci.data(), cx.data()};
-  const int want = static_cast<int>(eq.size());
+  const int want = sz.m;
   double delta_c = 0.0;
   delta_w = 0.0;
   for (int attempt = 0; attempt < kMaxRegularizations; ++attempt) {
@@ -251,46 +220,40 @@ void Solver::Impl::solve_refined() {
   }
 }
 
-// The Newton step for the complementarity targets t (one per bound term): dx, ds, dlam, dwb,
-// dzb, from the factorization.
+// The Newton step for the complementarity targets t (one per bound term) and the rows'
+// residuals: dx, ds, dlam, dwb, dzb, from the factorization.
 void Solver::Impl::step(const std::vector<double>& t, const std::vector<double>& e_res,
                         const std::vector<double>& ri) {
   const int n = sz.n;
-  // The barrier gradient in x and in s (r̃_x, r̃_s), then the condensed right-hand side.
+  // The barrier gradient in x and in s (r̃_x, r̃_s).
   std::vector<double>& rx = dx;  // reused: overwritten by the solution below
+  std::vector<double>& rts = ds;
   for (int i = 0; i < n; ++i) rx[i] = grad[i];
   for (int e = 0; e < sz.nnz_jac; ++e) rx[jc[e]] += jval[e] * lam[jr[e]];
-  std::vector<double> rts(ineq.size());
   for (std::size_t k = 0; k < ineq.size(); ++k) rts[k] = -lam[ineq[k]];
   for (std::size_t k = 0; k < bterm.size(); ++k) {
     const double g = -bterm[k].sign * t[k] / wb[k];
-    if (bterm[k].var < n)
-      rx[bterm[k].var] += g;
-    else
-      rts[bterm[k].var - n] += g;
+    (bterm[k].var < n ? rx[bterm[k].var] : rts[bterm[k].var - n]) += g;
   }
-  // J_Iᵀ (Σ_s r_I + r̃_s).
-  for (int e = 0; e < sz.nnz_jac; ++e) {
-    const int k = slack_of_row[jr[e]];
-    if (k >= 0) rx[jc[e]] += jval[e] * (sigma_s[k] * ri[k] + rts[k]);
-  }
+  // Rows: J_E Δx = −r_E; J_I Δx − Σ_s⁻¹ Δλ_I = −r_I − Σ_s⁻¹ r̃_s.
   for (int i = 0; i < n; ++i) rhs[pos_var[i]] = -rx[i];
-  for (std::size_t k = 0; k < eq.size(); ++k) rhs[pos_eq[k]] = -e_res[k];
+  for (std::size_t k = 0; k < eq.size(); ++k) rhs[pos_row[eq[k]]] = -e_res[k];
+  for (std::size_t k = 0; k < ineq.size(); ++k)
+    rhs[pos_row[ineq[k]]] = -ri[k] - rts[k] / std::max(sigma_s[k], kMinSigma);
   solve_refined();
   for (int i = 0; i < n; ++i) dx[i] = rhs[pos_var[i]];
-  std::fill(dlam.begin(), dlam.end(), 0.0);
-  for (std::size_t k = 0; k < eq.size(); ++k) dlam[eq[k]] = rhs[pos_eq[k]];
-  // Δs = J_I Δx + r_I, Δλ_I = Σ_s Δs + r̃_s.
+  for (int r = 0; r < sz.m; ++r) dlam[r] = rhs[pos_row[r]];
+  // Δs = J_I Δx + r_I, exact whatever Σ_s.
   for (std::size_t k = 0; k < ineq.size(); ++k) ds[k] = ri[k];
   for (int e = 0; e < sz.nnz_jac; ++e) {
     const int k = slack_of_row[jr[e]];
     if (k >= 0) ds[k] += jval[e] * dx[jc[e]];
   }
-  for (std::size_t k = 0; k < ineq.size(); ++k) dlam[ineq[k]] = sigma_s[k] * ds[k] + rts[k];
   for (std::size_t k = 0; k < bterm.size(); ++k) {
     dwb[k] = bterm[k].sign * dvar(bterm[k].var);
     dzb[k] = t[k] / wb[k] - zb[k] - zb[k] / wb[k] * dwb[k];
   }
 }
+
 
 }  // namespace tubeguard::ipm
