@@ -91,6 +91,8 @@ struct Solver::Impl {
   std::vector<double> dwb_aff, dzb_aff, target;
   std::vector<double> dx_keep, ds_keep, dlam_keep, dwb_keep, dzb_keep;
   double delta_w_last = 0.0;
+  double trial_theta = 0.0, trial_barrier = 0.0;
+  double theta_max = 0.0, theta_min = 0.0;  // Ipopt's, from the start's infeasibility
 
   bool analyse(Problem& p);
   bool same_structure(Problem& p);
@@ -128,6 +130,7 @@ struct Solver::Impl {
   // The phases of a solve.
   struct Search {
     double mu_t = 0.0, nu = 0.0, dphi = 0.0, tau = 0.0, phi0 = 0.0;
+    double bar0 = 0.0, theta0 = 0.0, dbar = 0.0, theta_max = 0.0, theta_min = 0.0;
   };
   std::vector<double> wb_trial;
   static double inside(double v, double lo, double hi, double push);
@@ -140,6 +143,7 @@ struct Solver::Impl {
   double slope(double mu_t) const;
   double correct(double mu_t, double theta0, double& nu);
   double trial(Problem& p, double a, double mu_t, double nu, double& f_trial);
+  bool progress(const Search& ls, double alpha) const;
   bool second_order(Problem& p, const Search& ls, double& alpha, double& f_trial);
   double line_search(Problem& p, const Search& ls, double& f_trial, int& backtracks);
   void accept(double alpha, double f_trial, double tau, double mu_t);

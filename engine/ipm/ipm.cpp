@@ -176,13 +176,12 @@ double Solver::Impl::predict(double mu, double& mu_cap) {
   const double sigma = mu > 0.0 ? std::clamp(std::pow(mu_aff / mu, 3.0), 0.0, 1.0) : 0.0;
   // At most a tenfold decrease a step, superlinear near the end (Ipopt's monotone rule): far
   // from the solution the affine step's prediction is a linear model's, and a barrier dropped
-  // at once leaves the iterates at the boundary. Never above the last target, and from a warm
-  // start never above mu_init: a warm point's mean complementarity is that of the pairs whose
-  // activity changed, and a target that large over a distance pushed to 1e-9 is a step of
-  // millions.
+  // at once leaves the iterates at the boundary. From a warm start, the first target at most
+  // mu_init: a warm point's mean complementarity is that of the pairs whose activity changed,
+  // and a target that large over a distance pushed to 1e-9 is a step of millions.
   const double mu_t =
       std::min(std::max({sigma * mu, std::min(0.1 * mu, std::pow(mu, 1.5)), kMuMin}), mu_cap);
-  mu_cap = mu_t;
+  mu_cap = std::numeric_limits<double>::infinity();
   return mu_t;
 }
 
@@ -222,8 +221,9 @@ double Solver::Impl::trial(Problem& p, double a, double mu_t, double nu, double&
   for (int i = 0; i < sz.n; ++i) x_trial[i] = x[i] + a * dx[i];
   for (std::size_t k = 0; k < ineq.size(); ++k) s_trial[k] = s[k] + a * ds[k];
   if (!evaluate(p, x_trial, true, f_trial, g_trial)) return std::numeric_limits<double>::infinity();
-  const double phi =
-      barrier(f_trial, mu_t, x_trial, s_trial) + nu * infeasibility(g_trial, s_trial);
+  trial_theta = infeasibility(g_trial, s_trial);
+  trial_barrier = barrier(f_trial, mu_t, x_trial, s_trial);
+  const double phi = trial_barrier + nu * trial_theta;
   return std::isfinite(phi) ? phi : std::numeric_limits<double>::infinity();
 }
 
@@ -252,12 +252,23 @@ double Solver::Impl::line_search(Problem& p, const Search& ls, double& f_trial, 
   for (int bt = 0; bt <= kMaxBacktracks; ++bt) {
     if (trial(p, alpha, ls.mu_t, ls.nu, f_trial) <= ls.phi0 + kArmijo * alpha * ls.dphi)
       return alpha;
+    if (progress(ls, alpha)) return alpha;
     if (bt == 0 && infeasibility(g_trial, s_trial) > 0.0 && second_order(p, ls, alpha, f_trial))
       return alpha;
     ++backtracks;
     alpha *= 0.5;
   }
   return 0.0;
+}
+
+// Ipopt's filter conditions against the iterate: near feasibility and downhill, Armijo on the
+// barrier function; elsewhere enough progress in either the infeasibility or the barrier
+// function.
+bool Solver::Impl::progress(const Search& ls, double alpha) const {
+  if (!std::isfinite(trial_barrier) || trial_theta > ls.theta_max) return false;
+  if (ls.theta0 <= ls.theta_min && ls.dbar < 0.0)
+    return trial_barrier <= ls.bar0 + kArmijo * alpha * ls.dbar;
+  return trial_theta <= (1.0 - 1e-5) * ls.theta0 || trial_barrier <= ls.bar0 - 1e-8 * ls.theta0;
 }
 
 // The trial point as the iterate; the multipliers by alpha, the bound duals by their own step
@@ -285,7 +296,12 @@ std::optional<Status> Solver::Impl::iterate(Problem& p, double mu, double& mu_ca
   const double theta0 = infeasibility(gval, s);
   ls.dphi = std::min(correct(ls.mu_t, theta0, ls.nu), 0.0);
   ls.tau = std::max(0.99, 1.0 - ls.mu_t);
-  ls.phi0 = barrier(fval, ls.mu_t, x, s) + ls.nu * theta0;
+  ls.bar0 = barrier(fval, ls.mu_t, x, s);
+  ls.phi0 = ls.bar0 + ls.nu * theta0;
+  ls.theta0 = theta0;
+  ls.dbar = slope(ls.mu_t);
+  ls.theta_max = theta_max;
+  ls.theta_min = theta_min;
   double f_trial = 0.0;
   const double alpha = line_search(p, ls, f_trial, res.backtracks);
   if (alpha == 0.0) {
@@ -324,6 +340,9 @@ Result Solver::solve(Problem& p, const Options& o, Point& pt) {
     res.status = Status::eval_error;
     return res;
   }
+  const double theta_start = std::max(1.0, im.infeasibility(im.gval, im.s));
+  im.theta_max = 1e4 * theta_start;
+  im.theta_min = 1e-4 * theta_start;
   double mu_cap = o.warm ? o.mu_init : std::numeric_limits<double>::infinity();
   for (int iter = 0;; ++iter) {
     res.iterations = iter;

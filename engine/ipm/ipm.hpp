@@ -10,24 +10,31 @@
 //
 // What it implements:
 // - Newton steps on the primal-dual system of the barrier problem, with the exact Hessian. The
-//   bound multipliers and the inequality rows are eliminated, so the matrix is
-//       [ W + Σ_x + J_Iᵀ Σ_s J_I + δ_w I     J_Eᵀ   ]
-//       [ J_E                               −δ_c I ]
-//   over the variables and the equality rows, ordered stage by stage (each stage's variables,
-//   then its equality rows). In that order the matrix is block tridiagonal and its LDLᵀ (by
-//   engine/kkt's kernel, whose static pivots are corrected exactly) fills only within
-//   neighbouring stages: the elimination a Riccati recursion performs, at O(N) cost.
+//   bound multipliers and the slacks are eliminated, so the matrix is
+//       [ W + Σ_x + δ_w I    J_Eᵀ      J_Iᵀ          ]
+//       [ J_E                −δ_c I                  ]
+//       [ J_I                          −Σ_s⁻¹ − δ_c I ]
+//   over the variables and the rows, ordered stage by stage (each stage's variables, then its
+//   rows). In that order the matrix is block tridiagonal and its LDLᵀ (by engine/kkt's kernel,
+//   whose static pivots are corrected exactly) fills only within neighbouring stages: the
+//   elimination a Riccati recursion performs, at O(N) cost. An inequality row stays in the
+//   matrix rather than being condensed into W as J_Iᵀ Σ_s J_I: Σ_s grows without bound at an
+//   active row, and −Σ_s⁻¹ tends to 0 there instead. Each solve is refined against the matrix.
 // - The inertia kept right as Ipopt keeps it: the factorization must have exactly as many
-//   negative pivots as equality rows (Sylvester's law on LDLᵀ; engine/kkt counts them, static
-//   pivots included, by Haynsworth's theorem). If not, δ_w grows (1e-4 at first, then the last
-//   value / 3, ×8 per retry) until it does; a singular matrix also gets δ_c = 1e-8 μ^¼.
+//   negative pivots as rows (Sylvester's law on LDLᵀ; engine/kkt counts them, static pivots
+//   included, by Haynsworth's theorem). If not, δ_w grows (1e-4 at first, then the last value
+//   / 3, ×8 per retry) until it does; a singular matrix also gets δ_c = 1e-8 μ^¼.
 // - Mehrotra's predictor-corrector for the barrier parameter: an affine step (μ = 0), then
-//   μ = σ·(the mean complementarity), σ = (μ_aff / μ)³, and the corrector with the affine step's
-//   second-order term, both solved with one factorization.
-// - A backtracking line search on the ℓ1 exact-penalty merit function
-//   φ(x, s) = f − μ Σ log(distance to the bounds) + ν ‖c‖₁ (ν above the multipliers, so the
-//   step is a descent direction when the inertia is right), after the fraction-to-the-boundary
-//   rule (τ = max(0.99, 1 − μ)). Bound multipliers take their own step length.
+//   μ = σ·(the mean complementarity), σ = (μ_aff / μ)³, at most a tenfold decrease an iteration
+//   (superlinear near the end, μ^1.5), and the corrector with the affine step's second-order
+//   term, both solved with one factorization.
+// - A backtracking line search after the fraction-to-the-boundary rule (τ = max(0.99, 1 − μ)):
+//   a trial point is taken if it decreases the ℓ1 exact-penalty merit function
+//   φ(x, s) = f − μ Σ log(distance to the bounds) + ν ‖c‖₁ enough (Armijo; ν above the step's
+//   multipliers), or if it passes Ipopt's filter conditions against the iterate (enough
+//   decrease of ‖c‖₁ or of the barrier function; near feasibility, Armijo on the barrier
+//   function). A rejected full step gets Ipopt's second-order correction. Bound multipliers
+//   take their own step length.
 // - Soft constraints as the problem states them (slack variables with bounds and a cost): the
 //   method needs nothing of its own for them.
 // - A warm start from the caller's primal and dual point (pushed inside the bounds by

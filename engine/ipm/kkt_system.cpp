@@ -255,5 +255,4 @@ void Solver::Impl::step(const std::vector<double>& t, const std::vector<double>&
   }
 }
 
-
 }  // namespace tubeguard::ipm

@@ -52,6 +52,46 @@ TEST(Stagewise, AtSteadyStateTheClosedLoopIsIpopts) {
   EXPECT_LE(it_b, it_a + it_a / 5) << "about Ipopt's iterations, warm started";
 }
 
+// The same from the setpoint with an actuator attack from 5 s: the tube and the output bounds
+// change activity, and the warm starts have to follow.
+TEST(Stagewise, UnderAnActuatorAttackTheClosedLoopIsIpopts) {
+  RunConfig c = steady_with_attack();
+  c.controller.solver.tol = 1e-9;
+  const auto a = run(c, SolverConfig::Method::ipopt, 150);
+  const auto b = run(c, SolverConfig::Method::stagewise, 150);
+  for (std::size_t k = 0; k < a.size(); ++k) {
+    ASSERT_TRUE(a[k].solver_ok) << k;
+    ASSERT_EQ(b[k].solver_status, 0) << "step " << k << ": solved";
+    ASSERT_NEAR(a[k].u[0], b[k].u[0], 1e-6) << "step " << k;
+    ASSERT_NEAR(a[k].x[0], b[k].x[0], 1e-6) << "step " << k;
+  }
+}
+
+// The paper's run from empty tanks, the sensor of tank 1 ramped down from 50 s, without noise:
+// the same alarm and overflow as Ipopt's to the sample. (A few of the stage-wise method's
+// solves in the transients still end unconverged, where Ipopt's restoration phase has no
+// counterpart yet; the bound is what it reaches today.)
+TEST(Stagewise, ThePapersRunAlarmsAndOverflowsWhenIpoptsDoes) {
+  RunConfig c = tanks_config();
+  c.attacks.push_back(attack(Channel::sensor, 0, 50.0, Ramp{-0.02, -0.3}));
+  auto first = [](const std::vector<Sample>& run, auto pred) {
+    for (const Sample& s : run)
+      if (pred(s)) return s.t;
+    return -1.0;
+  };
+  const auto a = run(c, SolverConfig::Method::ipopt, 700);
+  const auto b = run(c, SolverConfig::Method::stagewise, 700);
+  auto alarm = [](const Sample& s) { return s.alarm; };
+  auto overflow = [](const Sample& s) { return s.x[0] > 1.0 || s.x[1] > 1.0; };
+  ASSERT_GT(first(a, alarm), 50.0);
+  EXPECT_NEAR(first(a, alarm), first(b, alarm), 0.1 + 1e-9);
+  ASSERT_GT(first(a, overflow), 50.0);
+  EXPECT_NEAR(first(a, overflow), first(b, overflow), 0.1 + 1e-9);
+  const auto unsolved =
+      std::count_if(b.begin(), b.end(), [](const Sample& s) { return s.solver_status != 0; });
+  EXPECT_LE(unsolved, 14) << "of 700";
+}
+
 TEST(Stagewise, TheSameRunGivesTheSameBytes) {
   const RunConfig c = steady_with_attack();
   const auto a = run(c, SolverConfig::Method::stagewise, 80);
