@@ -2464,14 +2464,25 @@ components:
           default: 10000
     Solver:
       type: object
-      description: Ipopt settings (an extension of the contract)
+      description: the solver's settings (an extension of the contract)
       additionalProperties: false
       properties:
+        method:
+          type: string
+          enum: [ipopt, stagewise]
+          default: ipopt
+          description: |
+            the NLP solver: Ipopt, the paper's solver and the reference, or stagewise,
+            tubeguard's own stage-wise interior-point method (a Riccati-like recursion over the
+            horizon's stages); linear_solver applies to Ipopt only
         max_iter:
           type: integer
           minimum: 1
           maximum: 10000
           default: 100
+          description: |
+            iterations per solve; with stagewise a small value bounds the work of a step (a
+            real-time iteration scheme)
         tol:
           type: number
           exclusiveMinimum: true

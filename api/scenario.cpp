@@ -2,6 +2,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <iterator>
 #include <limits>
 #include <nlohmann/json.hpp>
 #include <set>
@@ -131,10 +132,26 @@ void parse_tube(const json& v, eng::TubeConfig& t) {
     t.soft_penalty = penalty(*p, "controller.tube.soft_penalty");
 }
 
+constexpr std::pair<const char*, eng::SolverConfig::Method> kSolverMethods[] = {
+    {"ipopt", eng::SolverConfig::Method::ipopt},
+    {"stagewise", eng::SolverConfig::Method::stagewise}};
+
 void parse_solver(const json& v, eng::SolverConfig& c) {
-  const json& o =
-      object(v, "controller.solver",
-             {"max_iter", "tol", "max_cpu_time", "mu_init", "warm_start", "linear_solver"});
+  const json& o = object(
+      v, "controller.solver",
+      {"method", "max_iter", "tol", "max_cpu_time", "mu_init", "warm_start", "linear_solver"});
+  if (const json* x = field(o, "method")) {
+    const std::string name = string(*x, "controller.solver.method");
+    const auto* m = std::find_if(std::begin(kSolverMethods), std::end(kSolverMethods),
+                                 [&](const auto& row) { return name == row.first; });
+    if (m == std::end(kSolverMethods)) {
+      std::string names;
+      for (const auto& [known, method] : kSolverMethods)
+        names += (names.empty() ? "\"" : " or \"") + std::string(known) + "\"";
+      fail("controller.solver.method", "must be " + names + ", not " + in_quotes(name));
+    }
+    c.method = m->second;
+  }
   if (const json* x = field(o, "max_iter"))
     c.max_iter = static_cast<int>(integer(*x, "controller.solver.max_iter", 1, 10000));
   if (const json* x = field(o, "tol"))
@@ -418,6 +435,12 @@ NumberCheck number_check(eng::Domain d) {
 }
 
 }  // namespace
+
+const char* solver_method_name(eng::SolverConfig::Method m) {
+  for (const auto& [name, method] : kSolverMethods)
+    if (method == m) return name;
+  return "unknown";
+}
 
 std::vector<std::string> settable_parameters() {
   std::vector<std::string> names;

@@ -144,6 +144,8 @@ nlohmann::json pace_json(const Pace& pace);
 // The names of detector types and residuals in the document.
 const char* detector_type_name(engine::DetectorSpec::Type t);
 const char* detector_residual_name(engine::DetectorSpec::Residual r);
+// The name of a solver method in the document (controller.solver.method).
+const char* solver_method_name(engine::SolverConfig::Method m);
 
 // The names of the parameters that events (and the live API) may set.
 std::vector<std::string> settable_parameters();

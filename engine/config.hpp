@@ -34,9 +34,12 @@ struct TubeConfig {
   std::optional<double> soft_penalty = 1e4;  // nullopt: hard constraint
 };
 
-// Ipopt settings; the defaults are the fastest measured that still converge on the paper's
-// scenarios (see tests/bench).
+// The solver's settings, most of them Ipopt's; the defaults are the fastest measured that still
+// converge on the paper's scenarios (see tests/bench).
 struct SolverConfig {
+  // Ipopt is the paper's solver and the reference every other answer is checked against;
+  // stagewise is tubeguard's own stage-wise interior-point method (engine/ipm/ipm.hpp).
+  enum class Method { ipopt, stagewise } method = Method::ipopt;
   int max_iter = 100;
   // Ipopt's scaled NLP error. Levels are of order 1 and the objective is scaled by ~1e-2 (the
   // penalties' gradients), so 1e-6 is ~1e-4 in the unscaled duals; 1e-8 cost ~1.2 more
@@ -51,7 +54,10 @@ struct SolverConfig {
   // Debian's sequential MUMPS keeps process-wide state (its MPI stub, Fortran module data), so
   // its calls are serialized across the process (engine/controller.cpp). Threads that would only
   // wait for each other there are better spent elsewhere: callers read this to place such runs.
-  bool process_exclusive() const { return linear_solver == Linear::mumps; }
+  // The stage-wise method never calls MUMPS.
+  bool process_exclusive() const {
+    return method == Method::ipopt && linear_solver == Linear::mumps;
+  }
 };
 
 // Where the controller's initial state comes from when the outputs do not determine it:

@@ -1,8 +1,8 @@
 // The lists that api/openapi.yaml and api/CONTRACT.md copy from the code, checked against the
 // tables they copy: the sample fields and the detectors' readings (the `Sample` schema and the
-// samples CSV's header), the plant registry, the detector types and residuals, the attack
-// profiles. (The settable parameters: settable_params_test.cpp; the routes and the plot panels:
-// tests/server/contract_test.cpp.)
+// samples CSV's header), the plant registry, the detector types and residuals, the solver
+// methods, the attack profiles. (The settable parameters: settable_params_test.cpp; the routes and
+// the plot panels: tests/server/contract_test.cpp.)
 #include <gtest/gtest.h>
 
 #include <algorithm>
@@ -208,6 +208,20 @@ std::vector<std::string> names_of(const char* (*name)(E)) {
   for (int i = 0; std::string(name(static_cast<E>(i))) != "unknown"; ++i)
     out.emplace_back(name(static_cast<E>(i)));
   return out;
+}
+
+TEST(Contract, SolverMethodsAreTheScenarioTable) {
+  const std::vector<std::string> methods = names_of(solver_method_name);
+  EXPECT_EQ(methods, (std::vector<std::string>{"ipopt", "stagewise"}));
+  const std::size_t method =
+      doc::path(openapi(), doc::schema(openapi(), "Solver"), {"properties", "method", "enum"});
+  EXPECT_EQ(doc::entries(openapi(), method), methods) << "openapi.yaml, Solver.method";
+  // The row's default, then its range, which names the methods first.
+  EXPECT_EQ(contract_words("### `controller`", "`solver.method`"),
+            std::vector<std::string>{solver_method_name(eng::SolverConfig{}.method)});
+  std::vector<std::string> named = contract_words("### `controller`", "`solver.method`", 2);
+  named.resize(std::min(named.size(), methods.size()));
+  EXPECT_EQ(named, methods) << "CONTRACT.md, controller.solver.method";
 }
 
 TEST(Contract, DetectorTypesAndResidualsAreTheScenarioTables) {

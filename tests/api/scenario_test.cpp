@@ -13,6 +13,7 @@
 #include <nlohmann/json.hpp>
 #include <sstream>
 #include <string>
+#include <utility>
 #include <variant>
 #include <vector>
 
@@ -323,6 +324,12 @@ std::vector<InvalidCase> ControllerCases() {
        "controller.solver.tol", "must be <= 1"},
       {"SolverMuInitAbove1e3IsRejected", Set("/controller/solver", R"({"mu_init": 1e4})"),
        "controller.solver.mu_init", "must be <= 1e3"},
+      {"UnknownSolverMethodIsRejected", Set("/controller/solver", R"({"method": "newton"})"),
+       "controller.solver.method", "must be \"ipopt\" or \"stagewise\", not \"newton\""},
+      {"NumericSolverMethodMustBeAString", Set("/controller/solver", R"({"method": 3})"),
+       "controller.solver.method", "must be a string, not a number"},
+      {"NullSolverMethodMustBeAString", Set("/controller/solver", R"({"method": null})"),
+       "controller.solver.method", "must be a string, not null"},
       {"SetpointBeyond1e6IsRejected", Set("/controller/setpoint", "[0.8, 1e7]"),
        "controller.setpoint[1]", "must be between -1e6 and 1e6"},
       {"QAbove1e12IsRejected", Set("/controller/Q", "[1e13, 1]"), "controller.Q[0]",
@@ -1196,6 +1203,30 @@ TEST(ScenarioParse, NullPenaltiesMeanHardConstraints) {
   });
   EXPECT_FALSE(s.run.controller.y_bounds_penalty.has_value()) << "expected null = hard bounds";
   EXPECT_FALSE(s.run.controller.tube.soft_penalty.has_value()) << "expected null = hard tube";
+}
+
+TEST(ScenarioParse, SolverMethodIsIpoptByDefaultAndStagewiseOnRequest) {
+  EXPECT_EQ(ParseOk(Minimal()).run.controller.solver.method, eng::SolverConfig::Method::ipopt);
+  for (const auto& [name, method] :
+       {std::pair{"ipopt", eng::SolverConfig::Method::ipopt},
+        std::pair{"stagewise", eng::SolverConfig::Method::stagewise}}) {
+    const Scenario s =
+        ParseEdited([name = name](json& d) { d["controller"]["solver"]["method"] = name; });
+    EXPECT_EQ(s.run.controller.solver.method, method) << name;
+  }
+}
+
+TEST(ScenarioParse, OnlyIpoptWithMumpsRunsProcessExclusive) {
+  const auto exclusive = [](const char* method, const char* linear) {
+    return ParseEdited([&](json& d) {
+             d["controller"]["solver"] = {{"method", method}, {"linear_solver", linear}};
+           })
+        .run.controller.solver.process_exclusive();
+  };
+  EXPECT_TRUE(exclusive("ipopt", "mumps"));
+  EXPECT_FALSE(exclusive("ipopt", "ldl"));
+  EXPECT_FALSE(exclusive("stagewise", "mumps")) << "the stage-wise method never calls MUMPS";
+  EXPECT_FALSE(exclusive("stagewise", "ldl"));
 }
 
 TEST(ScenarioParse, LinfNormAndDisabledTubeAreAccepted) {
