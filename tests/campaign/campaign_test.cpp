@@ -268,6 +268,16 @@ TEST(Campaign, AGridPointSolvingWithMumpsMakesTheCampaignExclusive) {
   EXPECT_FALSE(parse_campaign(doc).process_exclusive);
 }
 
+// The stage-wise method never calls MUMPS, whatever linear_solver says (that is Ipopt's).
+TEST(Campaign, AStagewiseGridPointIsNotExclusiveWhateverItsLinearSolver) {
+  json doc = {{"name", "m"}, {"base", base_scenario()}, {"seeds", {1}}};
+  doc["base"]["controller"]["solver"] = {{"linear_solver", "mumps"}};
+  doc["grid"] = {{"controller.solver.method", {"stagewise"}}};
+  EXPECT_FALSE(parse_campaign(doc).process_exclusive);
+  doc["grid"] = {{"controller.solver.method", {"stagewise", "ipopt"}}};
+  EXPECT_TRUE(parse_campaign(doc).process_exclusive);
+}
+
 // Records with every number at its longest, so that the outputs are as large as they get.
 std::vector<RunRecord> worst_records(const Campaign& c) {
   std::vector<RunRecord> out;
