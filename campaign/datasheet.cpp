@@ -37,7 +37,7 @@ constexpr ColumnDoc kSampleDocs[] = {
      "the actuator attack's injected value u^a_k, per input: non-zero only while an "
      "actuator value attack on that input is active",
      true},
-    {"solver_status", "Ipopt's status of the step's solve, by name"},
+    {"solver_status", "the status of the step's solve, by Ipopt's names"},
     {"iterations", "Ipopt's iterations of the step's solve"},
     {"attacks",
      "how many attacks (value attacks and channel effects) are active at k: the label "

@@ -34,11 +34,11 @@ struct TubeConfig {
   std::optional<double> soft_penalty = 1e4;  // nullopt: hard constraint
 };
 
-// Ipopt settings; the defaults are the fastest measured that still converge on the paper's
-// scenarios (see tests/bench).
+// The solver's settings, most of them Ipopt's; the defaults are the fastest measured that still
+// converge on the paper's scenarios (see tests/bench).
 struct SolverConfig {
-  // ipopt: the paper's solver and the reference; stagewise: tubeguard's own stage-wise
-  // interior-point method (engine/ipm/ipm.hpp).
+  // Ipopt is the paper's solver and the reference every other answer is checked against;
+  // stagewise is tubeguard's own stage-wise interior-point method (engine/ipm/ipm.hpp).
   enum class Method { ipopt, stagewise } method = Method::ipopt;
   int max_iter = 100;
   // Ipopt's scaled NLP error. Levels are of order 1 and the objective is scaled by ~1e-2 (the
@@ -54,6 +54,7 @@ struct SolverConfig {
   // Debian's sequential MUMPS keeps process-wide state (its MPI stub, Fortran module data), so
   // its calls are serialized across the process (engine/controller.cpp). Threads that would only
   // wait for each other there are better spent elsewhere: callers read this to place such runs.
+  // The stage-wise method never calls MUMPS.
   bool process_exclusive() const {
     return method == Method::ipopt && linear_solver == Linear::mumps;
   }
