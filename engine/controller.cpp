@@ -107,7 +107,6 @@ struct Nmpc::Impl {
 // stand with x_{j+1} (their identity there keeps each stage's rows of full rank).
 class Nmpc::StageProblem final : public ipm::Problem {
  public:
-  using Index = Ipopt::Index;
   StageProblem(Ipopt::TNLP& nlp, const Layout& L) : nlp_(nlp), L_(L) {}
 
   ipm::Sizes sizes() override { return {L_.n, L_.m, L_.nnz_jac(), L_.nnz_hess()}; }

@@ -65,7 +65,6 @@ struct Solver::Impl {
   std::vector<double> xl, xu, gl, gu;
   std::vector<int> eq, ineq;      // rows
   std::vector<int> slack_of_row;  // ineq index, or -1
-  std::vector<int> eq_of_row;     // eq index, or -1
   std::vector<BoundTerm> bterm;   // every finite bound
   // The KKT matrix: its unknowns' positions, its upper triangle by columns, where each
   // contribution goes.
@@ -130,7 +129,7 @@ struct Solver::Impl {
   // The phases of a solve.
   struct Search {
     double mu_t = 0.0, nu = 0.0, dphi = 0.0, tau = 0.0, phi0 = 0.0;
-    double bar0 = 0.0, theta0 = 0.0, dbar = 0.0, theta_max = 0.0, theta_min = 0.0;
+    double bar0 = 0.0, theta0 = 0.0, dbar = 0.0;
   };
   std::vector<double> wb_trial;
   static double inside(double v, double lo, double hi, double push);

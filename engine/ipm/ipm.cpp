@@ -265,8 +265,8 @@ double Solver::Impl::line_search(Problem& p, const Search& ls, double& f_trial, 
 // barrier function; elsewhere enough progress in either the infeasibility or the barrier
 // function.
 bool Solver::Impl::progress(const Search& ls, double alpha) const {
-  if (!std::isfinite(trial_barrier) || trial_theta > ls.theta_max) return false;
-  if (ls.theta0 <= ls.theta_min && ls.dbar < 0.0)
+  if (!std::isfinite(trial_barrier) || trial_theta > theta_max) return false;
+  if (ls.theta0 <= theta_min && ls.dbar < 0.0)
     return trial_barrier <= ls.bar0 + kArmijo * alpha * ls.dbar;
   return trial_theta <= (1.0 - 1e-5) * ls.theta0 || trial_barrier <= ls.bar0 - 1e-8 * ls.theta0;
 }
@@ -300,8 +300,6 @@ std::optional<Status> Solver::Impl::iterate(Problem& p, double mu, double& mu_ca
   ls.phi0 = ls.bar0 + ls.nu * theta0;
   ls.theta0 = theta0;
   ls.dbar = slope(ls.mu_t);
-  ls.theta_max = theta_max;
-  ls.theta_min = theta_min;
   double f_trial = 0.0;
   const double alpha = line_search(p, ls, f_trial, res.backtracks);
   if (alpha == 0.0) {

@@ -32,10 +32,8 @@ void Solver::Impl::classify() {
   const int n = sz.n, m = sz.m;
   ineq.clear();
   slack_of_row.assign(m, -1);
-  eq_of_row.assign(m, -1);
-  for (int k = 0; k < static_cast<int>(eq.size()); ++k) eq_of_row[eq[k]] = k;
   for (int r = 0; r < m; ++r)
-    if (eq_of_row[r] < 0) {
+    if (gl[r] != gu[r]) {  // the complement of eq
       slack_of_row[r] = static_cast<int>(ineq.size());
       ineq.push_back(r);
     }
