@@ -27,6 +27,21 @@ inline constexpr int kMaxBacktracks = 30;
 inline constexpr int kMaxRegularizations = 40;
 inline constexpr int kRefinements = 5;
 inline constexpr double kMinSigma = 1e-20;  // an inequality row without bounds
+// The barrier parameter's update, Ipopt's values (adaptive_mu_*, barrier_tol_factor,
+// mu_linear_decrease_factor, mu_superlinear_decrease_power) and its filter's (gamma_theta,
+// gamma_phi, s_phi, s_theta, delta).
+inline constexpr int kProgressRefs = 4;
+inline constexpr double kProgressFactor = 0.9999;
+inline constexpr double kMonotoneInit = 0.8;
+inline constexpr double kKappaEps = 10.0;
+inline constexpr double kKappaMu = 0.2;
+inline constexpr double kThetaMu = 1.5;
+inline constexpr double kGammaTheta = 1e-5;
+inline constexpr double kGammaPhi = 1e-8;
+inline constexpr double kSPhi = 2.3;
+inline constexpr double kSTheta = 1.1;
+inline constexpr double kShortStep = 1e-2;
+inline constexpr int kShortSteps = 5;
 
 inline double relax(double b, int sign) {
   if (std::abs(b) >= kInf) return b;
@@ -93,6 +108,23 @@ struct Solver::Impl {
   double trial_theta = 0.0, trial_barrier = 0.0;
   double theta_max = 0.0, theta_min = 0.0;  // Ipopt's, from the start's infeasibility
 
+  // The barrier parameter: free (Mehrotra's, each iteration's own) while the error keeps
+  // falling, else fixed (monotone, reduced once its barrier problem is solved to kKappaEps·μ)
+  // with a filter that remembers the iterations since μ last changed.
+  bool fixed = false;
+  double mu_fixed = 0.0;
+  double refs[kProgressRefs] = {};
+  int nrefs = 0;
+  int short_steps = 0;
+  bool warm_run = false;
+  std::vector<std::pair<double, double>> filter;  // (θ, barrier function)
+  double err_dual = 0.0, err_viol = 0.0, s_c = 1.0;
+  double barrier_error(double mu) const;
+  void update_mu(double err, double mean_compl, double tol);
+  void to_fixed(double mean_compl, double tol);
+  bool in_filter(double theta, double bar) const;
+  Status run(Problem& p, const Options& o, const Point& pt, int first, Result& res);
+
   bool analyse(Problem& p);
   bool same_structure(Problem& p);
   void classify();
@@ -142,7 +174,9 @@ struct Solver::Impl {
   double slope(double mu_t) const;
   double correct(double mu_t, double theta0, double& nu);
   double trial(Problem& p, double a, double mu_t, double nu, double& f_trial);
-  bool progress(const Search& ls, double alpha) const;
+  bool f_type = false;  // the last trial point was judged as an f-type step
+  bool progress(const Search& ls, double alpha);
+  bool acceptable(const Search& ls, double alpha, double phi);
   bool second_order(Problem& p, const Search& ls, double& alpha, double& f_trial);
   double line_search(Problem& p, const Search& ls, double& f_trial, int& backtracks);
   void accept(double alpha, double f_trial, double tau, double mu_t);

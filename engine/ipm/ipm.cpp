@@ -145,11 +145,55 @@ double Solver::Impl::kkt_error(double& mean_compl) {
   for (const double l : lam) lsum += std::abs(l);
   const double count = std::max(1.0, static_cast<double>(nb));
   const double s_d = std::max(kSmax, (lsum + zsum) / std::max(1, m + n)) / kSmax;
-  const double s_c = std::max(kSmax, zsum / count) / kSmax;
+  s_c = std::max(kSmax, zsum / count) / kSmax;
   residuals(gval, s, re, ri);
-  const double viol = std::max(inf_norm(re), inf_norm(ri));
+  err_viol = std::max(inf_norm(re), inf_norm(ri));
+  err_dual = std::max(inf_norm(rd), inf_norm(rsd)) / s_d;
   mean_compl = nb > 0 ? compl_sum / count : 0.0;
-  return std::max({std::max(inf_norm(rd), inf_norm(rsd)) / s_d, viol, compl_max / s_c});
+  return std::max({err_dual, err_viol, compl_max / s_c});
+}
+
+// The error of the barrier problem for mu (Ipopt's E_μ): the complementarity against mu.
+double Solver::Impl::barrier_error(double mu) const {
+  double c = 0.0;
+  for (std::size_t k = 0; k < bterm.size(); ++k) c = std::max(c, std::abs(wb[k] * zb[k] - mu));
+  return std::max({err_dual, err_viol, c / s_c});
+}
+
+// Into the fixed mode, from the mean complementarity (Ipopt's adaptive_mu_monotone_init_factor).
+void Solver::Impl::to_fixed(double mean_compl, double tol) {
+  fixed = true;
+  mu_fixed = std::max(kMonotoneInit * mean_compl, std::max(kMuMin, tol / 10.0));
+  filter.clear();
+}
+
+// Before an iteration: free mode goes on while the error falls below one of the last
+// kProgressRefs free iterations' (Ipopt's kkt-error globalization); fixed mode lowers μ while
+// its barrier problem is solved (Ipopt's monotone rule, several times an iteration at most).
+void Solver::Impl::update_mu(double err, double mean_compl, double tol) {
+  if (!fixed) {
+    bool progress = nrefs < kProgressRefs;
+    for (int r = 0; r < nrefs && !progress; ++r) progress = err <= kProgressFactor * refs[r];
+    if (progress) {
+      if (nrefs < kProgressRefs) ++nrefs;
+      for (int r = nrefs - 1; r > 0; --r) refs[r] = refs[r - 1];
+      refs[0] = err;
+      return;
+    }
+    to_fixed(mean_compl, tol);
+  }
+  const double floor = std::max(kMuMin, tol / 10.0);
+  while (mu_fixed > floor && barrier_error(mu_fixed) <= kKappaEps * mu_fixed) {
+    mu_fixed = std::max(floor, std::min(kKappaMu * mu_fixed, std::pow(mu_fixed, kThetaMu)));
+    filter.clear();
+  }
+}
+
+// Whether (theta, bar) is acceptable to the filter's remembered pairs.
+bool Solver::Impl::in_filter(double theta, double bar) const {
+  for (const auto& [t, b] : filter)
+    if (theta > t && bar > b) return false;
+  return true;
 }
 
 // The Lagrangian's Hessian at the iterate, and the slacks' Σ.
@@ -227,9 +271,18 @@ double Solver::Impl::trial(Problem& p, double a, double mu_t, double nu, double&
   return std::isfinite(phi) ? phi : std::numeric_limits<double>::infinity();
 }
 
+// Whether the trial point at alpha (merit phi) is taken. Free mode: enough decrease of the
+// merit, or the filter conditions against the iterate; fixed mode: the filter conditions and
+// the filter's memory.
+bool Solver::Impl::acceptable(const Search& ls, double alpha, double phi) {
+  f_type = false;
+  if (!fixed && phi <= ls.phi0 + kArmijo * alpha * ls.dphi) return true;
+  return progress(ls, alpha) && (!fixed || in_filter(trial_theta, trial_barrier));
+}
+
 // Ipopt's second-order correction, against the Maratos effect (a full step that the rows'
 // curvature makes look worse): the step again for the rows' values at the trial point, through
-// the same factorization. Keeps it (true) if its point passes `accept`.
+// the same factorization. Keeps it (true) if its point is acceptable.
 bool Solver::Impl::second_order(Problem& p, const Search& ls, double& alpha, double& f_trial) {
   residuals(g_trial, s_trial, re_soc, ri_soc);
   for (std::size_t k = 0; k < re.size(); ++k) re_soc[k] += alpha * re[k];
@@ -237,7 +290,7 @@ bool Solver::Impl::second_order(Problem& p, const Search& ls, double& alpha, dou
   dx_keep = dx, ds_keep = ds, dlam_keep = dlam, dwb_keep = dwb, dzb_keep = dzb;
   step(target, re_soc, ri_soc);
   const double a_soc = to_boundary(wb, dwb, ls.tau);
-  if (trial(p, a_soc, ls.mu_t, ls.nu, f_trial) <= ls.phi0 + kArmijo * alpha * ls.dphi) {
+  if (acceptable(ls, alpha, trial(p, a_soc, ls.mu_t, ls.nu, f_trial))) {
     alpha = a_soc;
     return true;
   }
@@ -245,14 +298,12 @@ bool Solver::Impl::second_order(Problem& p, const Search& ls, double& alpha, dou
   return false;
 }
 
-// Backtracking from the largest step to the boundary until the merit decreases enough
-// (Armijo). The step length taken, or 0.
+// Backtracking from the largest step to the boundary until the trial point is acceptable.
+// The step length taken, or 0.
 double Solver::Impl::line_search(Problem& p, const Search& ls, double& f_trial, int& backtracks) {
   double alpha = to_boundary(wb, dwb, ls.tau);
   for (int bt = 0; bt <= kMaxBacktracks; ++bt) {
-    if (trial(p, alpha, ls.mu_t, ls.nu, f_trial) <= ls.phi0 + kArmijo * alpha * ls.dphi)
-      return alpha;
-    if (progress(ls, alpha)) return alpha;
+    if (acceptable(ls, alpha, trial(p, alpha, ls.mu_t, ls.nu, f_trial))) return alpha;
     if (bt == 0 && infeasibility(g_trial, s_trial) > 0.0 && second_order(p, ls, alpha, f_trial))
       return alpha;
     ++backtracks;
@@ -261,14 +312,19 @@ double Solver::Impl::line_search(Problem& p, const Search& ls, double& f_trial, 
   return 0.0;
 }
 
-// Ipopt's filter conditions against the iterate: near feasibility and downhill, Armijo on the
-// barrier function; elsewhere enough progress in either the infeasibility or the barrier
-// function.
-bool Solver::Impl::progress(const Search& ls, double alpha) const {
+// Ipopt's filter conditions against the iterate: where the step is downhill enough for the
+// infeasibility (its switching condition) and the iterate nearly feasible, Armijo on the
+// barrier function (an f-type step); elsewhere enough progress in either the infeasibility or
+// the barrier function.
+bool Solver::Impl::progress(const Search& ls, double alpha) {
   if (!std::isfinite(trial_barrier) || trial_theta > theta_max) return false;
-  if (ls.theta0 <= theta_min && ls.dbar < 0.0)
+  if (ls.theta0 <= theta_min && ls.dbar < 0.0 &&
+      alpha * std::pow(-ls.dbar, kSPhi) > std::pow(ls.theta0, kSTheta)) {
+    f_type = true;
     return trial_barrier <= ls.bar0 + kArmijo * alpha * ls.dbar;
-  return trial_theta <= (1.0 - 1e-5) * ls.theta0 || trial_barrier <= ls.bar0 - 1e-8 * ls.theta0;
+  }
+  return trial_theta <= (1.0 - kGammaTheta) * ls.theta0 ||
+         trial_barrier <= ls.bar0 - kGammaPhi * ls.theta0;
 }
 
 // The trial point as the iterate; the multipliers by alpha, the bound duals by their own step
@@ -290,11 +346,18 @@ void Solver::Impl::accept(double alpha, double f_trial, double tau, double mu_t)
 std::optional<Status> Solver::Impl::iterate(Problem& p, double mu, double& mu_cap, Result& res) {
   if (!curvature(p)) return Status::eval_error;
   double delta_w = 0.0;
-  if (!factor(std::max(mu, kMuMin), delta_w, res.regularizations)) return Status::failed;
+  if (!factor(std::max(fixed ? mu_fixed : mu, kMuMin), delta_w, res.regularizations))
+    return Status::failed;
   Search ls;
-  ls.mu_t = predict(mu, mu_cap);
   const double theta0 = infeasibility(gval, s);
-  ls.dphi = std::min(correct(ls.mu_t, theta0, ls.nu), 0.0);
+  if (fixed) {
+    ls.mu_t = mu_fixed;
+    std::fill(target.begin(), target.end(), mu_fixed);
+    step(target, re, ri);
+  } else {
+    ls.mu_t = predict(mu, mu_cap);
+    ls.dphi = std::min(correct(ls.mu_t, theta0, ls.nu), 0.0);
+  }
   ls.tau = std::max(0.99, 1.0 - ls.mu_t);
   ls.bar0 = barrier(fval, ls.mu_t, x, s);
   ls.phi0 = ls.bar0 + ls.nu * theta0;
@@ -304,9 +367,17 @@ std::optional<Status> Solver::Impl::iterate(Problem& p, double mu, double& mu_ca
   const double alpha = line_search(p, ls, f_trial, res.backtracks);
   if (alpha == 0.0) {
     (void)evaluate(p, x, true, fval, gval);  // back to the iterate's own values
-    return Status::failed;
+    if (fixed) return Status::failed;
+    to_fixed(mu, 0.0);  // the free step found no point: the same iterate, μ held
+    return std::nullopt;
   }
+  if (fixed && !f_type)
+    filter.emplace_back((1.0 - kGammaTheta) * theta0, ls.bar0 - kGammaPhi * theta0);
   accept(alpha, f_trial, ls.tau, ls.mu_t);
+  // Short steps one after another in the fixed mode: the iterates crawl along a boundary. From
+  // a warm start that is a jam a cold start avoids (see solve).
+  short_steps = fixed && alpha < kShortStep ? short_steps + 1 : 0;
+  if (warm_run && short_steps >= kShortSteps) return Status::failed;
   return std::nullopt;
 }
 
@@ -324,6 +395,31 @@ void Solver::Impl::finish(Point& pt, Result& res) const {
   res.objective = fval / sf;
 }
 
+// From the start given by o and pt, iterations from `first` on.
+Status Solver::Impl::run(Problem& p, const Options& o, const Point& pt, int first, Result& res) {
+  delta_w_last = 0.0;  // a solve depends on its inputs alone (a restored session's too)
+  fixed = false;
+  nrefs = 0;
+  short_steps = 0;
+  warm_run = o.warm;
+  filter.clear();
+  if (!start(p, o, pt)) return Status::eval_error;
+  const double theta_start = std::max(1.0, infeasibility(gval, s));
+  theta_max = 1e4 * theta_start;
+  theta_min = 1e-4 * theta_start;
+  double mu_cap = o.warm ? o.mu_init : std::numeric_limits<double>::infinity();
+  for (int iter = first;; ++iter) {
+    res.iterations = iter;
+    double mu = 0.0;
+    if (!p.between_iterations()) return Status::stopped;
+    if (!derivatives(p)) return Status::eval_error;
+    if ((res.kkt_error = kkt_error(mu)) <= o.tol) return Status::solved;
+    if (iter >= o.max_iter) return Status::max_iter;
+    update_mu(res.kkt_error, mu, o.tol);
+    if (const std::optional<Status> end = iterate(p, mu, mu_cap, res)) return *end;
+  }
+}
+
 Result Solver::solve(Problem& p, const Options& o, Point& pt) {
   Impl& im = *impl_;
   Result res;
@@ -331,37 +427,20 @@ Result Solver::solve(Problem& p, const Options& o, Point& pt) {
     res.status = Status::structure;
     return res;
   }
-  im.delta_w_last = 0.0;  // a solve depends on its inputs alone (a restored session's too)
   pt.x.resize(im.sz.n), pt.z_l.resize(im.sz.n), pt.z_u.resize(im.sz.n);
   pt.lambda.resize(im.sz.m);
-  if (!im.start(p, o, pt)) {
-    res.status = Status::eval_error;
-    return res;
+  res.status = im.run(p, o, pt, 0, res);
+  // A warm start can leave the iterates jammed against bounds whose activity the new data
+  // changes (no step makes progress): start again from the caller's x as a cold start does,
+  // within what is left of the budget.
+  if (res.status == Status::failed && o.warm) {
+    Options cold = o;
+    cold.warm = false;
+    im.classify();  // the barrier terms unscaled again
+    res.status = im.run(p, cold, pt, res.iterations + 1, res);
+    ++res.restarts;
   }
-  const double theta_start = std::max(1.0, im.infeasibility(im.gval, im.s));
-  im.theta_max = 1e4 * theta_start;
-  im.theta_min = 1e-4 * theta_start;
-  double mu_cap = o.warm ? o.mu_init : std::numeric_limits<double>::infinity();
-  for (int iter = 0;; ++iter) {
-    res.iterations = iter;
-    std::optional<Status> end;
-    double mu = 0.0;
-    if (!p.between_iterations())
-      end = Status::stopped;
-    else if (!im.derivatives(p))
-      end = Status::eval_error;
-    else if ((res.kkt_error = im.kkt_error(mu)) <= o.tol)
-      end = Status::solved;
-    else if (iter >= o.max_iter)
-      end = Status::max_iter;
-    else
-      end = im.iterate(p, mu, mu_cap, res);
-    if (end) {
-      res.status = *end;
-      break;
-    }
-  }
-  im.finish(pt, res);
+  if (res.status != Status::eval_error || res.iterations > 0) im.finish(pt, res);
   return res;
 }
 

@@ -24,17 +24,30 @@
 //   negative pivots as rows (Sylvester's law on LDLᵀ; engine/kkt counts them, static pivots
 //   included, by Haynsworth's theorem). If not, δ_w grows (1e-4 at first, then the last value
 //   / 3, ×8 per retry) until it does; a singular matrix also gets δ_c = 1e-8 μ^¼.
-// - Mehrotra's predictor-corrector for the barrier parameter: an affine step (μ = 0), then
-//   μ = σ·(the mean complementarity), σ = (μ_aff / μ)³, at most a tenfold decrease an iteration
-//   (superlinear near the end, μ^1.5), and the corrector with the affine step's second-order
-//   term, both solved with one factorization.
-// - A backtracking line search after the fraction-to-the-boundary rule (τ = max(0.99, 1 − μ)):
-//   a trial point is taken if it decreases the ℓ1 exact-penalty merit function
+// - The barrier parameter as Ipopt's adaptive strategy sets it, in two modes. Free mode:
+//   Mehrotra's predictor-corrector, an affine step (μ = 0), then μ = σ·(the mean
+//   complementarity), σ = (μ_aff / μ)³, at most a tenfold decrease an iteration (superlinear
+//   near the end, μ^1.5), and the corrector with the affine step's second-order term, both
+//   solved with one factorization. It lasts while the scaled error falls below 0.9999 times one
+//   of the last four free iterations' (Ipopt's kkt-error globalization). Then fixed mode, for
+//   the rest of the solve: μ = 0.8·(the mean complementarity), held until the barrier problem
+//   is solved to 10μ and then lowered to max(tol/10, min(0.2μ, μ^1.5)) (Ipopt's monotone rule).
+//   Far from the solution, or when an attack changes which soft bounds are active, Mehrotra's
+//   μ falls faster than the infeasibility and jams the iterates at their bounds; a fixed μ
+//   lets them leave.
+// - A backtracking line search after the fraction-to-the-boundary rule (τ = max(0.99, 1 − μ)).
+//   Free mode takes a trial point if it decreases the ℓ1 exact-penalty merit function
 //   φ(x, s) = f − μ Σ log(distance to the bounds) + ν ‖c‖₁ enough (Armijo; ν above the step's
 //   multipliers), or if it passes Ipopt's filter conditions against the iterate (enough
-//   decrease of ‖c‖₁ or of the barrier function; near feasibility, Armijo on the barrier
-//   function). A rejected full step gets Ipopt's second-order correction. Bound multipliers
-//   take their own step length.
+//   decrease of ‖c‖₁ or of the barrier function; where the switching condition holds near
+//   feasibility, Armijo on the barrier function). Fixed mode takes Ipopt's filter line search:
+//   the same conditions, and acceptable to the filter of the iterations since μ last changed
+//   (augmented after each step that was not an Armijo step). A rejected full step gets Ipopt's
+//   second-order correction. Bound multipliers take their own step length. A free step that
+//   finds no point switches to fixed mode at the same iterate.
+// - Instead of Ipopt's restoration phase: a warm solve whose line search finds no point, or
+//   that crawls (five steps under 1% in a row in fixed mode), starts again cold from the
+//   caller's x, within what is left of the budget (Result::restarts).
 // - Soft constraints as the problem states them (slack variables with bounds and a cost): the
 //   method needs nothing of its own for them.
 // - A warm start from the caller's primal and dual point (pushed inside the bounds by
@@ -113,6 +126,7 @@ struct Result {
   double kkt_error = 0.0;   // the scaled error at the point returned
   int regularizations = 0;  // factorizations retried with a larger δ_w
   int backtracks = 0;       // line-search halvings
+  int restarts = 0;         // a warm start that found no step, started again cold
 };
 
 class Solver {
