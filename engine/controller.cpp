@@ -169,6 +169,8 @@ int ipopt_status(ipm::Status s) {
   switch (s) {
     case ipm::Status::solved:
       return Ipopt::Solve_Succeeded;
+    case ipm::Status::acceptable:
+      return Ipopt::Solved_To_Acceptable_Level;
     case ipm::Status::max_iter:
       return Ipopt::Maximum_Iterations_Exceeded;
     case ipm::Status::stopped:
@@ -459,7 +461,9 @@ SolveStats Nmpc::run_stagewise(bool warm) {
   stats.status = ipopt_status(r.status);
   stats.iterations = r.iterations;
   nlp.finite = std::all_of(pt.x.begin(), pt.x.end(), [](double v) { return std::isfinite(v); });
-  stats.ok = nlp.finite && (r.status == ipm::Status::solved || r.status == ipm::Status::max_iter);
+  stats.ok =
+      nlp.finite && (r.status == ipm::Status::solved || r.status == ipm::Status::acceptable ||
+                     r.status == ipm::Status::max_iter);
   if (stats.ok) {
     nlp.z = pt.x;
     nlp.z_l = pt.z_l;

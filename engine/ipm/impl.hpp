@@ -81,6 +81,7 @@ struct Solver::Impl {
   std::vector<int> eq, ineq;      // rows
   std::vector<int> slack_of_row;  // ineq index, or -1
   std::vector<BoundTerm> bterm;   // every finite bound
+  std::vector<int> lone_bound;    // the bound terms of slacks that have only one
   // The KKT matrix: its unknowns' positions, its upper triangle by columns, where each
   // contribution goes.
   int dim = 0;
@@ -116,6 +117,7 @@ struct Solver::Impl {
   double refs[kProgressRefs] = {};
   int nrefs = 0;
   int short_steps = 0;
+  int acceptable_run = 0;  // iterations in a row at acceptable_tol
   bool warm_run = false;
   std::vector<std::pair<double, double>> filter;  // (θ, barrier function)
   double err_dual = 0.0, err_viol = 0.0, s_c = 1.0;

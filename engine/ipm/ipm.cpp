@@ -11,6 +11,8 @@ const char* status_name(Status s) {
   switch (s) {
     case Status::solved:
       return "solved";
+    case Status::acceptable:
+      return "acceptable";
     case Status::max_iter:
       return "max_iter";
     case Status::stopped:
@@ -401,6 +403,7 @@ Status Solver::Impl::run(Problem& p, const Options& o, const Point& pt, int firs
   fixed = false;
   nrefs = 0;
   short_steps = 0;
+  acceptable_run = 0;
   warm_run = o.warm;
   filter.clear();
   if (!start(p, o, pt)) return Status::eval_error;
@@ -414,6 +417,8 @@ Status Solver::Impl::run(Problem& p, const Options& o, const Point& pt, int firs
     if (!p.between_iterations()) return Status::stopped;
     if (!derivatives(p)) return Status::eval_error;
     if ((res.kkt_error = kkt_error(mu)) <= o.tol) return Status::solved;
+    acceptable_run = res.kkt_error <= o.acceptable_tol ? acceptable_run + 1 : 0;
+    if (acceptable_run >= o.acceptable_iter) return Status::acceptable;
     if (iter >= o.max_iter) return Status::max_iter;
     update_mu(res.kkt_error, mu, o.tol);
     if (const std::optional<Status> end = iterate(p, mu, mu_cap, res)) return *end;

@@ -102,10 +102,15 @@ struct Options {
   double mu_init = 1e-5;          // warm start: the largest barrier parameter
   double bound_push = 1e-2;       // cold start: how far inside its bounds a variable starts
   double warm_bound_push = 1e-9;  // warm start: the same, relative
+  // Ipopt's acceptable termination: this many iterations in a row with the error at most
+  // acceptable_tol end the solve (where rounding floors the error above a tight tol).
+  double acceptable_tol = 1e-6;
+  int acceptable_iter = 15;
 };
 
 enum class Status {
   solved,      // to tol
+  acceptable,  // to acceptable_tol, acceptable_iter iterations in a row
   max_iter,    // the budget spent: the point reached (a real-time iteration's answer)
   stopped,     // between_iterations answered false
   failed,      // no step (the line search or the inertia correction gave up)

@@ -45,6 +45,14 @@ void Solver::Impl::classify() {
   for (int i = 0; i < n; ++i) add_bounds(i, xl[i], xu[i]);
   for (std::size_t k = 0; k < ineq.size(); ++k)
     add_bounds(n + static_cast<int>(k), gl[ineq[k]], gu[ineq[k]]);
+  lone_bound.clear();
+  for (std::size_t k = 0; k < bterm.size(); ++k) {
+    const int var = bterm[k].var;
+    if (var < n) continue;
+    const bool lone =
+        (k == 0 || bterm[k - 1].var != var) && (k + 1 == bterm.size() || bterm[k + 1].var != var);
+    if (lone) lone_bound.push_back(static_cast<int>(k));
+  }
 }
 
 // Stage by stage: a stage's variables, then its rows. Whether every entry joins stages at
@@ -250,6 +258,14 @@ void Solver::Impl::step(const std::vector<double>& t, const std::vector<double>&
   for (std::size_t k = 0; k < bterm.size(); ++k) {
     dwb[k] = bterm[k].sign * dvar(bterm[k].var);
     dzb[k] = t[k] / wb[k] - zb[k] - zb[k] / wb[k] * dwb[k];
+  }
+  // A slack with one bound: its multiplier from the slack's dual row, −λ − sign·z = 0, which
+  // the formula above meets only to Σ_s times the rounding of Δs (Σ_s reaches 1e10 at an
+  // active soft bound, and the error floors the dual infeasibility near 1e-6). The
+  // complementarity row takes that rounding instead, unscaled by Σ_s.
+  for (const int k : lone_bound) {
+    const int r = ineq[bterm[k].var - n];
+    dzb[k] = -bterm[k].sign * (lam[r] + dlam[r]) - zb[k];
   }
 }
 

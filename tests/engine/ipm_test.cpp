@@ -136,6 +136,23 @@ TEST(Ipm, Hs071IsSolvedToIpoptsSolution) {
   EXPECT_LT(r.iterations, 30);
 }
 
+// A tol below what rounding lets the error reach: the solve ends at the acceptable level after
+// acceptable_iter iterations in a row there, as Ipopt's does, not at its budget.
+TEST(Ipm, AnUnreachableTolEndsAtTheAcceptableLevel) {
+  Hs071 p;
+  Solver s;
+  Point pt;
+  pt.x = {1.0, 5.0, 5.0, 1.0};
+  Options o;
+  o.tol = 0.0;
+  o.max_iter = 1000;
+  const Result r = s.solve(p, o, pt);
+  EXPECT_EQ(r.status, Status::acceptable) << status_name(r.status) << " after " << r.iterations;
+  EXPECT_LT(r.iterations, 30 + o.acceptable_iter);
+  EXPECT_LE(r.kkt_error, o.acceptable_tol);
+  EXPECT_NEAR(r.objective, 17.01401724563517, 1e-6);
+}
+
 // Two stages joined by a Hessian entry from stage 0 to stage 2: not the structure the method
 // solves in O(N), which it says rather than solving slowly.
 class Skips : public SmallQp {
