@@ -53,6 +53,16 @@ add_test(NAME cli.model
 # the gzip'd, resumed, merged and refused forms of a small one. About a minute: the normal build
 # only (under the sanitizers it would take a quarter of an hour).
 find_package(Python3 COMPONENTS Interpreter)
+# The stage-wise method against Ipopt on every scenario (exit status, unconverged solves, and at
+# tol 1e-9 the first alarm and the overflow): three more runs of each, the normal build only.
+if(NOT TUBEGUARD_SANITIZE AND Python3_Interpreter_FOUND)
+  add_test(NAME scenario.agreement
+    COMMAND ${Python3_EXECUTABLE} ${CMAKE_CURRENT_SOURCE_DIR}/agreement_test.py
+      $<TARGET_FILE:tubeguard> ${PROJECT_SOURCE_DIR}/tests/scenarios ${ARTIFACTS}
+      ${CMAKE_BINARY_DIR}/agreement)
+  set_tests_properties(scenario.agreement PROPERTIES FIXTURES_REQUIRED scenario_outputs
+    TIMEOUT 1800)
+endif()
 if(NOT TUBEGUARD_SANITIZE AND Python3_Interpreter_FOUND)
   add_test(NAME cli.dataset
     COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/dataset_test.sh $<TARGET_FILE:tubeguard>
