@@ -108,6 +108,12 @@ struct Solver::Impl {
     for (std::size_t k = 0; k < eq.size(); ++k) e[k] = g[eq[k]] - gu[eq[k]] * sg[eq[k]];
     for (std::size_t k = 0; k < ineq.size(); ++k) i[k] = g[ineq[k]] - sv[k];
   }
+  // What the steps of one iteration share (prepare_steps, after the factorization): the
+  // residual's part without the bound terms over x then s, Σ of the bound terms and of the rows.
+  std::vector<double> rxs0, rxs, sigma_row, sigma_b;
+  std::vector<int> bterm_x, bterm_s;        // the bound terms of variables, of slacks
+  std::vector<int> ineq_entry, ineq_slack;  // Jacobian entries of inequality rows, their slack
+  void prepare_steps();
   void step(const std::vector<double>& t, const std::vector<double>& e,
             const std::vector<double>& i);
   // rhs := K⁻¹ rhs, refined against K itself while that reduces the residual: the barrier's
@@ -118,7 +124,6 @@ struct Solver::Impl {
   double slack_or_x(int var, const std::vector<double>& xv, const std::vector<double>& sv) const {
     return var < sz.n ? xv[var] : sv[var - sz.n];
   }
-  double dvar(int var) const { return var < sz.n ? dx[var] : ds[var - sz.n]; }
   void distances(const std::vector<double>& xv, const std::vector<double>& sv,
                  std::vector<double>& out) const {
     for (std::size_t k = 0; k < bterm.size(); ++k)

@@ -45,6 +45,17 @@ void Solver::Impl::classify() {
   for (int i = 0; i < n; ++i) add_bounds(i, xl[i], xu[i]);
   for (std::size_t k = 0; k < ineq.size(); ++k)
     add_bounds(n + static_cast<int>(k), gl[ineq[k]], gu[ineq[k]]);
+  bterm_x.clear(), bterm_s.clear();
+  for (std::size_t k = 0; k < bterm.size(); ++k)
+    (bterm[k].var < n ? bterm_x : bterm_s).push_back(static_cast<int>(k));
+  ineq_entry.clear(), ineq_slack.clear();
+  for (int e = 0; e < sz.nnz_jac; ++e)
+    if (slack_of_row[jr[e]] >= 0) {
+      ineq_entry.push_back(e);
+      ineq_slack.push_back(slack_of_row[jr[e]]);
+    }
+  rxs0.resize(n + ineq.size()), rxs.resize(n + ineq.size()), sigma_row.resize(ineq.size());
+  sigma_b.resize(bterm.size());
 }
 
 // Stage by stage: a stage's variables, then its rows. Whether every entry joins stages at
@@ -172,6 +183,7 @@ bool Solver::Impl::factor(double mu, double& delta_w, int& regularizations) {
     const kkt::Factored f = kkt::factor(csc, sym, kPivtol, fac, iwork.data(), ywork.data());
     if (f.ok && f.negative == want) {
       if (delta_w > 0.0) delta_w_last = delta_w;
+      prepare_steps();
       return true;
     }
     if (!f.ok && delta_c == 0.0) {
@@ -188,14 +200,21 @@ bool Solver::Impl::factor(double mu, double& delta_w, int& regularizations) {
   return false;
 }
 
+// K v by the upper triangle's columns. Each column's diagonal is its last entry, and out[c] is
+// first written by column c, so every entry sums its terms in the order of the columns without
+// a pass to clear out first.
 void Solver::Impl::multiply(const std::vector<double>& v, std::vector<double>& out) const {
-  std::fill(out.begin(), out.end(), 0.0);
-  for (int c = 0; c < dim; ++c)
-    for (int q = cp[c]; q < cp[c + 1]; ++q) {
+  for (int c = 0; c < dim; ++c) {
+    const double vc = v[c];
+    const int diag = cp[c + 1] - 1;
+    double oc = 0.0;
+    for (int q = cp[c]; q < diag; ++q) {
       const int r = ci[q];
-      out[r] += cx[q] * v[c];
-      if (r != c) out[c] += cx[q] * v[r];
+      out[r] += cx[q] * vc;
+      oc += cx[q] * v[r];
     }
+    out[c] = oc + cx[diag] * vc;
+  }
 }
 
 void Solver::Impl::solve_refined() {
@@ -218,39 +237,43 @@ void Solver::Impl::solve_refined() {
   }
 }
 
+// What every step of an iteration shares, once its factorization stands: the dual residual
+// without the bound terms (∇f + Jᵀλ over x, −λ_I over s), Σ of each bound term, and the
+// slacks' Σ as the rows' diagonal takes it.
+void Solver::Impl::prepare_steps() {
+  const int n = sz.n;
+  for (int i = 0; i < n; ++i) rxs0[i] = grad[i];
+  for (int e = 0; e < sz.nnz_jac; ++e) rxs0[jc[e]] += jval[e] * lam[jr[e]];
+  for (std::size_t k = 0; k < ineq.size(); ++k) {
+    rxs0[n + k] = -lam[ineq[k]];
+    sigma_row[k] = std::max(sigma_s[k], kMinSigma);
+  }
+  for (std::size_t k = 0; k < bterm.size(); ++k) sigma_b[k] = zb[k] / wb[k];
+}
+
 // The Newton step for the complementarity targets t (one per bound term) and the rows'
 // residuals: dx, ds, dlam, dwb, dzb, from the factorization.
 void Solver::Impl::step(const std::vector<double>& t, const std::vector<double>& e_res,
                         const std::vector<double>& ri) {
   const int n = sz.n;
-  // The barrier gradient in x and in s (r̃_x, r̃_s).
-  std::vector<double>& rx = dx;  // reused: overwritten by the solution below
-  std::vector<double>& rts = ds;
-  for (int i = 0; i < n; ++i) rx[i] = grad[i];
-  for (int e = 0; e < sz.nnz_jac; ++e) rx[jc[e]] += jval[e] * lam[jr[e]];
-  for (std::size_t k = 0; k < ineq.size(); ++k) rts[k] = -lam[ineq[k]];
-  for (std::size_t k = 0; k < bterm.size(); ++k) {
-    const double g = -bterm[k].sign * t[k] / wb[k];
-    (bterm[k].var < n ? rx[bterm[k].var] : rts[bterm[k].var - n]) += g;
-  }
+  const std::size_t ni = ineq.size(), nb = bterm.size();
+  // The barrier gradient in x and in s (r̃_x, r̃_s), one vector.
+  std::copy(rxs0.begin(), rxs0.end(), rxs.begin());
+  for (std::size_t k = 0; k < nb; ++k) rxs[bterm[k].var] += -bterm[k].sign * t[k] / wb[k];
   // Rows: J_E Δx = −r_E; J_I Δx − Σ_s⁻¹ Δλ_I = −r_I − Σ_s⁻¹ r̃_s.
-  for (int i = 0; i < n; ++i) rhs[pos_var[i]] = -rx[i];
+  for (int i = 0; i < n; ++i) rhs[pos_var[i]] = -rxs[i];
   for (std::size_t k = 0; k < eq.size(); ++k) rhs[pos_row[eq[k]]] = -e_res[k];
-  for (std::size_t k = 0; k < ineq.size(); ++k)
-    rhs[pos_row[ineq[k]]] = -ri[k] - rts[k] / std::max(sigma_s[k], kMinSigma);
+  for (std::size_t k = 0; k < ni; ++k) rhs[pos_row[ineq[k]]] = -ri[k] - rxs[n + k] / sigma_row[k];
   solve_refined();
   for (int i = 0; i < n; ++i) dx[i] = rhs[pos_var[i]];
   for (int r = 0; r < sz.m; ++r) dlam[r] = rhs[pos_row[r]];
   // Δs = J_I Δx + r_I, exact whatever Σ_s.
-  for (std::size_t k = 0; k < ineq.size(); ++k) ds[k] = ri[k];
-  for (int e = 0; e < sz.nnz_jac; ++e) {
-    const int k = slack_of_row[jr[e]];
-    if (k >= 0) ds[k] += jval[e] * dx[jc[e]];
-  }
-  for (std::size_t k = 0; k < bterm.size(); ++k) {
-    dwb[k] = bterm[k].sign * dvar(bterm[k].var);
-    dzb[k] = t[k] / wb[k] - zb[k] - zb[k] / wb[k] * dwb[k];
-  }
+  for (std::size_t k = 0; k < ni; ++k) ds[k] = ri[k];
+  for (std::size_t q = 0; q < ineq_entry.size(); ++q)
+    ds[ineq_slack[q]] += jval[ineq_entry[q]] * dx[jc[ineq_entry[q]]];
+  for (const int k : bterm_x) dwb[k] = bterm[k].sign * dx[bterm[k].var];
+  for (const int k : bterm_s) dwb[k] = bterm[k].sign * ds[bterm[k].var - n];
+  for (std::size_t k = 0; k < nb; ++k) dzb[k] = t[k] / wb[k] - zb[k] - sigma_b[k] * dwb[k];
 }
 
 }  // namespace tubeguard::ipm
