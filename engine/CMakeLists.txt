@@ -10,7 +10,7 @@ target_link_libraries(kkt PUBLIC PkgConfig::IPOPT PRIVATE Eigen3::Eigen ${CAMD_L
 add_library(tubeguard::kkt ALIAS kkt)
 
 # The stage-wise interior-point method beside Ipopt (ipm/ipm.hpp), on engine/kkt's kernel.
-add_library(ipm STATIC ipm/ipm.cpp ipm/kkt_system.cpp)
+add_library(ipm STATIC ipm/ipm.cpp ipm/kkt_system.cpp ipm/ldl_plan.cpp)
 target_include_directories(ipm PUBLIC ${PROJECT_SOURCE_DIR})
 target_link_libraries(ipm PRIVATE kkt)
 add_library(tubeguard::ipm ALIAS ipm)

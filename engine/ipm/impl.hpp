@@ -10,6 +10,7 @@
 #include <vector>
 
 #include "engine/ipm/ipm.hpp"
+#include "engine/ipm/ldl_plan.hpp"
 #include "engine/kkt/ldl.hpp"
 
 namespace tubeguard::ipm {
@@ -73,11 +74,15 @@ struct Solver::Impl {
   std::vector<int> cp, ci;
   std::vector<double> cx;
   std::vector<int> hslot, jslot, dslot_var, dslot_row;
+  // The Hessian's and the Jacobian's entries that come first to their place in cx, the others,
+  // and the places that neither reaches.
+  std::vector<int> h_first, h_rest, j_first, j_rest, untouched;
   // The factorization's workspace.
   std::vector<int> parent, lnz, iwork, lp, rowptr, rowpat, li, upos;
   std::vector<double> lx, d, delta, w, cinv, ywork;
   kkt::Symbolic sym;
   kkt::Factors fac;
+  LdlPlan plan;
 
   // The iterate (scaled problem): x, slacks s, multipliers, bound duals (one per bound term).
   std::vector<double> x, s, lam, zb;
@@ -100,6 +105,7 @@ struct Solver::Impl {
   void build_pattern();
   bool symbolic();
   void assemble(double delta_w, double delta_c);
+  kkt::Factored factor_once(const kkt::Csc& csc);
   bool factor(double mu, double& delta_w, int& regularizations);
   // The residuals of the rows the step is to zero: equality rows (c_E) and g_I − s.
   std::vector<double> re, ri, re_soc, ri_soc;
@@ -110,7 +116,7 @@ struct Solver::Impl {
   }
   // What the steps of one iteration share (prepare_steps, after the factorization): the
   // residual's part without the bound terms over x then s, Σ of the bound terms and of the rows.
-  std::vector<double> rxs0, rxs, sigma_row, sigma_b;
+  std::vector<double> rxs0, rxs, sigma_row, sigma_b, t_over_w;
   std::vector<int> bterm_x, bterm_s;        // the bound terms of variables, of slacks
   std::vector<int> ineq_entry, ineq_slack;  // Jacobian entries of inequality rows, their slack
   void prepare_steps();

@@ -15,11 +15,13 @@
 //       [ J_E                −δ_c I                  ]
 //       [ J_I                          −Σ_s⁻¹ − δ_c I ]
 //   over the variables and the rows, ordered stage by stage (each stage's variables, then its
-//   rows). In that order the matrix is block tridiagonal and its LDLᵀ (by engine/kkt's kernel,
-//   whose static pivots are corrected exactly) fills only within neighbouring stages: the
-//   elimination a Riccati recursion performs, at O(N) cost. An inequality row stays in the
-//   matrix rather than being condensed into W as J_Iᵀ Σ_s J_I: Σ_s grows without bound at an
-//   active row, and −Σ_s⁻¹ tends to 0 there instead. Each solve is refined against the matrix.
+//   rows). In that order the matrix is block tridiagonal and its LDLᵀ (engine/kkt's kernel,
+//   whose static pivots are corrected exactly, its bookkeeping planned once per pattern by
+//   ldl_plan.hpp) fills only within neighbouring stages: the elimination a Riccati recursion
+//   performs, at O(N) cost. An inequality row stays in the matrix rather than being condensed
+//   into W as J_Iᵀ Σ_s J_I: Σ_s grows without bound at an active row, and −Σ_s⁻¹ tends to 0
+//   there instead. Each solve is refined against the matrix
+//   while its residual is above 1e-10 of the right-hand side's.
 // - The inertia kept right as Ipopt keeps it: the factorization must have exactly as many
 //   negative pivots as rows (Sylvester's law on LDLᵀ; engine/kkt counts them, static pivots
 //   included, by Haynsworth's theorem). If not, δ_w grows (1e-4 at first, then the last value

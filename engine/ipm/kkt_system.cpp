@@ -55,7 +55,7 @@ void Solver::Impl::classify() {
       ineq_slack.push_back(slack_of_row[jr[e]]);
     }
   rxs0.resize(n + ineq.size()), rxs.resize(n + ineq.size()), sigma_row.resize(ineq.size());
-  sigma_b.resize(bterm.size());
+  sigma_b.resize(bterm.size()), t_over_w.resize(bterm.size());
 }
 
 // Stage by stage: a stage's variables, then its rows. Whether every entry joins stages at
@@ -117,6 +117,20 @@ void Solver::Impl::build_pattern() {
   for (int e = 0; e < sz.nnz_hess; ++e) hslot[e] = slot(upper(pos_var[hr[e]], pos_var[hc[e]]));
   jslot.resize(sz.nnz_jac);
   for (int e = 0; e < sz.nnz_jac; ++e) jslot[e] = slot(upper(pos_row[jr[e]], pos_var[jc[e]]));
+  // Which contribution comes first to its entry, in the order assemble adds them.
+  std::vector<char> touched(pattern.size(), 0);
+  auto split = [&](const std::vector<int>& slots, std::vector<int>& first, std::vector<int>& rest) {
+    first.clear(), rest.clear();
+    for (std::size_t e = 0; e < slots.size(); ++e) {
+      (touched[slots[e]] ? rest : first).push_back(static_cast<int>(e));
+      touched[slots[e]] = 1;
+    }
+  };
+  split(hslot, h_first, h_rest);
+  split(jslot, j_first, j_rest);
+  untouched.clear();
+  for (std::size_t q = 0; q < pattern.size(); ++q)
+    if (!touched[q]) untouched.push_back(static_cast<int>(q));
 }
 
 // The symbolic factorization and every workspace, once per structure.
@@ -133,6 +147,8 @@ bool Solver::Impl::symbolic() {
   sym = {lp.data(), rowptr.data(), rowpat.data()};
   fac = {li.data(), lx.data(), d.data(), upos.data(), delta.data(), w.data(), cinv.data(), 0};
   if (!kkt::symbolic(csc, parent.data(), lnz.data(), sym, iwork.data())) return false;
+  plan.build(csc, sym, fac);
+  std::fill(ywork.begin(), ywork.end(), 0.0);
   const int n = sz.n, m = sz.m;
   const std::size_t ni = ineq.size();
   x.resize(n), s.resize(ni), lam.resize(m), grad.resize(n), gval.resize(m);
@@ -159,16 +175,33 @@ bool Solver::Impl::analyse(Problem& p) {
 // The KKT matrix at the current iterate, with the barrier's Σ (sigma_s for the slacks, the
 // variables' from the bound terms) and the regularisation. An inequality row's diagonal is
 // −1/Σ_s: near 0 where the row is active (it acts as an equality), large where it is not.
+// Every entry is the sum of its contributions in one order (the Hessian's, the Jacobian's, then
+// the diagonal's); the first is assigned rather than added to a cleared matrix, which differs
+// at most in the sign of a zero, and no use of the matrix tells those apart.
 void Solver::Impl::assemble(double delta_w, double delta_c) {
-  std::fill(cx.begin(), cx.end(), 0.0);
-  for (int e = 0; e < sz.nnz_hess; ++e) cx[hslot[e]] += hval[e];
-  for (int e = 0; e < sz.nnz_jac; ++e) cx[jslot[e]] += jval[e];
+  for (const int q : untouched) cx[q] = 0.0;
+  for (const int e : h_first) cx[hslot[e]] = hval[e];
+  for (const int e : j_first) cx[jslot[e]] = jval[e];
+  for (const int e : h_rest) cx[hslot[e]] += hval[e];
+  for (const int e : j_rest) cx[jslot[e]] += jval[e];
   for (int i = 0; i < sz.n; ++i) cx[dslot_var[i]] += delta_w;
-  for (std::size_t k = 0; k < bterm.size(); ++k)
-    if (bterm[k].var < sz.n) cx[dslot_var[bterm[k].var]] += zb[k] / wb[k];
+  for (const int k : bterm_x) cx[dslot_var[bterm[k].var]] += zb[k] / wb[k];
   for (const int r : eq) cx[dslot_row[r]] -= delta_c;
   for (std::size_t k = 0; k < ineq.size(); ++k)
     cx[dslot_row[ineq[k]]] -= 1.0 / std::max(sigma_s[k], kMinSigma) + delta_c;
+}
+
+// The planned factorization, or kkt::factor where a pivot is to be replaced: the same factors
+// either way. ywork is kept 0 between factorizations, as the plan needs it.
+kkt::Factored Solver::Impl::factor_once(const kkt::Csc& csc) {
+  kkt::Factored f;
+  if (plan.factor(csc, sym, kPivtol, fac, ywork.data(), f.negative)) {
+    f.rank = dim;
+    return f;
+  }
+  f = kkt::factor(csc, sym, kPivtol, fac, iwork.data(), ywork.data());
+  if (!f.ok) std::fill(ywork.begin(), ywork.end(), 0.0);
+  return f;
 }
 
 // Factors with the inertia right (as many negative pivots as rows), regularising as
@@ -180,7 +213,7 @@ bool Solver::Impl::factor(double mu, double& delta_w, int& regularizations) {
   delta_w = 0.0;
   for (int attempt = 0; attempt < kMaxRegularizations; ++attempt) {
     assemble(delta_w, delta_c);
-    const kkt::Factored f = kkt::factor(csc, sym, kPivtol, fac, iwork.data(), ywork.data());
+    const kkt::Factored f = factor_once(csc);
     if (f.ok && f.negative == want) {
       if (delta_w > 0.0) delta_w_last = delta_w;
       prepare_steps();
@@ -259,7 +292,11 @@ void Solver::Impl::step(const std::vector<double>& t, const std::vector<double>&
   const std::size_t ni = ineq.size(), nb = bterm.size();
   // The barrier gradient in x and in s (r̃_x, r̃_s), one vector.
   std::copy(rxs0.begin(), rxs0.end(), rxs.begin());
-  for (std::size_t k = 0; k < nb; ++k) rxs[bterm[k].var] += -bterm[k].sign * t[k] / wb[k];
+  // (−sign·t)/w is −sign·(t/w) to the bit: the quotient is kept for Δz below.
+  for (std::size_t k = 0; k < nb; ++k) {
+    t_over_w[k] = t[k] / wb[k];
+    rxs[bterm[k].var] += -bterm[k].sign * t_over_w[k];
+  }
   // Rows: J_E Δx = −r_E; J_I Δx − Σ_s⁻¹ Δλ_I = −r_I − Σ_s⁻¹ r̃_s.
   for (int i = 0; i < n; ++i) rhs[pos_var[i]] = -rxs[i];
   for (std::size_t k = 0; k < eq.size(); ++k) rhs[pos_row[eq[k]]] = -e_res[k];
@@ -273,7 +310,7 @@ void Solver::Impl::step(const std::vector<double>& t, const std::vector<double>&
     ds[ineq_slack[q]] += jval[ineq_entry[q]] * dx[jc[ineq_entry[q]]];
   for (const int k : bterm_x) dwb[k] = bterm[k].sign * dx[bterm[k].var];
   for (const int k : bterm_s) dwb[k] = bterm[k].sign * ds[bterm[k].var - n];
-  for (std::size_t k = 0; k < nb; ++k) dzb[k] = t[k] / wb[k] - zb[k] - sigma_b[k] * dwb[k];
+  for (std::size_t k = 0; k < nb; ++k) dzb[k] = t_over_w[k] - zb[k] - sigma_b[k] * dwb[k];
 }
 
 }  // namespace tubeguard::ipm
