@@ -45,7 +45,8 @@ struct Both {
   std::vector<int> p, i, parent, lnz, work, lp, rowptr, rowpat;
   std::vector<int> li_k, li_p, upos = std::vector<int>(kkt::kMaxPerturbed);
   std::vector<double> x, lx_k, lx_p, d_k, d_p, y, delta = std::vector<double>(kkt::kMaxPerturbed);
-  std::vector<double> w, cinv = std::vector<double>(kkt::kMaxPerturbed * kkt::kMaxPerturbed);
+  std::vector<double> w,
+      cinv = std::vector<double>(static_cast<std::size_t>(kkt::kMaxPerturbed) * kkt::kMaxPerturbed);
   tubeguard::ipm::LdlPlan plan;
 
   explicit Both(const MatrixXd& m) : n(static_cast<int>(m.rows())) {
@@ -62,7 +63,8 @@ struct Both {
     lp.resize(un + 1), rowptr.resize(un + 1), rowpat.resize(nnz);
     EXPECT_TRUE(kkt::symbolic(csc(), parent.data(), lnz.data(), sym(), work.data()));
     li_k.resize(nnz), li_p.resize(nnz), lx_k.resize(nnz), lx_p.resize(nnz);
-    d_k.resize(un), d_p.resize(un), y.assign(un, 0.0), w.resize(kkt::kMaxPerturbed * un);
+    d_k.resize(un), d_p.resize(un), y.assign(un, 0.0),
+        w.resize(static_cast<std::size_t>(kkt::kMaxPerturbed) * un);
   }
   kkt::Csc csc() const { return {n, p.data(), i.data(), x.data()}; }
   kkt::Symbolic sym() { return {lp.data(), rowptr.data(), rowpat.data()}; }
@@ -112,11 +114,10 @@ TEST(LdlPlan, CountsTheInertia) {
   Both c(m);
   kkt::Factors g = c.factors(c.li_p, c.lx_p, c.d_p);
   c.plan.build(c.csc(), c.sym(), g);
-  if (c.plan.factor(c.csc(), c.sym(), 1e-8, g, c.y.data(), negative)) {
-    const Eigen::SelfAdjointEigenSolver<MatrixXd> eig(m);
-    EXPECT_EQ(negative, (eig.eigenvalues().array() < 0.0).count());
-    EXPECT_GT(negative, 5 * 2);
-  }
+  ASSERT_TRUE(c.plan.factor(c.csc(), c.sym(), 1e-8, g, c.y.data(), negative));
+  const Eigen::SelfAdjointEigenSolver<MatrixXd> eig(m);
+  EXPECT_EQ(negative, (eig.eigenvalues().array() < 0.0).count());
+  EXPECT_GT(negative, 5 * 2);
 }
 
 // A zero pivot (an equality row's, with δ_c = 0, before any variable reaches it): the kernel
