@@ -90,6 +90,7 @@ struct Solver::Impl {
   std::vector<double> sg;  // row scales
   std::vector<double> grad, gval, jval, hval;
   double fval = 0.0;
+  bool start_derivatives = false;  // grad and jval hold the start's, unscaled
   // Steps and scratch.
   std::vector<double> dx, ds, dlam, dzb, rhs, sigma_s, wb, dwb, x_trial, s_trial, g_trial;
   std::vector<double> dwb_aff, dzb_aff, target;

@@ -75,6 +75,7 @@ double Solver::Impl::inside(double v, double lo, double hi, double push) {
 bool Solver::Impl::scale(Problem& p) {
   if (!p.grad_f(x.data(), true, grad.data()) || !p.jacobian(x.data(), false, jval.data()))
     return false;
+  start_derivatives = true;
   sf = std::min(1.0, kMaxGradient / std::max(inf_norm(grad), 1e-300));
   std::fill(sg.begin(), sg.end(), 0.0);
   for (int e = 0; e < sz.nnz_jac; ++e) sg[jr[e]] = std::max(sg[jr[e]], std::abs(jval[e]));
@@ -115,7 +116,9 @@ bool Solver::Impl::start(Problem& p, const Options& o, const Point& pt) {
 
 // The derivatives at the iterate (its values are the line search's), scaled.
 bool Solver::Impl::derivatives(Problem& p) {
-  if (!p.grad_f(x.data(), false, grad.data()) || !p.jacobian(x.data(), false, jval.data()))
+  const bool have = std::exchange(start_derivatives, false);  // the start's, taken by scale
+  if (!have &&
+      (!p.grad_f(x.data(), false, grad.data()) || !p.jacobian(x.data(), false, jval.data())))
     return false;
   for (double& g : grad) g *= sf;
   for (int e = 0; e < sz.nnz_jac; ++e) jval[e] *= sg[jr[e]];
