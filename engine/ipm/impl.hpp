@@ -115,8 +115,9 @@ struct Solver::Impl {
     for (std::size_t k = 0; k < eq.size(); ++k) e[k] = g[eq[k]] - gu[eq[k]] * sg[eq[k]];
     for (std::size_t k = 0; k < ineq.size(); ++k) i[k] = g[ineq[k]] - sv[k];
   }
-  // What the steps of one iteration share (prepare_steps, after the factorization): the
-  // residual's part without the bound terms over x then s, Σ of the bound terms and of the rows.
+  // What the steps of one iteration share: the residual's part without the bound terms over x
+  // then s and Σ of the rows (prepare_steps), Σ of the bound terms (factor, which assembles it),
+  // and each step's t/w.
   std::vector<double> rxs0, rxs, sigma_row, sigma_b, t_over_w;
   std::vector<int> bterm_x, bterm_s;        // the bound terms of variables, of slacks
   std::vector<int> ineq_entry, ineq_slack;  // Jacobian entries of inequality rows, their slack

@@ -185,7 +185,7 @@ void Solver::Impl::assemble(double delta_w, double delta_c) {
   for (const int e : h_rest) cx[hslot[e]] += hval[e];
   for (const int e : j_rest) cx[jslot[e]] += jval[e];
   for (int i = 0; i < sz.n; ++i) cx[dslot_var[i]] += delta_w;
-  for (const int k : bterm_x) cx[dslot_var[bterm[k].var]] += zb[k] / wb[k];
+  for (const int k : bterm_x) cx[dslot_var[bterm[k].var]] += sigma_b[k];
   for (const int r : eq) cx[dslot_row[r]] -= delta_c;
   for (std::size_t k = 0; k < ineq.size(); ++k)
     cx[dslot_row[ineq[k]]] -= 1.0 / std::max(sigma_s[k], kMinSigma) + delta_c;
@@ -211,6 +211,7 @@ bool Solver::Impl::factor(double mu, double& delta_w, int& regularizations) {
   const int want = sz.m;
   double delta_c = 0.0;
   delta_w = 0.0;
+  for (std::size_t k = 0; k < bterm.size(); ++k) sigma_b[k] = zb[k] / wb[k];
   for (int attempt = 0; attempt < kMaxRegularizations; ++attempt) {
     assemble(delta_w, delta_c);
     const kkt::Factored f = factor_once(csc);
@@ -271,8 +272,8 @@ void Solver::Impl::solve_refined() {
 }
 
 // What every step of an iteration shares, once its factorization stands: the dual residual
-// without the bound terms (∇f + Jᵀλ over x, −λ_I over s), Σ of each bound term, and the
-// slacks' Σ as the rows' diagonal takes it.
+// without the bound terms (∇f + Jᵀλ over x, −λ_I over s) and the slacks' Σ as the rows'
+// diagonal takes it. (Σ of each bound term, sigma_b, is the factorization's.)
 void Solver::Impl::prepare_steps() {
   const int n = sz.n;
   for (int i = 0; i < n; ++i) rxs0[i] = grad[i];
@@ -281,7 +282,6 @@ void Solver::Impl::prepare_steps() {
     rxs0[n + k] = -lam[ineq[k]];
     sigma_row[k] = std::max(sigma_s[k], kMinSigma);
   }
-  for (std::size_t k = 0; k < bterm.size(); ++k) sigma_b[k] = zb[k] / wb[k];
 }
 
 // The Newton step for the complementarity targets t (one per bound term) and the rows'
