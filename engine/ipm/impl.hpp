@@ -10,6 +10,7 @@
 #include <vector>
 
 #include "engine/ipm/ipm.hpp"
+#include "engine/ipm/ldl_plan.hpp"
 #include "engine/kkt/ldl.hpp"
 
 namespace tubeguard::ipm {
@@ -89,11 +90,15 @@ struct Solver::Impl {
   std::vector<int> cp, ci;
   std::vector<double> cx;
   std::vector<int> hslot, jslot, dslot_var, dslot_row;
+  // The Hessian's and the Jacobian's entries that come first to their place in cx, the others,
+  // and the places that neither reaches.
+  std::vector<int> h_first, h_rest, j_first, j_rest, untouched;
   // The factorization's workspace.
   std::vector<int> parent, lnz, iwork, lp, rowptr, rowpat, li, upos;
   std::vector<double> lx, d, delta, w, cinv, ywork;
   kkt::Symbolic sym;
   kkt::Factors fac;
+  LdlPlan plan;
 
   // The iterate (scaled problem): x, slacks s, multipliers, bound duals (one per bound term).
   std::vector<double> x, s, lam, zb;
@@ -101,6 +106,7 @@ struct Solver::Impl {
   std::vector<double> sg;  // row scales
   std::vector<double> grad, gval, jval, hval;
   double fval = 0.0;
+  bool start_derivatives = false;  // grad and jval hold the start's, unscaled
   // Steps and scratch.
   std::vector<double> dx, ds, dlam, dzb, rhs, sigma_s, wb, dwb, x_trial, s_trial, g_trial;
   std::vector<double> dwb_aff, dzb_aff, target;
@@ -134,6 +140,7 @@ struct Solver::Impl {
   void build_pattern();
   bool symbolic();
   void assemble(double delta_w, double delta_c);
+  kkt::Factored factor_once(const kkt::Csc& csc);
   bool factor(double mu, double& delta_w, int& regularizations);
   // The residuals of the rows the step is to zero: equality rows (c_E) and g_I − s.
   std::vector<double> re, ri, re_soc, ri_soc;
@@ -142,6 +149,13 @@ struct Solver::Impl {
     for (std::size_t k = 0; k < eq.size(); ++k) e[k] = g[eq[k]] - gu[eq[k]] * sg[eq[k]];
     for (std::size_t k = 0; k < ineq.size(); ++k) i[k] = g[ineq[k]] - sv[k];
   }
+  // What the steps of one iteration share: the residual's part without the bound terms over x
+  // then s and Σ of the rows (prepare_steps), Σ of the bound terms (factor, which assembles it),
+  // and each step's t/w.
+  std::vector<double> rxs0, rxs, sigma_row, sigma_b, t_over_w;
+  std::vector<int> bterm_x, bterm_s;        // the bound terms of variables, of slacks
+  std::vector<int> ineq_entry, ineq_slack;  // Jacobian entries of inequality rows, their slack
+  void prepare_steps();
   void step(const std::vector<double>& t, const std::vector<double>& e,
             const std::vector<double>& i);
   // rhs := K⁻¹ rhs, refined against K itself while that reduces the residual: the barrier's
@@ -152,7 +166,6 @@ struct Solver::Impl {
   double slack_or_x(int var, const std::vector<double>& xv, const std::vector<double>& sv) const {
     return var < sz.n ? xv[var] : sv[var - sz.n];
   }
-  double dvar(int var) const { return var < sz.n ? dx[var] : ds[var - sz.n]; }
   void distances(const std::vector<double>& xv, const std::vector<double>& sv,
                  std::vector<double>& out) const {
     for (std::size_t k = 0; k < bterm.size(); ++k)

@@ -66,7 +66,9 @@ TEST(Stagewise, UnderAnActuatorAttackTheClosedLoopIsIpopts) {
     ASSERT_EQ(b[k].solver_status, 0) << "step " << k << ": solved";
     ASSERT_NEAR(a[k].u[0], b[k].u[0], 5e-5) << "step " << k;
     ASSERT_NEAR(a[k].x[0], b[k].x[0], 5e-5) << "step " << k;
-    if (k >= 100) EXPECT_NEAR(a[k].u[0], b[k].u[0], 1e-6) << "step " << k;
+    if (k >= 100) {
+      EXPECT_NEAR(a[k].u[0], b[k].u[0], 1e-6) << "step " << k;
+    }
   }
 }
 
