@@ -4,6 +4,11 @@
 #include <time.h>
 
 #include <IpUtils.hpp>
+#include <cstddef>
+#include <new>
+#ifdef TUBEGUARD_TCMALLOC
+#include <gperftools/tcmalloc.h>
+#endif
 
 namespace tubeguard::app {
 
@@ -32,3 +37,37 @@ Number CpuTime() {
 Number SysTime() { return 0.0; }
 
 }  // namespace Ipopt
+
+#ifdef TUBEGUARD_TCMALLOC
+// tcmalloc packs small objects of one size class side by side in a span, and two threads that
+// fill their caches from the same span get neighbours on one 64-byte cache line: Ipopt's small
+// objects (its cached results' list nodes, its vectors' headers), written at every iteration,
+// then move that line between the cores at every write (false sharing), and a campaign's second
+// thread scaled to x1.73 where a second process reaches x1.95. Every C++ allocation rounded up
+// to whole cache lines lands in a class whose objects start and end on line boundaries, so no
+// line holds two threads' objects. These definitions in the executable interpose on
+// libtcmalloc's (libipopt and libstdc++ call them through the PLT); the aligned forms stay
+// tcmalloc's.
+namespace {
+
+constexpr std::size_t kLine = 64;
+
+std::size_t whole_lines(std::size_t n) { return (n + (n == 0 ? kLine : kLine - 1)) & ~(kLine - 1); }
+
+}  // namespace
+
+void* operator new(std::size_t n) { return tc_new(whole_lines(n)); }
+void* operator new[](std::size_t n) { return tc_newarray(whole_lines(n)); }
+void* operator new(std::size_t n, const std::nothrow_t& t) noexcept {
+  return tc_new_nothrow(whole_lines(n), t);
+}
+void* operator new[](std::size_t n, const std::nothrow_t& t) noexcept {
+  return tc_newarray_nothrow(whole_lines(n), t);
+}
+void operator delete(void* p) noexcept { tc_delete(p); }
+void operator delete[](void* p) noexcept { tc_deletearray(p); }
+void operator delete(void* p, std::size_t n) noexcept { tc_delete_sized(p, whole_lines(n)); }
+void operator delete[](void* p, std::size_t n) noexcept { tc_deletearray_sized(p, whole_lines(n)); }
+void operator delete(void* p, const std::nothrow_t& t) noexcept { tc_delete_nothrow(p, t); }
+void operator delete[](void* p, const std::nothrow_t& t) noexcept { tc_deletearray_nothrow(p, t); }
+#endif
