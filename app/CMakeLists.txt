@@ -14,8 +14,8 @@ if(NOT TUBEGUARD_SANITIZE AND NOT TUBEGUARD_TSAN AND NOT TUBEGUARD_FUZZ)
   pkg_check_modules(TCMALLOC REQUIRED IMPORTED_TARGET libtcmalloc_minimal)
   target_link_libraries(process_tuning PUBLIC -Wl,--no-as-needed PkgConfig::TCMALLOC
     -Wl,--as-needed)
-  # process_tuning.cpp's operator new, which calls tcmalloc's own.
-  target_compile_definitions(process_tuning PRIVATE TUBEGUARD_TCMALLOC)
+  # process_tuning.cpp's operator new, which calls tcmalloc's own (and its test, which checks it).
+  target_compile_definitions(process_tuning PUBLIC TUBEGUARD_TCMALLOC)
 endif()
 
 # `serve` options and configuration file, a library of its own for its tests.
