@@ -19,6 +19,7 @@
 #                      in the filling transient, 3 to 4 Ipopt iterations a step; "0.8,0.8" starts
 #                      them at the setpoint, the steady state (1 iteration) a long-lived session
 #                      spends most of its life in
+#   METHOD=            controller.solver.method of the sessions: ipopt (the default) or stagewise
 #   SERVER_THREADS=2   --threads of the server (HTTP I/O threads)
 #   STEPPERS=          --steppers of the server (threads that run the solves; default: the
 #                      server's own, one per core)
@@ -42,6 +43,8 @@ REFINE_STEP=${REFINE_STEP:-5}
 RETRIES=${RETRIES:-1}
 ATTACK_START=${ATTACK_START:-50}
 X0=${X0:-0,0}
+METHOD=${METHOD:-}
+[[ -z $METHOD || $METHOD =~ ^(ipopt|stagewise)$ ]] || { echo "load.sh: METHOD is ipopt or stagewise" >&2; exit 2; }
 [[ $X0 =~ ^[0-9.]+,[0-9.]+$ ]] || { echo "load.sh: X0 must be two levels, e.g. 0.8,0.8" >&2; exit 2; }
 SERVER_THREADS=${SERVER_THREADS:-2}
 STEPPERS=${STEPPERS:-}
@@ -106,6 +109,7 @@ echo "== server $bin (pid $server_pid) on $base, $SERVER_THREADS HTTP threads, $
 scenario() {
   printf '{"name":"bench-%s","noise":{"sensor_std":[0.002,0.002],"seed":%s},' "$1" "$1"
   printf '"plant":{"model":"coupled_tanks","x0":[%s]},' "$X0"
+  [[ -z $METHOD ]] || printf '"controller":{"solver":{"method":"%s"}},' "$METHOD"
   printf '"attacks":[{"channel":"sensor","index":0,"start":%s,"end":null,' "$ATTACK_START"
   printf '"profile":{"type":"ramp","slope":-0.02,"limit":-0.3}}],"pace":1}'
 }
@@ -243,7 +247,7 @@ cat <<SUMMARY
 machine                 $(nproc) CPUs, $(uname -sr)
 server                  $bin, --threads $SERVER_THREADS, ${steppers:-?} stepper threads
 scenario                coupled tanks from x0 = (${X0}), noise 0.002, sensor ramp on tank 1 from t = ${ATTACK_START} s,
-                        pace 1 (dt 0.1 s: 10 steps/s per session), open-ended
+                        pace 1 (dt 0.1 s: 10 steps/s per session), open-ended, solver ${METHOD:-ipopt}
 HTTP load               wrk -t$WRK_THREADS -c$WRK_CONNECTIONS -d${WRK_SECONDS}s GET /v1/sessions/{id}
                         with $SESSIONS sessions live
   requests/s            ${rps:-?}
