@@ -29,11 +29,7 @@ bool LdlPlan::factor(const kkt::Csc& a, const kkt::Symbolic& s, double pivtol, k
   f.perturbed = 0;
   for (int k = 0; k < n; ++k) {
     double rowmax = 0.0;
-    for (int q = a.p[k]; q < a.p[k + 1]; ++q) {
-      const double v = a.x[q];
-      y[a.i[q]] += v;
-      rowmax = std::max(rowmax, std::abs(v));
-    }
+    kkt::scatter_row(a, k, y, rowmax);
     double dk = y[k];
     y[k] = 0.0;
     for (int t = s.rowptr[k]; t < s.rowptr[k + 1]; ++t) {

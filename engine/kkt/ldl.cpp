@@ -45,15 +45,6 @@ long row_pattern(const Csc& a, const int* parent, long k, int* flag, int* patter
   return top;
 }
 
-// Scatters column k of a into y; `rowmax` gets the largest entry.
-void scatter_row(const Csc& a, long k, double* y, double& rowmax) {
-  for (int q = a.p[k]; q < a.p[k + 1]; ++q) {
-    const double v = a.x[q];
-    y[a.i[q]] += v;
-    rowmax = std::max(rowmax, std::abs(v));
-  }
-}
-
 // Row k of L and the pivot d_k, by the up-looking update over row k's pattern.
 double eliminate_row(const Symbolic& s, Factors& f, long k, int* lcnt, double* y, double& rowmax) {
   double dk = y[k];

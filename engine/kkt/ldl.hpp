@@ -19,6 +19,9 @@
 //   A⁻¹b = Ã⁻¹b + W C⁻¹ (Ã⁻¹b)[U].
 #pragma once
 
+#include <algorithm>
+#include <cmath>
+
 namespace tubeguard::kkt {
 
 // Most pivots one factorization replaces; a matrix that needs more is reported singular.
@@ -32,6 +35,16 @@ struct Csc {
   const int* i = nullptr;     // p[n]
   const double* x = nullptr;  // p[n]; read by factor only
 };
+
+// Scatters column k of a into y; `rowmax` gets the largest entry. The first phase of a row's
+// elimination, for factor and for its planned form in engine/ipm.
+inline void scatter_row(const Csc& a, long k, double* y, double& rowmax) {
+  for (int q = a.p[k]; q < a.p[k + 1]; ++q) {
+    const double v = a.x[q];
+    y[a.i[q]] += v;
+    rowmax = std::max(rowmax, std::abs(v));
+  }
+}
 
 // L's structure, from symbolic.
 struct Symbolic {
