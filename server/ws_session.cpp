@@ -82,7 +82,9 @@ void WsSession::next() {
   ahead_.reset();
   // The callback gives its hold on the session to the write it posts: a copy of it that
   // outlives the call (kept by whichever thread answered) must not be the session's last owner,
-  // whose end would then run off the I/O threads, perhaps after the io_context.
+  // whose end would then run off the I/O threads, perhaps after the io_context. The post itself
+  // (and the executor's copy) touch the io_context after the write may have run: the answering
+  // threads end before the io_context does (the service's steppers stop first).
   handler_->message(std::move(text), [self = shared_from_this()](std::string answer) mutable {
     auto session = std::move(self);
     if (!session) return;

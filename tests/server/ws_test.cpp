@@ -45,13 +45,24 @@ const std::string kToken = "s3cret";
 class Echo : public ExternalExchange {
  public:
   Echo() : worker_([this] { run(); }) {}
-  ~Echo() override {
+  ~Echo() override { stop(); }
+  // Joins the worker and drops what it holds (each answered 503 as it goes). An answer posts to
+  // the io_context, so this comes before the io_context goes, as the service stops its steppers
+  // before the server's io_context goes.
+  void stop() {
     {
       std::lock_guard lock(m_);
       stop_ = true;
     }
     cv_.notify_all();
-    worker_.join();
+    if (worker_.joinable()) worker_.join();
+    std::deque<std::pair<long, ExchangeDone>> q;
+    ExchangeDone held;
+    {
+      std::lock_guard lock(m_);
+      q.swap(q_);
+      held.swap(held_);
+    }
   }
   void exchange(const std::string& id, std::string body, ExchangeDone done) override {
     const json j = json::parse(body, nullptr, false);
@@ -59,7 +70,7 @@ class Echo : public ExternalExchange {
       return done(400, error_body("bad_request", "not a measurement"));
     std::lock_guard lock(m_);
     ids_.push_back(id);
-    if (j["k"] == 99) return;
+    if (stop_ || j["k"] == 99) return;
     if (j["k"] == 50) {
       held_ = std::move(done);
       return;
@@ -155,6 +166,7 @@ class WebSocketTest : public ::testing::Test {
     io_ = std::thread([this] { ioc_.run(); });
   }
   ~WebSocketTest() override {
+    echo_.stop();
     server_.stop();
     work_.reset();
     ioc_.stop();
