@@ -198,8 +198,13 @@ struct Solver::Impl {
   std::optional<Status> iterate(Problem& p, double mu, double& mu_cap, Result& res);
   void finish(Point& pt, Result& res) const;
   double infeasibility(const std::vector<double>& g, const std::vector<double>& sv) const;
-  double barrier(double f, double mu, const std::vector<double>& xv,
-                 const std::vector<double>& sv) const;
+  // f − μ Σ log w over the bound terms at (xv, sv), each log kept in `logs`; the iterate's from
+  // the logs of the trial point it was accepted as, where there is one (the same bytes).
+  double barrier(double f, double mu, const std::vector<double>& xv, const std::vector<double>& sv,
+                 std::vector<double>& logs) const;
+  double iterate_barrier(double mu);
+  std::vector<double> logw, logw_trial;
+  bool logw_valid = false;  // logw holds the iterate's
 };
 
 }  // namespace tubeguard::ipm

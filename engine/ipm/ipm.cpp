@@ -49,13 +49,26 @@ double Solver::Impl::infeasibility(const std::vector<double>& g,
 }
 
 double Solver::Impl::barrier(double f, double mu, const std::vector<double>& xv,
-                             const std::vector<double>& sv) const {
+                             const std::vector<double>& sv, std::vector<double>& logs) const {
   double b = f;
-  for (const BoundTerm& bt : bterm) {
+  for (std::size_t k = 0; k < bterm.size(); ++k) {
+    const BoundTerm& bt = bterm[k];
     const double wv = bt.sign * (slack_or_x(bt.var, xv, sv) - bt.b);
     if (!(wv > 0.0)) return std::numeric_limits<double>::infinity();
-    b -= mu * std::log(wv);
+    logs[k] = std::log(wv);
+    b -= mu * logs[k];
   }
+  return b;
+}
+
+double Solver::Impl::iterate_barrier(double mu) {
+  if (!logw_valid) {
+    const double b = barrier(fval, mu, x, s, logw);
+    logw_valid = std::isfinite(b);
+    return b;
+  }
+  double b = fval;
+  for (const double l : logw) b -= mu * l;
   return b;
 }
 
@@ -102,6 +115,8 @@ bool Solver::Impl::start(Problem& p, const Options& o, const Point& pt) {
   for (int r = 0; r < m; ++r) lam[r] = o.warm ? pt.lambda[r] * sf / sg[r] : 0.0;
   zb.assign(nb, 1.0);
   wb.resize(nb), dwb.resize(nb), dzb.resize(nb), target.resize(nb), wb_trial.resize(nb);
+  logw.resize(nb), logw_trial.resize(nb);
+  logw_valid = false;
   dwb_aff.resize(nb), dzb_aff.resize(nb);
   distances(x, s, wb);
   for (std::size_t k = 0; k < nb && o.warm; ++k) {
@@ -271,7 +286,7 @@ double Solver::Impl::trial(Problem& p, double a, double mu_t, double nu, double&
   for (std::size_t k = 0; k < ineq.size(); ++k) s_trial[k] = s[k] + a * ds[k];
   if (!evaluate(p, x_trial, true, f_trial, g_trial)) return std::numeric_limits<double>::infinity();
   trial_theta = infeasibility(g_trial, s_trial);
-  trial_barrier = barrier(f_trial, mu_t, x_trial, s_trial);
+  trial_barrier = barrier(f_trial, mu_t, x_trial, s_trial, logw_trial);
   const double phi = trial_barrier + nu * trial_theta;
   return std::isfinite(phi) ? phi : std::numeric_limits<double>::infinity();
 }
@@ -337,6 +352,8 @@ bool Solver::Impl::progress(const Search& ls, double alpha) {
 void Solver::Impl::accept(double alpha, double f_trial, double tau, double mu_t) {
   x.swap(x_trial);
   s.swap(s_trial);
+  logw.swap(logw_trial);  // the accepted point is the last trial point
+  logw_valid = true;
   gval.swap(g_trial);
   fval = f_trial;
   for (int r = 0; r < sz.m; ++r) lam[r] += alpha * dlam[r];
@@ -364,7 +381,7 @@ std::optional<Status> Solver::Impl::iterate(Problem& p, double mu, double& mu_ca
     ls.dphi = std::min(correct(ls.mu_t, theta0, ls.nu), 0.0);
   }
   ls.tau = std::max(0.99, 1.0 - ls.mu_t);
-  ls.bar0 = barrier(fval, ls.mu_t, x, s);
+  ls.bar0 = iterate_barrier(ls.mu_t);
   ls.phi0 = ls.bar0 + ls.nu * theta0;
   ls.theta0 = theta0;
   ls.dbar = slope(ls.mu_t);
