@@ -41,7 +41,7 @@ inline constexpr double kGammaTheta = 1e-5;
 inline constexpr double kGammaPhi = 1e-8;
 inline constexpr double kSPhi = 2.3;
 inline constexpr double kSTheta = 1.1;
-inline constexpr double kShortStep = 1e-2;
+inline constexpr double kShortStep = 2e-2;
 inline constexpr int kShortSteps = 5;
 
 inline double relax(double b, int sign) {

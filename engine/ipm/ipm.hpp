@@ -48,7 +48,7 @@
 //   second-order correction. Bound multipliers take their own step length. A free step that
 //   finds no point switches to fixed mode at the same iterate.
 // - Instead of Ipopt's restoration phase: a warm solve whose line search finds no point, or
-//   that crawls (five steps under 1% in a row in fixed mode), starts again cold from the
+//   that crawls (five steps under 2% in a row in fixed mode), starts again cold from the
 //   caller's x, within what is left of the budget (Result::restarts).
 // - Soft constraints as the problem states them (slack variables with bounds and a cost): the
 //   method needs nothing of its own for them.
