@@ -41,8 +41,10 @@ inline constexpr double kGammaTheta = 1e-5;
 inline constexpr double kGammaPhi = 1e-8;
 inline constexpr double kSPhi = 2.3;
 inline constexpr double kSTheta = 1.1;
-inline constexpr double kShortStep = 2e-2;
+inline constexpr double kShortStep = 1e-2;
 inline constexpr int kShortSteps = 5;
+inline constexpr double kSlowStep = 2e-2;
+inline constexpr int kSlowSteps = 10;
 
 inline double relax(double b, int sign) {
   if (std::abs(b) >= kInf) return b;
@@ -122,7 +124,7 @@ struct Solver::Impl {
   double mu_fixed = 0.0;
   double refs[kProgressRefs] = {};
   int nrefs = 0;
-  int short_steps = 0;
+  int short_steps = 0, slow_steps = 0;
   int acceptable_run = 0;  // iterations in a row at acceptable_tol
   bool warm_run = false;
   std::vector<std::pair<double, double>> filter;  // (θ, barrier function)

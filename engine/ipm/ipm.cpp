@@ -397,9 +397,11 @@ std::optional<Status> Solver::Impl::iterate(Problem& p, double mu, double& mu_ca
     filter.emplace_back((1.0 - kGammaTheta) * theta0, ls.bar0 - kGammaPhi * theta0);
   accept(alpha, f_trial, ls.tau, ls.mu_t);
   // Short steps one after another in the fixed mode: the iterates crawl along a boundary. From
-  // a warm start that is a jam a cold start avoids (see solve).
+  // a warm start that is a jam a cold start avoids (see solve): five under 1%, or (a slower
+  // crawl, as Ipopt's watchdog counts shortened steps) ten under 2%.
   short_steps = fixed && alpha < kShortStep ? short_steps + 1 : 0;
-  if (warm_run && short_steps >= kShortSteps) return Status::failed;
+  slow_steps = fixed && alpha < kSlowStep ? slow_steps + 1 : 0;
+  if (warm_run && (short_steps >= kShortSteps || slow_steps >= kSlowSteps)) return Status::failed;
   return std::nullopt;
 }
 
@@ -423,6 +425,7 @@ Status Solver::Impl::run(Problem& p, const Options& o, const Point& pt, int firs
   fixed = false;
   nrefs = 0;
   short_steps = 0;
+  slow_steps = 0;
   acceptable_run = 0;
   warm_run = o.warm;
   filter.clear();

@@ -48,8 +48,8 @@
 //   second-order correction. Bound multipliers take their own step length. A free step that
 //   finds no point switches to fixed mode at the same iterate.
 // - Instead of Ipopt's restoration phase: a warm solve whose line search finds no point, or
-//   that crawls (five steps under 2% in a row in fixed mode), starts again cold from the
-//   caller's x, within what is left of the budget (Result::restarts).
+//   that crawls (in fixed mode, five steps in a row under 1% or ten under 2%), starts again
+//   cold from the caller's x, within what is left of the budget (Result::restarts).
 // - Soft constraints as the problem states them (slack variables with bounds and a cost): the
 //   method needs nothing of its own for them.
 // - A warm start from the caller's primal and dual point (pushed inside the bounds by
