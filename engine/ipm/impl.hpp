@@ -45,6 +45,13 @@ inline constexpr double kShortStep = 1e-2;
 inline constexpr int kShortSteps = 5;
 inline constexpr double kSlowStep = 2e-2;
 inline constexpr int kSlowSteps = 10;
+// Ipopt's quality-function oracle (the rescue start's): sigma_min, sigma_max, mu_max_fact,
+// quality_function_section_sigma_tol and quality_function_max_section_steps.
+inline constexpr double kSigmaMin = 1e-6;
+inline constexpr double kSigmaMax = 100.0;
+inline constexpr double kMuMaxFactor = 1e3;
+inline constexpr double kSigmaTol = 1e-2;
+inline constexpr int kSectionSteps = 8;
 
 inline double relax(double b, int sign) {
   if (std::abs(b) >= kInf) return b;
@@ -124,9 +131,9 @@ struct Solver::Impl {
   double mu_fixed = 0.0;
   double refs[kProgressRefs] = {};
   int nrefs = 0;
-  int short_steps = 0, slow_steps = 0;
-  int acceptable_run = 0;  // iterations in a row at acceptable_tol
-  bool warm_run = false;
+  int short_steps = 0, slow_steps = 0, free_slow_steps = 0;
+  int acceptable_run = 0;                         // iterations in a row at acceptable_tol
+  bool crawl_stops = true;                        // a crawl fails the start (a later one follows)
   std::vector<std::pair<double, double>> filter;  // (θ, barrier function)
   double err_dual = 0.0, err_viol = 0.0, s_c = 1.0;
   double barrier_error(double mu) const;
@@ -187,7 +194,16 @@ struct Solver::Impl {
   bool derivatives(Problem& p);
   double kkt_error(double& mean_compl);
   bool curvature(Problem& p);
-  double predict(double mu, double& mu_cap);
+  double predict(double mean_compl, double& mu_cap);
+  // Ipopt's quality function of σ: the next iterate's error in a linear model, the step for
+  // μ = σ·(the mean complementarity) being the affine step plus σ times the centering one.
+  double quality(double sigma, double tau) const;
+  double section(double lo, double up, double q_lo, double q_up, double tau) const;
+  double centering(double mean_compl) const;
+  std::vector<double> aff_w, aff_z, cen_w, cen_z;  // the bound terms' part of those steps
+  double dual2 = 0.0, primal2 = 0.0;               // ‖dual residual‖², ‖rows' residual‖²
+  double mu_max = 0.0;  // Ipopt's: mu_max_fact times the start's mean complementarity
+  bool oracle = false;  // σ from the quality function, not Mehrotra's rule
   double slope(double mu_t) const;
   double correct(double mu_t, double theta0, double& nu);
   double trial(Problem& p, double a, double mu_t, double nu, double& f_trial);

@@ -118,6 +118,7 @@ bool Solver::Impl::start(Problem& p, const Options& o, const Point& pt) {
   logw.resize(nb), logw_trial.resize(nb);
   logw_valid = false;
   dwb_aff.resize(nb), dzb_aff.resize(nb);
+  aff_w.resize(nb), aff_z.resize(nb), cen_w.resize(nb), cen_z.resize(nb);
   distances(x, s, wb);
   for (std::size_t k = 0; k < nb && o.warm; ++k) {
     const BoundTerm& bt = bterm[k];
@@ -168,6 +169,11 @@ double Solver::Impl::kkt_error(double& mean_compl) {
   s_c = std::max(kSmax, zsum / count) / kSmax;
   residuals(gval, s, re, ri);
   err_viol = std::max(inf_norm(re), inf_norm(ri));
+  dual2 = 0.0, primal2 = 0.0;  // the oracle's
+  for (int i = 0; i < n && oracle; ++i) dual2 += rd[i] * rd[i];
+  for (std::size_t k = 0; k < ineq.size() && oracle; ++k) dual2 += rsd[k] * rsd[k];
+  for (std::size_t k = 0; k < re.size() && oracle; ++k) primal2 += re[k] * re[k];
+  for (std::size_t k = 0; k < ri.size() && oracle; ++k) primal2 += ri[k] * ri[k];
   err_dual = std::max(inf_norm(rd), inf_norm(rsd)) / s_d;
   mean_compl = nb > 0 ? compl_sum / count : 0.0;
   return std::max({err_dual, err_viol, compl_max / s_c});
@@ -194,6 +200,8 @@ void Solver::Impl::update_mu(double err, double mean_compl, double tol) {
   if (!fixed) {
     bool progress = nrefs < kProgressRefs;
     for (int r = 0; r < nrefs && !progress; ++r) progress = err <= kProgressFactor * refs[r];
+    // Ten steps in a row under 2% make progress too slow to wait for, however steady.
+    progress = progress && free_slow_steps < kSlowSteps;
     if (progress) {
       if (nrefs < kProgressRefs) ++nrefs;
       for (int r = nrefs - 1; r > 0; --r) refs[r] = refs[r - 1];
@@ -227,24 +235,114 @@ bool Solver::Impl::curvature(Problem& p) {
   return true;
 }
 
-// Mehrotra's predictor: the affine step, and the barrier parameter it suggests.
-double Solver::Impl::predict(double mu, double& mu_cap) {
+// Ipopt's quality function (2-norm-squared, no centrality term) at σ: the fraction to the
+// boundary of each step, the dual and primal residuals scaled by it (a linear model) and the
+// complementarity at the point reached, each per entry.
+double Solver::Impl::quality(double sigma, double tau) const {
+  const std::size_t nb = bterm.size();
+  double ap = 1.0, ad = 1.0;
+  for (std::size_t k = 0; k < nb; ++k) {
+    const double dw = aff_w[k] + sigma * cen_w[k], dz = aff_z[k] + sigma * cen_z[k];
+    if (dw < 0.0) ap = std::min(ap, -tau * wb[k] / dw);
+    if (dz < 0.0) ad = std::min(ad, -tau * zb[k] / dz);
+  }
+  double c = 0.0;
+  for (std::size_t k = 0; k < nb; ++k) {
+    const double v =
+        (wb[k] + ap * (aff_w[k] + sigma * cen_w[k])) * (zb[k] + ad * (aff_z[k] + sigma * cen_z[k]));
+    c += v * v;
+  }
+  const double n_dual = static_cast<double>(sz.n) + static_cast<double>(ineq.size());
+  return (1.0 - ad) * (1.0 - ad) * dual2 / n_dual +
+         (1.0 - ap) * (1.0 - ap) * primal2 / std::max(1.0, static_cast<double>(sz.m)) +
+         c / std::max(1.0, static_cast<double>(nb));
+}
+
+// Ipopt's golden-section search for σ in [lo, up], q_lo and q_up the ends' qualities where
+// known (−1: not evaluated).
+double Solver::Impl::section(double lo, double up, double q_lo, double q_up, double tau) const {
+  const double lo_in = lo, up_in = up;
+  const double g = (3.0 - std::sqrt(5.0)) / 2.0;
+  double m1 = lo + g * (up - lo), m2 = lo + (1.0 - g) * (up - lo);
+  double q_m1 = quality(m1, tau), q_m2 = quality(m2, tau);
+  for (int it = 0; up - lo >= kSigmaTol * up && it < kSectionSteps; ++it) {
+    if (q_m1 > q_m2) {
+      lo = m1, q_lo = q_m1, m1 = m2, q_m1 = q_m2;
+      m2 = lo + (1.0 - g) * (up - lo);
+      q_m2 = quality(m2, tau);
+    } else {
+      up = m2, q_up = q_m2, m2 = m1, q_m2 = q_m1;
+      m1 = lo + g * (up - lo);
+      q_m1 = quality(m1, tau);
+    }
+  }
+  double q = std::min(q_m1, q_m2);
+  double sigma = q_m1 < q_m2 ? m1 : m2;
+  // An end the search never left may be the minimum (Ipopt looks there too).
+  if (up == up_in) {
+    const double q_end = q_up < 0.0 ? quality(up, tau) : q_up;
+    if (q_end < q) sigma = up, q = q_end;
+  } else if (lo == lo_in) {
+    const double q_end = q_lo < 0.0 ? quality(lo, tau) : q_lo;
+    if (q_end < q) sigma = lo;
+  }
+  return sigma;
+}
+
+// σ for the mean complementarity: searched above 1 where the quality falls beyond 1, else
+// below it, within [sigma_min, sigma_max] and under mu_max.
+double Solver::Impl::centering(double mean_compl) const {
+  const double tau = std::max(0.99, 1.0 - mean_compl);
+  const double q1 = quality(1.0, tau);
+  const double s1m = 1.0 - kSigmaTol;
+  const double q1m = quality(s1m, tau);
+  if (q1m > q1) {
+    const double up = std::min(kSigmaMax, mu_max / mean_compl);
+    return 1.0 >= up ? up : section(1.0, up, q1, -1.0, tau);
+  }
+  const double lo = std::max(kSigmaMin, kMuMin / mean_compl);
+  const double up = std::min(std::max(lo, s1m), mu_max / mean_compl);
+  return lo >= up ? lo : section(lo, up, -1.0, q1m, tau);
+}
+
+// Mehrotra's predictor: the affine step (μ = 0), left in dwb, dzb for the corrector, and the
+// barrier parameter for the step. σ = (μ_aff / μ)³, or in a rescue start (oracle) Ipopt's
+// quality-function oracle: the centering step (the step for the mean complementarity, less the
+// affine one), then σ by Ipopt's golden-section search on the quality function, below 1 or
+// above it as its slope at 1 says.
+double Solver::Impl::predict(double mean_compl, double& mu_cap) {
   const std::size_t nb = bterm.size();
   std::fill(target.begin(), target.end(), 0.0);
   step(target, re, ri);
-  const double ap = to_boundary(wb, dwb, 1.0);
-  const double ad = to_boundary(zb, dzb, 1.0);
-  double mu_aff = 0.0;
-  for (std::size_t k = 0; k < nb; ++k) mu_aff += (wb[k] + ap * dwb[k]) * (zb[k] + ad * dzb[k]);
-  mu_aff = nb > 0 ? mu_aff / static_cast<double>(nb) : 0.0;
-  const double sigma = mu > 0.0 ? std::clamp(std::pow(mu_aff / mu, 3.0), 0.0, 1.0) : 0.0;
-  // At most a tenfold decrease a step, superlinear near the end (Ipopt's monotone rule): far
-  // from the solution the affine step's prediction is a linear model's, and a barrier dropped
-  // at once leaves the iterates at the boundary. From a warm start, the first target at most
-  // mu_init: a warm point's mean complementarity is that of the pairs whose activity changed,
-  // and a target that large over a distance pushed to 1e-9 is a step of millions.
-  const double mu_t =
-      std::min(std::max({sigma * mu, std::min(0.1 * mu, std::pow(mu, 1.5)), kMuMin}), mu_cap);
+  if (!oracle) {
+    const double ap = to_boundary(wb, dwb, 1.0);
+    const double ad = to_boundary(zb, dzb, 1.0);
+    double mu_aff = 0.0;
+    for (std::size_t k = 0; k < nb; ++k) mu_aff += (wb[k] + ap * dwb[k]) * (zb[k] + ad * dzb[k]);
+    mu_aff = nb > 0 ? mu_aff / static_cast<double>(nb) : 0.0;
+    const double mu = mean_compl;
+    const double sigma = mu > 0.0 ? std::clamp(std::pow(mu_aff / mu, 3.0), 0.0, 1.0) : 0.0;
+    // At most a tenfold decrease a step, superlinear near the end (Ipopt's monotone rule): far
+    // from the solution the affine step's prediction is a linear model's, and a barrier dropped
+    // at once leaves the iterates at the boundary. From a warm start, the first target at most
+    // mu_init: a warm point's mean complementarity is that of the pairs whose activity changed,
+    // and a target that large over a distance pushed to 1e-9 is a step of millions.
+    const double mu_t =
+        std::min(std::max({sigma * mu, std::min(0.1 * mu, std::pow(mu, 1.5)), kMuMin}), mu_cap);
+    mu_cap = std::numeric_limits<double>::infinity();
+    return mu_t;
+  }
+  aff_w = dwb, aff_z = dzb;
+  std::fill(target.begin(), target.end(), mean_compl);
+  step(target, re, ri);
+  for (std::size_t k = 0; k < nb; ++k) {
+    cen_w[k] = dwb[k] - aff_w[k];
+    cen_z[k] = dzb[k] - aff_z[k];
+  }
+  dwb = aff_w, dzb = aff_z;  // the affine step, for the corrector
+  if (mu_max <= 0.0) mu_max = kMuMaxFactor * mean_compl;
+  const double sigma = mean_compl > 0.0 ? centering(mean_compl) : 1.0;
+  const double mu_t = std::min(std::max(sigma * mean_compl, kMuMin), mu_cap);
   mu_cap = std::numeric_limits<double>::infinity();
   return mu_t;
 }
@@ -401,7 +499,9 @@ std::optional<Status> Solver::Impl::iterate(Problem& p, double mu, double& mu_ca
   // crawl, as Ipopt's watchdog counts shortened steps) ten under 2%.
   short_steps = fixed && alpha < kShortStep ? short_steps + 1 : 0;
   slow_steps = fixed && alpha < kSlowStep ? slow_steps + 1 : 0;
-  if (warm_run && (short_steps >= kShortSteps || slow_steps >= kSlowSteps)) return Status::failed;
+  free_slow_steps = !fixed && alpha < kSlowStep ? free_slow_steps + 1 : 0;
+  if (crawl_stops && (short_steps >= kShortSteps || slow_steps >= kSlowSteps))
+    return Status::failed;
   return std::nullopt;
 }
 
@@ -426,9 +526,10 @@ Status Solver::Impl::run(Problem& p, const Options& o, const Point& pt, int firs
   nrefs = 0;
   short_steps = 0;
   slow_steps = 0;
+  free_slow_steps = 0;
   acceptable_run = 0;
-  warm_run = o.warm;
   filter.clear();
+  mu_max = 0.0;
   if (!start(p, o, pt)) return Status::eval_error;
   const double theta_start = std::max(1.0, infeasibility(gval, s));
   theta_max = 1e4 * theta_start;
@@ -457,13 +558,22 @@ Result Solver::solve(Problem& p, const Options& o, Point& pt) {
   }
   pt.x.resize(im.sz.n), pt.z_l.resize(im.sz.n), pt.z_u.resize(im.sz.n);
   pt.lambda.resize(im.sz.m);
+  // Each start but the last gives up where it crawls, for the next one.
+  im.oracle = false;
+  im.crawl_stops = true;
   res.status = im.run(p, o, pt, 0, res);
   // A warm start can leave the iterates jammed against bounds whose activity the new data
   // changes (no step makes progress): start again from the caller's x as a cold start does,
-  // within what is left of the budget.
-  if (res.status == Status::failed && o.warm) {
-    Options cold = o;
-    cold.warm = false;
+  // within what is left of the budget, centred by Ipopt's quality-function oracle, which can
+  // raise μ above the mean complementarity to re-centre jammed iterates; where that fails too,
+  // with Mehrotra's centering once more (a cold solve has had that start: the oracle's only).
+  Options cold = o;
+  cold.warm = false;
+  const int starts = o.warm ? 2 : 1;
+  for (int again = 0; again < starts && res.status == Status::failed && res.iterations < o.max_iter;
+       ++again) {
+    im.oracle = again == 0;
+    im.crawl_stops = again < starts - 1;
     im.classify();  // the barrier terms unscaled again
     res.status = im.run(p, cold, pt, res.iterations + 1, res);
     ++res.restarts;

@@ -62,6 +62,13 @@ if(NOT TUBEGUARD_SANITIZE AND Python3_Interpreter_FOUND)
       ${CMAKE_BINARY_DIR}/agreement)
   set_tests_properties(scenario.agreement PROPERTIES FIXTURES_REQUIRED scenario_outputs
     TIMEOUT 1800)
+  # And on the paper's trade-off campaign cut to 10 seeds (50 runs each, about a minute):
+  # the same detection probabilities, mean delays within 1%.
+  add_test(NAME campaign.agreement
+    COMMAND ${Python3_EXECUTABLE} ${CMAKE_CURRENT_SOURCE_DIR}/campaign_agreement_test.py
+      $<TARGET_FILE:tubeguard> ${PROJECT_SOURCE_DIR}/tests/campaigns/paper-tradeoff.json
+      ${CMAKE_BINARY_DIR}/campaign-agreement)
+  set_tests_properties(campaign.agreement PROPERTIES TIMEOUT 1800)
 endif()
 if(NOT TUBEGUARD_SANITIZE AND Python3_Interpreter_FOUND)
   add_test(NAME cli.dataset

@@ -4,7 +4,7 @@
 usage: agreement_test.py TUBEGUARD SCENARIO_DIR ARTIFACTS WORK
 
 At each scenario's own tol, the stage-wise run must end with Ipopt's exit status (the scenario's
-expectations met or failed alike) and leave at most one more solve unconverged (Ipopt's run is
+expectations met or failed alike) and leave no more solves unconverged than Ipopt (whose run is
 the one the scenario tests left in ARTIFACTS). Its first alarm and overflow must agree with
 Ipopt's to 0.1 s; where they do not, both methods run again at tol 1e-9, where the answer no
 longer depends on where each method stopped, and must agree there (exit status too). Scenarios without a controller or on recorded measurements are
@@ -57,7 +57,7 @@ def check(tubeguard, name, doc, artifacts, work):
     rc, sw = run(tubeguard, with_solver(doc, method="stagewise"), os.path.join(work, name + ".sw"))
     if sw["ok"] != ipopt["ok"]:
         problems.append(f"exit status: Ipopt ok={ipopt['ok']}, stage-wise ok={sw['ok']} (rc {rc})")
-    if sw["unconverged"] > ipopt["unconverged"] + 1:
+    if sw["unconverged"] > ipopt["unconverged"]:
         problems.append(f"unconverged solves: Ipopt {ipopt['unconverged']}, "
                         f"stage-wise {sw['unconverged']}")
     if near(ipopt["alarm"], sw["alarm"]) and near(ipopt["overflow"], sw["overflow"]):
