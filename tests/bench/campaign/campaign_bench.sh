@@ -39,6 +39,17 @@ throughput() {
     "$(echo "$runs / $t2" | bc -l)" "$m2" "$(echo "$t1 / $t2" | bc -l)"
   printf '%-9s 2 shards + merge:  %5.1f s  %5.2f runs/s                (x%.2f)\n' "$method" "$ts" \
     "$(echo "$runs / $ts" | bc -l)" "$(echo "$t1 / $ts" | bc -l)"
+  # What does not run in parallel: the process's start (most of it the dynamic linker and the
+  # static constructors of OSMesa's LLVM), the summary and the figures, measured as the same
+  # campaign with every run cut to one step; the runs' own scaling is what is left.
+  local f1 f2
+  sed 's/"duration": [0-9.]*/"duration": 0.1/' "$doc" >"$work/$method-fixed.json"
+  read -r f1 _ < <(measure "$bin" campaign "$work/$method-fixed.json" --out "$work/$method-f1" \
+    --jobs 1 --quiet)
+  read -r f2 _ < <(measure "$bin" campaign "$work/$method-fixed.json" --out "$work/$method-f2" \
+    --jobs 2 --quiet)
+  printf '%-9s fixed part:        %5.2f s (jobs 1), %5.2f s (jobs 2); the runs alone x%.2f\n' \
+    "$method" "$f1" "$f2" "$(echo "($t1 - $f1) / ($t2 - $f2)" | bc -l)"
 }
 
 doc=$here/scaling.json
