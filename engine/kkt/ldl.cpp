@@ -19,9 +19,9 @@ void ldl_solve(long n, const int* lp, const int* li, const double* lx, const dou
     if (xj != 0.0)
       for (int p = lp[j]; p < lp[j + 1]; ++p) x[li[p]] -= lx[p] * xj;
   }
-  for (long j = 0; j < n; ++j) x[j] /= d[j];
+  // D⁻¹ folded into the backward pass: x[j] is divided before anything reads it there.
   for (long j = n - 1; j >= 0; --j) {
-    double xj = x[j];
+    double xj = x[j] / d[j];
     for (int p = lp[j]; p < lp[j + 1]; ++p) xj -= lx[p] * x[li[p]];
     x[j] = xj;
   }
