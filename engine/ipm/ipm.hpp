@@ -50,12 +50,12 @@
 // - Instead of Ipopt's restoration phase, fresh starts within what is left of the budget
 //   (Result::restarts). A start whose line search finds no point, or that crawls (in fixed
 //   mode, five steps in a row under 1% or ten under 2%; ten under 2% in free mode switch it to
-//   fixed mode, however steadily the error falls), gives way to the next: after a warm
-//   start, a cold one from the caller's x with σ from Ipopt's quality-function oracle (the
-//   step for σ is the affine step plus σ times a centering step; a golden-section search over
-//   [1e-6, 100] picks the σ whose step best reduces a linear model of the error), which can
-//   raise μ above the mean complementarity and so re-centre iterates jammed at their bounds;
-//   then, after a warm start, a cold one with Mehrotra's σ again, which does not give way.
+//   fixed mode, however steadily the error falls), gives way to the next: a cold start from
+//   the caller's x with σ from Ipopt's quality-function oracle (the step for σ is the affine
+//   step plus σ times a centering step; a golden-section search over [1e-6, 100] picks the σ
+//   whose step best reduces a linear model of the error), which can raise μ above the mean
+//   complementarity and so re-centre iterates jammed at their bounds; then, where the first
+//   start was warm, a cold one with Mehrotra's σ, which does not give way.
 //   The oracle costs a third solve and ~100 k instructions an iteration, so it is the rescue,
 //   not the rule: as the rule it took fewer iterations but made the campaigns 20% slower.
 // - Soft constraints as the problem states them (slack variables with bounds and a cost): the
