@@ -200,10 +200,12 @@ struct Solver::Impl {
   double quality(double sigma, double tau) const;
   double section(double lo, double up, double q_lo, double q_up, double tau) const;
   double centering(double mean_compl) const;
-  std::vector<double> aff_w, aff_z, cen_w, cen_z;  // the bound terms' part of those steps
-  double dual2 = 0.0, primal2 = 0.0;               // ‖dual residual‖², ‖rows' residual‖²
-  double mu_max = 0.0;  // Ipopt's: mu_max_fact times the start's mean complementarity
-  bool oracle = false;  // σ from the quality function, not Mehrotra's rule
+  double mehrotra_target(double mu) const;
+  double oracle_target(double mean_compl);
+  std::vector<double> cen_w, cen_z;   // the centering step's bound-term part (dwb_aff: the affine)
+  double dual2 = 0.0, primal2 = 0.0;  // ‖dual residual‖², ‖rows' residual‖²
+  double mu_max = 0.0;                // Ipopt's: mu_max_fact times the start's mean complementarity
+  bool oracle = false;                // σ from the quality function, not Mehrotra's rule
   double slope(double mu_t) const;
   double correct(double mu_t, double theta0, double& nu);
   double trial(Problem& p, double a, double mu_t, double nu, double& f_trial);

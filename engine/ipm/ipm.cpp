@@ -118,7 +118,7 @@ bool Solver::Impl::start(Problem& p, const Options& o, const Point& pt) {
   logw.resize(nb), logw_trial.resize(nb);
   logw_valid = false;
   dwb_aff.resize(nb), dzb_aff.resize(nb);
-  aff_w.resize(nb), aff_z.resize(nb), cen_w.resize(nb), cen_z.resize(nb);
+  cen_w.resize(nb), cen_z.resize(nb);
   distances(x, s, wb);
   for (std::size_t k = 0; k < nb && o.warm; ++k) {
     const BoundTerm& bt = bterm[k];
@@ -169,11 +169,13 @@ double Solver::Impl::kkt_error(double& mean_compl) {
   s_c = std::max(kSmax, zsum / count) / kSmax;
   residuals(gval, s, re, ri);
   err_viol = std::max(inf_norm(re), inf_norm(ri));
-  dual2 = 0.0, primal2 = 0.0;  // the oracle's
-  for (int i = 0; i < n && oracle; ++i) dual2 += rd[i] * rd[i];
-  for (std::size_t k = 0; k < ineq.size() && oracle; ++k) dual2 += rsd[k] * rsd[k];
-  for (std::size_t k = 0; k < re.size() && oracle; ++k) primal2 += re[k] * re[k];
-  for (std::size_t k = 0; k < ri.size() && oracle; ++k) primal2 += ri[k] * ri[k];
+  dual2 = 0.0, primal2 = 0.0;
+  if (oracle) {  // its quality function's residuals
+    for (int i = 0; i < n; ++i) dual2 += rd[i] * rd[i];
+    for (std::size_t k = 0; k < ineq.size(); ++k) dual2 += rsd[k] * rsd[k];
+    for (const double v : re) primal2 += v * v;
+    for (const double v : ri) primal2 += v * v;
+  }
   err_dual = std::max(inf_norm(rd), inf_norm(rsd)) / s_d;
   mean_compl = nb > 0 ? compl_sum / count : 0.0;
   return std::max({err_dual, err_viol, compl_max / s_c});
@@ -242,14 +244,14 @@ double Solver::Impl::quality(double sigma, double tau) const {
   const std::size_t nb = bterm.size();
   double ap = 1.0, ad = 1.0;
   for (std::size_t k = 0; k < nb; ++k) {
-    const double dw = aff_w[k] + sigma * cen_w[k], dz = aff_z[k] + sigma * cen_z[k];
+    const double dw = dwb_aff[k] + sigma * cen_w[k], dz = dzb_aff[k] + sigma * cen_z[k];
     if (dw < 0.0) ap = std::min(ap, -tau * wb[k] / dw);
     if (dz < 0.0) ad = std::min(ad, -tau * zb[k] / dz);
   }
   double c = 0.0;
   for (std::size_t k = 0; k < nb; ++k) {
-    const double v =
-        (wb[k] + ap * (aff_w[k] + sigma * cen_w[k])) * (zb[k] + ad * (aff_z[k] + sigma * cen_z[k]));
+    const double v = (wb[k] + ap * (dwb_aff[k] + sigma * cen_w[k])) *
+                     (zb[k] + ad * (dzb_aff[k] + sigma * cen_z[k]));
     c += v * v;
   }
   const double n_dual = static_cast<double>(sz.n) + static_cast<double>(ineq.size());
@@ -305,44 +307,51 @@ double Solver::Impl::centering(double mean_compl) const {
   return lo >= up ? lo : section(lo, up, -1.0, q1m, tau);
 }
 
-// Mehrotra's predictor: the affine step (μ = 0), left in dwb, dzb for the corrector, and the
-// barrier parameter for the step. σ = (μ_aff / μ)³, or in a rescue start (oracle) Ipopt's
-// quality-function oracle: the centering step (the step for the mean complementarity, less the
-// affine one), then σ by Ipopt's golden-section search on the quality function, below 1 or
-// above it as its slope at 1 says.
-double Solver::Impl::predict(double mean_compl, double& mu_cap) {
+// Mehrotra's σ = (μ_aff / μ)³ from the affine step in dwb, dzb: the barrier target before the
+// warm start's cap.
+double Solver::Impl::mehrotra_target(double mu) const {
   const std::size_t nb = bterm.size();
-  std::fill(target.begin(), target.end(), 0.0);
-  step(target, re, ri);
-  if (!oracle) {
-    const double ap = to_boundary(wb, dwb, 1.0);
-    const double ad = to_boundary(zb, dzb, 1.0);
-    double mu_aff = 0.0;
-    for (std::size_t k = 0; k < nb; ++k) mu_aff += (wb[k] + ap * dwb[k]) * (zb[k] + ad * dzb[k]);
-    mu_aff = nb > 0 ? mu_aff / static_cast<double>(nb) : 0.0;
-    const double mu = mean_compl;
-    const double sigma = mu > 0.0 ? std::clamp(std::pow(mu_aff / mu, 3.0), 0.0, 1.0) : 0.0;
-    // At most a tenfold decrease a step, superlinear near the end (Ipopt's monotone rule): far
-    // from the solution the affine step's prediction is a linear model's, and a barrier dropped
-    // at once leaves the iterates at the boundary. From a warm start, the first target at most
-    // mu_init: a warm point's mean complementarity is that of the pairs whose activity changed,
-    // and a target that large over a distance pushed to 1e-9 is a step of millions.
-    const double mu_t =
-        std::min(std::max({sigma * mu, std::min(0.1 * mu, std::pow(mu, 1.5)), kMuMin}), mu_cap);
-    mu_cap = std::numeric_limits<double>::infinity();
-    return mu_t;
-  }
-  aff_w = dwb, aff_z = dzb;
+  const double ap = to_boundary(wb, dwb, 1.0);
+  const double ad = to_boundary(zb, dzb, 1.0);
+  double mu_aff = 0.0;
+  for (std::size_t k = 0; k < nb; ++k) mu_aff += (wb[k] + ap * dwb[k]) * (zb[k] + ad * dzb[k]);
+  mu_aff = nb > 0 ? mu_aff / static_cast<double>(nb) : 0.0;
+  const double sigma = mu > 0.0 ? std::clamp(std::pow(mu_aff / mu, 3.0), 0.0, 1.0) : 0.0;
+  // At most a tenfold decrease a step, superlinear near the end (Ipopt's monotone rule): far
+  // from the solution the affine step's prediction is a linear model's, and a barrier dropped
+  // at once leaves the iterates at the boundary.
+  return std::max({sigma * mu, std::min(0.1 * mu, std::pow(mu, 1.5)), kMuMin});
+}
+
+// Ipopt's quality-function oracle from the affine step in dwb, dzb: the centering step (the
+// step for the mean complementarity, less the affine one), then σ by Ipopt's golden-section
+// search on the quality function, below 1 or above it as its slope at 1 says. Leaves the
+// affine step in dwb, dzb.
+double Solver::Impl::oracle_target(double mean_compl) {
+  const std::size_t nb = bterm.size();
+  dwb_aff = dwb, dzb_aff = dzb;
   std::fill(target.begin(), target.end(), mean_compl);
   step(target, re, ri);
   for (std::size_t k = 0; k < nb; ++k) {
-    cen_w[k] = dwb[k] - aff_w[k];
-    cen_z[k] = dzb[k] - aff_z[k];
+    cen_w[k] = dwb[k] - dwb_aff[k];
+    cen_z[k] = dzb[k] - dzb_aff[k];
   }
-  dwb = aff_w, dzb = aff_z;  // the affine step, for the corrector
+  dwb = dwb_aff, dzb = dzb_aff;
   if (mu_max <= 0.0) mu_max = kMuMaxFactor * mean_compl;
   const double sigma = mean_compl > 0.0 ? centering(mean_compl) : 1.0;
-  const double mu_t = std::min(std::max(sigma * mean_compl, kMuMin), mu_cap);
+  return std::max(sigma * mean_compl, kMuMin);
+}
+
+// Mehrotra's predictor: the affine step (μ = 0), left in dwb, dzb for the corrector, and the
+// barrier parameter for the step, by Mehrotra's rule or, in a rescue start, Ipopt's oracle.
+// From a warm start, the first target at most mu_init: a warm point's mean complementarity is
+// that of the pairs whose activity changed, and a target that large over a distance pushed to
+// 1e-9 is a step of millions.
+double Solver::Impl::predict(double mean_compl, double& mu_cap) {
+  std::fill(target.begin(), target.end(), 0.0);
+  step(target, re, ri);
+  const double mu_t =
+      std::min(oracle ? oracle_target(mean_compl) : mehrotra_target(mean_compl), mu_cap);
   mu_cap = std::numeric_limits<double>::infinity();
   return mu_t;
 }
