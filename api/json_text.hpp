@@ -4,7 +4,10 @@
 // of the input, only fixed text, numbers and excerpts made safe by safe_excerpt().
 #pragma once
 
+#include <cmath>
+#include <concepts>
 #include <cstddef>
+#include <limits>
 #include <nlohmann/json.hpp>
 #include <string>
 #include <string_view>
@@ -37,5 +40,35 @@ std::size_t utf8_sequence(std::string_view s, std::size_t i);
 // Characters (code points) of a string from a parsed document, which is valid UTF-8: what the
 // contract's "N characters" limits count.
 std::size_t utf8_length(std::string_view s);
+
+// The integer that a JSON value holds, for files this program wrote and reads back (run
+// records, a campaign's status): an integer, or a whole number written as a double, within
+// T's range. Throws nlohmann::json::type_error for anything else (a fraction, a string) and
+// out_of_range past T's range, where get<T>() would convert a double with undefined behaviour.
+template <std::integral T>
+T json_integer(const nlohmann::json& j) {
+  using json = nlohmann::json;
+  using L = std::numeric_limits<T>;
+  if (j.is_number_unsigned()) {
+    if (j.get<std::uint64_t>() > static_cast<std::uint64_t>(L::max()))
+      throw json::out_of_range::create(406, "integer out of range", &j);
+    return static_cast<T>(j.get<std::uint64_t>());
+  }
+  if (j.is_number_integer()) {
+    const std::int64_t v = j.get<std::int64_t>();
+    if (v < static_cast<std::int64_t>(L::min()) ||
+        (v > 0 && static_cast<std::uint64_t>(v) > static_cast<std::uint64_t>(L::max())))
+      throw json::out_of_range::create(406, "integer out of range", &j);
+    return static_cast<T>(v);
+  }
+  if (!j.is_number_float()) throw json::type_error::create(302, "not a number", &j);
+  const double d = j.get<double>();
+  if (d != std::floor(d)) throw json::type_error::create(302, "not an integer", &j);
+  // -2^63 and 2^64 (for an unsigned 64-bit T) are exact doubles; L::max() + 1 is a power of two.
+  const double limit = std::ldexp(1.0, L::digits);
+  if (d < static_cast<double>(L::min()) || d >= limit)
+    throw json::out_of_range::create(406, "integer out of range", &j);
+  return static_cast<T>(d);
+}
 
 }  // namespace tubeguard::api

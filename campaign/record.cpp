@@ -1,5 +1,9 @@
 #include "campaign/record.hpp"
 
+#include <type_traits>
+
+#include "api/json_text.hpp"
+
 namespace tubeguard::campaign {
 
 using nlohmann::json;
@@ -25,13 +29,22 @@ json value_json(const std::vector<Detection>& ds) {
   return out;
 }
 
+// A run file is the program's own output, but may have been edited or damaged: its integers
+// are read checked (a json::exception, which merge reports with the file's name).
+template <typename T>
+T value_of(const json& j) {
+  if constexpr (std::is_integral_v<T> && !std::is_same_v<T, bool>)
+    return api::json_integer<T>(j);
+  else
+    return j.get<T>();
+}
 template <typename T>
 void read_value(const json& j, T& out) {
-  out = j.get<T>();
+  out = value_of<T>(j);
 }
 template <typename T>
 void read_value(const json& j, std::optional<T>& out) {
-  out = j.is_null() ? std::nullopt : std::optional<T>(j.get<T>());
+  out = j.is_null() ? std::nullopt : std::optional<T>(value_of<T>(j));
 }
 void read_value(const json& j, std::vector<Detection>& out) {
   for (const json& d : j) {

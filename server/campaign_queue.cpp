@@ -104,11 +104,19 @@ std::shared_ptr<CampaignQueue::Job> CampaignQueue::recover_one(const fs::path& f
   j->id = folder.filename().string();
   j->dir = std::make_unique<campaign::CampaignDir>(folder);
   const json st = api::parse_json_text(j->dir->read_text("status.json"));
-  j->seq = st.at("seq").get<long>();
+  // The next campaign's number follows the highest one found: one past 2^53 or not an integer
+  // (an edit, damage) is read as 0 and the campaign shown failed, as for an unknown state.
+  std::optional<long> seq;
+  try {
+    if (const long n = api::json_integer<long>(st.at("seq")); n >= 0 && n <= (1L << 53)) seq = n;
+  } catch (const json::exception&) {
+  }
+  const bool seq_valid = seq.has_value();
+  j->seq = seq.value_or(0);
   const std::string state = st.at("state").get<std::string>();
   // A state this version does not know (a newer one's, an edit) is shown failed, saying so:
   // the folder and its records are kept, never removed.
-  const std::optional<CampaignState> known = campaign_state_of(state);
+  const std::optional<CampaignState> known = seq_valid ? campaign_state_of(state) : std::nullopt;
   j->state = known.value_or(CampaignState::failed);
   if (j->state == CampaignState::cancelled) return nullptr;
   // Taken back as it was accepted; one still to run must also be within today's limits.
@@ -119,7 +127,9 @@ std::shared_ptr<CampaignQueue::Job> CampaignQueue::recover_one(const fs::path& f
   if (j->state == CampaignState::finished && !j->dir->has_file("summary.json"))
     j->state = CampaignState::queued;
   if (j->state == CampaignState::failed)
-    j->error = known ? st.value("error", "") : "status.json holds the unknown state " + state;
+    j->error = known       ? st.value("error", "")
+               : seq_valid ? "status.json holds the unknown state " + state
+                           : std::string("status.json holds no valid seq");
   if (!ended(j->state)) {
     j->state = CampaignState::queued;
     try {

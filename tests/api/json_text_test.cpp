@@ -5,6 +5,8 @@
 
 #include <gtest/gtest.h>
 
+#include <cmath>
+#include <cstdint>
 #include <nlohmann/json.hpp>
 #include <string>
 #include <vector>
@@ -227,6 +229,29 @@ TEST(SafeExcerpt, AnyInputGivesTextThatDumpsAsJson) {
   for (int c = 0; c < 256; ++c) all += static_cast<char>(c);
   for (std::size_t max : {std::size_t{1}, std::size_t{64}, std::size_t{10'000}})
     EXPECT_NO_THROW((void)json(safe_excerpt(all, max)).dump()) << "max " << max;
+}
+
+TEST(JsonInteger, ReadsIntegersAndWholeDoublesWithinTheType) {
+  EXPECT_EQ(json_integer<long>(json(-7)), -7);
+  EXPECT_EQ(json_integer<long>(json(400.0)), 400);
+  EXPECT_EQ(json_integer<long>(json::parse("9223372036854775807")), 9223372036854775807L);
+  EXPECT_EQ(json_integer<std::uint64_t>(json::parse("18446744073709551615")), ~std::uint64_t{0});
+  EXPECT_EQ(json_integer<int>(json(-2147483648.0)), -2147483647 - 1);
+}
+
+TEST(JsonInteger, RefusesWhatTheTypeCannotHold) {
+  // 4009223372036854775807 does not fit 64 bits: nlohmann reads it as a double.
+  EXPECT_THROW(json_integer<long>(json::parse("4009223372036854775807")), json::out_of_range);
+  EXPECT_THROW(json_integer<long>(json::parse("9223372036854775808")), json::out_of_range);
+  EXPECT_THROW(json_integer<long>(json(9223372036854775808.0)), json::out_of_range);
+  EXPECT_THROW(json_integer<long>(json(1e300)), json::out_of_range);
+  EXPECT_THROW(json_integer<std::uint64_t>(json(-1)), json::out_of_range);
+  EXPECT_THROW(json_integer<std::uint64_t>(json(18446744073709551616.0)), json::out_of_range);
+  EXPECT_THROW(json_integer<int>(json(2147483648L)), json::out_of_range);
+  EXPECT_THROW(json_integer<long>(json(2.5)), json::type_error);
+  EXPECT_THROW(json_integer<long>(json(std::nan(""))), json::type_error);
+  EXPECT_THROW(json_integer<long>(json("3")), json::type_error);
+  EXPECT_THROW(json_integer<long>(json(true)), json::type_error);
 }
 
 }  // namespace

@@ -491,6 +491,17 @@ TEST(Campaign, ARecordRoundTripsItsRunFileExactly) {
   EXPECT_EQ(b.detections[1].false_alarms, 3);
 }
 
+TEST(Campaign, RecordWithAnIntegerPastItsTypeIsAJsonError) {
+  RunRecord r;
+  json j = record_json(r);
+  j["steps"] = json::parse("4009223372036854775807");  // read back as a double
+  EXPECT_THROW(record_from_json(j), json::exception);
+  j["steps"] = 2.5;
+  EXPECT_THROW(record_from_json(j), json::exception);
+  j["steps"] = 400.0;
+  EXPECT_EQ(record_from_json(j).steps, 400);
+}
+
 TEST(Campaign, PoissonIntervalIsGarwoods) {
   // Published exact 95% limits of a Poisson mean.
   const struct {

@@ -9,6 +9,7 @@ detector setting the two must give the same detection probability and mean delay
 import csv
 import json
 import os
+import shutil
 import subprocess
 import sys
 
@@ -18,7 +19,9 @@ DELAY_REL = 0.01
 
 def main():
     tubeguard, campaign, work = sys.argv[1:4]
-    os.makedirs(work, exist_ok=True)
+    # A run before this one (ctest again in the same build) leaves its campaign behind.
+    shutil.rmtree(work, ignore_errors=True)
+    os.makedirs(work)
     with open(campaign) as f:
         doc = json.load(f)
     doc["base"] = os.path.join(os.path.dirname(os.path.abspath(campaign)), doc["base"])

@@ -302,6 +302,41 @@ TEST(CampaignRecovery, AFolderWithAnUnknownStateIsKeptAndShownFailed) {
   std::filesystem::remove_all(dir);
 }
 
+// A status.json whose seq is no integer the queue can count on (past 64 bits, negative, a
+// fraction) keeps its folder as well, listed failed; the next campaign is numbered past the rest.
+TEST(CampaignRecovery, AFolderWithAnInvalidSeqIsKeptAndShownFailed) {
+  log::configure(log::Format::text, log::Level::error);
+  const auto dir = std::filesystem::temp_directory_path() / ("tubeguard-campaigns-" + new_id());
+  const json campaign = {{"name", "kept"},
+                         {"base", {{"name", "short"}, {"duration", 1.0}}},
+                         {"seeds", {{"from", 1}, {"count", 2}}}};
+  const std::vector<std::string> seqs = {"4009223372036854775807", "9223372036854775807", "-3",
+                                         "2.5", "\"7\""};
+  std::vector<std::string> ids;
+  for (const std::string& seq : seqs) {
+    ids.push_back("c" + new_id());
+    std::filesystem::create_directories(dir / ids.back());
+    std::ofstream(dir / ids.back() / "campaign.json") << campaign.dump();
+    std::ofstream(dir / ids.back() / "status.json")
+        << R"({"seq":)" + seq + R"(,"state":"finished"})";
+  }
+  {
+    ModelMemory memory(1 << 20);
+    CampaignQueue q(
+        dir, CampaignLimits{}, CampaignSolveBounds{}, api::ParseOptions{}, [] { return false; },
+        memory, true);
+    for (std::size_t i = 0; i < ids.size(); ++i) {
+      const auto d = q.describe(ids[i]);
+      ASSERT_TRUE(d) << seqs[i] << ": " << q.list().dump();
+      EXPECT_EQ(d->value("state", ""), "failed") << seqs[i] << ": " << d->dump();
+      EXPECT_NE(d->value("error", "").find("no valid seq"), std::string::npos) << d->dump();
+    }
+  }
+  for (const std::string& id : ids)
+    EXPECT_TRUE(std::filesystem::exists(dir / id / "campaign.json"));
+  std::filesystem::remove_all(dir);
+}
+
 // The model memory's leases: each gives its bytes back once, whichever way it goes.
 TEST(ModelMemoryLeases, GiveTheirBytesBackOnceWhicheverWayTheyGo) {
   ModelMemory memory(100);
