@@ -9,6 +9,8 @@
 #include <map>
 #include <variant>
 
+#include "api/json_text.hpp"
+
 namespace tubeguard::api {
 namespace {
 
@@ -144,8 +146,8 @@ double number(std::string_view cell, const std::string& column, const Lines& lin
   const auto r = std::from_chars(cell.data(), cell.data() + cell.size(), v);
   if (!cell.empty() && r.ec == std::errc() && r.ptr == cell.data() + cell.size()) return v;
   if (cell == "nan" || cell == "NaN") return std::nan("");
-  throw CsvError(lines.at() + "column '" + column + "': not a number: '" +
-                 std::string(cell.substr(0, 40)) + "'");
+  throw CsvError(lines.at() + "column '" + column + "': not a number: '" + safe_excerpt(cell, 40) +
+                 "'");
 }
 
 // Components of a field in a header: per state or output x1, x2, ...; per input u alone, or u1,

@@ -238,6 +238,21 @@ TEST(ParseSamplesCsv, NonNumberNamesTheLineAndTheColumn) {
   EXPECT_NE(e.find("abc"), std::string::npos) << "expected the bad cell quoted; got: " << e;
 }
 
+// A long cell is quoted in part, never cut inside a character, and with no control bytes.
+TEST(ParseSamplesCsv, NonNumberIsQuotedSafely) {
+  const std::string cell = std::string(37, 'W') + "\xf2\x88\x88\x88\x01";
+  const std::string e = ErrorOf("t,x1\n0," + cell + "\n");
+  EXPECT_NE(e.find("'" + std::string(37, 'W') + "\xe2\x80\xa6'"), std::string::npos)
+      << "expected the cell cut before U+88208, with an ellipsis; got: " << e;
+  const std::string e2 = ErrorOf(
+      "t,x1\n0,a\x01"
+      "b\n");
+  EXPECT_NE(e2.find("'a\xef\xbf\xbd"
+                    "b'"),
+            std::string::npos)
+      << e2;
+}
+
 TEST(ParseSamplesCsv, EmptyCellIsNotANumber) {
   const std::string e = ErrorOf("t,residual\n0,\n");
   EXPECT_NE(e.find("line 2"), std::string::npos) << e;
