@@ -12,7 +12,6 @@
 // request slow, so after an input that changed anything (any method but GET and HEAD) every
 // session but the run goes and a fresh "{id}" is made: sessions, runs, steps and paces that
 // inputs ask for never pile up on the stepper thread.
-#include <netinet/in.h>
 #include <poll.h>
 #include <sys/socket.h>
 #include <unistd.h>
@@ -38,6 +37,7 @@
 #include "server/log.hpp"
 #include "server/service.hpp"
 #include "tests/fuzz/fuzz.hpp"
+#include "tests/fuzz/loopback.hpp"
 
 using namespace tubeguard;
 using namespace std::chrono_literals;
@@ -220,14 +220,7 @@ void start_server() {
 // The input as one client sends it: written whole (or until the server closes), the client's
 // side closed, and what comes back read until the server closes or `limit` passes.
 std::string exchange(std::string_view input, std::chrono::milliseconds limit) {
-  const int fd = ::socket(AF_INET, SOCK_STREAM, 0);
-  require(fd >= 0, "a client socket opens");
-  sockaddr_in addr{};
-  addr.sin_family = AF_INET;
-  addr.sin_port = htons(port);
-  addr.sin_addr.s_addr = htonl(INADDR_LOOPBACK);
-  require(::connect(fd, reinterpret_cast<sockaddr*>(&addr), sizeof addr) == 0,
-          "the client connects");
+  const int fd = fuzz::connect_loopback(port);
   const auto deadline = std::chrono::steady_clock::now() + limit;
   std::string got;
   char buf[65536];

@@ -7,13 +7,13 @@
 // masked, never over the message bound; each text frame is one answer, a JSON object whose first
 // key is "status" (100..599), and there are no more answers than messages the input completes;
 // nothing follows a close frame, whose code is one that may be sent.
-#include <netinet/in.h>
 #include <poll.h>
 #include <sys/socket.h>
 #include <unistd.h>
 
 #include <atomic>
 #include <boost/asio/executor_work_guard.hpp>
+#include <cerrno>
 #include <chrono>
 #include <cstdint>
 #include <cstdio>
@@ -27,6 +27,7 @@
 #include "server/log.hpp"
 #include "server/service.hpp"
 #include "tests/fuzz/fuzz.hpp"
+#include "tests/fuzz/loopback.hpp"
 
 using namespace tubeguard;
 using namespace std::chrono_literals;
@@ -43,18 +44,6 @@ unsigned short port = 0;
 std::string handshake;  // the opening handshake of the live session's socket
 
 const json kLive = {{"name", "fuzz-ws"}, {"plant", {{"x0", {0.8, 0.8}}}}, {"pace", "manual"}};
-
-int connect_loopback() {
-  const int fd = ::socket(AF_INET, SOCK_STREAM, 0);
-  require(fd >= 0, "a client socket opens");
-  sockaddr_in addr{};
-  addr.sin_family = AF_INET;
-  addr.sin_port = htons(port);
-  addr.sin_addr.s_addr = htonl(INADDR_LOOPBACK);
-  require(::connect(fd, reinterpret_cast<sockaddr*>(&addr), sizeof addr) == 0,
-          "the client connects");
-  return fd;
-}
 
 // Reads what is there within `wait_ms`; false once the server closed.
 bool drain(int fd, std::string& got, int wait_ms) {
@@ -193,7 +182,7 @@ extern "C" int LLVMFuzzerInitialize(int*, char***) {
 
 extern "C" int LLVMFuzzerTestOneInput(const std::uint8_t* data, std::size_t size) {
   std::string_view input = fuzz::text_of(data, size);
-  const int fd = connect_loopback();
+  const int fd = fuzz::connect_loopback(port);
   require(::send(fd, handshake.data(), handshake.size(), MSG_NOSIGNAL) ==
               static_cast<ssize_t>(handshake.size()),
           "the handshake is sent");
